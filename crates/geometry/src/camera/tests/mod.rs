@@ -1,0 +1,3 @@
+mod kannala_brandt;
+mod ocam;
+mod resampled;

@@ -1,0 +1,114 @@
+//! FisheyeViT's N×N grid of undistorted M×M patches (reference-method §2.2–2.3).
+
+use crate::camera::{CameraError, FisheyeCamera};
+use crate::tangent::TangentFrame;
+use crate::Pixel;
+
+/// Shape of the patch grid. The defaults are the demo's: 16×16 patches of 16×16 samples, l = 0.2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PatchGridSpec {
+    /// N: patches per side.
+    pub patches: usize,
+    /// M: samples per patch side.
+    pub patch_size: usize,
+    /// l: half-extent of a patch on the tangent plane of the unit sphere (0.2 ⇒ ±11.31°).
+    pub half_extent: f64,
+}
+
+impl Default for PatchGridSpec {
+    fn default() -> Self {
+        PatchGridSpec {
+            patches: 16,
+            patch_size: 16,
+            half_extent: 0.2,
+        }
+    }
+}
+
+/// The sampling positions of every patch, in full-resolution pixels of the camera's image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatchGrid {
+    /// The shape this grid was built with.
+    pub spec: PatchGridSpec,
+    /// Image size `(width, height)` the pixels refer to.
+    pub image_size: (u32, u32),
+    /// `N²·M²` pixels, index `((n·M) + r)·M + k` for patch `n = j·N + i` (j = patch row),
+    /// sample row `r`, sample column `k`.
+    pub pixels: Vec<Pixel>,
+    /// The tangent frame of each patch, index `n`.
+    pub frames: Vec<TangentFrame>,
+}
+
+impl PatchGridSpec {
+    /// Patch centre and "up" pixel for patch column `i`, row `j`: the centres split the central
+    /// square of the image (side = the smaller dimension) into N×N cells; "up" is half a cell
+    /// above the centre.
+    pub fn centre_and_up(&self, image_size: (u32, u32), i: usize, j: usize) -> (Pixel, Pixel) {
+        let (w, h) = (f64::from(image_size.0), f64::from(image_size.1));
+        let side = w.min(h);
+        let (ox, oy) = ((w - side) / 2.0, (h - side) / 2.0);
+        let cell = side / self.patches as f64;
+        let centre = Pixel::new(ox + cell * (i as f64 + 0.5), oy + cell * (j as f64 + 0.5));
+        (centre, centre - Pixel::new(0.0, cell / 2.0))
+    }
+
+    /// Builds the grid for `camera`'s image.
+    pub fn build<C: FisheyeCamera + ?Sized>(&self, camera: &C) -> Result<PatchGrid, CameraError> {
+        if self.patches == 0 || self.patch_size == 0 {
+            return Err(CameraError::DegenerateTangent("the grid needs N ≥ 1 and M ≥ 1"));
+        }
+        if !(self.half_extent.is_finite() && self.half_extent > 0.0) {
+            return Err(CameraError::DegenerateTangent("the half-extent l must be positive"));
+        }
+        let size = camera.image_size();
+        let n = self.patches;
+        let m = self.patch_size;
+        let mut pixels = Vec::with_capacity(n * n * m * m);
+        let mut frames = Vec::with_capacity(n * n);
+        for j in 0..n {
+            for i in 0..n {
+                let (centre, up) = self.centre_and_up(size, i, j);
+                let (frame, _) = TangentFrame::from_centre_and_up(camera, centre, up)?;
+                pixels.extend(frame.grid(camera, self.half_extent, m, m)?);
+                frames.push(frame);
+            }
+        }
+        Ok(PatchGrid {
+            spec: *self,
+            image_size: size,
+            pixels,
+            frames,
+        })
+    }
+}
+
+impl PatchGrid {
+    /// The pixels of patch `n` (row-major, M×M).
+    pub fn patch(&self, n: usize) -> &[Pixel] {
+        let mm = self.spec.patch_size * self.spec.patch_size;
+        &self.pixels[n * mm..(n + 1) * mm]
+    }
+
+    /// The reference's normalised grid values (`patches_2d`, §2.3): `g = (p − image centre) /
+    /// (side / 2)` per axis, where side is the smaller image dimension, so that the central square
+    /// spans [−1, 1]. For 1280×1024: `g_x = (u − 640)/512`, `g_y = (v − 512)/512`.
+    pub fn normalised(&self) -> Vec<Pixel> {
+        let (w, h) = (f64::from(self.image_size.0), f64::from(self.image_size.1));
+        let half = w.min(h) / 2.0;
+        self.pixels
+            .iter()
+            .map(|p| Pixel::new((p.x - w / 2.0) / half, (p.y - h / 2.0) / half))
+            .collect()
+    }
+
+    /// The positions at which the reference samples its square network input of `input_side`
+    /// pixels: `grid_sample(align_corners=True)` reads index `(g + 1)/2·(input_side − 1)`.
+    /// (This is ≈ 1 input pixel off the exact resize mapping; the networks were trained with it.)
+    pub fn input_indices(&self, input_side: u32) -> Vec<Pixel> {
+        let scale = (f64::from(input_side) - 1.0) / 2.0;
+        self.normalised()
+            .into_iter()
+            .map(|g| (g + Pixel::new(1.0, 1.0)) * scale)
+            .collect()
+    }
+}

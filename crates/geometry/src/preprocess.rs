@@ -1,0 +1,143 @@
+//! Image preprocessing of the reference body network, hand detector and demo
+//! (reference-method §1.5): resize to the calibrated size if needed, disc mask, crop to a square,
+//! resize to the network input, ImageNet normalisation.
+
+use image::RgbImage;
+
+use crate::camera::ImageTransform;
+use crate::image_ops::resize_bilinear;
+
+/// ImageNet channel means (R, G, B) on the 0..1 scale.
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+/// ImageNet channel standard deviations (R, G, B) on the 0..1 scale.
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// Why an image cannot be preprocessed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PreprocessError {
+    #[error("image is {got_w}×{got_h} but the camera needs {want_w}×{want_h} or the same aspect ratio")]
+    AspectRatio {
+        got_w: u32,
+        got_h: u32,
+        want_w: u32,
+        want_h: u32,
+    },
+}
+
+/// The parameters of the preprocessing; [`Default`] is the reference's (1280×1024 camera).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Preprocess {
+    /// Size `(width, height)` images are brought to first: the calibrated image size.
+    pub full_size: (u32, u32),
+    /// Centre of the disc mask, pixels. The reference uses the image centre, not the principal point.
+    pub mask_centre: (i64, i64),
+    /// Radius of the disc mask, pixels: `int(360/1024·1024·√2) = 509` in the reference.
+    pub mask_radius: i64,
+    /// First column of the square crop.
+    pub crop_left: u32,
+    /// Side of the square crop, pixels.
+    pub crop_side: u32,
+    /// Side of the network input, pixels.
+    pub input_side: u32,
+}
+
+impl Default for Preprocess {
+    fn default() -> Self {
+        Preprocess {
+            full_size: (1280, 1024),
+            mask_centre: (640, 512),
+            mask_radius: 509,
+            crop_left: 128,
+            crop_side: 1024,
+            input_side: 256,
+        }
+    }
+}
+
+/// The outputs of [`Preprocess::run`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Preprocessed {
+    /// The disc-masked image at the calibrated size (the reference's `img_original`, used for hand crops).
+    pub masked: RgbImage,
+    /// The square network input before normalisation, `input_side²` RGB.
+    pub input_rgb: RgbImage,
+    /// The normalised network input, planar `3 × input_side × input_side`, RGB order.
+    pub input: Vec<f32>,
+}
+
+impl Preprocess {
+    /// Step 2 of §1.5: brings the image to `full_size` (bilinear, only if the aspect ratio
+    /// matches within a relative 1e-5) and zeroes every pixel outside the disc
+    /// `(u − cu)² + (v − cv)² ≤ r²`.
+    pub fn crop_circle(&self, image: &RgbImage) -> Result<RgbImage, PreprocessError> {
+        let (w, h) = self.full_size;
+        let mut img = if image.dimensions() == (w, h) {
+            image.clone()
+        } else {
+            let want = f64::from(w) / f64::from(h);
+            let got = f64::from(image.width()) / f64::from(image.height().max(1));
+            if image.width() == 0 || image.height() == 0 || ((got - want) / want).abs() > 1e-5 {
+                return Err(PreprocessError::AspectRatio {
+                    got_w: image.width(),
+                    got_h: image.height(),
+                    want_w: w,
+                    want_h: h,
+                });
+            }
+            resize_bilinear(image, w, h)
+        };
+        let (cu, cv) = self.mask_centre;
+        let r2 = self.mask_radius * self.mask_radius;
+        for (u, v, px) in img.enumerate_pixels_mut() {
+            let (du, dv) = (i64::from(u) - cu, i64::from(v) - cv);
+            if du * du + dv * dv > r2 {
+                px.0 = [0, 0, 0];
+            }
+        }
+        Ok(img)
+    }
+
+    /// Steps 4–5: the square crop, resized to the network input.
+    pub fn crop_and_resize(&self, masked: &RgbImage) -> RgbImage {
+        let crop = image::imageops::crop_imm(
+            masked,
+            self.crop_left,
+            0,
+            self.crop_side,
+            self.crop_side.min(masked.height()),
+        )
+        .to_image();
+        resize_bilinear(&crop, self.input_side, self.input_side)
+    }
+
+    /// Step 6: `(x/255 − mean)/std` per channel, planar CHW, RGB.
+    pub fn normalise(&self, input: &RgbImage) -> Vec<f32> {
+        let plane = (input.width() * input.height()) as usize;
+        let mut out = vec![0.0f32; 3 * plane];
+        for (i, px) in input.pixels().enumerate() {
+            for c in 0..3 {
+                out[c * plane + i] = (f32::from(px.0[c]) / 255.0 - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
+            }
+        }
+        out
+    }
+
+    /// All steps.
+    pub fn run(&self, image: &RgbImage) -> Result<Preprocessed, PreprocessError> {
+        let masked = self.crop_circle(image)?;
+        let input_rgb = self.crop_and_resize(&masked);
+        let input = self.normalise(&input_rgb);
+        Ok(Preprocessed {
+            masked,
+            input_rgb,
+            input,
+        })
+    }
+
+    /// The geometric relation between the calibrated image and the network input, for
+    /// [`crate::Resampled`]: input pixel `x` ↔ `u = 4x + 1.5 + 128` for the reference.
+    pub fn input_transform(&self) -> ImageTransform {
+        ImageTransform::crop((self.crop_left, 0), (self.crop_side, self.crop_side))
+            .then_resize((self.input_side, self.input_side))
+    }
+}
