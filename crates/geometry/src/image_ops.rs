@@ -11,6 +11,11 @@ pub fn resize_bilinear(src: &RgbImage, width: u32, height: u32) -> RgbImage {
     if (src.width() == 4 * width) && (src.height() == 4 * height) {
         return reduce_4x(src);
     }
+    resize_bilinear_float(src, width, height)
+}
+
+/// The general path of [`resize_bilinear`], in f64 arithmetic.
+pub(crate) fn resize_bilinear_float(src: &RgbImage, width: u32, height: u32) -> RgbImage {
     let xs = axis_taps(src.width(), width);
     let ys = axis_taps(src.height(), height);
     let raw = src.as_raw();
@@ -72,4 +77,18 @@ fn reduce_4x(src: &RgbImage) -> RgbImage {
         }
     }
     RgbImage::from_raw(w, h, out).expect("size computed from the source")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn upsampling_uses_pixel_centres_and_clamps_at_borders() {
+        // [0, 100] → 4 px: source positions −0.25, 0.25, 0.75, 1.25 ⇒ 0, 25, 75, 100 (as cv2.resize).
+        let src = RgbImage::from_raw(2, 1, vec![0, 0, 0, 100, 100, 100]).unwrap();
+        let out = resize_bilinear(&src, 4, 1);
+        let row: Vec<u8> = out.pixels().map(|p| p.0[0]).collect();
+        assert_eq!(row, vec![0, 25, 75, 100]);
+    }
 }

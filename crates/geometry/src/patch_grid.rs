@@ -112,3 +112,6 @@ impl PatchGrid {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests;

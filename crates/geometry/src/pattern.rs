@@ -13,8 +13,9 @@ use crate::Point3;
 pub enum Texture {
     /// Squares of `size` metres alternating between two colours.
     Checker { size: f64, colours: [[u8; 3]; 2] },
-    /// `colours[0]` where `a < 0`, `colours[1]` where `a ≥ 0`: one straight edge.
-    Edge { colours: [[u8; 3]; 2] },
+    /// `colours[0]` where `a < 0`, `colours[1]` where `a ≥ 0`: one straight edge, blended
+    /// linearly over `softness` metres across it (0 = hard edge).
+    Edge { colours: [[u8; 3]; 2], softness: f64 },
 }
 
 /// A textured plane through `origin`, spanned by the orthonormal in-plane axes `axis_a`, `axis_b`
@@ -45,7 +46,17 @@ impl Plane {
                 let parity = ((a / size).floor() + (b / size).floor()).rem_euclid(2.0);
                 colours[usize::from(parity >= 1.0)]
             }
-            Texture::Edge { colours } => colours[usize::from(a >= 0.0)],
+            Texture::Edge { colours, softness } => {
+                let t = if softness > 0.0 {
+                    (a / softness + 0.5).clamp(0.0, 1.0)
+                } else {
+                    f64::from(u8::from(a >= 0.0))
+                };
+                let mix = |c: usize| {
+                    (f64::from(colours[0][c]) * (1.0 - t) + f64::from(colours[1][c]) * t).round() as u8
+                };
+                [mix(0), mix(1), mix(2)]
+            }
         };
         Some((t, colour))
     }

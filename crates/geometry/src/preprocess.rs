@@ -141,3 +141,101 @@ impl Preprocess {
             .then_resize((self.input_side, self.input_side))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic pseudo-random image (xorshift), so that every pixel differs from its neighbours.
+    fn noise_image(w: u32, h: u32, seed: u64) -> RgbImage {
+        let mut s = seed;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 24) as u8
+        };
+        let mut img = RgbImage::new(w, h);
+        for p in img.pixels_mut() {
+            p.0 = [next(), next(), next()];
+        }
+        img
+    }
+
+    #[test]
+    fn reduction_to_256_is_bit_exact_to_the_reference_formula() {
+        let src = noise_image(1024, 1024, 0x9E37_79B9_7F4A_7C15);
+        let out = crate::image_ops::resize_bilinear(&src, 256, 256);
+        for y in 0..256u32 {
+            for x in 0..256u32 {
+                for c in 0..3 {
+                    let p = |yy: u32, xx: u32| u32::from(src.get_pixel(xx, yy).0[c]);
+                    let want = (p(4 * y + 1, 4 * x + 1) + p(4 * y + 1, 4 * x + 2) + p(4 * y + 2, 4 * x + 1) + p(4 * y + 2, 4 * x + 2) + 2) >> 2;
+                    assert_eq!(u32::from(out.get_pixel(x, y).0[c]), want, "({x}, {y}) channel {c}");
+                }
+            }
+        }
+        // The general f64 path gives the same bytes at 4× (every weight is ½ and it rounds half up).
+        assert_eq!(crate::image_ops::resize_bilinear_float(&src, 256, 256), out);
+    }
+
+    #[test]
+    fn disc_mask_keeps_exactly_the_radius_509_disc_around_640_512() {
+        let pre = Preprocess::default();
+        let white = RgbImage::from_pixel(1280, 1024, image::Rgb([255, 255, 255]));
+        let masked = pre.crop_circle(&white).unwrap();
+        assert_eq!(masked.get_pixel(640 + 509, 512).0, [255; 3]);
+        assert_eq!(masked.get_pixel(640 + 510, 512).0, [0; 3]);
+        assert_eq!(masked.get_pixel(640, 3).0, [255; 3]);
+        assert_eq!(masked.get_pixel(640, 2).0, [0; 3]);
+        // 360² + 360² = 259200 > 509² = 259081: outside; 359² + 360² = 258481: inside.
+        assert_eq!(masked.get_pixel(640 + 360, 512 + 360).0, [0; 3]);
+        assert_eq!(masked.get_pixel(640 + 359, 512 + 360).0, [255; 3]);
+        let kept = masked.pixels().filter(|p| p.0[0] == 255).count();
+        let want = (0..1024i64)
+            .flat_map(|v| (0..1280i64).map(move |u| (u, v)))
+            .filter(|(u, v)| (u - 640).pow(2) + (v - 512).pow(2) <= 509 * 509)
+            .count();
+        assert_eq!(kept, want);
+    }
+
+    #[test]
+    fn images_of_the_same_aspect_are_resized_and_others_refused() {
+        let pre = Preprocess::default();
+        let half = RgbImage::from_pixel(640, 512, image::Rgb([10, 20, 30]));
+        let out = pre.run(&half).unwrap();
+        assert_eq!(out.masked.dimensions(), (1280, 1024));
+        assert_eq!(out.masked.get_pixel(640, 512).0, [10, 20, 30]);
+        assert_eq!(out.input_rgb.dimensions(), (256, 256));
+        let err = pre.run(&RgbImage::new(1000, 1000)).unwrap_err();
+        assert!(err.to_string().contains("1000×1000"), "{err}");
+        assert!(pre.run(&RgbImage::new(0, 0)).is_err());
+    }
+
+    #[test]
+    fn normalisation_is_imagenet_rgb_planar() {
+        let pre = Preprocess::default();
+        let mut img = RgbImage::new(2, 1);
+        img.put_pixel(0, 0, image::Rgb([255, 0, 0]));
+        img.put_pixel(1, 0, image::Rgb([0, 128, 255]));
+        let t = pre.normalise(&img);
+        let want = [
+            (1.0 - 0.485) / 0.229,
+            (0.0 - 0.485) / 0.229,
+            (0.0 - 0.456) / 0.224,
+            (128.0 / 255.0 - 0.456) / 0.224,
+            (0.0 - 0.406) / 0.225,
+            (1.0 - 0.406) / 0.225,
+        ];
+        for (a, b) in t.iter().zip(want) {
+            assert!((f64::from(*a) - b).abs() < 1e-5, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn input_transform_is_the_reference_mapping() {
+        let t = Preprocess::default().input_transform();
+        let p = t.inverse(crate::Pixel::new(0.0, 0.0));
+        assert_eq!(p, crate::Pixel::new(129.5, 1.5));
+    }
+}

@@ -133,3 +133,90 @@ pub fn rgb_samples_to_image(samples: &[[f32; 3]], width: u32, height: u32) -> Rg
     }
     RgbImage::from_raw(width, height, raw).expect("buffer length checked above")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4×3 planar 2-channel image with distinct values: channel c, row y, column x → 100c + 10y + x.
+    fn planar() -> Vec<f32> {
+        (0..2)
+            .flat_map(|c| (0..3).flat_map(move |y| (0..4).map(move |x| (100 * c + 10 * y + x) as f32)))
+            .collect()
+    }
+
+    /// `grid_sample(align_corners=True, padding_mode='zeros')` written out for one point.
+    fn reference_sample(img: &[f32], w: usize, h: usize, x: f64, y: f64) -> f32 {
+        let (x0, y0) = (x.floor() as i64, y.floor() as i64);
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let at = |xx: i64, yy: i64| {
+            if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
+                0.0
+            } else {
+                f64::from(img[yy as usize * w + xx as usize])
+            }
+        };
+        (at(x0, y0) * (1.0 - fx) * (1.0 - fy)
+            + at(x0 + 1, y0) * fx * (1.0 - fy)
+            + at(x0, y0 + 1) * (1.0 - fx) * fy
+            + at(x0 + 1, y0 + 1) * fx * fy) as f32
+    }
+
+    #[test]
+    fn integer_points_read_pixels_and_fractions_blend() {
+        let img = planar();
+        let pts = [Pixel::new(2.0, 1.0), Pixel::new(0.5, 0.0), Pixel::new(1.25, 1.5)];
+        let out = BilinearPlan::new(&pts, 4, 3).sample_planar_grouped(&img, 3);
+        assert_eq!(out.len(), 6);
+        assert_eq!(&out[..3], &[12.0, 0.5, 16.25]);
+        assert_eq!(&out[3..], &[112.0, 100.5, 116.25]);
+    }
+
+    #[test]
+    fn outside_neighbours_are_zero_padded() {
+        let img = planar();
+        let pts = [
+            Pixel::new(-0.5, 1.0),
+            Pixel::new(3.5, 2.5),
+            Pixel::new(-1.0, 0.0),
+            Pixel::new(10.0, 10.0),
+            Pixel::new(f64::NAN, 1.0),
+            Pixel::new(-0.25, -0.75),
+        ];
+        let out = BilinearPlan::new(&pts, 4, 3).sample_planar_grouped(&img, 6);
+        for (i, p) in pts.iter().enumerate() {
+            let want = if p.x.is_nan() { 0.0 } else { reference_sample(&img[..12], 4, 3, p.x, p.y) };
+            assert!((out[i] - want).abs() < 1e-5, "point {p:?}: {} vs {want}", out[i]);
+        }
+        assert_eq!(out[0], 5.0, "half of pixel (0, 1) = 10");
+        assert_eq!(out[2], 0.0);
+    }
+
+    #[test]
+    fn grouped_layout_is_patch_then_channel_then_sample() {
+        let img = planar();
+        let pts = [Pixel::new(0.0, 0.0), Pixel::new(1.0, 0.0), Pixel::new(0.0, 2.0), Pixel::new(3.0, 2.0)];
+        let out = BilinearPlan::new(&pts, 4, 3).sample_planar_grouped(&img, 2);
+        assert_eq!(out, vec![0.0, 1.0, 100.0, 101.0, 20.0, 23.0, 120.0, 123.0]);
+    }
+
+    #[test]
+    fn rgb_sampling_matches_planar_sampling() {
+        let mut rgb = RgbImage::new(5, 4);
+        for (x, y, p) in rgb.enumerate_pixels_mut() {
+            p.0 = [(x * 40) as u8, (y * 60) as u8, ((x + y) * 20) as u8];
+        }
+        let planar: Vec<f32> = (0..3)
+            .flat_map(|c| rgb.pixels().map(move |p| f32::from(p.0[c])).collect::<Vec<_>>())
+            .collect();
+        let pts: Vec<Pixel> = (0..20).map(|i| Pixel::new(i as f64 * 0.27 - 0.6, i as f64 * 0.19 - 0.3)).collect();
+        let plan = BilinearPlan::new(&pts, 5, 4);
+        let a = plan.sample_rgb(&rgb);
+        let b = plan.sample_planar_grouped(&planar, 20);
+        for (i, s) in a.iter().enumerate() {
+            for c in 0..3 {
+                assert!((s[c] - b[c * 20 + i]).abs() < 1e-4);
+            }
+        }
+    }
+}

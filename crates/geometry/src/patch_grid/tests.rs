@@ -1,0 +1,213 @@
+use super::*;
+use crate::camera::test_support::cam_01_12;
+use crate::pattern::{Plane, Scene, Texture};
+use crate::sampling::BilinearPlan;
+use crate::Point3;
+
+/// The reference prints g to 6 decimals, so agreement can only be asked to half a unit of the
+/// last digit: 5e-7 in g, i.e. 2.6e-4 px at 512 px per unit.
+const G_TOL: f64 = 5.0e-7 + 1e-12;
+
+fn check_corners(grid: &PatchGrid, n: usize, want: [(f64, f64); 4]) {
+    let g = grid.normalised();
+    let m = grid.spec.patch_size;
+    let at = |r: usize, k: usize| g[(n * m + r) * m + k];
+    for ((r, k), (wx, wy)) in [(0, 0), (0, m - 1), (m - 1, 0), (m - 1, m - 1)].into_iter().zip(want) {
+        let got = at(r, k);
+        assert!(
+            (got.x - wx).abs() <= G_TOL && (got.y - wy).abs() <= G_TOL,
+            "patch {n} [{r},{k}]: got ({:.7}, {:.7}), want ({wx}, {wy})",
+            got.x,
+            got.y
+        );
+        // The same check in full-resolution pixels: u = 512 g_x + 640, v = 512 g_y + 512.
+        let px = grid.pixels[(n * m + r) * m + k];
+        assert!((px.x - (512.0 * wx + 640.0)).abs() <= 512.0 * G_TOL);
+        assert!((px.y - (512.0 * wy + 512.0)).abs() <= 512.0 * G_TOL);
+    }
+}
+
+#[test]
+fn paper_grid_matches_reference_values_for_l_0_2() {
+    let grid = PatchGridSpec::default().build(&cam_01_12()).unwrap();
+    assert_eq!(grid.pixels.len(), 256 * 16 * 16);
+    check_corners(
+        &grid,
+        0,
+        [(-1.448080, -0.468209), (-0.275517, -1.331534), (-1.124310, -0.513865), (-0.640420, -0.985518)],
+    );
+    check_corners(
+        &grid,
+        136,
+        [(-0.048975, -0.048730), (0.173271, -0.051091), (-0.051358, 0.172246), (0.172583, 0.176292)],
+    );
+    check_corners(
+        &grid,
+        255,
+        [(0.657402, 0.986725), (1.113162, 0.437776), (0.229194, 1.388754), (1.456492, 0.403405)],
+    );
+}
+
+#[test]
+fn base_config_grid_matches_reference_values_for_l_0_1() {
+    let spec = PatchGridSpec {
+        half_extent: 0.1,
+        ..PatchGridSpec::default()
+    };
+    let grid = spec.build(&cam_01_12()).unwrap();
+    check_corners(
+        &grid,
+        136,
+        [(0.005882, 0.005551), (0.119330, 0.005149), (0.004906, 0.118842), (0.118796, 0.120151)],
+    );
+}
+
+#[test]
+fn centre_rays_and_patch_order_match_reference() {
+    let spec = PatchGridSpec::default();
+    let grid = spec.build(&cam_01_12()).unwrap();
+    let close = |a: Point3, b: [f64; 3]| (a - Point3::from(b)).abs().max() < 1e-6;
+    assert!(close(grid.frames[0].ray, [-0.336243, -0.366424, -0.867568]), "{:?}", grid.frames[0].ray);
+    assert!(close(grid.frames[136].ray, [0.194910, 0.056167, 0.979212]), "{:?}", grid.frames[136].ray);
+    // n = j·16 + i: patch 17 is column 1, row 1, centred on (224, 96).
+    assert_eq!(spec.centre_and_up((1280, 1024), 1, 1).0, crate::Pixel::new(224.0, 96.0));
+    assert_eq!(spec.centre_and_up((1280, 1024), 0, 0), (crate::Pixel::new(160.0, 32.0), crate::Pixel::new(160.0, 0.0)));
+}
+
+#[test]
+fn outside_share_matches_reference_percentages() {
+    for (l, want) in [(0.1, 1.4), (0.2, 3.3)] {
+        let spec = PatchGridSpec { half_extent: l, ..PatchGridSpec::default() };
+        let g = spec.build(&cam_01_12()).unwrap().normalised();
+        // "values": each of g_x and g_y counts on its own.
+        let outside: usize = g.iter().map(|p| usize::from(p.x.abs() > 1.0) + usize::from(p.y.abs() > 1.0)).sum();
+        let pct = 100.0 * outside as f64 / (2 * g.len()) as f64;
+        assert!((pct - want).abs() < 0.05, "l = {l}: {pct:.3} % outside, reference {want} %");
+    }
+}
+
+#[test]
+fn frames_are_rotations() {
+    let grid = PatchGridSpec::default().build(&cam_01_12()).unwrap();
+    for f in &grid.frames {
+        let r = f.rotation();
+        assert!((r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() < 1e-12);
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn any_grid_shape_and_image_size_builds() {
+    let cam = crate::Resampled::new(
+        cam_01_12(),
+        crate::ImageTransform::resize((1280, 1024), (640, 512)),
+    )
+    .unwrap();
+    let spec = PatchGridSpec { patches: 7, patch_size: 5, half_extent: 0.3 };
+    let grid = spec.build(&cam).unwrap();
+    assert_eq!(grid.pixels.len(), 49 * 25);
+    // Centre sample of each patch (odd M) is the patch centre pixel up to the camera round trip.
+    for j in 0..7 {
+        for i in 0..7 {
+            let (c, _) = spec.centre_and_up((640, 512), i, j);
+            let p = grid.patch(j * 7 + i)[2 * 5 + 2];
+            assert!((p - c).norm() < 0.01, "patch ({i}, {j}): {p:?} vs {c:?}");
+        }
+    }
+    assert!(PatchGridSpec { patches: 0, ..spec }.build(&cam).is_err());
+    assert!(PatchGridSpec { half_extent: f64::NAN, ..spec }.build(&cam).is_err());
+}
+
+/// Column (sub-pixel) where a row of intensities crosses 0.5, if it crosses exactly once.
+fn single_crossing(row: &[f32]) -> Option<f64> {
+    let mut found = None;
+    for k in 0..row.len() - 1 {
+        let (a, b) = (row[k] - 0.5, row[k + 1] - 0.5);
+        if (a < 0.0) != (b < 0.0) {
+            if found.is_some() {
+                return None;
+            }
+            found = Some(k as f64 + f64::from(a / (a - b)));
+        }
+    }
+    found
+}
+
+/// Largest distance (sample units) of the edge points of a patch from their least-squares line,
+/// over the rows where the edge crosses; `None` if fewer than 8 rows see it.
+fn edge_straightness(samples: &[f32], m: usize) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = (0..m)
+        .filter_map(|r| single_crossing(&samples[r * m..(r + 1) * m]).map(|c| (r as f64, c)))
+        .collect();
+    if pts.len() < 8 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let (mr, mc) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+    let srr: f64 = pts.iter().map(|p| (p.0 - mr).powi(2)).sum();
+    let src: f64 = pts.iter().map(|p| (p.0 - mr) * (p.1 - mc)).sum();
+    let slope = src / srr;
+    Some(
+        pts.iter()
+            .map(|p| ((p.1 - mc) - slope * (p.0 - mr)).abs() / (1.0 + slope * slope).sqrt())
+            .fold(0.0, f64::max),
+    )
+}
+
+#[test]
+fn straight_edges_come_out_straight_in_every_patch() {
+    let cam = cam_01_12();
+    // A floor 1.2 m ahead with one straight edge, tilted 30° so that it crosses many patches. The
+    // edge is an 8 cm ramp so that its 0.5 level can be located to a fraction of a sample.
+    let (a, b) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let scene = Scene {
+        planes: vec![Plane {
+            origin: Point3::new(0.05, 0.0, 1.2),
+            axis_a: Point3::new(a, b, 0.0),
+            axis_b: Point3::new(-b, a, 0.0),
+            texture: Texture::Edge { colours: [[0, 0, 0], [255, 255, 255]], softness: 0.08 },
+        }],
+    };
+    let image = scene.render(&cam, 3);
+    let gray: Vec<f32> = image.pixels().map(|p| f32::from(p.0[0]) / 255.0).collect();
+
+    let spec = PatchGridSpec { patch_size: 32, ..PatchGridSpec::default() };
+    let grid = spec.build(&cam).unwrap();
+    let plan = BilinearPlan::new(&grid.pixels, 1280, 1024);
+    let samples = plan.sample_planar_grouped(&gray, 32 * 32);
+
+    let mut checked = 0;
+    let mut worst: f64 = 0.0;
+    for n in 0..256 {
+        // Only patches that see nothing but the plane, away from its horizon (a hard edge
+        // against the unlit background that bilinear sampling cannot locate to sub-sample accuracy).
+        if !grid.patch(n).iter().all(|p| cam.pixel_to_ray(*p).is_ok_and(|r| r.z > 0.25)) {
+            continue;
+        }
+        if let Some(dev) = edge_straightness(&samples[n * 1024..(n + 1) * 1024], 32) {
+            checked += 1;
+            worst = worst.max(dev);
+        }
+    }
+    assert!(checked >= 8, "the edge crossed only {checked} patches");
+    assert!(worst < 0.03, "an undistorted edge bends by {worst:.4} samples");
+
+    // The test can fail: the same edge in axis-aligned pixel boxes of the fisheye image, sampled
+    // at the same density near the rim of the circle, bends visibly.
+    let mut raw_worst: f64 = 0.0;
+    for n in 0..256 {
+        let c = spec.centre_and_up((1280, 1024), n % 16, n / 16).0;
+        let box_px: Vec<crate::Pixel> = (0..32)
+            .flat_map(|r| (0..32).map(move |k| c + crate::Pixel::new(k as f64 - 15.5, r as f64 - 15.5) * 8.0))
+            .collect();
+        let s = BilinearPlan::new(&box_px, 1280, 1024).sample_planar_grouped(&gray, 1024);
+        if !box_px.iter().all(|p| cam.pixel_to_ray(*p).is_ok_and(|r| r.z > 0.25)) {
+            continue;
+        }
+        if let Some(dev) = edge_straightness(&s, 32) {
+            raw_worst = raw_worst.max(dev);
+        }
+    }
+    eprintln!("tangent patches: {worst:.4} samples; fisheye boxes: {raw_worst:.4} samples");
+    assert!(raw_worst > 0.09, "fisheye boxes bend by only {raw_worst:.4} samples");
+}
