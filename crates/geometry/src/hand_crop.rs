@@ -86,24 +86,44 @@ mod tests {
     #[test]
     fn crop_matches_reference_section_4_3() {
         let cam = cam_01_12();
-        let hand_box = HandBox { centre: Pixel::new(400.0, 700.0), size: 100.0 };
+        let hand_box = HandBox {
+            centre: Pixel::new(400.0, 700.0),
+            size: 100.0,
+        };
         let crop = HandCrop::new(&cam, &hand_box, 256).unwrap();
-        assert!((crop.half_extent - 0.159312).abs() < 5e-7, "h = {}", crop.half_extent);
+        assert!(
+            (crop.half_extent - 0.159312).abs() < 5e-7,
+            "h = {}",
+            crop.half_extent
+        );
         let want = nalgebra::Matrix3::new(
-            0.757939, 0.165943, -0.630865, 0.240799, 0.827626, 0.507002, 0.606254, -0.536188, 0.587332,
+            0.757939, 0.165943, -0.630865, 0.240799, 0.827626, 0.507002, 0.606254, -0.536188,
+            0.587332,
         );
         let r = crop.frame.rotation();
         assert!((r - want).abs().max() < 5e-7, "R = {r}");
         // Pixels are printed to 3 decimals in the reference: agreement to half a unit of that.
-        for ((row, col), (u, v)) in [((0, 0), (353.958, 640.331)), ((0, 255), (446.992, 656.705)), ((128, 128), (400.198, 700.226))] {
+        for ((row, col), (u, v)) in [
+            ((0, 0), (353.958, 640.331)),
+            ((0, 255), (446.992, 656.705)),
+            ((128, 128), (400.198, 700.226)),
+        ] {
             let p = crop.pixels[row * 256 + col];
-            assert!((p.x - u).abs() <= 5e-4 && (p.y - v).abs() <= 5e-4, "[{row},{col}] = {p:?}");
+            assert!(
+                (p.x - u).abs() <= 5e-4 && (p.y - v).abs() <= 5e-4,
+                "[{row},{col}] = {p:?}"
+            );
         }
     }
 
     #[test]
     fn box_from_keypoints_is_enlarged_square() {
-        let kps = [Pixel::new(10.0, 20.0), Pixel::new(30.0, 25.0), Pixel::new(f64::NAN, 0.0), Pixel::new(20.0, 60.0)];
+        let kps = [
+            Pixel::new(10.0, 20.0),
+            Pixel::new(30.0, 25.0),
+            Pixel::new(f64::NAN, 0.0),
+            Pixel::new(20.0, 60.0),
+        ];
         let b = HandBox::from_keypoints(&kps, HAND_BOX_ENLARGE).unwrap();
         assert_eq!(b.centre, Pixel::new(20.0, 40.0));
         assert!((b.size - 1.3 * 40.0).abs() < 1e-12);
@@ -113,12 +133,21 @@ mod tests {
     #[test]
     fn degenerate_boxes_are_errors() {
         let cam = cam_01_12();
-        let b = HandBox { centre: Pixel::new(400.0, 700.0), size: 0.0 };
+        let b = HandBox {
+            centre: Pixel::new(400.0, 700.0),
+            size: 0.0,
+        };
         assert!(HandCrop::new(&cam, &b, 256).is_err());
-        let b = HandBox { centre: Pixel::new(400.0, 700.0), size: 100.0 };
+        let b = HandBox {
+            centre: Pixel::new(400.0, 700.0),
+            size: 100.0,
+        };
         assert!(HandCrop::new(&cam, &b, 0).is_err());
         // A box so tall that its top edge looks more than 90° away from its centre.
-        let b = HandBox { centre: Pixel::new(640.0, 1000.0), size: 1900.0 };
+        let b = HandBox {
+            centre: Pixel::new(640.0, 1000.0),
+            size: 1900.0,
+        };
         assert!(HandCrop::new(&cam, &b, 16).is_err());
     }
 }

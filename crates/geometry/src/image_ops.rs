@@ -28,7 +28,9 @@ pub(crate) fn resize_bilinear_float(src: &RgbImage, width: u32, height: u32) -> 
             for (c, v) in rgb.iter_mut().enumerate() {
                 let top = px(x0, y0, c) * (1.0 - wx) + px(x1, y0, c) * wx;
                 let bottom = px(x0, y1, c) * (1.0 - wx) + px(x1, y1, c) * wx;
-                *v = (top * (1.0 - wy) + bottom * wy + 0.5).floor().clamp(0.0, 255.0) as u8;
+                *v = (top * (1.0 - wy) + bottom * wy + 0.5)
+                    .floor()
+                    .clamp(0.0, 255.0) as u8;
             }
             out.put_pixel(x as u32, y as u32, image::Rgb(rgb));
         }

@@ -55,10 +55,14 @@ impl PatchGridSpec {
     /// Builds the grid for `camera`'s image.
     pub fn build<C: FisheyeCamera + ?Sized>(&self, camera: &C) -> Result<PatchGrid, CameraError> {
         if self.patches == 0 || self.patch_size == 0 {
-            return Err(CameraError::DegenerateTangent("the grid needs N ≥ 1 and M ≥ 1"));
+            return Err(CameraError::DegenerateTangent(
+                "the grid needs N ≥ 1 and M ≥ 1",
+            ));
         }
         if !(self.half_extent.is_finite() && self.half_extent > 0.0) {
-            return Err(CameraError::DegenerateTangent("the half-extent l must be positive"));
+            return Err(CameraError::DegenerateTangent(
+                "the half-extent l must be positive",
+            ));
         }
         let size = camera.image_size();
         let n = self.patches;

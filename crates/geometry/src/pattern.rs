@@ -15,7 +15,10 @@ pub enum Texture {
     Checker { size: f64, colours: [[u8; 3]; 2] },
     /// `colours[0]` where `a < 0`, `colours[1]` where `a ≥ 0`: one straight edge, blended
     /// linearly over `softness` metres across it (0 = hard edge).
-    Edge { colours: [[u8; 3]; 2], softness: f64 },
+    Edge {
+        colours: [[u8; 3]; 2],
+        softness: f64,
+    },
 }
 
 /// A textured plane through `origin`, spanned by the orthonormal in-plane axes `axis_a`, `axis_b`
@@ -53,7 +56,8 @@ impl Plane {
                     f64::from(u8::from(a >= 0.0))
                 };
                 let mix = |c: usize| {
-                    (f64::from(colours[0][c]) * (1.0 - t) + f64::from(colours[1][c]) * t).round() as u8
+                    (f64::from(colours[0][c]) * (1.0 - t) + f64::from(colours[1][c]) * t).round()
+                        as u8
                 };
                 [mix(0), mix(1), mix(2)]
             }
@@ -94,14 +98,44 @@ impl Scene {
         Scene {
             planes: vec![
                 // floor (z = +1.6 is 1.6 m along the optical axis, which points down)
-                Plane { origin: z * 1.6, axis_a: x, axis_b: y, texture: checker(0) },
+                Plane {
+                    origin: z * 1.6,
+                    axis_a: x,
+                    axis_b: y,
+                    texture: checker(0),
+                },
                 // ceiling
-                Plane { origin: -z * 1.4, axis_a: x, axis_b: y, texture: checker(1) },
+                Plane {
+                    origin: -z * 1.4,
+                    axis_a: x,
+                    axis_b: y,
+                    texture: checker(1),
+                },
                 // walls
-                Plane { origin: x * 2.0, axis_a: y, axis_b: z, texture: checker(2) },
-                Plane { origin: -x * 2.0, axis_a: y, axis_b: z, texture: checker(3) },
-                Plane { origin: y * 2.0, axis_a: x, axis_b: z, texture: checker(4) },
-                Plane { origin: -y * 2.0, axis_a: x, axis_b: z, texture: checker(5) },
+                Plane {
+                    origin: x * 2.0,
+                    axis_a: y,
+                    axis_b: z,
+                    texture: checker(2),
+                },
+                Plane {
+                    origin: -x * 2.0,
+                    axis_a: y,
+                    axis_b: z,
+                    texture: checker(3),
+                },
+                Plane {
+                    origin: y * 2.0,
+                    axis_a: x,
+                    axis_b: z,
+                    texture: checker(4),
+                },
+                Plane {
+                    origin: -y * 2.0,
+                    axis_a: x,
+                    axis_b: z,
+                    texture: checker(5),
+                },
             ],
         }
     }

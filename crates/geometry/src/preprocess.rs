@@ -15,7 +15,9 @@ pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
 /// Why an image cannot be preprocessed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PreprocessError {
-    #[error("image is {got_w}×{got_h} but the camera needs {want_w}×{want_h} or the same aspect ratio")]
+    #[error(
+        "image is {got_w}×{got_h} but the camera needs {want_w}×{want_h} or the same aspect ratio"
+    )]
     AspectRatio {
         got_w: u32,
         got_h: u32,
@@ -66,6 +68,24 @@ pub struct Preprocessed {
 }
 
 impl Preprocess {
+    /// The reference steps generalised to another calibrated size `(w, h)` with `w ≥ h`: the disc
+    /// is centred on the image with radius `⌊360/1024·h·√2⌋`, the crop is the central `h × h`
+    /// square, the input 256². For 1280×1024 this is [`Preprocess::default`]. `None` if `w < h`.
+    pub fn for_image_size(size: (u32, u32)) -> Option<Self> {
+        let (w, h) = size;
+        if w < h || h == 0 {
+            return None;
+        }
+        Some(Preprocess {
+            full_size: size,
+            mask_centre: (i64::from(w / 2), i64::from(h / 2)),
+            mask_radius: (360.0 / 1024.0 * f64::from(h) * std::f64::consts::SQRT_2) as i64,
+            crop_left: (w - h) / 2,
+            crop_side: h,
+            input_side: 256,
+        })
+    }
+
     /// Step 2 of §1.5: brings the image to `full_size` (bilinear, only if the aspect ratio
     /// matches within a relative 1e-5) and zeroes every pixel outside the disc
     /// `(u − cu)² + (v − cv)² ≤ r²`.
@@ -116,7 +136,8 @@ impl Preprocess {
         let mut out = vec![0.0f32; 3 * plane];
         for (i, px) in input.pixels().enumerate() {
             for c in 0..3 {
-                out[c * plane + i] = (f32::from(px.0[c]) / 255.0 - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
+                out[c * plane + i] =
+                    (f32::from(px.0[c]) / 255.0 - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
             }
         }
         out
@@ -170,8 +191,17 @@ mod tests {
             for x in 0..256u32 {
                 for c in 0..3 {
                     let p = |yy: u32, xx: u32| u32::from(src.get_pixel(xx, yy).0[c]);
-                    let want = (p(4 * y + 1, 4 * x + 1) + p(4 * y + 1, 4 * x + 2) + p(4 * y + 2, 4 * x + 1) + p(4 * y + 2, 4 * x + 2) + 2) >> 2;
-                    assert_eq!(u32::from(out.get_pixel(x, y).0[c]), want, "({x}, {y}) channel {c}");
+                    let want = (p(4 * y + 1, 4 * x + 1)
+                        + p(4 * y + 1, 4 * x + 2)
+                        + p(4 * y + 2, 4 * x + 1)
+                        + p(4 * y + 2, 4 * x + 2)
+                        + 2)
+                        >> 2;
+                    assert_eq!(
+                        u32::from(out.get_pixel(x, y).0[c]),
+                        want,
+                        "({x}, {y}) channel {c}"
+                    );
                 }
             }
         }
@@ -230,6 +260,15 @@ mod tests {
         for (a, b) in t.iter().zip(want) {
             assert!((f64::from(*a) - b).abs() < 1e-5, "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn generalised_parameters_reduce_to_the_reference() {
+        assert_eq!(
+            Preprocess::for_image_size((1280, 1024)),
+            Some(Preprocess::default())
+        );
+        assert_eq!(Preprocess::for_image_size((512, 640)), None);
     }
 
     #[test]

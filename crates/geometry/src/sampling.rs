@@ -56,8 +56,14 @@ impl BilinearPlan {
     /// `group_len` does not divide the number of points: both are programming errors.
     pub fn sample_planar_grouped(&self, planar: &[f32], group_len: usize) -> Vec<f32> {
         let plane = self.width * self.height;
-        assert!(plane > 0 && planar.len() % plane == 0, "image size does not match the plan");
-        assert!(group_len > 0 && self.taps.len() % group_len == 0, "group_len must divide the points");
+        assert!(
+            plane > 0 && planar.len() % plane == 0,
+            "image size does not match the plan"
+        );
+        assert!(
+            group_len > 0 && self.taps.len() % group_len == 0,
+            "group_len must divide the points"
+        );
         let channels = planar.len() / plane;
         let mut out = Vec::with_capacity(self.taps.len() * channels);
         for group in self.taps.chunks(group_len) {
@@ -126,7 +132,11 @@ fn bilinear_taps(x: f64, y: f64, width: usize, height: usize) -> [(u32, f32); 4]
 
 /// Converts sampled RGB triples (0..255) to an image, rounding and clamping.
 pub fn rgb_samples_to_image(samples: &[[f32; 3]], width: u32, height: u32) -> RgbImage {
-    assert_eq!(samples.len(), (width * height) as usize, "sample count does not match the size");
+    assert_eq!(
+        samples.len(),
+        (width * height) as usize,
+        "sample count does not match the size"
+    );
     let mut raw = Vec::with_capacity(samples.len() * 3);
     for s in samples {
         raw.extend(s.iter().map(|v| v.round().clamp(0.0, 255.0) as u8));
@@ -141,7 +151,9 @@ mod tests {
     /// A 4×3 planar 2-channel image with distinct values: channel c, row y, column x → 100c + 10y + x.
     fn planar() -> Vec<f32> {
         (0..2)
-            .flat_map(|c| (0..3).flat_map(move |y| (0..4).map(move |x| (100 * c + 10 * y + x) as f32)))
+            .flat_map(|c| {
+                (0..3).flat_map(move |y| (0..4).map(move |x| (100 * c + 10 * y + x) as f32))
+            })
             .collect()
     }
 
@@ -165,7 +177,11 @@ mod tests {
     #[test]
     fn integer_points_read_pixels_and_fractions_blend() {
         let img = planar();
-        let pts = [Pixel::new(2.0, 1.0), Pixel::new(0.5, 0.0), Pixel::new(1.25, 1.5)];
+        let pts = [
+            Pixel::new(2.0, 1.0),
+            Pixel::new(0.5, 0.0),
+            Pixel::new(1.25, 1.5),
+        ];
         let out = BilinearPlan::new(&pts, 4, 3).sample_planar_grouped(&img, 3);
         assert_eq!(out.len(), 6);
         assert_eq!(&out[..3], &[12.0, 0.5, 16.25]);
@@ -185,8 +201,16 @@ mod tests {
         ];
         let out = BilinearPlan::new(&pts, 4, 3).sample_planar_grouped(&img, 6);
         for (i, p) in pts.iter().enumerate() {
-            let want = if p.x.is_nan() { 0.0 } else { reference_sample(&img[..12], 4, 3, p.x, p.y) };
-            assert!((out[i] - want).abs() < 1e-5, "point {p:?}: {} vs {want}", out[i]);
+            let want = if p.x.is_nan() {
+                0.0
+            } else {
+                reference_sample(&img[..12], 4, 3, p.x, p.y)
+            };
+            assert!(
+                (out[i] - want).abs() < 1e-5,
+                "point {p:?}: {} vs {want}",
+                out[i]
+            );
         }
         assert_eq!(out[0], 5.0, "half of pixel (0, 1) = 10");
         assert_eq!(out[2], 0.0);
@@ -195,7 +219,12 @@ mod tests {
     #[test]
     fn grouped_layout_is_patch_then_channel_then_sample() {
         let img = planar();
-        let pts = [Pixel::new(0.0, 0.0), Pixel::new(1.0, 0.0), Pixel::new(0.0, 2.0), Pixel::new(3.0, 2.0)];
+        let pts = [
+            Pixel::new(0.0, 0.0),
+            Pixel::new(1.0, 0.0),
+            Pixel::new(0.0, 2.0),
+            Pixel::new(3.0, 2.0),
+        ];
         let out = BilinearPlan::new(&pts, 4, 3).sample_planar_grouped(&img, 2);
         assert_eq!(out, vec![0.0, 1.0, 100.0, 101.0, 20.0, 23.0, 120.0, 123.0]);
     }
@@ -207,9 +236,15 @@ mod tests {
             p.0 = [(x * 40) as u8, (y * 60) as u8, ((x + y) * 20) as u8];
         }
         let planar: Vec<f32> = (0..3)
-            .flat_map(|c| rgb.pixels().map(move |p| f32::from(p.0[c])).collect::<Vec<_>>())
+            .flat_map(|c| {
+                rgb.pixels()
+                    .map(move |p| f32::from(p.0[c]))
+                    .collect::<Vec<_>>()
+            })
             .collect();
-        let pts: Vec<Pixel> = (0..20).map(|i| Pixel::new(i as f64 * 0.27 - 0.6, i as f64 * 0.19 - 0.3)).collect();
+        let pts: Vec<Pixel> = (0..20)
+            .map(|i| Pixel::new(i as f64 * 0.27 - 0.6, i as f64 * 0.19 - 0.3))
+            .collect();
         let plan = BilinearPlan::new(&pts, 5, 4);
         let a = plan.sample_rgb(&rgb);
         let b = plan.sample_planar_grouped(&planar, 20);

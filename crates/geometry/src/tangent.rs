@@ -35,7 +35,8 @@ impl TangentFrame {
         let c = camera.pixel_to_ray(centre)?;
         let a = camera.pixel_to_ray(up)?;
         let ac = a.dot(&c);
-        if !(ac > 1e-12) {
+        // Written so that a NaN dot product also takes the error branch.
+        if ac.is_nan() || ac <= 1e-12 {
             return Err(CameraError::DegenerateTangent(
                 "the up pixel's ray is 90° or more from the centre's",
             ));

@@ -31,7 +31,13 @@ pub const BODY_NAMES: [&str; BODY_JOINTS] = [
 pub const BODY_PARENTS: [usize; BODY_JOINTS] = [0, 0, 1, 2, 0, 4, 5, 1, 7, 8, 9, 4, 11, 12, 13];
 
 /// Body-15 polylines for drawing (reference `mo2cap2_chain`).
-pub const BODY_CHAINS: [&[usize]; 5] = [&[0, 1, 2, 3], &[0, 4, 5, 6], &[1, 7, 8, 9, 10], &[4, 11, 12, 13, 14], &[7, 11]];
+pub const BODY_CHAINS: [&[usize]; 5] = [
+    &[0, 1, 2, 3],
+    &[0, 4, 5, 6],
+    &[1, 7, 8, 9, 10],
+    &[4, 11, 12, 13, 14],
+    &[7, 11],
+];
 
 /// Body-15 left↔right swap: `BODY_MIRROR[i]` is the joint that `i` becomes in a mirrored body.
 pub const BODY_MIRROR: [usize; BODY_JOINTS] = [0, 4, 5, 6, 1, 2, 3, 11, 12, 13, 14, 7, 8, 9, 10];
@@ -50,14 +56,33 @@ pub const BODY_BONE_LENGTHS_MM: [f64; BODY_JOINTS] = [
 
 /// Hand-21 joint names, MANO order: wrist, then thumb, index, middle, ring, pinky from base to tip.
 pub const HAND_NAMES: [&str; HAND_JOINTS] = [
-    "wrist", "thumb_1", "thumb_2", "thumb_3", "thumb_tip", "index_1", "index_2", "index_3",
-    "index_tip", "middle_1", "middle_2", "middle_3", "middle_tip", "ring_1", "ring_2", "ring_3",
-    "ring_tip", "pinky_1", "pinky_2", "pinky_3", "pinky_tip",
+    "wrist",
+    "thumb_1",
+    "thumb_2",
+    "thumb_3",
+    "thumb_tip",
+    "index_1",
+    "index_2",
+    "index_3",
+    "index_tip",
+    "middle_1",
+    "middle_2",
+    "middle_3",
+    "middle_tip",
+    "ring_1",
+    "ring_2",
+    "ring_3",
+    "ring_tip",
+    "pinky_1",
+    "pinky_2",
+    "pinky_3",
+    "pinky_tip",
 ];
 
 /// Hand-21 parents: each finger's base hangs from the wrist, every other joint from the previous one.
-pub const HAND_PARENTS: [usize; HAND_JOINTS] =
-    [0, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 0, 13, 14, 15, 0, 17, 18, 19];
+pub const HAND_PARENTS: [usize; HAND_JOINTS] = [
+    0, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 0, 13, 14, 15, 0, 17, 18, 19,
+];
 
 /// Hand-21 polylines for drawing: one per finger, from the wrist to the tip.
 pub const HAND_CHAINS: [&[usize]; 5] = [
@@ -113,10 +138,23 @@ impl JointSet {
         let mut names: Vec<String> = BODY_NAMES.iter().map(|s| s.to_string()).collect();
         let mut parents = BODY_PARENTS.to_vec();
         let mut chains: Vec<Vec<usize>> = BODY_CHAINS.iter().map(|c| c.to_vec()).collect();
-        for (side, offset, wrist) in [("left", WHOLE_LEFT_HAND, LEFT_WRIST), ("right", WHOLE_RIGHT_HAND, RIGHT_WRIST)] {
+        for (side, offset, wrist) in [
+            ("left", WHOLE_LEFT_HAND, LEFT_WRIST),
+            ("right", WHOLE_RIGHT_HAND, RIGHT_WRIST),
+        ] {
             names.extend(HAND_NAMES.iter().map(|n| format!("{side}_hand_{n}")));
-            parents.extend(HAND_PARENTS.iter().enumerate().map(|(i, &p)| if i == 0 { wrist } else { p + offset }));
-            chains.extend(HAND_CHAINS.iter().map(|c| c.iter().map(|j| j + offset).collect()));
+            parents.extend(HAND_PARENTS.iter().enumerate().map(|(i, &p)| {
+                if i == 0 {
+                    wrist
+                } else {
+                    p + offset
+                }
+            }));
+            chains.extend(
+                HAND_CHAINS
+                    .iter()
+                    .map(|c| c.iter().map(|j| j + offset).collect()),
+            );
         }
         JointSet {
             id: "whole57",
@@ -162,7 +200,14 @@ impl JointSet {
     /// Length of every bone, indexed by child joint (0 for roots), in the pose's units.
     /// Panics if `pose` has a different joint count (a programming error).
     pub fn bone_lengths(&self, pose: &[crate::Joint]) -> Vec<f64> {
-        assert_eq!(pose.len(), self.len(), "pose has {} joints, {} expects {}", pose.len(), self.id, self.len());
+        assert_eq!(
+            pose.len(),
+            self.len(),
+            "pose has {} joints, {} expects {}",
+            pose.len(),
+            self.id,
+            self.len()
+        );
         self.parents
             .iter()
             .enumerate()
@@ -183,7 +228,10 @@ mod tests {
         assert_eq!(b.index_of("right_wrist"), Some(RIGHT_WRIST));
         assert_eq!(b.names[10], "right_foot");
         assert_eq!(b.names[13], "left_ankle");
-        assert_eq!(b.parents, vec![0, 0, 1, 2, 0, 4, 5, 1, 7, 8, 9, 4, 11, 12, 13]);
+        assert_eq!(
+            b.parents,
+            vec![0, 0, 1, 2, 0, 4, 5, 1, 7, 8, 9, 4, 11, 12, 13]
+        );
         assert_eq!(b.bones().len(), 14);
         assert_eq!(b.segments().len(), 3 + 3 + 4 + 4 + 1);
     }
@@ -191,7 +239,10 @@ mod tests {
     #[test]
     fn mirror_swaps_left_and_right_names() {
         for (i, &j) in BODY_MIRROR.iter().enumerate() {
-            let swapped = BODY_NAMES[i].replace("left", "L").replace("right", "left").replace('L', "right");
+            let swapped = BODY_NAMES[i]
+                .replace("left", "L")
+                .replace("right", "left")
+                .replace('L', "right");
             assert_eq!(BODY_NAMES[j], swapped, "joint {i}");
             assert_eq!(BODY_MIRROR[j], i, "mirror is an involution");
         }
@@ -204,7 +255,11 @@ mod tests {
         assert_eq!(h.names[4], "thumb_tip");
         assert_eq!(h.names[20], "pinky_tip");
         let roots: Vec<usize> = h.bones().iter().filter(|b| b.1 == 0).map(|b| b.0).collect();
-        assert_eq!(roots, vec![1, 5, 9, 13, 17], "reference skeleton (0,1),(0,5),(0,9),(0,13),(0,17)");
+        assert_eq!(
+            roots,
+            vec![1, 5, 9, 13, 17],
+            "reference skeleton (0,1),(0,5),(0,9),(0,13),(0,17)"
+        );
     }
 
     #[test]
@@ -215,7 +270,10 @@ mod tests {
         assert_eq!(w.parents[WHOLE_RIGHT_HAND], RIGHT_WRIST);
         assert_eq!(w.names[WHOLE_RIGHT_HAND + 8], "right_hand_index_tip");
         assert_eq!(w.parents[WHOLE_RIGHT_HAND + 8], WHOLE_RIGHT_HAND + 7);
-        assert!(w.parents.iter().enumerate().all(|(i, &p)| p <= i), "parents precede children");
+        assert!(
+            w.parents.iter().enumerate().all(|(i, &p)| p <= i),
+            "parents precede children"
+        );
         assert_eq!(w.chains.len(), 15);
     }
 }

@@ -142,14 +142,20 @@ pub fn rescale_to_standard_bones(pose: &[Joint]) -> Vec<Joint> {
 
 /// Per-joint errors of BA-MPJPE: both poses rebuilt with standard bones, then PA-aligned.
 pub fn ba_joint_errors(pred: &[Joint], gt: &[Joint]) -> Vec<f64> {
-    pa_joint_errors(&rescale_to_standard_bones(pred), &rescale_to_standard_bones(gt))
+    pa_joint_errors(
+        &rescale_to_standard_bones(pred),
+        &rescale_to_standard_bones(gt),
+    )
 }
 
 /// Per-joint errors after subtracting each hand's wrist (joint 0) from both: the reference's
 /// hand MPJPE, whose mean includes the wrist's zero.
 pub fn root_aligned_joint_errors(pred: &[Joint], gt: &[Joint]) -> Vec<f64> {
     let (pr, gr) = (pred[0], gt[0]);
-    pred.iter().zip(gt).map(|(a, b)| ((a - pr) - (b - gr)).norm()).collect()
+    pred.iter()
+        .zip(gt)
+        .map(|(a, b)| ((a - pr) - (b - gr)).norm())
+        .collect()
 }
 
 /// Which joint set an evaluation is for; decides which metrics apply.
@@ -183,10 +189,18 @@ pub struct SequenceMetrics {
 impl SequenceMetrics {
     /// Evaluates `pred` against `gt`, frame by frame. Checks that both have the same, non-zero
     /// shape, the joint count the skeleton needs, and only finite values.
-    pub fn evaluate(pred: &[Vec<Joint>], gt: &[Vec<Joint>], kind: SkeletonKind) -> Result<Self, MetricError> {
+    pub fn evaluate(
+        pred: &[Vec<Joint>],
+        gt: &[Vec<Joint>],
+        kind: SkeletonKind,
+    ) -> Result<Self, MetricError> {
         let joints = gt.first().map_or(0, Vec::len);
         if pred.len() != gt.len() || pred.iter().chain(gt).any(|f| f.len() != joints) {
-            let pj = pred.iter().map(Vec::len).find(|&l| l != joints).unwrap_or(joints);
+            let pj = pred
+                .iter()
+                .map(Vec::len)
+                .find(|&l| l != joints)
+                .unwrap_or(joints);
             return Err(MetricError::ShapeMismatch {
                 pred: pred.len(),
                 pred_joints: pj,
@@ -202,12 +216,20 @@ impl SequenceMetrics {
             SkeletonKind::Hand => ("hand metrics", crate::joints::HAND_JOINTS),
         };
         if joints != want {
-            return Err(MetricError::WrongJointCount { metric, want, got: joints });
+            return Err(MetricError::WrongJointCount {
+                metric,
+                want,
+                got: joints,
+            });
         }
         for (which, seq) in [("prediction", pred), ("ground truth", gt)] {
             for (frame, pose) in seq.iter().enumerate() {
                 if let Some(joint) = pose.iter().position(|j| !j.iter().all(|c| c.is_finite())) {
-                    return Err(MetricError::NonFinite { which, frame, joint });
+                    return Err(MetricError::NonFinite {
+                        which,
+                        frame,
+                        joint,
+                    });
                 }
             }
         }

@@ -25,7 +25,9 @@ pub enum CameraError {
     #[error("invalid image transform: {0}")]
     InvalidTransform(String),
     /// The inverse lens polynomial has no solution at this radius.
-    #[error("image radius {radius_px:.3} px has no ray in this lens model (beyond {max_px:.3} px)")]
+    #[error(
+        "image radius {radius_px:.3} px has no ray in this lens model (beyond {max_px:.3} px)"
+    )]
     OutsideLensRange { radius_px: f64, max_px: f64 },
 }
 
@@ -82,7 +84,9 @@ impl CalibrationError {
                 path: file,
                 message,
             },
-            CalibrationError::UnknownFormat { .. } => CalibrationError::UnknownFormat { path: file },
+            CalibrationError::UnknownFormat { .. } => {
+                CalibrationError::UnknownFormat { path: file }
+            }
             io @ CalibrationError::Io { .. } => io,
         }
     }

@@ -76,7 +76,10 @@ impl KannalaBrandt {
             return Err(CalibrationError::field("cy", "must be a finite number"));
         }
         if let Some(i) = k.iter().position(|c| !c.is_finite()) {
-            return Err(CalibrationError::field(format!("k[{i}]"), "is not a finite number"));
+            return Err(CalibrationError::field(
+                format!("k[{i}]"),
+                "is not a finite number",
+            ));
         }
         let mut camera = KannalaBrandt {
             name: name.into(),
@@ -99,16 +102,14 @@ impl KannalaBrandt {
         camera.max_angle = match max_angle {
             None => camera.max_monotonic,
             Some(a) if a.is_finite() && a > 0.0 && a <= camera.max_monotonic + 1e-12 => a,
-            Some(a) => {
-                return Err(CalibrationError::field(
-                    "max_angle_deg",
-                    format!(
-                        "{:.3}° must lie in (0, {:.3}°], where the distortion polynomial is increasing",
-                        a.to_degrees(),
-                        camera.max_monotonic.to_degrees()
-                    ),
-                ))
-            }
+            Some(a) => return Err(CalibrationError::field(
+                "max_angle_deg",
+                format!(
+                    "{:.3}° must lie in (0, {:.3}°], where the distortion polynomial is increasing",
+                    a.to_degrees(),
+                    camera.max_monotonic.to_degrees()
+                ),
+            )),
         };
         Ok(camera)
     }
@@ -132,10 +133,11 @@ impl KannalaBrandt {
     }
 
     pub(super) fn from_json_value(value: serde_json::Value) -> Result<Self, CalibrationError> {
-        let raw: RawKb =
-            serde_path_to_error::deserialize(value).map_err(|e: serde_path_to_error::Error<_>| {
+        let raw: RawKb = serde_path_to_error::deserialize(value).map_err(
+            |e: serde_path_to_error::Error<_>| {
                 CalibrationError::field(e.path().to_string(), e.into_inner().to_string())
-            })?;
+            },
+        )?;
         Self::from_raw(raw)
     }
 

@@ -56,10 +56,16 @@ impl OcamCalib {
         circle_radius: Option<f64>,
     ) -> Result<Self, CalibrationError> {
         if size.0 == 0 || size.1 == 0 {
-            return Err(CalibrationError::field("size", "width and height must be positive"));
+            return Err(CalibrationError::field(
+                "size",
+                "width and height must be positive",
+            ));
         }
         if !centre.iter().all(|c| c.is_finite()) {
-            return Err(CalibrationError::field("intrinsic", "cx and cy must be finite numbers"));
+            return Err(CalibrationError::field(
+                "intrinsic",
+                "cx and cy must be finite numbers",
+            ));
         }
         check_poly("polynomialC2W", &c2w)?;
         check_poly("polynomialW2C", &w2c)?;
@@ -147,10 +153,11 @@ impl OcamCalib {
     }
 
     pub(super) fn from_json_value(value: serde_json::Value) -> Result<Self, CalibrationError> {
-        let raw: RawOcam =
-            serde_path_to_error::deserialize(value).map_err(|e: serde_path_to_error::Error<_>| {
+        let raw: RawOcam = serde_path_to_error::deserialize(value).map_err(
+            |e: serde_path_to_error::Error<_>| {
                 CalibrationError::field(e.path().to_string(), e.into_inner().to_string())
-            })?;
+            },
+        )?;
         Self::from_raw(raw)
     }
 
@@ -238,7 +245,10 @@ impl OcamCalib {
 
 fn check_poly(field: &str, coeffs: &[f64]) -> Result<(), CalibrationError> {
     if coeffs.is_empty() {
-        return Err(CalibrationError::field(field, "needs at least one coefficient"));
+        return Err(CalibrationError::field(
+            field,
+            "needs at least one coefficient",
+        ));
     }
     if let Some(i) = coeffs.iter().position(|c| !c.is_finite()) {
         return Err(CalibrationError::field(

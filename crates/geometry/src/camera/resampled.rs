@@ -80,8 +80,12 @@ impl<C: FisheyeCamera> Resampled<C> {
     /// Wraps `camera` for images made with `transform`. Errors if the transform is degenerate.
     pub fn new(camera: C, transform: ImageTransform) -> Result<Self, CameraError> {
         let t = &transform;
-        let ok = [t.crop_origin.0, t.crop_origin.1].iter().all(|v| v.is_finite())
-            && [t.crop_size.0, t.crop_size.1].iter().all(|v| v.is_finite() && *v > 0.0)
+        let ok = [t.crop_origin.0, t.crop_origin.1]
+            .iter()
+            .all(|v| v.is_finite())
+            && [t.crop_size.0, t.crop_size.1]
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0)
             && t.output.0 > 0
             && t.output.1 > 0;
         if !ok {
@@ -101,7 +105,9 @@ impl<C: FisheyeCamera> FisheyeCamera for Resampled<C> {
     }
 
     fn project(&self, point: Point3) -> Result<Pixel, CameraError> {
-        self.camera.project(point).map(|p| self.transform.forward(p))
+        self.camera
+            .project(point)
+            .map(|p| self.transform.forward(p))
     }
 
     fn pixel_to_ray(&self, pixel: Pixel) -> Result<Point3, CameraError> {

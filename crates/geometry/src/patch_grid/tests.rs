@@ -12,7 +12,10 @@ fn check_corners(grid: &PatchGrid, n: usize, want: [(f64, f64); 4]) {
     let g = grid.normalised();
     let m = grid.spec.patch_size;
     let at = |r: usize, k: usize| g[(n * m + r) * m + k];
-    for ((r, k), (wx, wy)) in [(0, 0), (0, m - 1), (m - 1, 0), (m - 1, m - 1)].into_iter().zip(want) {
+    for ((r, k), (wx, wy)) in [(0, 0), (0, m - 1), (m - 1, 0), (m - 1, m - 1)]
+        .into_iter()
+        .zip(want)
+    {
         let got = at(r, k);
         assert!(
             (got.x - wx).abs() <= G_TOL && (got.y - wy).abs() <= G_TOL,
@@ -34,17 +37,32 @@ fn paper_grid_matches_reference_values_for_l_0_2() {
     check_corners(
         &grid,
         0,
-        [(-1.448080, -0.468209), (-0.275517, -1.331534), (-1.124310, -0.513865), (-0.640420, -0.985518)],
+        [
+            (-1.448080, -0.468209),
+            (-0.275517, -1.331534),
+            (-1.124310, -0.513865),
+            (-0.640420, -0.985518),
+        ],
     );
     check_corners(
         &grid,
         136,
-        [(-0.048975, -0.048730), (0.173271, -0.051091), (-0.051358, 0.172246), (0.172583, 0.176292)],
+        [
+            (-0.048975, -0.048730),
+            (0.173271, -0.051091),
+            (-0.051358, 0.172246),
+            (0.172583, 0.176292),
+        ],
     );
     check_corners(
         &grid,
         255,
-        [(0.657402, 0.986725), (1.113162, 0.437776), (0.229194, 1.388754), (1.456492, 0.403405)],
+        [
+            (0.657402, 0.986725),
+            (1.113162, 0.437776),
+            (0.229194, 1.388754),
+            (1.456492, 0.403405),
+        ],
     );
 }
 
@@ -58,7 +76,12 @@ fn base_config_grid_matches_reference_values_for_l_0_1() {
     check_corners(
         &grid,
         136,
-        [(0.005882, 0.005551), (0.119330, 0.005149), (0.004906, 0.118842), (0.118796, 0.120151)],
+        [
+            (0.005882, 0.005551),
+            (0.119330, 0.005149),
+            (0.004906, 0.118842),
+            (0.118796, 0.120151),
+        ],
     );
 }
 
@@ -67,22 +90,48 @@ fn centre_rays_and_patch_order_match_reference() {
     let spec = PatchGridSpec::default();
     let grid = spec.build(&cam_01_12()).unwrap();
     let close = |a: Point3, b: [f64; 3]| (a - Point3::from(b)).abs().max() < 1e-6;
-    assert!(close(grid.frames[0].ray, [-0.336243, -0.366424, -0.867568]), "{:?}", grid.frames[0].ray);
-    assert!(close(grid.frames[136].ray, [0.194910, 0.056167, 0.979212]), "{:?}", grid.frames[136].ray);
+    assert!(
+        close(grid.frames[0].ray, [-0.336243, -0.366424, -0.867568]),
+        "{:?}",
+        grid.frames[0].ray
+    );
+    assert!(
+        close(grid.frames[136].ray, [0.194910, 0.056167, 0.979212]),
+        "{:?}",
+        grid.frames[136].ray
+    );
     // n = j·16 + i: patch 17 is column 1, row 1, centred on (224, 96).
-    assert_eq!(spec.centre_and_up((1280, 1024), 1, 1).0, crate::Pixel::new(224.0, 96.0));
-    assert_eq!(spec.centre_and_up((1280, 1024), 0, 0), (crate::Pixel::new(160.0, 32.0), crate::Pixel::new(160.0, 0.0)));
+    assert_eq!(
+        spec.centre_and_up((1280, 1024), 1, 1).0,
+        crate::Pixel::new(224.0, 96.0)
+    );
+    assert_eq!(
+        spec.centre_and_up((1280, 1024), 0, 0),
+        (
+            crate::Pixel::new(160.0, 32.0),
+            crate::Pixel::new(160.0, 0.0)
+        )
+    );
 }
 
 #[test]
 fn outside_share_matches_reference_percentages() {
     for (l, want) in [(0.1, 1.4), (0.2, 3.3)] {
-        let spec = PatchGridSpec { half_extent: l, ..PatchGridSpec::default() };
+        let spec = PatchGridSpec {
+            half_extent: l,
+            ..PatchGridSpec::default()
+        };
         let g = spec.build(&cam_01_12()).unwrap().normalised();
         // "values": each of g_x and g_y counts on its own.
-        let outside: usize = g.iter().map(|p| usize::from(p.x.abs() > 1.0) + usize::from(p.y.abs() > 1.0)).sum();
+        let outside: usize = g
+            .iter()
+            .map(|p| usize::from(p.x.abs() > 1.0) + usize::from(p.y.abs() > 1.0))
+            .sum();
         let pct = 100.0 * outside as f64 / (2 * g.len()) as f64;
-        assert!((pct - want).abs() < 0.05, "l = {l}: {pct:.3} % outside, reference {want} %");
+        assert!(
+            (pct - want).abs() < 0.05,
+            "l = {l}: {pct:.3} % outside, reference {want} %"
+        );
     }
 }
 
@@ -91,7 +140,12 @@ fn frames_are_rotations() {
     let grid = PatchGridSpec::default().build(&cam_01_12()).unwrap();
     for f in &grid.frames {
         let r = f.rotation();
-        assert!((r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() < 1e-12);
+        assert!(
+            (r.transpose() * r - nalgebra::Matrix3::identity())
+                .abs()
+                .max()
+                < 1e-12
+        );
         assert!((r.determinant() - 1.0).abs() < 1e-12);
     }
 }
@@ -103,7 +157,11 @@ fn any_grid_shape_and_image_size_builds() {
         crate::ImageTransform::resize((1280, 1024), (640, 512)),
     )
     .unwrap();
-    let spec = PatchGridSpec { patches: 7, patch_size: 5, half_extent: 0.3 };
+    let spec = PatchGridSpec {
+        patches: 7,
+        patch_size: 5,
+        half_extent: 0.3,
+    };
     let grid = spec.build(&cam).unwrap();
     assert_eq!(grid.pixels.len(), 49 * 25);
     // Centre sample of each patch (odd M) is the patch centre pixel up to the camera round trip.
@@ -115,7 +173,12 @@ fn any_grid_shape_and_image_size_builds() {
         }
     }
     assert!(PatchGridSpec { patches: 0, ..spec }.build(&cam).is_err());
-    assert!(PatchGridSpec { half_extent: f64::NAN, ..spec }.build(&cam).is_err());
+    assert!(PatchGridSpec {
+        half_extent: f64::NAN,
+        ..spec
+    }
+    .build(&cam)
+    .is_err());
 }
 
 /// Column (sub-pixel) where a row of intensities crosses 0.5, if it crosses exactly once.
@@ -143,7 +206,9 @@ fn edge_straightness(samples: &[f32], m: usize) -> Option<f64> {
         return None;
     }
     let n = pts.len() as f64;
-    let (mr, mc) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+    let (mr, mc) = pts
+        .iter()
+        .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
     let srr: f64 = pts.iter().map(|p| (p.0 - mr).powi(2)).sum();
     let src: f64 = pts.iter().map(|p| (p.0 - mr) * (p.1 - mc)).sum();
     let slope = src / srr;
@@ -165,13 +230,19 @@ fn straight_edges_come_out_straight_in_every_patch() {
             origin: Point3::new(0.05, 0.0, 1.2),
             axis_a: Point3::new(a, b, 0.0),
             axis_b: Point3::new(-b, a, 0.0),
-            texture: Texture::Edge { colours: [[0, 0, 0], [255, 255, 255]], softness: 0.08 },
+            texture: Texture::Edge {
+                colours: [[0, 0, 0], [255, 255, 255]],
+                softness: 0.08,
+            },
         }],
     };
     let image = scene.render(&cam, 3);
     let gray: Vec<f32> = image.pixels().map(|p| f32::from(p.0[0]) / 255.0).collect();
 
-    let spec = PatchGridSpec { patch_size: 32, ..PatchGridSpec::default() };
+    let spec = PatchGridSpec {
+        patch_size: 32,
+        ..PatchGridSpec::default()
+    };
     let grid = spec.build(&cam).unwrap();
     let plan = BilinearPlan::new(&grid.pixels, 1280, 1024);
     let samples = plan.sample_planar_grouped(&gray, 32 * 32);
@@ -181,7 +252,11 @@ fn straight_edges_come_out_straight_in_every_patch() {
     for n in 0..256 {
         // Only patches that see nothing but the plane, away from its horizon (a hard edge
         // against the unlit background that bilinear sampling cannot locate to sub-sample accuracy).
-        if !grid.patch(n).iter().all(|p| cam.pixel_to_ray(*p).is_ok_and(|r| r.z > 0.25)) {
+        if !grid
+            .patch(n)
+            .iter()
+            .all(|p| cam.pixel_to_ray(*p).is_ok_and(|r| r.z > 0.25))
+        {
             continue;
         }
         if let Some(dev) = edge_straightness(&samples[n * 1024..(n + 1) * 1024], 32) {
@@ -190,7 +265,10 @@ fn straight_edges_come_out_straight_in_every_patch() {
         }
     }
     assert!(checked >= 8, "the edge crossed only {checked} patches");
-    assert!(worst < 0.03, "an undistorted edge bends by {worst:.4} samples");
+    assert!(
+        worst < 0.03,
+        "an undistorted edge bends by {worst:.4} samples"
+    );
 
     // The test can fail: the same edge in axis-aligned pixel boxes of the fisheye image, sampled
     // at the same density near the rim of the circle, bends visibly.
@@ -198,10 +276,15 @@ fn straight_edges_come_out_straight_in_every_patch() {
     for n in 0..256 {
         let c = spec.centre_and_up((1280, 1024), n % 16, n / 16).0;
         let box_px: Vec<crate::Pixel> = (0..32)
-            .flat_map(|r| (0..32).map(move |k| c + crate::Pixel::new(k as f64 - 15.5, r as f64 - 15.5) * 8.0))
+            .flat_map(|r| {
+                (0..32).map(move |k| c + crate::Pixel::new(k as f64 - 15.5, r as f64 - 15.5) * 8.0)
+            })
             .collect();
         let s = BilinearPlan::new(&box_px, 1280, 1024).sample_planar_grouped(&gray, 1024);
-        if !box_px.iter().all(|p| cam.pixel_to_ray(*p).is_ok_and(|r| r.z > 0.25)) {
+        if !box_px
+            .iter()
+            .all(|p| cam.pixel_to_ray(*p).is_ok_and(|r| r.z > 0.25))
+        {
             continue;
         }
         if let Some(dev) = edge_straightness(&s, 32) {
@@ -209,5 +292,8 @@ fn straight_edges_come_out_straight_in_every_patch() {
         }
     }
     eprintln!("tangent patches: {worst:.4} samples; fisheye boxes: {raw_worst:.4} samples");
-    assert!(raw_worst > 0.09, "fisheye boxes bend by only {raw_worst:.4} samples");
+    assert!(
+        raw_worst > 0.09,
+        "fisheye boxes bend by only {raw_worst:.4} samples"
+    );
 }

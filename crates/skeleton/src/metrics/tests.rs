@@ -21,17 +21,33 @@ fn horn_align(pred: &[Joint], gt: &[Joint]) -> Vec<Joint> {
     }
     let [[sxx, sxy, sxz], [syx, syy, syz], [szx, szy, szz]] = s;
     let m = Matrix4::new(
-        sxx + syy + szz, syz - szy, szx - sxz, sxy - syx,
-        syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,
-        szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,
-        sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz,
+        sxx + syy + szz,
+        syz - szy,
+        szx - sxz,
+        sxy - syx,
+        syz - szy,
+        sxx - syy - szz,
+        sxy + syx,
+        szx + sxz,
+        szx - sxz,
+        sxy + syx,
+        -sxx + syy - szz,
+        syz + szy,
+        sxy - syx,
+        szx + sxz,
+        syz + szy,
+        -sxx - syy + szz,
     );
     let eig = SymmetricEigen::new(m);
     let best = eig.eigenvalues.imax();
     let q = eig.eigenvectors.column(best);
     let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
     let r = rot.to_rotation_matrix();
-    let num: f64 = pred.iter().zip(gt).map(|(a, b)| (r * (a - mu1)).dot(&(b - mu2))).sum();
+    let num: f64 = pred
+        .iter()
+        .zip(gt)
+        .map(|(a, b)| (r * (a - mu1)).dot(&(b - mu2)))
+        .sum();
     let den: f64 = pred.iter().map(|a| (a - mu1).norm_squared()).sum();
     let scale = num / den;
     pred.iter().map(|a| r * (a - mu1) * scale + mu2).collect()
@@ -40,10 +56,21 @@ fn horn_align(pred: &[Joint], gt: &[Joint]) -> Vec<Joint> {
 fn body_pose(seed: u64) -> Vec<Joint> {
     // A plausible egocentric body (neck near the camera, feet ~1.4 m away) with seeded jitter.
     let base = [
-        [0.02, 0.31, 0.16], [0.20, 0.30, 0.20], [0.28, 0.35, 0.45], [0.25, 0.14, 0.51],
-        [-0.16, 0.30, 0.20], [-0.25, 0.36, 0.45], [-0.21, 0.18, 0.54], [0.12, 0.25, 0.70],
-        [0.16, 0.22, 1.05], [0.18, 0.20, 1.32], [0.20, 0.18, 1.39], [-0.10, 0.25, 0.70],
-        [-0.11, 0.22, 1.05], [-0.11, 0.20, 1.32], [-0.11, 0.18, 1.39],
+        [0.02, 0.31, 0.16],
+        [0.20, 0.30, 0.20],
+        [0.28, 0.35, 0.45],
+        [0.25, 0.14, 0.51],
+        [-0.16, 0.30, 0.20],
+        [-0.25, 0.36, 0.45],
+        [-0.21, 0.18, 0.54],
+        [0.12, 0.25, 0.70],
+        [0.16, 0.22, 1.05],
+        [0.18, 0.20, 1.32],
+        [0.20, 0.18, 1.39],
+        [-0.10, 0.25, 0.70],
+        [-0.11, 0.22, 1.05],
+        [-0.11, 0.20, 1.32],
+        [-0.11, 0.18, 1.39],
     ];
     let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
     let mut next = move || {
@@ -52,10 +79,24 @@ fn body_pose(seed: u64) -> Vec<Joint> {
         s ^= s << 17;
         (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
-    base.iter().map(|b| Joint::new(b[0] + 0.05 * next(), b[1] + 0.05 * next(), b[2] + 0.05 * next())).collect()
+    base.iter()
+        .map(|b| {
+            Joint::new(
+                b[0] + 0.05 * next(),
+                b[1] + 0.05 * next(),
+                b[2] + 0.05 * next(),
+            )
+        })
+        .collect()
 }
 
-fn transform(pose: &[Joint], axis: Vector3<f64>, angle: f64, scale: f64, shift: Vector3<f64>) -> Vec<Joint> {
+fn transform(
+    pose: &[Joint],
+    axis: Vector3<f64>,
+    angle: f64,
+    scale: f64,
+    shift: Vector3<f64>,
+) -> Vec<Joint> {
     let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
     pose.iter().map(|p| r * p * scale + shift).collect()
 }
@@ -70,7 +111,13 @@ fn mpjpe_is_the_mean_euclidean_distance() {
 #[test]
 fn procrustes_undoes_a_similarity_transform() {
     let gt = body_pose(1);
-    let pred = transform(&gt, Vector3::new(0.3, -1.0, 0.4), 0.9, 1.7, Vector3::new(0.5, -0.2, 3.0));
+    let pred = transform(
+        &gt,
+        Vector3::new(0.3, -1.0, 0.4),
+        0.9,
+        1.7,
+        Vector3::new(0.5, -0.2, 3.0),
+    );
     let aligned = procrustes_align(&pred, &gt);
     assert!(mpjpe(&aligned, &gt) < 1e-12);
     let t = similarity_transform(&pred, &gt);
@@ -114,7 +161,9 @@ fn degenerate_inputs_give_finite_defined_results() {
     let errs = pa_joint_errors(&gt, &flat_gt);
     assert!(errs.iter().all(|e| e.is_finite() && *e < 1e-12));
     // Collinear joints (rank-1 covariance).
-    let line: Vec<Joint> = (0..15).map(|i| Joint::new(i as f64 * 0.1, 0.0, 1.0)).collect();
+    let line: Vec<Joint> = (0..15)
+        .map(|i| Joint::new(i as f64 * 0.1, 0.0, 1.0))
+        .collect();
     assert!(pa_joint_errors(&line, &gt).iter().all(|e| e.is_finite()));
     assert!(pa_joint_errors(&gt, &line).iter().all(|e| e.is_finite()));
     // Zero-length bones in BA.
@@ -127,9 +176,15 @@ fn reflections_are_not_aligned_away() {
     let gt = body_pose(4);
     let mirrored: Vec<Joint> = gt.iter().map(|p| Joint::new(-p.x, p.y, p.z)).collect();
     let t = similarity_transform(&mirrored, &gt);
-    assert!((t.rotation.determinant() - 1.0).abs() < 1e-12, "a proper rotation, not a reflection");
+    assert!(
+        (t.rotation.determinant() - 1.0).abs() < 1e-12,
+        "a proper rotation, not a reflection"
+    );
     let err = mean(&pa_joint_errors(&mirrored, &gt));
-    assert!(err > 1e-3 && err.is_finite(), "a mirrored body keeps an error: {err}");
+    assert!(
+        err > 1e-3 && err.is_finite(),
+        "a mirrored body keeps an error: {err}"
+    );
     // Horn's method, which cannot reflect either, agrees.
     let horn = horn_align(&mirrored, &gt);
     assert!((mean(&joint_errors(&horn, &gt)) - err).abs() < 1e-9);
@@ -143,7 +198,10 @@ fn standard_bones_have_mean3d_lengths_and_keep_directions() {
     for i in 1..15 {
         let p = BODY_PARENTS[i];
         let len = (rebuilt[i] - rebuilt[p]).norm();
-        assert!((len - BODY_BONE_LENGTHS_MM[i] / 1000.0).abs() < 1e-12, "bone {i}: {len}");
+        assert!(
+            (len - BODY_BONE_LENGTHS_MM[i] / 1000.0).abs() < 1e-12,
+            "bone {i}: {len}"
+        );
         let d0 = (pose[i] - pose[p]).normalize();
         let d1 = (rebuilt[i] - rebuilt[p]).normalize();
         assert!((d0 - d1).norm() < 1e-12);
@@ -161,7 +219,9 @@ fn standard_bones_have_mean3d_lengths_and_keep_directions() {
 
 #[test]
 fn hand_mpjpe_is_wrist_aligned_and_counts_the_wrist() {
-    let gt: Vec<Joint> = (0..21).map(|i| Joint::new(i as f64 * 0.01, 0.0, 0.5)).collect();
+    let gt: Vec<Joint> = (0..21)
+        .map(|i| Joint::new(i as f64 * 0.01, 0.0, 0.5))
+        .collect();
     // Translated by 10 cm and one fingertip 21 mm off: root-aligned error = 21 mm / 21 joints.
     let mut pred: Vec<Joint> = gt.iter().map(|p| p + Joint::new(0.1, 0.0, 0.0)).collect();
     pred[4].y += 0.021;
@@ -184,12 +244,29 @@ fn sequence_metrics_check_their_input() {
 
     let err = SequenceMetrics::evaluate(&a[..1], &b, SkeletonKind::Body).unwrap_err();
     assert!(matches!(err, MetricError::ShapeMismatch { .. }), "{err}");
-    assert_eq!(SequenceMetrics::evaluate(&[], &[], SkeletonKind::Body), Err(MetricError::Empty));
+    assert_eq!(
+        SequenceMetrics::evaluate(&[], &[], SkeletonKind::Body),
+        Err(MetricError::Empty)
+    );
     let mut bad = a.clone();
     bad[1][7].y = f64::NAN;
     let err = SequenceMetrics::evaluate(&bad, &b, SkeletonKind::Body).unwrap_err();
-    assert_eq!(err, MetricError::NonFinite { which: "prediction", frame: 1, joint: 7 });
+    assert_eq!(
+        err,
+        MetricError::NonFinite {
+            which: "prediction",
+            frame: 1,
+            joint: 7
+        }
+    );
     assert!(err.to_string().contains("frame 1 joint 7"));
     let err = SequenceMetrics::evaluate(&a, &b, SkeletonKind::Hand).unwrap_err();
-    assert!(matches!(err, MetricError::WrongJointCount { want: 21, got: 15, .. }));
+    assert!(matches!(
+        err,
+        MetricError::WrongJointCount {
+            want: 21,
+            got: 15,
+            ..
+        }
+    ));
 }

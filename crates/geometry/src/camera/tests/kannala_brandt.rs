@@ -10,8 +10,15 @@ use crate::{Pixel, Point3};
 const PI: f64 = std::f64::consts::PI;
 
 fn equidistant() -> KannalaBrandt {
-    KannalaBrandt::new("eq", (1280, 1024), (300.0, 300.0), Pixel::new(640.0, 512.0), [0.0; 4], None)
-        .unwrap()
+    KannalaBrandt::new(
+        "eq",
+        (1280, 1024),
+        (300.0, 300.0),
+        Pixel::new(640.0, 512.0),
+        [0.0; 4],
+        None,
+    )
+    .unwrap()
 }
 
 fn distorted() -> KannalaBrandt {
@@ -31,13 +38,22 @@ fn equidistant_lens_maps_angle_linearly_to_radius() {
     let cam = equidistant();
     // (0, 1, 1): θ = π/4 along +y ⇒ v = 512 + 300·π/4 = 512 + 235.61944901923448.
     let px = cam.project(Point3::new(0.0, 1.0, 1.0)).unwrap();
-    assert!((px - Pixel::new(640.0, 747.619_449_019_234_5)).norm() < 1e-9, "{px:?}");
+    assert!(
+        (px - Pixel::new(640.0, 747.619_449_019_234_5)).norm() < 1e-9,
+        "{px:?}"
+    );
     // (−1, 0, 0): θ = π/2 along −x ⇒ u = 640 − 300·π/2 = 640 − 471.23889803846896.
     let px = cam.project(Point3::new(-1.0, 0.0, 0.0)).unwrap();
-    assert!((px - Pixel::new(168.761_101_961_531, 512.0)).norm() < 1e-9, "{px:?}");
+    assert!(
+        (px - Pixel::new(168.761_101_961_531, 512.0)).norm() < 1e-9,
+        "{px:?}"
+    );
     // (1, 0, −√3): θ = 150° = 5π/6 (behind the camera) ⇒ u = 640 + 300·2.6179938779914944.
     let px = cam.project(Point3::new(1.0, 0.0, -(3f64.sqrt()))).unwrap();
-    assert!((px - Pixel::new(1425.398_163_397_448, 512.0)).norm() < 1e-9, "{px:?}");
+    assert!(
+        (px - Pixel::new(1_425.398_163_397_448, 512.0)).norm() < 1e-9,
+        "{px:?}"
+    );
 }
 
 #[test]
@@ -48,35 +64,62 @@ fn distortion_coefficients_enter_as_odd_powers_of_theta() {
     //     = 0.7853981633974483 · 1.054074942269777 = 0.8278685237419542.
     // x/r = y/r = 1/√2 = 0.7071067811865476.
     // u = 630 + 320·0.8278685237419542·0.7071067811865476 = 817.3252630620264.
-    let theta_d = 0.785_398_163_397_448_3 * 1.054_074_942_269_777;
-    let u = 630.0 + 320.0 * theta_d * 0.707_106_781_186_547_6;
-    let v = 520.0 + 310.0 * theta_d * 0.707_106_781_186_547_6;
+    let theta_d = std::f64::consts::FRAC_PI_4 * 1.054_074_942_269_777;
+    let u = 630.0 + 320.0 * theta_d * std::f64::consts::FRAC_1_SQRT_2;
+    let v = 520.0 + 310.0 * theta_d * std::f64::consts::FRAC_1_SQRT_2;
     let px = cam.project(Point3::new(1.0, 1.0, 2f64.sqrt())).unwrap();
-    assert!((px - Pixel::new(u, v)).norm() < 1e-9, "{px:?} vs ({u}, {v})");
-    assert!((u - 817.325_263_062_026_4).abs() < 1e-9, "hand value of u: {u}");
+    assert!(
+        (px - Pixel::new(u, v)).norm() < 1e-9,
+        "{px:?} vs ({u}, {v})"
+    );
+    assert!(
+        (u - 817.325_263_062_026_4).abs() < 1e-9,
+        "hand value of u: {u}"
+    );
 }
 
 #[test]
 fn unproject_inverts_the_hand_values() {
     let cam = equidistant();
-    let ray = cam.pixel_to_ray(Pixel::new(640.0, 747.619_449_019_234_5)).unwrap();
+    let ray = cam
+        .pixel_to_ray(Pixel::new(640.0, 747.619_449_019_234_5))
+        .unwrap();
     let want = Point3::new(0.0, 1.0, 1.0).normalize();
     assert!((ray - want).norm() < 1e-12, "{ray:?}");
-    assert_eq!(cam.pixel_to_ray(Pixel::new(640.0, 512.0)).unwrap(), Point3::z());
+    assert_eq!(
+        cam.pixel_to_ray(Pixel::new(640.0, 512.0)).unwrap(),
+        Point3::z()
+    );
 }
 
 #[test]
 fn degenerate_input_is_an_error_not_a_panic() {
     let cam = distorted();
     assert_eq!(cam.project(Point3::zeros()), Err(CameraError::ZeroVector));
-    assert_eq!(cam.project(Point3::new(0.0, 0.0, -1.0)), Err(CameraError::BackwardAxis));
-    assert_eq!(cam.project(Point3::new(0.0, 0.0, 1.0)), Ok(Pixel::new(630.0, 520.0)));
-    assert_eq!(cam.project(Point3::new(f64::NAN, 0.0, 1.0)), Err(CameraError::NonFinite));
+    assert_eq!(
+        cam.project(Point3::new(0.0, 0.0, -1.0)),
+        Err(CameraError::BackwardAxis)
+    );
+    assert_eq!(
+        cam.project(Point3::new(0.0, 0.0, 1.0)),
+        Ok(Pixel::new(630.0, 520.0))
+    );
+    assert_eq!(
+        cam.project(Point3::new(f64::NAN, 0.0, 1.0)),
+        Err(CameraError::NonFinite)
+    );
     // θ_d(θ) = θ + 0.1θ³ − 0.02θ⁵ peaks where 1 + 0.3θ² − 0.1θ⁴ = 0 ⇒ θ² = (0.3 + √0.49)/0.2 = 5
     // ⇒ θ = √5 = 2.2360679... rad; beyond θ_d(√5) there is no ray.
-    assert!((cam.max_angle() - 5f64.sqrt()).abs() < 1e-9, "{}", cam.max_angle());
+    assert!(
+        (cam.max_angle() - 5f64.sqrt()).abs() < 1e-9,
+        "{}",
+        cam.max_angle()
+    );
     let far = Pixel::new(630.0 + 320.0 * 10.0, 520.0);
-    assert!(matches!(cam.pixel_to_ray(far), Err(CameraError::OutsideLensRange { .. })));
+    assert!(matches!(
+        cam.pixel_to_ray(far),
+        Err(CameraError::OutsideLensRange { .. })
+    ));
 }
 
 proptest! {
@@ -116,5 +159,8 @@ fn json_format_loads_and_names_bad_fields() {
     let err = AnyCamera::from_json_str(&bad).unwrap_err().to_string();
     assert!(err.contains("model"), "{err}");
     let err = AnyCamera::from_json_str("{\"foo\": 1}").unwrap_err();
-    assert!(matches!(err, CalibrationError::UnknownFormat { .. }), "{err}");
+    assert!(
+        matches!(err, CalibrationError::UnknownFormat { .. }),
+        "{err}"
+    );
 }

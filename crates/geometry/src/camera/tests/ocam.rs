@@ -1,6 +1,6 @@
 use proptest::prelude::*;
 
-use super::super::test_support::{cam_01_12, calibration_path, load};
+use super::super::test_support::{calibration_path, cam_01_12, load};
 use super::super::{CalibrationError, CameraError, FisheyeCamera, OcamCalib};
 use crate::{Pixel, Point3};
 
@@ -18,7 +18,10 @@ fn both_shared_calibrations_load_with_their_principal_points() {
     let a = load("fisheye.calibration.json");
     assert_eq!(a.name(), "egosyn");
     assert_eq!(a.image_size(), (1280, 1024));
-    assert_eq!(a.principal_point(), Pixel::new(6.597087109684564E+02, 5.300556618148025E+02));
+    assert_eq!(
+        a.principal_point(),
+        Pixel::new(6.597087109684564E+02, 5.300556618148025E+02)
+    );
     assert_eq!(a.c2w().len(), 7);
     assert_eq!(a.w2c().len(), 11);
 
@@ -47,9 +50,15 @@ fn unproject_matches_reference_values() {
 fn project_matches_reference_values() {
     let cam = cam_01_12();
     let px = cam.project(Point3::new(0.2, 0.3, 1.0)).unwrap();
-    assert!((px - Pixel::new(670.836977, 611.731155)).abs().max() < 1e-4, "{px:?}");
+    assert!(
+        (px - Pixel::new(670.836977, 611.731155)).abs().max() < 1e-4,
+        "{px:?}"
+    );
     let px = cam.project(Point3::new(-0.2, 0.17, 0.53)).unwrap();
-    assert!((px - Pixel::new(512.012258, 614.737124)).abs().max() < 1e-4, "{px:?}");
+    assert!(
+        (px - Pixel::new(512.012258, 614.737124)).abs().max() < 1e-4,
+        "{px:?}"
+    );
 }
 
 #[test]
@@ -76,17 +85,35 @@ fn near_axis_projects_to_the_w2c_constant_term_offset() {
 #[test]
 fn optical_axis_and_degenerate_points_are_defined() {
     let cam = cam_01_12();
-    assert_eq!(cam.project(Point3::new(0.0, 0.0, 2.0)), Ok(cam.principal_point()));
-    assert_eq!(cam.project(Point3::new(0.0, 0.0, -2.0)), Err(CameraError::BackwardAxis));
+    assert_eq!(
+        cam.project(Point3::new(0.0, 0.0, 2.0)),
+        Ok(cam.principal_point())
+    );
+    assert_eq!(
+        cam.project(Point3::new(0.0, 0.0, -2.0)),
+        Err(CameraError::BackwardAxis)
+    );
     assert_eq!(cam.project(Point3::zeros()), Err(CameraError::ZeroVector));
-    assert_eq!(cam.project(Point3::new(f64::NAN, 0.0, 1.0)), Err(CameraError::NonFinite));
-    assert_eq!(cam.project(Point3::new(0.0, f64::INFINITY, 1.0)), Err(CameraError::NonFinite));
-    assert_eq!(cam.pixel_to_ray(Pixel::new(f64::NAN, 3.0)), Err(CameraError::NonFinite));
+    assert_eq!(
+        cam.project(Point3::new(f64::NAN, 0.0, 1.0)),
+        Err(CameraError::NonFinite)
+    );
+    assert_eq!(
+        cam.project(Point3::new(0.0, f64::INFINITY, 1.0)),
+        Err(CameraError::NonFinite)
+    );
+    assert_eq!(
+        cam.pixel_to_ray(Pixel::new(f64::NAN, 3.0)),
+        Err(CameraError::NonFinite)
+    );
     assert_eq!(
         cam.unproject(Pixel::new(10.0, 3.0), -1.0),
         Err(CameraError::NegativeDistance(-1.0))
     );
-    assert_eq!(cam.unproject(Pixel::new(10.0, 3.0), f64::NAN), Err(CameraError::NonFinite));
+    assert_eq!(
+        cam.unproject(Pixel::new(10.0, 3.0), f64::NAN),
+        Err(CameraError::NonFinite)
+    );
 }
 
 #[test]
@@ -103,7 +130,10 @@ fn points_behind_the_image_plane_are_seen_inside_112_degrees() {
     let p = Point3::new(0.0, a.sin(), a.cos());
     assert!(!cam.sees_direction(p));
     assert!(cam.project(p).unwrap().iter().all(|c| c.is_finite()));
-    assert!(matches!(cam.project_checked(p), Err(CameraError::OutsideFieldOfView { .. })));
+    assert!(matches!(
+        cam.project_checked(p),
+        Err(CameraError::OutsideFieldOfView { .. })
+    ));
 }
 
 #[test]
@@ -118,9 +148,16 @@ fn pixels_outside_the_calibrated_radius_extrapolate_or_error_when_checked() {
         Err(CameraError::OutsideFieldOfView { .. })
     ));
     assert!(cam.is_pixel_valid(Pixel::new(640.0, 512.0)));
-    assert!(!cam.is_pixel_valid(Pixel::new(640.0, 1100.0)), "below the image");
+    assert!(
+        !cam.is_pixel_valid(Pixel::new(640.0, 1100.0)),
+        "below the image"
+    );
     // Absurd pixels give finite rays or a typed error, never NaN.
-    for p in [Pixel::new(1e30, 0.0), Pixel::new(-1e200, 1e200), Pixel::new(f64::MAX, 0.0)] {
+    for p in [
+        Pixel::new(1e30, 0.0),
+        Pixel::new(-1e200, 1e200),
+        Pixel::new(f64::MAX, 0.0),
+    ] {
         match cam.pixel_to_ray(p) {
             Ok(r) => assert!(r.iter().all(|c| c.is_finite()), "{p:?} -> {r:?}"),
             Err(e) => assert!(matches!(e, CameraError::OutsideLensRange { .. }), "{e}"),
@@ -181,9 +218,10 @@ fn roundtrip_holds_on_a_dense_sweep_of_the_whole_circle() {
 
 #[test]
 fn missing_and_malformed_fields_are_named() {
-    let good: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(calibration_path("fisheye.calibration_01_12.json")).unwrap())
-            .unwrap();
+    let good: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(calibration_path("fisheye.calibration_01_12.json")).unwrap(),
+    )
+    .unwrap();
 
     let mut v = good.clone();
     v.as_object_mut().unwrap().remove("polynomialW2C");
@@ -193,7 +231,10 @@ fn missing_and_malformed_fields_are_named() {
     let mut v = good.clone();
     v["polynomialC2W"][3] = serde_json::json!("x");
     let err = OcamCalib::from_json_str(&v.to_string()).unwrap_err();
-    assert!(matches!(&err, CalibrationError::Field { field, .. } if field == "polynomialC2W[3]"), "{err}");
+    assert!(
+        matches!(&err, CalibrationError::Field { field, .. } if field == "polynomialC2W[3]"),
+        "{err}"
+    );
 
     let mut v = good.clone();
     v["polynomialC2W"] = serde_json::json!([]);
@@ -203,7 +244,10 @@ fn missing_and_malformed_fields_are_named() {
     let mut v = good.clone();
     v["polynomialC2W"][0] = serde_json::json!(291.6);
     let err = OcamCalib::from_json_str(&v.to_string()).unwrap_err();
-    assert!(err.to_string().contains("constant term must be negative"), "{err}");
+    assert!(
+        err.to_string().contains("constant term must be negative"),
+        "{err}"
+    );
 
     let mut v = good.clone();
     v["intrinsic"] = serde_json::json!([[500, 0]]);
@@ -226,8 +270,13 @@ fn file_errors_name_the_file() {
     let path = dir.join("broken.json");
     std::fs::write(&path, "{\"size\": [1280, 1024], \"intrinsic\": [[1,0,2],[0,1,3]], \"polynomialC2W\": [-1], \"polynomialW2C\": \"no\"}").unwrap();
     let err = OcamCalib::from_path(&path).unwrap_err().to_string();
-    assert!(err.contains("broken.json") && err.contains("polynomialW2C"), "{err}");
-    let err = OcamCalib::from_path(dir.join("missing.json")).unwrap_err().to_string();
+    assert!(
+        err.contains("broken.json") && err.contains("polynomialW2C"),
+        "{err}"
+    );
+    let err = OcamCalib::from_path(dir.join("missing.json"))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("missing.json"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }

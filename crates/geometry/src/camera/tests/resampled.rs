@@ -16,13 +16,19 @@ fn network_input_pixels_map_as_reference_section_1_5() {
 #[test]
 fn resampled_camera_sees_the_same_rays() {
     let cam = cam_01_12();
-    let small = Resampled::new(cam.clone(), ImageTransform::resize((1280, 1024), (640, 512))).unwrap();
+    let small = Resampled::new(
+        cam.clone(),
+        ImageTransform::resize((1280, 1024), (640, 512)),
+    )
+    .unwrap();
     assert_eq!(small.image_size(), (640, 512));
     let p = Point3::new(0.2, 0.3, 1.0);
     let full = cam.project(p).unwrap();
     let half = small.project(p).unwrap();
     // Half size: new = (old + 0.5)/2 − 0.5.
-    assert!((half - Pixel::new((full.x + 0.5) / 2.0 - 0.5, (full.y + 0.5) / 2.0 - 0.5)).norm() < 1e-12);
+    assert!(
+        (half - Pixel::new((full.x + 0.5) / 2.0 - 0.5, (full.y + 0.5) / 2.0 - 0.5)).norm() < 1e-12
+    );
     let ray = small.pixel_to_ray(half).unwrap();
     assert!((ray - cam.pixel_to_ray(full).unwrap()).norm() < 1e-12);
     assert!(small.is_pixel_valid(Pixel::new(320.0, 256.0)));

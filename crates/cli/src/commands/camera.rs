@@ -1,0 +1,138 @@
+//! `egomocap camera project|unproject|info`: the camera model as a JSON filter.
+
+use std::io::Read;
+
+use anyhow::{Context, Result};
+use egomocap_geometry::{AnyCamera, FisheyeCamera, Pixel, Point3};
+use serde_json::json;
+
+use crate::args::CameraCommand;
+use crate::bad_input;
+use crate::io::{self, Camera};
+
+pub fn run(cmd: CameraCommand) -> Result<()> {
+    match cmd {
+        CameraCommand::Project { calib, checked } => {
+            let cam = io::camera(&calib)?;
+            let points: Vec<[f64; 3]> = read_stdin("[[x, y, z], ...]")?;
+            let out = project_all(&cam, &points, checked)?;
+            print_json(&out)
+        }
+        CameraCommand::Unproject { calib, checked } => {
+            let cam = io::camera(&calib)?;
+            let pixels: Vec<[f64; 3]> = read_stdin("[[u, v, d], ...]")?;
+            let out = unproject_all(&cam, &pixels, checked)?;
+            print_json(&out)
+        }
+        CameraCommand::Info { calib } => {
+            let cam = io::camera(&calib)?;
+            print_json(&info(&cam))
+        }
+    }
+}
+
+fn read_stdin<T: serde::de::DeserializeOwned>(shape: &str) -> Result<T> {
+    let mut text = String::new();
+    std::io::stdin()
+        .read_to_string(&mut text)
+        .context("reading stdin")?;
+    serde_json::from_str(&text).map_err(|e| bad_input!("stdin: expected a JSON array {shape}: {e}"))
+}
+
+fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
+    println!("{}", serde_json::to_string(value)?);
+    Ok(())
+}
+
+/// Projects every point; the first failure names its index.
+pub fn project_all(cam: &Camera, points: &[[f64; 3]], checked: bool) -> Result<Vec<[f64; 2]>> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let point = Point3::from(*p);
+            let px = if checked {
+                cam.project_checked(point)
+            } else {
+                cam.project(point)
+            };
+            px.map(|px| [px.x, px.y])
+                .map_err(|e| bad_input!("point {i} {p:?}: {e}"))
+        })
+        .collect()
+}
+
+/// Unprojects every `(u, v, distance)`; the first failure names its index.
+pub fn unproject_all(cam: &Camera, pixels: &[[f64; 3]], checked: bool) -> Result<Vec<[f64; 3]>> {
+    pixels
+        .iter()
+        .enumerate()
+        .map(|(i, &[u, v, d])| {
+            let px = Pixel::new(u, v);
+            let p = if checked {
+                cam.unproject_checked(px, d)
+            } else {
+                cam.unproject(px, d)
+            };
+            p.map(|p| [p.x, p.y, p.z])
+                .map_err(|e| bad_input!("pixel {i} [{u}, {v}, {d}]: {e}"))
+        })
+        .collect()
+}
+
+fn info(cam: &Camera) -> serde_json::Value {
+    let model = match &cam.camera {
+        AnyCamera::Ocam(_) => "ocamcalib",
+        AnyCamera::KannalaBrandt(_) => "kannala-brandt",
+    };
+    let (w, h) = cam.image_size();
+    let c = cam.principal_point();
+    let mut v = json!({
+        "model": model,
+        "name": cam.camera.name(),
+        "image_size": [w, h],
+        "principal_point": [c.x, c.y],
+        "max_angle_deg": cam.max_angle().to_degrees(),
+        "field_of_view_deg": 2.0 * cam.max_angle().to_degrees(),
+    });
+    if let AnyCamera::Ocam(o) = &cam.camera {
+        v["calibrated_radius_px"] = json!(o.valid_radius());
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::args::CalibArgs;
+
+    fn builtin() -> Camera {
+        io::camera(&CalibArgs {
+            calib: None,
+            crop: None,
+            resize: None,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn filters_reproduce_reference_values() {
+        let cam = builtin();
+        let px = project_all(&cam, &[[0.2, 0.3, 1.0]], false).unwrap();
+        assert!((px[0][0] - 670.836977).abs() < 1e-4 && (px[0][1] - 611.731155).abs() < 1e-4);
+        let p = unproject_all(&cam, &[[300.0, 800.0, 0.5]], false).unwrap();
+        assert!((p[0][0] + 0.376936).abs() < 1e-6 && (p[0][2] - 0.036751).abs() < 1e-6);
+    }
+
+    #[test]
+    fn failures_name_the_point() {
+        let cam = builtin();
+        let err = project_all(&cam, &[[0.2, 0.3, 1.0], [0.0, 0.0, 0.0]], false).unwrap_err();
+        assert!(err.to_string().starts_with("point 1"), "{err}");
+        let err = project_all(&cam, &[[0.0, 1.0, -1.0]], true).unwrap_err();
+        assert!(err.to_string().contains("field of view"), "{err}");
+        let err = unproject_all(&cam, &[[1.0, 2.0, -3.0]], false).unwrap_err();
+        assert!(err.to_string().contains("negative"), "{err}");
+        assert!(crate::error::is_bad_input(&err));
+    }
+}

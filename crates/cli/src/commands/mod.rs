@@ -1,0 +1,22 @@
+//! One module per subcommand.
+
+mod camera;
+mod demo;
+mod eval;
+mod patch_grid;
+mod undistort;
+
+use anyhow::Result;
+
+use crate::args::Command;
+
+/// Runs a parsed command.
+pub fn run(command: Command) -> Result<()> {
+    match command {
+        Command::Demo(args) => demo::run(&args),
+        Command::Camera(cmd) => camera::run(cmd),
+        Command::PatchGrid(args) => patch_grid::run(&args),
+        Command::Undistort(args) => undistort::run(&args),
+        Command::Eval(args) => eval::run(&args),
+    }
+}

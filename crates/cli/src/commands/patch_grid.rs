@@ -1,0 +1,63 @@
+//! `egomocap patch-grid`: FisheyeViT's sampling grid as `(N·N, M, M, 2)` float64.
+
+use anyhow::Result;
+use egomocap_geometry::{PatchGrid, PatchGridSpec};
+use ndarray::{ArrayD, IxDyn};
+
+use crate::args::{GridArgs, PatchGridArgs};
+use crate::bad_input;
+use crate::io::{self, Camera};
+
+pub fn run(args: &PatchGridArgs) -> Result<()> {
+    let cam = io::camera(&args.calib)?;
+    let grid = build(&cam, &args.grid)?;
+    let array = to_array(&grid, args.normalised);
+    io::write_npy(&args.out, &array)?;
+    eprintln!(
+        "wrote {:?}: {} patches of {}×{} samples, l = {}",
+        args.out,
+        grid.frames.len(),
+        grid.spec.patch_size,
+        grid.spec.patch_size,
+        grid.spec.half_extent
+    );
+    Ok(())
+}
+
+/// Builds the grid of `args` for `cam`, with argument errors reported as bad input.
+pub fn build(cam: &Camera, args: &GridArgs) -> Result<PatchGrid> {
+    if args.patches == 0 || args.patch_size == 0 {
+        return Err(bad_input!("--patches and --patch-size must be at least 1"));
+    }
+    if args.patches * args.patch_size > 4096 {
+        return Err(bad_input!(
+            "--patches × --patch-size = {} is larger than 4096",
+            args.patches * args.patch_size
+        ));
+    }
+    if !(args.half_extent.is_finite() && args.half_extent > 0.0 && args.half_extent < 10.0) {
+        return Err(bad_input!(
+            "--half-extent {} must lie in (0, 10)",
+            args.half_extent
+        ));
+    }
+    let spec = PatchGridSpec {
+        patches: args.patches,
+        patch_size: args.patch_size,
+        half_extent: args.half_extent,
+    };
+    spec.build(cam)
+        .map_err(|e| bad_input!("cannot build the patch grid: {e}"))
+}
+
+/// `[n, row, col, (u, v)]`, pixels or the reference's normalised values.
+pub fn to_array(grid: &PatchGrid, normalised: bool) -> ArrayD<f64> {
+    let (n, m) = (grid.spec.patches, grid.spec.patch_size);
+    let values = if normalised {
+        grid.normalised()
+    } else {
+        grid.pixels.clone()
+    };
+    let flat: Vec<f64> = values.iter().flat_map(|p| [p.x, p.y]).collect();
+    ArrayD::from_shape_vec(IxDyn(&[n * n, m, m, 2]), flat).expect("N²·M²·2 values")
+}

@@ -1,0 +1,62 @@
+//! Drawing helpers for the pictures the commands write.
+
+use egomocap_geometry::Pixel;
+use image::{Rgb, RgbImage};
+use imageproc::drawing::{draw_filled_circle_mut, draw_line_segment_mut};
+
+/// A fully saturated colour of hue `h` in [0, 1).
+pub fn hue(h: f64) -> Rgb<u8> {
+    let h6 = (h.rem_euclid(1.0)) * 6.0;
+    let x = 1.0 - ((h6 % 2.0) - 1.0).abs();
+    let (r, g, b) = match h6 as u32 {
+        0 => (1.0, x, 0.0),
+        1 => (x, 1.0, 0.0),
+        2 => (0.0, 1.0, x),
+        3 => (0.0, x, 1.0),
+        4 => (x, 0.0, 1.0),
+        _ => (1.0, 0.0, x),
+    };
+    let to = |c: f64| (c * 255.0).round() as u8;
+    Rgb([to(r), to(g), to(b)])
+}
+
+/// Draws a polyline through `points`; segments with a non-finite end are skipped.
+pub fn polyline(img: &mut RgbImage, points: &[Pixel], colour: Rgb<u8>) {
+    for w in points.windows(2) {
+        if w.iter()
+            .all(|p| p.iter().all(|c| c.is_finite() && c.abs() < 1e6))
+        {
+            draw_line_segment_mut(
+                img,
+                (w[0].x as f32, w[0].y as f32),
+                (w[1].x as f32, w[1].y as f32),
+                colour,
+            );
+        }
+    }
+}
+
+/// A filled dot of `radius` pixels.
+pub fn dot(img: &mut RgbImage, at: Pixel, radius: i32, colour: Rgb<u8>) {
+    if at.iter().all(|c| c.is_finite() && c.abs() < 1e6) {
+        draw_filled_circle_mut(
+            img,
+            (at.x.round() as i32, at.y.round() as i32),
+            radius,
+            colour,
+        );
+    }
+}
+
+/// Enlarges an image by an integer factor, nearest neighbour.
+pub fn zoom(img: &RgbImage, factor: u32) -> RgbImage {
+    if factor <= 1 {
+        return img.clone();
+    }
+    image::imageops::resize(
+        img,
+        img.width() * factor,
+        img.height() * factor,
+        image::imageops::FilterType::Nearest,
+    )
+}

@@ -1,0 +1,130 @@
+//! Files in and out: calibrations, images, NumPy arrays. Every output is written to a temporary
+//! file beside its destination and renamed into place, so a crash never leaves half a file.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use egomocap_geometry::{
+    load_camera, AnyCamera, FisheyeCamera, ImageTransform, OcamCalib, Resampled,
+};
+use egomocap_skeleton::Joint;
+use image::RgbImage;
+use ndarray::{Array3, ArrayD};
+
+use crate::args::CalibArgs;
+use crate::bad_input;
+
+/// The camera a command works with: the calibrated model seen through the image's crop/resize.
+pub type Camera = Resampled<AnyCamera>;
+
+/// Loads `--calib` (or the built-in 01_12 camera) and applies `--crop` / `--resize`.
+pub fn camera(args: &CalibArgs) -> Result<Camera> {
+    let base = match &args.calib {
+        Some(path) => load_camera(path)?,
+        None => AnyCamera::Ocam(OcamCalib::builtin_01_12()),
+    };
+    let size = base.image_size();
+    let mut transform = ImageTransform::resize(size, size);
+    if let Some([x, y, w, h]) = args.crop {
+        if w == 0 || h == 0 || x.saturating_add(w) > size.0 || y.saturating_add(h) > size.1 {
+            return Err(bad_input!(
+                "--crop {x},{y},{w},{h} does not fit the calibrated {}×{} image",
+                size.0,
+                size.1
+            ));
+        }
+        transform = ImageTransform::crop((x, y), (w, h));
+    }
+    if let Some([w, h]) = args.resize {
+        if w == 0 || h == 0 {
+            return Err(bad_input!(
+                "--resize {w},{h}: width and height must be positive"
+            ));
+        }
+        transform = transform.then_resize((w, h));
+    }
+    Resampled::new(base, transform).map_err(|e| bad_input!("{e}"))
+}
+
+/// Writes through a temporary file in the destination's folder, then renames it into place.
+pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating folder {dir:?}"))?;
+    }
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let result = write(&tmp).and_then(|()| {
+        std::fs::rename(&tmp, path).with_context(|| format!("moving {tmp:?} to {path:?}"))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("writing {path:?}"))
+}
+
+/// Writes a PNG atomically.
+pub fn write_png(path: &Path, image: &RgbImage) -> Result<()> {
+    write_atomic(path, |tmp| {
+        image
+            .save_with_format(tmp, image::ImageFormat::Png)
+            .map_err(anyhow::Error::from)
+    })
+}
+
+/// Writes a `.npy` atomically.
+pub fn write_npy<A: ndarray_npy::WritableElement>(path: &Path, array: &ArrayD<A>) -> Result<()> {
+    write_atomic(path, |tmp| {
+        ndarray_npy::write_npy(tmp, array).map_err(anyhow::Error::from)
+    })
+}
+
+/// Reads an image as 8-bit RGB; the error names the file.
+pub fn read_image(path: &Path) -> Result<RgbImage> {
+    let img = image::ImageReader::open(path)
+        .map_err(|e| bad_input!("reading image {path:?}: {e}"))?
+        .with_guessed_format()
+        .map_err(|e| bad_input!("reading image {path:?}: {e}"))?
+        .decode()
+        .map_err(|e| bad_input!("decoding image {path:?}: {e}"))?;
+    Ok(img.to_rgb8())
+}
+
+/// Reads `(F, J, 3)` joints from a float32 or float64 `.npy`; errors name the file.
+pub fn read_joints(path: &Path) -> Result<Vec<Vec<Joint>>> {
+    let array: Array3<f64> = match ndarray_npy::read_npy::<_, Array3<f64>>(path) {
+        Ok(a) => a,
+        Err(ndarray_npy::ReadNpyError::WrongDescriptor(_)) => {
+            ndarray_npy::read_npy::<_, Array3<f32>>(path)
+                .map_err(|e| npy_error(path, e))?
+                .mapv(f64::from)
+        }
+        Err(e) => return Err(npy_error(path, e)),
+    };
+    let (frames, joints, dims) = array.dim();
+    if dims != 3 {
+        return Err(bad_input!(
+            "{path:?}: expected shape (F, J, 3), got ({frames}, {joints}, {dims})"
+        ));
+    }
+    Ok(array
+        .outer_iter()
+        .map(|frame| {
+            frame
+                .outer_iter()
+                .map(|j| Joint::new(j[0], j[1], j[2]))
+                .collect()
+        })
+        .collect())
+}
+
+fn npy_error(path: &Path, err: ndarray_npy::ReadNpyError) -> anyhow::Error {
+    let hint = match &err {
+        ndarray_npy::ReadNpyError::WrongNdim(..) => "expected a 3-D array (F, J, 3)",
+        ndarray_npy::ReadNpyError::WrongDescriptor(_) => "expected float32 or float64",
+        _ => "expected a NumPy .npy file of shape (F, J, 3)",
+    };
+    bad_input!("{path:?}: {hint}: {err}")
+}
