@@ -24,6 +24,9 @@ pub enum CameraError {
     /// An image transform with a zero, negative or non-finite size or origin.
     #[error("invalid image transform: {0}")]
     InvalidTransform(String),
+    /// The lens polynomial overflowed f64 for this input (only with absurd calibrations or points).
+    #[error("the lens model overflows for this input")]
+    Overflow,
     /// The inverse lens polynomial has no solution at this radius.
     #[error(
         "image radius {radius_px:.3} px has no ray in this lens model (beyond {max_px:.3} px)"

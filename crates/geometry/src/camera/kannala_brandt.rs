@@ -254,10 +254,15 @@ impl FisheyeCamera for KannalaBrandt {
             };
         }
         let theta_d = self.theta_d(r.atan2(point.z));
-        Ok(Pixel::new(
+        let pixel = Pixel::new(
             self.focal.0 * theta_d * point.x / r + self.centre.x,
             self.focal.1 * theta_d * point.y / r + self.centre.y,
-        ))
+        );
+        if pixel.iter().all(|c| c.is_finite()) {
+            Ok(pixel)
+        } else {
+            Err(CameraError::Overflow)
+        }
     }
 
     fn pixel_to_ray(&self, pixel: Pixel) -> Result<Point3, CameraError> {

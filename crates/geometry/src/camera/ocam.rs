@@ -223,18 +223,20 @@ impl OcamCalib {
     }
 
     /// Largest radius ≤ `limit` over which both polynomials are increasing, so that every radius
-    /// has exactly one ray and every ray one radius. Sampled every 0.25 px.
+    /// has exactly one ray and every ray one radius. Sampled every 0.25 px (coarser for radii
+    /// beyond 25 000 px, so that absurd files cannot stall the parser).
     fn monotonic_radius(&self, limit: f64) -> f64 {
-        const STEP: f64 = 0.25;
-        let steps = (limit / STEP).ceil() as usize;
+        const MAX_STEPS: f64 = 100_000.0;
+        let steps = (limit / 0.25).ceil().min(MAX_STEPS) as usize;
+        let step = limit / steps as f64;
         let mut prev_angle = self.angle_at_radius(0.0);
         let mut prev_rho = self.rho(prev_angle - std::f64::consts::FRAC_PI_2);
         for k in 1..=steps {
-            let r = (k as f64 * STEP).min(limit);
+            let r = (k as f64 * step).min(limit);
             let angle = self.angle_at_radius(r);
             let rho = self.rho(angle - std::f64::consts::FRAC_PI_2);
             if !(angle > prev_angle && rho > prev_rho) {
-                return (k - 1) as f64 * STEP;
+                return (k - 1) as f64 * step;
             }
             prev_angle = angle;
             prev_rho = rho;
@@ -296,10 +298,15 @@ impl FisheyeCamera for OcamCalib {
         }
         let theta = (-point.z / n).atan();
         let rho = self.rho(theta);
-        Ok(Pixel::new(
+        let pixel = Pixel::new(
             point.x / n * rho + self.centre.x,
             point.y / n * rho + self.centre.y,
-        ))
+        );
+        if pixel.iter().all(|c| c.is_finite()) {
+            Ok(pixel)
+        } else {
+            Err(CameraError::Overflow)
+        }
     }
 
     fn pixel_to_ray(&self, pixel: Pixel) -> Result<Point3, CameraError> {
