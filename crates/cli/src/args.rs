@@ -92,6 +92,10 @@ pub struct PatchGridArgs {
     /// Output .npy: float64 (N·N, M, M, 2) of (u, v) full-resolution pixels; patch n = j·N + i.
     #[arg(long, value_name = "G.npy")]
     pub out: PathBuf,
+    /// Also write each patch's tangent frame: float64 (N·N, 3, 3), columns right, down, ray
+    /// (camera frame), i.e. the rotation from patch to camera coordinates.
+    #[arg(long, value_name = "F.npy")]
+    pub frames: Option<PathBuf>,
     /// Write the reference's normalised values g = (p − image centre)/(side/2) instead of pixels
     /// (what EgoWholeMocap checkpoints store as `patches_2d`).
     #[arg(long)]
@@ -118,9 +122,10 @@ pub struct UndistortArgs {
     /// Output PNG: the N×N mosaic of undistorted M×M patches.
     #[arg(long, value_name = "OUT.png")]
     pub out: PathBuf,
-    /// Also write the fisheye image with every patch's outline drawn on it.
+    /// Also write the fisheye image with the patch grid drawn on it; without a path, next to
+    /// --out as `<name>_overlay.png`.
     #[arg(long, value_name = "OVERLAY.png")]
-    pub overlay: Option<PathBuf>,
+    pub overlay: Option<Option<PathBuf>>,
     /// Which image the patches are sampled from.
     #[arg(long, value_enum, default_value_t = PatchSource::Network)]
     pub source: PatchSource,

@@ -22,16 +22,13 @@ macro_rules! bad_input {
     };
 }
 
-/// Whether any error in the chain is bad input: a [`BadInput`] or an error type that only bad
-/// input produces (calibration files, metric shapes, unreadable arrays or images).
+/// Whether any error in the chain is bad input: a [`BadInput`] or a library error that only bad
+/// input produces (an unreadable or invalid calibration file, an image of the wrong shape).
+/// Failures to write outputs are not bad input.
 pub fn is_bad_input(err: &anyhow::Error) -> bool {
     err.chain().any(|e| {
         e.is::<BadInput>()
             || e.is::<egomocap_geometry::CalibrationError>()
             || e.is::<egomocap_geometry::preprocess::PreprocessError>()
-            || e.is::<egomocap_skeleton::MetricError>()
-            || e.is::<ndarray_npy::ReadNpyError>()
-            || e.is::<image::ImageError>()
-            || e.is::<serde_json::Error>()
     })
 }

@@ -13,6 +13,9 @@ pub fn run(args: &PatchGridArgs) -> Result<()> {
     let grid = build(&cam, &args.grid)?;
     let array = to_array(&grid, args.normalised);
     io::write_npy(&args.out, &array)?;
+    if let Some(path) = &args.frames {
+        io::write_npy(path, &frames_array(&grid))?;
+    }
     eprintln!(
         "wrote {:?}: {} patches of {}×{} samples, l = {}",
         args.out,
@@ -48,6 +51,19 @@ pub fn build(cam: &Camera, args: &GridArgs) -> Result<PatchGrid> {
     };
     spec.build(cam)
         .map_err(|e| bad_input!("cannot build the patch grid: {e}"))
+}
+
+/// `[n, 3, 3]`: each patch's rotation `[right | down | ray]` (columns), camera frame.
+pub fn frames_array(grid: &PatchGrid) -> ArrayD<f64> {
+    let flat: Vec<f64> = grid
+        .frames
+        .iter()
+        .flat_map(|f| {
+            let r = f.rotation();
+            (0..3).flat_map(move |row| (0..3).map(move |col| r[(row, col)]))
+        })
+        .collect();
+    ArrayD::from_shape_vec(IxDyn(&[grid.frames.len(), 3, 3]), flat).expect("9 values per patch")
 }
 
 /// `[n, row, col, (u, v)]`, pixels or the reference's normalised values.

@@ -29,9 +29,19 @@ pub fn run(args: &UndistortArgs) -> Result<()> {
         args.out, grid.spec.patches, grid.spec.patches
     );
     if let Some(path) = &args.overlay {
-        write_overlay(path, &cam, &pre, &image, &grid)?;
+        let path = path.clone().unwrap_or_else(|| overlay_path_for(&args.out));
+        write_overlay(&path, &cam, &pre, &image, &grid)?;
     }
     Ok(())
+}
+
+/// `dir/name.png` → `dir/name_overlay.png`.
+fn overlay_path_for(out: &Path) -> std::path::PathBuf {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    out.with_file_name(format!("{stem}_overlay.png"))
 }
 
 /// The reference preprocessing for the camera's image size.

@@ -102,14 +102,16 @@ impl KannalaBrandt {
         camera.max_angle = match max_angle {
             None => camera.max_monotonic,
             Some(a) if a.is_finite() && a > 0.0 && a <= camera.max_monotonic + 1e-12 => a,
-            Some(a) => return Err(CalibrationError::field(
-                "max_angle_deg",
-                format!(
+            Some(a) => {
+                return Err(CalibrationError::field(
+                    "max_angle_deg",
+                    format!(
                     "{:.3}° must lie in (0, {:.3}°], where the distortion polynomial is increasing",
                     a.to_degrees(),
                     camera.max_monotonic.to_degrees()
                 ),
-            )),
+                ))
+            }
         };
         Ok(camera)
     }

@@ -1,4 +1,4 @@
 mod kannala_brandt;
 mod ocam;
-mod resampled;
 mod parser;
+mod resampled;

@@ -9,7 +9,11 @@ use crate::{PatchGridSpec, Pixel, Point3};
 
 fn exercise(camera: &AnyCamera) {
     let (w, h) = camera.image_size();
-    for (u, v) in [(0.0, 0.0), (f64::from(w) / 2.0, f64::from(h) / 2.0), (-1e9, 1e9)] {
+    for (u, v) in [
+        (0.0, 0.0),
+        (f64::from(w) / 2.0, f64::from(h) / 2.0),
+        (-1e9, 1e9),
+    ] {
         if let Ok(ray) = camera.pixel_to_ray(Pixel::new(u, v)) {
             assert!(ray.iter().all(|c| c.is_finite()), "ray {ray:?}");
             if let Ok(px) = camera.project(ray) {
@@ -20,27 +24,44 @@ fn exercise(camera: &AnyCamera) {
     if let Ok(px) = camera.project(Point3::new(0.3, -0.2, 1.0)) {
         assert!(px.iter().all(|c| c.is_finite()));
     }
-    let _ = PatchGridSpec { patches: 2, patch_size: 2, half_extent: 0.2 }.build(camera);
+    let _ = PatchGridSpec {
+        patches: 2,
+        patch_size: 2,
+        half_extent: 0.2,
+    }
+    .build(camera);
 }
 
 fn any_json() -> impl Strategy<Value = Value> {
     prop_oneof![
         Just(Value::Null),
         any::<bool>().prop_map(Value::from),
-        any::<f64>().prop_filter("JSON has no NaN/inf", |v| v.is_finite()).prop_map(Value::from),
+        any::<f64>()
+            .prop_filter("JSON has no NaN/inf", |v| v.is_finite())
+            .prop_map(Value::from),
         (-1e6f64..1e6).prop_map(Value::from),
         "[a-z]{0,6}".prop_map(Value::from),
         prop::collection::vec(-1e3f64..1e3, 0..20).prop_map(|v| json!(v)),
-        prop::collection::vec(prop::collection::vec(-1e3f64..1e3, 0..5), 0..5).prop_map(|v| json!(v)),
+        prop::collection::vec(prop::collection::vec(-1e3f64..1e3, 0..5), 0..5)
+            .prop_map(|v| json!(v)),
     ]
 }
 
 fn base() -> Value {
-    serde_json::from_str(&std::fs::read_to_string(calibration_path("fisheye.calibration_01_12.json")).unwrap())
-        .unwrap()
+    serde_json::from_str(
+        &std::fs::read_to_string(calibration_path("fisheye.calibration_01_12.json")).unwrap(),
+    )
+    .unwrap()
 }
 
-const FIELDS: [&str; 6] = ["size", "intrinsic", "polynomialC2W", "polynomialW2C", "imageCircleRadius", "name"];
+const FIELDS: [&str; 6] = [
+    "size",
+    "intrinsic",
+    "polynomialC2W",
+    "polynomialW2C",
+    "imageCircleRadius",
+    "name",
+];
 
 proptest! {
     #[test]
@@ -93,5 +114,9 @@ fn absurd_radii_and_sizes_load_quickly() {
     if let Ok(camera) = AnyCamera::from_json_str(text) {
         exercise(&camera);
     }
-    assert!(start.elapsed().as_secs_f64() < 2.0, "took {:?}", start.elapsed());
+    assert!(
+        start.elapsed().as_secs_f64() < 2.0,
+        "took {:?}",
+        start.elapsed()
+    );
 }
