@@ -16,9 +16,7 @@ impl AnyCamera {
     /// Parses either format, told apart by its fields: `"model": "kannala-brandt"` or the
     /// OCamCalib `polynomialC2W` / `polynomialW2C` pair.
     pub fn from_json_str(text: &str) -> Result<Self, CalibrationError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let value: serde_json::Value =
-            serde_path_to_error::deserialize(de).map_err(CalibrationError::from_serde)?;
+        let value: serde_json::Value = super::error::parse_str(text)?;
         let Some(object) = value.as_object() else {
             return Err(CalibrationError::Syntax {
                 path: None,
@@ -53,11 +51,7 @@ impl AnyCamera {
 /// Reads a calibration file of either supported format; errors name the file and the field.
 pub fn load_camera(path: impl AsRef<Path>) -> Result<AnyCamera, CalibrationError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| CalibrationError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    AnyCamera::from_json_str(&text).map_err(|e| e.with_path(path))
+    AnyCamera::from_json_str(&super::error::read_text(path)?).map_err(|e| e.with_path(path))
 }
 
 impl FisheyeCamera for AnyCamera {

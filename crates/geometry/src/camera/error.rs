@@ -1,4 +1,6 @@
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
 
 /// Why a camera function could not produce a value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -111,4 +113,27 @@ impl CalibrationError {
             }
         }
     }
+}
+
+/// Reads a calibration file's text; the error names the file.
+pub(crate) fn read_text(path: &Path) -> Result<String, CalibrationError> {
+    std::fs::read_to_string(path).map_err(|source| CalibrationError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Deserialises JSON text, naming the field of the first error.
+pub(crate) fn parse_str<T: DeserializeOwned>(text: &str) -> Result<T, CalibrationError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(CalibrationError::from_serde)
+}
+
+/// Deserialises an already parsed JSON value, naming the field of the first error.
+pub(crate) fn parse_value<T: DeserializeOwned>(
+    value: serde_json::Value,
+) -> Result<T, CalibrationError> {
+    serde_path_to_error::deserialize(value).map_err(|e: serde_path_to_error::Error<_>| {
+        CalibrationError::field(e.path().to_string(), e.into_inner().to_string())
+    })
 }

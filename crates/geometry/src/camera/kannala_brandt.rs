@@ -17,7 +17,10 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::ocam::image_size_from;
-use super::{check_finite_pixel, check_finite_point, CalibrationError, CameraError, FisheyeCamera};
+use super::{
+    check_finite_pixel, check_finite_point, error, finite_or_overflow, on_axis, CalibrationError,
+    CameraError, FisheyeCamera,
+};
 use crate::{Pixel, Point3};
 
 /// OpenCV fisheye (Kannala–Brandt, equidistant with 4 odd-power terms) camera.
@@ -118,29 +121,17 @@ impl KannalaBrandt {
 
     /// Parses the JSON format described in the module documentation.
     pub fn from_json_str(text: &str) -> Result<Self, CalibrationError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let raw: RawKb =
-            serde_path_to_error::deserialize(de).map_err(CalibrationError::from_serde)?;
-        Self::from_raw(raw)
+        Self::from_raw(error::parse_str::<RawKb>(text)?)
     }
 
     /// Reads a JSON calibration file; errors name the file and the field.
     pub fn from_path(path: impl AsRef<Path>) -> Result<Self, CalibrationError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| CalibrationError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_json_str(&text).map_err(|e| e.with_path(path))
+        Self::from_json_str(&error::read_text(path)?).map_err(|e| e.with_path(path))
     }
 
     pub(super) fn from_json_value(value: serde_json::Value) -> Result<Self, CalibrationError> {
-        let raw: RawKb = serde_path_to_error::deserialize(value).map_err(
-            |e: serde_path_to_error::Error<_>| {
-                CalibrationError::field(e.path().to_string(), e.into_inner().to_string())
-            },
-        )?;
-        Self::from_raw(raw)
+        Self::from_raw(error::parse_value::<RawKb>(value)?)
     }
 
     fn from_raw(raw: RawKb) -> Result<Self, CalibrationError> {
@@ -249,22 +240,14 @@ impl FisheyeCamera for KannalaBrandt {
         check_finite_point(&point)?;
         let r = point.xy().norm();
         if r == 0.0 {
-            return match point.z.partial_cmp(&0.0) {
-                Some(std::cmp::Ordering::Greater) => Ok(self.centre),
-                Some(std::cmp::Ordering::Less) => Err(CameraError::BackwardAxis),
-                _ => Err(CameraError::ZeroVector),
-            };
+            return on_axis(point.z, self.centre);
         }
         let theta_d = self.theta_d(r.atan2(point.z));
         let pixel = Pixel::new(
             self.focal.0 * theta_d * point.x / r + self.centre.x,
             self.focal.1 * theta_d * point.y / r + self.centre.y,
         );
-        if pixel.iter().all(|c| c.is_finite()) {
-            Ok(pixel)
-        } else {
-            Err(CameraError::Overflow)
-        }
+        finite_or_overflow(pixel)
     }
 
     fn pixel_to_ray(&self, pixel: Pixel) -> Result<Point3, CameraError> {

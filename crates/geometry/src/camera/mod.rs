@@ -125,6 +125,26 @@ pub fn angle_from_axis(direction: Point3) -> Option<f64> {
     Some(n.atan2(direction.z))
 }
 
+/// Projection of a point with x = y = 0: the image of the axis in front, undefined behind.
+fn on_axis(z: f64, principal_point: Pixel) -> Result<Pixel, CameraError> {
+    if z > 0.0 {
+        Ok(principal_point)
+    } else if z < 0.0 {
+        Err(CameraError::BackwardAxis)
+    } else {
+        Err(CameraError::ZeroVector)
+    }
+}
+
+/// A projected pixel, unless the lens polynomial overflowed.
+fn finite_or_overflow(pixel: Pixel) -> Result<Pixel, CameraError> {
+    if pixel.iter().all(|c| c.is_finite()) {
+        Ok(pixel)
+    } else {
+        Err(CameraError::Overflow)
+    }
+}
+
 fn check_finite_point(point: &Point3) -> Result<(), CameraError> {
     if point.iter().all(|c| c.is_finite()) {
         Ok(())

@@ -6,7 +6,10 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use super::{check_finite_pixel, check_finite_point, CalibrationError, CameraError, FisheyeCamera};
+use super::{
+    check_finite_pixel, check_finite_point, error, finite_or_overflow, on_axis, CalibrationError,
+    CameraError, FisheyeCamera,
+};
 use crate::{Pixel, Point3};
 
 /// Scaramuzza fisheye model with separate image→ray (C2W) and ray→image (W2C) polynomials.
@@ -136,29 +139,17 @@ impl OcamCalib {
 
     /// Parses the JSON calibration format of reference-method §1.1.
     pub fn from_json_str(text: &str) -> Result<Self, CalibrationError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let raw: RawOcam =
-            serde_path_to_error::deserialize(de).map_err(CalibrationError::from_serde)?;
-        Self::from_raw(raw)
+        Self::from_raw(error::parse_str::<RawOcam>(text)?)
     }
 
     /// Reads a JSON calibration file; errors name the file and the field.
     pub fn from_path(path: impl AsRef<Path>) -> Result<Self, CalibrationError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| CalibrationError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_json_str(&text).map_err(|e| e.with_path(path))
+        Self::from_json_str(&error::read_text(path)?).map_err(|e| e.with_path(path))
     }
 
     pub(super) fn from_json_value(value: serde_json::Value) -> Result<Self, CalibrationError> {
-        let raw: RawOcam = serde_path_to_error::deserialize(value).map_err(
-            |e: serde_path_to_error::Error<_>| {
-                CalibrationError::field(e.path().to_string(), e.into_inner().to_string())
-            },
-        )?;
-        Self::from_raw(raw)
+        Self::from_raw(error::parse_value::<RawOcam>(value)?)
     }
 
     fn from_raw(raw: RawOcam) -> Result<Self, CalibrationError> {
@@ -290,11 +281,7 @@ impl FisheyeCamera for OcamCalib {
         if n == 0.0 {
             // The reference raises here. On the forward axis the limit of the formula is the
             // principal point (W2C(−π/2) is 0.0067 px for 01_12, in no defined direction).
-            return match point.z.partial_cmp(&0.0) {
-                Some(std::cmp::Ordering::Greater) => Ok(self.centre),
-                Some(std::cmp::Ordering::Less) => Err(CameraError::BackwardAxis),
-                _ => Err(CameraError::ZeroVector),
-            };
+            return on_axis(point.z, self.centre);
         }
         let theta = (-point.z / n).atan();
         let rho = self.rho(theta);
@@ -302,11 +289,7 @@ impl FisheyeCamera for OcamCalib {
             point.x / n * rho + self.centre.x,
             point.y / n * rho + self.centre.y,
         );
-        if pixel.iter().all(|c| c.is_finite()) {
-            Ok(pixel)
-        } else {
-            Err(CameraError::Overflow)
-        }
+        finite_or_overflow(pixel)
     }
 
     fn pixel_to_ray(&self, pixel: Pixel) -> Result<Point3, CameraError> {
