@@ -8,6 +8,7 @@
 
 pub mod joints;
 pub mod metrics;
+pub mod mocap;
 
 pub use joints::{JointSet, BODY_JOINTS, HAND_JOINTS, WHOLE_BODY_JOINTS};
 pub use metrics::{MetricError, SequenceMetrics, Similarity};

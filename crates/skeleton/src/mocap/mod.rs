@@ -1,0 +1,98 @@
+//! Motion-capture readers: BVH (any skeleton, CMU's two naming flavours recognised), ASF/AMC,
+//! DeepMimic clips and Leap Motion hand CSVs. Every reader produces world-space joint positions in
+//! metres in the source's own world frame (Y up for all the formats here), frame by frame.
+//! [`body15`] then picks the mo2cap2 body joints out of a recognised skeleton.
+
+pub mod amc;
+pub mod body15;
+pub mod bvh;
+pub mod deepmimic;
+pub mod leap;
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Rotation3;
+
+use crate::Joint;
+
+/// Why a motion file could not be read; names the file and, where it helps, the line.
+#[derive(Debug, thiserror::Error)]
+#[error("{}{}: {message}", .path.display(), .line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct MocapError {
+    /// The file (or a name for in-memory text).
+    pub path: PathBuf,
+    /// 1-based line number, where known.
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl MocapError {
+    pub(crate) fn new(path: &Path, line: Option<usize>, message: impl Into<String>) -> Self {
+        MocapError {
+            path: path.to_path_buf(),
+            line,
+            message: message.into(),
+        }
+    }
+}
+
+pub(crate) fn read_text(path: &Path) -> Result<String, MocapError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| MocapError::new(path, None, format!("cannot read: {e}")))
+}
+
+/// A motion as world-space joint positions: a named tree of joints and, per frame, every joint's
+/// position (metres) and orientation in the source's world frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointMotion {
+    /// Where it came from (file name and format), for labels.
+    pub source: String,
+    /// Joint names, in file order.
+    pub names: Vec<String>,
+    /// Parent of each joint (`None` for the root); parents precede children.
+    pub parents: Vec<Option<usize>>,
+    /// Frames per second.
+    pub fps: f64,
+    /// `positions[frame][joint]`, metres.
+    pub positions: Vec<Vec<Joint>>,
+    /// `orientations[frame][joint]`: each joint's frame in world coordinates.
+    pub orientations: Vec<Vec<Rotation3<f64>>>,
+}
+
+impl JointMotion {
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Index of a joint by name, ignoring ASCII case and any `prefix:` namespace (Mixamo's
+    /// `mixamorig:`).
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.names
+            .iter()
+            .position(|n| strip_namespace(n).eq_ignore_ascii_case(name))
+    }
+
+    /// Duration in seconds.
+    pub fn duration(&self) -> f64 {
+        self.frames() as f64 / self.fps
+    }
+}
+
+fn strip_namespace(name: &str) -> &str {
+    name.rsplit(':').next().unwrap_or(name)
+}
+
+/// Elemental rotation about a principal axis (0 = x, 1 = y, 2 = z) by `degrees`.
+pub(crate) fn axis_rotation(axis: usize, degrees: f64) -> Rotation3<f64> {
+    let a = degrees.to_radians();
+    match axis {
+        0 => Rotation3::from_axis_angle(&nalgebra::Vector3::x_axis(), a),
+        1 => Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), a),
+        _ => Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), a),
+    }
+}
+
+#[cfg(test)]
+mod tests;
