@@ -352,6 +352,19 @@ impl Asf {
             positions.push(p);
             orientations.push(r);
         }
+        let zeros: Vec<Vec<f64>> = self.bones.iter().map(|b| vec![0.0; b.dofs.len()]).collect();
+        let root_rest: Vec<f64> = self
+            .root_order
+            .iter()
+            .map(|&(is_pos, axis)| {
+                if is_pos {
+                    self.root_position[axis]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let rest = self.pose(&root_rest, &zeros).0;
         Ok(JointMotion {
             source: format!("{} (ASF/AMC)", path.display()),
             names,
@@ -359,6 +372,7 @@ impl Asf {
             fps,
             positions,
             orientations,
+            rest,
         })
     }
 

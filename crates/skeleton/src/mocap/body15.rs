@@ -18,6 +18,8 @@ pub struct Profile {
     pub body: [&'static str; BODY_JOINTS],
     /// Source joint whose position and orientation carry the head (and the head-mounted camera).
     pub head: &'static str,
+    /// Source joints whose orientation is the (left, right) hand's.
+    pub hands: [&'static str; 2],
     /// A joint only this skeleton has, to recognise it.
     pub marker: &'static str,
 }
@@ -44,6 +46,7 @@ pub const PROFILES: [Profile; 4] = [
             "LeftToe",
         ],
         head: "Head",
+        hands: ["LeftWrist", "RightWrist"],
         marker: "LeftCollar",
     },
     Profile {
@@ -66,6 +69,7 @@ pub const PROFILES: [Profile; 4] = [
             "LeftToeBase",
         ],
         head: "Head",
+        hands: ["LeftHand", "RightHand"],
         marker: "LeftUpLeg",
     },
     Profile {
@@ -89,6 +93,7 @@ pub const PROFILES: [Profile; 4] = [
             "lfoot",
         ],
         head: "upperneck",
+        hands: ["lhand", "rhand"],
         marker: "lhumerus",
     },
     Profile {
@@ -111,6 +116,7 @@ pub const PROFILES: [Profile; 4] = [
             "left_toe",
         ],
         head: "neck",
+        hands: ["left_wrist", "right_wrist"],
         marker: "right_ankle",
     },
 ];
@@ -128,7 +134,17 @@ pub struct BodyTrack {
     pub head: Vec<Joint>,
     /// Head joint orientation per frame (world).
     pub head_orientation: Vec<Rotation3<f64>>,
+    /// Unit direction the face looks along, per frame (world).
+    pub head_forward: Vec<Joint>,
+    /// Unit direction from chin to crown, per frame (world).
+    pub head_up: Vec<Joint>,
+    /// Unit palm normals (left, right) per frame (world): out of the palm, away from the back
+    /// of the hand.
+    pub palm_normal: Vec<[Joint; 2]>,
 }
+
+/// World up of every supported format.
+const UP: Joint = Joint::new(0.0, 1.0, 0.0);
 
 /// A skeleton none of the [`PROFILES`] recognises.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -158,6 +174,31 @@ pub fn extract(motion: &JointMotion) -> Result<BodyTrack, UnknownSkeleton> {
         .map(|n| motion.index_of(n).expect("checked above"))
         .collect();
     let head = motion.index_of(profile.head).ok_or_else(unknown)?;
+    let hands: Vec<usize> = profile
+        .hands
+        .iter()
+        .map(|n| motion.index_of(n))
+        .collect::<Option<_>>()
+        .ok_or_else(unknown)?;
+    let rest: Vec<Joint> = idx.iter().map(|&i| motion.rest[i]).collect();
+    // In the rest pose every joint frame is the world frame, so rest-pose directions are the
+    // joints' local axes.
+    let lateral = rest[4] - rest[1];
+    let forward_local = lateral.cross(&UP).try_normalize(1e-9).unwrap_or(Joint::z());
+    let palm_local =
+        [(6, 5, 1.0), (3, 2, -1.0)].map(|(wrist, elbow, side): (usize, usize, f64)| {
+            let forearm = (rest[wrist] - rest[elbow])
+                .try_normalize(1e-9)
+                .unwrap_or(-UP);
+            if forearm.dot(&UP).abs() < 0.7 {
+                // A T-pose arm: palms face down.
+                (-UP - forearm * (-UP).dot(&forearm)).normalize()
+            } else {
+                // Arms hanging: palms face the body (towards −lateral for the left hand).
+                let inward = -lateral.normalize() * side;
+                (inward - forearm * inward.dot(&forearm)).normalize()
+            }
+        });
     Ok(BodyTrack {
         profile: profile.id,
         source: motion.source.clone(),
@@ -169,5 +210,16 @@ pub fn extract(motion: &JointMotion) -> Result<BodyTrack, UnknownSkeleton> {
             .collect(),
         head: motion.positions.iter().map(|f| f[head]).collect(),
         head_orientation: motion.orientations.iter().map(|f| f[head]).collect(),
+        head_forward: motion
+            .orientations
+            .iter()
+            .map(|f| f[head] * forward_local)
+            .collect(),
+        head_up: motion.orientations.iter().map(|f| f[head] * UP).collect(),
+        palm_normal: motion
+            .orientations
+            .iter()
+            .map(|f| [f[hands[0]] * palm_local[0], f[hands[1]] * palm_local[1]])
+            .collect(),
     })
 }

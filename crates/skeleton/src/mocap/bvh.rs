@@ -206,6 +206,7 @@ impl Bvh {
             fps: self.fps(),
             positions,
             orientations,
+            rest: self.rest_pose().into_iter().map(|v| v * scale).collect(),
         }
     }
 

@@ -207,6 +207,26 @@ impl Character {
                 "frame durations must be positive",
             ));
         }
+        let mut identity = vec![0.0; want - 1];
+        let mut k = 0;
+        for kind in &self.kinds {
+            match kind {
+                Kind::Root => {
+                    identity[k + 3] = 1.0;
+                    k += 7;
+                }
+                Kind::Spherical => {
+                    identity[k] = 1.0;
+                    k += 4;
+                }
+                Kind::Revolute => k += 1,
+                Kind::Fixed => {}
+            }
+        }
+        let (mut rest, _) = self.pose(&identity);
+        for (ankle, _) in &toes {
+            rest.push(rest[*ankle] + Vector3::from(TOE_OFFSET));
+        }
         Ok(JointMotion {
             source: format!("{} (DeepMimic)", path.display()),
             names,
@@ -214,6 +234,7 @@ impl Character {
             fps: 1.0 / mean_dt,
             positions,
             orientations,
+            rest,
         })
     }
 

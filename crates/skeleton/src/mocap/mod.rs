@@ -58,6 +58,9 @@ pub struct JointMotion {
     pub positions: Vec<Vec<Joint>>,
     /// `orientations[frame][joint]`: each joint's frame in world coordinates.
     pub orientations: Vec<Vec<Rotation3<f64>>>,
+    /// Joint positions with every rotation at zero (the skeleton's rest pose), metres. In this
+    /// pose every joint's frame is the world frame, which tells what a joint's local axes mean.
+    pub rest: Vec<Joint>,
 }
 
 impl JointMotion {

@@ -239,3 +239,35 @@ fn every_shared_motion_file_reads_and_is_recognised() {
         LeapTake::from_path(&p).unwrap_or_else(|e| panic!("{e}"));
     }
 }
+
+#[test]
+fn heads_face_forward_and_upright_at_the_start_of_walks() {
+    let bvh = Bvh::from_path(data("mocap/cmu/131_01.bvh"))
+        .unwrap()
+        .to_motion(BvhUnits::Auto, "131_01");
+    let ch = Character::from_path(data("mocap/deepmimic/char_humanoid3d.txt")).unwrap();
+    let jog = ch
+        .read_motion(data("mocap/deepmimic/humanoid3d_jog.txt"))
+        .unwrap();
+    for m in [bvh, jog] {
+        let b = extract(&m).unwrap();
+        let f = &b.body[0];
+        // The body's own facing from its joints: (left − right shoulder) × up.
+        let facing = (f[4] - f[1]).cross(&Joint::y()).normalize();
+        let fwd = b.head_forward[0];
+        assert!(
+            fwd.dot(&facing) > 0.7,
+            "{}: head looks {fwd:?}, body faces {facing:?}",
+            m.source
+        );
+        assert!(
+            b.head_up[0].y > 0.8,
+            "{}: head up {:?}",
+            m.source,
+            b.head_up[0]
+        );
+        for n in &b.palm_normal[0] {
+            assert!((n.norm() - 1.0).abs() < 1e-9);
+        }
+    }
+}
