@@ -141,6 +141,9 @@ pub struct BodyTrack {
     /// Unit palm normals (left, right) per frame (world): out of the palm, away from the back
     /// of the hand.
     pub palm_normal: Vec<[Joint; 2]>,
+    /// Unit direction from the wrist towards the fingers (left, right) per frame (world): the
+    /// rest-pose forearm direction turned by the hand joint, so it includes wrist flexion.
+    pub hand_axis: Vec<[Joint; 2]>,
 }
 
 /// World up of every supported format.
@@ -185,20 +188,19 @@ pub fn extract(motion: &JointMotion) -> Result<BodyTrack, UnknownSkeleton> {
     // joints' local axes.
     let lateral = rest[4] - rest[1];
     let forward_local = lateral.cross(&UP).try_normalize(1e-9).unwrap_or(Joint::z());
-    let palm_local =
-        [(6, 5, 1.0), (3, 2, -1.0)].map(|(wrist, elbow, side): (usize, usize, f64)| {
-            let forearm = (rest[wrist] - rest[elbow])
-                .try_normalize(1e-9)
-                .unwrap_or(-UP);
-            if forearm.dot(&UP).abs() < 0.7 {
-                // A T-pose arm: palms face down.
-                (-UP - forearm * (-UP).dot(&forearm)).normalize()
-            } else {
-                // Arms hanging: palms face the body (towards −lateral for the left hand).
-                let inward = -lateral.normalize() * side;
-                (inward - forearm * inward.dot(&forearm)).normalize()
-            }
-        });
+    let forearm_rest =
+        [(6, 5), (3, 2)].map(|(w, e)| (rest[w] - rest[e]).try_normalize(1e-9).unwrap_or(-UP));
+    let palm_local = [(0, 1.0), (1, -1.0)].map(|(hand, side): (usize, f64)| {
+        let forearm = forearm_rest[hand];
+        if forearm.dot(&UP).abs() < 0.7 {
+            // A T-pose arm: palms face down.
+            (-UP - forearm * (-UP).dot(&forearm)).normalize()
+        } else {
+            // Arms hanging: palms face the body (towards −lateral for the left hand).
+            let inward = -lateral.normalize() * side;
+            (inward - forearm * inward.dot(&forearm)).normalize()
+        }
+    });
     Ok(BodyTrack {
         profile: profile.id,
         source: motion.source.clone(),
@@ -220,6 +222,11 @@ pub fn extract(motion: &JointMotion) -> Result<BodyTrack, UnknownSkeleton> {
             .orientations
             .iter()
             .map(|f| [f[hands[0]] * palm_local[0], f[hands[1]] * palm_local[1]])
+            .collect(),
+        hand_axis: motion
+            .orientations
+            .iter()
+            .map(|f| [f[hands[0]] * forearm_rest[0], f[hands[1]] * forearm_rest[1]])
             .collect(),
     })
 }

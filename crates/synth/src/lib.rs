@@ -1,0 +1,14 @@
+//! egomocap's synthetic EgoWholeBody-style data: subjects with varied proportions, real mocap
+//! retargeted onto them, procedural hands, and a camera hanging in front of the forehead.
+//!
+//! World frame: Y up, metres (as the mocap sources). Camera frame: x right, y down, z forward.
+
+pub mod hand;
+pub mod retarget;
+
+pub mod subject;
+
+pub use subject::Subject;
+
+#[cfg(test)]
+pub(crate) mod test_data;

@@ -1,0 +1,114 @@
+//! Subjects: body proportions, girths and hand size, sampled from a seed.
+//!
+//! Segment lengths are fractions of the standing height H after Drillis & Contini's
+//! anthropometric table (upper arm 0.186 H, forearm 0.146 H, thigh 0.245 H, shin 0.246 H,
+//! shoulder width 0.259 H, hand 0.108 H), each jittered by a few per cent per subject.
+
+use rand::Rng;
+
+/// One synthetic person's skeleton and shape.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Subject {
+    /// Standing height, metres (1.5–1.95).
+    pub height: f64,
+    /// Neck base → shoulder joint, metres.
+    pub clavicle: f64,
+    /// Shoulder → elbow, metres.
+    pub upper_arm: f64,
+    /// Elbow → wrist, metres.
+    pub forearm: f64,
+    /// Pelvis centre → each hip joint, metres.
+    pub half_hip: f64,
+    /// Pelvis centre → neck base, metres.
+    pub torso: f64,
+    /// Hip → knee, metres.
+    pub thigh: f64,
+    /// Knee → ankle, metres.
+    pub shin: f64,
+    /// Ankle → ball of the foot, metres.
+    pub foot: f64,
+    /// Ankle height above the sole, metres.
+    pub ankle_height: f64,
+    /// Neck base → skull base (the head joint the camera hangs from), metres.
+    pub neck: f64,
+    /// Wrist → tip of the middle finger, metres.
+    pub hand_length: f64,
+    /// Girth multiplier of every limb and torso radius (0.85–1.3).
+    pub girth: f64,
+}
+
+impl Subject {
+    /// A subject with exactly the table's proportions.
+    pub fn average(height: f64) -> Self {
+        Subject {
+            height,
+            clavicle: 0.1295 * height,
+            upper_arm: 0.186 * height,
+            forearm: 0.146 * height,
+            half_hip: 0.05 * height,
+            torso: 0.288 * height,
+            thigh: 0.245 * height,
+            shin: 0.246 * height,
+            foot: 0.11 * height,
+            ankle_height: 0.039 * height,
+            neck: 0.07 * height,
+            hand_length: 0.108 * height,
+            girth: 1.0,
+        }
+    }
+
+    /// A random subject: height uniform in 1.5–1.95 m, every length jittered by up to ±6 %
+    /// (±10 % for the hand), girth in 0.85–1.3.
+    pub fn sample<R: Rng>(rng: &mut R) -> Self {
+        let mut s = Subject::average(rng.gen_range(1.5..=1.95));
+        let mut jitter = |v: &mut f64, amount: f64| *v *= 1.0 + rng.gen_range(-amount..=amount);
+        for v in [
+            &mut s.clavicle,
+            &mut s.upper_arm,
+            &mut s.forearm,
+            &mut s.half_hip,
+            &mut s.torso,
+            &mut s.thigh,
+            &mut s.shin,
+            &mut s.foot,
+            &mut s.neck,
+        ] {
+            jitter(v, 0.06);
+        }
+        jitter(&mut s.hand_length, 0.10);
+        s.girth = rng.gen_range(0.85..=1.3);
+        s
+    }
+
+    /// Leg length from hip joint to sole, metres.
+    pub fn leg(&self) -> f64 {
+        self.thigh + self.shin + self.ankle_height
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn average_proportions_add_up_to_a_person() {
+        let s = Subject::average(1.75);
+        // Sole → hip → neck base → skull base, plus ~0.11 H of skull above it, is the height.
+        let stature = s.leg() + s.torso + s.neck + 0.11 * s.height;
+        assert!((stature - 1.75).abs() < 0.05, "{stature}");
+        // Shoulder width 0.259 H.
+        assert!((2.0 * s.clavicle - 0.259 * 1.75).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sampled_subjects_vary_within_their_ranges_and_repeat_per_seed() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let subjects: Vec<Subject> = (0..200).map(|_| Subject::sample(&mut rng)).collect();
+        assert!(subjects.iter().all(|s| (1.5..=1.95).contains(&s.height) && (0.85..=1.3).contains(&s.girth)));
+        let (lo, hi) = subjects.iter().fold((9.0f64, 0.0f64), |(lo, hi), s| (lo.min(s.height), hi.max(s.height)));
+        assert!(lo < 1.55 && hi > 1.9, "{lo}..{hi}");
+        let mut again = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        assert_eq!(Subject::sample(&mut again), subjects[0]);
+    }
+}
