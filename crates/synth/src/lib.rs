@@ -4,7 +4,9 @@
 //! World frame: Y up, metres (as the mocap sources). Camera frame: x right, y down, z forward.
 
 pub mod hand;
+pub mod motion;
 pub mod retarget;
+pub mod rig;
 
 pub mod subject;
 

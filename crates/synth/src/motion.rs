@@ -1,0 +1,133 @@
+//! Whole-body motion in the egocentric camera frame: a subject performing a mocap clip with
+//! hands attached, seen from the head-mounted camera (x right, y down, z forward, metres).
+
+use egomocap_skeleton::mocap::body15::BodyTrack;
+use egomocap_skeleton::Joint;
+use nalgebra::Isometry3;
+use rand::Rng;
+
+use crate::hand::{self, HandPose, Side};
+use crate::retarget::{retarget, BodyPose};
+use crate::rig::{Mount, Shake};
+use crate::Subject;
+
+/// One frame of whole-body labels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EgoFrame {
+    /// Body-15, camera frame.
+    pub body: [Joint; 15],
+    /// Left hand, MANO order, camera frame; its wrist is body joint 6.
+    pub left_hand: [Joint; 21],
+    /// Right hand, MANO order, camera frame; its wrist is body joint 3.
+    pub right_hand: [Joint; 21],
+    /// Camera-to-world transform (world Y up, floor y = 0).
+    pub cam_to_world: Isometry3<f64>,
+    /// The pose in the world frame.
+    pub world: BodyPose,
+    /// World-frame hands (left, right).
+    pub world_hands: [[Joint; 21]; 2],
+}
+
+/// Everything random about a sequence besides the clip.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequenceSetup {
+    pub subject: Subject,
+    pub mount: Mount,
+    pub shake: Shake,
+    pub hands: [Vec<HandPose>; 2],
+}
+
+impl SequenceSetup {
+    /// Random subject, mount, shake and finger motion for `frames` frames at `fps`.
+    pub fn sample<R: Rng>(rng: &mut R, frames: usize, fps: f64) -> Self {
+        SequenceSetup {
+            subject: Subject::sample(rng),
+            mount: Mount::sample(rng),
+            shake: Shake::sample(rng, frames, fps, 0.6, 0.003),
+            hands: [hand::procedural_motion(rng, frames, fps), hand::procedural_motion(rng, frames, fps)],
+        }
+    }
+}
+
+/// The clip performed by `setup.subject`, as seen from its head-mounted camera.
+pub fn ego_sequence(track: &BodyTrack, setup: &SequenceSetup) -> Vec<EgoFrame> {
+    let poses = retarget(track, &setup.subject);
+    poses
+        .into_iter()
+        .enumerate()
+        .map(|(f, world)| {
+            let cam = setup.shake.apply(f, &setup.mount.camera_to_world(&world));
+            let to_cam = cam.inverse();
+            let hand_pose = |side: usize| setup.hands[side].get(f).copied().unwrap_or_else(|| hand::Grip::Relaxed.pose());
+            let world_hands = [(Side::Left, 0, 6), (Side::Right, 1, 3)].map(|(side, i, wrist)| {
+                hand::joints(side, setup.subject.hand_length, &hand_pose(i), world.body[wrist], world.hand_axis[i], world.palm_normal[i])
+            });
+            let tf = |p: &Joint| to_cam.transform_point(&(*p).into()).coords;
+            EgoFrame {
+                body: world.body.map(|p| tf(&p)),
+                left_hand: world_hands[0].map(|p| tf(&p)),
+                right_hand: world_hands[1].map(|p| tf(&p)),
+                cam_to_world: cam,
+                world,
+                world_hands,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_data::cmu_walk;
+    use rand::SeedableRng;
+
+    /// The mean of EgoWholeMocap's egocentric training poses (reference-method §5.1), metres.
+    const REF_NECK: [f64; 3] = [0.01812, 0.31133, 0.15615];
+    const REF_RIGHT_FOOT: [f64; 3] = [0.20320, 0.17609, 1.38633];
+    const REF_LEFT_FOOT: [f64; 3] = [-0.11163, 0.18370, 1.39189];
+    const REF_RIGHT_WRIST: [f64; 3] = [0.24662, 0.14143, 0.51054];
+    const REF_LEFT_WRIST: [f64; 3] = [-0.20736, 0.17626, 0.53578];
+
+    #[test]
+    fn mean_pose_resembles_the_reference() {
+        let track = cmu_walk();
+        let setup = SequenceSetup {
+            subject: Subject::average(1.7),
+            mount: Mount::default(),
+            shake: Shake::none(track.body.len()),
+            hands: [vec![], vec![]],
+        };
+        let frames = ego_sequence(&track, &setup);
+        let n = frames.len() as f64;
+        let mean = |j: usize| frames.iter().map(|f| f.body[j]).sum::<Joint>() / n;
+        for (name, j, want, tol) in [
+            // A walk, not the reference's mix of actions: hands hang lower and further back.
+            ("neck", 0, REF_NECK, 0.10),
+            ("right_wrist", 3, REF_RIGHT_WRIST, 0.35),
+            ("left_wrist", 6, REF_LEFT_WRIST, 0.35),
+            ("right_foot", 10, REF_RIGHT_FOOT, 0.12),
+            ("left_foot", 14, REF_LEFT_FOOT, 0.12),
+        ] {
+            let m = mean(j);
+            eprintln!("{name}: ours ({:.3}, {:.3}, {:.3}) reference ({:.3}, {:.3}, {:.3})", m.x, m.y, m.z, want[0], want[1], want[2]);
+            assert!((m - Joint::from(want)).norm() < tol, "{name}: {m:?} vs {want:?}");
+        }
+        // The wearer's right side is +x, the body below the camera has positive z.
+        assert!(mean(1).x > 0.0 && mean(4).x < 0.0);
+    }
+
+    #[test]
+    fn hands_attach_at_the_wrists_and_sequences_repeat_per_seed() {
+        let track = cmu_walk();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps);
+        let frames = ego_sequence(&track, &setup);
+        for f in &frames {
+            assert!((f.left_hand[0] - f.body[6]).norm() < 1e-9);
+            assert!((f.right_hand[0] - f.body[3]).norm() < 1e-9);
+        }
+        let mut again = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let setup2 = SequenceSetup::sample(&mut again, track.body.len(), track.fps);
+        assert_eq!(setup, setup2);
+    }
+}
