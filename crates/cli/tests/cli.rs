@@ -342,3 +342,64 @@ fn undistort_names_unusable_images() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("/nonexistent.png"));
 }
+
+fn shared(rel: &str) -> String {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel);
+    assert!(
+        p.exists(),
+        "this test needs the shared data at {p:?} (see ../shared/data/DATA.md)"
+    );
+    p.to_string_lossy().into_owned()
+}
+
+#[test]
+fn mocap_info_recognises_every_format() {
+    for (file, profile) in [
+        ("mocap/cmu/131_01.bvh", "cmu-3dsmax-bvh"),
+        ("mocap/cmu/01_01.bvh", "motionbuilder-bvh"),
+        ("mocap/cmu/01_01.amc", "cmu-asf"),
+        ("mocap/deepmimic/humanoid3d_kick.txt", "deepmimic"),
+    ] {
+        let o = egomocap(&["mocap", "info", &shared(file)], "");
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(v["body_profile"], profile, "{file}");
+        assert!(v["frames"].as_u64().unwrap() > 10);
+    }
+    let o = egomocap(&["mocap", "info", "/nonexistent/take.bvh"], "");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("/nonexistent/take.bvh"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn mocap_view_draws_a_contact_sheet() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sheet.png");
+    let o = egomocap(
+        &[
+            "mocap",
+            "view",
+            &shared("mocap/deepmimic/humanoid3d_jog.txt"),
+            "--out",
+            p(&out),
+            "--frames",
+            "4",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (2 * 426 + 3 * 4, 2 * 341 + 3 * 4));
+    // Something was drawn besides the background and the image circle.
+    let coloured = img
+        .pixels()
+        .filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 60)
+        .count();
+    assert!(coloured > 200, "{coloured} coloured pixels");
+}

@@ -41,7 +41,14 @@ pub enum Grip {
 }
 
 /// Every grip, for sampling.
-pub const GRIPS: [Grip; 6] = [Grip::Open, Grip::Relaxed, Grip::Fist, Grip::Point, Grip::Pinch, Grip::Grasp];
+pub const GRIPS: [Grip; 6] = [
+    Grip::Open,
+    Grip::Relaxed,
+    Grip::Fist,
+    Grip::Point,
+    Grip::Pinch,
+    Grip::Grasp,
+];
 
 fn finger(mcp: f64, pip: f64, dip: f64, abduction: f64) -> FingerAngles {
     FingerAngles {
@@ -54,14 +61,51 @@ impl Grip {
     /// The grip's angles (degrees in the table below, converted).
     pub fn pose(self) -> HandPose {
         let spread = [0.0, 8.0, 0.0, -7.0, -15.0];
-        let curl = |m: f64, p: f64, d: f64, i: usize| finger(m, p, d, spread[i] * (1.0 - m / 100.0));
+        let curl =
+            |m: f64, p: f64, d: f64, i: usize| finger(m, p, d, spread[i] * (1.0 - m / 100.0));
         let fingers = match self {
-            Grip::Open => [finger(0.0, 0.0, 0.0, 10.0), curl(0.0, 0.0, 0.0, 1), curl(0.0, 0.0, 0.0, 2), curl(0.0, 0.0, 0.0, 3), curl(0.0, 0.0, 0.0, 4)],
-            Grip::Relaxed => [finger(15.0, 15.0, 15.0, 0.0), curl(20.0, 30.0, 20.0, 1), curl(25.0, 35.0, 23.0, 2), curl(28.0, 38.0, 25.0, 3), curl(30.0, 40.0, 27.0, 4)],
-            Grip::Fist => [finger(35.0, 45.0, 40.0, -15.0), curl(85.0, 100.0, 65.0, 1), curl(88.0, 100.0, 65.0, 2), curl(88.0, 100.0, 65.0, 3), curl(90.0, 100.0, 65.0, 4)],
-            Grip::Point => [finger(35.0, 45.0, 40.0, -10.0), curl(5.0, 5.0, 3.0, 1), curl(88.0, 100.0, 65.0, 2), curl(88.0, 100.0, 65.0, 3), curl(90.0, 100.0, 65.0, 4)],
-            Grip::Pinch => [finger(30.0, 25.0, 20.0, -5.0), curl(40.0, 45.0, 30.0, 1), curl(30.0, 40.0, 27.0, 2), curl(35.0, 45.0, 30.0, 3), curl(40.0, 45.0, 30.0, 4)],
-            Grip::Grasp => [finger(25.0, 30.0, 25.0, -5.0), curl(45.0, 50.0, 33.0, 1), curl(48.0, 52.0, 35.0, 2), curl(50.0, 52.0, 35.0, 3), curl(52.0, 52.0, 35.0, 4)],
+            Grip::Open => [
+                finger(0.0, 0.0, 0.0, 10.0),
+                curl(0.0, 0.0, 0.0, 1),
+                curl(0.0, 0.0, 0.0, 2),
+                curl(0.0, 0.0, 0.0, 3),
+                curl(0.0, 0.0, 0.0, 4),
+            ],
+            Grip::Relaxed => [
+                finger(15.0, 15.0, 15.0, 0.0),
+                curl(20.0, 30.0, 20.0, 1),
+                curl(25.0, 35.0, 23.0, 2),
+                curl(28.0, 38.0, 25.0, 3),
+                curl(30.0, 40.0, 27.0, 4),
+            ],
+            Grip::Fist => [
+                finger(35.0, 45.0, 40.0, -15.0),
+                curl(85.0, 100.0, 65.0, 1),
+                curl(88.0, 100.0, 65.0, 2),
+                curl(88.0, 100.0, 65.0, 3),
+                curl(90.0, 100.0, 65.0, 4),
+            ],
+            Grip::Point => [
+                finger(35.0, 45.0, 40.0, -10.0),
+                curl(5.0, 5.0, 3.0, 1),
+                curl(88.0, 100.0, 65.0, 2),
+                curl(88.0, 100.0, 65.0, 3),
+                curl(90.0, 100.0, 65.0, 4),
+            ],
+            Grip::Pinch => [
+                finger(30.0, 25.0, 20.0, -5.0),
+                curl(40.0, 45.0, 30.0, 1),
+                curl(30.0, 40.0, 27.0, 2),
+                curl(35.0, 45.0, 30.0, 3),
+                curl(40.0, 45.0, 30.0, 4),
+            ],
+            Grip::Grasp => [
+                finger(25.0, 30.0, 25.0, -5.0),
+                curl(45.0, 50.0, 33.0, 1),
+                curl(48.0, 52.0, 35.0, 2),
+                curl(50.0, 52.0, 35.0, 3),
+                curl(52.0, 52.0, 35.0, 4),
+            ],
         };
         HandPose { fingers }
     }
@@ -94,9 +138,18 @@ const FINGER_BASES: [([f64; 3], [f64; 3]); 5] = [
 
 /// The 21 joints (MANO order) of a hand of `length` metres (wrist → middle fingertip, open)
 /// at `wrist`, oriented by `axis` and `normal` (world, need not be exactly orthogonal).
-pub fn joints(side: Side, length: f64, pose: &HandPose, wrist: Joint, axis: Joint, normal: Joint) -> [Joint; 21] {
+pub fn joints(
+    side: Side,
+    length: f64,
+    pose: &HandPose,
+    wrist: Joint,
+    axis: Joint,
+    normal: Joint,
+) -> [Joint; 21] {
     let a = axis.try_normalize(1e-12).unwrap_or(-Joint::y());
-    let n = (normal - a * normal.dot(&a)).try_normalize(1e-12).unwrap_or_else(|| a.cross(&Joint::x()).normalize());
+    let n = (normal - a * normal.dot(&a))
+        .try_normalize(1e-12)
+        .unwrap_or_else(|| a.cross(&Joint::x()).normalize());
     let t = match side {
         Side::Right => a.cross(&n),
         Side::Left => n.cross(&a),
@@ -107,7 +160,11 @@ pub fn joints(side: Side, length: f64, pose: &HandPose, wrist: Joint, axis: Join
         let mut p = wrist + (a * base[0] + t * base[1] + n * base[2]) * length;
         // Rest direction: along the axis, the thumb pointing out to its side and a little
         // in front of the palm.
-        let rest = if f == 0 { (a * 0.55 + t * 0.75 + n * 0.35).normalize() } else { a };
+        let rest = if f == 0 {
+            (a * 0.55 + t * 0.75 + n * 0.35).normalize()
+        } else {
+            a
+        };
         // Abduction turns the finger within the palm plane, towards the thumb side.
         let sideways = (t - rest * t.dot(&rest)).normalize_or(&t);
         let r = (rest * ang.abduction.cos() + sideways * ang.abduction.sin()).normalize();
@@ -171,7 +228,14 @@ mod tests {
     const L: f64 = 0.19;
 
     fn right(pose: &HandPose) -> [Joint; 21] {
-        joints(Side::Right, L, pose, Joint::zeros(), -Joint::y(), Joint::z())
+        joints(
+            Side::Right,
+            L,
+            pose,
+            Joint::zeros(),
+            -Joint::y(),
+            Joint::z(),
+        )
     }
 
     #[test]
@@ -180,13 +244,20 @@ mod tests {
         // Wrist → middle tip straight: 0.45 + 0.245 + 0.155 + 0.11 = 0.96 of L along the axis,
         // plus the small lateral offset of the middle finger.
         let tip = open[12];
-        assert!((tip.norm() - L * (0.96f64.powi(2) + 0.03f64.powi(2)).sqrt()).abs() < 1e-3, "{}", tip.norm());
+        assert!(
+            (tip.norm() - L * (0.96f64.powi(2) + 0.03f64.powi(2)).sqrt()).abs() < 1e-3,
+            "{}",
+            tip.norm()
+        );
         for grip in GRIPS {
             let j = right(&grip.pose());
             for (f, (_, ph)) in FINGER_BASES.iter().enumerate() {
                 for k in 0..3 {
                     let len = (j[2 + 4 * f + k] - j[1 + 4 * f + k]).norm();
-                    assert!((len - ph[k] * L).abs() < 1e-9, "{grip:?} finger {f} phalanx {k}: {len}");
+                    assert!(
+                        (len - ph[k] * L).abs() < 1e-9,
+                        "{grip:?} finger {f} phalanx {k}: {len}"
+                    );
                 }
             }
         }
@@ -200,7 +271,11 @@ mod tests {
             let tip = 4 + 4 * f;
             assert!(fist[tip].norm() < 0.6 * open[tip].norm(), "finger {f}");
             // Curled towards the palm side (+z here).
-            assert!(fist[tip].z > 0.0, "finger {f} curls to the palm: {:?}", fist[tip]);
+            assert!(
+                fist[tip].z > 0.0,
+                "finger {f} curls to the palm: {:?}",
+                fist[tip]
+            );
         }
     }
 
@@ -208,7 +283,14 @@ mod tests {
     fn left_and_right_hands_are_mirror_images() {
         let pose = Grip::Point.pose();
         let r = right(&pose);
-        let l = joints(Side::Left, L, &pose, Joint::zeros(), -Joint::y(), Joint::z());
+        let l = joints(
+            Side::Left,
+            L,
+            &pose,
+            Joint::zeros(),
+            -Joint::y(),
+            Joint::z(),
+        );
         // axis −y, normal +z: the thumb side is x for one hand and −x for the other.
         for (a, b) in r.iter().zip(&l) {
             assert!((a - Joint::new(-b.x, b.y, b.z)).norm() < 1e-12);
@@ -216,7 +298,11 @@ mod tests {
         let open = right(&Grip::Open.pose());
         // Axis −y, palm +z: the anatomical position of a right hand seen from its owner, whose
         // right (the thumb side) is −x = axis × normal.
-        assert!(open[4].x < -0.05, "an open right thumb points to −x: {:?}", open[4]);
+        assert!(
+            open[4].x < -0.05,
+            "an open right thumb points to −x: {:?}",
+            open[4]
+        );
     }
 
     #[test]

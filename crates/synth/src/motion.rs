@@ -44,7 +44,10 @@ impl SequenceSetup {
             subject: Subject::sample(rng),
             mount: Mount::sample(rng),
             shake: Shake::sample(rng, frames, fps, 0.6, 0.003),
-            hands: [hand::procedural_motion(rng, frames, fps), hand::procedural_motion(rng, frames, fps)],
+            hands: [
+                hand::procedural_motion(rng, frames, fps),
+                hand::procedural_motion(rng, frames, fps),
+            ],
         }
     }
 }
@@ -58,9 +61,21 @@ pub fn ego_sequence(track: &BodyTrack, setup: &SequenceSetup) -> Vec<EgoFrame> {
         .map(|(f, world)| {
             let cam = setup.shake.apply(f, &setup.mount.camera_to_world(&world));
             let to_cam = cam.inverse();
-            let hand_pose = |side: usize| setup.hands[side].get(f).copied().unwrap_or_else(|| hand::Grip::Relaxed.pose());
+            let hand_pose = |side: usize| {
+                setup.hands[side]
+                    .get(f)
+                    .copied()
+                    .unwrap_or_else(|| hand::Grip::Relaxed.pose())
+            };
             let world_hands = [(Side::Left, 0, 6), (Side::Right, 1, 3)].map(|(side, i, wrist)| {
-                hand::joints(side, setup.subject.hand_length, &hand_pose(i), world.body[wrist], world.hand_axis[i], world.palm_normal[i])
+                hand::joints(
+                    side,
+                    setup.subject.hand_length,
+                    &hand_pose(i),
+                    world.body[wrist],
+                    world.hand_axis[i],
+                    world.palm_normal[i],
+                )
             });
             let tf = |p: &Joint| to_cam.transform_point(&(*p).into()).coords;
             EgoFrame {
@@ -109,8 +124,14 @@ mod tests {
             ("left_foot", 14, REF_LEFT_FOOT, 0.12),
         ] {
             let m = mean(j);
-            eprintln!("{name}: ours ({:.3}, {:.3}, {:.3}) reference ({:.3}, {:.3}, {:.3})", m.x, m.y, m.z, want[0], want[1], want[2]);
-            assert!((m - Joint::from(want)).norm() < tol, "{name}: {m:?} vs {want:?}");
+            eprintln!(
+                "{name}: ours ({:.3}, {:.3}, {:.3}) reference ({:.3}, {:.3}, {:.3})",
+                m.x, m.y, m.z, want[0], want[1], want[2]
+            );
+            assert!(
+                (m - Joint::from(want)).norm() < tol,
+                "{name}: {m:?} vs {want:?}"
+            );
         }
         // The wearer's right side is +x, the body below the camera has positive z.
         assert!(mean(1).x > 0.0 && mean(4).x < 0.0);

@@ -66,7 +66,13 @@ pub fn retarget(track: &BodyTrack, subject: &Subject) -> Vec<BodyPose> {
         let mut l: Vec<f64> = track
             .body
             .iter()
-            .map(|f| ((f[7] - f[8]).norm() + (f[8] - f[9]).norm() + (f[11] - f[12]).norm() + (f[12] - f[13]).norm()) / 2.0)
+            .map(|f| {
+                ((f[7] - f[8]).norm()
+                    + (f[8] - f[9]).norm()
+                    + (f[11] - f[12]).norm()
+                    + (f[12] - f[13]).norm())
+                    / 2.0
+            })
             .collect();
         l.sort_by(f64::total_cmp);
         l[l.len() / 2]
@@ -120,9 +126,14 @@ pub fn retarget(track: &BodyTrack, subject: &Subject) -> Vec<BodyPose> {
 
 /// Height of the lowest point of either sole: ankles carry `ankle` above it, toe balls `toe`.
 pub fn sole_height(p: &BodyPose, ankle: f64, toe: f64) -> f64 {
-    [p.body[9].y - ankle, p.body[13].y - ankle, p.body[10].y - toe, p.body[14].y - toe]
-        .into_iter()
-        .fold(f64::MAX, f64::min)
+    [
+        p.body[9].y - ankle,
+        p.body[13].y - ankle,
+        p.body[10].y - toe,
+        p.body[14].y - toe,
+    ]
+    .into_iter()
+    .fold(f64::MAX, f64::min)
 }
 
 #[cfg(test)]
@@ -148,7 +159,10 @@ mod tests {
         let mut lowest = f64::MAX;
         for p in &poses {
             for (a, b, len) in want {
-                assert!(((p.body[a] - p.body[b]).norm() - len).abs() < 1e-9, "bone {a}-{b}");
+                assert!(
+                    ((p.body[a] - p.body[b]).norm() - len).abs() < 1e-9,
+                    "bone {a}-{b}"
+                );
             }
             assert!((((p.body[7] + p.body[11]) / 2.0 - p.body[0]).norm() - s.torso).abs() < 1e-9);
             assert!(((p.head - p.body[0]).norm() - s.neck).abs() < 1e-9);
@@ -156,10 +170,16 @@ mod tests {
             assert!(sole > -1e-9, "a foot goes through the floor: {sole}");
             lowest = lowest.min(sole);
         }
-        assert!(lowest.abs() < 1e-9, "the lowest contact touches the floor: {lowest}");
+        assert!(
+            lowest.abs() < 1e-9,
+            "the lowest contact touches the floor: {lowest}"
+        );
         // Standing height: head joint well above the pelvis, pelvis about a leg above the floor.
         let p = &poses[0];
-        assert!(p.head.y > p.pelvis.y + 0.4 && (0.6..1.1).contains(&p.pelvis.y), "{p:?}");
+        assert!(
+            p.head.y > p.pelvis.y + 0.4 && (0.6..1.1).contains(&p.pelvis.y),
+            "{p:?}"
+        );
     }
 
     #[test]

@@ -37,7 +37,14 @@ impl Default for Mount {
     /// feet near EgoWholeMocap's mean egocentric pose (reference-method §5.1): see the
     /// `mean_pose_resembles_the_reference` test.
     fn default() -> Self {
-        Mount { forward: 0.20, up: 0.10, right: 0.0, pitch_deg: 84.0, yaw_deg: 0.0, roll_deg: 0.0 }
+        Mount {
+            forward: 0.20,
+            up: 0.10,
+            right: 0.0,
+            pitch_deg: 84.0,
+            yaw_deg: 0.0,
+            roll_deg: 0.0,
+        }
     }
 }
 
@@ -58,7 +65,9 @@ impl Mount {
     /// Camera-to-world transform for a body pose (world Y up).
     pub fn camera_to_world(&self, pose: &BodyPose) -> Isometry3<f64> {
         let f = pose.head_forward.try_normalize(1e-12).unwrap_or(Joint::z());
-        let u = (pose.head_up - f * pose.head_up.dot(&f)).try_normalize(1e-12).unwrap_or(Joint::y());
+        let u = (pose.head_up - f * pose.head_up.dot(&f))
+            .try_normalize(1e-12)
+            .unwrap_or(Joint::y());
         let right = f.cross(&u);
         let origin = pose.head + f * self.forward + u * self.up + right * self.right;
         let th = self.pitch_deg.to_radians();
@@ -67,9 +76,16 @@ impl Mount {
         let x = y.cross(&z);
         let base = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
         // Yaw about the camera's y (towards the wearer's right = +x), then roll about z.
-        let turn = Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), self.yaw_deg.to_radians())
-            * Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), self.roll_deg.to_radians());
-        Isometry3::from_parts(Translation3::from(origin), UnitQuaternion::from_rotation_matrix(&(base * turn)))
+        let turn =
+            Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), self.yaw_deg.to_radians())
+                * Rotation3::from_axis_angle(
+                    &nalgebra::Vector3::z_axis(),
+                    self.roll_deg.to_radians(),
+                );
+        Isometry3::from_parts(
+            Translation3::from(origin),
+            UnitQuaternion::from_rotation_matrix(&(base * turn)),
+        )
     }
 }
 
@@ -86,8 +102,16 @@ impl Shake {
         let (mut r, mut t) = (Joint::zeros(), Joint::zeros());
         let mut offsets = Vec::with_capacity(frames);
         for _ in 0..frames {
-            let target_r = Joint::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)) * deg.to_radians();
-            let target_t = Joint::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)) * metres;
+            let target_r = Joint::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            ) * deg.to_radians();
+            let target_t = Joint::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            ) * metres;
             r += (target_r - r) * alpha;
             t += (target_t - t) * alpha;
             offsets.push((r, t));
@@ -97,7 +121,9 @@ impl Shake {
 
     /// No shake.
     pub fn none(frames: usize) -> Self {
-        Shake { offsets: vec![(Joint::zeros(), Joint::zeros()); frames] }
+        Shake {
+            offsets: vec![(Joint::zeros(), Joint::zeros()); frames],
+        }
     }
 
     /// Applies frame `f`'s shake to a camera-to-world transform (in camera coordinates).
@@ -123,7 +149,10 @@ mod tests {
             hand_axis: [-Joint::y(); 2],
             palm_normal: [Joint::x(); 2],
         };
-        let m = Mount { pitch_deg: 90.0, ..Mount::default() };
+        let m = Mount {
+            pitch_deg: 90.0,
+            ..Mount::default()
+        };
         let iso = m.camera_to_world(&pose);
         let r = iso.rotation.to_rotation_matrix();
         assert!((r.matrix().determinant() - 1.0).abs() < 1e-12);

@@ -105,8 +105,12 @@ mod tests {
     fn sampled_subjects_vary_within_their_ranges_and_repeat_per_seed() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let subjects: Vec<Subject> = (0..200).map(|_| Subject::sample(&mut rng)).collect();
-        assert!(subjects.iter().all(|s| (1.5..=1.95).contains(&s.height) && (0.85..=1.3).contains(&s.girth)));
-        let (lo, hi) = subjects.iter().fold((9.0f64, 0.0f64), |(lo, hi), s| (lo.min(s.height), hi.max(s.height)));
+        assert!(subjects
+            .iter()
+            .all(|s| (1.5..=1.95).contains(&s.height) && (0.85..=1.3).contains(&s.girth)));
+        let (lo, hi) = subjects.iter().fold((9.0f64, 0.0f64), |(lo, hi), s| {
+            (lo.min(s.height), hi.max(s.height))
+        });
         assert!(lo < 1.55 && hi > 1.9, "{lo}..{hi}");
         let mut again = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         assert_eq!(Subject::sample(&mut again), subjects[0]);

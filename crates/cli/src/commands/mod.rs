@@ -3,6 +3,7 @@
 mod camera;
 mod demo;
 mod eval;
+mod mocap;
 mod patch_grid;
 mod undistort;
 
@@ -18,5 +19,6 @@ pub fn run(command: Command) -> Result<()> {
         Command::PatchGrid(args) => patch_grid::run(&args),
         Command::Undistort(args) => undistort::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Mocap(cmd) => mocap::run(cmd),
     }
 }

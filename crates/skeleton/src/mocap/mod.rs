@@ -99,3 +99,83 @@ pub(crate) fn axis_rotation(axis: usize, degrees: f64) -> Rotation3<f64> {
 
 #[cfg(test)]
 mod tests;
+
+/// Options of [`load_motion`].
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// BVH units; `None` guesses from the skeleton's height.
+    pub bvh_metres_per_unit: Option<f64>,
+    /// The ASF skeleton of an AMC file; default: `<subject>.asf` beside it (`01_01.amc` → `01.asf`).
+    pub asf: Option<PathBuf>,
+    /// The DeepMimic character of a clip; default: `char_humanoid3d.txt` beside it.
+    pub character: Option<PathBuf>,
+    /// Frame rate of an AMC file (not stored in it); default 120 (CMU).
+    pub amc_fps: Option<f64>,
+}
+
+/// Reads a motion file of any supported format, told apart by its extension: `.bvh`, `.amc`
+/// (with its `.asf`), or `.txt` / `.json` DeepMimic clips (with their character file).
+pub fn load_motion(path: &Path, options: &LoadOptions) -> Result<JointMotion, MocapError> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "bvh" => {
+            let units = options
+                .bvh_metres_per_unit
+                .map_or(bvh::BvhUnits::Auto, bvh::BvhUnits::Scale);
+            Ok(bvh::Bvh::from_path(path)?.to_motion(units, &format!("{name} (BVH)")))
+        }
+        "amc" => {
+            let asf = match &options.asf {
+                Some(p) => p.clone(),
+                None => {
+                    let stem = path
+                        .file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default();
+                    let subject = stem.split('_').next().unwrap_or(&stem).to_string();
+                    path.with_file_name(format!("{subject}.asf"))
+                }
+            };
+            if !asf.exists() {
+                return Err(MocapError::new(
+                    path,
+                    None,
+                    format!(
+                        "its skeleton {} does not exist (pass the .asf explicitly)",
+                        asf.display()
+                    ),
+                ));
+            }
+            amc::Asf::from_path(&asf)?.read_amc(path, options.amc_fps.unwrap_or(120.0))
+        }
+        "txt" | "json" => {
+            let character = options
+                .character
+                .clone()
+                .unwrap_or_else(|| path.with_file_name("char_humanoid3d.txt"));
+            if !character.exists() {
+                return Err(MocapError::new(
+                    path,
+                    None,
+                    format!(
+                        "its DeepMimic character {} does not exist (pass it explicitly)",
+                        character.display()
+                    ),
+                ));
+            }
+            deepmimic::Character::from_path(&character)?.read_motion(path)
+        }
+        _ => Err(MocapError::new(
+            path,
+            None,
+            "unknown motion format: expected .bvh, .amc (+ .asf) or a DeepMimic .txt clip",
+        )),
+    }
+}

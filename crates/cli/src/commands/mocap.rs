@@ -1,0 +1,144 @@
+//! `egomocap mocap info | view`: motion files, and how they look from the head-mounted camera.
+
+use anyhow::Result;
+use egomocap_geometry::{FisheyeCamera, OcamCalib, Pixel};
+use egomocap_skeleton::joints::{BODY_CHAINS, HAND_CHAINS};
+use egomocap_skeleton::mocap::body15::extract;
+use egomocap_skeleton::mocap::{load_motion, JointMotion, LoadOptions};
+use egomocap_skeleton::Joint;
+use egomocap_synth::motion::{ego_sequence, EgoFrame, SequenceSetup};
+use image::{Rgb, RgbImage};
+use rand::SeedableRng;
+use serde_json::json;
+
+use crate::args::{MocapCommand, MotionArgs};
+use crate::{draw, io};
+
+pub fn run(cmd: MocapCommand) -> Result<()> {
+    match cmd {
+        MocapCommand::Info { motion } => {
+            let m = load(&motion)?;
+            let profile = extract(&m).map(|b| b.profile.to_string()).ok();
+            let info = json!({
+                "source": m.source,
+                "frames": m.frames(),
+                "fps": m.fps,
+                "duration_s": m.duration(),
+                "joints": m.names,
+                "body_profile": profile,
+            });
+            println!("{}", serde_json::to_string_pretty(&info)?);
+            Ok(())
+        }
+        MocapCommand::View {
+            motion,
+            out,
+            frames,
+            seed,
+        } => {
+            let m = load(&motion)?;
+            let track = extract(&m)?;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps);
+            let seq = ego_sequence(&track, &setup);
+            let cam = OcamCalib::builtin_01_12();
+            let n = frames as usize;
+            let picks: Vec<usize> = (0..n)
+                .map(|i| i * (seq.len().max(1) - 1) / (n.max(2) - 1).max(1))
+                .collect();
+            let tiles: Vec<RgbImage> = picks.iter().map(|&f| frame_tile(&cam, &seq[f])).collect();
+            io::write_png(&out, &sheet(&tiles))?;
+            eprintln!(
+                "wrote {out:?}: {} of {} frames, subject {:.2} m, profile {}",
+                picks.len(),
+                seq.len(),
+                setup.subject.height,
+                track.profile
+            );
+            Ok(())
+        }
+    }
+}
+
+fn load(args: &MotionArgs) -> Result<JointMotion> {
+    let opts = LoadOptions {
+        bvh_metres_per_unit: args.bvh_scale,
+        asf: args.asf.clone(),
+        character: args.character.clone(),
+        amc_fps: None,
+    };
+    Ok(load_motion(&args.file, &opts)?)
+}
+
+/// One frame as the fisheye camera sees its skeleton: bones sampled along their length and
+/// projected, so they curve as the lens curves them. 1280×1024 drawn, shown at a third.
+fn frame_tile(cam: &OcamCalib, frame: &EgoFrame) -> RgbImage {
+    let (w, h) = cam.image_size();
+    let mut img = RgbImage::from_pixel(w, h, Rgb([0, 0, 0]));
+    let c = cam.principal_point();
+    let r = cam.valid_radius();
+    for (x, y, p) in img.enumerate_pixels_mut() {
+        if (Pixel::new(f64::from(x), f64::from(y)) - c).norm() <= r {
+            p.0 = [38, 38, 44];
+        }
+    }
+    let bone = |img: &mut RgbImage, a: Joint, b: Joint, colour: Rgb<u8>| {
+        let pts: Vec<Pixel> = (0..=16)
+            .map(|k| a + (b - a) * (f64::from(k) / 16.0))
+            .filter(|p| cam.sees_direction(*p))
+            .filter_map(|p| cam.project(p).ok())
+            .collect();
+        for d in [-1.0, 0.0, 1.0] {
+            let shifted: Vec<Pixel> = pts.iter().map(|p| p + Pixel::new(d, 0.0)).collect();
+            draw::polyline(img, &shifted, colour);
+            let shifted: Vec<Pixel> = pts.iter().map(|p| p + Pixel::new(0.0, d)).collect();
+            draw::polyline(img, &shifted, colour);
+        }
+    };
+    let body_colour = |chain: usize| match chain {
+        0 | 2 => Rgb([235, 90, 70]),
+        1 | 3 => Rgb([80, 140, 245]),
+        _ => Rgb([90, 210, 110]),
+    };
+    for (i, chain) in BODY_CHAINS.iter().enumerate() {
+        for s in chain.windows(2) {
+            bone(&mut img, frame.body[s[0]], frame.body[s[1]], body_colour(i));
+        }
+    }
+    for (hand, colour) in [
+        (&frame.left_hand, Rgb([90, 230, 230])),
+        (&frame.right_hand, Rgb([250, 170, 60])),
+    ] {
+        for chain in HAND_CHAINS {
+            for s in chain.windows(2) {
+                bone(&mut img, hand[s[0]], hand[s[1]], colour);
+            }
+        }
+    }
+    for p in frame.body.iter().filter(|p| cam.sees_direction(**p)) {
+        if let Ok(px) = cam.project(*p) {
+            draw::dot(&mut img, px, 6, Rgb([250, 250, 250]));
+        }
+    }
+    image::imageops::resize(&img, w / 3, h / 3, image::imageops::FilterType::Triangle)
+}
+
+fn sheet(tiles: &[RgbImage]) -> RgbImage {
+    const GAP: u32 = 4;
+    let (tw, th) = tiles[0].dimensions();
+    let cols = (tiles.len() as f64).sqrt().ceil() as u32;
+    let rows = (tiles.len() as u32).div_ceil(cols);
+    let mut out = RgbImage::from_pixel(
+        cols * (tw + GAP) + GAP,
+        rows * (th + GAP) + GAP,
+        Rgb([20, 20, 20]),
+    );
+    for (i, t) in tiles.iter().enumerate() {
+        let (x, y) = (
+            GAP + (i as u32 % cols) * (tw + GAP),
+            GAP + (i as u32 / cols) * (th + GAP),
+        );
+        image::imageops::replace(&mut out, t, i64::from(x), i64::from(y));
+    }
+    out
+}
