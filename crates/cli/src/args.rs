@@ -70,6 +70,9 @@ pub enum MocapCommand {
         /// Seed of the subject, camera mount and finger motion.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Ray-trace the subject in a random room instead of drawing the skeleton.
+        #[arg(long)]
+        render: bool,
     },
 }
 

@@ -3,8 +3,11 @@
 //!
 //! World frame: Y up, metres (as the mocap sources). Camera frame: x right, y down, z forward.
 
+pub mod appearance;
+pub mod frame;
 pub mod hand;
 pub mod motion;
+pub mod render;
 pub mod retarget;
 pub mod rig;
 

@@ -1,12 +1,16 @@
 //! `egomocap mocap info | view`: motion files, and how they look from the head-mounted camera.
 
 use anyhow::Result;
-use egomocap_geometry::{FisheyeCamera, OcamCalib, Pixel};
+use egomocap_geometry::{FisheyeCamera, ImageTransform, OcamCalib, Pixel, Resampled};
 use egomocap_skeleton::joints::{BODY_CHAINS, HAND_CHAINS};
 use egomocap_skeleton::mocap::body15::extract;
 use egomocap_skeleton::mocap::{load_motion, JointMotion, LoadOptions};
 use egomocap_skeleton::Joint;
+use egomocap_synth::appearance::Appearance;
+use egomocap_synth::frame::{frame_scene, render_frame};
 use egomocap_synth::motion::{ego_sequence, EgoFrame, SequenceSetup};
+use egomocap_synth::render::raycast::RayTable;
+use egomocap_synth::render::room::Room;
 use image::{Rgb, RgbImage};
 use rand::SeedableRng;
 use serde_json::json;
@@ -35,6 +39,7 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
             out,
             frames,
             seed,
+            render,
         } => {
             let m = load(&motion)?;
             let track = extract(&m)?;
@@ -46,7 +51,26 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
             let picks: Vec<usize> = (0..n)
                 .map(|i| i * (seq.len().max(1) - 1) / (n.max(2) - 1).max(1))
                 .collect();
-            let tiles: Vec<RgbImage> = picks.iter().map(|&f| frame_tile(&cam, &seq[f])).collect();
+            let tiles: Vec<RgbImage> = if render {
+                let look = Appearance::sample(&mut rng);
+                let area = floor_area(&seq);
+                let room = Room::sample(&mut rng, area);
+                let (w, h) = cam.image_size();
+                let small =
+                    Resampled::new(cam.clone(), ImageTransform::resize((w, h), (w / 3, h / 3)))?;
+                let rays = RayTable::new(&small, 2);
+                picks
+                    .iter()
+                    .map(|&f| {
+                        let scene = frame_scene(&seq[f], &setup.subject, &look, &room);
+                        let r = render_frame(&scene, &rays);
+                        RgbImage::from_raw(r.width as u32, r.height as u32, r.rgb)
+                            .expect("sized by the ray table")
+                    })
+                    .collect()
+            } else {
+                picks.iter().map(|&f| frame_tile(&cam, &seq[f])).collect()
+            };
             io::write_png(&out, &sheet(&tiles))?;
             eprintln!(
                 "wrote {out:?}: {} of {} frames, subject {:.2} m, profile {}",
@@ -58,6 +82,19 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// The extent (min, max of x and z) of the body's motion on the floor, metres.
+fn floor_area(seq: &[EgoFrame]) -> ([f64; 2], [f64; 2]) {
+    let mut lo = [f64::MAX; 2];
+    let mut hi = [f64::MIN; 2];
+    for f in seq {
+        for p in &f.world.body {
+            lo = [lo[0].min(p.x), lo[1].min(p.z)];
+            hi = [hi[0].max(p.x), hi[1].max(p.z)];
+        }
+    }
+    (lo, hi)
 }
 
 fn load(args: &MotionArgs) -> Result<JointMotion> {

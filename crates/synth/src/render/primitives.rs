@@ -1,0 +1,300 @@
+//! Analytic ray–primitive intersections. Rays start at `origin` with a unit `dir`; every
+//! function returns the nearest hit distance `t > T_MIN` and the unit outward normal there.
+
+use egomocap_skeleton::Joint;
+use nalgebra::Rotation3;
+
+/// Hits closer than this (metres) are ignored, so shadow rays do not hit their own surface.
+pub const T_MIN: f64 = 1e-5;
+
+/// A surface the renderer can hit.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    Sphere {
+        centre: Joint,
+        radius: f64,
+    },
+    /// All points within `radius` of the segment a–b.
+    Capsule {
+        a: Joint,
+        b: Joint,
+        radius: f64,
+    },
+    /// `rotation` maps the ellipsoid's axes to the world; `radii` along those axes.
+    Ellipsoid {
+        centre: Joint,
+        rotation: Rotation3<f64>,
+        radii: Joint,
+    },
+    /// An oriented box: `rotation` maps its axes to the world, `half` extents along them.
+    Cuboid {
+        centre: Joint,
+        rotation: Rotation3<f64>,
+        half: Joint,
+    },
+    /// The half-space below a plane through `point` with outward `normal` (floors, walls).
+    Plane {
+        point: Joint,
+        normal: Joint,
+    },
+}
+
+/// A hit: distance along the ray and outward unit normal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    pub t: f64,
+    pub normal: Joint,
+}
+
+impl Shape {
+    /// Centre and radius of a sphere containing the shape; `None` for unbounded planes.
+    pub fn bounds(&self) -> Option<(Joint, f64)> {
+        match self {
+            Shape::Sphere { centre, radius } => Some((*centre, *radius)),
+            Shape::Capsule { a, b, radius } => Some(((a + b) / 2.0, (a - b).norm() / 2.0 + radius)),
+            Shape::Ellipsoid { centre, radii, .. } => Some((*centre, radii.max())),
+            Shape::Cuboid { centre, half, .. } => Some((*centre, half.norm())),
+            Shape::Plane { .. } => None,
+        }
+    }
+
+    /// Nearest intersection beyond [`T_MIN`].
+    pub fn intersect(&self, origin: &Joint, dir: &Joint) -> Option<Hit> {
+        match self {
+            Shape::Sphere { centre, radius } => sphere(origin, dir, centre, *radius),
+            Shape::Capsule { a, b, radius } => capsule(origin, dir, a, b, *radius),
+            Shape::Ellipsoid {
+                centre,
+                rotation,
+                radii,
+            } => {
+                // In the ellipsoid's frame, scaled to a unit sphere.
+                let inv = rotation.inverse();
+                let o = (inv * (origin - centre)).component_div(radii);
+                let d = (inv * dir).component_div(radii);
+                let (a, b, c) = (d.dot(&d), o.dot(&d), o.dot(&o) - 1.0);
+                let t = nearest_root(a, b, c)?;
+                let local = o + d * t;
+                let normal = (rotation * local.component_div(radii)).normalize();
+                Some(Hit { t, normal })
+            }
+            Shape::Cuboid {
+                centre,
+                rotation,
+                half,
+            } => {
+                let inv = rotation.inverse();
+                let o = inv * (origin - centre);
+                let d = inv * dir;
+                let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+                let (mut axis0, mut axis1) = (0, 0);
+                for k in 0..3 {
+                    if d[k].abs() < 1e-15 {
+                        if o[k].abs() > half[k] {
+                            return None;
+                        }
+                        continue;
+                    }
+                    let (mut a, mut b) = ((-half[k] - o[k]) / d[k], (half[k] - o[k]) / d[k]);
+                    if a > b {
+                        std::mem::swap(&mut a, &mut b);
+                    }
+                    if a > t0 {
+                        t0 = a;
+                        axis0 = k;
+                    }
+                    if b < t1 {
+                        t1 = b;
+                        axis1 = k;
+                    }
+                }
+                if t0 > t1 || t1 <= T_MIN {
+                    return None;
+                }
+                let (t, axis) = if t0 > T_MIN { (t0, axis0) } else { (t1, axis1) };
+                let p = o + d * t;
+                let mut n = Joint::zeros();
+                n[axis] = p[axis].signum();
+                Some(Hit {
+                    t,
+                    normal: rotation * n,
+                })
+            }
+            Shape::Plane { point, normal } => {
+                let denom = normal.dot(dir);
+                if denom.abs() < 1e-12 {
+                    return None;
+                }
+                let t = normal.dot(&(point - origin)) / denom;
+                (t > T_MIN).then_some(Hit { t, normal: *normal })
+            }
+        }
+    }
+}
+
+/// Smallest root > T_MIN of `a t² + 2 b t + c = 0`.
+fn nearest_root(a: f64, b: f64, c: f64) -> Option<f64> {
+    let disc = b * b - a * c;
+    if disc < 0.0 || a <= 0.0 {
+        return None;
+    }
+    let s = disc.sqrt();
+    let t0 = (-b - s) / a;
+    let t1 = (-b + s) / a;
+    if t0 > T_MIN {
+        Some(t0)
+    } else if t1 > T_MIN {
+        Some(t1)
+    } else {
+        None
+    }
+}
+
+fn sphere(origin: &Joint, dir: &Joint, centre: &Joint, radius: f64) -> Option<Hit> {
+    let oc = origin - centre;
+    let t = nearest_root(dir.dot(dir), oc.dot(dir), oc.dot(&oc) - radius * radius)?;
+    Some(Hit {
+        t,
+        normal: (origin + dir * t - centre) / radius,
+    })
+}
+
+fn capsule(origin: &Joint, dir: &Joint, a: &Joint, b: &Joint, radius: f64) -> Option<Hit> {
+    let axis = b - a;
+    let len2 = axis.norm_squared();
+    let mut best: Option<Hit> = None;
+    let mut keep = |h: Option<Hit>| {
+        if let Some(h) = h {
+            if best.is_none_or(|b| h.t < b.t) {
+                best = Some(h);
+            }
+        }
+    };
+    if len2 > 1e-18 {
+        // The cylinder side: the ray's component orthogonal to the axis.
+        let u = axis / len2.sqrt();
+        let oa = origin - a;
+        let d_perp = dir - u * dir.dot(&u);
+        let o_perp = oa - u * oa.dot(&u);
+        if let Some(t) = nearest_root(
+            d_perp.dot(&d_perp),
+            o_perp.dot(&d_perp),
+            o_perp.dot(&o_perp) - radius * radius,
+        ) {
+            let p = origin + dir * t;
+            let s = (p - a).dot(&u);
+            if (0.0..=len2.sqrt()).contains(&s) {
+                keep(Some(Hit {
+                    t,
+                    normal: (p - (a + u * s)) / radius,
+                }));
+            }
+        }
+        // The far root may also be on the side when the near one is outside the segment; the
+        // end caps cover every other case.
+    }
+    keep(sphere(origin, dir, a, radius));
+    keep(sphere(origin, dir, b, radius));
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn inside(shape: &Shape, p: &Joint) -> bool {
+        match shape {
+            Shape::Sphere { centre, radius } => (p - centre).norm() <= *radius,
+            Shape::Capsule { a, b, radius } => {
+                let ab = b - a;
+                let s = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                (p - (a + ab * s)).norm() <= *radius
+            }
+            Shape::Ellipsoid {
+                centre,
+                rotation,
+                radii,
+            } => {
+                (rotation.inverse() * (p - centre))
+                    .component_div(radii)
+                    .norm()
+                    <= 1.0
+            }
+            Shape::Cuboid {
+                centre,
+                rotation,
+                half,
+            } => {
+                let l = rotation.inverse() * (p - centre);
+                (0..3).all(|k| l[k].abs() <= half[k])
+            }
+            Shape::Plane { point, normal } => normal.dot(&(p - point)) <= 0.0,
+        }
+    }
+
+    fn shapes() -> Vec<Shape> {
+        let r = Rotation3::from_euler_angles(0.3, -0.5, 0.9);
+        vec![
+            Shape::Sphere {
+                centre: Joint::new(0.1, -0.2, 2.0),
+                radius: 0.3,
+            },
+            Shape::Capsule {
+                a: Joint::new(-0.3, 0.0, 1.5),
+                b: Joint::new(0.4, 0.2, 2.2),
+                radius: 0.15,
+            },
+            Shape::Ellipsoid {
+                centre: Joint::new(0.0, 0.1, 1.8),
+                rotation: r,
+                radii: Joint::new(0.4, 0.2, 0.1),
+            },
+            Shape::Cuboid {
+                centre: Joint::new(0.0, 0.0, 2.0),
+                rotation: r,
+                half: Joint::new(0.3, 0.2, 0.4),
+            },
+            Shape::Plane {
+                point: Joint::new(0.0, 1.0, 0.0),
+                normal: Joint::new(0.0, -1.0, 0.0),
+            },
+        ]
+    }
+
+    proptest! {
+        /// The hit lies on the surface: just before it the ray is outside, just after inside; and
+        /// a ray that misses never enters the shape (checked by sampling along it).
+        #[test]
+        fn hits_are_on_the_surface_and_misses_miss(dx in -0.5f64..0.5, dy in -0.5f64..0.5) {
+            let origin = Joint::zeros();
+            let dir = Joint::new(dx, dy, 1.0).normalize();
+            for shape in shapes() {
+                match shape.intersect(&origin, &dir) {
+                    Some(h) => {
+                        prop_assert!(!inside(&shape, &(origin + dir * (h.t - 1e-6))), "{:?}: before the hit is inside", shape);
+                        prop_assert!(inside(&shape, &(origin + dir * (h.t + 1e-6))), "{:?}: after the hit is outside", shape);
+                        prop_assert!((h.normal.norm() - 1.0).abs() < 1e-9);
+                        prop_assert!(h.normal.dot(&dir) < 0.0, "{:?}: the normal faces the ray", shape);
+                    }
+                    None => {
+                        for k in 0..4000 {
+                            let p = origin + dir * (k as f64 * 0.001);
+                            prop_assert!(!inside(&shape, &p), "{:?}: missed but enters at {}", shape, k);
+                        }
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn bounds_contain_the_shape(dx in -0.5f64..0.5, dy in -0.5f64..0.5) {
+            let dir = Joint::new(dx, dy, 1.0).normalize();
+            for shape in shapes() {
+                if let (Some((c, r)), Some(h)) = (shape.bounds(), shape.intersect(&Joint::zeros(), &dir)) {
+                    prop_assert!((dir * h.t - c).norm() <= r + 1e-9);
+                }
+            }
+        }
+    }
+}
