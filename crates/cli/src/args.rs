@@ -28,6 +28,8 @@ pub enum Command {
     Undistort(UndistortArgs),
     /// Compares predicted and ground-truth joints: MPJPE, PA-MPJPE, BA-MPJPE in millimetres.
     Eval(EvalArgs),
+    /// Generates a synthetic egocentric dataset (or previews / summarises one).
+    Synth(SynthArgs),
     /// Motion-capture files: what is in them, and how they look from the head-mounted camera.
     #[command(subcommand)]
     Mocap(MocapCommand),
@@ -229,4 +231,71 @@ fn parse_u32s<const N: usize>(text: &str) -> Result<[u32; N], String> {
             .map_err(|_| format!("{p:?} is not a whole number"))?;
     }
     Ok(out)
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SynthArgs {
+    #[command(subcommand)]
+    pub command: Option<SynthCommand>,
+    #[command(flatten)]
+    pub generate: SynthGenerateArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SynthSize {
+    /// The network's 256×256 input crop.
+    #[value(name = "256")]
+    Crop256,
+    /// The full 1280×1024 fisheye image.
+    Full,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct SynthGenerateArgs {
+    /// Output folder (created; an existing dataset with the same settings is resumed).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Number of sequences.
+    #[arg(long, default_value_t = 10)]
+    pub sequences: usize,
+    /// Frames per sequence (fewer when a clip is shorter).
+    #[arg(long, default_value_t = 150)]
+    pub frames: usize,
+    /// Seed of everything random.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Image size.
+    #[arg(long, value_enum, default_value_t = SynthSize::Crop256)]
+    pub size: SynthSize,
+    /// Rays per pixel along each axis (anti-aliasing).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4))]
+    pub samples: u32,
+    /// Frame rate of the dataset.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Motion files or folders of them (.bvh, .amc + .asf, DeepMimic .txt); default: ../shared/data/mocap.
+    #[arg(long, num_args = 1.., value_name = "PATH")]
+    pub motions: Vec<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SynthCommand {
+    /// A contact sheet of random frames with their 2D labels drawn.
+    Preview {
+        /// The dataset folder.
+        dir: PathBuf,
+        #[arg(long, value_name = "SHEET.png")]
+        out: PathBuf,
+        /// Frames on the sheet.
+        #[arg(long, default_value_t = 16)]
+        frames: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Frames, per-joint visibility rates and joint distance ranges, as JSON.
+    Stats {
+        /// The dataset folder.
+        dir: PathBuf,
+    },
 }

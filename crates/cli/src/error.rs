@@ -31,6 +31,7 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
             || e.is::<egomocap_geometry::CalibrationError>()
             || e.is::<egomocap_geometry::preprocess::PreprocessError>()
             || e.is::<egomocap_skeleton::mocap::MocapError>()
+            || e.is::<egomocap_synth::dataset::DatasetError>()
             || e.is::<egomocap_skeleton::mocap::body15::UnknownSkeleton>()
     })
 }

@@ -403,3 +403,82 @@ fn mocap_view_draws_a_contact_sheet() {
         .count();
     assert!(coloured > 200, "{coloured} coloured pixels");
 }
+
+#[test]
+fn synth_generates_resumes_previews_and_summarises() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds");
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let args = [
+        "synth",
+        "--out",
+        p(&out),
+        "--sequences",
+        "2",
+        "--frames",
+        "3",
+        "--seed",
+        "9",
+        "--samples",
+        "1",
+        "--motions",
+        &jog,
+    ];
+    let o = egomocap(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "meta.json",
+        "seq_00000/labels.npz",
+        "seq_00001/images/000002.jpg",
+        "seq_00001/info.json",
+    ] {
+        assert!(out.join(f).exists(), "no {f}");
+    }
+    assert_eq!(
+        image::image_dimensions(out.join("seq_00000/images/000000.jpg")).unwrap(),
+        (256, 256)
+    );
+    // A rerun finds everything done; a rerun with other settings is refused.
+    let o = egomocap(&args, "");
+    assert!(
+        o.status.success() && stderr(&o).contains("2 of 2 sequences already complete"),
+        "{}",
+        stderr(&o)
+    );
+    let o = egomocap(
+        &[
+            "synth",
+            "--out",
+            p(&out),
+            "--sequences",
+            "2",
+            "--frames",
+            "4",
+            "--motions",
+            &jog,
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+
+    let sheet = dir.path().join("sheet.png");
+    let o = egomocap(
+        &[
+            "synth",
+            "preview",
+            p(&out),
+            "--out",
+            p(&sheet),
+            "--frames",
+            "4",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(sheet.exists());
+    let o = egomocap(&["synth", "stats", p(&out)], "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["frames"], 6);
+    assert!(v["body"][0]["visible"].as_f64().unwrap() >= 0.0);
+}

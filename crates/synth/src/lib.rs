@@ -4,6 +4,7 @@
 //! World frame: Y up, metres (as the mocap sources). Camera frame: x right, y down, z forward.
 
 pub mod appearance;
+pub mod dataset;
 pub mod frame;
 pub mod hand;
 pub mod motion;

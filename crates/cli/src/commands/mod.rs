@@ -5,6 +5,7 @@ mod demo;
 mod eval;
 mod mocap;
 mod patch_grid;
+mod synth;
 mod undistort;
 
 use anyhow::Result;
@@ -20,5 +21,6 @@ pub fn run(command: Command) -> Result<()> {
         Command::Undistort(args) => undistort::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Mocap(cmd) => mocap::run(cmd),
+        Command::Synth(args) => synth::run(args),
     }
 }

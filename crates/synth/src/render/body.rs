@@ -56,7 +56,7 @@ pub fn body_objects(
     let hu = (pose.head_up - f * pose.head_up.dot(&f))
         .try_normalize(1e-12)
         .unwrap_or(Joint::y());
-    let head_centre = pose.head + hu * (0.05 * h) + f * (0.015 * h);
+    let head_centre = pose.head + hu * (0.05 * h) + f * (0.005 * h);
     let head_rot = frame_from(f.cross(&hu), hu);
     out.push(obj(
         Shape::Ellipsoid {
@@ -69,7 +69,7 @@ pub fn body_objects(
     ));
     out.push(obj(
         Shape::Ellipsoid {
-            centre: head_centre + hu * (0.012 * h) - f * (0.008 * h),
+            centre: head_centre + hu * (0.012 * h) - f * (0.012 * h),
             rotation: head_rot,
             radii: Joint::new(
                 0.05 * h,

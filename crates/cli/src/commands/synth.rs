@@ -1,0 +1,306 @@
+//! `egomocap synth`: generate, preview and summarise synthetic egocentric datasets.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use egomocap_skeleton::joints::{BODY_CHAINS, BODY_NAMES, HAND_CHAINS};
+use egomocap_skeleton::mocap::body15::extract;
+use egomocap_skeleton::mocap::{load_motion, LoadOptions};
+use egomocap_synth::dataset::{
+    generate_sequence, read_meta, sequence_done, sequence_name, write_or_check_meta,
+    write_sequence, MotionSource, RenderSize, SequenceLabels, SynthSettings,
+};
+use image::{Rgb, RgbImage};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use serde_json::json;
+
+use crate::args::{SynthArgs, SynthCommand, SynthGenerateArgs, SynthSize};
+use crate::{bad_input, draw, io};
+
+pub fn run(args: SynthArgs) -> Result<()> {
+    match args.command {
+        Some(SynthCommand::Preview {
+            dir,
+            out,
+            frames,
+            seed,
+        }) => preview(&dir, &out, frames, seed),
+        Some(SynthCommand::Stats { dir }) => stats(&dir),
+        None => generate(&args.generate),
+    }
+}
+
+/// Motion files under `paths` (folders searched recursively), sorted so runs are repeatable.
+fn motion_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut stack: Vec<PathBuf> = paths.to_vec();
+    while let Some(p) = stack.pop() {
+        if p.is_dir() {
+            for e in std::fs::read_dir(&p).with_context(|| format!("reading {p:?}"))? {
+                stack.push(e?.path());
+            }
+        } else if !p.exists() {
+            return Err(bad_input!("motion {p:?} does not exist"));
+        } else {
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().to_ascii_lowercase())
+                .unwrap_or_default();
+            let ext = p
+                .extension()
+                .map(|e| e.to_string_lossy().to_ascii_lowercase())
+                .unwrap_or_default();
+            let clip =
+                ext == "bvh" || ext == "amc" || (ext == "txt" && name.starts_with("humanoid3d_"));
+            if clip {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out.dedup();
+    Ok(out)
+}
+
+fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
+    let paths = if paths.is_empty() {
+        let default = PathBuf::from("../shared/data/mocap");
+        if !default.exists() {
+            return Err(bad_input!(
+                "no --motions given and ../shared/data/mocap does not exist"
+            ));
+        }
+        vec![default]
+    } else {
+        paths.to_vec()
+    };
+    let files = motion_files(&paths)?;
+    if files.is_empty() {
+        return Err(bad_input!(
+            "no motion files (.bvh, .amc, humanoid3d_*.txt) under {paths:?}"
+        ));
+    }
+    files
+        .iter()
+        .map(|f| {
+            let m = load_motion(f, &LoadOptions::default())?;
+            let track = extract(&m)?;
+            Ok(MotionSource {
+                name: f
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                track,
+            })
+        })
+        .collect()
+}
+
+fn generate(args: &SynthGenerateArgs) -> Result<()> {
+    let out = args
+        .out
+        .clone()
+        .ok_or_else(|| bad_input!("--out DIR is required"))?;
+    if args.sequences == 0 || args.frames == 0 {
+        return Err(bad_input!("--sequences and --frames must be at least 1"));
+    }
+    if !(args.fps.is_finite() && args.fps > 0.0) {
+        return Err(bad_input!("--fps {} must be positive", args.fps));
+    }
+    let sources = load_sources(&args.motions)?;
+    let settings = SynthSettings {
+        sequences: args.sequences,
+        frames: args.frames,
+        seed: args.seed,
+        size: match args.size {
+            SynthSize::Crop256 => RenderSize::Crop256,
+            SynthSize::Full => RenderSize::Full,
+        },
+        samples: args.samples as usize,
+        fps: args.fps,
+        motions: sources.iter().map(|s| s.name.clone()).collect(),
+    };
+    write_or_check_meta(&out, &settings)?;
+    let todo: Vec<usize> = (0..settings.sequences)
+        .filter(|&i| !sequence_done(&out, i))
+        .collect();
+    let done = settings.sequences - todo.len();
+    if done > 0 {
+        eprintln!(
+            "resuming: {done} of {} sequences already complete",
+            settings.sequences
+        );
+    }
+    let bar = indicatif::ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} sequences ({per_sec}, eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    let start = std::time::Instant::now();
+    let frames: usize = todo
+        .par_iter()
+        .map(|&i| -> Result<usize> {
+            let (images, labels, info) = generate_sequence(&settings, &sources, i);
+            write_sequence(&out, i, &images, &labels, &info)?;
+            bar.inc(1);
+            Ok(images.len())
+        })
+        .collect::<Result<Vec<_>>>()?
+        .into_iter()
+        .sum();
+    bar.finish();
+    let secs = start.elapsed().as_secs_f64();
+    eprintln!(
+        "wrote {frames} frames in {} sequences to {out:?} ({:.1} frames/s including encoding)",
+        todo.len(),
+        frames as f64 / secs.max(1e-9)
+    );
+    Ok(())
+}
+
+fn sequences(dir: &Path) -> Result<Vec<PathBuf>> {
+    let meta = read_meta(dir)?;
+    let seqs: Vec<PathBuf> = (0..meta.settings.sequences)
+        .map(|i| dir.join(sequence_name(i)))
+        .filter(|p| p.join("labels.npz").exists())
+        .collect();
+    if seqs.is_empty() {
+        return Err(bad_input!("{dir:?} has no finished sequences"));
+    }
+    Ok(seqs)
+}
+
+fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
+    let meta = read_meta(dir)?;
+    let seqs = sequences(dir)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut tiles = Vec::new();
+    for _ in 0..frames.max(1) {
+        let seq = &seqs[rng.gen_range(0..seqs.len())];
+        let labels = SequenceLabels::read(&seq.join("labels.npz"))?;
+        let f = rng.gen_range(0..labels.frames());
+        let img_path = seq.join("images").join(format!("{f:06}.jpg"));
+        let mut img = io::read_image(&img_path)?;
+        // Full-resolution pixel → this image's pixel.
+        let to_img = |u: f32, v: f32| -> egomocap_geometry::Pixel {
+            match meta.settings.size {
+                RenderSize::Crop256 => egomocap_geometry::Pixel::new(
+                    (f64::from(u) - 128.0 + 0.5) / 4.0 - 0.5,
+                    (f64::from(v) + 0.5) / 4.0 - 0.5,
+                ),
+                RenderSize::Full => egomocap_geometry::Pixel::new(f64::from(u), f64::from(v)),
+            }
+        };
+        let scale = if meta.settings.size == RenderSize::Full {
+            4
+        } else {
+            1
+        };
+        let draw_set = |img: &mut RgbImage,
+                        uv: &ndarray::Array3<f32>,
+                        vis: &ndarray::Array2<f32>,
+                        chains: &[&[usize]],
+                        colour: Rgb<u8>| {
+            let pts: Vec<egomocap_geometry::Pixel> = (0..uv.shape()[1])
+                .map(|j| to_img(uv[[f, j, 0]], uv[[f, j, 1]]))
+                .collect();
+            for chain in chains {
+                for w in chain.windows(2) {
+                    if vis[[f, w[0]]] > 0.5 && vis[[f, w[1]]] > 0.5 {
+                        draw::polyline(img, &[pts[w[0]], pts[w[1]]], colour);
+                    }
+                }
+            }
+            for (j, p) in pts.iter().enumerate() {
+                let c = if vis[[f, j]] > 0.5 {
+                    colour
+                } else {
+                    Rgb([90, 90, 90])
+                };
+                draw::dot(img, *p, scale, c);
+            }
+        };
+        draw_set(
+            &mut img,
+            &labels.body_uv,
+            &labels.body_visible,
+            &BODY_CHAINS,
+            Rgb([255, 255, 60]),
+        );
+        draw_set(
+            &mut img,
+            &labels.left_hand_uv,
+            &labels.left_hand_visible,
+            &HAND_CHAINS,
+            Rgb([60, 255, 255]),
+        );
+        draw_set(
+            &mut img,
+            &labels.right_hand_uv,
+            &labels.right_hand_visible,
+            &HAND_CHAINS,
+            Rgb([255, 120, 60]),
+        );
+        tiles.push(img);
+    }
+    let (tw, th) = tiles[0].dimensions();
+    let cols = (tiles.len() as f64).sqrt().ceil() as u32;
+    let rows = (tiles.len() as u32).div_ceil(cols);
+    let mut sheet =
+        RgbImage::from_pixel(cols * (tw + 4) + 4, rows * (th + 4) + 4, Rgb([25, 25, 25]));
+    for (i, t) in tiles.iter().enumerate() {
+        image::imageops::replace(
+            &mut sheet,
+            t,
+            i64::from(4 + (i as u32 % cols) * (tw + 4)),
+            i64::from(4 + (i as u32 / cols) * (th + 4)),
+        );
+    }
+    io::write_png(out, &sheet)?;
+    eprintln!(
+        "wrote {out:?}: {} frames; dots: visible joints in colour, hidden ones grey",
+        tiles.len()
+    );
+    Ok(())
+}
+
+fn stats(dir: &Path) -> Result<()> {
+    let seqs = sequences(dir)?;
+    let mut frames = 0usize;
+    let mut vis_body = [0.0f64; 15];
+    let (mut vis_left, mut vis_right) = (0.0f64, 0.0f64);
+    let mut dist = [(f64::MAX, 0.0f64, f64::MIN); 15];
+    for s in &seqs {
+        let l = SequenceLabels::read(&s.join("labels.npz"))?;
+        for f in 0..l.frames() {
+            frames += 1;
+            for j in 0..15 {
+                vis_body[j] += f64::from(l.body_visible[[f, j]]);
+                let d = (0..3)
+                    .map(|k| f64::from(l.body[[f, j, k]]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                dist[j] = (dist[j].0.min(d), dist[j].1 + d, dist[j].2.max(d));
+            }
+            vis_left += (0..21)
+                .map(|j| f64::from(l.left_hand_visible[[f, j]]))
+                .sum::<f64>()
+                / 21.0;
+            vis_right += (0..21)
+                .map(|j| f64::from(l.right_hand_visible[[f, j]]))
+                .sum::<f64>()
+                / 21.0;
+        }
+    }
+    let n = frames as f64;
+    let per_joint: Vec<_> = (0..15)
+        .map(|j| json!({"joint": BODY_NAMES[j], "visible": vis_body[j] / n, "distance_m": {"min": dist[j].0, "mean": dist[j].1 / n, "max": dist[j].2}}))
+        .collect();
+    let v = json!({"sequences": seqs.len(), "frames": frames, "left_hand_visible": vis_left / n, "right_hand_visible": vis_right / n, "body": per_joint});
+    println!("{}", serde_json::to_string_pretty(&v)?);
+    Ok(())
+}

@@ -1,0 +1,618 @@
+//! The synthetic dataset on disk (format version 1; see docs/synthetic-data.md):
+//!
+//! ```text
+//! DIR/meta.json                 format version, calibration, generator settings, seed
+//! DIR/seq_00000/images/000000.jpg ...   one image per frame, sorted names
+//! DIR/seq_00000/labels.npz      float32 arrays, F = frames
+//! DIR/seq_00000/info.json       subject, motion source, mount
+//! ```
+//!
+//! Sequences are written into a hidden temporary folder and renamed into place when complete,
+//! so an interrupted run leaves no half-written sequence and a rerun resumes after the last
+//! finished one. Each sequence's randomness comes from `(seed, sequence index)` alone, so the
+//! output does not depend on the thread count.
+
+use std::path::{Path, PathBuf};
+
+use egomocap_geometry::{FisheyeCamera, ImageTransform, OcamCalib, Resampled};
+use egomocap_skeleton::mocap::body15::BodyTrack;
+use egomocap_skeleton::Joint;
+use ndarray::{Array2, Array3, ArrayD};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::appearance::Appearance;
+use crate::frame::{frame_scene, render_frame, visibility};
+use crate::motion::{ego_sequence, EgoFrame, SequenceSetup};
+use crate::render::raycast::RayTable;
+use crate::render::room::Room;
+
+/// Dataset format version written to `meta.json`.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Image size of the renders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RenderSize {
+    /// The network's 256×256 input: columns 128..1151 of the 1280×1024 image, 4× smaller.
+    Crop256,
+    /// The full 1280×1024 fisheye image.
+    Full,
+}
+
+/// Generator settings (stored in `meta.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SynthSettings {
+    pub sequences: usize,
+    /// Frames per sequence (fewer when a clip is shorter).
+    pub frames: usize,
+    pub seed: u64,
+    pub size: RenderSize,
+    /// Rays per pixel along each axis.
+    pub samples: usize,
+    /// Frame rate of the dataset; clips are resampled to it.
+    pub fps: f64,
+    /// Names of the motion sources, in the order sequences draw from.
+    pub motions: Vec<String>,
+}
+
+/// `meta.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Meta {
+    pub format_version: u32,
+    /// The camera: `fisheye.calibration_01_12.json` (built in).
+    pub calibration: String,
+    pub settings: SynthSettings,
+}
+
+/// Why generation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Invalid { path: PathBuf, message: String },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |source| DatasetError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// A named motion the generator can draw from.
+#[derive(Debug, Clone)]
+pub struct MotionSource {
+    pub name: String,
+    pub track: BodyTrack,
+}
+
+/// Resamples a track to `fps` with speed factor `speed` (>1 = faster), linearly.
+pub fn resample(track: &BodyTrack, fps: f64, speed: f64) -> BodyTrack {
+    let n = track.body.len();
+    let duration = (n.max(1) - 1) as f64 / track.fps / speed;
+    let frames = (duration * fps).floor() as usize + 1;
+    let lerp = |a: &Joint, b: &Joint, t: f64| a + (b - a) * t;
+    let dir = |a: &Joint, b: &Joint, t: f64| lerp(a, b, t).try_normalize(1e-12).unwrap_or(*a);
+    let mut out = BodyTrack {
+        fps,
+        body: vec![],
+        head: vec![],
+        head_orientation: vec![],
+        head_forward: vec![],
+        head_up: vec![],
+        palm_normal: vec![],
+        hand_axis: vec![],
+        ..track.clone()
+    };
+    for k in 0..frames {
+        let src = (k as f64 / fps * speed * track.fps).min((n - 1) as f64);
+        let (i, t) = (src.floor() as usize, src.fract());
+        let j = (i + 1).min(n - 1);
+        out.body.push(std::array::from_fn(|q| {
+            lerp(&track.body[i][q], &track.body[j][q], t)
+        }));
+        out.head.push(lerp(&track.head[i], &track.head[j], t));
+        out.head_orientation.push(if t < 0.5 {
+            track.head_orientation[i]
+        } else {
+            track.head_orientation[j]
+        });
+        out.head_forward
+            .push(dir(&track.head_forward[i], &track.head_forward[j], t));
+        out.head_up
+            .push(dir(&track.head_up[i], &track.head_up[j], t));
+        out.palm_normal.push(std::array::from_fn(|h| {
+            dir(&track.palm_normal[i][h], &track.palm_normal[j][h], t)
+        }));
+        out.hand_axis.push(std::array::from_fn(|h| {
+            dir(&track.hand_axis[i][h], &track.hand_axis[j][h], t)
+        }));
+    }
+    out
+}
+
+/// The track mirrored left ↔ right (world x negated, left and right joints swapped).
+pub fn mirror(track: &BodyTrack) -> BodyTrack {
+    let m = |p: &Joint| Joint::new(-p.x, p.y, p.z);
+    let swap = egomocap_skeleton::joints::BODY_MIRROR;
+    BodyTrack {
+        body: track
+            .body
+            .iter()
+            .map(|f| std::array::from_fn(|j| m(&f[swap[j]])))
+            .collect(),
+        head: track.head.iter().map(m).collect(),
+        head_forward: track.head_forward.iter().map(m).collect(),
+        head_up: track.head_up.iter().map(m).collect(),
+        palm_normal: track
+            .palm_normal
+            .iter()
+            .map(|h| [m(&h[1]), m(&h[0])])
+            .collect(),
+        hand_axis: track
+            .hand_axis
+            .iter()
+            .map(|h| [m(&h[1]), m(&h[0])])
+            .collect(),
+        ..track.clone()
+    }
+}
+
+/// The per-sequence random generator: depends on the seed and the sequence index only.
+fn sequence_rng(seed: u64, index: usize) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index as u64 + 1);
+    rng
+}
+
+/// Labels of one sequence, as stored in `labels.npz`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequenceLabels {
+    pub body: Array3<f32>,
+    pub left_hand: Array3<f32>,
+    pub right_hand: Array3<f32>,
+    pub body_uv: Array3<f32>,
+    pub left_hand_uv: Array3<f32>,
+    pub right_hand_uv: Array3<f32>,
+    pub body_visible: Array2<f32>,
+    pub left_hand_visible: Array2<f32>,
+    pub right_hand_visible: Array2<f32>,
+    pub cam_to_world: Array3<f32>,
+}
+
+impl SequenceLabels {
+    fn new(frames: usize) -> Self {
+        SequenceLabels {
+            body: Array3::zeros((frames, 15, 3)),
+            left_hand: Array3::zeros((frames, 21, 3)),
+            right_hand: Array3::zeros((frames, 21, 3)),
+            body_uv: Array3::zeros((frames, 15, 2)),
+            left_hand_uv: Array3::zeros((frames, 21, 2)),
+            right_hand_uv: Array3::zeros((frames, 21, 2)),
+            body_visible: Array2::zeros((frames, 15)),
+            left_hand_visible: Array2::zeros((frames, 21)),
+            right_hand_visible: Array2::zeros((frames, 21)),
+            cam_to_world: Array3::zeros((frames, 4, 4)),
+        }
+    }
+
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.body.shape()[0]
+    }
+
+    fn named(&self) -> Vec<(&'static str, ArrayD<f32>)> {
+        vec![
+            ("body", self.body.clone().into_dyn()),
+            ("left_hand", self.left_hand.clone().into_dyn()),
+            ("right_hand", self.right_hand.clone().into_dyn()),
+            ("body_uv", self.body_uv.clone().into_dyn()),
+            ("left_hand_uv", self.left_hand_uv.clone().into_dyn()),
+            ("right_hand_uv", self.right_hand_uv.clone().into_dyn()),
+            ("body_visible", self.body_visible.clone().into_dyn()),
+            (
+                "left_hand_visible",
+                self.left_hand_visible.clone().into_dyn(),
+            ),
+            (
+                "right_hand_visible",
+                self.right_hand_visible.clone().into_dyn(),
+            ),
+            ("cam_to_world", self.cam_to_world.clone().into_dyn()),
+        ]
+    }
+
+    /// Writes `labels.npz` (compressed).
+    pub fn write(&self, path: &Path) -> Result<(), DatasetError> {
+        let file = std::fs::File::create(path).map_err(io_err(path))?;
+        let mut npz = ndarray_npy::NpzWriter::new_compressed(file);
+        for (name, array) in self.named() {
+            npz.add_array(name, &array)
+                .map_err(|e| DatasetError::Invalid {
+                    path: path.to_path_buf(),
+                    message: e.to_string(),
+                })?;
+        }
+        npz.finish().map_err(|e| DatasetError::Invalid {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Ok(())
+    }
+
+    /// Reads `labels.npz`; errors name the file and the array.
+    pub fn read(path: &Path) -> Result<Self, DatasetError> {
+        let file = std::fs::File::open(path).map_err(io_err(path))?;
+        let mut npz = ndarray_npy::NpzReader::new(file).map_err(|e| DatasetError::Invalid {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let mut get = |name: &str| -> Result<ArrayD<f32>, DatasetError> {
+            npz.by_name(&format!("{name}.npy"))
+                .or_else(|_| npz.by_name(name))
+                .map_err(|e| DatasetError::Invalid {
+                    path: path.to_path_buf(),
+                    message: format!("array {name}: {e}"),
+                })
+        };
+        let a3 = |a: ArrayD<f32>, name: &str| {
+            a.into_dimensionality::<ndarray::Ix3>()
+                .map_err(|e| DatasetError::Invalid {
+                    path: path.to_path_buf(),
+                    message: format!("array {name}: {e}"),
+                })
+        };
+        let a2 = |a: ArrayD<f32>, name: &str| {
+            a.into_dimensionality::<ndarray::Ix2>()
+                .map_err(|e| DatasetError::Invalid {
+                    path: path.to_path_buf(),
+                    message: format!("array {name}: {e}"),
+                })
+        };
+        Ok(SequenceLabels {
+            body: a3(get("body")?, "body")?,
+            left_hand: a3(get("left_hand")?, "left_hand")?,
+            right_hand: a3(get("right_hand")?, "right_hand")?,
+            body_uv: a3(get("body_uv")?, "body_uv")?,
+            left_hand_uv: a3(get("left_hand_uv")?, "left_hand_uv")?,
+            right_hand_uv: a3(get("right_hand_uv")?, "right_hand_uv")?,
+            body_visible: a2(get("body_visible")?, "body_visible")?,
+            left_hand_visible: a2(get("left_hand_visible")?, "left_hand_visible")?,
+            right_hand_visible: a2(get("right_hand_visible")?, "right_hand_visible")?,
+            cam_to_world: a3(get("cam_to_world")?, "cam_to_world")?,
+        })
+    }
+}
+
+fn fill_points<const J: usize>(
+    arr: &mut Array3<f32>,
+    uv: &mut Array3<f32>,
+    vis: &mut Array2<f32>,
+    f: usize,
+    pts: &[Joint; J],
+    seen: &[bool; J],
+    cam: &OcamCalib,
+) {
+    for j in 0..J {
+        for k in 0..3 {
+            arr[[f, j, k]] = pts[j][k] as f32;
+        }
+        let (px, ok) = match cam.project(pts[j]) {
+            Ok(px) => (px, true),
+            Err(_) => (egomocap_geometry::Pixel::new(-1.0, -1.0), false),
+        };
+        uv[[f, j, 0]] = px.x as f32;
+        uv[[f, j, 1]] = px.y as f32;
+        vis[[f, j]] = f32::from(u8::from(ok && seen[j]));
+    }
+}
+
+/// Generates sequence `index` of a dataset: its frames' images (returned as RGB buffers) and labels.
+pub fn generate_sequence(
+    settings: &SynthSettings,
+    sources: &[MotionSource],
+    index: usize,
+) -> (Vec<image::RgbImage>, SequenceLabels, serde_json::Value) {
+    let mut rng = sequence_rng(settings.seed, index);
+    let source = &sources[index % sources.len()];
+    let speed = rng.gen_range(0.8..1.25);
+    let mut track = resample(&source.track, settings.fps, speed);
+    let mirrored = rng.gen_bool(0.5);
+    if mirrored {
+        track = mirror(&track);
+    }
+    let total = track.body.len();
+    let frames = settings.frames.min(total);
+    let start = rng.gen_range(0..=total - frames);
+    let window = BodyTrack {
+        body: track.body[start..start + frames].to_vec(),
+        head: track.head[start..start + frames].to_vec(),
+        head_orientation: track.head_orientation[start..start + frames].to_vec(),
+        head_forward: track.head_forward[start..start + frames].to_vec(),
+        head_up: track.head_up[start..start + frames].to_vec(),
+        palm_normal: track.palm_normal[start..start + frames].to_vec(),
+        hand_axis: track.hand_axis[start..start + frames].to_vec(),
+        ..track.clone()
+    };
+    let setup = SequenceSetup::sample(&mut rng, frames, settings.fps);
+    let look = Appearance::sample(&mut rng);
+    let seq: Vec<EgoFrame> = ego_sequence(&window, &setup);
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for f in &seq {
+        for p in &f.world.body {
+            lo = [lo[0].min(p.x), lo[1].min(p.z)];
+            hi = [hi[0].max(p.x), hi[1].max(p.z)];
+        }
+    }
+    let room = Room::sample(&mut rng, (lo, hi));
+    let cam = OcamCalib::builtin_01_12();
+    let rays = match settings.size {
+        RenderSize::Crop256 => RayTable::new(
+            &Resampled::new(
+                cam.clone(),
+                ImageTransform::crop((128, 0), (1024, 1024)).then_resize((256, 256)),
+            )
+            .expect("valid transform"),
+            settings.samples,
+        ),
+        RenderSize::Full => RayTable::new(&cam, settings.samples),
+    };
+    let mut labels = SequenceLabels::new(frames);
+    let mut images = Vec::with_capacity(frames);
+    for (f, frame) in seq.iter().enumerate() {
+        let scene = frame_scene(frame, &setup.subject, &look, &room);
+        let r = render_frame(&scene, &rays);
+        images.push(
+            image::RgbImage::from_raw(r.width as u32, r.height as u32, r.rgb)
+                .expect("sized by the ray table"),
+        );
+        let (vb, vl, vr) = visibility(&scene, &cam, frame, &setup.subject);
+        fill_points(
+            &mut labels.body,
+            &mut labels.body_uv,
+            &mut labels.body_visible,
+            f,
+            &frame.body,
+            &vb,
+            &cam,
+        );
+        fill_points(
+            &mut labels.left_hand,
+            &mut labels.left_hand_uv,
+            &mut labels.left_hand_visible,
+            f,
+            &frame.left_hand,
+            &vl,
+            &cam,
+        );
+        fill_points(
+            &mut labels.right_hand,
+            &mut labels.right_hand_uv,
+            &mut labels.right_hand_visible,
+            f,
+            &frame.right_hand,
+            &vr,
+            &cam,
+        );
+        let m = frame.cam_to_world.to_homogeneous();
+        for r in 0..4 {
+            for c in 0..4 {
+                labels.cam_to_world[[f, r, c]] = m[(r, c)] as f32;
+            }
+        }
+    }
+    let info = serde_json::json!({
+        "sequence": index,
+        "motion": source.name,
+        "start_frame": start,
+        "speed": speed,
+        "mirrored": mirrored,
+        "subject_height_m": setup.subject.height,
+        "subject_girth": setup.subject.girth,
+        "mount": { "forward_m": setup.mount.forward, "up_m": setup.mount.up, "pitch_deg": setup.mount.pitch_deg, "yaw_deg": setup.mount.yaw_deg, "roll_deg": setup.mount.roll_deg },
+    });
+    (images, labels, info)
+}
+
+/// Folder name of sequence `index`.
+pub fn sequence_name(index: usize) -> String {
+    format!("seq_{index:05}")
+}
+
+/// Writes one finished sequence atomically (temporary folder, then rename).
+pub fn write_sequence(
+    dir: &Path,
+    index: usize,
+    images: &[image::RgbImage],
+    labels: &SequenceLabels,
+    info: &serde_json::Value,
+) -> Result<(), DatasetError> {
+    let name = sequence_name(index);
+    let tmp = dir.join(format!(".{name}.tmp"));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(io_err(&tmp))?;
+    }
+    let img_dir = tmp.join("images");
+    std::fs::create_dir_all(&img_dir).map_err(io_err(&img_dir))?;
+    for (f, img) in images.iter().enumerate() {
+        let p = img_dir.join(format!("{f:06}.jpg"));
+        let file = std::fs::File::create(&p).map_err(io_err(&p))?;
+        let mut enc =
+            image::codecs::jpeg::JpegEncoder::new_with_quality(std::io::BufWriter::new(file), 95);
+        enc.encode_image(img).map_err(|e| DatasetError::Invalid {
+            path: p.clone(),
+            message: e.to_string(),
+        })?;
+    }
+    labels.write(&tmp.join("labels.npz"))?;
+    let info_path = tmp.join("info.json");
+    std::fs::write(
+        &info_path,
+        serde_json::to_string_pretty(info).expect("JSON value"),
+    )
+    .map_err(io_err(&info_path))?;
+    let dest = dir.join(&name);
+    std::fs::rename(&tmp, &dest).map_err(io_err(&dest))
+}
+
+/// Whether sequence `index` is already complete in `dir`.
+pub fn sequence_done(dir: &Path, index: usize) -> bool {
+    dir.join(sequence_name(index)).join("labels.npz").exists()
+}
+
+/// Writes `meta.json`, or checks that an existing one has the same settings (resuming).
+pub fn write_or_check_meta(dir: &Path, settings: &SynthSettings) -> Result<(), DatasetError> {
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let path = dir.join("meta.json");
+    let meta = Meta {
+        format_version: FORMAT_VERSION,
+        calibration: "fisheye.calibration_01_12.json (built in)".into(),
+        settings: settings.clone(),
+    };
+    if path.exists() {
+        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+        let old: Meta = serde_json::from_str(&text).map_err(|e| DatasetError::Invalid {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        if old != meta {
+            return Err(DatasetError::Invalid { path, message: "a dataset with other settings is already here; choose another --out or delete it".into() });
+        }
+        return Ok(());
+    }
+    let tmp = dir.join(".meta.json.tmp");
+    std::fs::write(
+        &tmp,
+        serde_json::to_string_pretty(&meta).expect("serialisable"),
+    )
+    .map_err(io_err(&tmp))?;
+    std::fs::rename(&tmp, &path).map_err(io_err(&path))
+}
+
+/// Reads `meta.json`.
+pub fn read_meta(dir: &Path) -> Result<Meta, DatasetError> {
+    let path = dir.join("meta.json");
+    let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+    let meta: Meta = serde_json::from_str(&text).map_err(|e| DatasetError::Invalid {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    if meta.format_version != FORMAT_VERSION {
+        return Err(DatasetError::Invalid {
+            path,
+            message: format!(
+                "format version {} (this egomocap reads {FORMAT_VERSION})",
+                meta.format_version
+            ),
+        });
+    }
+    Ok(meta)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_data::{cmu_walk, deepmimic};
+
+    fn settings() -> SynthSettings {
+        SynthSettings {
+            sequences: 2,
+            frames: 6,
+            seed: 42,
+            size: RenderSize::Crop256,
+            samples: 1,
+            fps: 30.0,
+            motions: vec!["walk".into(), "jog".into()],
+        }
+    }
+
+    fn sources() -> Vec<MotionSource> {
+        vec![
+            MotionSource {
+                name: "walk".into(),
+                track: cmu_walk(),
+            },
+            MotionSource {
+                name: "jog".into(),
+                track: deepmimic("jog"),
+            },
+        ]
+    }
+
+    #[test]
+    fn same_seed_same_bytes_and_labels_round_trip() {
+        let (s, src) = (settings(), sources());
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        for d in [&a, &b] {
+            write_or_check_meta(d, &s).unwrap();
+            for i in 0..s.sequences {
+                let (imgs, labels, info) = generate_sequence(&s, &src, i);
+                write_sequence(d, i, &imgs, &labels, &info).unwrap();
+            }
+        }
+        for i in 0..2 {
+            let name = sequence_name(i);
+            for file in [
+                "labels.npz",
+                "info.json",
+                "images/000000.jpg",
+                "images/000005.jpg",
+            ] {
+                let (x, y) = (
+                    std::fs::read(a.join(&name).join(file)).unwrap(),
+                    std::fs::read(b.join(&name).join(file)).unwrap(),
+                );
+                assert!(
+                    x == y,
+                    "{name}/{file} differs between two runs with one seed"
+                );
+            }
+        }
+        let labels = SequenceLabels::read(&a.join("seq_00000/labels.npz")).unwrap();
+        let (_, again, _) = generate_sequence(&s, &src, 0);
+        assert_eq!(labels, again);
+        assert_eq!(labels.frames(), 6);
+        // 3D labels reproject to the 2D labels through the camera model.
+        let cam = OcamCalib::builtin_01_12();
+        for f in 0..6 {
+            for j in 0..15 {
+                let p = Joint::new(
+                    labels.body[[f, j, 0]].into(),
+                    labels.body[[f, j, 1]].into(),
+                    labels.body[[f, j, 2]].into(),
+                );
+                let px = cam.project(p).unwrap();
+                assert!(
+                    (px.x - f64::from(labels.body_uv[[f, j, 0]])).abs() < 0.01
+                        && (px.y - f64::from(labels.body_uv[[f, j, 1]])).abs() < 0.01
+                );
+            }
+        }
+        // Resuming with other settings is refused.
+        let mut other = s.clone();
+        other.frames = 7;
+        assert!(write_or_check_meta(&a, &other).is_err());
+        assert_eq!(read_meta(&a).unwrap().settings, s);
+    }
+
+    #[test]
+    fn mirroring_twice_is_the_identity_and_resampling_keeps_duration() {
+        let t = deepmimic("jog");
+        let back = mirror(&mirror(&t));
+        assert_eq!(back.body, t.body);
+        let r = resample(&t, 60.0, 1.0);
+        let (d0, d1) = (
+            (t.body.len() - 1) as f64 / t.fps,
+            (r.body.len() - 1) as f64 / 60.0,
+        );
+        assert!((d0 - d1).abs() <= 1.0 / 60.0, "{d0} vs {d1}");
+        assert!((r.body[0][3] - t.body[0][3]).norm() < 1e-12);
+    }
+}
