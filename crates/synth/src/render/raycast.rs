@@ -6,7 +6,7 @@ use egomocap_geometry::FisheyeCamera;
 use egomocap_skeleton::Joint;
 use rayon::prelude::*;
 
-use super::scene::{Part, Scene};
+use super::scene::{Part, Scene, ShadowGrid};
 
 const TILE: usize = 16;
 
@@ -102,12 +102,10 @@ fn in_cone(centre: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
 /// Renders `scene` with the rays of `table`.
 pub fn render(scene: &Scene, table: &RayTable) -> Rendered {
     let n = table.width * table.height;
-    let casters: Vec<usize> = (0..scene.objects.len())
-        .filter(|&i| scene.objects[i].casts_shadow)
-        .collect();
+    let shadows = ShadowGrid::new(scene);
     let bounds: Vec<Option<(Joint, f64)>> =
         scene.objects.iter().map(|o| o.shape.bounds()).collect();
-    let casters = &casters;
+    let shadows = &shadows;
     let shaded: Vec<(usize, [u8; 3], u8, f32)> = table
         .tiles
         .par_iter()
@@ -128,7 +126,7 @@ pub fn render(scene: &Scene, table: &RayTable) -> Rendered {
                         let albedo = obj.material.albedo(&point);
                         let lambert = hit.normal.dot(&scene.light).max(0.0) as f32;
                         let lit = if lambert > 0.0
-                            && scene.in_shadow(&(point + hit.normal * 1e-4), casters)
+                            && shadows.in_shadow(scene, &(point + hit.normal * 1e-4))
                         {
                             0.0
                         } else {

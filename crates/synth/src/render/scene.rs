@@ -168,3 +168,166 @@ pub fn transform_shape(shape: &Shape, to_cam: &Isometry3<f64>) -> Shape {
         },
     }
 }
+
+/// Shadow casters binned on a grid in the plane orthogonal to the light, so a shadow ray only
+/// tests the casters whose bounding spheres it can meet.
+#[derive(Debug, Clone)]
+pub struct ShadowGrid {
+    light: Joint,
+    e1: Joint,
+    e2: Joint,
+    origin: [f64; 2],
+    cell: f64,
+    size: usize,
+    cells: Vec<Vec<usize>>,
+    /// Per object: position of its bounding sphere's far end along the light.
+    reach: Vec<f64>,
+    /// Casters without bounds (tested by every ray).
+    unbounded: Vec<usize>,
+}
+
+impl ShadowGrid {
+    const SIZE: usize = 48;
+
+    /// Bins the shadow-casting objects of `scene`.
+    pub fn new(scene: &Scene) -> Self {
+        let light = scene.light;
+        let e1 = light
+            .cross(&if light.x.abs() < 0.9 {
+                Joint::x()
+            } else {
+                Joint::y()
+            })
+            .normalize();
+        let e2 = light.cross(&e1);
+        let mut discs = Vec::new();
+        let mut unbounded = Vec::new();
+        let mut reach = vec![f64::INFINITY; scene.objects.len()];
+        for (i, o) in scene
+            .objects
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.casts_shadow)
+        {
+            match o.shape.bounds() {
+                Some((c, r)) => {
+                    reach[i] = c.dot(&light) + r;
+                    discs.push((i, [c.dot(&e1), c.dot(&e2)], r));
+                }
+                None => unbounded.push(i),
+            }
+        }
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for (_, p, r) in &discs {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k] - r);
+                hi[k] = hi[k].max(p[k] + r);
+            }
+        }
+        let size = Self::SIZE;
+        let cell = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / size as f64).max(1e-6);
+        let mut cells = vec![Vec::new(); size * size];
+        for (i, p, r) in &discs {
+            let range = |k: usize| {
+                let a = (((p[k] - r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
+                let b = (((p[k] + r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
+                a..=b
+            };
+            for y in range(1) {
+                for x in range(0) {
+                    cells[y * size + x].push(*i);
+                }
+            }
+        }
+        ShadowGrid {
+            light,
+            e1,
+            e2,
+            origin: lo,
+            cell,
+            size,
+            cells,
+            reach,
+            unbounded,
+        }
+    }
+
+    /// Whether a shadow-casting object lies between `p` and the light.
+    pub fn in_shadow(&self, scene: &Scene, p: &Joint) -> bool {
+        let hit = |i: &usize| scene.objects[*i].shape.intersect(p, &self.light).is_some();
+        if self.unbounded.iter().any(hit) {
+            return true;
+        }
+        let (x, y) = (
+            (p.dot(&self.e1) - self.origin[0]) / self.cell,
+            (p.dot(&self.e2) - self.origin[1]) / self.cell,
+        );
+        if x < 0.0 || y < 0.0 || x >= self.size as f64 || y >= self.size as f64 {
+            return false;
+        }
+        let along = p.dot(&self.light);
+        self.cells[y as usize * self.size + x as usize]
+            .iter()
+            .filter(|&&i| self.reach[i] > along)
+            .any(hit)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::primitives::Shape;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn shadow_grid_agrees_with_testing_every_caster() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut objects = Vec::new();
+        for _ in 0..40 {
+            let c = Joint::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(0.5..2.5),
+            );
+            let shape = if rng.gen_bool(0.5) {
+                Shape::Sphere {
+                    centre: c,
+                    radius: rng.gen_range(0.02..0.2),
+                }
+            } else {
+                Shape::Capsule {
+                    a: c,
+                    b: c + Joint::new(rng.gen_range(-0.3..0.3), rng.gen_range(-0.3..0.3), 0.1),
+                    radius: 0.05,
+                }
+            };
+            objects.push(Object {
+                shape,
+                material: Material::solid([0.5; 3]),
+                part: Part::Scene,
+                casts_shadow: rng.gen_bool(0.8),
+            });
+        }
+        let scene = Scene {
+            objects,
+            light: Joint::new(0.3, -0.8, -0.5).normalize(),
+            ambient: 0.3,
+        };
+        let grid = ShadowGrid::new(&scene);
+        let casters: Vec<usize> = (0..scene.objects.len())
+            .filter(|&i| scene.objects[i].casts_shadow)
+            .collect();
+        let mut shadowed = 0;
+        for _ in 0..5000 {
+            let p = Joint::new(
+                rng.gen_range(-1.5..1.5),
+                rng.gen_range(-1.5..1.5),
+                rng.gen_range(0.3..3.0),
+            );
+            let a = grid.in_shadow(&scene, &p);
+            assert_eq!(a, scene.in_shadow(&p, &casters), "at {p:?}");
+            shadowed += usize::from(a);
+        }
+        assert!(shadowed > 100, "the test sees shadows: {shadowed}");
+    }
+}
