@@ -313,10 +313,28 @@ fn fill_points<const J: usize>(
     }
 }
 
-/// Generates sequence `index` of a dataset: its frames' images (returned as RGB buffers) and labels.
+/// The camera rays of a dataset's renders (build once, share between sequences).
+pub fn ray_table(settings: &SynthSettings) -> RayTable {
+    let cam = OcamCalib::builtin_01_12();
+    match settings.size {
+        RenderSize::Crop256 => RayTable::new(
+            &Resampled::new(
+                cam,
+                ImageTransform::crop((128, 0), (1024, 1024)).then_resize((256, 256)),
+            )
+            .expect("valid transform"),
+            settings.samples,
+        ),
+        RenderSize::Full => RayTable::new(&cam, settings.samples),
+    }
+}
+
+/// Generates sequence `index` of a dataset: its frames' images (returned as RGB buffers) and
+/// labels. `rays` is [`ray_table`] of the same settings.
 pub fn generate_sequence(
     settings: &SynthSettings,
     sources: &[MotionSource],
+    rays: &RayTable,
     index: usize,
 ) -> (Vec<image::RgbImage>, SequenceLabels, serde_json::Value) {
     let mut rng = sequence_rng(settings.seed, index);
@@ -352,22 +370,11 @@ pub fn generate_sequence(
     }
     let room = Room::sample(&mut rng, (lo, hi));
     let cam = OcamCalib::builtin_01_12();
-    let rays = match settings.size {
-        RenderSize::Crop256 => RayTable::new(
-            &Resampled::new(
-                cam.clone(),
-                ImageTransform::crop((128, 0), (1024, 1024)).then_resize((256, 256)),
-            )
-            .expect("valid transform"),
-            settings.samples,
-        ),
-        RenderSize::Full => RayTable::new(&cam, settings.samples),
-    };
     let mut labels = SequenceLabels::new(frames);
     let mut images = Vec::with_capacity(frames);
     for (f, frame) in seq.iter().enumerate() {
         let scene = frame_scene(frame, &setup.subject, &look, &room);
-        let r = render_frame(&scene, &rays);
+        let r = render_frame(&scene, rays);
         images.push(
             image::RgbImage::from_raw(r.width as u32, r.height as u32, r.rgb)
                 .expect("sized by the ray table"),
@@ -552,8 +559,9 @@ mod tests {
         let (a, b) = (dir.path().join("a"), dir.path().join("b"));
         for d in [&a, &b] {
             write_or_check_meta(d, &s).unwrap();
+            let rays = ray_table(&s);
             for i in 0..s.sequences {
-                let (imgs, labels, info) = generate_sequence(&s, &src, i);
+                let (imgs, labels, info) = generate_sequence(&s, &src, &rays, i);
                 write_sequence(d, i, &imgs, &labels, &info).unwrap();
             }
         }
@@ -576,7 +584,7 @@ mod tests {
             }
         }
         let labels = SequenceLabels::read(&a.join("seq_00000/labels.npz")).unwrap();
-        let (_, again, _) = generate_sequence(&s, &src, 0);
+        let (_, again, _) = generate_sequence(&s, &src, &ray_table(&s), 0);
         assert_eq!(labels, again);
         assert_eq!(labels.frames(), 6);
         // 3D labels reproject to the 2D labels through the camera model.

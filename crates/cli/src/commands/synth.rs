@@ -7,7 +7,7 @@ use egomocap_skeleton::joints::{BODY_CHAINS, BODY_NAMES, HAND_CHAINS};
 use egomocap_skeleton::mocap::body15::extract;
 use egomocap_skeleton::mocap::{load_motion, LoadOptions};
 use egomocap_synth::dataset::{
-    generate_sequence, read_meta, sequence_done, sequence_name, write_or_check_meta,
+    generate_sequence, ray_table, read_meta, sequence_done, sequence_name, write_or_check_meta,
     write_sequence, MotionSource, RenderSize, SequenceLabels, SynthSettings,
 };
 use image::{Rgb, RgbImage};
@@ -132,6 +132,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             settings.sequences
         );
     }
+    let rays = ray_table(&settings);
     let bar = indicatif::ProgressBar::new(todo.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -144,7 +145,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     let frames: usize = todo
         .par_iter()
         .map(|&i| -> Result<usize> {
-            let (images, labels, info) = generate_sequence(&settings, &sources, i);
+            let (images, labels, info) = generate_sequence(&settings, &sources, &rays, i);
             write_sequence(&out, i, &images, &labels, &info)?;
             bar.inc(1);
             Ok(images.len())
