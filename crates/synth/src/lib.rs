@@ -8,6 +8,7 @@ pub mod dataset;
 pub mod frame;
 pub mod hand;
 pub mod motion;
+pub mod reader;
 pub mod render;
 pub mod retarget;
 pub mod rig;

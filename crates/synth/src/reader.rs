@@ -1,0 +1,175 @@
+//! Reading a synthetic dataset for training: random access to frames and windows of
+//! consecutive frames, across sequences.
+
+use std::path::{Path, PathBuf};
+
+use crate::dataset::{read_meta, sequence_name, DatasetError, Meta, SequenceLabels};
+
+/// An opened dataset: its meta data and every finished sequence's labels (held in memory; they
+/// are small next to the images, ~10 KB per frame uncompressed).
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    pub root: PathBuf,
+    pub meta: Meta,
+    sequences: Vec<(PathBuf, SequenceLabels)>,
+    /// Cumulative frame counts: frame `g` lives in the sequence whose range contains it.
+    starts: Vec<usize>,
+}
+
+/// One frame: where its image is and its labels' row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameRef {
+    /// Sequence position in the dataset (0-based, among finished sequences).
+    pub sequence: usize,
+    /// Frame within the sequence.
+    pub frame: usize,
+}
+
+impl Dataset {
+    /// Opens `root` (its `meta.json` and every finished sequence).
+    pub fn open(root: impl AsRef<Path>) -> Result<Self, DatasetError> {
+        let root = root.as_ref().to_path_buf();
+        let meta = read_meta(&root)?;
+        let mut sequences = Vec::new();
+        let mut starts = vec![0];
+        for i in 0..meta.settings.sequences {
+            let dir = root.join(sequence_name(i));
+            let labels_path = dir.join("labels.npz");
+            if !labels_path.exists() {
+                continue;
+            }
+            let labels = SequenceLabels::read(&labels_path)?;
+            starts.push(starts.last().copied().unwrap_or(0) + labels.frames());
+            sequences.push((dir, labels));
+        }
+        if sequences.is_empty() {
+            return Err(DatasetError::Invalid {
+                path: root,
+                message: "no finished sequences".into(),
+            });
+        }
+        Ok(Dataset {
+            root,
+            meta,
+            sequences,
+            starts,
+        })
+    }
+
+    /// Total frames.
+    pub fn len(&self) -> usize {
+        *self.starts.last().unwrap_or(&0)
+    }
+
+    /// Whether the dataset has no frames.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Number of finished sequences.
+    pub fn sequences(&self) -> usize {
+        self.sequences.len()
+    }
+
+    /// Frames of sequence `s`.
+    pub fn sequence_len(&self, s: usize) -> usize {
+        self.sequences[s].1.frames()
+    }
+
+    /// The `g`-th frame of the whole dataset (sequences in order); `None` past the end.
+    pub fn frame(&self, g: usize) -> Option<FrameRef> {
+        if g >= self.len() {
+            return None;
+        }
+        let s = self.starts.partition_point(|&start| start <= g) - 1;
+        Some(FrameRef {
+            sequence: s,
+            frame: g - self.starts[s],
+        })
+    }
+
+    /// The image file of a frame.
+    pub fn image_path(&self, f: FrameRef) -> PathBuf {
+        self.sequences[f.sequence]
+            .0
+            .join("images")
+            .join(format!("{:06}.jpg", f.frame))
+    }
+
+    /// The labels of a frame's sequence (index rows with `f.frame`).
+    pub fn labels(&self, sequence: usize) -> &SequenceLabels {
+        &self.sequences[sequence].1
+    }
+
+    /// Every window of `len` consecutive frames with the given `stride`, never crossing a
+    /// sequence boundary: the first frame of each.
+    pub fn windows(&self, len: usize, stride: usize) -> Vec<FrameRef> {
+        let stride = stride.max(1);
+        (0..self.sequences.len())
+            .flat_map(|s| {
+                let n = self.sequence_len(s);
+                (0..n.saturating_sub(len.max(1)) + usize::from(n >= len.max(1)))
+                    .step_by(stride)
+                    .map(move |frame| FrameRef { sequence: s, frame })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::{
+        generate_sequence, ray_table, write_or_check_meta, write_sequence, MotionSource,
+        RenderSize, SynthSettings,
+    };
+    use crate::test_data::deepmimic;
+
+    #[test]
+    fn frames_and_windows_index_across_sequences() {
+        let s = SynthSettings {
+            sequences: 3,
+            frames: 5,
+            seed: 1,
+            size: RenderSize::Crop256,
+            samples: 1,
+            fps: 30.0,
+            motions: vec!["jog".into()],
+        };
+        let src = vec![MotionSource {
+            name: "jog".into(),
+            track: deepmimic("jog"),
+        }];
+        let dir = tempfile::tempdir().unwrap();
+        write_or_check_meta(dir.path(), &s).unwrap();
+        let rays = ray_table(&s);
+        // Sequence 1 is missing (an interrupted run): the reader skips it.
+        for i in [0, 2] {
+            let (imgs, labels, info) = generate_sequence(&s, &src, &rays, i);
+            write_sequence(dir.path(), i, &imgs, &labels, &info).unwrap();
+        }
+        let ds = Dataset::open(dir.path()).unwrap();
+        assert_eq!(ds.sequences(), 2);
+        assert_eq!(ds.len(), 10);
+        assert_eq!(
+            ds.frame(0),
+            Some(FrameRef {
+                sequence: 0,
+                frame: 0
+            })
+        );
+        assert_eq!(
+            ds.frame(7),
+            Some(FrameRef {
+                sequence: 1,
+                frame: 2
+            })
+        );
+        assert_eq!(ds.frame(10), None);
+        assert!(ds.image_path(ds.frame(9).unwrap()).exists());
+        assert_eq!(ds.windows(3, 1).len(), 2 * 3);
+        assert_eq!(ds.windows(5, 2).len(), 2);
+        assert!(ds.windows(6, 1).is_empty());
+        assert!(Dataset::open(dir.path().join("nothing")).is_err());
+    }
+}
