@@ -277,6 +277,10 @@ pub struct SynthGenerateArgs {
     /// Motion files or folders of them (.bvh, .amc + .asf, DeepMimic .txt); default: ../shared/data/mocap.
     #[arg(long, num_args = 1.., value_name = "PATH")]
     pub motions: Vec<PathBuf>,
+    /// Leap Motion hand takes (.csv files or folders) that fingers may play, each hand with
+    /// probability ½ (e.g. ../shared/data/hands/leap); default: procedural grips only.
+    #[arg(long, num_args = 1.., value_name = "PATH")]
+    pub hands: Vec<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]

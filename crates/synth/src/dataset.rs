@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::appearance::Appearance;
 use crate::frame::{frame_scene, render_frame, visibility};
+use crate::hand::HandClip;
 use crate::motion::{ego_sequence, EgoFrame, SequenceSetup};
 use crate::render::raycast::RayTable;
 use crate::render::room::Room;
@@ -55,6 +56,9 @@ pub struct SynthSettings {
     pub fps: f64,
     /// Names of the motion sources, in the order sequences draw from.
     pub motions: Vec<String>,
+    /// Names of the recorded hand takes fingers may play (empty: procedural grips only).
+    #[serde(default)]
+    pub hand_takes: Vec<String>,
 }
 
 /// `meta.json`.
@@ -334,6 +338,7 @@ pub fn ray_table(settings: &SynthSettings) -> RayTable {
 pub fn generate_sequence(
     settings: &SynthSettings,
     sources: &[MotionSource],
+    hand_clips: &[HandClip],
     rays: &RayTable,
     index: usize,
 ) -> (Vec<image::RgbImage>, SequenceLabels, serde_json::Value) {
@@ -358,7 +363,7 @@ pub fn generate_sequence(
         hand_axis: track.hand_axis[start..start + frames].to_vec(),
         ..track.clone()
     };
-    let setup = SequenceSetup::sample(&mut rng, frames, settings.fps);
+    let setup = SequenceSetup::sample(&mut rng, frames, settings.fps, hand_clips);
     let look = Appearance::sample(&mut rng);
     let seq: Vec<EgoFrame> = ego_sequence(&window, &setup);
     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
@@ -420,6 +425,10 @@ pub fn generate_sequence(
         "start_frame": start,
         "speed": speed,
         "mirrored": mirrored,
+        "hands": setup.hands.iter().map(|h| match h {
+            crate::motion::FingerMotion::Procedural(_) => "procedural".to_string(),
+            crate::motion::FingerMotion::Recorded { clip, .. } => clip.source.clone(),
+        }).collect::<Vec<_>>(),
         "subject_height_m": setup.subject.height,
         "subject_girth": setup.subject.girth,
         "mount": { "forward_m": setup.mount.forward, "up_m": setup.mount.up, "pitch_deg": setup.mount.pitch_deg, "yaw_deg": setup.mount.yaw_deg, "roll_deg": setup.mount.roll_deg },
@@ -536,6 +545,7 @@ mod tests {
             samples: 1,
             fps: 30.0,
             motions: vec!["walk".into(), "jog".into()],
+            hand_takes: vec![],
         }
     }
 
@@ -561,7 +571,7 @@ mod tests {
             write_or_check_meta(d, &s).unwrap();
             let rays = ray_table(&s);
             for i in 0..s.sequences {
-                let (imgs, labels, info) = generate_sequence(&s, &src, &rays, i);
+                let (imgs, labels, info) = generate_sequence(&s, &src, &[], &rays, i);
                 write_sequence(d, i, &imgs, &labels, &info).unwrap();
             }
         }
@@ -584,7 +594,7 @@ mod tests {
             }
         }
         let labels = SequenceLabels::read(&a.join("seq_00000/labels.npz")).unwrap();
-        let (_, again, _) = generate_sequence(&s, &src, &ray_table(&s), 0);
+        let (_, again, _) = generate_sequence(&s, &src, &[], &ray_table(&s), 0);
         assert_eq!(labels, again);
         assert_eq!(labels.frames(), 6);
         // 3D labels reproject to the 2D labels through the camera model.

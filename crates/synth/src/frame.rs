@@ -122,7 +122,7 @@ mod tests {
     fn rendered_frames_show_the_body_where_its_visible_joints_project() {
         let track = cmu_walk();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps);
+        let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
         let look = Appearance::sample(&mut rng);
         let seq = ego_sequence(&track, &setup);
         let room = Room::sample(&mut rng, ([-3.0, -3.0], [3.0, 3.0]));

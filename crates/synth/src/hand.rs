@@ -322,3 +322,125 @@ mod tests {
         assert_eq!(procedural_motion(&mut again, 600, 30.0), m);
     }
 }
+
+/// Recorded finger motion in the hand's own frame: per frame the 21 joints as coordinates
+/// `(along the axis, towards the thumb, out of the palm)` in units of the hand's length, so a
+/// clip drives a hand of any size and either side (the thumb side is mirrored for left hands).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandClip {
+    /// Where it came from.
+    pub source: String,
+    pub fps: f64,
+    pub frames: Vec<[Joint; 21]>,
+}
+
+impl HandClip {
+    /// One hand of a Leap Motion take. The frame: axis = wrist → middle knuckle, thumb side =
+    /// index knuckle − little knuckle (orthogonalised), palm normal = thumb side × axis for a
+    /// right hand (axis × thumb side for a left one). The length unit is the take's wrist →
+    /// middle fingertip chain length (constant: Leap's bones are rigid). `None` with fewer than
+    /// two rows of that hand.
+    pub fn from_leap(
+        take: &egomocap_skeleton::mocap::leap::LeapTake,
+        side: egomocap_skeleton::mocap::leap::Side,
+    ) -> Option<Self> {
+        let rows = take.side(side);
+        let fps = take.fps(side)?;
+        let first = &rows.first()?.joints;
+        let length = (first[9] - first[0]).norm()
+            + (10..13)
+                .map(|k| (first[k] - first[k - 1]).norm())
+                .sum::<f64>();
+        if length.is_nan() || length <= 1e-3 {
+            return None;
+        }
+        let right = side == egomocap_skeleton::mocap::leap::Side::Right;
+        let frames = rows
+            .iter()
+            .map(|h| {
+                let j = &h.joints;
+                let a = (j[9] - j[0]).try_normalize(1e-9).unwrap_or(Joint::x());
+                let across = j[5] - j[17];
+                let t = (across - a * across.dot(&a))
+                    .try_normalize(1e-9)
+                    .unwrap_or(Joint::y());
+                let n = if right { t.cross(&a) } else { a.cross(&t) };
+                j.map(|p| {
+                    let d = p - j[0];
+                    Joint::new(d.dot(&a), d.dot(&t), d.dot(&n)) / length
+                })
+            })
+            .collect();
+        Some(HandClip {
+            source: take.source.clone(),
+            fps,
+            frames,
+        })
+    }
+
+    /// The local joints at time `t` seconds (looping), linearly interpolated.
+    pub fn at(&self, t: f64) -> [Joint; 21] {
+        let n = self.frames.len();
+        let pos = (t * self.fps).rem_euclid(n as f64);
+        let (i, f) = (pos.floor() as usize % n, pos.fract());
+        let j = (i + 1) % n;
+        std::array::from_fn(|k| self.frames[i][k] * (1.0 - f) + self.frames[j][k] * f)
+    }
+}
+
+/// Places clip-local joints (see [`HandClip`]) at a wrist frame, like [`joints`] does for
+/// procedural poses.
+pub fn place_local(
+    side: Side,
+    length: f64,
+    local: &[Joint; 21],
+    wrist: Joint,
+    axis: Joint,
+    normal: Joint,
+) -> [Joint; 21] {
+    let a = axis.try_normalize(1e-12).unwrap_or(-Joint::y());
+    let n = (normal - a * normal.dot(&a))
+        .try_normalize(1e-12)
+        .unwrap_or_else(|| a.cross(&Joint::x()).normalize());
+    let t = match side {
+        Side::Right => a.cross(&n),
+        Side::Left => n.cross(&a),
+    };
+    local.map(|p| wrist + (a * p.x + t * p.y + n * p.z) * length)
+}
+
+#[cfg(test)]
+mod clip_tests {
+    use super::*;
+    use egomocap_skeleton::mocap::leap::{LeapTake, Side as LeapSide};
+
+    #[test]
+    fn leap_clips_drive_either_hand_with_rigid_fingers() {
+        let path = crate::test_data::data("hands/leap/pinch.csv");
+        let take = LeapTake::from_path(&path).unwrap();
+        let clip = HandClip::from_leap(&take, LeapSide::Right).unwrap();
+        assert!(clip.frames.len() > 100);
+        // In its own frame the wrist is the origin and the middle knuckle lies on the axis.
+        for f in &clip.frames {
+            assert!(f[0].norm() < 1e-12);
+            assert!(f[9].y.abs() < 1e-9 && f[9].z.abs() < 1e-9 && f[9].x > 0.2);
+            // The index knuckle is on the thumb side.
+            assert!(f[5].y > 0.0);
+        }
+        let (wrist, axis, normal) = (Joint::new(0.1, 0.2, 0.5), -Joint::y(), Joint::z());
+        let local = clip.at(0.37);
+        let r = place_local(Side::Right, 0.19, &local, wrist, axis, normal);
+        let l = place_local(Side::Left, 0.19, &local, wrist, axis, normal);
+        assert!((r[0] - wrist).norm() < 1e-12);
+        // Mirror images about the plane through the wrist spanned by axis and normal (x = 0.1 here).
+        for (a, b) in r.iter().zip(&l) {
+            assert!((a.x - 0.1 + (b.x - 0.1)).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12);
+        }
+        // Phalanx lengths stay constant over the clip (Leap's bones are rigid) once scaled.
+        let lens: Vec<f64> = clip.frames.iter().map(|f| (f[6] - f[5]).norm()).collect();
+        let (lo, hi) = lens
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+        assert!(hi - lo < 0.01, "{lo}..{hi}");
+    }
+}

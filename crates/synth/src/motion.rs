@@ -6,7 +6,7 @@ use egomocap_skeleton::Joint;
 use nalgebra::Isometry3;
 use rand::Rng;
 
-use crate::hand::{self, HandPose, Side};
+use crate::hand::{self, HandClip, HandPose, Side};
 use crate::retarget::{retarget, BodyPose};
 use crate::rig::{Mount, Shake};
 use crate::Subject;
@@ -28,26 +28,62 @@ pub struct EgoFrame {
     pub world_hands: [[Joint; 21]; 2],
 }
 
+/// Where a hand's finger motion comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FingerMotion {
+    /// Procedural grips, one pose per frame.
+    Procedural(Vec<HandPose>),
+    /// A recorded clip, started `offset` seconds in and played at `speed`.
+    Recorded {
+        clip: HandClip,
+        offset: f64,
+        speed: f64,
+    },
+}
+
 /// Everything random about a sequence besides the clip.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SequenceSetup {
     pub subject: Subject,
     pub mount: Mount,
     pub shake: Shake,
-    pub hands: [Vec<HandPose>; 2],
+    /// Left, right.
+    pub hands: [FingerMotion; 2],
+    /// Sequence frame rate.
+    pub fps: f64,
 }
 
 impl SequenceSetup {
-    /// Random subject, mount, shake and finger motion for `frames` frames at `fps`.
-    pub fn sample<R: Rng>(rng: &mut R, frames: usize, fps: f64) -> Self {
+    /// Random subject, mount, shake and finger motion for `frames` frames at `fps`. With hand
+    /// `clips`, each hand plays a random recorded clip with probability ½, else procedural grips;
+    /// without, the random draws are exactly those of procedural hands only.
+    pub fn sample<R: Rng>(rng: &mut R, frames: usize, fps: f64, clips: &[HandClip]) -> Self {
+        let subject = Subject::sample(rng);
+        let mount = Mount::sample(rng);
+        let shake = Shake::sample(rng, frames, fps, 0.6, 0.003);
+        let mut hands = [
+            FingerMotion::Procedural(hand::procedural_motion(rng, frames, fps)),
+            FingerMotion::Procedural(hand::procedural_motion(rng, frames, fps)),
+        ];
+        if !clips.is_empty() {
+            for h in hands.iter_mut() {
+                if rng.gen_bool(0.5) {
+                    let clip = clips[rng.gen_range(0..clips.len())].clone();
+                    let duration = clip.frames.len() as f64 / clip.fps;
+                    *h = FingerMotion::Recorded {
+                        offset: rng.gen_range(0.0..duration),
+                        speed: rng.gen_range(0.8..1.25),
+                        clip,
+                    };
+                }
+            }
+        }
         SequenceSetup {
-            subject: Subject::sample(rng),
-            mount: Mount::sample(rng),
-            shake: Shake::sample(rng, frames, fps, 0.6, 0.003),
-            hands: [
-                hand::procedural_motion(rng, frames, fps),
-                hand::procedural_motion(rng, frames, fps),
-            ],
+            subject,
+            mount,
+            shake,
+            hands,
+            fps,
         }
     }
 }
@@ -61,21 +97,30 @@ pub fn ego_sequence(track: &BodyTrack, setup: &SequenceSetup) -> Vec<EgoFrame> {
         .map(|(f, world)| {
             let cam = setup.shake.apply(f, &setup.mount.camera_to_world(&world));
             let to_cam = cam.inverse();
-            let hand_pose = |side: usize| {
-                setup.hands[side]
-                    .get(f)
-                    .copied()
-                    .unwrap_or_else(|| hand::Grip::Relaxed.pose())
-            };
             let world_hands = [(Side::Left, 0, 6), (Side::Right, 1, 3)].map(|(side, i, wrist)| {
-                hand::joints(
-                    side,
+                let (length, at, axis, normal) = (
                     setup.subject.hand_length,
-                    &hand_pose(i),
                     world.body[wrist],
                     world.hand_axis[i],
                     world.palm_normal[i],
-                )
+                );
+                match &setup.hands[i] {
+                    FingerMotion::Procedural(poses) => {
+                        let pose = poses
+                            .get(f)
+                            .copied()
+                            .unwrap_or_else(|| hand::Grip::Relaxed.pose());
+                        hand::joints(side, length, &pose, at, axis, normal)
+                    }
+                    FingerMotion::Recorded {
+                        clip,
+                        offset,
+                        speed,
+                    } => {
+                        let local = clip.at(offset + f as f64 / setup.fps * speed);
+                        hand::place_local(side, length, &local, at, axis, normal)
+                    }
+                }
             });
             let tf = |p: &Joint| to_cam.transform_point(&(*p).into()).coords;
             EgoFrame {
@@ -110,7 +155,11 @@ mod tests {
             subject: Subject::average(1.7),
             mount: Mount::default(),
             shake: Shake::none(track.body.len()),
-            hands: [vec![], vec![]],
+            hands: [
+                FingerMotion::Procedural(vec![]),
+                FingerMotion::Procedural(vec![]),
+            ],
+            fps: track.fps,
         };
         let frames = ego_sequence(&track, &setup);
         let n = frames.len() as f64;
@@ -141,14 +190,14 @@ mod tests {
     fn hands_attach_at_the_wrists_and_sequences_repeat_per_seed() {
         let track = cmu_walk();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps);
+        let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
         let frames = ego_sequence(&track, &setup);
         for f in &frames {
             assert!((f.left_hand[0] - f.body[6]).norm() < 1e-9);
             assert!((f.right_hand[0] - f.body[3]).norm() < 1e-9);
         }
         let mut again = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let setup2 = SequenceSetup::sample(&mut again, track.body.len(), track.fps);
+        let setup2 = SequenceSetup::sample(&mut again, track.body.len(), track.fps, &[]);
         assert_eq!(setup, setup2);
     }
 }

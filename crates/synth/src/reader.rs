@@ -135,6 +135,7 @@ mod tests {
             samples: 1,
             fps: 30.0,
             motions: vec!["jog".into()],
+            hand_takes: vec![],
         };
         let src = vec![MotionSource {
             name: "jog".into(),
@@ -145,7 +146,7 @@ mod tests {
         let rays = ray_table(&s);
         // Sequence 1 is missing (an interrupted run): the reader skips it.
         for i in [0, 2] {
-            let (imgs, labels, info) = generate_sequence(&s, &src, &rays, i);
+            let (imgs, labels, info) = generate_sequence(&s, &src, &[], &rays, i);
             write_sequence(dir.path(), i, &imgs, &labels, &info).unwrap();
         }
         let ds = Dataset::open(dir.path()).unwrap();

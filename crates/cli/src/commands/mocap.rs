@@ -44,7 +44,7 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
             let m = load(&motion)?;
             let track = extract(&m)?;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps);
+            let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
             let seq = ego_sequence(&track, &setup);
             let cam = OcamCalib::builtin_01_12();
             let n = frames as usize;

@@ -5,11 +5,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use egomocap_skeleton::joints::{BODY_CHAINS, BODY_NAMES, HAND_CHAINS};
 use egomocap_skeleton::mocap::body15::extract;
+use egomocap_skeleton::mocap::leap::{LeapTake, Side as LeapSide};
 use egomocap_skeleton::mocap::{load_motion, LoadOptions};
 use egomocap_synth::dataset::{
     generate_sequence, ray_table, read_meta, sequence_done, sequence_name, write_or_check_meta,
     write_sequence, MotionSource, RenderSize, SequenceLabels, SynthSettings,
 };
+use egomocap_synth::hand::HandClip;
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -97,6 +99,39 @@ fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
         .collect()
 }
 
+/// Both hands of every Leap take under `paths` (sorted, so runs are repeatable).
+fn load_hand_clips(paths: &[PathBuf]) -> Result<Vec<HandClip>> {
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            for e in std::fs::read_dir(p).with_context(|| format!("reading {p:?}"))? {
+                let f = e?.path();
+                if f.extension().is_some_and(|x| x.eq_ignore_ascii_case("csv")) {
+                    files.push(f);
+                }
+            }
+        } else if p.exists() {
+            files.push(p.clone());
+        } else {
+            return Err(bad_input!("hand take {p:?} does not exist"));
+        }
+    }
+    files.sort();
+    let mut clips = Vec::new();
+    for f in &files {
+        let take = LeapTake::from_path(f)?;
+        clips.extend(
+            [LeapSide::Left, LeapSide::Right]
+                .into_iter()
+                .filter_map(|s| HandClip::from_leap(&take, s)),
+        );
+    }
+    if !paths.is_empty() && clips.is_empty() {
+        return Err(bad_input!("no usable hand takes under {paths:?}"));
+    }
+    Ok(clips)
+}
+
 fn generate(args: &SynthGenerateArgs) -> Result<()> {
     let out = args
         .out
@@ -109,6 +144,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         return Err(bad_input!("--fps {} must be positive", args.fps));
     }
     let sources = load_sources(&args.motions)?;
+    let hand_clips = load_hand_clips(&args.hands)?;
     let settings = SynthSettings {
         sequences: args.sequences,
         frames: args.frames,
@@ -120,6 +156,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         samples: args.samples as usize,
         fps: args.fps,
         motions: sources.iter().map(|s| s.name.clone()).collect(),
+        hand_takes: hand_clips.iter().map(|c| c.source.clone()).collect(),
     };
     write_or_check_meta(&out, &settings)?;
     let todo: Vec<usize> = (0..settings.sequences)
@@ -145,7 +182,8 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     let frames: usize = todo
         .par_iter()
         .map(|&i| -> Result<usize> {
-            let (images, labels, info) = generate_sequence(&settings, &sources, &rays, i);
+            let (images, labels, info) =
+                generate_sequence(&settings, &sources, &hand_clips, &rays, i);
             write_sequence(&out, i, &images, &labels, &info)?;
             bar.inc(1);
             Ok(images.len())
