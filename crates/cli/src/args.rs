@@ -281,6 +281,12 @@ pub struct SynthGenerateArgs {
     /// probability ½ (e.g. ../shared/data/hands/leap); default: procedural grips only.
     #[arg(long, num_args = 1.., value_name = "PATH")]
     pub hands: Vec<PathBuf>,
+    /// Also write 16-bit depth PNGs (millimetres to the optical centre, 0 = nothing).
+    #[arg(long)]
+    pub depth: bool,
+    /// Also write 8-bit part-segmentation PNGs (0 background, 1 head, 2 torso, ... 13 left hand, 14 right hand, 15 scene).
+    #[arg(long)]
+    pub segmentation: bool,
 }
 
 #[derive(Debug, Subcommand)]

@@ -59,6 +59,23 @@ pub struct SynthSettings {
     /// Names of the recorded hand takes fingers may play (empty: procedural grips only).
     #[serde(default)]
     pub hand_takes: Vec<String>,
+    /// Also write `depth/NNNNNN.png`: 16-bit distance to the optical centre in millimetres
+    /// (0 = nothing hit or outside the field of view).
+    #[serde(default)]
+    pub depth: bool,
+    /// Also write `segmentation/NNNNNN.png`: 8-bit part labels (`render::scene::Part`).
+    #[serde(default)]
+    pub segmentation: bool,
+}
+
+/// The pictures of one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameImages {
+    pub rgb: image::RgbImage,
+    /// Distance to the optical centre, millimetres; 0 = nothing.
+    pub depth_mm: Option<image::ImageBuffer<image::Luma<u16>, Vec<u16>>>,
+    /// Part label per pixel.
+    pub parts: Option<image::GrayImage>,
 }
 
 /// `meta.json`.
@@ -341,7 +358,7 @@ pub fn generate_sequence(
     hand_clips: &[HandClip],
     rays: &RayTable,
     index: usize,
-) -> (Vec<image::RgbImage>, SequenceLabels, serde_json::Value) {
+) -> (Vec<FrameImages>, SequenceLabels, serde_json::Value) {
     let mut rng = sequence_rng(settings.seed, index);
     let source = &sources[index % sources.len()];
     let speed = rng.gen_range(0.8..1.25);
@@ -380,10 +397,23 @@ pub fn generate_sequence(
     for (f, frame) in seq.iter().enumerate() {
         let scene = frame_scene(frame, &setup.subject, &look, &room);
         let r = render_frame(&scene, rays);
-        images.push(
-            image::RgbImage::from_raw(r.width as u32, r.height as u32, r.rgb)
-                .expect("sized by the ray table"),
-        );
+        let (w, h) = (r.width as u32, r.height as u32);
+        let depth_mm = settings.depth.then(|| {
+            let mm = r
+                .depth
+                .iter()
+                .map(|d| (f64::from(*d) * 1000.0).round().clamp(0.0, 65535.0) as u16)
+                .collect();
+            image::ImageBuffer::from_raw(w, h, mm).expect("sized by the ray table")
+        });
+        let parts = settings.segmentation.then(|| {
+            image::GrayImage::from_raw(w, h, r.part.clone()).expect("sized by the ray table")
+        });
+        images.push(FrameImages {
+            rgb: image::RgbImage::from_raw(w, h, r.rgb).expect("sized by the ray table"),
+            depth_mm,
+            parts,
+        });
         let (vb, vl, vr) = visibility(&scene, &cam, frame, &setup.subject);
         fill_points(
             &mut labels.body,
@@ -445,7 +475,7 @@ pub fn sequence_name(index: usize) -> String {
 pub fn write_sequence(
     dir: &Path,
     index: usize,
-    images: &[image::RgbImage],
+    images: &[FrameImages],
     labels: &SequenceLabels,
     info: &serde_json::Value,
 ) -> Result<(), DatasetError> {
@@ -461,10 +491,28 @@ pub fn write_sequence(
         let file = std::fs::File::create(&p).map_err(io_err(&p))?;
         let mut enc =
             image::codecs::jpeg::JpegEncoder::new_with_quality(std::io::BufWriter::new(file), 95);
-        enc.encode_image(img).map_err(|e| DatasetError::Invalid {
-            path: p.clone(),
-            message: e.to_string(),
-        })?;
+        enc.encode_image(&img.rgb)
+            .map_err(|e| DatasetError::Invalid {
+                path: p.clone(),
+                message: e.to_string(),
+            })?;
+        let png = |folder: &str,
+                   save: &dyn Fn(&Path) -> image::ImageResult<()>|
+         -> Result<(), DatasetError> {
+            let d = tmp.join(folder);
+            std::fs::create_dir_all(&d).map_err(io_err(&d))?;
+            let p = d.join(format!("{f:06}.png"));
+            save(&p).map_err(|e| DatasetError::Invalid {
+                path: p.clone(),
+                message: e.to_string(),
+            })
+        };
+        if let Some(depth) = &img.depth_mm {
+            png("depth", &|p| depth.save(p))?;
+        }
+        if let Some(parts) = &img.parts {
+            png("segmentation", &|p| parts.save(p))?;
+        }
     }
     labels.write(&tmp.join("labels.npz"))?;
     let info_path = tmp.join("info.json");
@@ -546,6 +594,8 @@ mod tests {
             fps: 30.0,
             motions: vec!["walk".into(), "jog".into()],
             hand_takes: vec![],
+            depth: true,
+            segmentation: true,
         }
     }
 
@@ -578,6 +628,8 @@ mod tests {
         for i in 0..2 {
             let name = sequence_name(i);
             for file in [
+                "depth/000003.png",
+                "segmentation/000003.png",
                 "labels.npz",
                 "info.json",
                 "images/000000.jpg",
@@ -593,6 +645,28 @@ mod tests {
                 );
             }
         }
+        // Depth and segmentation agree: body pixels are nearer than 2 m, and nothing-hit is 0.
+        let depth = image::open(a.join("seq_00000/depth/000000.png"))
+            .unwrap()
+            .to_luma16();
+        let parts = image::open(a.join("seq_00000/segmentation/000000.png"))
+            .unwrap()
+            .to_luma8();
+        let mut body_pixels = 0;
+        for (d, p) in depth.pixels().zip(parts.pixels()) {
+            if (1..=14).contains(&p.0[0]) {
+                body_pixels += 1;
+                assert!(
+                    d.0[0] > 0 && d.0[0] < 2000,
+                    "a body pixel {} mm away",
+                    d.0[0]
+                );
+            }
+            if p.0[0] == 0 {
+                assert_eq!(d.0[0], 0);
+            }
+        }
+        assert!(body_pixels > 1000);
         let labels = SequenceLabels::read(&a.join("seq_00000/labels.npz")).unwrap();
         let (_, again, _) = generate_sequence(&s, &src, &[], &ray_table(&s), 0);
         assert_eq!(labels, again);

@@ -136,6 +136,8 @@ mod tests {
             fps: 30.0,
             motions: vec!["jog".into()],
             hand_takes: vec![],
+            depth: false,
+            segmentation: false,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

@@ -157,6 +157,8 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         fps: args.fps,
         motions: sources.iter().map(|s| s.name.clone()).collect(),
         hand_takes: hand_clips.iter().map(|c| c.source.clone()).collect(),
+        depth: args.depth,
+        segmentation: args.segmentation,
     };
     write_or_check_meta(&out, &settings)?;
     let todo: Vec<usize> = (0..settings.sequences)
