@@ -84,5 +84,23 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         println!("{:<40} {what}", path.display());
     }
     println!("Straight checker edges stay straight inside every patch: the tangent-plane sampling undoes the lens distortion.");
+    // The synthetic data generator, if the shared mocap is beside the repository.
+    let jog = std::path::PathBuf::from("../shared/data/mocap/deepmimic/humanoid3d_jog.txt");
+    if jog.exists() {
+        let path = out.join("synthetic_jog.png");
+        let motion = crate::args::MotionArgs {
+            file: jog,
+            asf: None,
+            character: None,
+            bvh_scale: None,
+        };
+        super::mocap::view(&motion, &path, 6, 0, true)?;
+        println!(
+            "{:<40} a synthetic subject jogging, ray-traced from the head-mounted camera",
+            path.display()
+        );
+    } else {
+        println!("(../shared/data/mocap not found: skipping the synthetic-data picture)");
+    }
     Ok(())
 }

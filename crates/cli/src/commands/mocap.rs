@@ -40,48 +40,57 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
             frames,
             seed,
             render,
-        } => {
-            let m = load(&motion)?;
-            let track = extract(&m)?;
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
-            let seq = ego_sequence(&track, &setup);
-            let cam = OcamCalib::builtin_01_12();
-            let n = frames as usize;
-            let picks: Vec<usize> = (0..n)
-                .map(|i| i * (seq.len().max(1) - 1) / (n.max(2) - 1).max(1))
-                .collect();
-            let tiles: Vec<RgbImage> = if render {
-                let look = Appearance::sample(&mut rng);
-                let area = floor_area(&seq);
-                let room = Room::sample(&mut rng, area);
-                let (w, h) = cam.image_size();
-                let small =
-                    Resampled::new(cam.clone(), ImageTransform::resize((w, h), (w / 3, h / 3)))?;
-                let rays = RayTable::new(&small, 2);
-                picks
-                    .iter()
-                    .map(|&f| {
-                        let scene = frame_scene(&seq[f], &setup.subject, &look, &room);
-                        let r = render_frame(&scene, &rays);
-                        RgbImage::from_raw(r.width as u32, r.height as u32, r.rgb)
-                            .expect("sized by the ray table")
-                    })
-                    .collect()
-            } else {
-                picks.iter().map(|&f| frame_tile(&cam, &seq[f])).collect()
-            };
-            io::write_png(&out, &sheet(&tiles))?;
-            eprintln!(
-                "wrote {out:?}: {} of {} frames, subject {:.2} m, profile {}",
-                picks.len(),
-                seq.len(),
-                setup.subject.height,
-                track.profile
-            );
-            Ok(())
-        }
+        } => view(&motion, &out, frames, seed, render),
     }
+}
+
+/// Retargets `motion` onto a seeded subject and writes a contact sheet of `frames` evenly
+/// spaced frames as the head-mounted camera sees them: skeleton lines, or ray-traced with `render`.
+pub fn view(
+    motion: &MotionArgs,
+    out: &std::path::Path,
+    frames: u32,
+    seed: u64,
+    render: bool,
+) -> Result<()> {
+    let m = load(motion)?;
+    let track = extract(&m)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
+    let seq = ego_sequence(&track, &setup);
+    let cam = OcamCalib::builtin_01_12();
+    let n = frames as usize;
+    let picks: Vec<usize> = (0..n)
+        .map(|i| i * (seq.len().max(1) - 1) / (n.max(2) - 1).max(1))
+        .collect();
+    let tiles: Vec<RgbImage> = if render {
+        let look = Appearance::sample(&mut rng);
+        let area = floor_area(&seq);
+        let room = Room::sample(&mut rng, area);
+        let (w, h) = cam.image_size();
+        let small = Resampled::new(cam.clone(), ImageTransform::resize((w, h), (w / 3, h / 3)))?;
+        let rays = RayTable::new(&small, 2);
+        picks
+            .iter()
+            .map(|&f| {
+                let scene = frame_scene(&seq[f], &setup.subject, &look, &room);
+                let r = render_frame(&scene, &rays);
+                RgbImage::from_raw(r.width as u32, r.height as u32, r.rgb)
+                    .expect("sized by the ray table")
+            })
+            .collect()
+    } else {
+        picks.iter().map(|&f| frame_tile(&cam, &seq[f])).collect()
+    };
+    io::write_png(out, &sheet(&tiles))?;
+    eprintln!(
+        "wrote {out:?}: {} of {} frames, subject {:.2} m, profile {}",
+        picks.len(),
+        seq.len(),
+        setup.subject.height,
+        track.profile
+    );
+    Ok(())
 }
 
 /// The extent (min, max of x and z) of the body's motion on the floor, metres.
