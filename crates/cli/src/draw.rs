@@ -60,3 +60,20 @@ pub fn zoom(img: &RgbImage, factor: u32) -> RgbImage {
         image::imageops::FilterType::Nearest,
     )
 }
+
+/// Tiles of one size laid out in a near-square grid with `gap` pixels between and around them.
+pub fn contact_sheet(tiles: &[RgbImage], gap: u32, background: Rgb<u8>) -> RgbImage {
+    let (tw, th) = tiles.first().map_or((1, 1), |t| t.dimensions());
+    let cols = (tiles.len() as f64).sqrt().ceil().max(1.0) as u32;
+    let rows = (tiles.len() as u32).div_ceil(cols).max(1);
+    let mut out =
+        RgbImage::from_pixel(cols * (tw + gap) + gap, rows * (th + gap) + gap, background);
+    for (i, t) in tiles.iter().enumerate() {
+        let (x, y) = (
+            gap + (i as u32 % cols) * (tw + gap),
+            gap + (i as u32 / cols) * (th + gap),
+        );
+        image::imageops::replace(&mut out, t, i64::from(x), i64::from(y));
+    }
+    out
+}

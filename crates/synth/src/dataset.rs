@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::appearance::Appearance;
 use crate::frame::{frame_scene, render_frame, visibility};
 use crate::hand::HandClip;
-use crate::motion::{ego_sequence, EgoFrame, SequenceSetup};
+use crate::motion::{ego_sequence, floor_area, EgoFrame, SequenceSetup};
 use crate::render::raycast::RayTable;
 use crate::render::room::Room;
 
@@ -383,14 +383,7 @@ pub fn generate_sequence(
     let setup = SequenceSetup::sample(&mut rng, frames, settings.fps, hand_clips);
     let look = Appearance::sample(&mut rng);
     let seq: Vec<EgoFrame> = ego_sequence(&window, &setup);
-    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for f in &seq {
-        for p in &f.world.body {
-            lo = [lo[0].min(p.x), lo[1].min(p.z)];
-            hi = [hi[0].max(p.x), hi[1].max(p.z)];
-        }
-    }
-    let room = Room::sample(&mut rng, (lo, hi));
+    let room = Room::sample(&mut rng, floor_area(&seq));
     let cam = OcamCalib::builtin_01_12();
     let mut labels = SequenceLabels::new(frames);
     let mut images = Vec::with_capacity(frames);

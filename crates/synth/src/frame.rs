@@ -63,8 +63,7 @@ fn visible<C: FisheyeCamera>(
     }
     let dist = p.norm();
     let dir = p / dist;
-    let all: Vec<usize> = (0..scene.objects.len()).collect();
-    match scene.trace(&Joint::zeros(), &dir, all.iter()) {
+    match scene.trace(&Joint::zeros(), &dir) {
         None => true,
         Some((hit, i)) => {
             hit.t >= dist - 1e-6

@@ -136,6 +136,20 @@ const FINGER_BASES: [([f64; 3], [f64; 3]); 5] = [
     ([0.39, -0.10, 0.0], [0.18, 0.10, 0.095]),
 ];
 
+/// The hand frame (axis, thumb side, palm normal), orthonormal, from a possibly skewed axis and
+/// normal; see the module documentation for the sides.
+fn hand_frame(side: Side, axis: Joint, normal: Joint) -> (Joint, Joint, Joint) {
+    let a = axis.try_normalize(1e-12).unwrap_or(-Joint::y());
+    let n = (normal - a * normal.dot(&a))
+        .try_normalize(1e-12)
+        .unwrap_or_else(|| a.cross(&Joint::x()).normalize());
+    let t = match side {
+        Side::Right => a.cross(&n),
+        Side::Left => n.cross(&a),
+    };
+    (a, t, n)
+}
+
 /// The 21 joints (MANO order) of a hand of `length` metres (wrist → middle fingertip, open)
 /// at `wrist`, oriented by `axis` and `normal` (world, need not be exactly orthogonal).
 pub fn joints(
@@ -146,14 +160,7 @@ pub fn joints(
     axis: Joint,
     normal: Joint,
 ) -> [Joint; 21] {
-    let a = axis.try_normalize(1e-12).unwrap_or(-Joint::y());
-    let n = (normal - a * normal.dot(&a))
-        .try_normalize(1e-12)
-        .unwrap_or_else(|| a.cross(&Joint::x()).normalize());
-    let t = match side {
-        Side::Right => a.cross(&n),
-        Side::Left => n.cross(&a),
-    };
+    let (a, t, n) = hand_frame(side, axis, normal);
     let mut out = [wrist; 21];
     for (f, (base, phalanges)) in FINGER_BASES.iter().enumerate() {
         let ang = pose.fingers[f];
@@ -398,14 +405,7 @@ pub fn place_local(
     axis: Joint,
     normal: Joint,
 ) -> [Joint; 21] {
-    let a = axis.try_normalize(1e-12).unwrap_or(-Joint::y());
-    let n = (normal - a * normal.dot(&a))
-        .try_normalize(1e-12)
-        .unwrap_or_else(|| a.cross(&Joint::x()).normalize());
-    let t = match side {
-        Side::Right => a.cross(&n),
-        Side::Left => n.cross(&a),
-    };
+    let (a, t, n) = hand_frame(side, axis, normal);
     local.map(|p| wrist + (a * p.x + t * p.y + n * p.z) * length)
 }
 

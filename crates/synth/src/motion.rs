@@ -88,6 +88,17 @@ impl SequenceSetup {
     }
 }
 
+/// The extent of a sequence's body joints on the floor: (min, max) of world x and z, metres.
+pub fn floor_area(seq: &[EgoFrame]) -> ([f64; 2], [f64; 2]) {
+    let mut lo = [f64::MAX; 2];
+    let mut hi = [f64::MIN; 2];
+    for p in seq.iter().flat_map(|f| f.world.body.iter()) {
+        lo = [lo[0].min(p.x), lo[1].min(p.z)];
+        hi = [hi[0].max(p.x), hi[1].max(p.z)];
+    }
+    (lo, hi)
+}
+
 /// The clip performed by `setup.subject`, as seen from its head-mounted camera.
 pub fn ego_sequence(track: &BodyTrack, setup: &SequenceSetup) -> Vec<EgoFrame> {
     let poses = retarget(track, &setup.subject);

@@ -8,7 +8,7 @@ use egomocap_skeleton::mocap::{load_motion, JointMotion, LoadOptions};
 use egomocap_skeleton::Joint;
 use egomocap_synth::appearance::Appearance;
 use egomocap_synth::frame::{frame_scene, render_frame};
-use egomocap_synth::motion::{ego_sequence, EgoFrame, SequenceSetup};
+use egomocap_synth::motion::{ego_sequence, floor_area, EgoFrame, SequenceSetup};
 use egomocap_synth::render::raycast::RayTable;
 use egomocap_synth::render::room::Room;
 use image::{Rgb, RgbImage};
@@ -82,7 +82,7 @@ pub fn view(
     } else {
         picks.iter().map(|&f| frame_tile(&cam, &seq[f])).collect()
     };
-    io::write_png(out, &sheet(&tiles))?;
+    io::write_png(out, &draw::contact_sheet(&tiles, 4, Rgb([20, 20, 20])))?;
     eprintln!(
         "wrote {out:?}: {} of {} frames, subject {:.2} m, profile {}",
         picks.len(),
@@ -91,19 +91,6 @@ pub fn view(
         track.profile
     );
     Ok(())
-}
-
-/// The extent (min, max of x and z) of the body's motion on the floor, metres.
-fn floor_area(seq: &[EgoFrame]) -> ([f64; 2], [f64; 2]) {
-    let mut lo = [f64::MAX; 2];
-    let mut hi = [f64::MIN; 2];
-    for f in seq {
-        for p in &f.world.body {
-            lo = [lo[0].min(p.x), lo[1].min(p.z)];
-            hi = [hi[0].max(p.x), hi[1].max(p.z)];
-        }
-    }
-    (lo, hi)
 }
 
 fn load(args: &MotionArgs) -> Result<JointMotion> {
@@ -167,24 +154,4 @@ fn frame_tile(cam: &OcamCalib, frame: &EgoFrame) -> RgbImage {
         }
     }
     image::imageops::resize(&img, w / 3, h / 3, image::imageops::FilterType::Triangle)
-}
-
-fn sheet(tiles: &[RgbImage]) -> RgbImage {
-    const GAP: u32 = 4;
-    let (tw, th) = tiles[0].dimensions();
-    let cols = (tiles.len() as f64).sqrt().ceil() as u32;
-    let rows = (tiles.len() as u32).div_ceil(cols);
-    let mut out = RgbImage::from_pixel(
-        cols * (tw + GAP) + GAP,
-        rows * (th + GAP) + GAP,
-        Rgb([20, 20, 20]),
-    );
-    for (i, t) in tiles.iter().enumerate() {
-        let (x, y) = (
-            GAP + (i as u32 % cols) * (tw + GAP),
-            GAP + (i as u32 / cols) * (th + GAP),
-        );
-        image::imageops::replace(&mut out, t, i64::from(x), i64::from(y));
-    }
-    out
 }

@@ -288,20 +288,7 @@ fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
         );
         tiles.push(img);
     }
-    let (tw, th) = tiles[0].dimensions();
-    let cols = (tiles.len() as f64).sqrt().ceil() as u32;
-    let rows = (tiles.len() as u32).div_ceil(cols);
-    let mut sheet =
-        RgbImage::from_pixel(cols * (tw + 4) + 4, rows * (th + 4) + 4, Rgb([25, 25, 25]));
-    for (i, t) in tiles.iter().enumerate() {
-        image::imageops::replace(
-            &mut sheet,
-            t,
-            i64::from(4 + (i as u32 % cols) * (tw + 4)),
-            i64::from(4 + (i as u32 / cols) * (th + 4)),
-        );
-    }
-    io::write_png(out, &sheet)?;
+    io::write_png(out, &draw::contact_sheet(&tiles, 4, Rgb([25, 25, 25])))?;
     eprintln!(
         "wrote {out:?}: {} frames; dots: visible joints in colour, hidden ones grey",
         tiles.len()

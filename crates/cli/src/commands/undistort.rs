@@ -156,12 +156,8 @@ pub fn detail_sheet(
     picks: &[(usize, usize)],
     side: usize,
 ) -> Result<RgbImage> {
-    const GAP: u32 = 6;
-    let cols = (picks.len() as f64).sqrt().ceil().max(1.0) as u32;
-    let rows = (picks.len() as u32).div_ceil(cols);
-    let cell = side as u32 + GAP;
-    let mut sheet = RgbImage::from_pixel(cols * cell + GAP, rows * cell + GAP, Rgb([40, 40, 40]));
-    for (idx, &(i, j)) in picks.iter().enumerate() {
+    let mut tiles = Vec::with_capacity(picks.len());
+    for &(i, j) in picks {
         let (centre, up) = grid.spec.centre_and_up(cam.image_size(), i, j);
         let (frame, _) = TangentFrame::from_centre_and_up(cam, centre, up)
             .map_err(|e| bad_input!("patch ({i}, {j}): {e}"))?;
@@ -170,14 +166,9 @@ pub fn detail_sheet(
             .map_err(|e| bad_input!("patch ({i}, {j}): {e}"))?;
         let samples = BilinearPlan::new(&pixels, masked.width() as usize, masked.height() as usize)
             .sample_rgb(masked);
-        let tile = rgb_samples_to_image(&samples, side as u32, side as u32);
-        let (x, y) = (
-            GAP + (idx as u32 % cols) * cell,
-            GAP + (idx as u32 / cols) * cell,
-        );
-        image::imageops::replace(&mut sheet, &tile, i64::from(x), i64::from(y));
+        tiles.push(rgb_samples_to_image(&samples, side as u32, side as u32));
     }
-    Ok(sheet)
+    Ok(draw::contact_sheet(&tiles, 6, Rgb([40, 40, 40])))
 }
 
 fn write_overlay(

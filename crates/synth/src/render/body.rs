@@ -221,26 +221,12 @@ pub fn body_objects(
     }
 
     // Hands: a palm and 15 phalanges each.
-    for (hand, part, axis, normal) in [
-        (
-            &hands[0],
-            Part::LeftHand,
-            pose.hand_axis[0],
-            pose.palm_normal[0],
-        ),
-        (
-            &hands[1],
-            Part::RightHand,
-            pose.hand_axis[1],
-            pose.palm_normal[1],
-        ),
-    ] {
+    for (hand, part) in [(&hands[0], Part::LeftHand), (&hands[1], Part::RightHand)] {
         let l = s.hand_length;
         let knuckles = (hand[5] + hand[17]) / 2.0;
         let palm_centre = (hand[0] + knuckles) / 2.0;
         let across = hand[5] - hand[17];
         let rot = frame_from(knuckles - hand[0], across);
-        let _ = (axis, normal);
         out.push(obj(
             Shape::Ellipsoid {
                 centre: palm_centre,

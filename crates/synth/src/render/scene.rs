@@ -93,16 +93,10 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// The nearest hit along a ray among `candidates` (indices into `objects`).
-    pub fn trace<'a>(
-        &'a self,
-        origin: &Joint,
-        dir: &Joint,
-        candidates: impl Iterator<Item = &'a usize>,
-    ) -> Option<(Hit, usize)> {
+    /// The nearest hit along a ray among all objects: the hit and the object's index.
+    pub fn trace(&self, origin: &Joint, dir: &Joint) -> Option<(Hit, usize)> {
         let mut best: Option<(Hit, usize)> = None;
-        for &i in candidates {
-            let obj = &self.objects[i];
+        for (i, obj) in self.objects.iter().enumerate() {
             if let Some(h) = obj.shape.intersect(origin, dir) {
                 if best.is_none_or(|(b, _)| h.t < b.t) {
                     best = Some((h, i));
