@@ -172,22 +172,36 @@ fn capsule(origin: &Joint, dir: &Joint, a: &Joint, b: &Joint, radius: f64) -> Op
     };
     if len2 > 1e-18 {
         // The cylinder side: the ray's component orthogonal to the axis.
-        let u = axis / len2.sqrt();
+        let len = len2.sqrt();
+        let u = axis / len;
         let oa = origin - a;
         let d_perp = dir - u * dir.dot(&u);
         let o_perp = oa - u * oa.dot(&u);
-        if let Some(t) = nearest_root(
+        let (qa, qb, qc) = (
             d_perp.dot(&d_perp),
             o_perp.dot(&d_perp),
             o_perp.dot(&o_perp) - radius * radius,
-        ) {
-            let p = origin + dir * t;
-            let s = (p - a).dot(&u);
-            if (0.0..=len2.sqrt()).contains(&s) {
-                keep(Some(Hit {
-                    t,
-                    normal: (p - (a + u * s)) / radius,
-                }));
+        );
+        if qa > 1e-18 {
+            // The whole capsule lies inside the infinite cylinder: a ray that misses the
+            // cylinder misses the capsule.
+            if qb * qb - qa * qc < 0.0 {
+                return None;
+            }
+            if let Some(t) = nearest_root(qa, qb, qc) {
+                let p = origin + dir * t;
+                let s = (p - a).dot(&u);
+                if (0.0..=len).contains(&s) {
+                    let side = Hit {
+                        t,
+                        normal: (p - (a + u * s)) / radius,
+                    };
+                    // Entering the cylinder from outside at the segment is entering the capsule.
+                    if qc > 0.0 {
+                        return Some(side);
+                    }
+                    keep(Some(side));
+                }
             }
         }
         // The far root may also be on the side when the near one is outside the segment; the

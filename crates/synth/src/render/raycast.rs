@@ -1,14 +1,50 @@
-//! The ray caster: rays precomputed per camera and image size, binned into 16×16-pixel tiles
+//! The ray caster: rays precomputed per camera and image size, binned into 8×8-pixel tiles
 //! whose ray cones cull the shapes a tile can see; nearest hit, Lambert + ambient shading,
 //! one shadow ray per sample.
+//!
+//! Anti-aliasing is adaptive: every pixel first traces the ray through its centre; only pixels
+//! whose 4-neighbours show another object, or a colour more than [`EDGE_LEVELS`] sRGB
+//! levels away, trace their k×k sub-pixel rays. Elsewhere the k×k average would equal the
+//! centre sample up to shading gradients well below one output level, so the picture matches
+//! full supersampling at edges and costs about one ray per pixel in flat regions.
 
 use egomocap_geometry::FisheyeCamera;
 use egomocap_skeleton::Joint;
 use rayon::prelude::*;
 
-use super::scene::{Part, Scene, ShadowGrid};
+use super::primitives::Hit;
+use super::scene::{Scene, ShadowGrid};
 
-const TILE: usize = 16;
+/// Tile side in pixels: small tiles give narrow cones, so few shapes per tile.
+const TILE: usize = 8;
+
+/// Pixels whose neighbours differ by more than this many sRGB levels in any channel are
+/// supersampled.
+pub const EDGE_LEVELS: u8 = 10;
+
+/// Pixel id of a centre ray outside the field of view.
+const OUTSIDE: u32 = u32::MAX;
+/// Pixel id of a centre ray that hits nothing.
+const NOTHING: u32 = u32::MAX - 1;
+
+/// Tiles per side of a group: a group's cone culls the scene once for its 4×4 tiles.
+const GROUP: usize = 4;
+
+/// A tile: its cone of rays (axis, cosine of the half-angle), its pixel indices and its group.
+#[derive(Debug, Clone)]
+struct Tile {
+    axis: Joint,
+    cos_half: f64,
+    pixels: Vec<usize>,
+    group: usize,
+}
+
+/// A cone of rays from the optical centre (unit axis, cosine of the half-angle).
+#[derive(Debug, Clone, Copy)]
+struct Cone {
+    axis: Joint,
+    cos_half: f64,
+}
 
 /// Camera rays for one image size and anti-aliasing level, grouped in tiles.
 #[derive(Debug, Clone)]
@@ -17,10 +53,15 @@ pub struct RayTable {
     pub height: usize,
     /// Sub-samples per pixel (k×k).
     pub samples: usize,
-    /// `rays[pixel][sample]`; `None` outside the calibrated field of view.
-    rays: Vec<Vec<Option<Joint>>>,
-    /// Per tile: cone axis, cosine of its half-angle, pixel indices.
-    tiles: Vec<(Joint, f64, Vec<usize>)>,
+    /// The ray through each pixel's centre; `None` outside the calibrated field of view.
+    centre: Vec<Option<Joint>>,
+    /// `sub[pixel][sample]`, the k×k sub-pixel rays (empty when k = 1).
+    sub: Vec<Vec<Option<Joint>>>,
+    tiles: Vec<Tile>,
+    /// Cones around groups of tiles, the first level of culling.
+    groups: Vec<Cone>,
+    /// Per band of `TILE` image rows: the range of its tiles in `tiles`.
+    bands: Vec<std::ops::Range<usize>>,
 }
 
 impl RayTable {
@@ -29,48 +70,89 @@ impl RayTable {
         let (w, h) = camera.image_size();
         let (w, h) = (w as usize, h as usize);
         let s = samples.max(1);
-        let rays: Vec<Vec<Option<Joint>>> = (0..w * h)
+        let ray = |x: f64, y: f64| {
+            camera
+                .pixel_to_ray(egomocap_geometry::Pixel::new(x, y))
+                .ok()
+                .filter(|r| camera.sees_direction(*r))
+        };
+        let centre: Vec<Option<Joint>> = (0..w * h)
             .into_par_iter()
-            .map(|i| {
-                let (x, y) = ((i % w) as f64, (i / w) as f64);
-                (0..s * s)
-                    .map(|k| {
-                        let px = egomocap_geometry::Pixel::new(
-                            x + ((k % s) as f64 + 0.5) / s as f64 - 0.5,
-                            y + ((k / s) as f64 + 0.5) / s as f64 - 0.5,
-                        );
-                        camera
-                            .pixel_to_ray(px)
-                            .ok()
-                            .filter(|r| camera.sees_direction(*r))
-                    })
-                    .collect()
-            })
+            .map(|i| ray((i % w) as f64, (i / w) as f64))
             .collect();
+        let sub: Vec<Vec<Option<Joint>>> = if s == 1 {
+            vec![Vec::new(); w * h]
+        } else {
+            (0..w * h)
+                .into_par_iter()
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64, (i / w) as f64);
+                    (0..s * s)
+                        .map(|k| {
+                            ray(
+                                x + ((k % s) as f64 + 0.5) / s as f64 - 0.5,
+                                y + ((k / s) as f64 + 0.5) / s as f64 - 0.5,
+                            )
+                        })
+                        .collect()
+                })
+                .collect()
+        };
         let mut tiles = Vec::new();
+        let mut bands = Vec::new();
+        let groups_x = w.div_ceil(TILE * GROUP);
         for ty in (0..h).step_by(TILE) {
+            let first = tiles.len();
             for tx in (0..w).step_by(TILE) {
                 let pixels: Vec<usize> = (ty..(ty + TILE).min(h))
                     .flat_map(|y| (tx..(tx + TILE).min(w)).map(move |x| y * w + x))
                     .collect();
                 let dirs: Vec<Joint> = pixels
                     .iter()
-                    .flat_map(|&p| rays[p].iter().flatten().copied())
+                    .flat_map(|&p| centre[p].iter().chain(sub[p].iter().flatten()).copied())
                     .collect();
                 if dirs.is_empty() {
                     continue;
                 }
                 let axis = dirs.iter().sum::<Joint>().normalize();
-                let cos = dirs.iter().map(|d| d.dot(&axis)).fold(1.0f64, f64::min);
-                tiles.push((axis, cos, pixels));
+                let cos_half = dirs.iter().map(|d| d.dot(&axis)).fold(1.0f64, f64::min);
+                tiles.push(Tile {
+                    axis,
+                    cos_half,
+                    pixels,
+                    group: ty / (TILE * GROUP) * groups_x + tx / (TILE * GROUP),
+                });
             }
+            bands.push(first..tiles.len());
         }
+        let groups = (0..groups_x * h.div_ceil(TILE * GROUP))
+            .map(|g| {
+                let members: Vec<&Tile> = tiles.iter().filter(|t| t.group == g).collect();
+                let sum: Joint = members.iter().map(|t| t.axis).sum();
+                let axis = sum.try_normalize(1e-12).unwrap_or(Joint::z());
+                // Half-angle: the farthest member axis plus that member's own half-angle.
+                let half = members
+                    .iter()
+                    .map(|t| {
+                        t.axis.dot(&axis).clamp(-1.0, 1.0).acos()
+                            + t.cos_half.clamp(-1.0, 1.0).acos()
+                    })
+                    .fold(0.0f64, f64::max);
+                Cone {
+                    axis,
+                    cos_half: half.min(std::f64::consts::PI).cos(),
+                }
+            })
+            .collect();
         RayTable {
             width: w,
             height: h,
             samples: s,
-            rays,
+            centre,
+            sub,
             tiles,
+            groups,
+            bands,
         }
     }
 }
@@ -82,112 +164,261 @@ pub struct Rendered {
     pub height: usize,
     /// RGB, 8 bit, row-major.
     pub rgb: Vec<u8>,
-    /// Part label of each pixel's centre-most sample.
+    /// Part label at each pixel's centre.
     pub part: Vec<u8>,
-    /// Distance to the optical centre of each pixel's first sample, metres (0 = nothing).
+    /// Distance to the optical centre along each pixel's centre ray, metres (0 = nothing).
     pub depth: Vec<f32>,
+    /// Share of pixels that traced their sub-pixel rays (edges).
+    pub supersampled: f32,
 }
 
-/// Whether a shape's bounding sphere can meet a tile's cone of rays from the origin.
+/// Whether a shape's bounding sphere can meet a tile's cone of rays from the origin: the angle
+/// between the sphere's centre and the axis is at most the cone's half-angle plus the sphere's
+/// angular radius (compared through cosines, no inverse trigonometry).
 fn in_cone(centre: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
     let d = centre.norm();
     if d <= radius {
         return true;
     }
-    let ang_centre = (centre.dot(axis) / d).clamp(-1.0, 1.0).acos();
-    let ang_sphere = (radius / d).asin();
-    ang_centre - ang_sphere <= cos_half.clamp(-1.0, 1.0).acos()
+    let cos_half = cos_half.clamp(-1.0, 1.0);
+    let sin_half = (1.0 - cos_half * cos_half).sqrt();
+    let sin_s = radius / d;
+    let cos_s = (1.0 - sin_s * sin_s).sqrt();
+    // half + s ≥ π: every direction is inside; below π the cosine decreases monotonically.
+    cos_half <= -cos_s || centre.dot(axis) / d >= cos_half * cos_s - sin_half * sin_s
 }
 
-/// The nearest hit of a camera ray among `candidates` = (lower bound of the hit distance,
-/// object), sorted by the bound.
-fn nearest_hit(
-    scene: &Scene,
-    dir: &Joint,
-    candidates: &[(f64, usize)],
-) -> Option<(super::primitives::Hit, usize)> {
+/// A shape a tile's rays may hit: the lower bound of its hit distance, its index, and its
+/// bounding sphere (centre, squared radius; `None` for unbounded shapes).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    near: f64,
+    index: usize,
+    sphere: Option<(Joint, f64)>,
+}
+
+/// The nearest hit of a camera ray among `candidates`, sorted by their lower bounds. A ray
+/// first meets each bounding sphere (a few multiplications), and the exact intersection runs
+/// only when the sphere is hit nearer than the best hit so far.
+fn nearest_hit(scene: &Scene, dir: &Joint, candidates: &[Candidate]) -> Option<(Hit, usize)> {
     let origin = Joint::zeros();
-    let mut best: Option<(super::primitives::Hit, usize)> = None;
-    for &(near, i) in candidates {
-        if best.is_some_and(|(b, _)| near > b.t) {
+    let mut best: Option<(Hit, usize)> = None;
+    for c in candidates {
+        let best_t = best.map_or(f64::INFINITY, |(b, _)| b.t);
+        if c.near > best_t {
             break;
         }
-        if let Some(h) = scene.objects[i].shape.intersect(&origin, dir) {
-            if best.is_none_or(|(b, j)| h.t < b.t || (h.t == b.t && i < j)) {
-                best = Some((h, i));
+        if let Some((centre, r2)) = c.sphere {
+            let along = centre.dot(dir);
+            let miss2 = centre.norm_squared() - along * along;
+            if miss2 > r2 || along + r2.sqrt() < 0.0 || along - (r2 - miss2).sqrt() > best_t {
+                continue;
+            }
+        }
+        if let Some(h) = scene.objects[c.index].shape.intersect(&origin, dir) {
+            if best.is_none_or(|(b, j)| h.t < b.t || (h.t == b.t && c.index < j)) {
+                best = Some((h, c.index));
             }
         }
     }
     best
 }
 
+/// One traced ray: linear colour, object index and distance (`None` = nothing hit).
+fn shade(
+    scene: &Scene,
+    shadows: &ShadowGrid,
+    dir: &Joint,
+    candidates: &[Candidate],
+) -> Option<([f32; 3], usize, f64)> {
+    let (hit, i) = nearest_hit(scene, dir, candidates)?;
+    let obj = &scene.objects[i];
+    let point = dir * hit.t;
+    let albedo = obj.material.albedo(&point);
+    let lambert = hit.normal.dot(&scene.light).max(0.0) as f32;
+    let lit = if lambert > 0.0 && shadows.in_shadow(scene, &(point + hit.normal * 1e-4)) {
+        0.0
+    } else {
+        lambert
+    };
+    let light = scene.ambient + (1.0 - scene.ambient) * lit;
+    Some((albedo.map(|a| a * light), i, hit.t))
+}
+
+/// The nearest distance at which a ray of a tile's cone can hit an unbounded plane from the
+/// origin, `None` when no ray can. A ray hits it only when it heads towards the plane
+/// (`normal · dir` has the sign of `normal · point`) and then at `|normal · point| /
+/// |normal · dir|`; the largest `|normal · dir|` over the cone is `cos(angle(normal, axis) − half)`.
+fn plane_near(shape: &super::primitives::Shape, tile: Cone) -> Option<f64> {
+    let super::primitives::Shape::Plane { point, normal } = shape else {
+        return Some(f64::NEG_INFINITY);
+    };
+    let side = normal.dot(point);
+    let n = if side >= 0.0 { *normal } else { -normal };
+    let ang = n.dot(&tile.axis).clamp(-1.0, 1.0).acos();
+    let half = tile.cos_half.clamp(-1.0, 1.0).acos();
+    let closest = (ang - half).max(0.0);
+    (closest < std::f64::consts::FRAC_PI_2).then(|| side.abs() / closest.cos() - 1e-9)
+}
+
+/// Shapes a cone's rays can meet among `from` (indices into the scene), nearest first, each
+/// with the distance below which it cannot be hit (a ray stops once its hit is nearer).
+fn cone_candidates(
+    scene: &Scene,
+    bounds: &[Option<(Joint, f64)>],
+    cone: Cone,
+    from: impl Iterator<Item = usize>,
+) -> Vec<Candidate> {
+    let mut c: Vec<Candidate> = from
+        .filter_map(|index| match &bounds[index] {
+            None => plane_near(&scene.objects[index].shape, cone).map(|near| Candidate {
+                near,
+                index,
+                sphere: None,
+            }),
+            Some((c, r)) => in_cone(c, *r, &cone.axis, cone.cos_half).then(|| Candidate {
+                near: c.norm() - r,
+                index,
+                sphere: Some((*c, r * r)),
+            }),
+        })
+        .collect();
+    c.sort_by(|a, b| a.near.total_cmp(&b.near).then(a.index.cmp(&b.index)));
+    c
+}
+
 /// Renders `scene` with the rays of `table`.
 pub fn render(scene: &Scene, table: &RayTable) -> Rendered {
-    let n = table.width * table.height;
+    render_with(scene, table, Refine::Edges)
+}
+
+/// Which pixels trace their sub-pixel rays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Refine {
+    /// Pixels at object or colour edges (the renderer).
+    Edges,
+    /// Every pixel (full supersampling, the reference the adaptive renderer is tested against).
+    #[cfg_attr(not(test), allow(dead_code))]
+    All,
+}
+
+fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
+    let (w, h) = (table.width, table.height);
+    let n = w * h;
     let shadows = ShadowGrid::new(scene);
     let bounds: Vec<Option<(Joint, f64)>> =
         scene.objects.iter().map(|o| o.shape.bounds()).collect();
-    let shadows = &shadows;
-    let shaded: Vec<(usize, [u8; 3], u8, f32)> = table
+    // Two levels of culling: groups of tiles against the whole scene, tiles against their
+    // group's list.
+    let group_candidates: Vec<Vec<Candidate>> = table
+        .groups
+        .par_iter()
+        .map(|g| cone_candidates(scene, &bounds, *g, 0..scene.objects.len()))
+        .collect();
+    let candidates: Vec<Vec<Candidate>> = table
         .tiles
         .par_iter()
-        .flat_map_iter(|(axis, cos, pixels)| {
-            // Unbounded shapes (floors, walls) first, then the rest nearest first, each with the
-            // distance below which it cannot be hit: a ray stops once its hit is nearer.
-            let mut candidates: Vec<(f64, usize)> = (0..scene.objects.len())
-                .filter_map(|i| match bounds[i] {
-                    None => Some((f64::NEG_INFINITY, i)),
-                    Some((c, r)) => in_cone(&c, r, axis, *cos).then(|| (c.norm() - r, i)),
-                })
-                .collect();
-            candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            pixels.iter().map(move |&p| {
-                let mut acc = [0.0f32; 3];
-                let mut part = Part::Background as u8;
-                let mut depth = 0.0f32;
-                let samples = &table.rays[p];
-                for (k, ray) in samples.iter().enumerate() {
-                    let Some(dir) = ray else { continue };
-                    if let Some((hit, i)) = nearest_hit(scene, dir, &candidates) {
-                        let obj = &scene.objects[i];
-                        let point = dir * hit.t;
-                        let albedo = obj.material.albedo(&point);
-                        let lambert = hit.normal.dot(&scene.light).max(0.0) as f32;
-                        let lit = if lambert > 0.0
-                            && shadows.in_shadow(scene, &(point + hit.normal * 1e-4))
-                        {
-                            0.0
-                        } else {
-                            lambert
-                        };
-                        let light = scene.ambient + (1.0 - scene.ambient) * lit;
-                        for c in 0..3 {
-                            acc[c] += albedo[c] * light;
-                        }
-                        if k == samples.len() / 2 || part == Part::Background as u8 {
-                            part = obj.part as u8;
-                            depth = hit.t as f32;
-                        }
-                    }
-                }
-                let inv = 1.0 / samples.len().max(1) as f32;
-                let rgb = acc.map(|v| srgb_byte(v * inv));
-                (p, rgb, part, depth)
-            })
+        .map(|t| {
+            let cone = Cone {
+                axis: t.axis,
+                cos_half: t.cos_half,
+            };
+            let from = group_candidates[t.group].iter().map(|c| c.index);
+            cone_candidates(scene, &bounds, cone, from)
         })
         .collect();
     let mut out = Rendered {
-        width: table.width,
-        height: table.height,
+        width: w,
+        height: h,
         rgb: vec![0; 3 * n],
         part: vec![0; n],
         depth: vec![0.0; n],
+        supersampled: 0.0,
     };
-    for (p, rgb, part, depth) in shaded {
-        out.rgb[3 * p..3 * p + 3].copy_from_slice(&rgb);
-        out.part[p] = part;
-        out.depth[p] = depth;
+    let mut id = vec![OUTSIDE; n];
+    let band_len = TILE * w;
+    // Pass 1: the centre ray of every pixel, band by band straight into the buffers.
+    out.rgb
+        .par_chunks_mut(3 * band_len)
+        .zip(out.part.par_chunks_mut(band_len))
+        .zip(out.depth.par_chunks_mut(band_len))
+        .zip(id.par_chunks_mut(band_len))
+        .zip(&table.bands)
+        .enumerate()
+        .for_each(|(b, ((((rgb, part), depth), id), tiles))| {
+            let base = b * band_len;
+            for t in tiles.clone() {
+                for &p in &table.tiles[t].pixels {
+                    let Some(dir) = &table.centre[p] else {
+                        continue;
+                    };
+                    let q = p - base;
+                    match shade(scene, &shadows, dir, &candidates[t]) {
+                        None => id[q] = NOTHING,
+                        Some((c, i, dist)) => {
+                            id[q] = i as u32;
+                            rgb[3 * q..3 * q + 3].copy_from_slice(&c.map(srgb_byte));
+                            part[q] = scene.objects[i].part as u8;
+                            depth[q] = dist as f32;
+                        }
+                    }
+                }
+            }
+        });
+    if table.samples == 1 {
+        return out;
     }
+    // Pass 2: supersample the pixels at object or colour edges.
+    let centre_rgb = out.rgb.clone();
+    let differs = |p: usize, q: usize| {
+        id[q] != id[p]
+            || centre_rgb[3 * q..3 * q + 3]
+                .iter()
+                .zip(&centre_rgb[3 * p..3 * p + 3])
+                .any(|(a, b)| a.abs_diff(*b) > EDGE_LEVELS)
+    };
+    // A pixel on either side of an edge between 4-neighbours (an edge that only meets a pixel
+    // diagonally also meets one of its 4-neighbours, so the cross finds it).
+    let is_edge = |p: usize| {
+        let (x, y) = (p % w, p / w);
+        (x > 0 && differs(p, p - 1))
+            || (x + 1 < w && differs(p, p + 1))
+            || (y > 0 && differs(p, p - w))
+            || (y + 1 < h && differs(p, p + w))
+    };
+    let refined: usize = out
+        .rgb
+        .par_chunks_mut(3 * band_len)
+        .zip(&table.bands)
+        .enumerate()
+        .map(|(b, (rgb, tiles))| {
+            let base = b * band_len;
+            let mut count = 0;
+            for t in tiles.clone() {
+                for &p in table.tiles[t]
+                    .pixels
+                    .iter()
+                    .filter(|&&p| refine == Refine::All || is_edge(p))
+                {
+                    let rays = &table.sub[p];
+                    let mut acc = [0.0f32; 3];
+                    for dir in rays.iter().flatten() {
+                        if let Some((c, _, _)) = shade(scene, &shadows, dir, &candidates[t]) {
+                            for k in 0..3 {
+                                acc[k] += c[k];
+                            }
+                        }
+                    }
+                    let inv = 1.0 / rays.len().max(1) as f32;
+                    let q = p - base;
+                    rgb[3 * q..3 * q + 3].copy_from_slice(&acc.map(|v| srgb_byte(v * inv)));
+                    count += 1;
+                }
+            }
+            count
+        })
+        .sum();
+    out.supersampled = refined as f32 / n.max(1) as f32;
     out
 }
 
@@ -220,6 +451,85 @@ fn srgb(v: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::appearance::Appearance;
+    use crate::frame::frame_scene;
+    use crate::motion::{ego_sequence, SequenceSetup};
+    use crate::render::room::Room;
+    use crate::test_data::cmu_walk;
+    use egomocap_geometry::{ImageTransform, OcamCalib, Resampled};
+    use rand::SeedableRng;
+
+    fn typical_scenes() -> (Vec<Scene>, Resampled<OcamCalib>) {
+        let track = cmu_walk();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
+        let look = Appearance::sample(&mut rng);
+        let seq = ego_sequence(&track, &setup);
+        let room = Room::sample(&mut rng, ([-2.0, -2.0], [2.0, 2.0]));
+        let cam = Resampled::new(
+            OcamCalib::builtin_01_12(),
+            ImageTransform::crop((128, 0), (1024, 1024)).then_resize((128, 128)),
+        )
+        .unwrap();
+        let scenes = [0, 450]
+            .iter()
+            .map(|&f| frame_scene(&seq[f], &setup.subject, &look, &room))
+            .collect();
+        (scenes, cam)
+    }
+
+    #[test]
+    fn culled_centre_rays_find_the_same_surface_as_testing_every_object() {
+        let (scenes, cam) = typical_scenes();
+        let table = RayTable::new(&cam, 1);
+        for scene in &scenes {
+            let img = render(scene, &table);
+            let mut body = 0;
+            for (p, ray) in table.centre.iter().enumerate() {
+                let (part, depth) = match ray.and_then(|d| scene.trace(&Joint::zeros(), &d)) {
+                    Some((hit, i)) => (scene.objects[i].part as u8, hit.t as f32),
+                    None => (0, 0.0),
+                };
+                assert_eq!(img.part[p], part, "pixel {p}");
+                assert!((img.depth[p] - depth).abs() < 1e-6, "pixel {p}");
+                body += usize::from((1..=14).contains(&part));
+            }
+            assert!(body > 500, "the scene shows the body: {body} pixels");
+        }
+    }
+
+    #[test]
+    fn adaptive_anti_aliasing_matches_supersampling_every_pixel() {
+        let (scenes, cam) = typical_scenes();
+        let table = RayTable::new(&cam, 3);
+        for scene in &scenes {
+            let fast = render(scene, &table);
+            let full = render_with(scene, &table, Refine::All);
+            assert!(fast.supersampled > 0.02 && fast.supersampled < 0.6);
+            let diffs: Vec<u8> = fast
+                .rgb
+                .iter()
+                .zip(&full.rgb)
+                .map(|(a, b)| a.abs_diff(*b))
+                .collect();
+            let mean = diffs.iter().map(|&d| f64::from(d)).sum::<f64>() / diffs.len() as f64;
+            let big = diffs.iter().filter(|&&d| d > 2 * EDGE_LEVELS).count();
+            eprintln!(
+                "supersampled {:.3}, mean {mean:.3} levels, {big} channels > {}",
+                fast.supersampled,
+                2 * EDGE_LEVELS
+            );
+            // Flat pixels keep their centre sample: off by shading gradients inside the pixel.
+            assert!(mean < 0.05, "mean difference {mean} levels");
+            assert!(
+                big * 1000 < diffs.len(),
+                "{big} of {} channels differ by more than {} levels",
+                diffs.len(),
+                2 * EDGE_LEVELS
+            );
+            assert_eq!(fast.part, full.part);
+        }
+    }
 
     #[test]
     fn srgb_table_is_within_one_level_of_the_curve() {

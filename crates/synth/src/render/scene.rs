@@ -55,14 +55,14 @@ impl Material {
         match self.pattern {
             Pattern::Solid => self.colour,
             Pattern::Stripes { period, colour } => {
-                if (a / period).floor().rem_euclid(2.0) < 1.0 {
+                if parity(a / period) == 0 {
                     self.colour
                 } else {
                     colour
                 }
             }
             Pattern::Checks { size, colour } => {
-                if ((a / size).floor() + (b / size).floor()).rem_euclid(2.0) < 1.0 {
+                if parity(a / size) == parity(b / size) {
                     self.colour
                 } else {
                     colour
@@ -70,6 +70,14 @@ impl Material {
             }
         }
     }
+}
+
+/// Parity of `floor(x)` (0 or 1), for stripes and checks: an integer test instead of a
+/// floating-point remainder. Patterns live within a few hundred metres, far inside `i64`.
+fn parity(x: f64) -> i64 {
+    // floor without a libm call (the portable x86-64 target has no rounding instruction).
+    let i = x as i64;
+    (i - i64::from(x < i as f64)) & 1
 }
 
 /// A shape with its material and label.
@@ -176,6 +184,8 @@ pub struct ShadowGrid {
     cells: Vec<Vec<usize>>,
     /// Per object: position of its bounding sphere's far end along the light.
     reach: Vec<f64>,
+    /// Per object: bounding sphere centre and squared radius (zero for unbounded ones).
+    spheres: Vec<(Joint, f64)>,
     /// Casters without bounds (tested by every ray).
     unbounded: Vec<usize>,
 }
@@ -197,6 +207,7 @@ impl ShadowGrid {
         let mut discs = Vec::new();
         let mut unbounded = Vec::new();
         let mut reach = vec![f64::INFINITY; scene.objects.len()];
+        let mut spheres = vec![(Joint::zeros(), 0.0); scene.objects.len()];
         for (i, o) in scene
             .objects
             .iter()
@@ -206,6 +217,7 @@ impl ShadowGrid {
             match o.shape.bounds() {
                 Some((c, r)) => {
                     reach[i] = c.dot(&light) + r;
+                    spheres[i] = (c, r * r);
                     discs.push((i, [c.dot(&e1), c.dot(&e2)], r));
                 }
                 None => unbounded.push(i),
@@ -242,6 +254,7 @@ impl ShadowGrid {
             size,
             cells,
             reach,
+            spheres,
             unbounded,
         }
     }
@@ -262,7 +275,13 @@ impl ShadowGrid {
         let along = p.dot(&self.light);
         self.cells[y as usize * self.size + x as usize]
             .iter()
-            .filter(|&&i| self.reach[i] > along)
+            .filter(|&&i| {
+                // The shadow ray must pass through the caster's bounding sphere.
+                let (c, r2) = self.spheres[i];
+                let oc = c - p;
+                let t = oc.dot(&self.light);
+                self.reach[i] > along && (oc - self.light * t).norm_squared() <= r2
+            })
             .any(hit)
     }
 }
