@@ -287,6 +287,13 @@ pub struct SynthGenerateArgs {
     /// Also write 8-bit part-segmentation PNGs (0 background, 1 head, 2 torso, ... 13 left hand, 14 right hand, 15 scene).
     #[arg(long)]
     pub segmentation: bool,
+    /// Share of sequences (0-1) performing a procedural action (reach, wave, bend, squat, sit,
+    /// look around, type at a desk, read) instead of a mocap clip.
+    #[arg(long, default_value_t = 0.35)]
+    pub procedural: f64,
+    /// Render without camera effects (exposure, white balance, blur, sensor noise).
+    #[arg(long)]
+    pub no_effects: bool,
 }
 
 #[derive(Debug, Subcommand)]

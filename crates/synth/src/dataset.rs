@@ -23,11 +23,15 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::appearance::Appearance;
+use crate::effects::CameraEffects;
 use crate::frame::{frame_scene, render_frame, visibility};
 use crate::hand::HandClip;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, SequenceSetup};
+use crate::procedural::{self, PropNeed, ACTIONS};
 use crate::render::raycast::RayTable;
+use crate::render::room::Fixture;
 use crate::render::room::Room;
+use crate::Subject;
 
 /// Dataset format version written to `meta.json`.
 pub const FORMAT_VERSION: u32 = 1;
@@ -66,6 +70,13 @@ pub struct SynthSettings {
     /// Also write `segmentation/NNNNNN.png`: 8-bit part labels (`render::scene::Part`).
     #[serde(default)]
     pub segmentation: bool,
+    /// Share of sequences (0–1) that perform a procedural action (`procedural::Action`)
+    /// instead of a mocap clip.
+    #[serde(default)]
+    pub procedural: f64,
+    /// Random camera effects per sequence (exposure, white balance, blur, noise).
+    #[serde(default)]
+    pub effects: bool,
 }
 
 /// The pictures of one frame.
@@ -350,6 +361,49 @@ pub fn ray_table(settings: &SynthSettings) -> RayTable {
     }
 }
 
+/// Seat top below a sitter's pelvis joint, as a share of the leg length (the procedural sitter
+/// is built with the pelvis 0.10 m above the seat on a 0.90 m leg).
+const SEAT_BELOW_PELVIS: f64 = 0.10 / 0.90;
+
+/// The fixtures a procedural motion needs, from its retargeted frames: a seat under the pelvis
+/// where it is lowest, a desk whose top is 6 cm under the lower wrist at the given frame, its front
+/// edge 10 cm behind the wrists.
+fn place_fixtures(needs: &[PropNeed], seq: &[EgoFrame], subject: &Subject) -> Vec<Fixture> {
+    let facing = |f: &EgoFrame| {
+        let right = f.world.body[7] - f.world.body[11];
+        let fwd = Joint::y().cross(&right);
+        Joint::new(fwd.x, 0.0, fwd.z)
+            .try_normalize(1e-9)
+            .unwrap_or(Joint::z())
+    };
+    needs
+        .iter()
+        .filter_map(|need| match *need {
+            PropNeed::Seat => {
+                let f = seq
+                    .iter()
+                    .min_by(|a, b| a.world.pelvis.y.total_cmp(&b.world.pelvis.y))?;
+                let p = f.world.pelvis;
+                let dir = facing(f);
+                Some(Fixture::Seat {
+                    top: Joint::new(p.x, p.y - SEAT_BELOW_PELVIS * subject.leg(), p.z) - dir * 0.04,
+                    facing: dir,
+                })
+            }
+            PropNeed::Desk { frame } => {
+                let f = seq.get(frame.min(seq.len().saturating_sub(1)))?;
+                let (l, r) = (f.world.body[6], f.world.body[3]);
+                let dir = facing(f);
+                let mid = (l + r) / 2.0 - dir * 0.1;
+                Some(Fixture::Desk {
+                    edge: Joint::new(mid.x, l.y.min(r.y) - 0.06, mid.z),
+                    facing: dir,
+                })
+            }
+        })
+        .collect()
+}
+
 /// Generates sequence `index` of a dataset: its frames' images (returned as RGB buffers) and
 /// labels. `rays` is [`ray_table`] of the same settings.
 pub fn generate_sequence(
@@ -360,36 +414,72 @@ pub fn generate_sequence(
     index: usize,
 ) -> (Vec<FrameImages>, SequenceLabels, serde_json::Value) {
     let mut rng = sequence_rng(settings.seed, index);
-    let source = &sources[index % sources.len()];
-    let speed = rng.gen_range(0.8..1.25);
-    let mut track = resample(&source.track, settings.fps, speed);
-    let mirrored = rng.gen_bool(0.5);
-    if mirrored {
-        track = mirror(&track);
-    }
-    let total = track.body.len();
-    let frames = settings.frames.min(total);
-    let start = rng.gen_range(0..=total - frames);
-    let window = BodyTrack {
-        body: track.body[start..start + frames].to_vec(),
-        head: track.head[start..start + frames].to_vec(),
-        head_orientation: track.head_orientation[start..start + frames].to_vec(),
-        head_forward: track.head_forward[start..start + frames].to_vec(),
-        head_up: track.head_up[start..start + frames].to_vec(),
-        palm_normal: track.palm_normal[start..start + frames].to_vec(),
-        hand_axis: track.hand_axis[start..start + frames].to_vec(),
-        ..track.clone()
+    let procedural = sources.is_empty()
+        || (settings.procedural > 0.0 && rng.gen_bool(settings.procedural.clamp(0.0, 1.0)));
+    let (window, needs, motion_name, start, speed, mirrored) = if procedural {
+        let action = ACTIONS[rng.gen_range(0..ACTIONS.len())];
+        let m = procedural::generate(&mut rng, action, settings.frames, settings.fps);
+        let mirrored = rng.gen_bool(0.5);
+        let track = if mirrored { mirror(&m.track) } else { m.track };
+        (
+            track,
+            m.props,
+            format!("procedural:{}", action.name()),
+            0,
+            1.0,
+            mirrored,
+        )
+    } else {
+        let source = &sources[index % sources.len()];
+        let speed = rng.gen_range(0.8..1.25);
+        let mut track = resample(&source.track, settings.fps, speed);
+        let mirrored = rng.gen_bool(0.5);
+        if mirrored {
+            track = mirror(&track);
+        }
+        let total = track.body.len();
+        let frames = settings.frames.min(total);
+        let start = rng.gen_range(0..=total - frames);
+        let window = BodyTrack {
+            body: track.body[start..start + frames].to_vec(),
+            head: track.head[start..start + frames].to_vec(),
+            head_orientation: track.head_orientation[start..start + frames].to_vec(),
+            head_forward: track.head_forward[start..start + frames].to_vec(),
+            head_up: track.head_up[start..start + frames].to_vec(),
+            palm_normal: track.palm_normal[start..start + frames].to_vec(),
+            hand_axis: track.hand_axis[start..start + frames].to_vec(),
+            ..track.clone()
+        };
+        (
+            window,
+            Vec::new(),
+            source.name.clone(),
+            start,
+            speed,
+            mirrored,
+        )
     };
+    let frames = window.body.len();
     let setup = SequenceSetup::sample(&mut rng, frames, settings.fps, hand_clips);
     let look = Appearance::sample(&mut rng);
     let seq: Vec<EgoFrame> = ego_sequence(&window, &setup);
-    let room = Room::sample(&mut rng, floor_area(&seq));
+    let fixtures = place_fixtures(&needs, &seq, &setup.subject);
+    let room = Room::sample_with(&mut rng, floor_area(&seq), &fixtures);
+    let effects = if settings.effects {
+        CameraEffects::sample(&mut rng)
+    } else {
+        CameraEffects::none()
+    };
+    let noise_seed: u64 = rng.gen();
     let cam = OcamCalib::builtin_01_12();
     let mut labels = SequenceLabels::new(frames);
     let mut images = Vec::with_capacity(frames);
     for (f, frame) in seq.iter().enumerate() {
         let scene = frame_scene(frame, &setup.subject, &look, &room);
-        let r = render_frame(&scene, rays);
+        let mut r = render_frame(&scene, rays);
+        let mut noise = ChaCha8Rng::seed_from_u64(noise_seed);
+        noise.set_stream(f as u64);
+        effects.apply(&mut r.rgb, r.width, |p| rays.inside(p), &mut noise);
         let (w, h) = (r.width as u32, r.height as u32);
         let depth_mm = settings.depth.then(|| {
             let mm = r
@@ -444,7 +534,10 @@ pub fn generate_sequence(
     }
     let info = serde_json::json!({
         "sequence": index,
-        "motion": source.name,
+        "motion": motion_name,
+        "room": format!("{:?}", room.style).to_lowercase(),
+        "fixtures": fixtures.len(),
+        "effects": effects,
         "start_frame": start,
         "speed": speed,
         "mirrored": mirrored,
@@ -609,6 +702,8 @@ mod tests {
             hand_takes: vec![],
             depth: true,
             segmentation: true,
+            procedural: 0.5,
+            effects: true,
         }
     }
 

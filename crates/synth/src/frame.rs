@@ -133,6 +133,7 @@ mod tests {
         .unwrap();
         let rays = RayTable::new(&cam, 1);
         let mut checked = 0;
+        let mut hidden = 0;
         for f in [0, 300, 600, 900] {
             let scene = frame_scene(&seq[f], &setup.subject, &look, &room);
             let img = render_frame(&scene, &rays);
@@ -160,7 +161,29 @@ mod tests {
                 );
                 checked += 1;
             }
+            // Hidden joints inside the field of view are really behind something: the rendered
+            // depth along their pixel is nearer than the joint.
+            for (j, _) in vis.iter().enumerate().filter(|(_, v)| !**v) {
+                let p = seq[f].body[j];
+                let Ok(px) = cam.project(p) else { continue };
+                let (x, y) = (px.x.round() as i64, px.y.round() as i64);
+                if !full.sees_direction(p) || x < 1 || y < 1 || x >= 255 || y >= 255 {
+                    continue;
+                }
+                let nearest = (-1..=1)
+                    .flat_map(|dy| (-1..=1).map(move |dx| ((y + dy) * 256 + x + dx) as usize))
+                    .map(|i| img.depth[i])
+                    .filter(|d| *d > 0.0)
+                    .fold(f32::MAX, f32::min);
+                assert!(
+                    f64::from(nearest) < p.norm() - 0.01,
+                    "frame {f} joint {j}: hidden, but the surface at its pixel is {nearest} m away and the joint {} m",
+                    p.norm()
+                );
+                hidden += 1;
+            }
         }
         assert!(checked > 20, "only {checked} visible joints checked");
+        assert!(hidden > 0, "no hidden joint checked");
     }
 }

@@ -5,9 +5,11 @@
 
 pub mod appearance;
 pub mod dataset;
+pub mod effects;
 pub mod frame;
 pub mod hand;
 pub mod motion;
+pub mod procedural;
 pub mod reader;
 pub mod render;
 pub mod retarget;

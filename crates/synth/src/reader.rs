@@ -138,6 +138,8 @@ mod tests {
             hand_takes: vec![],
             depth: false,
             segmentation: false,
+            procedural: 0.0,
+            effects: false,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

@@ -140,6 +140,12 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     if args.sequences == 0 || args.frames == 0 {
         return Err(bad_input!("--sequences and --frames must be at least 1"));
     }
+    if !(0.0..=1.0).contains(&args.procedural) {
+        return Err(bad_input!(
+            "--procedural {} must be a share between 0 and 1",
+            args.procedural
+        ));
+    }
     if !(args.fps.is_finite() && args.fps > 0.0) {
         return Err(bad_input!("--fps {} must be positive", args.fps));
     }
@@ -159,6 +165,8 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         hand_takes: hand_clips.iter().map(|c| c.source.clone()).collect(),
         depth: args.depth,
         segmentation: args.segmentation,
+        procedural: args.procedural,
+        effects: !args.no_effects,
     };
     write_or_check_meta(&out, &settings)?;
     let todo: Vec<usize> = (0..settings.sequences)

@@ -58,6 +58,37 @@ impl Shape {
         }
     }
 
+    /// Whether a point lies inside the solid (on its surface counts as inside).
+    pub fn contains(&self, p: &Joint) -> bool {
+        match self {
+            Shape::Sphere { centre, radius } => (p - centre).norm() <= *radius,
+            Shape::Capsule { a, b, radius } => {
+                let ab = b - a;
+                let s = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                (p - (a + ab * s)).norm() <= *radius
+            }
+            Shape::Ellipsoid {
+                centre,
+                rotation,
+                radii,
+            } => {
+                (rotation.inverse() * (p - centre))
+                    .component_div(radii)
+                    .norm()
+                    <= 1.0
+            }
+            Shape::Cuboid {
+                centre,
+                rotation,
+                half,
+            } => {
+                let l = rotation.inverse() * (p - centre);
+                (0..3).all(|k| l[k].abs() <= half[k])
+            }
+            Shape::Plane { point, normal } => normal.dot(&(p - point)) <= 0.0,
+        }
+    }
+
     /// Nearest intersection beyond [`T_MIN`].
     pub fn intersect(&self, origin: &Joint, dir: &Joint) -> Option<Hit> {
         match self {
@@ -217,36 +248,6 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn inside(shape: &Shape, p: &Joint) -> bool {
-        match shape {
-            Shape::Sphere { centre, radius } => (p - centre).norm() <= *radius,
-            Shape::Capsule { a, b, radius } => {
-                let ab = b - a;
-                let s = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-                (p - (a + ab * s)).norm() <= *radius
-            }
-            Shape::Ellipsoid {
-                centre,
-                rotation,
-                radii,
-            } => {
-                (rotation.inverse() * (p - centre))
-                    .component_div(radii)
-                    .norm()
-                    <= 1.0
-            }
-            Shape::Cuboid {
-                centre,
-                rotation,
-                half,
-            } => {
-                let l = rotation.inverse() * (p - centre);
-                (0..3).all(|k| l[k].abs() <= half[k])
-            }
-            Shape::Plane { point, normal } => normal.dot(&(p - point)) <= 0.0,
-        }
-    }
-
     fn shapes() -> Vec<Shape> {
         let r = Rotation3::from_euler_angles(0.3, -0.5, 0.9);
         vec![
@@ -286,15 +287,15 @@ mod tests {
             for shape in shapes() {
                 match shape.intersect(&origin, &dir) {
                     Some(h) => {
-                        prop_assert!(!inside(&shape, &(origin + dir * (h.t - 1e-6))), "{:?}: before the hit is inside", shape);
-                        prop_assert!(inside(&shape, &(origin + dir * (h.t + 1e-6))), "{:?}: after the hit is outside", shape);
+                        prop_assert!(!shape.contains(&(origin + dir * (h.t - 1e-6))), "{:?}: before the hit is inside", shape);
+                        prop_assert!(shape.contains(&(origin + dir * (h.t + 1e-6))), "{:?}: after the hit is outside", shape);
                         prop_assert!((h.normal.norm() - 1.0).abs() < 1e-9);
                         prop_assert!(h.normal.dot(&dir) < 0.0, "{:?}: the normal faces the ray", shape);
                     }
                     None => {
                         for k in 0..4000 {
                             let p = origin + dir * (k as f64 * 0.001);
-                            prop_assert!(!inside(&shape, &p), "{:?}: missed but enters at {}", shape, k);
+                            prop_assert!(!shape.contains(&p), "{:?}: missed but enters at {}", shape, k);
                         }
                     }
                 }

@@ -157,6 +157,13 @@ impl RayTable {
     }
 }
 
+impl RayTable {
+    /// Whether pixel `p` (row-major index) lies inside the calibrated field of view.
+    pub fn inside(&self, p: usize) -> bool {
+        self.centre.get(p).is_some_and(|r| r.is_some())
+    }
+}
+
 /// A rendered frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rendered {
@@ -236,7 +243,7 @@ fn shade(
     let point = dir * hit.t;
     let albedo = obj.material.albedo(&point);
     let lambert = hit.normal.dot(&scene.light).max(0.0) as f32;
-    let lit = if lambert > 0.0 && shadows.in_shadow(scene, &(point + hit.normal * 1e-4)) {
+    let lit = if lambert > 0.0 && shadows.in_shadow_except(scene, &(point + hit.normal * 1e-4), i) {
         0.0
     } else {
         lambert
@@ -427,7 +434,7 @@ const SRGB_STEPS: usize = 4096;
 
 /// Linear [0, 1] → 8-bit sRGB through a table (the transfer curve per pixel was 12 % of the
 /// render time). The table's step is finer than one output level everywhere above 0.01.
-fn srgb_byte(v: f32) -> u8 {
+pub(crate) fn srgb_byte(v: f32) -> u8 {
     static TABLE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     let table = TABLE.get_or_init(|| {
         (0..SRGB_STEPS)

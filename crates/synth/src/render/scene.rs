@@ -191,7 +191,7 @@ pub struct ShadowGrid {
 }
 
 impl ShadowGrid {
-    const SIZE: usize = 48;
+    const SIZE: usize = 96;
 
     /// Bins the shadow-casting objects of `scene`.
     pub fn new(scene: &Scene) -> Self {
@@ -261,7 +261,14 @@ impl ShadowGrid {
 
     /// Whether a shadow-casting object lies between `p` and the light.
     pub fn in_shadow(&self, scene: &Scene, p: &Joint) -> bool {
-        let hit = |i: &usize| scene.objects[*i].shape.intersect(p, &self.light).is_some();
+        self.in_shadow_except(scene, p, usize::MAX)
+    }
+
+    /// [`Self::in_shadow`] ignoring object `own`: every shape is convex, so a point of its
+    /// surface that faces the light cannot be shadowed by the shape itself.
+    pub fn in_shadow_except(&self, scene: &Scene, p: &Joint, own: usize) -> bool {
+        let hit =
+            |i: &usize| *i != own && scene.objects[*i].shape.intersect(p, &self.light).is_some();
         if self.unbounded.iter().any(hit) {
             return true;
         }

@@ -1,0 +1,223 @@
+//! Camera effects applied to rendered frames: exposure, white balance, lens/defocus blur and
+//! sensor noise. One random setting per sequence (a camera keeps its settings), fresh noise per
+//! frame; pixels outside the image circle stay black.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::render::raycast::srgb_byte;
+
+/// One camera's effect settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraEffects {
+    /// Exposure gain on linear intensities (1 = as rendered).
+    pub exposure: f32,
+    /// Per-channel gains (R, G, B) on linear intensities, mean 1.
+    pub white_balance: [f32; 3],
+    /// Gaussian blur standard deviation in pixels (0 = sharp).
+    pub blur_px: f32,
+    /// Standard deviation of the additive sensor noise, in 8-bit levels.
+    pub noise_levels: f32,
+}
+
+impl CameraEffects {
+    /// No effect at all.
+    pub fn none() -> Self {
+        CameraEffects {
+            exposure: 1.0,
+            white_balance: [1.0; 3],
+            blur_px: 0.0,
+            noise_levels: 0.0,
+        }
+    }
+
+    /// Random settings: exposure ×0.6–1.5 (log-uniform), white balance ±12 % per channel,
+    /// blur σ 0.3–1.1 px in 35 % of sequences, noise σ 0.5–5 levels.
+    pub fn sample<R: Rng>(rng: &mut R) -> Self {
+        let exposure = rng.gen_range(0.6f32.ln()..1.5f32.ln()).exp();
+        let mut wb = [0.0f32; 3].map(|_| rng.gen_range(0.88..1.12));
+        let mean = wb.iter().sum::<f32>() / 3.0;
+        wb = wb.map(|g| g / mean);
+        let blur_px = if rng.gen_bool(0.35) {
+            rng.gen_range(0.3..1.1)
+        } else {
+            0.0
+        };
+        CameraEffects {
+            exposure,
+            white_balance: wb,
+            blur_px,
+            noise_levels: rng.gen_range(0.5..5.0),
+        }
+    }
+
+    /// Applies the effects to an RGB8 image of `width` (row-major) in place; `inside(p)` tells
+    /// which pixels are in the image circle; `rng` draws this frame's noise.
+    pub fn apply<R: Rng>(
+        &self,
+        rgb: &mut [u8],
+        width: usize,
+        inside: impl Fn(usize) -> bool,
+        rng: &mut R,
+    ) {
+        if *self == CameraEffects::none() {
+            return;
+        }
+        let n = rgb.len() / 3;
+        let height = n / width.max(1);
+        let linear = linear_table();
+        let gains = self.white_balance.map(|g| g * self.exposure);
+        let noise = |rng: &mut R| -> [f32; 2] {
+            // Two near-Gaussian values per 64 random bits: each the sum of four uniform bytes
+            // (Irwin–Hall, σ = 147.8 levels of a byte), scaled to the wanted σ. Drawing normal
+            // variates one by one took a quarter of the generator's time.
+            let bits: u64 = rng.gen();
+            let sum = |b: u64| -> f32 {
+                ((b & 0xff) + ((b >> 8) & 0xff) + ((b >> 16) & 0xff) + ((b >> 24) & 0xff)) as f32
+                    - 510.0
+            };
+            let k = self.noise_levels / IRWIN_HALL_4_SD;
+            [sum(bits) * k, sum(bits >> 32) * k]
+        };
+        let mut pending: Option<f32> = None;
+        let mut next_noise = |rng: &mut R| match pending.take() {
+            Some(v) => v,
+            None => {
+                let [a, b] = noise(rng);
+                pending = Some(b);
+                a
+            }
+        };
+        if self.blur_px > 0.0 {
+            let img: Vec<f32> = rgb
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| linear[usize::from(v)] * gains[i % 3])
+                .collect();
+            let img = blur(&img, width, height, self.blur_px);
+            for p in 0..n {
+                if !inside(p) {
+                    rgb[3 * p..3 * p + 3].fill(0);
+                    continue;
+                }
+                for c in 0..3 {
+                    let v = f32::from(srgb_byte(img[3 * p + c])) + next_noise(rng);
+                    rgb[3 * p + c] = v.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        } else {
+            // Without blur the exposure and white balance are a lookup per channel and level.
+            let tables: [[u8; 256]; 3] =
+                std::array::from_fn(|c| std::array::from_fn(|v| srgb_byte(linear[v] * gains[c])));
+            for p in 0..n {
+                if !inside(p) {
+                    rgb[3 * p..3 * p + 3].fill(0);
+                    continue;
+                }
+                for c in 0..3 {
+                    let v = f32::from(tables[c][usize::from(rgb[3 * p + c])]) + next_noise(rng);
+                    rgb[3 * p + c] = v.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+    }
+}
+
+/// Standard deviation of the sum of four independent uniform bytes: √(4 (256² − 1) / 12).
+const IRWIN_HALL_4_SD: f32 = 147.800_54;
+
+/// 8-bit sRGB → linear.
+fn linear_table() -> &'static [f32; 256] {
+    static TABLE: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        std::array::from_fn(|i| {
+            let v = i as f32 / 255.0;
+            if v <= 0.040_45 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        })
+    })
+}
+
+/// Gaussian blur of an interleaved RGB float image (imageproc's separable filter, kernel
+/// radius 2σ, edges continued).
+fn blur(img: &[f32], w: usize, h: usize, sigma: f32) -> Vec<f32> {
+    let buf: image::Rgb32FImage =
+        image::ImageBuffer::from_raw(w as u32, h as u32, img.to_vec()).expect("sized by w × h");
+    imageproc::filter::gaussian_blur_f32(&buf, sigma).into_raw()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn grey(w: usize, h: usize, v: u8) -> Vec<u8> {
+        vec![v; 3 * w * h]
+    }
+
+    #[test]
+    fn no_effect_leaves_the_image_alone_and_exposure_brightens_in_linear_light() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut img = grey(8, 8, 100);
+        CameraEffects::none().apply(&mut img, 8, |_| true, &mut rng);
+        assert!(img.iter().all(|&v| v == 100));
+        let fx = CameraEffects {
+            exposure: 2.0,
+            ..CameraEffects::none()
+        };
+        // Doubling linear light: sRGB 100 (linear 0.12744) → linear 0.25489 → sRGB 138.18.
+        fx.apply(&mut img, 8, |_| true, &mut rng);
+        assert!(img.iter().all(|&v| v == 138), "{:?}", &img[..3]);
+    }
+
+    #[test]
+    fn white_balance_tints_noise_has_its_spread_and_the_border_stays_black() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let (w, h) = (64, 64);
+        let mut img = grey(w, h, 128);
+        let fx = CameraEffects {
+            exposure: 1.0,
+            white_balance: [1.1, 1.0, 0.9],
+            blur_px: 0.0,
+            noise_levels: 3.0,
+        };
+        fx.apply(&mut img, w, |p| p % w < 32, &mut rng);
+        let mean = |c: usize| {
+            let v: Vec<f64> = (0..w * h)
+                .filter(|p| p % w < 32)
+                .map(|p| f64::from(img[3 * p + c]))
+                .collect();
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+            (m, sd)
+        };
+        let (r, g, b) = (mean(0), mean(1), mean(2));
+        assert!(r.0 > g.0 + 4.0 && g.0 > b.0 + 4.0, "{r:?} {g:?} {b:?}");
+        for (_, sd) in [r, g, b] {
+            assert!((sd - 3.0).abs() < 0.4, "noise σ {sd}");
+        }
+        assert!((0..w * h)
+            .filter(|p| p % w >= 32)
+            .all(|p| img[3 * p..3 * p + 3] == [0, 0, 0]));
+    }
+
+    #[test]
+    fn blur_spreads_an_edge_and_keeps_the_mean() {
+        let (w, h) = (32, 4);
+        let img: Vec<f32> = (0..w * h)
+            .flat_map(|p| [if p % w < 16 { 0.0 } else { 1.0 }; 3])
+            .collect();
+        let out = blur(&img, w, h, 1.0);
+        let row: Vec<f32> = (0..w).map(|x| out[3 * x]).collect();
+        assert!(
+            row[15] > 0.1 && row[15] < 0.5 && row[16] > 0.5 && row[16] < 0.9,
+            "{row:?}"
+        );
+        assert!(row[0] == 0.0 && (row[31] - 1.0).abs() < 1e-6);
+        let (a, b): (f32, f32) = (img.iter().sum(), out.iter().sum());
+        assert!((a - b).abs() < 1e-3 * a);
+    }
+}
