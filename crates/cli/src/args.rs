@@ -33,6 +33,120 @@ pub enum Command {
     /// Motion-capture files: what is in them, and how they look from the head-mounted camera.
     #[command(subcommand)]
     Mocap(MocapCommand),
+    /// Trains a network (resumes a run folder that has a checkpoint).
+    #[command(subcommand)]
+    Train(TrainCommand),
+    /// Runs a network on frames.
+    #[command(subcommand)]
+    Predict(PredictCommand),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum EvalCommand {
+    /// Runs the body network on a synthetic dataset and scores it: MPJPE, PA-MPJPE, BA-MPJPE,
+    /// per-joint errors, and how well each uncertainty ranks the errors.
+    Body(EvalBodyArgs),
+}
+
+/// Which body network to run.
+#[derive(Debug, Clone, Args)]
+pub struct BodyWeightsArgs {
+    /// Weights (.safetensors) of a run; default: the model shipped in the binary.
+    #[arg(long, value_name = "W.safetensors", requires = "config")]
+    pub weights: Option<PathBuf>,
+    /// The network configuration of --weights (a run's config.json).
+    #[arg(long, value_name = "config.json")]
+    pub config: Option<PathBuf>,
+    /// Frames per forward pass.
+    #[arg(long, default_value_t = 16)]
+    pub batch: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalBodyArgs {
+    #[command(flatten)]
+    pub model: BodyWeightsArgs,
+    /// A synthetic dataset (`egomocap synth` folder).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Evaluate this many evenly spaced frames (default: all).
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Print JSON (the keys of `egomocap eval --json`, plus "uncertainty").
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum PredictCommand {
+    /// 3D body joints of every frame, written as a pose file (docs/pose-file.md).
+    Body(PredictBodyArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PredictBodyArgs {
+    #[command(flatten)]
+    pub model: BodyWeightsArgs,
+    /// A synthetic dataset folder, or a folder of images (256² network inputs or full frames
+    /// with the calibration's size, e.g. 1280×1024).
+    #[arg(long, value_name = "DIR")]
+    pub input: PathBuf,
+    /// The pose file to write (.npz).
+    #[arg(long, value_name = "poses.npz")]
+    pub out: PathBuf,
+    /// Also print the poses as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Skip unreadable images (listed at the end) instead of stopping at the first.
+    #[arg(long)]
+    pub skip_bad: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum TrainCommand {
+    /// The single-frame body network (FisheyeViT + pixel-aligned 3D heatmap).
+    Body(TrainBodyArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TrainBodyArgs {
+    /// Training dataset (`egomocap synth` folder).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Validation dataset.
+    #[arg(long, value_name = "DIR")]
+    pub val: PathBuf,
+    /// Preset (paper, small, plain-vit, mlp-head, tiny) or a JSON configuration file.
+    #[arg(long, default_value = "small")]
+    pub preset: String,
+    /// Run folder: config, log, checkpoints, final weights, loss curve.
+    #[arg(long, value_name = "RUN")]
+    pub out: PathBuf,
+    /// Optimiser steps.
+    #[arg(long, default_value_t = 4000)]
+    pub steps: u64,
+    #[arg(long, default_value_t = 16)]
+    pub batch: usize,
+    /// Peak learning rate (Adam).
+    #[arg(long, default_value_t = 5e-4)]
+    pub lr: f64,
+    /// Linear warm-up steps.
+    #[arg(long, default_value_t = 200)]
+    pub warmup: u64,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Save a checkpoint every N steps.
+    #[arg(long, default_value_t = 200)]
+    pub checkpoint_every: u64,
+    /// Validate every N steps.
+    #[arg(long, default_value_t = 500)]
+    pub validate_every: u64,
+    /// Validation frames (evenly spaced).
+    #[arg(long, default_value_t = 512)]
+    pub val_frames: usize,
+    /// Train without photometric augmentation.
+    #[arg(long)]
+    pub no_augment: bool,
 }
 
 /// Which motion file and how to read it.
@@ -191,13 +305,16 @@ pub enum SkeletonArg {
 }
 
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct EvalArgs {
+    #[command(subcommand)]
+    pub what: Option<EvalCommand>,
     /// Predicted joints, .npy (F, J, 3) float32 or float64, metres.
-    #[arg(long, value_name = "P.npy")]
-    pub pred: PathBuf,
+    #[arg(long, value_name = "P.npy", required = true)]
+    pub pred: Option<PathBuf>,
     /// Ground-truth joints, same shape.
-    #[arg(long, value_name = "G.npy")]
-    pub gt: PathBuf,
+    #[arg(long, value_name = "G.npy", required = true)]
+    pub gt: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = SkeletonArg::Body)]
     pub skeleton: SkeletonArg,
     /// Print JSON {"mpjpe_mm", "pa_mpjpe_mm", "ba_mpjpe_mm", ...} instead of a table.

@@ -1,2 +1,16 @@
-//! burn networks of egomocap: FisheyeViT, the pixel-aligned 3D heatmap head, training and
-//! evaluation (issue #4; under construction).
+//! burn networks of egomocap (burn 0.22, Flex on the CPU; `wgpu` / `cuda` features for GPUs):
+//! FisheyeViT with the pixel-aligned 3D heatmap head (reference-method §2–3), its ablations,
+//! per-joint uncertainty, training and evaluation.
+
+pub mod config;
+pub mod data;
+pub mod heatmap;
+pub mod model;
+pub mod posefile;
+pub mod predict;
+pub mod train;
+pub mod uncertainty;
+pub mod vit;
+
+pub use config::{BodyNetConfig, HeadConfig, InputConfig};
+pub use model::{BodyNet, BodyOut};

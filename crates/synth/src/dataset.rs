@@ -79,6 +79,32 @@ pub struct SynthSettings {
     pub effects: bool,
 }
 
+impl SynthSettings {
+    /// 256² sequences of procedural actions only: needs no motion files (demos, tests).
+    pub fn procedural_only(
+        sequences: usize,
+        frames: usize,
+        seed: u64,
+        samples: usize,
+        effects: bool,
+    ) -> Self {
+        SynthSettings {
+            sequences,
+            frames,
+            seed,
+            size: RenderSize::Crop256,
+            samples,
+            fps: 30.0,
+            motions: vec![],
+            hand_takes: vec![],
+            depth: false,
+            segmentation: false,
+            procedural: 1.0,
+            effects,
+        }
+    }
+}
+
 /// The pictures of one frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameImages {

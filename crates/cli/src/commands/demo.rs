@@ -8,6 +8,7 @@ use egomocap_geometry::FisheyeCamera;
 use crate::args::{DemoArgs, GridArgs, PatchSource};
 use crate::draw;
 use crate::io;
+use image::Rgb;
 
 /// Patches (column, row) spread over the image circle for the detail sheet: centre, middle ring, rim.
 const DETAIL_PICKS: [(usize, usize); 16] = [
@@ -102,5 +103,88 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     } else {
         println!("(../shared/data/mocap not found: skipping the synthetic-data picture)");
     }
+    body_network(out)
+}
+
+/// Renders a short synthetic sequence (procedural actions: no mocap files needed), runs the
+/// shipped body network on it and draws predicted (red) against true (green) skeletons.
+fn body_network(out: &std::path::Path) -> Result<()> {
+    use egomocap_nets::predict::BodyModel;
+    use egomocap_skeleton::metrics::{SequenceMetrics, SkeletonKind};
+    use egomocap_synth::dataset::{generate_sequence, ray_table, SynthSettings};
+    let model = match BodyModel::shipped() {
+        Ok(m) => m,
+        Err(e) => {
+            println!("(skipping the body network: {e})");
+            return Ok(());
+        }
+    };
+    let settings = SynthSettings::procedural_only(3, 60, 2024, 2, true);
+    let rays = ray_table(&settings);
+    let cam = egomocap_geometry::OcamCalib::builtin_01_12();
+    let (mut tiles, mut pred, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    for s in 0..settings.sequences {
+        let (images, labels, _) = generate_sequence(&settings, &[], &[], &rays, s);
+        let picks: Vec<usize> = (0..4).map(|k| k * (images.len() - 1) / 3).collect();
+        let rgb: Vec<image::RgbImage> = picks.iter().map(|&f| images[f].rgb.clone()).collect();
+        let preds = model.predict_images(&rgb);
+        for ((&f, img), p) in picks.iter().zip(rgb).zip(&preds) {
+            let gt: Vec<egomocap_skeleton::Joint> = (0..15)
+                .map(|j| {
+                    egomocap_skeleton::Joint::new(
+                        labels.body[[f, j, 0]].into(),
+                        labels.body[[f, j, 1]].into(),
+                        labels.body[[f, j, 2]].into(),
+                    )
+                })
+                .collect();
+            let mut tile = draw::zoom(&img, 2);
+            for (pose, colour) in [
+                (&gt[..], Rgb([40, 230, 60])),
+                (&p.joints[..], Rgb([240, 40, 40])),
+            ] {
+                let px: Vec<Option<egomocap_geometry::Pixel>> = pose
+                    .iter()
+                    .map(|j| {
+                        cam.project(*j).ok().map(|u| {
+                            // Full-resolution pixel → this 2× zoomed 256² crop.
+                            egomocap_geometry::Pixel::new((u.x - 129.5) / 2.0, (u.y - 1.5) / 2.0)
+                        })
+                    })
+                    .collect();
+                for chain in egomocap_skeleton::joints::BODY_CHAINS {
+                    let pts: Vec<egomocap_geometry::Pixel> =
+                        chain.iter().filter_map(|&j| px[j]).collect();
+                    draw::polyline(&mut tile, &pts, colour);
+                }
+            }
+            tiles.push(tile);
+            pred.push(p.joints.to_vec());
+            truth.push(gt);
+        }
+    }
+    let m = SequenceMetrics::evaluate(&pred, &truth, SkeletonKind::Body)?;
+    let path = out.join("body_prediction.png");
+    io::write_png(&path, &draw::contact_sheet(&tiles, 4, Rgb([20, 20, 20])))?;
+    println!(
+        "{:<40} the shipped body network ({}) on {} synthetic frames: red predicted, green true",
+        path.display(),
+        model.config.name,
+        tiles.len()
+    );
+    let metrics = serde_json::json!({
+        "frames": m.frames,
+        "mpjpe_mm": m.mpjpe * 1000.0,
+        "pa_mpjpe_mm": m.pa_mpjpe * 1000.0,
+        "ba_mpjpe_mm": m.ba_mpjpe.map(|v| v * 1000.0),
+    });
+    let mpath = out.join("body_metrics.json");
+    std::fs::write(&mpath, serde_json::to_string_pretty(&metrics)?)?;
+    println!(
+        "{:<40} MPJPE {:.1} mm, PA-MPJPE {:.1} mm on those frames",
+        mpath.display(),
+        m.mpjpe * 1000.0,
+        m.pa_mpjpe * 1000.0
+    );
     Ok(())
 }

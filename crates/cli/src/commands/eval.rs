@@ -11,14 +11,20 @@ use crate::bad_input;
 use crate::io;
 
 pub fn run(args: &EvalArgs) -> Result<()> {
-    let pred = io::read_joints(&args.pred)?;
-    let gt = io::read_joints(&args.gt)?;
+    if let Some(crate::args::EvalCommand::Body(body)) = &args.what {
+        return super::body::eval(body);
+    }
+    let (Some(pred_path), Some(gt_path)) = (&args.pred, &args.gt) else {
+        return Err(bad_input!("--pred and --gt are required"));
+    };
+    let pred = io::read_joints(pred_path)?;
+    let gt = io::read_joints(gt_path)?;
     let kind = match args.skeleton {
         SkeletonArg::Body => SkeletonKind::Body,
         SkeletonArg::Hand => SkeletonKind::Hand,
     };
     let metrics = SequenceMetrics::evaluate(&pred, &gt, kind)
-        .map_err(|e| bad_input!("{:?} vs {:?}: {e}", args.pred, args.gt))?;
+        .map_err(|e| bad_input!("{:?} vs {:?}: {e}", pred_path, gt_path))?;
     if args.json {
         println!("{}", serde_json::to_string(&to_json(&metrics, kind))?);
     } else {

@@ -1,11 +1,13 @@
 //! One module per subcommand.
 
+mod body;
 mod camera;
 mod demo;
 mod eval;
 mod mocap;
 mod patch_grid;
 mod synth;
+mod train;
 mod undistort;
 
 use anyhow::Result;
@@ -22,5 +24,7 @@ pub fn run(command: Command) -> Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Mocap(cmd) => mocap::run(cmd),
         Command::Synth(args) => synth::run(args),
+        Command::Train(cmd) => train::run(cmd),
+        Command::Predict(crate::args::PredictCommand::Body(args)) => body::predict(&args),
     }
 }

@@ -177,6 +177,11 @@ impl OcamCalib {
         &self.name
     }
 
+    /// The principal point (distortion centre), full-resolution pixels.
+    pub fn principal_point(&self) -> Pixel {
+        self.centre
+    }
+
     /// Coefficients of the image→ray polynomial, ascending powers of ρ.
     pub fn c2w(&self) -> &[f64] {
         &self.c2w

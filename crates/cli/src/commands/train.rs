@@ -1,0 +1,175 @@
+//! `egomocap train body`: trains the body network with a progress bar, then draws the loss
+//! curve of the run's log.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use egomocap_nets::train::{read_log, train, LogEntry, Progress, TrainEnd, TrainSettings};
+use egomocap_nets::BodyNetConfig;
+use image::{Rgb, RgbImage};
+
+use crate::args::{TrainBodyArgs, TrainCommand};
+use crate::bad_input;
+
+pub fn run(cmd: TrainCommand) -> Result<()> {
+    match cmd {
+        TrainCommand::Body(args) => body(&args),
+    }
+}
+
+struct Bar(indicatif::ProgressBar);
+
+impl Progress for Bar {
+    fn step(&self, step: u64, total: u64, loss_mm: f64) {
+        self.0.set_length(total);
+        self.0.set_position(step);
+        self.0.set_message(format!("loss {loss_mm:.1} mm"));
+    }
+    fn message(&self, text: &str) {
+        self.0.println(text);
+    }
+}
+
+fn body(args: &TrainBodyArgs) -> Result<()> {
+    let config = BodyNetConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    if args.steps == 0 || args.batch == 0 || args.checkpoint_every == 0 || args.validate_every == 0
+    {
+        return Err(bad_input!(
+            "--steps, --batch, --checkpoint-every and --validate-every must be at least 1"
+        ));
+    }
+    if !(args.lr.is_finite() && args.lr > 0.0) {
+        return Err(bad_input!("--lr {} must be positive", args.lr));
+    }
+    let settings = TrainSettings {
+        steps: args.steps,
+        batch: args.batch,
+        lr: args.lr,
+        warmup_steps: args.warmup.min(args.steps),
+        final_lr_share: 0.01,
+        seed: args.seed,
+        checkpoint_every: args.checkpoint_every,
+        validate_every: args.validate_every,
+        validation_frames: args.val_frames,
+        augment: !args.no_augment,
+    };
+    let bar = indicatif::ProgressBar::new(args.steps);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg} (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    let end = train(
+        &config,
+        &settings,
+        &args.data,
+        &args.val,
+        &args.out,
+        &Bar(bar.clone()),
+    )
+    .with_context(|| format!("training {}", args.out.display()))?;
+    bar.finish();
+    let weights = match end {
+        TrainEnd::Finished(w) => w,
+        TrainEnd::Stopped(step) => {
+            eprintln!("stopped after step {step}; run the same command to resume");
+            return Ok(());
+        }
+    };
+    let log = read_log(&args.out)?;
+    let png = args.out.join("loss.png");
+    loss_curve(&log)
+        .save(&png)
+        .with_context(|| format!("writing {}", png.display()))?;
+    eprintln!("wrote {} and {}", weights.display(), png.display());
+    Ok(())
+}
+
+/// A loss-curve picture: training loss (grey, and its running mean in blue) and validation
+/// MPJPE (orange dots), millimetres on a log scale against steps.
+pub fn loss_curve(log: &[LogEntry]) -> RgbImage {
+    let (w, h, m) = (900u32, 500u32, 50.0f64);
+    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
+    let last = log.iter().map(|e| e.step).max().unwrap_or(1).max(1) as f64;
+    let values: Vec<f64> = log
+        .iter()
+        .flat_map(|e| e.loss_mm.into_iter().chain(e.val_mpjpe_mm))
+        .filter(|v| *v > 0.0)
+        .collect();
+    let lo = values
+        .iter()
+        .copied()
+        .fold(f64::MAX, f64::min)
+        .max(1.0)
+        .log10()
+        .floor();
+    let hi = values
+        .iter()
+        .copied()
+        .fold(1.0, f64::max)
+        .log10()
+        .ceil()
+        .max(lo + 1.0);
+    let x = |step: f64| m + (f64::from(w) - 2.0 * m) * step / last;
+    let y = |mm: f64| f64::from(h) - m - (f64::from(h) - 2.0 * m) * (mm.log10() - lo) / (hi - lo);
+    let axis = Rgb([0, 0, 0]);
+    for k in (lo as i32)..=(hi as i32) {
+        // Decade grid lines.
+        let yy = y(10f64.powi(k));
+        crate::draw::polyline(
+            &mut img,
+            &[
+                egomocap_geometry::Pixel::new(m, yy),
+                egomocap_geometry::Pixel::new(f64::from(w) - m, yy),
+            ],
+            Rgb([220, 220, 220]),
+        );
+    }
+    crate::draw::polyline(
+        &mut img,
+        &[
+            egomocap_geometry::Pixel::new(m, m),
+            egomocap_geometry::Pixel::new(m, f64::from(h) - m),
+            egomocap_geometry::Pixel::new(f64::from(w) - m, f64::from(h) - m),
+        ],
+        axis,
+    );
+    let train: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|e| e.loss_mm.map(|l| (e.step as f64, l)))
+        .collect();
+    let raw: Vec<egomocap_geometry::Pixel> = train
+        .iter()
+        .map(|&(s, l)| egomocap_geometry::Pixel::new(x(s), y(l.max(1.0))))
+        .collect();
+    crate::draw::polyline(&mut img, &raw, Rgb([190, 190, 190]));
+    let win = (train.len() / 50).max(1);
+    let smooth: Vec<egomocap_geometry::Pixel> = train
+        .windows(win)
+        .map(|ws| {
+            let s = ws[ws.len() - 1].0;
+            let l = ws.iter().map(|p| p.1).sum::<f64>() / ws.len() as f64;
+            egomocap_geometry::Pixel::new(x(s), y(l.max(1.0)))
+        })
+        .collect();
+    crate::draw::polyline(&mut img, &smooth, Rgb([30, 90, 200]));
+    for e in log {
+        if let Some(v) = e.val_mpjpe_mm {
+            crate::draw::dot(
+                &mut img,
+                egomocap_geometry::Pixel::new(x(e.step as f64), y(v.max(1.0))),
+                4,
+                Rgb([230, 120, 20]),
+            );
+        }
+    }
+    img
+}
+
+/// Re-draws a run's loss curve (used by tests and after an interrupted run).
+#[allow(dead_code)]
+pub fn redraw(run: &Path) -> Result<RgbImage> {
+    Ok(loss_curve(&read_log(run)?))
+}

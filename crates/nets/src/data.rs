@@ -1,0 +1,358 @@
+//! From images to network inputs: ImageNet normalisation, photometric augmentation, the
+//! FisheyeViT patch gather (or the plain-ViT regular patches), and a background batch loader.
+//!
+//! The patch gather runs here, on the CPU in the loader threads, with the precomputed bilinear
+//! plan of `egomocap-geometry` (0.63 ms per frame, measured), not inside the network: it has no
+//! weights and the same numbers result (`grid_sample`, bilinear, zero padding, align_corners).
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver};
+
+use egomocap_geometry::preprocess::{IMAGENET_MEAN, IMAGENET_STD};
+use egomocap_geometry::sampling::BilinearPlan;
+use egomocap_geometry::{OcamCalib, PatchGridSpec};
+use egomocap_synth::reader::Dataset;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::config::{InputConfig, INPUT_SIDE, JOINTS};
+
+/// Why an input could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    #[error("{path}: {message}")]
+    Image { path: PathBuf, message: String },
+    #[error("{0}")]
+    Dataset(String),
+}
+
+/// Image → tokens for one input configuration.
+#[derive(Debug, Clone)]
+pub struct Tokeniser {
+    input: InputConfig,
+    plan: Option<BilinearPlan>,
+    /// Inside the reference disc mask (§1.5), per 256² input pixel.
+    disc: Vec<bool>,
+}
+
+impl Tokeniser {
+    /// The tokeniser of `input` for `camera` (the 256² crop of its 1280×1024 image).
+    pub fn new(input: &InputConfig, camera: &OcamCalib) -> Result<Self, DataError> {
+        let plan = match *input {
+            InputConfig::Fisheye {
+                patches,
+                patch_size,
+                half_extent,
+            } => {
+                let grid = PatchGridSpec {
+                    patches,
+                    patch_size,
+                    half_extent,
+                }
+                .build(camera)
+                .map_err(|e| DataError::Dataset(format!("patch grid: {e}")))?;
+                let points = grid.input_indices(INPUT_SIDE as u32);
+                Some(BilinearPlan::new(&points, INPUT_SIDE, INPUT_SIDE))
+            }
+            InputConfig::Plain { .. } => None,
+        };
+        // Input pixel x ↔ u = 4x + 1.5 + 128, y ↔ v = 4y + 1.5; disc (u−640)² + (v−512)² ≤ 509².
+        let disc = (0..INPUT_SIDE * INPUT_SIDE)
+            .map(|i| {
+                let (x, y) = ((i % INPUT_SIDE) as f64, (i / INPUT_SIDE) as f64);
+                let (u, v) = (4.0 * x + 1.5 + 128.0, 4.0 * y + 1.5);
+                (u - 640.0).powi(2) + (v - 512.0).powi(2) <= 509.0f64.powi(2)
+            })
+            .collect();
+        Ok(Tokeniser {
+            input: *input,
+            plan,
+            disc,
+        })
+    }
+
+    /// Numbers per token (3·M²).
+    pub fn token_len(&self) -> usize {
+        self.input.token_len(INPUT_SIDE)
+    }
+
+    /// Tokens of a planar normalised `3 × 256 × 256` input: `N² × 3·M²`, each token's numbers
+    /// in (channel, row, column) order.
+    pub fn tokens(&self, planar: &[f32]) -> Vec<f32> {
+        match (&self.plan, self.input) {
+            (Some(plan), InputConfig::Fisheye { patch_size, .. }) => {
+                plan.sample_planar_grouped(planar, patch_size * patch_size)
+            }
+            (_, input) => {
+                let n = input.patches();
+                let m = INPUT_SIDE / n;
+                let plane = INPUT_SIDE * INPUT_SIDE;
+                let mut out = Vec::with_capacity(3 * plane);
+                for j in 0..n {
+                    for i in 0..n {
+                        for c in 0..3 {
+                            for r in 0..m {
+                                let row = (j * m + r) * INPUT_SIDE + i * m;
+                                out.extend_from_slice(
+                                    &planar[c * plane + row..c * plane + row + m],
+                                );
+                            }
+                        }
+                    }
+                }
+                out
+            }
+        }
+    }
+
+    /// A 256² RGB image → planar normalised input, optionally photometrically augmented with
+    /// `rng`; pixels outside the disc mask are black before normalisation, as §1.5.
+    pub fn normalise(&self, rgb: &image::RgbImage, augment: Option<&mut ChaCha8Rng>) -> Vec<f32> {
+        let plane = INPUT_SIDE * INPUT_SIDE;
+        let mut lin: Vec<[f32; 3]> = rgb
+            .pixels()
+            .map(|p| p.0.map(|v| f32::from(v) / 255.0))
+            .collect();
+        if let Some(rng) = augment {
+            photometric(&mut lin, rng);
+        }
+        let mut out = vec![0.0f32; 3 * plane];
+        for (i, px) in lin.iter().enumerate() {
+            let px = if self.disc[i] { *px } else { [0.0; 3] };
+            for c in 0..3 {
+                out[c * plane + i] = (px[c] - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
+            }
+        }
+        out
+    }
+}
+
+/// Brightness ×0.65–1.35, contrast ×0.7–1.3, saturation ×0.6–1.4, channel gains ±10 %, noise
+/// σ ≤ 0.03, all clamped to [0, 1] (values are display-referred, as the JPEGs are).
+fn photometric(px: &mut [[f32; 3]], rng: &mut ChaCha8Rng) {
+    let brightness = rng.gen_range(0.65..1.35f32);
+    let contrast = rng.gen_range(0.7..1.3f32);
+    let saturation = rng.gen_range(0.6..1.4f32);
+    let gains = [0; 3].map(|_| rng.gen_range(0.9..1.1f32));
+    let sigma = rng.gen_range(0.0..0.03f32);
+    let mean = px.iter().map(|p| (p[0] + p[1] + p[2]) / 3.0).sum::<f32>() / px.len().max(1) as f32;
+    for p in px.iter_mut() {
+        let grey = (p[0] + p[1] + p[2]) / 3.0;
+        for c in 0..3 {
+            let mut v = grey + (p[c] - grey) * saturation;
+            v = mean + (v - mean) * contrast;
+            v *= brightness * gains[c];
+            if sigma > 0.0 {
+                // Irwin–Hall(4) approximation of a normal draw: cheap and bounded.
+                let u: f32 = (0..4).map(|_| rng.gen::<f32>()).sum::<f32>() - 2.0;
+                v += u * sigma * 1.732;
+            }
+            p[c] = v.clamp(0.0, 1.0);
+        }
+    }
+}
+
+/// Reads an image file as RGB8.
+pub fn read_rgb(path: &Path) -> Result<image::RgbImage, DataError> {
+    image::open(path)
+        .map(|i| i.to_rgb8())
+        .map_err(|e| DataError::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+}
+
+/// One batch: tokens `(B, T, K)` and ground-truth joints `(B, 15, 3)` (metres, camera frame).
+#[derive(Debug, Clone)]
+pub struct Batch {
+    pub size: usize,
+    pub tokens: Vec<f32>,
+    pub joints: Vec<f32>,
+    /// Global frame indices.
+    pub frames: Vec<usize>,
+}
+
+/// Frame `g` of a dataset: its image and its 15 body joints.
+pub fn frame_sample(ds: &Dataset, g: usize) -> Result<(PathBuf, [f32; 45]), DataError> {
+    let r = ds
+        .frame(g)
+        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
+    let labels = ds.labels(r.sequence);
+    let mut j = [0.0f32; 45];
+    for k in 0..JOINTS {
+        for c in 0..3 {
+            j[3 * k + c] = labels.body[[r.frame, k, c]];
+        }
+    }
+    Ok((ds.image_path(r), j))
+}
+
+/// Loads the given frames into a batch (in parallel); `augment_seed` seeds each frame's
+/// augmentation from (seed, position in the stream) when training.
+pub fn load_batch(
+    ds: &Dataset,
+    tok: &Tokeniser,
+    frames: &[usize],
+    augment_seed: Option<(u64, u64)>,
+) -> Result<Batch, DataError> {
+    let items: Vec<(Vec<f32>, [f32; 45])> = frames
+        .par_iter()
+        .enumerate()
+        .map(|(i, &g)| {
+            let (path, joints) = frame_sample(ds, g)?;
+            let rgb = read_rgb(&path)?;
+            if rgb.dimensions() != (INPUT_SIDE as u32, INPUT_SIDE as u32) {
+                return Err(DataError::Image {
+                    path,
+                    message: format!(
+                        "{}×{} image; training reads 256² renders",
+                        rgb.width(),
+                        rgb.height()
+                    ),
+                });
+            }
+            let mut rng = augment_seed.map(|(seed, pos)| {
+                let mut r = ChaCha8Rng::seed_from_u64(seed);
+                r.set_stream(pos + i as u64);
+                r
+            });
+            let planar = tok.normalise(&rgb, rng.as_mut());
+            Ok((tok.tokens(&planar), joints))
+        })
+        .collect::<Result<_, DataError>>()?;
+    let mut batch = Batch {
+        size: frames.len(),
+        tokens: Vec::new(),
+        joints: Vec::new(),
+        frames: frames.to_vec(),
+    };
+    for (t, j) in items {
+        batch.tokens.extend_from_slice(&t);
+        batch.joints.extend_from_slice(&j);
+    }
+    Ok(batch)
+}
+
+/// The frames of training step `step`: position k = step·B + i of an endless stream that walks
+/// a fresh seeded permutation of all frames per epoch. Depends only on (seed, step), so a resumed
+/// run sees exactly the batches an uninterrupted one would.
+pub fn step_frames(seed: u64, frames: usize, batch: usize, step: u64) -> Vec<usize> {
+    let mut cache: Option<(u64, Vec<usize>)> = None;
+    (0..batch as u64)
+        .map(|i| {
+            let k = step * batch as u64 + i;
+            let epoch = k / frames as u64;
+            if cache.as_ref().is_none_or(|(e, _)| *e != epoch) {
+                let mut perm: Vec<usize> = (0..frames).collect();
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(epoch + 1);
+                for a in (1..perm.len()).rev() {
+                    perm.swap(a, rng.gen_range(0..=a));
+                }
+                cache = Some((epoch, perm));
+            }
+            cache.as_ref().expect("filled above").1[(k % frames as u64) as usize]
+        })
+        .collect()
+}
+
+/// Batches of steps `first..last` loaded on a background thread, a few ahead.
+pub fn prefetch(
+    ds: std::sync::Arc<Dataset>,
+    tok: Tokeniser,
+    seed: u64,
+    batch: usize,
+    steps: std::ops::Range<u64>,
+    augment: bool,
+) -> Receiver<Result<Batch, DataError>> {
+    let (tx, rx) = sync_channel(3);
+    std::thread::spawn(move || {
+        for step in steps {
+            let frames = step_frames(seed, ds.len(), batch, step);
+            let aug = augment.then_some((seed ^ 0x5eed, step * batch as u64));
+            let b = load_batch(&ds, &tok, &frames, aug);
+            let failed = b.is_err();
+            if tx.send(b).is_err() || failed {
+                return;
+            }
+        }
+    });
+    rx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_tokens_are_the_image_cut_in_squares() {
+        let tok = Tokeniser::new(
+            &InputConfig::Plain { patches: 16 },
+            &OcamCalib::builtin_01_12(),
+        )
+        .unwrap();
+        let plane = INPUT_SIDE * INPUT_SIDE;
+        let planar: Vec<f32> = (0..3 * plane).map(|i| i as f32).collect();
+        let t = tok.tokens(&planar);
+        assert_eq!(t.len(), 3 * plane);
+        // Token 17 = patch row 1, column 1; its channel 2, row 3, column 4 is pixel (20, 19).
+        let k = 17 * 768 + 2 * 256 + 3 * 16 + 4;
+        assert_eq!(t[k], (2 * plane + 19 * 256 + 20) as f32);
+    }
+
+    #[test]
+    fn fisheye_tokens_sample_the_tangent_patches() {
+        let spec = InputConfig::Fisheye {
+            patches: 16,
+            patch_size: 16,
+            half_extent: 0.2,
+        };
+        let cam = OcamCalib::builtin_01_12();
+        let tok = Tokeniser::new(&spec, &cam).unwrap();
+        // A linear ramp in x samples to the grid's own x positions (bilinear is exact on it).
+        let plane = INPUT_SIDE * INPUT_SIDE;
+        let planar: Vec<f32> = (0..3 * plane).map(|i| (i % INPUT_SIDE) as f32).collect();
+        let t = tok.tokens(&planar);
+        let grid = PatchGridSpec::default().build(&cam).unwrap();
+        let idx = grid.input_indices(256);
+        // Patch 136, sample (row 0, column 0), channel 0.
+        let p = idx[136 * 256];
+        assert!(
+            (f64::from(t[136 * 768]) - p.x).abs() < 1e-3,
+            "{} vs {}",
+            t[136 * 768],
+            p.x
+        );
+    }
+
+    #[test]
+    fn step_batches_cover_each_epoch_once_and_depend_on_the_step_only() {
+        let (n, b) = (10, 4);
+        let all: Vec<usize> = (0..5).flat_map(|s| step_frames(7, n, b, s)).collect();
+        let mut first: Vec<usize> = all[..10].to_vec();
+        first.sort();
+        assert_eq!(first, (0..10).collect::<Vec<_>>());
+        assert_eq!(step_frames(7, n, b, 3), all[12..16]);
+        assert_ne!(step_frames(8, n, b, 0), step_frames(7, n, b, 0));
+    }
+
+    #[test]
+    fn augmentation_changes_colours_inside_the_disc_only_and_repeats_per_seed() {
+        let tok = Tokeniser::new(
+            &InputConfig::Plain { patches: 16 },
+            &OcamCalib::builtin_01_12(),
+        )
+        .unwrap();
+        let img = image::RgbImage::from_pixel(256, 256, image::Rgb([120, 90, 60]));
+        let plain = tok.normalise(&img, None);
+        let mut r1 = ChaCha8Rng::seed_from_u64(3);
+        let mut r2 = ChaCha8Rng::seed_from_u64(3);
+        let a = tok.normalise(&img, Some(&mut r1));
+        assert_eq!(a, tok.normalise(&img, Some(&mut r2)));
+        let centre = 128 * 256 + 128;
+        assert_ne!(a[centre], plain[centre]);
+        // The corner is outside the disc: black, i.e. −mean/std.
+        assert!((a[0] + IMAGENET_MEAN[0] / IMAGENET_STD[0]).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,256 @@
+//! The pixel-aligned 3D heatmap head (reference-method §3): deconvolutions to a J × D × H × W
+//! volume per image, one softmax per joint over all its voxels, soft-argmax (the expectation of
+//! the voxel index along each axis), voxel → full-resolution pixel and metres as §3.4, and the
+//! fisheye unprojection to camera-frame joints — all differentiable, so the 3D MPJPE loss trains
+//! the whole network.
+
+use burn::module::{Module, Param};
+use burn::nn::conv::{ConvTranspose2d, ConvTranspose2dConfig};
+use burn::nn::{BatchNorm, BatchNormConfig, Initializer};
+use burn::tensor::activation::{relu, softmax};
+use burn::tensor::{Device, Tensor, TensorData};
+use egomocap_geometry::OcamCalib;
+
+use crate::config::JOINTS;
+
+/// One ConvTranspose2d(k4, s2, p1, no bias) + BatchNorm + ReLU stage.
+#[derive(Module, Debug)]
+struct Upsample {
+    deconv: ConvTranspose2d,
+    norm: BatchNorm,
+}
+
+/// The head.
+#[derive(Module, Debug)]
+pub struct HeatmapHead {
+    stages: Vec<Upsample>,
+    /// A learned scale of the logits before the softmax (one scalar). BatchNorm leaves the
+    /// logits at unit scale, and a softmax over 32k voxels of unit-scale values is nearly flat:
+    /// trained from scratch, the network first spent hundreds of steps growing BatchNorm's
+    /// gains to sharpen it (loss stuck near 250 mm). Starting the scale at 4 lets a peak stand
+    /// out from the start; the original, fine-tuned from ViTPose, has no such factor.
+    sharpness: Param<Tensor<1>>,
+    depth_bins: usize,
+    max_depth_m: f64,
+}
+
+/// Initial value of [`HeatmapHead`]'s logit scale.
+pub const INITIAL_SHARPNESS: f32 = 4.0;
+
+/// What the head computes for a batch of B images.
+#[derive(Debug, Clone)]
+pub struct HeatmapOut {
+    /// Camera-frame joints, metres, `(B, J, 3)`.
+    pub joints: Tensor<3>,
+    /// Full-resolution pixels `(B, J, 2)`.
+    pub uv: Tensor<3>,
+    /// Distance to the optical centre, metres, `(B, J)`.
+    pub depth: Tensor<2>,
+    /// Soft-argmax position (x̂ column, ŷ row, ẑ depth bin), voxels, `(B, J, 3)`.
+    pub voxel: Tensor<3>,
+    /// Spread of each joint's softmax about its mean, `sqrt(var x + var y + var z)`, voxels,
+    /// `(B, J)` (one of the two uncertainties, see `uncertainty`).
+    pub spread: Tensor<2>,
+    /// The logits `(B, J, D, H, W)`: the ReLU output times the learned scale (the reference's
+    /// "raw heatmap" up to that factor).
+    pub logits: Tensor<5>,
+}
+
+impl HeatmapHead {
+    /// A head on a `width`-channel N×N feature map; `channels` per stage, the last J × D.
+    pub fn new(
+        width: usize,
+        channels: &[usize],
+        depth_bins: usize,
+        max_depth_m: f64,
+        device: &Device,
+    ) -> Self {
+        let mut cin = width;
+        let stages = channels
+            .iter()
+            .map(|&cout| {
+                let s = Upsample {
+                    deconv: ConvTranspose2dConfig::new([cin, cout], [4, 4])
+                        .with_stride([2, 2])
+                        .with_padding([1, 1])
+                        .with_bias(false)
+                        .with_initializer(Initializer::Normal {
+                            mean: 0.0,
+                            std: 0.001,
+                        })
+                        .init(device),
+                    norm: BatchNormConfig::new(cout).init(device),
+                };
+                cin = cout;
+                s
+            })
+            .collect();
+        HeatmapHead {
+            stages,
+            sharpness: Param::from_tensor(Tensor::from_data(
+                TensorData::new(vec![INITIAL_SHARPNESS], [1]),
+                device,
+            )),
+            depth_bins,
+            max_depth_m,
+        }
+    }
+
+    /// Features `(B, N², C)` of an N×N grid (token n = row·N + column) → joints.
+    pub fn forward(&self, features: Tensor<3>, rays: &OcamRays) -> HeatmapOut {
+        let [b, t, c] = features.dims();
+        let n = (t as f64).sqrt().round() as usize;
+        let mut x: Tensor<4> = features.swap_dims(1, 2).reshape([b, c, n, n]);
+        for s in &self.stages {
+            x = relu(s.norm.forward(s.deconv.forward(x)));
+        }
+        let [_, _, h, w] = x.dims();
+        let d = self.depth_bins;
+        let scale: Tensor<5> = self.sharpness.val().reshape([1, 1, 1, 1, 1]);
+        let logits: Tensor<5> = x.reshape([b, JOINTS, d, h, w]) * scale;
+        let (voxel, spread) = soft_argmax(logits.clone());
+        let mx = voxel.clone().narrow(2, 0, 1);
+        let my = voxel.clone().narrow(2, 1, 1);
+        let mz = voxel.clone().narrow(2, 2, 1);
+        // §3.4: u = x̂/W·1024 + 128, v = ŷ/H·1024, d = ẑ·max/D.
+        let u = mx.clone().mul_scalar(1024.0 / w as f64).add_scalar(128.0);
+        let v = my.clone().mul_scalar(1024.0 / h as f64);
+        let depth = mz.clone().mul_scalar(self.max_depth_m / d as f64);
+        let joints = rays.unproject(u.clone(), v.clone(), depth.clone());
+        HeatmapOut {
+            joints,
+            uv: Tensor::cat(vec![u, v], 2),
+            depth: depth.reshape([b, JOINTS]),
+            voxel,
+            spread,
+            logits,
+        }
+    }
+}
+
+/// One softmax per joint over all voxels of `logits` `(B, J, D, H, W)`, then the expectation of
+/// the voxel index along each axis: `(x̂ column, ŷ row, ẑ depth)` `(B, J, 3)` in voxels, and the
+/// spread `sqrt(var x + var y + var z)` `(B, J)` in voxels.
+pub fn soft_argmax(logits: Tensor<5>) -> (Tensor<3>, Tensor<2>) {
+    let [b, j, d, h, w] = logits.dims();
+    let device = logits.device();
+    let probs: Tensor<5> = softmax(logits.reshape([b, j, d * h * w]), 2).reshape([b, j, d, h, w]);
+    // Marginals along each axis and their first two moments.
+    let moments = |marginal: Tensor<3>, len: usize| {
+        let idx: Tensor<3> = Tensor::<1>::from_data(
+            TensorData::new((0..len).map(|i| i as f32).collect::<Vec<_>>(), [len]),
+            &device,
+        )
+        .reshape([1, 1, len]);
+        let mean = (marginal.clone() * idx.clone()).sum_dim(2); // (B, J, 1)
+        let var = (marginal * (idx - mean.clone()).powf_scalar(2.0)).sum_dim(2);
+        (mean, var)
+    };
+    let px: Tensor<3> = probs.clone().sum_dims(&[2, 3]).reshape([b, j, w]);
+    let py: Tensor<3> = probs.clone().sum_dims(&[2, 4]).reshape([b, j, h]);
+    let pz: Tensor<3> = probs.sum_dims(&[3, 4]).reshape([b, j, d]);
+    let (mx, vx) = moments(px, w);
+    let (my, vy) = moments(py, h);
+    let (mz, vz) = moments(pz, d);
+    let spread = (vx + vy + vz).clamp_min(0.0).sqrt().reshape([b, j]);
+    (Tensor::cat(vec![mx, my, mz], 2), spread)
+}
+
+/// The OCamCalib unprojection of reference-method §1.2 as tensor operations, so that gradients
+/// flow from 3D joints back to the soft-argmax: `ray = normalise(u − cx, v − cy, −Σ cᵢ ρⁱ)`.
+#[derive(Debug, Clone)]
+pub struct OcamRays {
+    centre: (f64, f64),
+    c2w: Vec<f64>,
+}
+
+impl OcamRays {
+    pub fn new(camera: &OcamCalib) -> Self {
+        let c = camera.principal_point();
+        OcamRays {
+            centre: (c.x, c.y),
+            c2w: camera.c2w().to_vec(),
+        }
+    }
+
+    /// Pixels `u`, `v` and distances `d` (all `(B, J, 1)`) → camera-frame points `(B, J, 3)`.
+    pub fn unproject(&self, u: Tensor<3>, v: Tensor<3>, d: Tensor<3>) -> Tensor<3> {
+        let x = u.sub_scalar(self.centre.0);
+        let y = v.sub_scalar(self.centre.1);
+        // A tiny offset keeps the gradient of ρ finite at the principal point.
+        let rho = (x.clone().powf_scalar(2.0) + y.clone().powf_scalar(2.0))
+            .add_scalar(1e-9)
+            .sqrt();
+        let mut poly = rho.zeros_like();
+        for &c in self.c2w.iter().rev() {
+            poly = poly * rho.clone() + c;
+        }
+        let z = poly.neg();
+        let norm =
+            (x.clone().powf_scalar(2.0) + y.clone().powf_scalar(2.0) + z.clone().powf_scalar(2.0))
+                .sqrt();
+        let scale = d / norm;
+        Tensor::cat(vec![x * scale.clone(), y * scale.clone(), z * scale], 2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn device() -> Device {
+        Device::flex()
+    }
+
+    #[test]
+    fn unprojection_matches_the_reference_check_value() {
+        // §3.4: voxel (32, 32, 32) of 64³ → pixel (640, 512), d = 1 → (0.0867, −0.0530, 0.9948).
+        let rays = OcamRays::new(&OcamCalib::builtin_01_12());
+        let t = |v: f32| Tensor::<3>::from_data(TensorData::new(vec![v], [1, 1, 1]), &device());
+        let p = rays
+            .unproject(t(640.0), t(512.0), t(1.0))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        for (got, want) in p.iter().zip([0.0867, -0.0530, 0.9948]) {
+            assert!((got - want).abs() < 6e-5, "{p:?}");
+        }
+        // And agrees with the geometry crate's model away from the centre.
+        use egomocap_geometry::{FisheyeCamera, Pixel};
+        let cam = OcamCalib::builtin_01_12();
+        let ray = cam.pixel_to_ray(Pixel::new(300.0, 800.0)).unwrap();
+        let p = rays
+            .unproject(t(300.0), t(800.0), t(1.3))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        for k in 0..3 {
+            assert!(
+                (f64::from(p[k]) - 1.3 * ray[k]).abs() < 1e-5,
+                "{p:?} vs {ray:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn soft_argmax_finds_a_peak_and_the_spread_of_a_flat_volume() {
+        let (d, h, w) = (4, 6, 8);
+        let mut v = vec![0.0f32; 2 * d * h * w];
+        // Joint 0: a sharp peak at (x 5, y 2, z 3); joint 1: flat.
+        v[(3 * h + 2) * w + 5] = 40.0;
+        let logits = Tensor::<5>::from_data(TensorData::new(v, [1, 2, d, h, w]), &device());
+        let (vox, spread) = soft_argmax(logits);
+        let vox = vox.into_data().try_to_vec::<f32>().unwrap();
+        let spread = spread.into_data().try_to_vec::<f32>().unwrap();
+        for (got, want) in vox[..3].iter().zip([5.0, 2.0, 3.0]) {
+            assert!((got - want).abs() < 1e-4, "{vox:?}");
+        }
+        assert!(spread[0] < 1e-3);
+        // Uniform: means (n − 1)/2, variances (n² − 1)/12 per axis.
+        for (got, want) in vox[3..].iter().zip([3.5, 2.5, 1.5]) {
+            assert!((got - want).abs() < 1e-4, "{vox:?}");
+        }
+        let var: f32 = [w, h, d].iter().map(|&n| (n * n - 1) as f32 / 12.0).sum();
+        assert!((spread[1] - var.sqrt()).abs() < 1e-4, "{spread:?}");
+    }
+}

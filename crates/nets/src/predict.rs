@@ -1,0 +1,246 @@
+//! Running a trained body network on frames: loading weights (a file, or the model shipped
+//! inside the binary), batching, both uncertainties, evaluation against labels.
+
+use std::path::Path;
+
+use burn::tensor::{Device, Tensor, TensorData};
+use egomocap_geometry::OcamCalib;
+use egomocap_skeleton::metrics::{joint_errors, SequenceMetrics, SkeletonKind};
+use egomocap_skeleton::Joint;
+use egomocap_synth::reader::Dataset;
+use ndarray::{Array2, Array3};
+use rayon::prelude::*;
+
+use crate::config::{BodyNetConfig, HeadConfig, JOINTS};
+use crate::data::{frame_sample, read_rgb, DataError, Tokeniser};
+use crate::heatmap::OcamRays;
+use crate::model::BodyNet;
+use crate::posefile::BodyPoses;
+use crate::train::{load_weights, load_weights_bytes, TrainError};
+use crate::uncertainty::{flat_spread, reference_hm, spearman};
+
+/// The shipped model: `models/body-small/` (configuration and safetensors weights), embedded
+/// when the build finds it.
+#[cfg(shipped_model)]
+const SHIPPED: Option<(&str, &[u8])> = Some((
+    include_str!("../../../models/body-small/config.json"),
+    include_bytes!("../../../models/body-small/model.safetensors"),
+));
+#[cfg(not(shipped_model))]
+const SHIPPED: Option<(&str, &[u8])> = None;
+
+/// A loaded network ready to run.
+pub struct BodyModel {
+    pub config: BodyNetConfig,
+    net: BodyNet,
+    tok: Tokeniser,
+    rays: OcamRays,
+    device: Device,
+}
+
+/// One frame's prediction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// Camera frame, metres.
+    pub joints: [Joint; JOINTS],
+    /// Full-resolution pixels (NaN for the MLP head, which has no image position).
+    pub uv: [[f32; 2]; JOINTS],
+    /// Spread-based uncertainty in [0, 1] (1 = flat heatmap); 0.5 for the MLP head.
+    pub uncertainty: [f32; JOINTS],
+    /// The reference's "HM" value (§3.7; larger = more confident); NaN for the MLP head.
+    pub hm: [f32; JOINTS],
+}
+
+impl BodyModel {
+    /// The model shipped with egomocap.
+    pub fn shipped() -> Result<Self, TrainError> {
+        let (config, weights) = SHIPPED.ok_or_else(|| {
+            TrainError::Invalid(
+                "this build has no shipped body model (models/body-small/); pass --weights and --config".into(),
+            )
+        })?;
+        let config = BodyNetConfig::from_json(config, "models/body-small/config.json")
+            .map_err(|e| TrainError::Invalid(e.to_string()))?;
+        let device = Device::flex();
+        let net = load_weights_bytes(&config, weights, &device)?;
+        Self::with_net(config, net, device)
+    }
+
+    /// A configuration and its safetensors weights.
+    pub fn from_files(config: &Path, weights: &Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(config).map_err(|e| TrainError::Io {
+            path: config.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let config = BodyNetConfig::from_json(&text, &config.display().to_string())
+            .map_err(|e| TrainError::Invalid(e.to_string()))?;
+        let device = Device::flex();
+        let net = load_weights(&config, weights, &device)?;
+        Self::with_net(config, net, device)
+    }
+
+    fn with_net(config: BodyNetConfig, net: BodyNet, device: Device) -> Result<Self, TrainError> {
+        let camera = OcamCalib::builtin_01_12();
+        let tok = Tokeniser::new(&config.input, &camera)?;
+        Ok(BodyModel {
+            config,
+            net,
+            tok,
+            rays: OcamRays::new(&camera),
+            device,
+        })
+    }
+
+    /// Predicts 256² network-input images (RGB), all in one batch.
+    pub fn predict_images(&self, images: &[image::RgbImage]) -> Vec<Prediction> {
+        if images.is_empty() {
+            return Vec::new();
+        }
+        let tokens: Vec<f32> = images
+            .par_iter()
+            .flat_map_iter(|img| self.tok.tokens(&self.tok.normalise(img, None)))
+            .collect();
+        let b = images.len();
+        let k = self.tok.token_len();
+        let t = tokens.len() / (b * k);
+        let x = Tensor::<3>::from_data(TensorData::new(tokens, [b, t, k]), &self.device);
+        let out = self.net.forward(x, &self.rays);
+        let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
+        let mut preds: Vec<Prediction> = (0..b)
+            .map(|i| Prediction {
+                joints: std::array::from_fn(|j| {
+                    let q = (i * JOINTS + j) * 3;
+                    Joint::new(joints[q].into(), joints[q + 1].into(), joints[q + 2].into())
+                }),
+                uv: [[f32::NAN; 2]; JOINTS],
+                uncertainty: [0.5; JOINTS],
+                hm: [f32::NAN; JOINTS],
+            })
+            .collect();
+        if let (
+            Some(h),
+            HeadConfig::Heatmap {
+                blur_sigma_voxels, ..
+            },
+        ) = (out.heatmap, &self.config.head)
+        {
+            let uv = h.uv.into_data().try_to_vec::<f32>().expect("f32");
+            let spread = h.spread.into_data().try_to_vec::<f32>().expect("f32");
+            let voxel = h.voxel.into_data().try_to_vec::<f32>().expect("f32");
+            let [_, _, d, hh, w] = h.logits.dims();
+            let logits = h.logits.into_data().try_to_vec::<f32>().expect("f32");
+            let vol = d * hh * w;
+            let flat = flat_spread([d, hh, w]);
+            let hms: Vec<f32> = (0..b * JOINTS)
+                .into_par_iter()
+                .map(|q| {
+                    let v = [voxel[3 * q], voxel[3 * q + 1], voxel[3 * q + 2]];
+                    reference_hm(
+                        &logits[q * vol..(q + 1) * vol],
+                        [d, hh, w],
+                        v,
+                        *blur_sigma_voxels,
+                    )
+                })
+                .collect();
+            for (i, p) in preds.iter_mut().enumerate() {
+                for j in 0..JOINTS {
+                    let q = i * JOINTS + j;
+                    p.uv[j] = [uv[2 * q], uv[2 * q + 1]];
+                    p.uncertainty[j] = (spread[q] / flat).clamp(0.0, 1.0);
+                    p.hm[j] = hms[q];
+                }
+            }
+        }
+        preds
+    }
+}
+
+/// Predictions as a pose file.
+pub fn to_poses(preds: &[Prediction], frames: Vec<String>) -> BodyPoses {
+    let f = preds.len();
+    let mut out = BodyPoses {
+        body: Array3::zeros((f, JOINTS, 3)),
+        body_uv: Array3::zeros((f, JOINTS, 2)),
+        body_uncertainty: Array2::zeros((f, JOINTS)),
+        body_hm: Array2::zeros((f, JOINTS)),
+        frames,
+    };
+    for (i, p) in preds.iter().enumerate() {
+        for j in 0..JOINTS {
+            for c in 0..3 {
+                out.body[[i, j, c]] = p.joints[j][c] as f32;
+            }
+            out.body_uv[[i, j, 0]] = p.uv[j][0];
+            out.body_uv[[i, j, 1]] = p.uv[j][1];
+            out.body_uncertainty[[i, j]] = p.uncertainty[j];
+            out.body_hm[[i, j]] = p.hm[j];
+        }
+    }
+    out
+}
+
+/// Predicts frames `frames` of a dataset in batches; `progress` is called after each batch with
+/// the number of frames done.
+pub fn predict_dataset(
+    model: &BodyModel,
+    ds: &Dataset,
+    frames: &[usize],
+    batch: usize,
+    progress: &dyn Fn(usize),
+) -> Result<Vec<Prediction>, DataError> {
+    let mut out = Vec::with_capacity(frames.len());
+    for chunk in frames.chunks(batch.max(1)) {
+        let images = chunk
+            .par_iter()
+            .map(|&g| read_rgb(&frame_sample(ds, g)?.0))
+            .collect::<Result<Vec<_>, _>>()?;
+        out.extend(model.predict_images(&images));
+        progress(out.len());
+    }
+    Ok(out)
+}
+
+/// Evaluation of a model on a dataset.
+#[derive(Debug, Clone)]
+pub struct BodyEvaluation {
+    pub metrics: SequenceMetrics,
+    /// Spearman correlation between each joint's error and the spread uncertainty (higher is
+    /// better).
+    pub spearman_spread: Option<f64>,
+    /// Spearman correlation between each joint's error and −HM (the reference value negated so
+    /// that both say "larger = less trustworthy").
+    pub spearman_reference: Option<f64>,
+}
+
+/// Compares predictions with a dataset's labels.
+pub fn evaluate(
+    ds: &Dataset,
+    frames: &[usize],
+    preds: &[Prediction],
+) -> Result<BodyEvaluation, DataError> {
+    let mut pred = Vec::new();
+    let mut gt = Vec::new();
+    let (mut err, mut unc, mut hm) = (Vec::new(), Vec::new(), Vec::new());
+    for (&g, p) in frames.iter().zip(preds) {
+        let (_, j) = frame_sample(ds, g)?;
+        let truth: Vec<Joint> = (0..JOINTS)
+            .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
+            .collect();
+        for (k, e) in joint_errors(&p.joints, &truth).into_iter().enumerate() {
+            err.push(e);
+            unc.push(f64::from(p.uncertainty[k]));
+            hm.push(-f64::from(p.hm[k]));
+        }
+        pred.push(p.joints.to_vec());
+        gt.push(truth);
+    }
+    let metrics = SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
+        .map_err(|e| DataError::Dataset(format!("evaluation: {e}")))?;
+    let finite = hm.iter().all(|v| v.is_finite());
+    Ok(BodyEvaluation {
+        metrics,
+        spearman_spread: spearman(&err, &unc),
+        spearman_reference: if finite { spearman(&err, &hm) } else { None },
+    })
+}

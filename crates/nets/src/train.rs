@@ -1,0 +1,572 @@
+//! Training of the body network: MPJPE loss on the 3D joints (§3.5), Adam with linear warm-up
+//! and cosine decay, photometric augmentation, a background loader, checkpoints (safetensors
+//! weights + optimizer state) every N steps with exact resumption, a JSON-lines log.
+//!
+//! Run folder:
+//! ```text
+//! RUN/config.json                 the network configuration
+//! RUN/log.jsonl                   {"step", "loss_mm", "lr", "elapsed_s"} and {"step", "val_mpjpe_mm", ...}
+//! RUN/checkpoint/model.bpk, optimizer.bpk, state.json   the latest checkpoint (burnpack records,
+//!                                 which keep the parameter ids the optimizer state refers to)
+//! RUN/model.safetensors           the final weights
+//! ```
+//!
+//! Everything random — initial weights, batch order, augmentation, drop-path — derives from the
+//! seed and the step number, so an interrupted run resumed from its checkpoint produces the
+//! same weights as an uninterrupted one (tested).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use burn::tensor::{Device, Tensor, TensorData};
+use egomocap_geometry::OcamCalib;
+use egomocap_skeleton::metrics::{SequenceMetrics, SkeletonKind};
+use egomocap_skeleton::Joint;
+use egomocap_synth::reader::Dataset;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{BodyNetConfig, INPUT_SIDE, JOINTS};
+use crate::data::{load_batch, prefetch, Tokeniser};
+use crate::heatmap::OcamRays;
+use crate::model::BodyNet;
+
+/// Why training stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("{path}: {message}")]
+    Io { path: PathBuf, message: String },
+    #[error(transparent)]
+    Data(#[from] crate::data::DataError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+    move |e| TrainError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Training settings (saved in the checkpoint; a resumed run must use the same).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainSettings {
+    pub steps: u64,
+    pub batch: usize,
+    /// Peak learning rate.
+    pub lr: f64,
+    pub warmup_steps: u64,
+    /// Final learning rate as a share of the peak.
+    pub final_lr_share: f64,
+    pub seed: u64,
+    pub checkpoint_every: u64,
+    pub validate_every: u64,
+    /// Validation frames (evenly spaced over the validation set).
+    pub validation_frames: usize,
+    /// Photometric augmentation of the training images.
+    pub augment: bool,
+}
+
+/// The learning rate at `step`: linear warm-up from 0.1 % of the peak, then a cosine to
+/// `final_lr_share` of it.
+pub fn learning_rate(s: &TrainSettings, step: u64) -> f64 {
+    if step < s.warmup_steps {
+        return s.lr * (0.001 + 0.999 * step as f64 / s.warmup_steps as f64);
+    }
+    let span = (s.steps.saturating_sub(s.warmup_steps)).max(1) as f64;
+    let x = ((step - s.warmup_steps) as f64 / span).min(1.0);
+    let lo = s.lr * s.final_lr_share;
+    lo + (s.lr - lo) * 0.5 * (1.0 + (std::f64::consts::PI * x).cos())
+}
+
+/// `state.json` of a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct CheckpointState {
+    step: u64,
+    config: BodyNetConfig,
+    settings: TrainSettings,
+}
+
+/// One line of the log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogEntry {
+    pub step: u64,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub loss_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub lr: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub val_mpjpe_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub val_pa_mpjpe_mm: Option<f64>,
+    pub elapsed_s: f64,
+}
+
+/// Reads a run's `log.jsonl`.
+pub fn read_log(run: &Path) -> Result<Vec<LogEntry>, TrainError> {
+    let path = run.join("log.jsonl");
+    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .enumerate()
+        .map(|(i, l)| {
+            serde_json::from_str(l).map_err(|e| TrainError::Io {
+                path: path.clone(),
+                message: format!("line {}: {e}", i + 1),
+            })
+        })
+        .collect()
+}
+
+/// Mean per-joint position error of a batch, metres: mean over (B, J) of ‖pred − gt‖₂.
+pub fn mpjpe_loss(pred: Tensor<3>, gt: Tensor<3>) -> Tensor<1> {
+    (pred - gt)
+        .powf_scalar(2.0)
+        .sum_dim(2)
+        .add_scalar(1e-12)
+        .sqrt()
+        .mean()
+}
+
+/// Saves weights as safetensors (the store writes a scratch file and renames it into place).
+/// burn's default metadata is a hash map whose order changes from run to run; one key keeps
+/// the file's bytes a function of the weights alone.
+pub fn save_weights(net: &BodyNet, path: &Path) -> Result<(), TrainError> {
+    let mut store = SafetensorsStore::from_file(path)
+        .overwrite(true)
+        .clear_metadata()
+        .metadata("producer", "egomocap (burn 0.22.1)");
+    net.save_into(&mut store)
+        .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))
+}
+
+/// Loads weights saved by [`save_weights`] into a network of the same configuration.
+pub fn load_weights(
+    config: &BodyNetConfig,
+    path: &Path,
+    device: &Device,
+) -> Result<BodyNet, TrainError> {
+    let mut net = BodyNet::new(config, device);
+    let mut store = SafetensorsStore::from_file(path);
+    net.load_from(&mut store)
+        .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))?;
+    Ok(net)
+}
+
+/// Loads weights from in-memory safetensors bytes (the embedded model).
+pub fn load_weights_bytes(
+    config: &BodyNetConfig,
+    bytes: &[u8],
+    device: &Device,
+) -> Result<BodyNet, TrainError> {
+    let mut net = BodyNet::new(config, device);
+    let mut store = SafetensorsStore::from_bytes(Some(bytes.to_vec()));
+    net.load_from(&mut store)
+        .map_err(|e| TrainError::Invalid(format!("embedded weights: {e}")))?;
+    Ok(net)
+}
+
+/// Validation MPJPE and PA-MPJPE (mm) of `net` on `frames` of `ds`.
+pub fn validate(
+    net: &BodyNet,
+    ds: &Dataset,
+    tok: &Tokeniser,
+    rays: &OcamRays,
+    frames: &[usize],
+    batch: usize,
+    device: &Device,
+) -> Result<(f64, f64), TrainError> {
+    let mut pred = Vec::new();
+    let mut gt = Vec::new();
+    for chunk in frames.chunks(batch.max(1)) {
+        let b = load_batch(ds, tok, chunk, None)?;
+        let out = predict_tokens(net, &b.tokens, b.size, tok.token_len(), rays, device);
+        for i in 0..b.size {
+            pred.push(joints_of(&out, i));
+            gt.push(joints_of(&b.joints, i));
+        }
+    }
+    let m = SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
+        .map_err(|e| TrainError::Invalid(format!("validation: {e}")))?;
+    Ok((m.mpjpe * 1000.0, m.pa_mpjpe * 1000.0))
+}
+
+/// Joints of sample `i` of a flat `(B, 15, 3)` buffer.
+pub fn joints_of(flat: &[f32], i: usize) -> Vec<Joint> {
+    (0..JOINTS)
+        .map(|j| {
+            let k = (i * JOINTS + j) * 3;
+            Joint::new(flat[k].into(), flat[k + 1].into(), flat[k + 2].into())
+        })
+        .collect()
+}
+
+/// Forward pass without gradients: flat tokens → flat `(B, 15, 3)` joints.
+pub fn predict_tokens(
+    net: &BodyNet,
+    tokens: &[f32],
+    batch: usize,
+    token_len: usize,
+    rays: &OcamRays,
+    device: &Device,
+) -> Vec<f32> {
+    let t = tokens.len() / (batch * token_len);
+    let x = Tensor::<3>::from_data(
+        TensorData::new(tokens.to_vec(), [batch, t, token_len]),
+        device,
+    );
+    net.forward(x, rays)
+        .joints
+        .into_data()
+        .try_to_vec::<f32>()
+        .expect("f32 joints")
+}
+
+/// Evenly spaced validation frames.
+pub fn validation_frames(ds: &Dataset, count: usize) -> Vec<usize> {
+    let n = ds.len();
+    let count = count.min(n).max(1);
+    (0..count).map(|i| i * n / count).collect()
+}
+
+/// Progress reports from [`train`].
+pub trait Progress {
+    fn step(&self, step: u64, total: u64, loss_mm: f64);
+    fn message(&self, text: &str);
+    /// Asked after every step: `true` saves a checkpoint and stops (Ctrl-C, tests).
+    fn should_stop(&self) -> bool {
+        false
+    }
+}
+
+/// How a call to [`train`] ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrainEnd {
+    /// All steps done; the final weights' path.
+    Finished(PathBuf),
+    /// Stopped on request after this many steps, with a checkpoint to resume from.
+    Stopped(u64),
+}
+
+/// Trains (or resumes) a run in `run`.
+pub fn train(
+    config: &BodyNetConfig,
+    settings: &TrainSettings,
+    data: &Path,
+    val: &Path,
+    run: &Path,
+    progress: &dyn Progress,
+) -> Result<TrainEnd, TrainError> {
+    std::fs::create_dir_all(run).map_err(io(run))?;
+    let camera = OcamCalib::builtin_01_12();
+    let rays = OcamRays::new(&camera);
+    let tok = Tokeniser::new(&config.input, &camera)?;
+    let ds = Arc::new(
+        Dataset::open(data).map_err(|e| TrainError::Invalid(format!("training data: {e}")))?,
+    );
+    let vs =
+        Dataset::open(val).map_err(|e| TrainError::Invalid(format!("validation data: {e}")))?;
+    if ds.is_empty() || vs.is_empty() {
+        return Err(TrainError::Invalid("a dataset has no frames".into()));
+    }
+    let ckpt = run.join("checkpoint");
+    let state_path = ckpt.join("state.json");
+    let base = Device::flex();
+    let device = base.clone().autodiff();
+    device.seed(settings.seed);
+    let mut net = BodyNet::new(config, &device);
+    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut start = 0;
+    if state_path.exists() {
+        let text = std::fs::read_to_string(&state_path).map_err(io(&state_path))?;
+        let state: CheckpointState = serde_json::from_str(&text).map_err(|e| TrainError::Io {
+            path: state_path.clone(),
+            message: e.to_string(),
+        })?;
+        if state.config != *config || state.settings != *settings {
+            return Err(TrainError::Invalid(format!(
+                "{}: this run was started with another preset or other settings; use another --out or the same options",
+                state_path.display()
+            )));
+        }
+        // The burnpack record keeps the parameter ids the optimizer state is keyed by.
+        let model_path = ckpt.join("model.bpk");
+        net = net
+            .try_load_file(&model_path)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", model_path.display())))?;
+        optim = optim
+            .load(ckpt.join("optimizer.bpk"))
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", ckpt.display())))?;
+        start = state.step;
+        progress.message(&format!("resuming at step {start}"));
+    } else {
+        let cfg_path = run.join("config.json");
+        std::fs::write(
+            &cfg_path,
+            serde_json::to_string_pretty(config).expect("serialisable"),
+        )
+        .map_err(io(&cfg_path))?;
+        // A fresh run starts a fresh log.
+        let _ = std::fs::remove_file(run.join("log.jsonl"));
+    }
+    let log_path = run.join("log.jsonl");
+    let mut log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(io(&log_path))?;
+    let mut write_log = |e: &LogEntry| -> Result<(), TrainError> {
+        writeln!(log, "{}", serde_json::to_string(e).expect("serialisable")).map_err(io(&log_path))
+    };
+    let val_frames = validation_frames(&vs, settings.validation_frames);
+    let k = config.input.token_len(INPUT_SIDE);
+    let t = config.input.patches().pow(2);
+    let batches = prefetch(
+        ds.clone(),
+        tok.clone(),
+        settings.seed,
+        settings.batch,
+        start..settings.steps,
+        settings.augment,
+    );
+    let clock = std::time::Instant::now();
+    for step in start..settings.steps {
+        let batch = batches
+            .recv()
+            .map_err(|_| TrainError::Invalid("the data loader stopped".into()))??;
+        // Reseeding per step makes drop-path masks depend on (seed, step) only.
+        device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
+        let x = Tensor::<3>::from_data(TensorData::new(batch.tokens, [batch.size, t, k]), &device);
+        let gt = Tensor::<3>::from_data(
+            TensorData::new(batch.joints, [batch.size, JOINTS, 3]),
+            &device,
+        );
+        let out = net.forward(x, &rays);
+        let loss = mpjpe_loss(out.joints, gt);
+        let loss_mm = f64::from(loss.clone().into_scalar::<f32>()) * 1000.0;
+        if !loss_mm.is_finite() {
+            return Err(TrainError::Invalid(format!(
+                "the loss became {loss_mm} at step {step}; lower --lr"
+            )));
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        let lr = learning_rate(settings, step);
+        net = optim.step(lr, net, grads);
+        progress.step(step + 1, settings.steps, loss_mm);
+        write_log(&LogEntry {
+            step: step + 1,
+            loss_mm: Some(loss_mm),
+            lr: Some(lr),
+            val_mpjpe_mm: None,
+            val_pa_mpjpe_mm: None,
+            elapsed_s: clock.elapsed().as_secs_f64(),
+        })?;
+        let done = step + 1;
+        if done % settings.validate_every == 0 || done == settings.steps {
+            let valid = net.valid();
+            let (mp, pa) = validate(&valid, &vs, &tok, &rays, &val_frames, settings.batch, &base)?;
+            progress.message(&format!(
+                "step {done}: validation MPJPE {mp:.1} mm, PA-MPJPE {pa:.1} mm"
+            ));
+            write_log(&LogEntry {
+                step: done,
+                loss_mm: None,
+                lr: None,
+                val_mpjpe_mm: Some(mp),
+                val_pa_mpjpe_mm: Some(pa),
+                elapsed_s: clock.elapsed().as_secs_f64(),
+            })?;
+        }
+        let stop = progress.should_stop() && done < settings.steps;
+        if done % settings.checkpoint_every == 0 || done == settings.steps || stop {
+            save_checkpoint(&net, &optim, config, settings, done, &ckpt)?;
+        }
+        if stop {
+            return Ok(TrainEnd::Stopped(done));
+        }
+    }
+    let final_path = run.join("model.safetensors");
+    save_weights(&net.valid(), &final_path)?;
+    Ok(TrainEnd::Finished(final_path))
+}
+
+fn save_checkpoint(
+    net: &BodyNet,
+    optim: &burn::optim::ModuleOptimizer,
+    config: &BodyNetConfig,
+    settings: &TrainSettings,
+    step: u64,
+    ckpt: &Path,
+) -> Result<(), TrainError> {
+    let tmp = ckpt.with_extension("tmp");
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    // `valid()` first folds BatchNorm's pending running-statistics update into its value; a
+    // record of the module itself would miss the last step's update.
+    net.valid()
+        .save_file(tmp.join("model.bpk"))
+        .map_err(|e| TrainError::Invalid(format!("{}: {e}", tmp.display())))?;
+    optim
+        .save(tmp.join("optimizer.bpk"))
+        .map_err(|e| TrainError::Invalid(format!("{}: {e}", tmp.display())))?;
+    let state = CheckpointState {
+        step,
+        config: config.clone(),
+        settings: settings.clone(),
+    };
+    let sp = tmp.join("state.json");
+    std::fs::write(
+        &sp,
+        serde_json::to_string_pretty(&state).expect("serialisable"),
+    )
+    .map_err(io(&sp))?;
+    let old = ckpt.with_extension("old");
+    if ckpt.exists() {
+        let _ = std::fs::remove_dir_all(&old);
+        std::fs::rename(ckpt, &old).map_err(io(ckpt))?;
+    }
+    std::fs::rename(&tmp, ckpt).map_err(io(ckpt))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    struct Quiet {
+        stop_at: Option<u64>,
+        at: Cell<u64>,
+    }
+
+    impl Progress for Quiet {
+        fn step(&self, step: u64, _: u64, _: f64) {
+            self.at.set(step);
+        }
+        fn message(&self, _: &str) {}
+        fn should_stop(&self) -> bool {
+            self.stop_at == Some(self.at.get())
+        }
+    }
+
+    /// The network's joints for a fixed input: equal outputs ⇔ equal weights, for our purposes.
+    fn outputs(config: &BodyNetConfig, weights: &Path) -> Vec<f32> {
+        let device = Device::flex();
+        let net = load_weights(config, weights, &device).unwrap();
+        let k = config.input.token_len(INPUT_SIDE);
+        let t = config.input.patches().pow(2);
+        let tokens: Vec<f32> = (0..2 * t * k)
+            .map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0)
+            .collect();
+        predict_tokens(
+            &net,
+            &tokens,
+            2,
+            k,
+            &OcamRays::new(&OcamCalib::builtin_01_12()),
+            &device,
+        )
+    }
+
+    /// A 2-sequence, 3-frame synthetic dataset.
+    fn tiny_dataset(dir: &Path, seed: u64) {
+        use egomocap_synth::dataset::*;
+        let settings = SynthSettings::procedural_only(2, 3, seed, 1, false);
+        write_or_check_meta(dir, &settings).unwrap();
+        let rays = ray_table(&settings);
+        for i in 0..2 {
+            let (imgs, labels, info) = generate_sequence(&settings, &[], &[], &rays, i);
+            write_sequence(dir, i, &imgs, &labels, &info).unwrap();
+        }
+    }
+
+    #[test]
+    fn an_interrupted_run_resumes_to_the_same_weights() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (data, val) = (tmp.path().join("train"), tmp.path().join("val"));
+        tiny_dataset(&data, 1);
+        tiny_dataset(&val, 2);
+        let config = BodyNetConfig::preset("tiny").unwrap();
+        let settings = TrainSettings {
+            steps: 6,
+            batch: 2,
+            lr: 3e-3,
+            warmup_steps: 1,
+            final_lr_share: 0.1,
+            seed: 5,
+            checkpoint_every: 100,
+            validate_every: 3,
+            validation_frames: 4,
+            augment: true,
+        };
+        let whole = tmp.path().join("whole");
+        let q = Quiet {
+            stop_at: None,
+            at: Cell::new(0),
+        };
+        let end = train(&config, &settings, &data, &val, &whole, &q).unwrap();
+        assert_eq!(end, TrainEnd::Finished(whole.join("model.safetensors")));
+        let again = tmp.path().join("again");
+        let q = Quiet {
+            stop_at: None,
+            at: Cell::new(0),
+        };
+        train(&config, &settings, &data, &val, &again, &q).unwrap();
+        assert!(
+            std::fs::read(whole.join("model.safetensors")).unwrap()
+                == std::fs::read(again.join("model.safetensors")).unwrap(),
+            "two runs with one seed wrote different weight files"
+        );
+        let parts = tmp.path().join("parts");
+        let q = Quiet {
+            stop_at: Some(2),
+            at: Cell::new(0),
+        };
+        assert_eq!(
+            train(&config, &settings, &data, &val, &parts, &q).unwrap(),
+            TrainEnd::Stopped(2)
+        );
+        let q = Quiet {
+            stop_at: None,
+            at: Cell::new(0),
+        };
+        train(&config, &settings, &data, &val, &parts, &q).unwrap();
+        assert!(
+            std::fs::read(whole.join("model.safetensors")).unwrap()
+                == std::fs::read(parts.join("model.safetensors")).unwrap(),
+            "resumed weights differ from the uninterrupted run's"
+        );
+        // The file holds the weights: loading it reproduces the network's outputs.
+        let a = outputs(&config, &whole.join("model.safetensors"));
+        assert!(a.iter().all(|v| v.is_finite()) && a.iter().any(|v| *v != a[0]));
+        let log = read_log(&parts).unwrap();
+        assert_eq!(log.iter().filter(|e| e.loss_mm.is_some()).count(), 6);
+        assert_eq!(log.iter().filter(|e| e.val_mpjpe_mm.is_some()).count(), 2);
+        // Another preset on the same run folder is refused.
+        let other = BodyNetConfig::preset("tiny").map(|mut c| {
+            c.width = 8;
+            c
+        });
+        let mut s2 = settings.clone();
+        s2.steps = 8;
+        assert!(train(
+            &other.unwrap(),
+            &s2,
+            &data,
+            &val,
+            &parts,
+            &Quiet {
+                stop_at: Some(7),
+                at: Cell::new(0)
+            }
+        )
+        .is_err());
+    }
+}
