@@ -106,6 +106,13 @@ pub struct PredictBodyArgs {
 pub enum TrainCommand {
     /// The single-frame body network (FisheyeViT + pixel-aligned 3D heatmap).
     Body(TrainBodyArgs),
+    /// Writes a run's latest checkpoint as safetensors weights (a run stopped early).
+    Export {
+        /// The run folder.
+        run: PathBuf,
+        #[arg(long, value_name = "W.safetensors")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -147,6 +154,10 @@ pub struct TrainBodyArgs {
     /// Train without photometric augmentation.
     #[arg(long)]
     pub no_augment: bool,
+    /// Weight of the auxiliary 2D loss on the soft-argmax pixels (1 mm per pixel); 0 = the
+    /// original's 3D loss only.
+    #[arg(long, default_value_t = 1.0)]
+    pub uv_loss: f64,
 }
 
 /// Which motion file and how to read it.

@@ -478,3 +478,86 @@ fn synth_generates_resumes_previews_and_summarises() {
     assert_eq!(v["frames"], 6);
     assert!(v["body"][0]["visible"].as_f64().unwrap() >= 0.0);
 }
+
+#[test]
+fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let o = egomocap(
+        &[
+            "synth",
+            "--out",
+            p(&ds),
+            "--sequences",
+            "1",
+            "--frames",
+            "3",
+            "--seed",
+            "4",
+            "--samples",
+            "1",
+            "--motions",
+            &jog,
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let poses = dir.path().join("out/poses.npz");
+    let o = egomocap(
+        &[
+            "predict",
+            "body",
+            "--input",
+            p(&ds),
+            "--out",
+            p(&poses),
+            "--json",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["frames"].as_array().unwrap().len(), 3);
+    assert_eq!(v["frames"][0], "seq_00000/images/000000.jpg");
+    assert_eq!(v["body"][0].as_array().unwrap().len(), 15);
+    // The pose file holds the documented arrays.
+    let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&poses).unwrap()).unwrap();
+    let body: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+    assert_eq!(body.shape(), &[3, 15, 3]);
+    let unc: ndarray::Array2<f32> = npz.by_name("body_uncertainty").unwrap();
+    assert!(unc.iter().all(|u| (0.0..=1.0).contains(u)));
+    // Scores on the same frames, with the eval command's keys.
+    let o = egomocap(&["eval", "body", "--data", p(&ds), "--json"], "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["mpjpe_mm"].as_f64().unwrap() > 0.0 && v["frames"] == 3);
+    assert!(v.get("uncertainty").is_some());
+    // A folder with a broken image: exit code 2, the file named, nothing written.
+    let imgs = dir.path().join("imgs");
+    std::fs::create_dir_all(&imgs).unwrap();
+    std::fs::copy(ds.join("seq_00000/images/000000.jpg"), imgs.join("a.jpg")).unwrap();
+    std::fs::write(imgs.join("b.jpg"), b"not a jpeg").unwrap();
+    let bad = dir.path().join("bad.npz");
+    let o = egomocap(
+        &["predict", "body", "--input", p(&imgs), "--out", p(&bad)],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("b.jpg"), "{}", stderr(&o));
+    assert!(!bad.exists());
+    let o = egomocap(
+        &[
+            "predict",
+            "body",
+            "--input",
+            p(&imgs),
+            "--out",
+            p(&bad),
+            "--skip-bad",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(bad.exists() && stderr(&o).contains("skipped"));
+}

@@ -169,8 +169,21 @@ pub struct Batch {
     pub size: usize,
     pub tokens: Vec<f32>,
     pub joints: Vec<f32>,
+    /// Their full-resolution pixels `(B, 15, 2)` (the labels' `body_uv`).
+    pub uv: Vec<f32>,
     /// Global frame indices.
     pub frames: Vec<usize>,
+}
+
+/// The labelled pixels `(15 × 2)` of frame `g`.
+pub fn frame_uv(ds: &Dataset, g: usize) -> Result<[f32; 30], DataError> {
+    let r = ds
+        .frame(g)
+        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
+    let labels = ds.labels(r.sequence);
+    Ok(std::array::from_fn(|q| {
+        labels.body_uv[[r.frame, q / 2, q % 2]]
+    }))
 }
 
 /// Frame `g` of a dataset: its image and its 15 body joints.
@@ -196,7 +209,7 @@ pub fn load_batch(
     frames: &[usize],
     augment_seed: Option<(u64, u64)>,
 ) -> Result<Batch, DataError> {
-    let items: Vec<(Vec<f32>, [f32; 45])> = frames
+    let items: Vec<(Vec<f32>, [f32; 45], [f32; 30])> = frames
         .par_iter()
         .enumerate()
         .map(|(i, &g)| {
@@ -218,18 +231,20 @@ pub fn load_batch(
                 r
             });
             let planar = tok.normalise(&rgb, rng.as_mut());
-            Ok((tok.tokens(&planar), joints))
+            Ok((tok.tokens(&planar), joints, frame_uv(ds, g)?))
         })
         .collect::<Result<_, DataError>>()?;
     let mut batch = Batch {
         size: frames.len(),
         tokens: Vec::new(),
         joints: Vec::new(),
+        uv: Vec::new(),
         frames: frames.to_vec(),
     };
-    for (t, j) in items {
+    for (t, j, uv) in items {
         batch.tokens.extend_from_slice(&t);
         batch.joints.extend_from_slice(&j);
+        batch.uv.extend_from_slice(&uv);
     }
     Ok(batch)
 }

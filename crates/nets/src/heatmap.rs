@@ -24,18 +24,17 @@ struct Upsample {
 #[derive(Module, Debug)]
 pub struct HeatmapHead {
     stages: Vec<Upsample>,
-    /// A learned scale of the logits before the softmax (one scalar). BatchNorm leaves the
-    /// logits at unit scale, and a softmax over 32k voxels of unit-scale values is nearly flat:
-    /// trained from scratch, the network first spent hundreds of steps growing BatchNorm's
-    /// gains to sharpen it (loss stuck near 250 mm). Starting the scale at 4 lets a peak stand
-    /// out from the start; the original, fine-tuned from ViTPose, has no such factor.
+    /// A learned scale of the logits before the softmax (one scalar, starting at 1 = the
+    /// original's head). BatchNorm leaves the logits at unit scale and a softmax over 32k
+    /// voxels of unit-scale values is nearly flat; one scalar can sharpen all joints at once.
+    /// (Starting it at 4 trained worse: 288 vs 251 mm validation MPJPE after 600 / 500 steps.)
     sharpness: Param<Tensor<1>>,
     depth_bins: usize,
     max_depth_m: f64,
 }
 
 /// Initial value of [`HeatmapHead`]'s logit scale.
-pub const INITIAL_SHARPNESS: f32 = 4.0;
+pub const INITIAL_SHARPNESS: f32 = 1.0;
 
 /// What the head computes for a batch of B images.
 #[derive(Debug, Clone)]

@@ -69,6 +69,10 @@ pub struct TrainSettings {
     pub validation_frames: usize,
     /// Photometric augmentation of the training images.
     pub augment: bool,
+    /// Weight of the auxiliary 2D loss: mean pixel distance of the soft-argmax (u, v) to the
+    /// labels, counted as 1 mm per pixel (0 = the original's 3D loss only).
+    #[serde(default)]
+    pub uv_loss_weight: f64,
 }
 
 /// The learning rate at `step`: linear warm-up from 0.1 % of the peak, then a cosine to
@@ -144,17 +148,38 @@ pub fn save_weights(net: &BodyNet, path: &Path) -> Result<(), TrainError> {
         .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))
 }
 
-/// Loads weights saved by [`save_weights`] into a network of the same configuration.
+/// Loads weights saved by [`save_weights`] (`.safetensors`), or a checkpoint's burnpack record
+/// (`.bpk`), into a network of the same configuration.
 pub fn load_weights(
     config: &BodyNetConfig,
     path: &Path,
     device: &Device,
 ) -> Result<BodyNet, TrainError> {
     let mut net = BodyNet::new(config, device);
+    if path.extension().is_some_and(|e| e == "bpk") {
+        return net
+            .try_load_file(path)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())));
+    }
     let mut store = SafetensorsStore::from_file(path);
     net.load_from(&mut store)
         .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))?;
     Ok(net)
+}
+
+/// Writes the latest checkpoint of `run` as safetensors weights (for a run stopped before its
+/// last step); returns the step it was taken at.
+pub fn export_checkpoint(run: &Path, out: &Path) -> Result<u64, TrainError> {
+    let ckpt = run.join("checkpoint");
+    let state_path = ckpt.join("state.json");
+    let text = std::fs::read_to_string(&state_path).map_err(io(&state_path))?;
+    let state: CheckpointState = serde_json::from_str(&text).map_err(|e| TrainError::Io {
+        path: state_path.clone(),
+        message: e.to_string(),
+    })?;
+    let net = load_weights(&state.config, &ckpt.join("model.bpk"), &Device::flex())?;
+    save_weights(&net, out)?;
+    Ok(state.step)
 }
 
 /// Loads weights from in-memory safetensors bytes (the embedded model).
@@ -346,8 +371,13 @@ pub fn train(
             &device,
         );
         let out = net.forward(x, &rays);
-        let loss = mpjpe_loss(out.joints, gt);
+        let mut loss = mpjpe_loss(out.joints, gt);
         let loss_mm = f64::from(loss.clone().into_scalar::<f32>()) * 1000.0;
+        if let (Some(h), true) = (&out.heatmap, settings.uv_loss_weight > 0.0) {
+            let uv =
+                Tensor::<3>::from_data(TensorData::new(batch.uv, [batch.size, JOINTS, 2]), &device);
+            loss = loss + mpjpe_loss(h.uv.clone(), uv).mul_scalar(1e-3 * settings.uv_loss_weight);
+        }
         if !loss_mm.is_finite() {
             return Err(TrainError::Invalid(format!(
                 "the loss became {loss_mm} at step {step}; lower --lr"
@@ -505,6 +535,7 @@ mod tests {
             validate_every: 3,
             validation_frames: 4,
             augment: true,
+            uv_loss_weight: 1.0,
         };
         let whole = tmp.path().join("whole");
         let q = Quiet {

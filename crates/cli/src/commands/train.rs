@@ -14,6 +14,12 @@ use crate::bad_input;
 pub fn run(cmd: TrainCommand) -> Result<()> {
     match cmd {
         TrainCommand::Body(args) => body(&args),
+        TrainCommand::Export { run, out } => {
+            let step = egomocap_nets::train::export_checkpoint(&run, &out)
+                .map_err(|e| bad_input!("{e}"))?;
+            eprintln!("wrote {} (checkpoint of step {step})", out.display());
+            Ok(())
+        }
     }
 }
 
@@ -52,6 +58,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         validate_every: args.validate_every,
         validation_frames: args.val_frames,
         augment: !args.no_augment,
+        uv_loss_weight: args.uv_loss,
     };
     let bar = indicatif::ProgressBar::new(args.steps);
     bar.set_style(
