@@ -1,8 +1,6 @@
 //! `egomocap train body`: trains the body network with a progress bar, then draws the loss
 //! curve of the run's log.
 
-use std::path::Path;
-
 use anyhow::{Context, Result};
 use egomocap_nets::train::{read_log, train, LogEntry, Progress, TrainEnd, TrainSettings};
 use egomocap_nets::BodyNetConfig;
@@ -173,10 +171,4 @@ pub fn loss_curve(log: &[LogEntry]) -> RgbImage {
         }
     }
     img
-}
-
-/// Re-draws a run's loss curve (used by tests and after an interrupted run).
-#[allow(dead_code)]
-pub fn redraw(run: &Path) -> Result<RgbImage> {
-    Ok(loss_curve(&read_log(run)?))
 }
