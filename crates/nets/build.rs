@@ -1,16 +1,27 @@
-//! Embeds the shipped body model when `models/body-small/` holds one.
+//! Embeds the shipped models when `models/` holds them: the body network
+//! (`models/body-small/`, cfg `shipped_model`) and the motion prior (`models/prior-small/`,
+//! cfg `shipped_prior`).
 fn main() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/body-small");
-    println!("cargo:rustc-check-cfg=cfg(shipped_model)");
-    println!(
-        "cargo:rerun-if-changed={}",
-        dir.join("model.safetensors").display()
-    );
-    println!(
-        "cargo:rerun-if-changed={}",
-        dir.join("config.json").display()
-    );
-    if dir.join("model.safetensors").exists() && dir.join("config.json").exists() {
-        println!("cargo:rustc-cfg=shipped_model");
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    for (folder, files, cfg) in [
+        (
+            "body-small",
+            ["model.safetensors", "config.json"],
+            "shipped_model",
+        ),
+        (
+            "prior-small",
+            ["model.safetensors", "prior.json"],
+            "shipped_prior",
+        ),
+    ] {
+        println!("cargo:rustc-check-cfg=cfg({cfg})");
+        let dir = models.join(folder);
+        for f in files {
+            println!("cargo:rerun-if-changed={}", dir.join(f).display());
+        }
+        if files.iter().all(|f| dir.join(f).exists()) {
+            println!("cargo:rustc-cfg={cfg}");
+        }
     }
 }

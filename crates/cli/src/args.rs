@@ -39,6 +39,8 @@ pub enum Command {
     /// Runs a network on frames.
     #[command(subcommand)]
     Predict(PredictCommand),
+    /// Refines a pose file over time with the motion prior (or a baseline).
+    Refine(RefineArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -46,6 +48,9 @@ pub enum EvalCommand {
     /// Runs the body network on a synthetic dataset and scores it: MPJPE, PA-MPJPE, BA-MPJPE,
     /// per-joint errors, and how well each uncertainty ranks the errors.
     Body(EvalBodyArgs),
+    /// Scores every refinement method on held-out motions with simulated single-frame errors,
+    /// or on the body network's predictions of a synthetic dataset (--predictions, --data).
+    Prior(EvalPriorArgs),
 }
 
 /// Which body network to run.
@@ -106,6 +111,8 @@ pub struct PredictBodyArgs {
 pub enum TrainCommand {
     /// The single-frame body network (FisheyeViT + pixel-aligned 3D heatmap).
     Body(TrainBodyArgs),
+    /// The whole-body motion diffusion prior (EDGE-style denoiser).
+    Prior(TrainPriorArgs),
     /// Writes a run's latest checkpoint as safetensors weights (a run stopped early).
     Export {
         /// The run folder.
@@ -158,6 +165,9 @@ pub struct TrainBodyArgs {
     /// original's 3D loss only.
     #[arg(long, default_value_t = 1.0)]
     pub uv_loss: f64,
+    /// Start from these weights (same preset) instead of random ones, e.g. the shipped model.
+    #[arg(long, value_name = "W.safetensors")]
+    pub init: Option<PathBuf>,
 }
 
 /// Which motion file and how to read it.
@@ -443,4 +453,182 @@ pub enum SynthCommand {
         /// The dataset folder.
         dir: PathBuf,
     },
+}
+
+/// Where motions come from, and which are held out for testing.
+#[derive(Debug, Clone, Args)]
+pub struct MotionCorpusArgs {
+    /// Mocap files or folders (default: ../shared/data/mocap).
+    #[arg(long, value_name = "PATH", num_args = 1..)]
+    pub motions: Vec<PathBuf>,
+    /// Leap hand takes or folders (default: ../shared/data/hands/leap when it exists).
+    #[arg(long, value_name = "PATH", num_args = 1..)]
+    pub hands: Vec<PathBuf>,
+    /// File names of the clips kept out of training (the test motions; the synthetic
+    /// validation set's clips).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "131_02.bvh,humanoid3d_run.txt,humanoid3d_spinkick.txt,humanoid3d_zombie_walk.txt"
+    )]
+    pub test_clips: Vec<String>,
+    /// File names of the hand takes kept out of training.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "pinch.csv,gun.csv,flapping.csv"
+    )]
+    pub test_hands: Vec<String>,
+    /// Share of procedural whole-body actions among the sequences.
+    #[arg(long, default_value_t = 0.35)]
+    pub procedural: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainPriorArgs {
+    /// Preset (paper, small, tiny) or a JSON configuration file.
+    #[arg(long, default_value = "small")]
+    pub preset: String,
+    /// Run folder: prior.json, log, checkpoints, final weights, loss curve.
+    #[arg(long, value_name = "RUN")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub corpus: MotionCorpusArgs,
+    /// Training sequences drawn (random subject, rig, speed, mirroring, fingers each).
+    #[arg(long, default_value_t = 2000)]
+    pub sequences: usize,
+    /// Frames per sequence (at 30 frames/s; clips shorter than this give fewer).
+    #[arg(long, default_value_t = 150)]
+    pub frames: usize,
+    #[arg(long, default_value_t = 3000)]
+    pub steps: u64,
+    /// Windows per step.
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+    #[arg(long, default_value_t = 4e-4)]
+    pub lr: f64,
+    #[arg(long, default_value_t = 200)]
+    pub warmup: u64,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 250)]
+    pub checkpoint_every: u64,
+    #[arg(long, default_value_t = 250)]
+    pub validate_every: u64,
+    /// Held-out validation windows.
+    #[arg(long, default_value_t = 64)]
+    pub val_windows: usize,
+}
+
+/// The refinement methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RefineMethod {
+    /// The motion prior, trusting each joint by its uncertainty.
+    Diffusion,
+    /// Gaussian smoothing over time.
+    Gaussian,
+    /// The motion prior with one u for every joint (no uncertainty).
+    Fixed,
+}
+
+/// How uncertainties become blend weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MappingArg {
+    /// The paper: u = scale · uncertainty.
+    Paper,
+    /// The public code: u = 0.005 (1 − c / max c), c = 1 − uncertainty.
+    Code,
+}
+
+/// Where the sampler starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum InitArg {
+    /// The observation noised to the start step.
+    Observation,
+    /// Pure noise, as the original.
+    Noise,
+}
+
+/// Settings of the refinement shared by `refine` and `eval prior`.
+#[derive(Debug, Clone, Args)]
+pub struct RefineOptions {
+    /// The prior: a run or model folder, or its model.safetensors (prior.json beside it);
+    /// default: the prior shipped in the binary.
+    #[arg(long, value_name = "DIR|W.safetensors")]
+    pub weights: Option<PathBuf>,
+    /// First denoising step (the original: 100).
+    #[arg(long, default_value_t = 100)]
+    pub steps: usize,
+    /// Denoiser passes per window with the fast strided (DDIM) sampler; 0 = every step.
+    #[arg(long, default_value_t = 0)]
+    pub passes: usize,
+    #[arg(long, value_enum, default_value_t = MappingArg::Paper)]
+    pub mapping: MappingArg,
+    /// u = scale · uncertainty with --mapping paper.
+    #[arg(long, default_value_t = 0.05)]
+    pub scale: f64,
+    /// Sigmoid slope k of the blend weight.
+    #[arg(long, default_value_t = 0.1)]
+    pub k: f64,
+    #[arg(long, value_enum, default_value_t = InitArg::Observation)]
+    pub init: InitArg,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Windows per denoiser pass.
+    #[arg(long, default_value_t = 8)]
+    pub batch: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct RefineArgs {
+    /// Pose file to refine (docs/pose-file.md).
+    #[arg(long, value_name = "poses.npz")]
+    pub input: PathBuf,
+    /// Refined pose file.
+    #[arg(long, value_name = "refined.npz")]
+    pub out: PathBuf,
+    #[arg(long, value_enum, default_value_t = RefineMethod::Diffusion)]
+    pub method: RefineMethod,
+    #[command(flatten)]
+    pub refine: RefineOptions,
+    /// Gaussian smoothing σ in frames (--method gaussian).
+    #[arg(long, default_value_t = 2.0)]
+    pub sigma: f64,
+    /// The one u of --method fixed.
+    #[arg(long, default_value_t = 0.01)]
+    pub fixed_u: f64,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalPriorArgs {
+    #[command(flatten)]
+    pub refine: RefineOptions,
+    #[command(flatten)]
+    pub corpus: MotionCorpusArgs,
+    /// Test sequences (held-out clips, simulated errors).
+    #[arg(long, default_value_t = 24)]
+    pub sequences: usize,
+    /// Validation sequences (training clips, another seed) for tuning the baselines.
+    #[arg(long, default_value_t = 8)]
+    pub val_sequences: usize,
+    #[arg(long, default_value_t = 150)]
+    pub frames: usize,
+    /// Seed of the test motions and their simulated errors.
+    #[arg(long, default_value_t = 7)]
+    pub data_seed: u64,
+    /// Denoiser passes of the fast variant.
+    #[arg(long, default_value_t = 20)]
+    pub fast_passes: usize,
+    /// The body network's pose file of a synthetic dataset (instead of simulated errors).
+    #[arg(long, value_name = "poses.npz", requires = "data")]
+    pub predictions: Option<PathBuf>,
+    /// The dataset the predictions were made on (its labels are the truth).
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }

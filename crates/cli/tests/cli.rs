@@ -561,3 +561,148 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(bad.exists() && stderr(&o).contains("skipped"));
 }
+
+#[test]
+fn train_prior_refine_and_eval_prior_work_together() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("prior");
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let walk = shared("mocap/deepmimic/humanoid3d_stealthy_walk.txt");
+    let corpus = [
+        "--motions",
+        &jog,
+        &walk,
+        "--test-clips",
+        "humanoid3d_jog.txt",
+        "--test-hands",
+        "none.csv",
+    ];
+    let mut args = vec![
+        "train",
+        "prior",
+        "--preset",
+        "tiny",
+        "--out",
+        p(&run),
+        "--sequences",
+        "4",
+        "--frames",
+        "12",
+        "--steps",
+        "3",
+        "--batch",
+        "2",
+        "--validate-every",
+        "3",
+        "--val-windows",
+        "2",
+    ];
+    args.extend(corpus);
+    let o = egomocap(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["prior.json", "model.safetensors", "loss.png", "log.jsonl"] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    // A body-only pose file of two 10-frame sequences.
+    let poses = dir.path().join("poses.npz");
+    {
+        let mut npz = ndarray_npy::NpzWriter::new(std::fs::File::create(&poses).unwrap());
+        let body = ndarray::Array3::<f32>::from_shape_fn((20, 15, 3), |(f, j, c)| {
+            [0.01 * j as f32, 0.3, 0.5][c] + 0.002 * f as f32
+        });
+        npz.add_array("body", &body).unwrap();
+        npz.add_array(
+            "body_uncertainty",
+            &ndarray::Array2::<f32>::from_elem((20, 15), 0.2),
+        )
+        .unwrap();
+        npz.finish().unwrap();
+    }
+    let out = dir.path().join("refined.npz");
+    let o = egomocap(
+        &[
+            "refine",
+            "--input",
+            p(&poses),
+            "--out",
+            p(&out),
+            "--weights",
+            p(&run),
+            "--steps",
+            "4",
+            "--json",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["frames"], 20);
+    let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
+    let refined: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+    let input: ndarray::Array3<f32> = npz.by_name("body_input").unwrap();
+    assert_eq!(refined.shape(), &[20, 15, 3]);
+    assert!(refined.iter().all(|x| x.is_finite()));
+    assert!((input[[3, 2, 1]] - 0.306).abs() < 1e-6);
+    // No hands in, no hands out.
+    assert!(npz
+        .by_name::<ndarray::OwnedRepr<f32>, ndarray::Ix3>("left_hand")
+        .is_err());
+    let o = egomocap(
+        &[
+            "refine",
+            "--input",
+            p(&poses),
+            "--out",
+            p(&out),
+            "--method",
+            "gaussian",
+            "--sigma",
+            "1.5",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A missing input: exit code 2, named.
+    let o = egomocap(
+        &[
+            "refine",
+            "--input",
+            "nope.npz",
+            "--out",
+            p(&out),
+            "--weights",
+            p(&run),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nope.npz"), "{}", stderr(&o));
+    // Every method on the held-out clip, one table.
+    let mut args = vec![
+        "eval",
+        "prior",
+        "--weights",
+        p(&run),
+        "--sequences",
+        "2",
+        "--val-sequences",
+        "2",
+        "--frames",
+        "12",
+        "--steps",
+        "3",
+        "--fast-passes",
+        "2",
+        "--json",
+    ];
+    args.extend(corpus);
+    let o = egomocap(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let methods = v["methods"].as_array().unwrap();
+    assert_eq!(methods.len(), 6);
+    assert_eq!(methods[0]["method"], "input");
+    assert!(methods
+        .iter()
+        .all(|m| m["body_mpjpe_mm"].as_f64().unwrap() > 0.0));
+}

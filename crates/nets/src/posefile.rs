@@ -1,15 +1,17 @@
 //! The pose file every stage after the body network reads and writes (`poses.npz`, see
-//! docs/pose-file.md): `body` (F, 15, 3) float32 metres in the camera frame, `body_uv` (F, 15, 2)
-//! full-resolution pixels, `body_uncertainty` (F, 15) in [0, 1] (0 = trust fully), `frames` (F)
-//! image names (NumPy unicode), and the reference uncertainty value `body_hm` (F, 15).
+//! docs/pose-file.md): `body` (F, 15, 3) float32 metres in the camera frame, `body_uncertainty`
+//! (F, 15) in [0, 1] (0 = trust fully), `frames` (F) image names (NumPy unicode); the body
+//! network adds `body_uv` (F, 15, 2) full-resolution pixels and the reference uncertainty value
+//! `body_hm` (F, 15); hands add `left_hand` / `right_hand` (F, 21, 3) and their uncertainties
+//! (F, 21); the refiner adds `body_input` (F, 15, 3), the unrefined body.
 
 use std::path::{Path, PathBuf};
 
-use ndarray::{Array1, Array2, Array3};
-use ndarray_npy::{WritableElement, WriteDataError};
+use ndarray::{Array1, Array2, Array3, Ix1, Ix2, Ix3};
+use ndarray_npy::{NpzReader, ReadDataError, ReadableElement, WritableElement, WriteDataError};
 use py_literal::Value as PyValue;
 
-/// Width of the `frames` strings (NumPy `<U128`).
+/// Width of the `frames` strings written (NumPy `<U128`).
 pub const NAME_CHARS: usize = 128;
 
 /// A fixed-width NumPy unicode string (UTF-32, padded with NULs).
@@ -40,17 +42,70 @@ impl WritableElement for NpyName {
     }
 }
 
-/// Body poses of a sequence of frames.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BodyPoses {
-    pub body: Array3<f32>,
-    pub body_uv: Array3<f32>,
-    pub body_uncertainty: Array2<f32>,
-    pub body_hm: Array2<f32>,
-    pub frames: Vec<String>,
+impl ReadableElement for NpyName {
+    /// Any little-endian NumPy unicode width (`<U1` … `<Un`).
+    fn read_to_end_exact_vec<R: std::io::Read>(
+        mut reader: R,
+        type_desc: &PyValue,
+        len: usize,
+    ) -> Result<Vec<Self>, ReadDataError> {
+        let width = match type_desc {
+            PyValue::String(s) => s
+                .strip_prefix("<U")
+                .and_then(|n| n.parse::<usize>().ok())
+                .ok_or_else(|| ReadDataError::WrongDescriptor(type_desc.clone()))?,
+            _ => return Err(ReadDataError::WrongDescriptor(type_desc.clone())),
+        };
+        let mut bytes = Vec::new();
+        reader.read_to_end(&mut bytes)?;
+        let need = len * width * 4;
+        if bytes.len() < need {
+            return Err(ReadDataError::MissingData);
+        }
+        if bytes.len() > need {
+            return Err(ReadDataError::ExtraBytes(bytes.len() - need));
+        }
+        bytes
+            .chunks_exact(width * 4)
+            .map(|item| {
+                item.chunks_exact(4)
+                    .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                    .take_while(|&c| c != 0)
+                    .map(|c| {
+                        char::from_u32(c).ok_or_else(|| {
+                            ReadDataError::ParseData(format!("{c:#x} is not a character").into())
+                        })
+                    })
+                    .collect::<Result<String, _>>()
+                    .map(NpyName)
+            })
+            .collect()
+    }
 }
 
-/// Why a pose file could not be written.
+/// Poses of a sequence of frames (one pose file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Poses {
+    /// (F, 15, 3) metres, camera frame.
+    pub body: Array3<f32>,
+    /// (F, 15) in [0, 1], 0 = trust fully.
+    pub body_uncertainty: Array2<f32>,
+    pub frames: Vec<String>,
+    /// (F, 15, 2) full-resolution pixels.
+    pub body_uv: Option<Array3<f32>>,
+    /// (F, 15) the reference's "HM" value.
+    pub body_hm: Option<Array2<f32>>,
+    /// (F, 21, 3) metres, camera frame, MANO order (joint 0 = the wrist).
+    pub left_hand: Option<Array3<f32>>,
+    pub right_hand: Option<Array3<f32>>,
+    /// (F, 21) in [0, 1].
+    pub left_hand_uncertainty: Option<Array2<f32>>,
+    pub right_hand_uncertainty: Option<Array2<f32>>,
+    /// (F, 15, 3) the body before refinement.
+    pub body_input: Option<Array3<f32>>,
+}
+
+/// Why a pose file could not be read or written.
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: {message}")]
 pub struct PoseFileError {
@@ -58,13 +113,38 @@ pub struct PoseFileError {
     pub message: String,
 }
 
-impl BodyPoses {
+impl Poses {
+    /// Body poses only.
+    pub fn body_only(
+        body: Array3<f32>,
+        body_uncertainty: Array2<f32>,
+        frames: Vec<String>,
+    ) -> Self {
+        Poses {
+            body,
+            body_uncertainty,
+            frames,
+            body_uv: None,
+            body_hm: None,
+            left_hand: None,
+            right_hand: None,
+            left_hand_uncertainty: None,
+            right_hand_uncertainty: None,
+            body_input: None,
+        }
+    }
+
+    pub fn frames(&self) -> usize {
+        self.body.shape()[0]
+    }
+
     /// Writes the npz atomically (a temporary file renamed into place).
     pub fn write(&self, path: &Path) -> Result<(), PoseFileError> {
         let err = |m: String| PoseFileError {
             path: path.to_path_buf(),
             message: m,
         };
+        self.check().map_err(err)?;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
         }
@@ -73,13 +153,232 @@ impl BodyPoses {
         let mut npz = ndarray_npy::NpzWriter::new_compressed(file);
         let e = |x: ndarray_npy::WriteNpzError| err(x.to_string());
         npz.add_array("body", &self.body).map_err(e)?;
-        npz.add_array("body_uv", &self.body_uv).map_err(e)?;
         npz.add_array("body_uncertainty", &self.body_uncertainty)
             .map_err(e)?;
-        npz.add_array("body_hm", &self.body_hm).map_err(e)?;
+        for (name, a) in [
+            ("body_uv", &self.body_uv),
+            ("left_hand", &self.left_hand),
+            ("right_hand", &self.right_hand),
+            ("body_input", &self.body_input),
+        ] {
+            if let Some(a) = a {
+                npz.add_array(name, a).map_err(e)?;
+            }
+        }
+        for (name, a) in [
+            ("body_hm", &self.body_hm),
+            ("left_hand_uncertainty", &self.left_hand_uncertainty),
+            ("right_hand_uncertainty", &self.right_hand_uncertainty),
+        ] {
+            if let Some(a) = a {
+                npz.add_array(name, a).map_err(e)?;
+            }
+        }
         let names: Array1<NpyName> = self.frames.iter().cloned().map(NpyName).collect();
         npz.add_array("frames", &names).map_err(e)?;
         npz.finish().map_err(e)?;
         std::fs::rename(&tmp, path).map_err(|x| err(x.to_string()))
+    }
+
+    /// Reads a pose file; every array is checked for its shape and for non-finite joints.
+    pub fn read(path: &Path) -> Result<Self, PoseFileError> {
+        let err = |m: String| PoseFileError {
+            path: path.to_path_buf(),
+            message: m,
+        };
+        let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+        let mut npz = NpzReader::new(file).map_err(|e| err(format!("not an npz file: {e}")))?;
+        let names: Vec<String> = npz
+            .names()
+            .map_err(|e| err(e.to_string()))?
+            .into_iter()
+            .map(|n| n.trim_end_matches(".npy").to_string())
+            .collect();
+        let has = |n: &str| names.iter().any(|m| m == n);
+        let mut a3 = |n: &str| -> Result<Option<Array3<f32>>, PoseFileError> {
+            if !has(n) {
+                return Ok(None);
+            }
+            npz.by_name::<ndarray::OwnedRepr<f32>, Ix3>(n)
+                .map(Some)
+                .map_err(|e| err(format!("`{n}`: {e} (want float32 of 3 dimensions)")))
+        };
+        let body = a3("body")?.ok_or_else(|| err("no `body` array".into()))?;
+        let body_uv = a3("body_uv")?;
+        let left_hand = a3("left_hand")?;
+        let right_hand = a3("right_hand")?;
+        let body_input = a3("body_input")?;
+        let mut a2 = |n: &str| -> Result<Option<Array2<f32>>, PoseFileError> {
+            if !has(n) {
+                return Ok(None);
+            }
+            npz.by_name::<ndarray::OwnedRepr<f32>, Ix2>(n)
+                .map(Some)
+                .map_err(|e| err(format!("`{n}`: {e} (want float32 of 2 dimensions)")))
+        };
+        let f = body.shape()[0];
+        let body_uncertainty = a2("body_uncertainty")?.unwrap_or_else(|| Array2::zeros((f, 15)));
+        let body_hm = a2("body_hm")?;
+        let left_hand_uncertainty = a2("left_hand_uncertainty")?;
+        let right_hand_uncertainty = a2("right_hand_uncertainty")?;
+        let frames = if has("frames") {
+            npz.by_name::<ndarray::OwnedRepr<NpyName>, Ix1>("frames")
+                .map_err(|e| err(format!("`frames`: {e} (want NumPy unicode strings)")))?
+                .into_iter()
+                .map(|n| n.0)
+                .collect()
+        } else {
+            (0..f).map(|i| format!("{i:06}")).collect()
+        };
+        let p = Poses {
+            body,
+            body_uncertainty,
+            frames,
+            body_uv,
+            body_hm,
+            left_hand,
+            right_hand,
+            left_hand_uncertainty,
+            right_hand_uncertainty,
+            body_input,
+        };
+        p.check().map_err(err)?;
+        Ok(p)
+    }
+
+    /// Shapes agree, joints are finite, uncertainties lie in [0, 1].
+    fn check(&self) -> Result<(), String> {
+        let f = self.frames();
+        let want3 = |name: &str, a: &Array3<f32>, j: usize, c: usize| -> Result<(), String> {
+            if a.shape() != [f, j, c] {
+                return Err(format!(
+                    "`{name}` has shape {:?}, want ({f}, {j}, {c})",
+                    a.shape()
+                ));
+            }
+            if c == 3 {
+                if let Some((i, _)) = a
+                    .outer_iter()
+                    .enumerate()
+                    .find(|(_, v)| v.iter().any(|x| !x.is_finite()))
+                {
+                    return Err(format!("`{name}` is not finite at frame {i}"));
+                }
+            }
+            Ok(())
+        };
+        let want2 = |name: &str, a: &Array2<f32>, j: usize, unit: bool| -> Result<(), String> {
+            if a.shape() != [f, j] {
+                return Err(format!(
+                    "`{name}` has shape {:?}, want ({f}, {j})",
+                    a.shape()
+                ));
+            }
+            if unit {
+                if let Some(((i, k), v)) = a.indexed_iter().find(|(_, v)| !(0.0..=1.0).contains(*v))
+                {
+                    return Err(format!(
+                        "`{name}` is {v} at frame {i}, joint {k}; uncertainties lie in [0, 1]"
+                    ));
+                }
+            }
+            Ok(())
+        };
+        want3("body", &self.body, 15, 3)?;
+        want2("body_uncertainty", &self.body_uncertainty, 15, true)?;
+        if self.frames.len() != f {
+            return Err(format!("{} frame names for {f} poses", self.frames.len()));
+        }
+        if let Some(a) = &self.body_uv {
+            want3("body_uv", a, 15, 2)?;
+        }
+        if let Some(a) = &self.body_input {
+            want3("body_input", a, 15, 3)?;
+        }
+        if let Some(a) = &self.body_hm {
+            want2("body_hm", a, 15, false)?;
+        }
+        for (name, h, u) in [
+            ("left_hand", &self.left_hand, &self.left_hand_uncertainty),
+            ("right_hand", &self.right_hand, &self.right_hand_uncertainty),
+        ] {
+            match (h, u) {
+                (Some(h), u) => {
+                    want3(name, h, 21, 3)?;
+                    if let Some(u) = u {
+                        want2(&format!("{name}_uncertainty"), u, 21, true)?;
+                    }
+                }
+                (None, Some(_)) => return Err(format!("`{name}_uncertainty` without `{name}`")),
+                (None, None) => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Consecutive runs of frames from one sequence: frames whose names share the folder part
+    /// (`seq_00003/images/000012.jpg` → `seq_00003/images`). Frames without a folder form one
+    /// sequence.
+    pub fn sequences(&self) -> Vec<std::ops::Range<usize>> {
+        let folder = |s: &str| s.rsplit_once('/').map(|(a, _)| a.to_string());
+        let mut out = Vec::new();
+        let mut start = 0;
+        for i in 1..=self.frames.len() {
+            if i == self.frames.len() || folder(&self.frames[i]) != folder(&self.frames[start]) {
+                out.push(start..i);
+                start = i;
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Poses {
+        let f = 3;
+        let mut p = Poses::body_only(
+            Array3::from_shape_fn((f, 15, 3), |(i, j, c)| (i * 100 + j * 3 + c) as f32 * 0.01),
+            Array2::from_elem((f, 15), 0.25),
+            vec![
+                "seq_00000/images/000000.jpg".into(),
+                "seq_00000/images/000001.jpg".into(),
+                "seq_00001/images/000000.jpg".into(),
+            ],
+        );
+        p.left_hand = Some(Array3::from_elem((f, 21, 3), 0.5));
+        p.left_hand_uncertainty = Some(Array2::from_elem((f, 21), 1.0));
+        p
+    }
+
+    #[test]
+    fn round_trips_and_finds_sequences() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.npz");
+        let p = sample();
+        p.write(&path).unwrap();
+        assert!(!dir.path().join("p.npz.tmp").exists());
+        let q = Poses::read(&path).unwrap();
+        assert_eq!(p, q);
+        assert_eq!(q.sequences(), vec![0..2, 2..3]);
+    }
+
+    #[test]
+    fn bad_files_say_what_is_wrong() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.npz");
+        let mut p = sample();
+        p.body[[1, 4, 2]] = f32::NAN;
+        let e = p.write(&path).unwrap_err().to_string();
+        assert!(e.contains("`body` is not finite at frame 1"), "{e}");
+        let mut p = sample();
+        p.body_uncertainty[[2, 3]] = 1.5;
+        let e = p.write(&path).unwrap_err().to_string();
+        assert!(e.contains("frame 2, joint 3"), "{e}");
+        std::fs::write(&path, b"not a zip").unwrap();
+        let e = Poses::read(&path).unwrap_err().to_string();
+        assert!(e.contains("p.npz") && e.contains("not an npz"), "{e}");
     }
 }

@@ -15,7 +15,7 @@ use crate::config::{BodyNetConfig, HeadConfig, JOINTS};
 use crate::data::{frame_sample, read_rgb, DataError, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
-use crate::posefile::BodyPoses;
+use crate::posefile::Poses;
 use crate::train::{load_weights, load_weights_bytes, TrainError};
 use crate::uncertainty::{flat_spread, reference_hm, spearman};
 
@@ -157,26 +157,26 @@ impl BodyModel {
 }
 
 /// Predictions as a pose file.
-pub fn to_poses(preds: &[Prediction], frames: Vec<String>) -> BodyPoses {
+pub fn to_poses(preds: &[Prediction], frames: Vec<String>) -> Poses {
     let f = preds.len();
-    let mut out = BodyPoses {
-        body: Array3::zeros((f, JOINTS, 3)),
-        body_uv: Array3::zeros((f, JOINTS, 2)),
-        body_uncertainty: Array2::zeros((f, JOINTS)),
-        body_hm: Array2::zeros((f, JOINTS)),
-        frames,
-    };
+    let mut body = Array3::zeros((f, JOINTS, 3));
+    let mut uv = Array3::zeros((f, JOINTS, 2));
+    let mut unc = Array2::zeros((f, JOINTS));
+    let mut hm = Array2::zeros((f, JOINTS));
     for (i, p) in preds.iter().enumerate() {
         for j in 0..JOINTS {
             for c in 0..3 {
-                out.body[[i, j, c]] = p.joints[j][c] as f32;
+                body[[i, j, c]] = p.joints[j][c] as f32;
             }
-            out.body_uv[[i, j, 0]] = p.uv[j][0];
-            out.body_uv[[i, j, 1]] = p.uv[j][1];
-            out.body_uncertainty[[i, j]] = p.uncertainty[j];
-            out.body_hm[[i, j]] = p.hm[j];
+            uv[[i, j, 0]] = p.uv[j][0];
+            uv[[i, j, 1]] = p.uv[j][1];
+            unc[[i, j]] = p.uncertainty[j];
+            hm[[i, j]] = p.hm[j];
         }
     }
+    let mut out = Poses::body_only(body, unc, frames);
+    out.body_uv = Some(uv);
+    out.body_hm = Some(hm);
     out
 }
 

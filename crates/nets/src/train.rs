@@ -73,6 +73,10 @@ pub struct TrainSettings {
     /// labels, counted as 1 mm per pixel (0 = the original's 3D loss only).
     #[serde(default)]
     pub uv_loss_weight: f64,
+    /// Start from these weights (`.safetensors` of the same configuration) instead of random
+    /// ones: a new schedule on top of an earlier run (fine-tuning).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_weights: Option<PathBuf>,
 }
 
 /// The learning rate at `step`: linear warm-up from 0.1 % of the peak, then a cosine to
@@ -329,6 +333,12 @@ pub fn train(
         start = state.step;
         progress.message(&format!("resuming at step {start}"));
     } else {
+        if let Some(w) = &settings.init_weights {
+            let mut store = SafetensorsStore::from_file(w);
+            net.load_from(&mut store)
+                .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
+            progress.message(&format!("starting from {}", w.display()));
+        }
         let cfg_path = run.join("config.json");
         std::fs::write(
             &cfg_path,
@@ -432,38 +442,12 @@ fn save_checkpoint(
     step: u64,
     ckpt: &Path,
 ) -> Result<(), TrainError> {
-    let tmp = ckpt.with_extension("tmp");
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-    // `valid()` first folds BatchNorm's pending running-statistics update into its value; a
-    // record of the module itself would miss the last step's update.
-    net.valid()
-        .save_file(tmp.join("model.bpk"))
-        .map_err(|e| TrainError::Invalid(format!("{}: {e}", tmp.display())))?;
-    optim
-        .save(tmp.join("optimizer.bpk"))
-        .map_err(|e| TrainError::Invalid(format!("{}: {e}", tmp.display())))?;
     let state = CheckpointState {
         step,
         config: config.clone(),
         settings: settings.clone(),
     };
-    let sp = tmp.join("state.json");
-    std::fs::write(
-        &sp,
-        serde_json::to_string_pretty(&state).expect("serialisable"),
-    )
-    .map_err(io(&sp))?;
-    let old = ckpt.with_extension("old");
-    if ckpt.exists() {
-        let _ = std::fs::remove_dir_all(&old);
-        std::fs::rename(ckpt, &old).map_err(io(ckpt))?;
-    }
-    std::fs::rename(&tmp, ckpt).map_err(io(ckpt))?;
-    let _ = std::fs::remove_dir_all(&old);
-    Ok(())
+    crate::checkpoint::save(&net.valid(), optim, &state, ckpt).map_err(TrainError::Invalid)
 }
 
 #[cfg(test)]
@@ -471,20 +455,7 @@ mod tests {
     use super::*;
     use std::cell::Cell;
 
-    struct Quiet {
-        stop_at: Option<u64>,
-        at: Cell<u64>,
-    }
-
-    impl Progress for Quiet {
-        fn step(&self, step: u64, _: u64, _: f64) {
-            self.at.set(step);
-        }
-        fn message(&self, _: &str) {}
-        fn should_stop(&self) -> bool {
-            self.stop_at == Some(self.at.get())
-        }
-    }
+    use crate::test_progress::Quiet;
 
     /// The network's joints for a fixed input: equal outputs ⇔ equal weights, for our purposes.
     fn outputs(config: &BodyNetConfig, weights: &Path) -> Vec<f32> {
@@ -536,6 +507,7 @@ mod tests {
             validation_frames: 4,
             augment: true,
             uv_loss_weight: 1.0,
+            init_weights: None,
         };
         let whole = tmp.path().join("whole");
         let q = Quiet {

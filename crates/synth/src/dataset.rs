@@ -430,21 +430,45 @@ fn place_fixtures(needs: &[PropNeed], seq: &[EgoFrame], subject: &Subject) -> Ve
         .collect()
 }
 
-/// Generates sequence `index` of a dataset: its frames' images (returned as RGB buffers) and
-/// labels. `rays` is [`ray_table`] of the same settings.
-pub fn generate_sequence(
-    settings: &SynthSettings,
+/// One sequence's motion as drawn by the generator: the clip window (or procedural action),
+/// the subject and rig, and the frames seen from the head-mounted camera.
+#[derive(Debug, Clone)]
+pub struct SampledMotion {
+    /// The world-frame track (resampled, maybe mirrored, windowed).
+    pub track: BodyTrack,
+    /// Props a procedural action needs (a seat, a desk).
+    pub needs: Vec<PropNeed>,
+    /// Motion source name (`procedural:<action>` for procedural actions).
+    pub name: String,
+    /// First frame of the window in the resampled clip.
+    pub start: usize,
+    /// Speed factor of the resampling.
+    pub speed: f64,
+    pub mirrored: bool,
+    pub setup: SequenceSetup,
+    /// Whole-body frames in the camera frame.
+    pub frames: Vec<EgoFrame>,
+}
+
+/// Draws a sequence's motion: with probability `procedural` (or when there are no `sources`)
+/// a procedural action, else source `index % sources.len()` at a random speed (0.8–1.25),
+/// mirrored half of the time, a random window of up to `frames` frames; then a random subject,
+/// rig and finger motion. The generator and the motion-prior data share it, so both see the
+/// same distribution.
+pub fn sample_motion<R: Rng>(
+    rng: &mut R,
     sources: &[MotionSource],
     hand_clips: &[HandClip],
-    rays: &RayTable,
     index: usize,
-) -> (Vec<FrameImages>, SequenceLabels, serde_json::Value) {
-    let mut rng = sequence_rng(settings.seed, index);
-    let procedural = sources.is_empty()
-        || (settings.procedural > 0.0 && rng.gen_bool(settings.procedural.clamp(0.0, 1.0)));
-    let (window, needs, motion_name, start, speed, mirrored) = if procedural {
+    frames: usize,
+    fps: f64,
+    procedural: f64,
+) -> SampledMotion {
+    let use_procedural =
+        sources.is_empty() || (procedural > 0.0 && rng.gen_bool(procedural.clamp(0.0, 1.0)));
+    let (window, needs, name, start, speed, mirrored) = if use_procedural {
         let action = ACTIONS[rng.gen_range(0..ACTIONS.len())];
-        let m = procedural::generate(&mut rng, action, settings.frames, settings.fps);
+        let m = procedural::generate(rng, action, frames, fps);
         let mirrored = rng.gen_bool(0.5);
         let track = if mirrored { mirror(&m.track) } else { m.track };
         (
@@ -458,22 +482,22 @@ pub fn generate_sequence(
     } else {
         let source = &sources[index % sources.len()];
         let speed = rng.gen_range(0.8..1.25);
-        let mut track = resample(&source.track, settings.fps, speed);
+        let mut track = resample(&source.track, fps, speed);
         let mirrored = rng.gen_bool(0.5);
         if mirrored {
             track = mirror(&track);
         }
         let total = track.body.len();
-        let frames = settings.frames.min(total);
-        let start = rng.gen_range(0..=total - frames);
+        let n = frames.min(total);
+        let start = rng.gen_range(0..=total - n);
         let window = BodyTrack {
-            body: track.body[start..start + frames].to_vec(),
-            head: track.head[start..start + frames].to_vec(),
-            head_orientation: track.head_orientation[start..start + frames].to_vec(),
-            head_forward: track.head_forward[start..start + frames].to_vec(),
-            head_up: track.head_up[start..start + frames].to_vec(),
-            palm_normal: track.palm_normal[start..start + frames].to_vec(),
-            hand_axis: track.hand_axis[start..start + frames].to_vec(),
+            body: track.body[start..start + n].to_vec(),
+            head: track.head[start..start + n].to_vec(),
+            head_orientation: track.head_orientation[start..start + n].to_vec(),
+            head_forward: track.head_forward[start..start + n].to_vec(),
+            head_up: track.head_up[start..start + n].to_vec(),
+            palm_normal: track.palm_normal[start..start + n].to_vec(),
+            hand_axis: track.hand_axis[start..start + n].to_vec(),
             ..track.clone()
         };
         (
@@ -485,10 +509,50 @@ pub fn generate_sequence(
             mirrored,
         )
     };
-    let frames = window.body.len();
-    let setup = SequenceSetup::sample(&mut rng, frames, settings.fps, hand_clips);
+    let setup = SequenceSetup::sample(rng, window.body.len(), fps, hand_clips);
+    let seq = ego_sequence(&window, &setup);
+    SampledMotion {
+        track: window,
+        needs,
+        name,
+        start,
+        speed,
+        mirrored,
+        setup,
+        frames: seq,
+    }
+}
+
+/// Generates sequence `index` of a dataset: its frames' images (returned as RGB buffers) and
+/// labels. `rays` is [`ray_table`] of the same settings.
+pub fn generate_sequence(
+    settings: &SynthSettings,
+    sources: &[MotionSource],
+    hand_clips: &[HandClip],
+    rays: &RayTable,
+    index: usize,
+) -> (Vec<FrameImages>, SequenceLabels, serde_json::Value) {
+    let mut rng = sequence_rng(settings.seed, index);
+    let SampledMotion {
+        track: _,
+        needs,
+        name: motion_name,
+        start,
+        speed,
+        mirrored,
+        setup,
+        frames: seq,
+    } = sample_motion(
+        &mut rng,
+        sources,
+        hand_clips,
+        index,
+        settings.frames,
+        settings.fps,
+        settings.procedural,
+    );
+    let frames = seq.len();
     let look = Appearance::sample(&mut rng);
-    let seq: Vec<EgoFrame> = ego_sequence(&window, &setup);
     let fixtures = place_fixtures(&needs, &seq, &setup.subject);
     let room = Room::sample_with(&mut rng, floor_area(&seq), &fixtures);
     let effects = if settings.effects {

@@ -11,8 +11,10 @@ use crate::bad_input;
 use crate::io;
 
 pub fn run(args: &EvalArgs) -> Result<()> {
-    if let Some(crate::args::EvalCommand::Body(body)) = &args.what {
-        return super::body::eval(body);
+    match &args.what {
+        Some(crate::args::EvalCommand::Body(body)) => return super::body::eval(body),
+        Some(crate::args::EvalCommand::Prior(p)) => return super::prior::eval(p),
+        None => {}
     }
     let (Some(pred_path), Some(gt_path)) = (&args.pred, &args.gt) else {
         return Err(bad_input!("--pred and --gt are required"));

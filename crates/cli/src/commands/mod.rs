@@ -6,6 +6,7 @@ mod demo;
 mod eval;
 mod mocap;
 mod patch_grid;
+mod prior;
 mod synth;
 mod train;
 mod undistort;
@@ -26,5 +27,6 @@ pub fn run(command: Command) -> Result<()> {
         Command::Synth(args) => synth::run(args),
         Command::Train(cmd) => train::run(cmd),
         Command::Predict(crate::args::PredictCommand::Body(args)) => body::predict(&args),
+        Command::Refine(args) => prior::refine_file(&args),
     }
 }

@@ -65,7 +65,7 @@ fn motion_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
+pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
     let paths = if paths.is_empty() {
         let default = PathBuf::from("../shared/data/mocap");
         if !default.exists() {
@@ -100,7 +100,7 @@ fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
 }
 
 /// Both hands of every Leap take under `paths` (sorted, so runs are repeatable).
-fn load_hand_clips(paths: &[PathBuf]) -> Result<Vec<HandClip>> {
+pub(crate) fn load_hand_clips(paths: &[PathBuf]) -> Result<Vec<HandClip>> {
     let mut files = Vec::new();
     for p in paths {
         if p.is_dir() {

@@ -2,7 +2,7 @@
 //! curve of the run's log.
 
 use anyhow::{Context, Result};
-use egomocap_nets::train::{read_log, train, LogEntry, Progress, TrainEnd, TrainSettings};
+use egomocap_nets::train::{read_log, train, Progress, TrainEnd, TrainSettings};
 use egomocap_nets::BodyNetConfig;
 use image::{Rgb, RgbImage};
 
@@ -12,6 +12,7 @@ use crate::bad_input;
 pub fn run(cmd: TrainCommand) -> Result<()> {
     match cmd {
         TrainCommand::Body(args) => body(&args),
+        TrainCommand::Prior(args) => super::prior::train(&args),
         TrainCommand::Export { run, out } => {
             let step = egomocap_nets::train::export_checkpoint(&run, &out)
                 .map_err(|e| bad_input!("{e}"))?;
@@ -21,13 +22,24 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
     }
 }
 
-struct Bar(indicatif::ProgressBar);
+/// A progress bar for training; `unit` follows the loss ("mm": one decimal, else four).
+pub struct Bar(indicatif::ProgressBar, &'static str);
+
+impl Bar {
+    pub fn with_unit(bar: indicatif::ProgressBar, unit: &'static str) -> Self {
+        Bar(bar, unit)
+    }
+}
 
 impl Progress for Bar {
-    fn step(&self, step: u64, total: u64, loss_mm: f64) {
+    fn step(&self, step: u64, total: u64, loss: f64) {
         self.0.set_length(total);
         self.0.set_position(step);
-        self.0.set_message(format!("loss {loss_mm:.1} mm"));
+        if self.1 == "mm" {
+            self.0.set_message(format!("loss {loss:.1} mm"));
+        } else {
+            self.0.set_message(format!("loss {loss:.4}"));
+        }
     }
     fn message(&self, text: &str) {
         self.0.println(text);
@@ -36,15 +48,13 @@ impl Progress for Bar {
 
 fn body(args: &TrainBodyArgs) -> Result<()> {
     let config = BodyNetConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
-    if args.steps == 0 || args.batch == 0 || args.checkpoint_every == 0 || args.validate_every == 0
-    {
-        return Err(bad_input!(
-            "--steps, --batch, --checkpoint-every and --validate-every must be at least 1"
-        ));
-    }
-    if !(args.lr.is_finite() && args.lr > 0.0) {
-        return Err(bad_input!("--lr {} must be positive", args.lr));
-    }
+    check_schedule(
+        args.steps,
+        args.batch,
+        args.checkpoint_every,
+        args.validate_every,
+        args.lr,
+    )?;
     let settings = TrainSettings {
         steps: args.steps,
         batch: args.batch,
@@ -57,22 +67,16 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         validation_frames: args.val_frames,
         augment: !args.no_augment,
         uv_loss_weight: args.uv_loss,
+        init_weights: args.init.clone(),
     };
-    let bar = indicatif::ProgressBar::new(args.steps);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg} (eta {eta})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = step_bar(args.steps);
     let end = train(
         &config,
         &settings,
         &args.data,
         &args.val,
         &args.out,
-        &Bar(bar.clone()),
+        &Bar(bar.clone(), "mm"),
     )
     .with_context(|| format!("training {}", args.out.display()))?;
     bar.finish();
@@ -85,35 +89,71 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
     };
     let log = read_log(&args.out)?;
     let png = args.out.join("loss.png");
-    loss_curve(&log)
+    let train: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|e| e.loss_mm.map(|l| (e.step as f64, l)))
+        .collect();
+    let val: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|e| e.val_mpjpe_mm.map(|l| (e.step as f64, l)))
+        .collect();
+    loss_curve(&train, &val, 1.0)
         .save(&png)
         .with_context(|| format!("writing {}", png.display()))?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
 }
 
-/// A loss-curve picture: training loss (grey, and its running mean in blue) and validation
-/// MPJPE (orange dots), millimetres on a log scale against steps.
-pub fn loss_curve(log: &[LogEntry]) -> RgbImage {
+/// Rejects schedules that cannot run: zero steps, batch or intervals, a non-positive rate.
+pub fn check_schedule(steps: u64, batch: usize, every: u64, validate: u64, lr: f64) -> Result<()> {
+    if steps == 0 || batch == 0 || every == 0 || validate == 0 {
+        return Err(bad_input!(
+            "--steps, --batch, --checkpoint-every and --validate-every must be at least 1"
+        ));
+    }
+    if !(lr.is_finite() && lr > 0.0) {
+        return Err(bad_input!("--lr {lr} must be positive"));
+    }
+    Ok(())
+}
+
+/// A progress bar over training steps.
+pub fn step_bar(steps: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(steps);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg} (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+/// A loss-curve picture: training loss per step (grey, and its running mean in blue) and the
+/// validation values (orange dots), on a log scale (values below `floor` drawn at it) against
+/// steps; grid lines at every power of ten.
+pub fn loss_curve(train: &[(f64, f64)], val: &[(f64, f64)], floor: f64) -> RgbImage {
     let (w, h, m) = (900u32, 500u32, 50.0f64);
     let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
-    let last = log.iter().map(|e| e.step).max().unwrap_or(1).max(1) as f64;
-    let values: Vec<f64> = log
+    let last = train.iter().chain(val).map(|e| e.0).fold(1.0, f64::max);
+    let values: Vec<f64> = train
         .iter()
-        .flat_map(|e| e.loss_mm.into_iter().chain(e.val_mpjpe_mm))
+        .chain(val)
+        .map(|e| e.1)
         .filter(|v| *v > 0.0)
         .collect();
     let lo = values
         .iter()
         .copied()
         .fold(f64::MAX, f64::min)
-        .max(1.0)
+        .max(floor)
         .log10()
         .floor();
     let hi = values
         .iter()
         .copied()
-        .fold(1.0, f64::max)
+        .fold(floor, f64::max)
         .log10()
         .ceil()
         .max(lo + 1.0);
@@ -141,13 +181,9 @@ pub fn loss_curve(log: &[LogEntry]) -> RgbImage {
         ],
         axis,
     );
-    let train: Vec<(f64, f64)> = log
-        .iter()
-        .filter_map(|e| e.loss_mm.map(|l| (e.step as f64, l)))
-        .collect();
     let raw: Vec<egomocap_geometry::Pixel> = train
         .iter()
-        .map(|&(s, l)| egomocap_geometry::Pixel::new(x(s), y(l.max(1.0))))
+        .map(|&(s, l)| egomocap_geometry::Pixel::new(x(s), y(l.max(floor))))
         .collect();
     crate::draw::polyline(&mut img, &raw, Rgb([190, 190, 190]));
     let win = (train.len() / 50).max(1);
@@ -156,19 +192,17 @@ pub fn loss_curve(log: &[LogEntry]) -> RgbImage {
         .map(|ws| {
             let s = ws[ws.len() - 1].0;
             let l = ws.iter().map(|p| p.1).sum::<f64>() / ws.len() as f64;
-            egomocap_geometry::Pixel::new(x(s), y(l.max(1.0)))
+            egomocap_geometry::Pixel::new(x(s), y(l.max(floor)))
         })
         .collect();
     crate::draw::polyline(&mut img, &smooth, Rgb([30, 90, 200]));
-    for e in log {
-        if let Some(v) = e.val_mpjpe_mm {
-            crate::draw::dot(
-                &mut img,
-                egomocap_geometry::Pixel::new(x(e.step as f64), y(v.max(1.0))),
-                4,
-                Rgb([230, 120, 20]),
-            );
-        }
+    for &(s, v) in val {
+        crate::draw::dot(
+            &mut img,
+            egomocap_geometry::Pixel::new(x(s), y(v.max(floor))),
+            4,
+            Rgb([230, 120, 20]),
+        );
     }
     img
 }

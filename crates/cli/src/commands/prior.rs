@@ -1,0 +1,702 @@
+//! `egomocap train prior`, `egomocap refine` and `egomocap eval prior`: the motion prior's
+//! training, the refinement of pose files, and the comparison of every refinement method.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use egomocap_nets::posefile::Poses;
+use egomocap_nets::prior::data::{Corpus, CorpusSettings};
+use egomocap_nets::prior::features::{WholeBody, LEFT, RIGHT, WHOLE};
+use egomocap_nets::prior::refine::{gaussian_smooth, refine};
+use egomocap_nets::prior::simulate::{score, simulate, ErrorModel, MotionScores};
+use egomocap_nets::prior::train::{read_prior_log, train_prior, PriorTrainEnd, PriorTrainSettings};
+use egomocap_nets::prior::{
+    Init, Mapping, Observation, PriorConfig, PriorModel, RefineSettings, Sampler,
+};
+use egomocap_synth::dataset::MotionSource;
+use egomocap_synth::hand::HandClip;
+use egomocap_synth::reader::Dataset;
+use serde_json::json;
+
+use crate::args::{
+    EvalPriorArgs, InitArg, MappingArg, MotionCorpusArgs, RefineArgs, RefineMethod, RefineOptions,
+    TrainPriorArgs,
+};
+use crate::bad_input;
+
+/// Training and test motions: the clips named in `--test-clips` (and hand takes in
+/// `--test-hands`) go to the test side only.
+struct Motions {
+    train: Vec<MotionSource>,
+    train_hands: Vec<HandClip>,
+    test: Vec<MotionSource>,
+    test_hands: Vec<HandClip>,
+}
+
+fn hand_file_name(clip: &HandClip) -> String {
+    let path = clip.source.split(" (").next().unwrap_or(&clip.source);
+    Path::new(path)
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
+    let all = super::synth::load_sources(&args.motions)?;
+    let hand_paths = if args.hands.is_empty() {
+        let d = PathBuf::from("../shared/data/hands/leap");
+        if d.exists() {
+            vec![d]
+        } else {
+            vec![]
+        }
+    } else {
+        args.hands.clone()
+    };
+    let hands = super::synth::load_hand_clips(&hand_paths)?;
+    let (test, train): (Vec<_>, Vec<_>) = all
+        .into_iter()
+        .partition(|s| args.test_clips.iter().any(|t| t == &s.name));
+    let (test_hands, train_hands): (Vec<_>, Vec<_>) = hands
+        .into_iter()
+        .partition(|h| args.test_hands.contains(&hand_file_name(h)));
+    if train.is_empty() {
+        return Err(bad_input!(
+            "every motion is a --test-clips clip; nothing is left to train on"
+        ));
+    }
+    Ok(Motions {
+        train,
+        train_hands,
+        test,
+        test_hands,
+    })
+}
+
+fn names(s: &[MotionSource]) -> Vec<String> {
+    s.iter().map(|m| m.name.clone()).collect()
+}
+
+fn hand_names(h: &[HandClip]) -> Vec<String> {
+    let mut v: Vec<String> = h.iter().map(hand_file_name).collect();
+    v.dedup();
+    v
+}
+
+pub fn train(args: &TrainPriorArgs) -> Result<()> {
+    let config = PriorConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    super::train::check_schedule(
+        args.steps,
+        args.batch,
+        args.checkpoint_every,
+        args.validate_every,
+        args.lr,
+    )?;
+    let m = motions(&args.corpus)?;
+    if m.test.is_empty() {
+        return Err(bad_input!(
+            "none of --test-clips {:?} is among the motions; the validation loss needs held-out clips",
+            args.corpus.test_clips
+        ));
+    }
+    let corpus = CorpusSettings {
+        sequences: args.sequences,
+        frames: args.frames,
+        fps: config.fps,
+        procedural: args.corpus.procedural,
+        seed: args.seed,
+    };
+    let settings = PriorTrainSettings {
+        steps: args.steps,
+        batch: args.batch,
+        lr: args.lr,
+        warmup_steps: args.warmup.min(args.steps),
+        final_lr_share: 0.01,
+        seed: args.seed,
+        checkpoint_every: args.checkpoint_every,
+        validate_every: args.validate_every,
+        validation_windows: args.val_windows,
+        val_corpus: CorpusSettings {
+            sequences: (args.sequences / 10).max(8),
+            procedural: 0.0,
+            seed: args.seed.wrapping_add(1000),
+            ..corpus.clone()
+        },
+        corpus,
+        motions: names(&m.train),
+        val_motions: names(&m.test),
+        hand_takes: hand_names(&m.train_hands),
+        val_hand_takes: hand_names(&m.test_hands),
+    };
+    let bar = super::train::step_bar(args.steps);
+    let end = train_prior(
+        &config,
+        &settings,
+        &m.train,
+        &m.train_hands,
+        &m.test,
+        &m.test_hands,
+        &args.out,
+        &super::train::Bar::with_unit(bar.clone(), ""),
+    )
+    .with_context(|| format!("training {}", args.out.display()))?;
+    bar.finish();
+    if let PriorTrainEnd::Stopped(step) = end {
+        eprintln!("stopped after step {step}; run the same command to resume");
+        return Ok(());
+    }
+    let log = read_prior_log(&args.out)?;
+    let train: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|e| e.loss.map(|l| (e.step as f64, l)))
+        .collect();
+    let val: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|e| e.val_loss.map(|l| (e.step as f64, l)))
+        .collect();
+    let png = args.out.join("loss.png");
+    super::train::loss_curve(&train, &val, 1e-3)
+        .save(&png)
+        .with_context(|| format!("writing {}", png.display()))?;
+    eprintln!(
+        "wrote {} and {}",
+        args.out.join("model.safetensors").display(),
+        png.display()
+    );
+    Ok(())
+}
+
+fn load_prior(o: &RefineOptions) -> Result<PriorModel> {
+    match &o.weights {
+        Some(w) => PriorModel::load(w).map_err(|e| bad_input!("{e}")),
+        None => PriorModel::shipped().map_err(|e| bad_input!("{e}")),
+    }
+}
+
+fn settings(o: &RefineOptions, mapping: Mapping) -> RefineSettings {
+    RefineSettings {
+        start_step: o.steps.max(1),
+        k: o.k,
+        sampler: if o.passes == 0 {
+            Sampler::Ancestral
+        } else {
+            Sampler::Strided { passes: o.passes }
+        },
+        init: match o.init {
+            InitArg::Observation => Init::Observation,
+            InitArg::Noise => Init::Noise,
+        },
+        mapping,
+        seed: o.seed,
+        batch: o.batch.max(1),
+    }
+}
+
+fn uncertainty_mapping(o: &RefineOptions) -> Mapping {
+    match o.mapping {
+        MappingArg::Paper => Mapping::Paper { scale: o.scale },
+        MappingArg::Code => Mapping::Code,
+    }
+}
+
+/// One sequence of a pose file as the refiner's observation.
+fn observation(p: &Poses, range: std::ops::Range<usize>) -> Observation {
+    let hands = p.left_hand.is_some() && p.right_hand.is_some();
+    let mut poses = Vec::with_capacity(range.len());
+    let mut unc = Vec::with_capacity(range.len());
+    for f in range {
+        let mut q = [[0f32; 3]; WHOLE];
+        let mut u = [0.5f32; WHOLE];
+        for j in 0..15 {
+            q[j] = [p.body[[f, j, 0]], p.body[[f, j, 1]], p.body[[f, j, 2]]];
+            u[j] = p.body_uncertainty[[f, j]];
+        }
+        for (first, h, hu, wrist) in [
+            (LEFT, &p.left_hand, &p.left_hand_uncertainty, 6),
+            (RIGHT, &p.right_hand, &p.right_hand_uncertainty, 3),
+        ] {
+            for k in 0..21 {
+                q[first + k] = match h {
+                    // Hands hang at the body's wrists (as the hand stage attaches them).
+                    Some(h) => [
+                        h[[f, k, 0]] - h[[f, 0, 0]] + q[wrist][0],
+                        h[[f, k, 1]] - h[[f, 0, 1]] + q[wrist][1],
+                        h[[f, k, 2]] - h[[f, 0, 2]] + q[wrist][2],
+                    ],
+                    None => q[wrist],
+                };
+                if let Some(hu) = hu {
+                    u[first + k] = hu[[f, k]];
+                }
+            }
+            u[first] = u[wrist];
+        }
+        poses.push(q);
+        unc.push(u);
+    }
+    Observation {
+        poses,
+        uncertainty: unc,
+        hands_missing: !hands,
+    }
+}
+
+/// Runs one refinement method on one observation.
+#[derive(Debug, Clone, Copy)]
+enum Method {
+    Input,
+    Gaussian(f64),
+    Prior(Mapping, Sampler),
+}
+
+fn run_method(
+    model: Option<&PriorModel>,
+    ob: &Observation,
+    method: Method,
+    base: &RefineSettings,
+) -> Vec<WholeBody> {
+    match method {
+        Method::Input => ob.poses.clone(),
+        Method::Gaussian(s) => gaussian_smooth(&ob.poses, s),
+        Method::Prior(mapping, sampler) => refine(
+            model.expect("the prior methods have a model"),
+            ob,
+            &RefineSettings {
+                mapping,
+                sampler,
+                ..base.clone()
+            },
+        ),
+    }
+}
+
+pub fn refine_file(args: &RefineArgs) -> Result<()> {
+    let poses = Poses::read(&args.input).map_err(|e| bad_input!("{e}"))?;
+    let model = match args.method {
+        RefineMethod::Gaussian => None,
+        _ => Some(load_prior(&args.refine)?),
+    };
+    let method = match args.method {
+        RefineMethod::Gaussian => {
+            if !(args.sigma.is_finite() && args.sigma >= 0.0) {
+                return Err(bad_input!("--sigma {} must be ≥ 0", args.sigma));
+            }
+            Method::Gaussian(args.sigma)
+        }
+        RefineMethod::Fixed => {
+            Method::Prior(Mapping::Fixed { u: args.fixed_u }, Sampler::Ancestral)
+        }
+        RefineMethod::Diffusion => {
+            Method::Prior(uncertainty_mapping(&args.refine), Sampler::Ancestral)
+        }
+    };
+    let base = settings(&args.refine, Mapping::Code);
+    let method = match method {
+        Method::Prior(m, _) => Method::Prior(m, base.sampler),
+        other => other,
+    };
+    let seqs = poses.sequences();
+    let bar = indicatif::ProgressBar::new(poses.frames() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} frames (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    let clock = Instant::now();
+    let mut out = poses.clone();
+    out.body_input = Some(poses.body.clone());
+    for (i, r) in seqs.iter().enumerate() {
+        let ob = observation(&poses, r.clone());
+        let s = RefineSettings {
+            seed: base.seed.wrapping_add(i as u64),
+            ..base.clone()
+        };
+        let refined = run_method(model.as_ref(), &ob, method, &s);
+        for (k, f) in r.clone().enumerate() {
+            for (j, p) in refined[k].iter().take(15).enumerate() {
+                for (c, v) in p.iter().enumerate() {
+                    out.body[[f, j, c]] = *v;
+                }
+            }
+            for (first, h) in [(LEFT, &mut out.left_hand), (RIGHT, &mut out.right_hand)] {
+                if let Some(h) = h {
+                    for q in 0..21 {
+                        for c in 0..3 {
+                            h[[f, q, c]] = refined[k][first + q][c];
+                        }
+                    }
+                }
+            }
+        }
+        bar.inc(r.len() as u64);
+    }
+    bar.finish_and_clear();
+    // The refined body no longer matches the heatmap's pixels.
+    out.body_uv = None;
+    out.write(&args.out).map_err(|e| bad_input!("{e}"))?;
+    let secs = clock.elapsed().as_secs_f64();
+    let moved: f64 = out
+        .body
+        .iter()
+        .zip(poses.body.iter())
+        .map(|(a, b)| f64::from((a - b).abs()))
+        .sum::<f64>()
+        / poses.body.len().max(1) as f64;
+    if args.json {
+        println!(
+            "{}",
+            json!({
+                "frames": poses.frames(),
+                "sequences": seqs.len(),
+                "method": format!("{:?}", args.method).to_lowercase(),
+                "seconds": secs,
+                "mean_abs_change_mm": moved * 1000.0,
+                "out": args.out.display().to_string(),
+            })
+        );
+    } else {
+        eprintln!(
+            "refined {} frames in {} sequences in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
+            poses.frames(),
+            seqs.len(),
+            moved * 1000.0,
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// A test set: truth and observations per sequence.
+struct Bench {
+    truth: Vec<Vec<WholeBody>>,
+    observed: Vec<Observation>,
+    /// Whether the observations carry hand estimates.
+    hands: bool,
+}
+
+fn simulated_bench(corpus: &Corpus, seed: u64) -> Bench {
+    let m = ErrorModel::default();
+    let observed = corpus
+        .sequences
+        .iter()
+        .enumerate()
+        .map(|(i, t)| simulate(t, &m, seed, i as u64 + 1))
+        .collect();
+    Bench {
+        truth: corpus.sequences.clone(),
+        observed,
+        hands: true,
+    }
+}
+
+/// The body network's predictions of a dataset against its labels, split into two benches
+/// (even and odd sequences: tuning, testing).
+fn prediction_benches(pred: &Path, data: &Path) -> Result<(Bench, Bench)> {
+    let poses = Poses::read(pred).map_err(|e| bad_input!("{e}"))?;
+    let ds = Dataset::open(data).map_err(|e| bad_input!("{e}"))?;
+    let mut index = HashMap::new();
+    for g in 0..ds.len() {
+        let fr = ds.frame(g).expect("in range");
+        let p = ds.image_path(fr);
+        let name = p.strip_prefix(data).unwrap_or(&p).display().to_string();
+        index.insert(name, fr);
+    }
+    let mut benches = [
+        Bench {
+            truth: vec![],
+            observed: vec![],
+            hands: false,
+        },
+        Bench {
+            truth: vec![],
+            observed: vec![],
+            hands: false,
+        },
+    ];
+    let hands = poses.left_hand.is_some() && poses.right_hand.is_some();
+    for (i, r) in poses.sequences().into_iter().enumerate() {
+        let mut truth = Vec::with_capacity(r.len());
+        for f in r.clone() {
+            let name = &poses.frames[f];
+            let fr = index.get(name).ok_or_else(|| {
+                bad_input!(
+                    "{}: frame {name} is not in {}",
+                    pred.display(),
+                    data.display()
+                )
+            })?;
+            let l = ds.labels(fr.sequence);
+            let mut q = [[0f32; 3]; WHOLE];
+            for (j, p) in q.iter_mut().take(15).enumerate() {
+                *p = [
+                    l.body[[fr.frame, j, 0]],
+                    l.body[[fr.frame, j, 1]],
+                    l.body[[fr.frame, j, 2]],
+                ];
+            }
+            for k in 0..21 {
+                q[LEFT + k] = [
+                    l.left_hand[[fr.frame, k, 0]],
+                    l.left_hand[[fr.frame, k, 1]],
+                    l.left_hand[[fr.frame, k, 2]],
+                ];
+                q[RIGHT + k] = [
+                    l.right_hand[[fr.frame, k, 0]],
+                    l.right_hand[[fr.frame, k, 1]],
+                    l.right_hand[[fr.frame, k, 2]],
+                ];
+            }
+            truth.push(q);
+        }
+        let b = &mut benches[1 - i % 2];
+        b.truth.push(truth);
+        b.observed.push(observation(&poses, r));
+        b.hands = hands;
+    }
+    let [tune, test] = benches;
+    if test.truth.is_empty() || tune.truth.is_empty() {
+        return Err(bad_input!(
+            "{}: fewer than two sequences; nothing to tune the baselines on",
+            pred.display()
+        ));
+    }
+    Ok((tune, test))
+}
+
+fn run_bench(
+    model: Option<&PriorModel>,
+    bench: &Bench,
+    method: Method,
+    base: &RefineSettings,
+) -> (MotionScores, f64) {
+    let clock = Instant::now();
+    let pred: Vec<Vec<WholeBody>> = bench
+        .observed
+        .iter()
+        .enumerate()
+        .map(|(i, ob)| {
+            let s = RefineSettings {
+                seed: base.seed.wrapping_add(i as u64),
+                ..base.clone()
+            };
+            run_method(model, ob, method, &s)
+        })
+        .collect();
+    let secs = clock.elapsed().as_secs_f64();
+    let frames: usize = bench.truth.iter().map(|t| t.len()).sum();
+    (
+        score(&pred, &bench.truth),
+        secs / frames.max(1) as f64 * 196.0,
+    )
+}
+
+/// Passes of the denoiser per window.
+fn passes(method: Method, start: usize) -> Option<usize> {
+    match method {
+        Method::Prior(_, Sampler::Ancestral) => Some(start),
+        Method::Prior(_, Sampler::Strided { passes }) => Some(passes.min(start)),
+        _ => None,
+    }
+}
+
+pub fn eval(args: &EvalPriorArgs) -> Result<()> {
+    let model = load_prior(&args.refine)?;
+    let config = model.meta.config.clone();
+    let (tune, test, source) = match (&args.predictions, &args.data) {
+        (Some(p), Some(d)) => {
+            let (a, b) = prediction_benches(p, d)?;
+            (
+                a,
+                b,
+                format!(
+                    "body-network predictions {} on {}",
+                    p.display(),
+                    d.display()
+                ),
+            )
+        }
+        _ => {
+            let m = motions(&args.corpus)?;
+            if m.test.is_empty() {
+                return Err(bad_input!(
+                    "none of --test-clips {:?} is among the motions",
+                    args.corpus.test_clips
+                ));
+            }
+            eprintln!(
+                "drawing {} test and {} tuning sequences",
+                args.sequences, args.val_sequences
+            );
+            let test_corpus = Corpus::draw(
+                &CorpusSettings {
+                    sequences: args.sequences,
+                    frames: args.frames,
+                    fps: config.fps,
+                    procedural: 0.0,
+                    seed: args.data_seed,
+                },
+                &m.test,
+                &m.test_hands,
+            );
+            let tune_corpus = Corpus::draw(
+                &CorpusSettings {
+                    sequences: args.val_sequences,
+                    frames: args.frames,
+                    fps: config.fps,
+                    procedural: args.corpus.procedural,
+                    seed: args.data_seed.wrapping_add(1),
+                },
+                &m.train,
+                &m.train_hands,
+            );
+            (
+                simulated_bench(&tune_corpus, args.data_seed.wrapping_add(1)),
+                simulated_bench(&test_corpus, args.data_seed),
+                format!(
+                    "held-out clips {:?} with simulated errors (seed {})",
+                    names(&m.test),
+                    args.data_seed
+                ),
+            )
+        }
+    };
+    let base = settings(&args.refine, Mapping::Code);
+    // Tune the baselines on the tuning bench.
+    let mut best_sigma = (f64::MAX, 0.0);
+    for sigma in [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0] {
+        let (s, _) = run_bench(None, &tune, Method::Gaussian(sigma), &base);
+        if s.body_mpjpe < best_sigma.0 {
+            best_sigma = (s.body_mpjpe, sigma);
+        }
+    }
+    eprintln!(
+        "Gaussian σ = {} frames (tuning MPJPE {:.1} mm)",
+        best_sigma.1, best_sigma.0
+    );
+    let fast = Sampler::Strided {
+        passes: args.fast_passes,
+    };
+    let mut best_u = (f64::MAX, 0.0);
+    for u in [0.0, 0.005, 0.01, 0.02, 0.04] {
+        let (s, _) = run_bench(
+            Some(&model),
+            &tune,
+            Method::Prior(Mapping::Fixed { u }, fast),
+            &base,
+        );
+        if s.body_mpjpe < best_u.0 {
+            best_u = (s.body_mpjpe, u);
+        }
+    }
+    eprintln!(
+        "fixed u = {} (tuning MPJPE {:.1} mm, fast sampler)",
+        best_u.1, best_u.0
+    );
+    let mapping = uncertainty_mapping(&args.refine);
+    let methods: Vec<(String, Method)> = vec![
+        ("input".into(), Method::Input),
+        (
+            format!("gaussian σ={}", best_sigma.1),
+            Method::Gaussian(best_sigma.1),
+        ),
+        (
+            format!("fixed u={}", best_u.1),
+            Method::Prior(Mapping::Fixed { u: best_u.1 }, Sampler::Ancestral),
+        ),
+        (
+            "diffusion".into(),
+            Method::Prior(mapping, Sampler::Ancestral),
+        ),
+        (
+            format!("diffusion fast ({} passes)", args.fast_passes),
+            Method::Prior(mapping, fast),
+        ),
+        (
+            "diffusion code mapping".into(),
+            Method::Prior(Mapping::Code, Sampler::Ancestral),
+        ),
+    ];
+    let mut rows = Vec::new();
+    for (name, m) in &methods {
+        eprintln!("running {name}");
+        let (s, t) = run_bench(Some(&model), &test, *m, &base);
+        rows.push((name.clone(), *m, s, t));
+    }
+    let frames: usize = test.truth.iter().map(|t| t.len()).sum();
+    let input = rows[0].2;
+    if args.json {
+        let v: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(n, m, s, t)| {
+                json!({
+                    "method": n,
+                    "body_mpjpe_mm": s.body_mpjpe,
+                    "body_pa_mpjpe_mm": s.body_pa_mpjpe,
+                    "hand_mpjpe_mm": test.hands.then_some(s.hand_mpjpe),
+                    "body_accel_mm_per_frame2": s.body_accel,
+                    "hand_accel_mm_per_frame2": test.hands.then_some(s.hand_accel),
+                    "body_mpjpe_change_percent": 100.0 * (s.body_mpjpe / input.body_mpjpe - 1.0),
+                    "denoiser_passes_per_window": passes(*m, base.start_step),
+                    "seconds_per_196_frames": t,
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "test_set": source,
+                "sequences": test.truth.len(),
+                "frames": frames,
+                "window": config.window,
+                "start_step": base.start_step,
+                "gaussian_sigma_frames": best_sigma.1,
+                "fixed_u": best_u.1,
+                "methods": v,
+            }))?
+        );
+    } else {
+        println!(
+            "test set: {source}; {} sequences, {frames} frames",
+            test.truth.len()
+        );
+        println!(
+            "{:<28} {:>9} {:>9} {:>9} {:>8} {:>10} {:>10} {:>7} {:>9}",
+            "method",
+            "body mm",
+            "change",
+            "PA mm",
+            "hand mm",
+            "accel",
+            "hand accel",
+            "passes",
+            "s/196 fr"
+        );
+        for (n, m, s, t) in &rows {
+            let hand = |v: f64| {
+                if test.hands {
+                    format!("{v:.1}")
+                } else {
+                    "–".into()
+                }
+            };
+            println!(
+                "{:<28} {:>9.1} {:>8.1}% {:>9.1} {:>8} {:>10.2} {:>10} {:>7} {:>9.2}",
+                n,
+                s.body_mpjpe,
+                100.0 * (s.body_mpjpe / input.body_mpjpe - 1.0),
+                s.body_pa_mpjpe,
+                hand(s.hand_mpjpe),
+                s.body_accel,
+                hand(s.hand_accel),
+                passes(*m, base.start_step).map_or("–".into(), |p| p.to_string()),
+                t
+            );
+        }
+        println!("accel: acceleration error, mm/frame²");
+    }
+    Ok(())
+}

@@ -1,0 +1,384 @@
+//! The EDGE-style motion denoiser (reference-method §5.4), unconditional as the original runs
+//! it: a transformer decoder over the frames of a window, each layer self-attending over the
+//! frames and cross-attending to a learned null condition (one token per frame) plus two time
+//! tokens, with FiLM time conditioning after every sub-block and rotary positions applied to
+//! the full query and key inputs before their projections. It predicts x̂₀.
+
+use burn::module::{Module, Param};
+use burn::nn::{Dropout, DropoutConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::activation::{gelu, mish, softmax};
+use burn::tensor::{Device, Distribution, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+use super::features::Representation;
+
+/// Sizes of the denoiser and its diffusion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PriorConfig {
+    pub representation: Representation,
+    /// Frames per window.
+    pub window: usize,
+    /// Frame rate the prior was trained at, frames/s.
+    pub fps: f64,
+    pub width: usize,
+    pub layers: usize,
+    pub heads: usize,
+    /// Hidden size of the feed-forward blocks.
+    pub ff: usize,
+    pub dropout: f64,
+    /// Diffusion steps T.
+    pub diffusion_steps: usize,
+    /// Weight of the body dimensions in the training loss (the original: 3, applied there to
+    /// 15 of the 45 body dimensions by mistake; here to all of them).
+    pub body_loss_weight: f64,
+}
+
+impl PriorConfig {
+    /// A named preset (`paper`, `small`, `tiny`).
+    pub fn preset(name: &str) -> Option<Self> {
+        let text = match name {
+            "paper" => include_str!("../../presets/prior-paper.json"),
+            "small" => include_str!("../../presets/prior-small.json"),
+            "tiny" => include_str!("../../presets/prior-tiny.json"),
+            _ => return None,
+        };
+        Some(serde_json::from_str(text).expect("valid preset"))
+    }
+
+    /// A preset name or a JSON file.
+    pub fn load(name_or_path: &str) -> Result<Self, String> {
+        if let Some(c) = Self::preset(name_or_path) {
+            return Ok(c);
+        }
+        let text = std::fs::read_to_string(name_or_path).map_err(|e| {
+            format!("{name_or_path}: not a preset (paper, small, tiny) nor a readable file: {e}")
+        })?;
+        let c: Self = serde_json::from_str(&text).map_err(|e| format!("{name_or_path}: {e}"))?;
+        c.check().map_err(|e| format!("{name_or_path}: {e}"))?;
+        Ok(c)
+    }
+
+    /// Sizes that fit together.
+    pub fn check(&self) -> Result<(), String> {
+        if self.window == 0 || self.layers == 0 || self.diffusion_steps < 2 {
+            return Err("window, layers and diffusion_steps must be positive".into());
+        }
+        if self.heads == 0 || self.width % self.heads != 0 || self.width % 2 != 0 {
+            return Err(format!(
+                "width {} must be even and divisible by heads {}",
+                self.width, self.heads
+            ));
+        }
+        Ok(())
+    }
+
+    /// Multiply-accumulates of one denoiser pass over a window, ×2 (FLOP).
+    pub fn flops(&self) -> f64 {
+        let (l, d, f, m) = (
+            self.window as f64,
+            self.width as f64,
+            self.ff as f64,
+            self.window as f64 + 2.0,
+        );
+        let io = 2.0 * l * d * self.representation.dims() as f64;
+        let per_layer = l * (4.0 * d * d)          // self-attention projections
+            + 2.0 * l * l * d                       // self-attention scores and mix
+            + 2.0 * l * d * d + 2.0 * m * d * d     // cross-attention projections
+            + 2.0 * l * m * d                       // cross-attention scores and mix
+            + 2.0 * l * d * f; // feed-forward
+        2.0 * (io + self.layers as f64 * per_layer)
+    }
+}
+
+fn linear(d_in: usize, d_out: usize, device: &Device) -> Linear {
+    LinearConfig::new(d_in, d_out).init(device)
+}
+
+fn norm(d: usize, device: &Device) -> LayerNorm {
+    LayerNormConfig::new(d).with_epsilon(1e-5).init(device)
+}
+
+/// Attention with separate query, key and value inputs (projected here).
+#[derive(Module, Debug)]
+struct Attention {
+    q: Linear,
+    k: Linear,
+    v: Linear,
+    out: Linear,
+    heads: usize,
+}
+
+impl Attention {
+    fn new(d: usize, heads: usize, device: &Device) -> Self {
+        Attention {
+            q: linear(d, d, device),
+            k: linear(d, d, device),
+            v: linear(d, d, device),
+            out: linear(d, d, device),
+            heads,
+        }
+    }
+
+    fn forward(&self, q: Tensor<3>, k: Tensor<3>, v: Tensor<3>) -> Tensor<3> {
+        let [b, lq, d] = q.dims();
+        let lk = k.dims()[1];
+        let (h, dh) = (self.heads, d / self.heads);
+        let split = |x: Tensor<3>, l: usize| x.reshape([b, l, h, dh]).swap_dims(1, 2);
+        let q = split(self.q.forward(q), lq);
+        let k = split(self.k.forward(k), lk);
+        let v = split(self.v.forward(v), lk);
+        let scores = q
+            .matmul(k.swap_dims(2, 3))
+            .mul_scalar((dh as f64).powf(-0.5));
+        let mixed = softmax(scores, 3).matmul(v);
+        self.out.forward(mixed.swap_dims(1, 2).reshape([b, lq, d]))
+    }
+}
+
+/// FiLM: (1 + scale)·y + shift, (scale, shift) from Mish(t).
+#[derive(Module, Debug)]
+struct Film {
+    proj: Linear,
+}
+
+impl Film {
+    fn forward(&self, y: Tensor<3>, t: Tensor<2>) -> Tensor<3> {
+        let d = y.dims()[2];
+        let ss = self.proj.forward(mish(t)).unsqueeze_dim::<3>(1);
+        let scale = ss.clone().narrow(2, 0, d);
+        let shift = ss.narrow(2, d, d);
+        y * scale.add_scalar(1.0) + shift
+    }
+}
+
+#[derive(Module, Debug)]
+struct DecoderLayer {
+    norm1: LayerNorm,
+    self_attn: Attention,
+    film1: Film,
+    norm2: LayerNorm,
+    cross_attn: Attention,
+    film2: Film,
+    norm3: LayerNorm,
+    ff1: Linear,
+    ff2: Linear,
+    film3: Film,
+    dropout: Dropout,
+}
+
+impl DecoderLayer {
+    fn new(c: &PriorConfig, device: &Device) -> Self {
+        let d = c.width;
+        let film = || Film {
+            proj: linear(d, 2 * d, device),
+        };
+        DecoderLayer {
+            norm1: norm(d, device),
+            self_attn: Attention::new(d, c.heads, device),
+            film1: film(),
+            norm2: norm(d, device),
+            cross_attn: Attention::new(d, c.heads, device),
+            film2: film(),
+            norm3: norm(d, device),
+            ff1: linear(d, c.ff, device),
+            ff2: linear(c.ff, d, device),
+            film3: film(),
+            dropout: DropoutConfig::new(c.dropout).init(),
+        }
+    }
+
+    fn forward(&self, x: Tensor<3>, mem: Tensor<3>, t: Tensor<2>, rot: &Rotary) -> Tensor<3> {
+        let h = self.norm1.forward(x.clone());
+        let hr = rot.apply(h.clone());
+        let sa = self.self_attn.forward(hr.clone(), hr, h);
+        let x = x + self.film1.forward(self.dropout.forward(sa), t.clone());
+        let h = self.norm2.forward(x.clone());
+        let ca = self
+            .cross_attn
+            .forward(rot.apply(h), rot.apply(mem.clone()), mem);
+        let x = x + self.film2.forward(self.dropout.forward(ca), t.clone());
+        let h = self.norm3.forward(x.clone());
+        let ff = self
+            .ff2
+            .forward(self.dropout.forward(gelu(self.ff1.forward(h))));
+        x + self.film3.forward(self.dropout.forward(ff), t)
+    }
+}
+
+/// Rotary tables for positions `0..len` of `d`-wide vectors: the pair (2i, 2i+1) turns by
+/// pos·10000^(−2i/d).
+struct Rotary {
+    cos: Tensor<3>,
+    sin: Tensor<3>,
+}
+
+impl Rotary {
+    fn new(len: usize, d: usize, device: &Device) -> Self {
+        let mut c = Vec::with_capacity(len * d);
+        let mut s = Vec::with_capacity(len * d);
+        for pos in 0..len {
+            for i in 0..d {
+                let f = 10000f64.powf(-2.0 * (i / 2) as f64 / d as f64);
+                let a = pos as f64 * f;
+                c.push(a.cos() as f32);
+                s.push(a.sin() as f32);
+            }
+        }
+        Rotary {
+            cos: Tensor::from_data(TensorData::new(c, [1, len, d]), device),
+            sin: Tensor::from_data(TensorData::new(s, [1, len, d]), device),
+        }
+    }
+
+    /// Rotates `(B, L, d)` by positions 0..L (L ≤ the table's length).
+    fn apply(&self, x: Tensor<3>) -> Tensor<3> {
+        let [b, l, d] = x.dims();
+        let pairs = x.clone().reshape([b, l, d / 2, 2]);
+        let even = pairs.clone().narrow(3, 0, 1);
+        let odd = pairs.narrow(3, 1, 1);
+        let turned = Tensor::cat(vec![odd.neg(), even], 3).reshape([b, l, d]);
+        x * self.cos.clone().narrow(1, 0, l) + turned * self.sin.clone().narrow(1, 0, l)
+    }
+}
+
+/// Sinusoidal embedding of diffusion steps: [sin(t·f), cos(t·f)], f_i = e^(−i ln 10⁴/(d/2 − 1)).
+fn step_embedding(t: &[usize], d: usize, device: &Device) -> Tensor<2> {
+    let half = d / 2;
+    let mut v = Vec::with_capacity(t.len() * d);
+    for &s in t {
+        let f = |i: usize| (-(i as f64) * 10000f64.ln() / (half.max(2) - 1) as f64).exp();
+        v.extend((0..half).map(|i| (s as f64 * f(i)).sin() as f32));
+        v.extend((0..half).map(|i| (s as f64 * f(i)).cos() as f32));
+    }
+    Tensor::from_data(TensorData::new(v, [t.len(), d]), device)
+}
+
+/// The denoiser: `(B, L, F)` noisy normalised features and steps `t` → x̂₀ `(B, L, F)`.
+#[derive(Module, Debug)]
+pub struct Denoiser {
+    input: Linear,
+    time_hidden: Linear,
+    time_vector: Linear,
+    time_tokens: Linear,
+    null_cond_tokens: Param<Tensor<3>>,
+    null_cond_hidden: Param<Tensor<2>>,
+    memory_norm: LayerNorm,
+    layers: Vec<DecoderLayer>,
+    output: Linear,
+    width: usize,
+}
+
+impl Denoiser {
+    pub fn new(c: &PriorConfig, device: &Device) -> Self {
+        let (d, f) = (c.width, c.representation.dims());
+        Denoiser {
+            input: linear(f, d, device),
+            time_hidden: linear(d, 4 * d, device),
+            time_vector: linear(4 * d, d, device),
+            time_tokens: linear(4 * d, 2 * d, device),
+            null_cond_tokens: Param::from_tensor(Tensor::random(
+                [1, c.window, d],
+                Distribution::Normal(0.0, 1.0),
+                device,
+            )),
+            null_cond_hidden: Param::from_tensor(Tensor::random(
+                [1, d],
+                Distribution::Normal(0.0, 1.0),
+                device,
+            )),
+            memory_norm: norm(d, device),
+            layers: (0..c.layers)
+                .map(|_| DecoderLayer::new(c, device))
+                .collect(),
+            output: linear(d, f, device),
+            width: d,
+        }
+    }
+
+    /// x̂₀ of `x` `(B, L, F)` at diffusion steps `t` (one per window; L = the window).
+    pub fn forward(&self, x: Tensor<3>, t: &[usize]) -> Tensor<3> {
+        let [b, l, _] = x.dims();
+        let d = self.width;
+        let device = x.device();
+        let hidden = mish(self.time_hidden.forward(step_embedding(t, d, &device)));
+        let tvec = self.time_vector.forward(hidden.clone()) + self.null_cond_hidden.val();
+        let ttok = self.time_tokens.forward(hidden).reshape([b, 2, d]);
+        let cond = self.null_cond_tokens.val().expand([b, l, d]);
+        let mem = self.memory_norm.forward(Tensor::cat(vec![cond, ttok], 1));
+        let rot = Rotary::new(l + 2, d, &device);
+        let mut h = self.input.forward(x);
+        for layer in &self.layers {
+            h = layer.forward(h, mem.clone(), tvec.clone(), &rot);
+        }
+        self.output.forward(h)
+    }
+
+    pub fn parameters(&self) -> usize {
+        self.num_params()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_build_and_shapes_flow() {
+        for name in ["paper", "small", "tiny"] {
+            let c = PriorConfig::preset(name).unwrap();
+            c.check().unwrap();
+            assert_eq!(c.diffusion_steps, 1000);
+        }
+        let c = PriorConfig::preset("tiny").unwrap();
+        let device = Device::flex();
+        let net = Denoiser::new(&c, &device);
+        let f = c.representation.dims();
+        let x = Tensor::<3>::random([2, c.window, f], Distribution::Normal(0.0, 1.0), &device);
+        let y = net.forward(x, &[3, 700]);
+        assert_eq!(y.dims(), [2, c.window, f]);
+        let v = y.into_data().try_to_vec::<f32>().unwrap();
+        assert!(v.iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn the_paper_preset_has_the_originals_size() {
+        let c = PriorConfig::preset("paper").unwrap();
+        assert_eq!(
+            (c.width, c.layers, c.heads, c.ff, c.window),
+            (512, 8, 8, 1024, 196)
+        );
+        assert_eq!(c.representation.dims(), 171);
+    }
+
+    /// Rotary positions: position 0 is unchanged, pair (0, 1) at position p turns by p rad,
+    /// and dot products depend on the position difference only.
+    #[test]
+    fn rotary_turns_pairs_by_their_position() {
+        let device = Device::flex();
+        let rot = Rotary::new(4, 4, &device);
+        let x = Tensor::<3>::from_data(
+            TensorData::new([1.0f32, 0.0, 1.0, 0.0].repeat(4), [1, 4, 4]),
+            &device,
+        );
+        let y = rot.apply(x).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(&y[0..4], &[1.0, 0.0, 1.0, 0.0]);
+        let p = 3.0f32;
+        assert!((y[12] - p.cos()).abs() < 1e-6 && (y[13] - p.sin()).abs() < 1e-6);
+        // Pair (2, 3): frequency 10000^(−2/4) = 0.01.
+        assert!((y[14] - (0.03f32).cos()).abs() < 1e-6);
+        let dot = |a: usize, b: usize| (0..4).map(|i| y[4 * a + i] * y[4 * b + i]).sum::<f32>();
+        assert!((dot(0, 2) - dot(1, 3)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn step_embedding_is_sin_then_cos() {
+        let e = step_embedding(&[2], 8, &Device::flex())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        // f_i = exp(−i·ln(10⁴)/3): f_0 = 1, f_3 = 1e-4.
+        assert!((e[0] - 2f32.sin()).abs() < 1e-6);
+        assert!((e[3] - (2e-4f32).sin()).abs() < 1e-7);
+        assert!((e[4] - 2f32.cos()).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,162 @@
+//! A trained motion prior: its configuration, the normalisation of its training features, the
+//! denoiser's weights and the noise schedule. On disk: `prior.json` + `model.safetensors`.
+
+use std::path::Path;
+
+use burn::module::Module;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use burn::tensor::Device;
+use serde::{Deserialize, Serialize};
+
+use super::denoiser::{Denoiser, PriorConfig};
+use super::features::Normalisation;
+use super::schedule::Schedule;
+
+/// `prior.json`: what a prior needs besides its weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PriorMeta {
+    pub config: PriorConfig,
+    pub normalisation: Normalisation,
+}
+
+/// Why a prior could not be loaded or saved.
+#[derive(Debug, thiserror::Error)]
+pub enum PriorError {
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+pub(crate) fn file_err(path: &Path) -> impl Fn(String) -> PriorError + '_ {
+    move |message| PriorError::File {
+        path: path.display().to_string(),
+        message,
+    }
+}
+
+#[cfg(shipped_prior)]
+const SHIPPED: Option<(&str, &[u8])> = Some((
+    include_str!("../../../../models/prior-small/prior.json"),
+    include_bytes!("../../../../models/prior-small/model.safetensors"),
+));
+#[cfg(not(shipped_prior))]
+const SHIPPED: Option<(&str, &[u8])> = None;
+
+/// A loaded prior.
+pub struct PriorModel {
+    pub meta: PriorMeta,
+    pub net: Denoiser,
+    pub schedule: Schedule,
+    pub device: Device,
+}
+
+impl PriorModel {
+    pub fn new(meta: PriorMeta, net: Denoiser, device: Device) -> Self {
+        let schedule = Schedule::cosine(meta.config.diffusion_steps);
+        PriorModel {
+            meta,
+            net,
+            schedule,
+            device,
+        }
+    }
+
+    /// Random weights and a normalisation of mean 0 and standard deviation `std` in every
+    /// dimension: for tests and speed measurements.
+    pub fn untrained(config: PriorConfig, std: f32) -> Self {
+        let dims = config.representation.dims();
+        let device = Device::flex();
+        let net = Denoiser::new(&config, &device);
+        let normalisation = Normalisation {
+            mean: vec![0.0; dims],
+            std: vec![std; dims],
+        };
+        Self::new(
+            PriorMeta {
+                config,
+                normalisation,
+            },
+            net,
+            device,
+        )
+    }
+
+    /// The prior shipped with egomocap (`models/prior-small/`).
+    pub fn shipped() -> Result<Self, PriorError> {
+        let (meta, weights) = SHIPPED.ok_or_else(|| {
+            PriorError::Invalid(
+                "this build has no shipped motion prior (models/prior-small/); pass --weights"
+                    .into(),
+            )
+        })?;
+        let meta: PriorMeta = serde_json::from_str(meta)
+            .map_err(|e| PriorError::Invalid(format!("models/prior-small/prior.json: {e}")))?;
+        let device = Device::flex();
+        let mut net = Denoiser::new(&meta.config, &device);
+        let mut store = SafetensorsStore::from_bytes(Some(weights.to_vec()));
+        net.load_from(&mut store)
+            .map_err(|e| PriorError::Invalid(format!("embedded prior weights: {e}")))?;
+        Ok(Self::new(meta, net, device))
+    }
+
+    /// A model folder (`prior.json` + `model.safetensors`) or a `.safetensors` file with
+    /// `prior.json` beside it.
+    pub fn load(path: &Path) -> Result<Self, PriorError> {
+        let (dir, weights) = if path.is_dir() {
+            (path.to_path_buf(), path.join("model.safetensors"))
+        } else {
+            (
+                path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+                path.to_path_buf(),
+            )
+        };
+        let meta_path = dir.join("prior.json");
+        let text = std::fs::read_to_string(&meta_path).map_err(|e| {
+            file_err(&meta_path)(format!("{e} (a prior's weights need their prior.json)"))
+        })?;
+        let meta: PriorMeta =
+            serde_json::from_str(&text).map_err(|e| file_err(&meta_path)(e.to_string()))?;
+        meta.config.check().map_err(|e| file_err(&meta_path)(e))?;
+        if meta.normalisation.mean.len() != meta.config.representation.dims() {
+            return Err(file_err(&meta_path)(
+                "the normalisation does not fit the representation".into(),
+            ));
+        }
+        let device = Device::flex();
+        let mut net = Denoiser::new(&meta.config, &device);
+        let mut store = SafetensorsStore::from_file(&weights);
+        net.load_from(&mut store)
+            .map_err(|e| file_err(&weights)(e.to_string()))?;
+        Ok(Self::new(meta, net, device))
+    }
+
+    /// Writes `prior.json` and `model.safetensors` into `dir`.
+    pub fn save(&self, dir: &Path) -> Result<(), PriorError> {
+        save_prior(&self.net, &self.meta, dir)
+    }
+
+    pub fn parameters(&self) -> usize {
+        self.net.num_params()
+    }
+}
+
+/// Writes a prior's files (each through a temporary file renamed into place).
+pub fn save_prior(net: &Denoiser, meta: &PriorMeta, dir: &Path) -> Result<(), PriorError> {
+    std::fs::create_dir_all(dir).map_err(|e| file_err(dir)(e.to_string()))?;
+    let meta_path = dir.join("prior.json");
+    let tmp = dir.join("prior.json.tmp");
+    std::fs::write(
+        &tmp,
+        serde_json::to_string_pretty(meta).expect("serialisable"),
+    )
+    .map_err(|e| file_err(&tmp)(e.to_string()))?;
+    std::fs::rename(&tmp, &meta_path).map_err(|e| file_err(&meta_path)(e.to_string()))?;
+    let weights = dir.join("model.safetensors");
+    let mut store = SafetensorsStore::from_file(&weights)
+        .overwrite(true)
+        .clear_metadata()
+        .metadata("producer", "egomocap (burn 0.22.1)");
+    net.save_into(&mut store)
+        .map_err(|e| file_err(&weights)(e.to_string()))
+}
