@@ -17,23 +17,3 @@ pub mod vit;
 pub use config::{BodyNetConfig, HeadConfig, InputConfig};
 pub use model::{BodyNet, BodyOut};
 
-/// A silent training progress that can ask to stop after a given step (tests).
-#[cfg(test)]
-pub(crate) mod test_progress {
-    use std::cell::Cell;
-
-    pub struct Quiet {
-        pub stop_at: Option<u64>,
-        pub at: Cell<u64>,
-    }
-
-    impl crate::train::Progress for Quiet {
-        fn step(&self, step: u64, _: u64, _: f64) {
-            self.at.set(step);
-        }
-        fn message(&self, _: &str) {}
-        fn should_stop(&self) -> bool {
-            self.stop_at == Some(self.at.get())
-        }
-    }
-}

@@ -31,6 +31,51 @@ pub struct PriorConfig {
     /// Weight of the body dimensions in the training loss (the original: 3, applied there to
     /// 15 of the 45 body dimensions by mistake; here to all of them).
     pub body_loss_weight: f64,
+    /// What the network outputs (the original: x̂₀).
+    #[serde(default)]
+    pub prediction: Prediction,
+    /// Share of training samples whose step is drawn from `0..focus_steps` (the steps the
+    /// refinement uses) instead of `0..T`; 0 = uniform, as the original.
+    #[serde(default)]
+    pub focus_share: f64,
+    #[serde(default)]
+    pub focus_steps: usize,
+}
+
+/// The network's output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Prediction {
+    /// x̂₀ itself (the original).
+    #[default]
+    X0,
+    /// v = √ᾱ ε − √(1 − ᾱ) x₀, so x̂₀ = √ᾱ x_t − √(1 − ᾱ) v̂: at small t the output is
+    /// mostly the input, which a small network cannot otherwise reproduce to the millimetre.
+    V,
+}
+
+impl Prediction {
+    /// x̂₀ from the network's output `out` for inputs `x_t` at the steps whose ᾱ are
+    /// `alpha_bar` (one per window).
+    pub fn x0(self, out: Tensor<3>, x_t: Tensor<3>, alpha_bar: &[f32]) -> Tensor<3> {
+        match self {
+            Prediction::X0 => out,
+            Prediction::V => {
+                let device = out.device();
+                let b = alpha_bar.len();
+                let col = |f: &dyn Fn(f32) -> f32| {
+                    Tensor::<3>::from_data(
+                        TensorData::new(
+                            alpha_bar.iter().map(|a| f(*a)).collect::<Vec<f32>>(),
+                            [b, 1, 1],
+                        ),
+                        &device,
+                    )
+                };
+                x_t * col(&|a| a.sqrt()) - out * col(&|a| (1.0 - a).sqrt())
+            }
+        }
+    }
 }
 
 impl PriorConfig {
@@ -368,6 +413,34 @@ mod tests {
         assert!((y[14] - (0.03f32).cos()).abs() < 1e-6);
         let dot = |a: usize, b: usize| (0..4).map(|i| y[4 * a + i] * y[4 * b + i]).sum::<f32>();
         assert!((dot(0, 2) - dot(1, 3)).abs() < 1e-5);
+    }
+
+    /// x̂₀ from a v output: with the exact v the clean sample comes back.
+    #[test]
+    fn v_prediction_recovers_x0() {
+        let device = Device::flex();
+        let (x0, eps, ab) = ([0.7f32, -1.2], [0.3f32, 0.9], [0.9f32, 0.2]);
+        let xt: Vec<f32> = (0..2)
+            .map(|i| ab[i].sqrt() * x0[i] + (1.0 - ab[i]).sqrt() * eps[i])
+            .collect();
+        let v: Vec<f32> = (0..2)
+            .map(|i| ab[i].sqrt() * eps[i] - (1.0 - ab[i]).sqrt() * x0[i])
+            .collect();
+        let t = |d: Vec<f32>| Tensor::<3>::from_data(TensorData::new(d, [2, 1, 1]), &device);
+        let got = Prediction::V
+            .x0(t(v), t(xt.clone()), &ab)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert!(
+            (got[0] - 0.7).abs() < 1e-6 && (got[1] + 1.2).abs() < 1e-6,
+            "{got:?}"
+        );
+        let same = Prediction::X0.x0(t(vec![1.0, 2.0]), t(xt), &ab);
+        assert_eq!(
+            same.into_data().try_to_vec::<f32>().unwrap(),
+            vec![1.0, 2.0]
+        );
     }
 
     #[test]

@@ -100,11 +100,21 @@ impl PriorModel {
         Ok(Self::new(meta, net, device))
     }
 
-    /// A model folder (`prior.json` + `model.safetensors`) or a `.safetensors` file with
-    /// `prior.json` beside it.
+    /// A model folder (`prior.json` + `model.safetensors`), a `.safetensors` file with
+    /// `prior.json` beside it, or a training run still under way (`prior.json` and its latest
+    /// `checkpoint/model.bpk`).
     pub fn load(path: &Path) -> Result<Self, PriorError> {
         let (dir, weights) = if path.is_dir() {
-            (path.to_path_buf(), path.join("model.safetensors"))
+            let w = path.join("model.safetensors");
+            let ckpt = path.join("checkpoint").join("model.bpk");
+            (
+                path.to_path_buf(),
+                if !w.exists() && ckpt.exists() {
+                    ckpt
+                } else {
+                    w
+                },
+            )
         } else {
             (
                 path.parent().unwrap_or(Path::new(".")).to_path_buf(),
@@ -125,9 +135,15 @@ impl PriorModel {
         }
         let device = Device::flex();
         let mut net = Denoiser::new(&meta.config, &device);
-        let mut store = SafetensorsStore::from_file(&weights);
-        net.load_from(&mut store)
-            .map_err(|e| file_err(&weights)(e.to_string()))?;
+        if weights.extension().is_some_and(|e| e == "bpk") {
+            net = net
+                .try_load_file(&weights)
+                .map_err(|e| file_err(&weights)(e.to_string()))?;
+        } else {
+            let mut store = SafetensorsStore::from_file(&weights);
+            net.load_from(&mut store)
+                .map_err(|e| file_err(&weights)(e.to_string()))?;
+        }
         Ok(Self::new(meta, net, device))
     }
 
@@ -141,8 +157,8 @@ impl PriorModel {
     }
 }
 
-/// Writes a prior's files (each through a temporary file renamed into place).
-pub fn save_prior(net: &Denoiser, meta: &PriorMeta, dir: &Path) -> Result<(), PriorError> {
+/// Writes `dir/prior.json` (through a temporary file renamed into place).
+pub fn save_meta(meta: &PriorMeta, dir: &Path) -> Result<(), PriorError> {
     std::fs::create_dir_all(dir).map_err(|e| file_err(dir)(e.to_string()))?;
     let meta_path = dir.join("prior.json");
     let tmp = dir.join("prior.json.tmp");
@@ -151,7 +167,12 @@ pub fn save_prior(net: &Denoiser, meta: &PriorMeta, dir: &Path) -> Result<(), Pr
         serde_json::to_string_pretty(meta).expect("serialisable"),
     )
     .map_err(|e| file_err(&tmp)(e.to_string()))?;
-    std::fs::rename(&tmp, &meta_path).map_err(|e| file_err(&meta_path)(e.to_string()))?;
+    std::fs::rename(&tmp, &meta_path).map_err(|e| file_err(&meta_path)(e.to_string()))
+}
+
+/// Writes a prior's files: `prior.json` and `model.safetensors`.
+pub fn save_prior(net: &Denoiser, meta: &PriorMeta, dir: &Path) -> Result<(), PriorError> {
+    save_meta(meta, dir)?;
     let weights = dir.join("model.safetensors");
     let mut store = SafetensorsStore::from_file(&weights)
         .overwrite(true)

@@ -212,7 +212,8 @@ fn sample_windows(
         }
     };
     for (i, &t) in steps.iter().enumerate() {
-        let x0 = model.net.forward(x.clone(), &vec![t; b]);
+        let out = model.net.forward(x.clone(), &vec![t; b]);
+        let x0 = c.prediction.x0(out, x.clone(), &vec![sch.alpha_bar[t]; b]);
         let w = sigmoid(
             u.clone()
                 .mul_scalar(-s.k * big_t)

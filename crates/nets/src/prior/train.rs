@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::{random_window, window_features, Corpus, CorpusSettings};
-use super::denoiser::{Denoiser, PriorConfig};
+use super::denoiser::{Denoiser, Prediction, PriorConfig};
 use super::features::Normalisation;
 use super::model::{file_err, save_prior, PriorError, PriorMeta};
 use super::schedule::Schedule;
@@ -90,10 +90,10 @@ pub fn learning_rate(s: &PriorTrainSettings, step: u64) -> f64 {
     lo + (s.lr - lo) * 0.5 * (1.0 + (std::f64::consts::PI * x).cos())
 }
 
-/// A batch of noised windows: (x_t, x₀, t).
+/// A batch of noised windows: x_t, the network's target (x₀ or v) and t.
 struct NoisedBatch {
     xt: Vec<f32>,
-    x0: Vec<f32>,
+    target: Vec<f32>,
     t: Vec<usize>,
 }
 
@@ -107,12 +107,17 @@ fn noised_batch(
 ) -> NoisedBatch {
     let (l, f) = (config.window, config.representation.dims());
     let mut xt = Vec::with_capacity(batch * l * f);
-    let mut x0 = Vec::with_capacity(batch * l * f);
+    let mut target = Vec::with_capacity(batch * l * f);
     let mut t = Vec::with_capacity(batch);
     for _ in 0..batch {
         let (s, st) = random_window(rng, corpus, l);
         let w = window_features(&corpus.sequences[s], st, l, config.representation, norm);
-        let step = rng.gen_range(0..config.diffusion_steps);
+        let focus = config.focus_steps.clamp(1, config.diffusion_steps);
+        let step = if config.focus_share > 0.0 && rng.gen_bool(config.focus_share.min(1.0)) {
+            rng.gen_range(0..focus)
+        } else {
+            rng.gen_range(0..config.diffusion_steps)
+        };
         let ab = schedule.alpha_bar[step];
         let (a, b) = (ab.sqrt(), (1.0 - ab).sqrt());
         for v in &w {
@@ -120,11 +125,14 @@ fn noised_batch(
             let u2: f32 = rng.gen();
             let n = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
             xt.push(a * v + b * n);
+            target.push(match config.prediction {
+                Prediction::X0 => *v,
+                Prediction::V => a * n - b * v,
+            });
         }
-        x0.extend(w);
         t.push(step);
     }
-    NoisedBatch { xt, x0, t }
+    NoisedBatch { xt, target, t }
 }
 
 /// Per-dimension loss weights `(1, 1, F)`.
@@ -143,8 +151,8 @@ fn loss_weights(config: &PriorConfig, device: &Device) -> Tensor<3> {
     Tensor::from_data(TensorData::new(w, [1, 1, f]), device)
 }
 
-fn weighted_mse(pred: Tensor<3>, x0: Tensor<3>, weights: Tensor<3>) -> Tensor<1> {
-    ((pred - x0).powf_scalar(2.0) * weights).mean()
+fn weighted_mse(pred: Tensor<3>, target: Tensor<3>, weights: Tensor<3>) -> Tensor<1> {
+    ((pred - target).powf_scalar(2.0) * weights).mean()
 }
 
 /// How a call to [`train_prior`] ended.
@@ -217,6 +225,8 @@ pub fn train_prior(
         progress.message(&format!("resuming at step {start}"));
     } else {
         let _ = std::fs::remove_file(run.join("log.jsonl"));
+        // Written first, so that a checkpoint can be used before the run ends.
+        super::model::save_meta(&meta, run)?;
     }
     let log_path = run.join("log.jsonl");
     let mut log = std::fs::OpenOptions::new()
@@ -247,7 +257,7 @@ pub fn train_prior(
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
         let n = b.t.len();
         let xt = Tensor::<3>::from_data(TensorData::new(b.xt, [n, l, f]), &device);
-        let x0 = Tensor::<3>::from_data(TensorData::new(b.x0, [n, l, f]), &device);
+        let x0 = Tensor::<3>::from_data(TensorData::new(b.target, [n, l, f]), &device);
         let pred = net.forward(xt, &b.t);
         let loss = weighted_mse(pred, x0, weights.clone());
         let value = f64::from(loss.clone().into_scalar::<f32>());
@@ -305,7 +315,7 @@ fn validation_loss(net: &Denoiser, b: &NoisedBatch, config: &PriorConfig, device
             device,
         );
         let x0 = Tensor::<3>::from_data(
-            TensorData::new(b.x0[s * l * f..e * l * f].to_vec(), [e - s, l, f]),
+            TensorData::new(b.target[s * l * f..e * l * f].to_vec(), [e - s, l, f]),
             device,
         );
         let pred = net.forward(xt, &b.t[s..e]);
@@ -329,124 +339,4 @@ fn save_checkpoint(
         settings: settings.clone(),
     };
     crate::checkpoint::save(&net.valid(), optim, &state, ckpt).map_err(PriorError::Invalid)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use std::cell::Cell;
-
-    use crate::test_progress::Quiet;
-
-    fn settings() -> PriorTrainSettings {
-        let corpus = CorpusSettings {
-            sequences: 4,
-            frames: 12,
-            fps: 30.0,
-            procedural: 1.0,
-            seed: 1,
-        };
-        PriorTrainSettings {
-            steps: 6,
-            batch: 3,
-            lr: 1e-3,
-            warmup_steps: 1,
-            final_lr_share: 0.1,
-            seed: 4,
-            checkpoint_every: 100,
-            validate_every: 3,
-            validation_windows: 4,
-            val_corpus: CorpusSettings {
-                seed: 2,
-                ..corpus.clone()
-            },
-            corpus,
-            motions: vec![],
-            val_motions: vec![],
-            hand_takes: vec![],
-            val_hand_takes: vec![],
-        }
-    }
-
-    /// Six straight steps and 2 + 4 resumed steps give the same bytes; the log has the
-    /// training and validation losses.
-    #[test]
-    fn resuming_gives_the_same_weights() {
-        let tmp = tempfile::tempdir().unwrap();
-        let config = PriorConfig::preset("tiny").unwrap();
-        let s = settings();
-        let whole = tmp.path().join("whole");
-        let q = Quiet {
-            stop_at: None,
-            at: Cell::new(0),
-        };
-        let end = train_prior(&config, &s, &[], &[], &[], &[], &whole, &q).unwrap();
-        assert_eq!(end, PriorTrainEnd::Finished(whole.clone()));
-        let parts = tmp.path().join("parts");
-        let q = Quiet {
-            stop_at: Some(2),
-            at: Cell::new(0),
-        };
-        let end = train_prior(&config, &s, &[], &[], &[], &[], &parts, &q).unwrap();
-        assert_eq!(end, PriorTrainEnd::Stopped(2));
-        let q = Quiet {
-            stop_at: None,
-            at: Cell::new(0),
-        };
-        train_prior(&config, &s, &[], &[], &[], &[], &parts, &q).unwrap();
-        let a = std::fs::read(whole.join("model.safetensors")).unwrap();
-        let b = std::fs::read(parts.join("model.safetensors")).unwrap();
-        assert_eq!(a, b);
-        assert_eq!(
-            std::fs::read(whole.join("prior.json")).unwrap(),
-            std::fs::read(parts.join("prior.json")).unwrap()
-        );
-        let log = read_prior_log(&whole).unwrap();
-        assert_eq!(log.iter().filter(|e| e.loss.is_some()).count(), 6);
-        assert_eq!(log.iter().filter(|e| e.val_loss.is_some()).count(), 2);
-        // The saved prior loads and refines.
-        let m = super::super::model::PriorModel::load(&whole).unwrap();
-        assert_eq!(m.meta.config, config);
-        // Other settings refuse to resume.
-        let other = PriorTrainSettings { lr: 2e-3, ..s };
-        let e = train_prior(
-            &config,
-            &other,
-            &[],
-            &[],
-            &[],
-            &[],
-            &parts,
-            &Quiet {
-                stop_at: None,
-                at: Cell::new(0),
-            },
-        );
-        assert!(e.is_err());
-    }
-
-    /// The loss falls on a tiny corpus (the network learns something).
-    #[test]
-    fn the_loss_falls() {
-        let tmp = tempfile::tempdir().unwrap();
-        let config = PriorConfig::preset("tiny").unwrap();
-        let s = PriorTrainSettings {
-            steps: 60,
-            batch: 8,
-            lr: 3e-3,
-            warmup_steps: 5,
-            validate_every: 1000,
-            ..settings()
-        };
-        let q = Quiet {
-            stop_at: None,
-            at: Cell::new(0),
-        };
-        train_prior(&config, &s, &[], &[], &[], &[], tmp.path(), &q).unwrap();
-        let log = read_prior_log(tmp.path()).unwrap();
-        let losses: Vec<f64> = log.iter().filter_map(|e| e.loss).collect();
-        let first: f64 = losses[..10].iter().sum::<f64>() / 10.0;
-        let last: f64 = losses[losses.len() - 10..].iter().sum::<f64>() / 10.0;
-        assert!(last < 0.7 * first, "{first} → {last}");
-    }
 }

@@ -1,0 +1,272 @@
+//! Training runs end to end (tiny presets): exact resume, same seed same bytes, the loss
+//! falls. Here rather than beside the code because training seeds the backend's process-wide
+//! random generator: in this binary nothing else draws from it, and one lock keeps the
+//! trainings apart.
+
+use std::cell::Cell;
+use std::path::Path;
+use std::sync::{Mutex, MutexGuard};
+
+use burn::tensor::Device;
+use egomocap_geometry::OcamCalib;
+use egomocap_nets::config::INPUT_SIDE;
+use egomocap_nets::heatmap::OcamRays;
+use egomocap_nets::prior::data::CorpusSettings;
+use egomocap_nets::prior::train::{read_prior_log, train_prior, PriorTrainEnd, PriorTrainSettings};
+use egomocap_nets::prior::{PriorConfig, PriorModel};
+use egomocap_nets::train::{
+    load_weights, predict_tokens, read_log, train, Progress, TrainEnd, TrainSettings,
+};
+use egomocap_nets::BodyNetConfig;
+
+fn one_training_at_a_time() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Silent progress that asks to stop after step `stop_at`.
+struct Quiet {
+    stop_at: Option<u64>,
+    at: Cell<u64>,
+}
+
+impl Progress for Quiet {
+    fn step(&self, step: u64, _: u64, _: f64) {
+        self.at.set(step);
+    }
+    fn message(&self, _: &str) {}
+    fn should_stop(&self) -> bool {
+        self.stop_at == Some(self.at.get())
+    }
+}
+
+/// The network's joints for a fixed input: equal outputs ⇔ equal weights, for our purposes.
+fn outputs(config: &BodyNetConfig, weights: &Path) -> Vec<f32> {
+    let device = Device::flex();
+    let net = load_weights(config, weights, &device).unwrap();
+    let k = config.input.token_len(INPUT_SIDE);
+    let t = config.input.patches().pow(2);
+    let tokens: Vec<f32> = (0..2 * t * k)
+        .map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0)
+        .collect();
+    predict_tokens(
+        &net,
+        &tokens,
+        2,
+        k,
+        &OcamRays::new(&OcamCalib::builtin_01_12()),
+        &device,
+    )
+}
+
+/// A 2-sequence, 3-frame synthetic dataset.
+fn tiny_dataset(dir: &Path, seed: u64) {
+    use egomocap_synth::dataset::*;
+    let settings = SynthSettings::procedural_only(2, 3, seed, 1, false);
+    write_or_check_meta(dir, &settings).unwrap();
+    let rays = ray_table(&settings);
+    for i in 0..2 {
+        let (imgs, labels, info) = generate_sequence(&settings, &[], &[], &rays, i);
+        write_sequence(dir, i, &imgs, &labels, &info).unwrap();
+    }
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_the_same_weights() {
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, val) = (tmp.path().join("train"), tmp.path().join("val"));
+    tiny_dataset(&data, 1);
+    tiny_dataset(&val, 2);
+    let config = BodyNetConfig::preset("tiny").unwrap();
+    let settings = TrainSettings {
+        steps: 6,
+        batch: 2,
+        lr: 3e-3,
+        warmup_steps: 1,
+        final_lr_share: 0.1,
+        seed: 5,
+        checkpoint_every: 100,
+        validate_every: 3,
+        validation_frames: 4,
+        augment: true,
+        uv_loss_weight: 1.0,
+        init_weights: None,
+    };
+    let whole = tmp.path().join("whole");
+    let q = Quiet {
+        stop_at: None,
+        at: Cell::new(0),
+    };
+    let end = train(&config, &settings, &data, &val, &whole, &q).unwrap();
+    assert_eq!(end, TrainEnd::Finished(whole.join("model.safetensors")));
+    let again = tmp.path().join("again");
+    let q = Quiet {
+        stop_at: None,
+        at: Cell::new(0),
+    };
+    train(&config, &settings, &data, &val, &again, &q).unwrap();
+    assert!(
+        std::fs::read(whole.join("model.safetensors")).unwrap()
+            == std::fs::read(again.join("model.safetensors")).unwrap(),
+        "two runs with one seed wrote different weight files"
+    );
+    let parts = tmp.path().join("parts");
+    let q = Quiet {
+        stop_at: Some(2),
+        at: Cell::new(0),
+    };
+    assert_eq!(
+        train(&config, &settings, &data, &val, &parts, &q).unwrap(),
+        TrainEnd::Stopped(2)
+    );
+    let q = Quiet {
+        stop_at: None,
+        at: Cell::new(0),
+    };
+    train(&config, &settings, &data, &val, &parts, &q).unwrap();
+    assert!(
+        std::fs::read(whole.join("model.safetensors")).unwrap()
+            == std::fs::read(parts.join("model.safetensors")).unwrap(),
+        "resumed weights differ from the uninterrupted run's"
+    );
+    // The file holds the weights: loading it reproduces the network's outputs.
+    let a = outputs(&config, &whole.join("model.safetensors"));
+    assert!(a.iter().all(|v| v.is_finite()) && a.iter().any(|v| *v != a[0]));
+    let log = read_log(&parts).unwrap();
+    assert_eq!(log.iter().filter(|e| e.loss_mm.is_some()).count(), 6);
+    assert_eq!(log.iter().filter(|e| e.val_mpjpe_mm.is_some()).count(), 2);
+    // Another preset on the same run folder is refused.
+    let other = BodyNetConfig::preset("tiny").map(|mut c| {
+        c.width = 8;
+        c
+    });
+    let mut s2 = settings.clone();
+    s2.steps = 8;
+    assert!(train(
+        &other.unwrap(),
+        &s2,
+        &data,
+        &val,
+        &parts,
+        &Quiet {
+            stop_at: Some(7),
+            at: Cell::new(0)
+        }
+    )
+    .is_err());
+}
+
+fn settings() -> PriorTrainSettings {
+    let corpus = CorpusSettings {
+        sequences: 4,
+        frames: 12,
+        fps: 30.0,
+        procedural: 1.0,
+        seed: 1,
+    };
+    PriorTrainSettings {
+        steps: 6,
+        batch: 3,
+        lr: 1e-3,
+        warmup_steps: 1,
+        final_lr_share: 0.1,
+        seed: 4,
+        checkpoint_every: 100,
+        validate_every: 3,
+        validation_windows: 4,
+        val_corpus: CorpusSettings {
+            seed: 2,
+            ..corpus.clone()
+        },
+        corpus,
+        motions: vec![],
+        val_motions: vec![],
+        hand_takes: vec![],
+        val_hand_takes: vec![],
+    }
+}
+
+/// Six straight steps and 2 + 4 resumed steps give the same bytes; the log has the
+/// training and validation losses.
+#[test]
+fn resuming_gives_the_same_weights() {
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let config = PriorConfig::preset("tiny").unwrap();
+    let s = settings();
+    let whole = tmp.path().join("whole");
+    let q = Quiet {
+        stop_at: None,
+        at: Cell::new(0),
+    };
+    let end = train_prior(&config, &s, &[], &[], &[], &[], &whole, &q).unwrap();
+    assert_eq!(end, PriorTrainEnd::Finished(whole.clone()));
+    let parts = tmp.path().join("parts");
+    let q = Quiet {
+        stop_at: Some(2),
+        at: Cell::new(0),
+    };
+    let end = train_prior(&config, &s, &[], &[], &[], &[], &parts, &q).unwrap();
+    assert_eq!(end, PriorTrainEnd::Stopped(2));
+    let q = Quiet {
+        stop_at: None,
+        at: Cell::new(0),
+    };
+    train_prior(&config, &s, &[], &[], &[], &[], &parts, &q).unwrap();
+    let a = std::fs::read(whole.join("model.safetensors")).unwrap();
+    let b = std::fs::read(parts.join("model.safetensors")).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(
+        std::fs::read(whole.join("prior.json")).unwrap(),
+        std::fs::read(parts.join("prior.json")).unwrap()
+    );
+    let log = read_prior_log(&whole).unwrap();
+    assert_eq!(log.iter().filter(|e| e.loss.is_some()).count(), 6);
+    assert_eq!(log.iter().filter(|e| e.val_loss.is_some()).count(), 2);
+    // The saved prior loads and refines.
+    let m = PriorModel::load(&whole).unwrap();
+    assert_eq!(m.meta.config, config);
+    // Other settings refuse to resume.
+    let other = PriorTrainSettings { lr: 2e-3, ..s };
+    let e = train_prior(
+        &config,
+        &other,
+        &[],
+        &[],
+        &[],
+        &[],
+        &parts,
+        &Quiet {
+            stop_at: None,
+            at: Cell::new(0),
+        },
+    );
+    assert!(e.is_err());
+}
+
+/// The loss falls on a tiny corpus (the network learns something).
+#[test]
+fn the_loss_falls() {
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let config = PriorConfig::preset("tiny").unwrap();
+    let s = PriorTrainSettings {
+        steps: 60,
+        batch: 8,
+        lr: 3e-3,
+        warmup_steps: 5,
+        validate_every: 1000,
+        ..settings()
+    };
+    let q = Quiet {
+        stop_at: None,
+        at: Cell::new(0),
+    };
+    train_prior(&config, &s, &[], &[], &[], &[], tmp.path(), &q).unwrap();
+    let log = read_prior_log(tmp.path()).unwrap();
+    let losses: Vec<f64> = log.iter().filter_map(|e| e.loss).collect();
+    let first: f64 = losses[..10].iter().sum::<f64>() / 10.0;
+    let last: f64 = losses[losses.len() - 10..].iter().sum::<f64>() / 10.0;
+    assert!(last < 0.7 * first, "{first} → {last}");
+}
