@@ -564,9 +564,10 @@ pub struct RefineOptions {
     pub passes: usize,
     #[arg(long, value_enum, default_value_t = MappingArg::Paper)]
     pub mapping: MappingArg,
-    /// u = scale · uncertainty with --mapping paper.
-    #[arg(long, default_value_t = 0.05)]
-    pub scale: f64,
+    /// u = scale · uncertainty with --mapping paper (default: the prior's recommended scale,
+    /// else the paper's 0.05; `eval prior` tunes it when not given).
+    #[arg(long)]
+    pub scale: Option<f64>,
     /// Sigmoid slope k of the blend weight.
     #[arg(long, default_value_t = 0.1)]
     pub k: f64,
@@ -591,12 +592,13 @@ pub struct RefineArgs {
     pub method: RefineMethod,
     #[command(flatten)]
     pub refine: RefineOptions,
-    /// Gaussian smoothing σ in frames (--method gaussian).
-    #[arg(long, default_value_t = 2.0)]
-    pub sigma: f64,
-    /// The one u of --method fixed.
-    #[arg(long, default_value_t = 0.01)]
-    pub fixed_u: f64,
+    /// Gaussian smoothing σ in frames (--method gaussian; default: the shipped prior's tuned
+    /// value, else 2).
+    #[arg(long)]
+    pub sigma: Option<f64>,
+    /// The one u of --method fixed (default: the prior's tuned value, else 0.01).
+    #[arg(long)]
+    pub fixed_u: Option<f64>,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
@@ -622,6 +624,9 @@ pub struct EvalPriorArgs {
     /// Denoiser passes of the fast variant.
     #[arg(long, default_value_t = 20)]
     pub fast_passes: usize,
+    /// Only the fast sampler's rows (skip every method that runs all the steps).
+    #[arg(long)]
+    pub fast_only: bool,
     /// The body network's pose file of a synthetic dataset (instead of simulated errors).
     #[arg(long, value_name = "poses.npz", requires = "data")]
     pub predictions: Option<PathBuf>,

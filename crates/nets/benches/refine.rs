@@ -25,11 +25,13 @@ fn bench(c: &mut Criterion) {
     for name in ["small", "paper"] {
         let config = PriorConfig::preset(name).expect("built-in preset");
         let windows = window_starts(frames, config.window).len();
-        eprintln!(
-            "{name}: {:.2} GFLOP per denoiser pass, {windows} windows per 196 frames",
-            config.flops() / 1e9
-        );
+        let flops = config.flops();
         let model = PriorModel::untrained(config, 1.0);
+        eprintln!(
+            "{name}: {} parameters, {:.2} GFLOP per denoiser pass, {windows} windows per 196 frames",
+            model.parameters(),
+            flops / 1e9
+        );
         for (label, sampler) in [
             ("full-100", Sampler::Ancestral),
             ("fast-20", Sampler::Strided { passes: 20 }),

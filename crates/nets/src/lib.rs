@@ -16,4 +16,3 @@ pub mod vit;
 
 pub use config::{BodyNetConfig, HeadConfig, InputConfig};
 pub use model::{BodyNet, BodyOut};
-

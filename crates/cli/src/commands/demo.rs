@@ -123,22 +123,32 @@ fn body_network(out: &std::path::Path) -> Result<()> {
     let rays = ray_table(&settings);
     let cam = egomocap_geometry::OcamCalib::builtin_01_12();
     let (mut tiles, mut pred, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    // Whole sequences, for the refinement below.
+    let mut sequences: Vec<(
+        Vec<egomocap_nets::predict::Prediction>,
+        Vec<Vec<egomocap_skeleton::Joint>>,
+    )> = Vec::new();
     for s in 0..settings.sequences {
         let (images, labels, _) = generate_sequence(&settings, &[], &[], &rays, s);
-        let picks: Vec<usize> = (0..4).map(|k| k * (images.len() - 1) / 3).collect();
-        let rgb: Vec<image::RgbImage> = picks.iter().map(|&f| images[f].rgb.clone()).collect();
+        let rgb: Vec<image::RgbImage> = images.iter().map(|i| i.rgb.clone()).collect();
         let preds = model.predict_images(&rgb);
-        for ((&f, img), p) in picks.iter().zip(rgb).zip(&preds) {
-            let gt: Vec<egomocap_skeleton::Joint> = (0..15)
-                .map(|j| {
-                    egomocap_skeleton::Joint::new(
-                        labels.body[[f, j, 0]].into(),
-                        labels.body[[f, j, 1]].into(),
-                        labels.body[[f, j, 2]].into(),
-                    )
-                })
-                .collect();
-            let mut tile = draw::zoom(&img, 2);
+        let gts: Vec<Vec<egomocap_skeleton::Joint>> = (0..images.len())
+            .map(|f| {
+                (0..15)
+                    .map(|j| {
+                        egomocap_skeleton::Joint::new(
+                            labels.body[[f, j, 0]].into(),
+                            labels.body[[f, j, 1]].into(),
+                            labels.body[[f, j, 2]].into(),
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let picks: Vec<usize> = (0..4).map(|k| k * (images.len() - 1) / 3).collect();
+        for &f in &picks {
+            let (img, p, gt) = (&rgb[f], &preds[f], &gts[f]);
+            let mut tile = draw::zoom(img, 2);
             for (pose, colour) in [
                 (&gt[..], Rgb([40, 230, 60])),
                 (&p.joints[..], Rgb([240, 40, 40])),
@@ -160,8 +170,9 @@ fn body_network(out: &std::path::Path) -> Result<()> {
             }
             tiles.push(tile);
             pred.push(p.joints.to_vec());
-            truth.push(gt);
+            truth.push(gt.clone());
         }
+        sequences.push((preds, gts));
     }
     let m = SequenceMetrics::evaluate(&pred, &truth, SkeletonKind::Body)?;
     let path = out.join("body_prediction.png");
@@ -186,5 +197,90 @@ fn body_network(out: &std::path::Path) -> Result<()> {
         m.mpjpe * 1000.0,
         m.pa_mpjpe * 1000.0
     );
+    refinement(out, &sequences)
+}
+
+/// Refines the demo's predicted sequences with the shipped motion prior and plots the body
+/// error per frame before and after.
+fn refinement(
+    out: &std::path::Path,
+    sequences: &[(
+        Vec<egomocap_nets::predict::Prediction>,
+        Vec<Vec<egomocap_skeleton::Joint>>,
+    )],
+) -> Result<()> {
+    use egomocap_nets::prior::features::WHOLE;
+    use egomocap_nets::prior::{Observation, PriorModel, RefineSettings};
+    let prior = match PriorModel::shipped() {
+        Ok(p) => p,
+        Err(e) => {
+            println!("(skipping the refinement: {e})");
+            return Ok(());
+        }
+    };
+    let err = |a: &[f32; 3], b: &egomocap_skeleton::Joint| {
+        ((f64::from(a[0]) - b.x).powi(2)
+            + (f64::from(a[1]) - b.y).powi(2)
+            + (f64::from(a[2]) - b.z).powi(2))
+        .sqrt()
+    };
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for (i, (preds, gts)) in sequences.iter().enumerate() {
+        let ob = Observation {
+            poses: preds
+                .iter()
+                .map(|p| {
+                    let mut q = [[0f32; 3]; WHOLE];
+                    for (j, v) in p.joints.iter().enumerate() {
+                        q[j] = [v.x as f32, v.y as f32, v.z as f32];
+                    }
+                    q
+                })
+                .collect(),
+            uncertainty: preds
+                .iter()
+                .map(|p| {
+                    let mut u = [1f32; WHOLE];
+                    u[..15].copy_from_slice(&p.uncertainty);
+                    u
+                })
+                .collect(),
+            hands_missing: true,
+        };
+        let refined = egomocap_nets::prior::refine::refine(
+            &prior,
+            &ob,
+            &RefineSettings {
+                seed: i as u64,
+                ..RefineSettings::default()
+            },
+        );
+        for ((o, r), gt) in ob.poses.iter().zip(&refined).zip(gts) {
+            before.push((0..15).map(|j| err(&o[j], &gt[j])).sum::<f64>() / 15.0 * 1000.0);
+            after.push((0..15).map(|j| err(&r[j], &gt[j])).sum::<f64>() / 15.0 * 1000.0);
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let path = out.join("refinement.png");
+    io::write_png(
+        &path,
+        &draw::line_chart(&[(&before, Rgb([240, 40, 40])), (&after, Rgb([30, 90, 200]))]),
+    )?;
+    println!(
+        "{:<40} body MPJPE per frame of {} frames: red the body network ({:.1} mm), blue refined by the shipped prior ({:.1} mm)",
+        path.display(),
+        before.len(),
+        mean(&before),
+        mean(&after)
+    );
+    let mpath = out.join("refinement_metrics.json");
+    std::fs::write(
+        &mpath,
+        serde_json::to_string_pretty(&serde_json::json!({
+            "frames": before.len(),
+            "input_mpjpe_mm": mean(&before),
+            "refined_mpjpe_mm": mean(&after),
+        }))?,
+    )?;
     Ok(())
 }

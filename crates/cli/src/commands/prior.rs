@@ -194,10 +194,26 @@ fn settings(o: &RefineOptions, mapping: Mapping) -> RefineSettings {
     }
 }
 
-fn uncertainty_mapping(o: &RefineOptions) -> Mapping {
+/// The mapping asked for; the paper mapping's scale defaults to the prior's recommended one
+/// (tuned when it was shipped), else the paper's 0.05.
+fn uncertainty_mapping(o: &RefineOptions, model: Option<&PriorModel>) -> Mapping {
     match o.mapping {
-        MappingArg::Paper => Mapping::Paper { scale: o.scale },
+        MappingArg::Paper => Mapping::Paper {
+            scale: o.scale.unwrap_or_else(|| {
+                model
+                    .and_then(|m| m.meta.recommended.as_ref())
+                    .map_or(0.05, |r| r.scale)
+            }),
+        },
         MappingArg::Code => Mapping::Code,
+    }
+}
+
+fn mapping_name(m: Mapping) -> String {
+    match m {
+        Mapping::Paper { scale } => format!("paper, scale {scale}"),
+        Mapping::Code => "code mapping".into(),
+        Mapping::Fixed { u } => format!("fixed u {u}"),
     }
 }
 
@@ -274,23 +290,34 @@ fn run_method(
 
 pub fn refine_file(args: &RefineArgs) -> Result<()> {
     let poses = Poses::read(&args.input).map_err(|e| bad_input!("{e}"))?;
-    let model = match args.method {
-        RefineMethod::Gaussian => None,
+    // The Gaussian baseline needs no prior, but takes its tuned σ from one when there is one.
+    let model = match (args.method, &args.refine.weights) {
+        (RefineMethod::Gaussian, None) => PriorModel::shipped().ok(),
         _ => Some(load_prior(&args.refine)?),
     };
+    let recommended = model.as_ref().and_then(|m| m.meta.recommended.clone());
     let method = match args.method {
         RefineMethod::Gaussian => {
-            if !(args.sigma.is_finite() && args.sigma >= 0.0) {
-                return Err(bad_input!("--sigma {} must be ≥ 0", args.sigma));
+            let sigma = args
+                .sigma
+                .unwrap_or(recommended.as_ref().map_or(2.0, |r| r.gaussian_sigma));
+            if !(sigma.is_finite() && sigma >= 0.0) {
+                return Err(bad_input!("--sigma {sigma} must be ≥ 0"));
             }
-            Method::Gaussian(args.sigma)
+            Method::Gaussian(sigma)
         }
-        RefineMethod::Fixed => {
-            Method::Prior(Mapping::Fixed { u: args.fixed_u }, Sampler::Ancestral)
-        }
-        RefineMethod::Diffusion => {
-            Method::Prior(uncertainty_mapping(&args.refine), Sampler::Ancestral)
-        }
+        RefineMethod::Fixed => Method::Prior(
+            Mapping::Fixed {
+                u: args
+                    .fixed_u
+                    .unwrap_or(recommended.as_ref().map_or(0.01, |r| r.fixed_u)),
+            },
+            Sampler::Ancestral,
+        ),
+        RefineMethod::Diffusion => Method::Prior(
+            uncertainty_mapping(&args.refine, model.as_ref()),
+            Sampler::Ancestral,
+        ),
     };
     let base = settings(&args.refine, Mapping::Code);
     let method = match method {
@@ -565,61 +592,75 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
         }
     };
     let base = settings(&args.refine, Mapping::Code);
-    // Tune the baselines on the tuning bench.
-    let mut best_sigma = (f64::MAX, 0.0);
-    for sigma in [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0] {
-        let (s, _) = run_bench(None, &tune, Method::Gaussian(sigma), &base);
-        if s.body_mpjpe < best_sigma.0 {
-            best_sigma = (s.body_mpjpe, sigma);
-        }
-    }
-    eprintln!(
-        "Gaussian σ = {} frames (tuning MPJPE {:.1} mm)",
-        best_sigma.1, best_sigma.0
-    );
+    // Tune on the tuning bench: the baselines' σ and u, and (unless given) the scale of the
+    // paper mapping; the prior's settings with the fast sampler.
     let fast = Sampler::Strided {
         passes: args.fast_passes,
     };
-    let mut best_u = (f64::MAX, 0.0);
-    for u in [0.0, 0.005, 0.01, 0.02, 0.04] {
-        let (s, _) = run_bench(
-            Some(&model),
-            &tune,
-            Method::Prior(Mapping::Fixed { u }, fast),
-            &base,
-        );
-        if s.body_mpjpe < best_u.0 {
-            best_u = (s.body_mpjpe, u);
+    let tune_grid = |grid: &[f64], make: &dyn Fn(f64) -> Method, what: &str| -> f64 {
+        let mut best = (f64::MAX, grid[0]);
+        for &x in grid {
+            let (s, _) = run_bench(Some(&model), &tune, make(x), &base);
+            if s.body_mpjpe < best.0 {
+                best = (s.body_mpjpe, x);
+            }
         }
-    }
-    eprintln!(
-        "fixed u = {} (tuning MPJPE {:.1} mm, fast sampler)",
-        best_u.1, best_u.0
+        eprintln!("{what} = {} (tuning MPJPE {:.1} mm)", best.1, best.0);
+        best.1
+    };
+    let sigma = tune_grid(
+        &[0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0],
+        &Method::Gaussian,
+        "Gaussian σ (frames)",
     );
-    let mapping = uncertainty_mapping(&args.refine);
-    let methods: Vec<(String, Method)> = vec![
+    let fixed_u = tune_grid(
+        &[0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3],
+        &|u| Method::Prior(Mapping::Fixed { u }, fast),
+        "fixed u",
+    );
+    let scale = match args.refine.scale {
+        Some(s) => s,
+        None => tune_grid(
+            &[0.05, 0.1, 0.2, 0.3, 0.5],
+            &|scale| Method::Prior(Mapping::Paper { scale }, fast),
+            "paper-mapping scale",
+        ),
+    };
+    let mapping = match args.refine.mapping {
+        MappingArg::Paper => Mapping::Paper { scale },
+        MappingArg::Code => Mapping::Code,
+    };
+    let mut methods: Vec<(String, Method)> = vec![
         ("input".into(), Method::Input),
+        (format!("gaussian σ={sigma}"), Method::Gaussian(sigma)),
         (
-            format!("gaussian σ={}", best_sigma.1),
-            Method::Gaussian(best_sigma.1),
+            format!("fixed u={fixed_u}"),
+            Method::Prior(Mapping::Fixed { u: fixed_u }, Sampler::Ancestral),
         ),
         (
-            format!("fixed u={}", best_u.1),
-            Method::Prior(Mapping::Fixed { u: best_u.1 }, Sampler::Ancestral),
-        ),
-        (
-            "diffusion".into(),
+            format!("diffusion ({})", mapping_name(mapping)),
             Method::Prior(mapping, Sampler::Ancestral),
         ),
         (
             format!("diffusion fast ({} passes)", args.fast_passes),
             Method::Prior(mapping, fast),
         ),
-        (
-            "diffusion code mapping".into(),
-            Method::Prior(Mapping::Code, Sampler::Ancestral),
-        ),
     ];
+    if mapping != (Mapping::Paper { scale: 0.05 }) {
+        methods.push((
+            "diffusion (paper, scale 0.05)".into(),
+            Method::Prior(Mapping::Paper { scale: 0.05 }, Sampler::Ancestral),
+        ));
+    }
+    if mapping != Mapping::Code {
+        methods.push((
+            "diffusion (code mapping)".into(),
+            Method::Prior(Mapping::Code, Sampler::Ancestral),
+        ));
+    }
+    if args.fast_only {
+        methods.retain(|(_, m)| !matches!(m, Method::Prior(_, Sampler::Ancestral)));
+    }
     let mut rows = Vec::new();
     for (name, m) in &methods {
         eprintln!("running {name}");
@@ -652,9 +693,12 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
                 "sequences": test.truth.len(),
                 "frames": frames,
                 "window": config.window,
+                "parameters": model.parameters(),
+                "gflop_per_pass": config.flops() / 1e9,
                 "start_step": base.start_step,
-                "gaussian_sigma_frames": best_sigma.1,
-                "fixed_u": best_u.1,
+                "gaussian_sigma_frames": sigma,
+                "fixed_u": fixed_u,
+                "paper_scale": scale,
                 "methods": v,
             }))?
         );

@@ -17,6 +17,20 @@ use super::schedule::Schedule;
 pub struct PriorMeta {
     pub config: PriorConfig,
     pub normalisation: Normalisation,
+    /// Refinement settings tuned for this prior (`egomocap eval prior` on its tuning set).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recommended: Option<Recommended>,
+}
+
+/// Tuned refinement settings shipped with a prior.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Recommended {
+    /// Scale of the paper mapping u = scale · U.
+    pub scale: f64,
+    /// The no-uncertainty baseline's u.
+    pub fixed_u: f64,
+    /// The Gaussian baseline's σ, frames.
+    pub gaussian_sigma: f64,
 }
 
 /// Why a prior could not be loaded or saved.
@@ -76,6 +90,7 @@ impl PriorModel {
             PriorMeta {
                 config,
                 normalisation,
+                recommended: None,
             },
             net,
             device,

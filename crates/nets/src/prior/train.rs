@@ -194,6 +194,7 @@ pub fn train_prior(
     let meta = PriorMeta {
         config: config.clone(),
         normalisation: norm.clone(),
+        recommended: None,
     };
     let schedule = Schedule::cosine(config.diffusion_steps);
     let base = Device::flex();
