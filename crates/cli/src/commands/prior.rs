@@ -10,7 +10,9 @@ use egomocap_nets::posefile::Poses;
 use egomocap_nets::prior::data::{Corpus, CorpusSettings};
 use egomocap_nets::prior::features::{WholeBody, LEFT, RIGHT, WHOLE};
 use egomocap_nets::prior::refine::{gaussian_smooth, refine};
-use egomocap_nets::prior::simulate::{score, simulate, ErrorModel, MotionScores};
+use egomocap_nets::prior::simulate::{
+    error_autocorrelation, score, simulate, ErrorModel, MotionScores,
+};
 use egomocap_nets::prior::train::{read_prior_log, train_prior, PriorTrainEnd, PriorTrainSettings};
 use egomocap_nets::prior::{
     Init, Mapping, Observation, PriorConfig, PriorModel, RefineSettings, Sampler,
@@ -591,6 +593,9 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
             )
         }
     };
+    let observed: Vec<Vec<WholeBody>> = test.observed.iter().map(|o| o.poses.clone()).collect();
+    let autocorrelation = error_autocorrelation(&observed, &test.truth);
+    eprintln!("input error autocorrelation (lag 1 frame): {autocorrelation:.3}");
     let base = settings(&args.refine, Mapping::Code);
     // Tune on the tuning bench: the baselines' σ and u, and (unless given) the scale of the
     // paper mapping; the prior's settings with the fast sampler.
@@ -696,6 +701,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
                 "parameters": model.parameters(),
                 "gflop_per_pass": config.flops() / 1e9,
                 "start_step": base.start_step,
+                "input_error_autocorrelation": autocorrelation,
                 "gaussian_sigma_frames": sigma,
                 "fixed_u": fixed_u,
                 "paper_scale": scale,

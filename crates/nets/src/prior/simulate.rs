@@ -49,8 +49,8 @@ impl Default for ErrorModel {
                 0.025, 0.032, 0.035,
             ],
             hand_sigma: 0.012,
-            drift_share: 0.35,
-            drift_rho: 0.9,
+            drift_share: 0.75,
+            drift_rho: 0.95,
             gross_chance: 0.4,
             gross_size: [0.1, 0.3],
             occlusion_rate: 1.0 / 200.0,
@@ -263,6 +263,35 @@ pub fn score(pred: &[Vec<WholeBody>], truth: &[Vec<WholeBody>]) -> MotionScores 
     }
 }
 
+/// Lag-1 autocorrelation of the estimation error, pooled over sequences, body joints and
+/// axes: 0 for white noise, near 1 for errors that drift slowly (tells how much temporal
+/// smoothing can remove).
+pub fn error_autocorrelation(pred: &[Vec<WholeBody>], truth: &[Vec<WholeBody>]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (ps, ts) in pred.iter().zip(truth) {
+        for j in 0..LEFT {
+            for c in 0..3 {
+                let e: Vec<f64> = ps
+                    .iter()
+                    .zip(ts)
+                    .map(|(p, t)| f64::from(p[j][c]) - f64::from(t[j][c]))
+                    .collect();
+                if e.len() < 2 {
+                    continue;
+                }
+                let m = e.iter().sum::<f64>() / e.len() as f64;
+                num += e.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>();
+                den += e.iter().map(|v| (v - m) * (v - m)).sum::<f64>();
+            }
+        }
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        0.0
+    }
+}
+
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
@@ -302,6 +331,8 @@ mod tests {
         assert!(s.body_mpjpe > 25.0 && s.body_mpjpe < 120.0, "{s:?}");
         assert!(s.hand_mpjpe > s.body_mpjpe * 0.5, "{s:?}");
         assert!(s.body_accel > 10.0, "{s:?}");
+        let rho = error_autocorrelation(&pred, &truth);
+        assert!(rho > 0.05 && rho < 0.95, "{rho}");
         // The uncertainty ranks the errors (Spearman > 0.3).
         let mut e = Vec::new();
         let mut u = Vec::new();
@@ -342,6 +373,31 @@ mod tests {
         assert!((s.body_mpjpe - 10.0).abs() < 1e-3 && (s.hand_mpjpe - 10.0).abs() < 1e-3);
         // A constant shift has no acceleration and PA removes it.
         assert!(s.body_accel < 1e-3 && s.body_pa_mpjpe < 1e-2, "{s:?}");
+    }
+
+    #[test]
+    fn autocorrelation_tells_white_from_drifting_errors() {
+        let truth = vec![vec![[[0f32; 3]; WHOLE]; 400]];
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let white: Vec<Vec<WholeBody>> = vec![truth[0]
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                q.iter_mut().for_each(|j| j[0] = gauss(&mut rng) as f32);
+                q
+            })
+            .collect()];
+        assert!(error_autocorrelation(&white, &truth).abs() < 0.1);
+        let slow: Vec<Vec<WholeBody>> = vec![truth[0]
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let mut q = *p;
+                q.iter_mut().for_each(|j| j[0] = (i as f32 * 0.02).sin());
+                q
+            })
+            .collect()];
+        assert!(error_autocorrelation(&slow, &truth) > 0.95);
     }
 
     #[test]
