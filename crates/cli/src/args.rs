@@ -113,7 +113,8 @@ pub enum TrainCommand {
     Body(TrainBodyArgs),
     /// The whole-body motion diffusion prior (EDGE-style denoiser).
     Prior(TrainPriorArgs),
-    /// Writes a run's latest checkpoint as safetensors weights (a run stopped early).
+    /// Writes a run's latest checkpoint as safetensors weights (a run stopped early); for a
+    /// prior run, `--out` is a model folder (prior.json + model.safetensors).
     Export {
         /// The run folder.
         run: PathBuf,

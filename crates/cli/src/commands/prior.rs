@@ -149,7 +149,18 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
         eprintln!("stopped after step {step}; run the same command to resume");
         return Ok(());
     }
-    let log = read_prior_log(&args.out)?;
+    let png = prior_loss_curve(&args.out, &args.out)?;
+    eprintln!(
+        "wrote {} and {}",
+        args.out.join("model.safetensors").display(),
+        png.display()
+    );
+    Ok(())
+}
+
+/// Draws `run`'s log as `out/loss.png` (training loss per step, validation loss dots).
+pub fn prior_loss_curve(run: &Path, out: &Path) -> Result<PathBuf> {
+    let log = read_prior_log(run)?;
     let train: Vec<(f64, f64)> = log
         .iter()
         .filter_map(|e| e.loss.map(|l| (e.step as f64, l)))
@@ -158,16 +169,11 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
         .iter()
         .filter_map(|e| e.val_loss.map(|l| (e.step as f64, l)))
         .collect();
-    let png = args.out.join("loss.png");
+    let png = out.join("loss.png");
     super::train::loss_curve(&train, &val, 1e-3)
         .save(&png)
         .with_context(|| format!("writing {}", png.display()))?;
-    eprintln!(
-        "wrote {} and {}",
-        args.out.join("model.safetensors").display(),
-        png.display()
-    );
-    Ok(())
+    Ok(png)
 }
 
 fn load_prior(o: &RefineOptions) -> Result<PriorModel> {

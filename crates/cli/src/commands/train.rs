@@ -13,6 +13,18 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
     match cmd {
         TrainCommand::Body(args) => body(&args),
         TrainCommand::Prior(args) => super::prior::train(&args),
+        TrainCommand::Export { run, out } if run.join("prior.json").exists() => {
+            // A prior run: its latest checkpoint as a model folder (prior.json + weights).
+            let model =
+                egomocap_nets::prior::PriorModel::load(&run).map_err(|e| bad_input!("{e}"))?;
+            model.save(&out).map_err(|e| bad_input!("{e}"))?;
+            super::prior::prior_loss_curve(&run, &out)?;
+            eprintln!(
+                "wrote {} (prior.json, model.safetensors, loss.png)",
+                out.display()
+            );
+            Ok(())
+        }
         TrainCommand::Export { run, out } => {
             let step = egomocap_nets::train::export_checkpoint(&run, &out)
                 .map_err(|e| bad_input!("{e}"))?;
