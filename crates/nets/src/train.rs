@@ -82,13 +82,19 @@ pub struct TrainSettings {
 /// The learning rate at `step`: linear warm-up from 0.1 % of the peak, then a cosine to
 /// `final_lr_share` of it.
 pub fn learning_rate(s: &TrainSettings, step: u64) -> f64 {
-    if step < s.warmup_steps {
-        return s.lr * (0.001 + 0.999 * step as f64 / s.warmup_steps as f64);
+    warmup_cosine(s.lr, s.warmup_steps, s.steps, s.final_lr_share, step)
+}
+
+/// Linear warm-up from 0.1 % of `peak` over `warmup` steps, then a cosine to
+/// `final_share · peak` at step `steps`: the schedule every training loop uses.
+pub fn warmup_cosine(peak: f64, warmup: u64, steps: u64, final_share: f64, step: u64) -> f64 {
+    if step < warmup {
+        return peak * (0.001 + 0.999 * step as f64 / warmup as f64);
     }
-    let span = (s.steps.saturating_sub(s.warmup_steps)).max(1) as f64;
-    let x = ((step - s.warmup_steps) as f64 / span).min(1.0);
-    let lo = s.lr * s.final_lr_share;
-    lo + (s.lr - lo) * 0.5 * (1.0 + (std::f64::consts::PI * x).cos())
+    let span = (steps.saturating_sub(warmup)).max(1) as f64;
+    let x = ((step - warmup) as f64 / span).min(1.0);
+    let lo = peak * final_share;
+    lo + (peak - lo) * 0.5 * (1.0 + (std::f64::consts::PI * x).cos())
 }
 
 /// `state.json` of a checkpoint.

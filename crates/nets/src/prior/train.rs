@@ -81,13 +81,7 @@ pub fn read_prior_log(run: &Path) -> Result<Vec<PriorLogEntry>, PriorError> {
 
 /// Learning rate at `step`: linear warm-up, then a cosine to `final_lr_share` of the peak.
 pub fn learning_rate(s: &PriorTrainSettings, step: u64) -> f64 {
-    if step < s.warmup_steps {
-        return s.lr * (0.001 + 0.999 * step as f64 / s.warmup_steps as f64);
-    }
-    let span = s.steps.saturating_sub(s.warmup_steps).max(1) as f64;
-    let x = ((step - s.warmup_steps) as f64 / span).min(1.0);
-    let lo = s.lr * s.final_lr_share;
-    lo + (s.lr - lo) * 0.5 * (1.0 + (std::f64::consts::PI * x).cos())
+    crate::train::warmup_cosine(s.lr, s.warmup_steps, s.steps, s.final_lr_share, step)
 }
 
 /// A batch of noised windows: x_t, the network's target (x₀ or v) and t.
