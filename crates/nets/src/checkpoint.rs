@@ -7,6 +7,7 @@ use std::path::Path;
 
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
+use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 /// Writes the checkpoint `ckpt`. `valid` is the training module's `valid()` copy: that folds
@@ -45,4 +46,31 @@ pub fn save<M: Module, S: Serialize>(
     std::fs::rename(&tmp, ckpt).map_err(|e| at(ckpt, &e))?;
     let _ = std::fs::remove_dir_all(&old);
     Ok(())
+}
+
+/// Restores a checkpoint written by [`save`]: the network and optimizer state, and the JSON
+/// state, which `same_run` must accept (a run resumed with other settings is refused).
+pub fn restore<M: Module, S: DeserializeOwned>(
+    net: M,
+    optim: ModuleOptimizer,
+    ckpt: &Path,
+    same_run: impl FnOnce(&S) -> bool,
+) -> Result<(M, ModuleOptimizer, S), String> {
+    let at = |p: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
+    let sp = ckpt.join("state.json");
+    let text = std::fs::read_to_string(&sp).map_err(|e| at(&sp, &e))?;
+    let state: S = serde_json::from_str(&text).map_err(|e| at(&sp, &e))?;
+    if !same_run(&state) {
+        return Err(at(
+            &sp,
+            &"this run was started with another preset or other settings; use another --out or the same options",
+        ));
+    }
+    // The burnpack record keeps the parameter ids the optimizer state is keyed by.
+    let mp = ckpt.join("model.bpk");
+    let net = net.try_load_file(&mp).map_err(|e| at(&mp, &e))?;
+    let optim = optim
+        .load(ckpt.join("optimizer.bpk"))
+        .map_err(|e| at(ckpt, &e))?;
+    Ok((net, optim, state))
 }

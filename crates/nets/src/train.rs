@@ -317,25 +317,11 @@ pub fn train(
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let mut start = 0;
     if state_path.exists() {
-        let text = std::fs::read_to_string(&state_path).map_err(io(&state_path))?;
-        let state: CheckpointState = serde_json::from_str(&text).map_err(|e| TrainError::Io {
-            path: state_path.clone(),
-            message: e.to_string(),
-        })?;
-        if state.config != *config || state.settings != *settings {
-            return Err(TrainError::Invalid(format!(
-                "{}: this run was started with another preset or other settings; use another --out or the same options",
-                state_path.display()
-            )));
-        }
-        // The burnpack record keeps the parameter ids the optimizer state is keyed by.
-        let model_path = ckpt.join("model.bpk");
-        net = net
-            .try_load_file(&model_path)
-            .map_err(|e| TrainError::Invalid(format!("{}: {e}", model_path.display())))?;
-        optim = optim
-            .load(ckpt.join("optimizer.bpk"))
-            .map_err(|e| TrainError::Invalid(format!("{}: {e}", ckpt.display())))?;
+        let (n, o, state) = crate::checkpoint::restore(net, optim, &ckpt, |s: &CheckpointState| {
+            s.config == *config && s.settings == *settings
+        })
+        .map_err(TrainError::Invalid)?;
+        (net, optim) = (n, o);
         start = state.step;
         progress.message(&format!("resuming at step {start}"));
     } else {

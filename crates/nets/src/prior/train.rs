@@ -200,22 +200,11 @@ pub fn train_prior(
     let state_path = ckpt.join("state.json");
     let mut start = 0;
     if state_path.exists() {
-        let text = std::fs::read_to_string(&state_path)
-            .map_err(|e| file_err(&state_path)(e.to_string()))?;
-        let state: State =
-            serde_json::from_str(&text).map_err(|e| file_err(&state_path)(e.to_string()))?;
-        if state.config != *config || state.settings != *settings {
-            return Err(file_err(&state_path)(
-                "this run was started with another preset or other settings; use another --out or the same options".into(),
-            ));
-        }
-        let mp = ckpt.join("model.bpk");
-        net = net
-            .try_load_file(&mp)
-            .map_err(|e| file_err(&mp)(e.to_string()))?;
-        optim = optim
-            .load(ckpt.join("optimizer.bpk"))
-            .map_err(|e| file_err(&ckpt)(e.to_string()))?;
+        let (n, o, state) = crate::checkpoint::restore(net, optim, &ckpt, |s: &State| {
+            s.config == *config && s.settings == *settings
+        })
+        .map_err(PriorError::Invalid)?;
+        (net, optim) = (n, o);
         start = state.step;
         progress.message(&format!("resuming at step {start}"));
     } else {
