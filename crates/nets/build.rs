@@ -1,6 +1,7 @@
 //! Embeds the shipped models when `models/` holds them: the body network
-//! (`models/body-small/`, cfg `shipped_model`) and the motion prior (`models/prior-small/`,
-//! cfg `shipped_prior`).
+//! (`models/body-small/`, cfg `shipped_model`), the motion prior (`models/prior-small/`,
+//! cfg `shipped_prior`) and the hand-pose network (`models/hand-pose-small/`, cfg
+//! `shipped_hand_pose`).
 fn main() {
     let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
     for (folder, files, cfg) in [
@@ -13,6 +14,11 @@ fn main() {
             "prior-small",
             ["model.safetensors", "prior.json"],
             "shipped_prior",
+        ),
+        (
+            "hand-pose-small",
+            ["model.safetensors", "config.json"],
+            "shipped_hand_pose",
         ),
     ] {
         println!("cargo:rustc-check-cfg=cfg({cfg})");

@@ -50,7 +50,81 @@ pub enum EvalCommand {
     Body(EvalBodyArgs),
     /// Scores every refinement method on held-out motions with simulated single-frame errors,
     /// or on the body network's predictions of a synthetic dataset (--predictions, --data).
-    Prior(EvalPriorArgs),
+    Prior(Box<EvalPriorArgs>),
+    /// Scores the hand-pose network on a synthetic dataset's hand crops (hands in view):
+    /// root-aligned MPJPE and PA-MPJPE per hand, per-joint errors, uncertainty ranking.
+    Hands(EvalHandsArgs),
+}
+
+/// Which hand-pose network to run.
+#[derive(Debug, Clone, Args)]
+pub struct HandWeightsArgs {
+    /// A hand-pose run or model folder (config.json + model.safetensors), or its
+    /// model.safetensors / checkpoint/model.bpk; default: the model shipped in the binary.
+    #[arg(long, value_name = "DIR|W.safetensors")]
+    pub hand_weights: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalHandsArgs {
+    #[command(flatten)]
+    pub model: HandWeightsArgs,
+    /// A synthetic dataset made with `--hand-crops`.
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Use every N-th frame.
+    #[arg(long, default_value_t = 1)]
+    pub every: usize,
+    /// Crops per forward pass.
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainHandPoseArgs {
+    /// Training dataset (`egomocap synth --hand-crops` folder).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Validation dataset (same crop size).
+    #[arg(long, value_name = "DIR")]
+    pub val: PathBuf,
+    /// Preset (small, paper) or a JSON configuration file.
+    #[arg(long, default_value = "small")]
+    pub preset: String,
+    /// Run folder: config, log, checkpoints, final weights, loss curve.
+    #[arg(long, value_name = "RUN")]
+    pub out: PathBuf,
+    /// Optimiser steps.
+    #[arg(long, default_value_t = 6000)]
+    pub steps: u64,
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
+    /// Peak learning rate (Adam).
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f64,
+    /// Linear warm-up steps.
+    #[arg(long, default_value_t = 200)]
+    pub warmup: u64,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Save a checkpoint every N steps.
+    #[arg(long, default_value_t = 250)]
+    pub checkpoint_every: u64,
+    /// Validate every N steps.
+    #[arg(long, default_value_t = 500)]
+    pub validate_every: u64,
+    /// Validation crops (evenly spaced).
+    #[arg(long, default_value_t = 1024)]
+    pub val_crops: usize,
+    /// Use every N-th training frame.
+    #[arg(long, default_value_t = 1)]
+    pub every: usize,
+    /// Train without photometric augmentation.
+    #[arg(long)]
+    pub no_augment: bool,
 }
 
 /// Which body network to run.
@@ -113,6 +187,8 @@ pub enum TrainCommand {
     Body(TrainBodyArgs),
     /// The whole-body motion diffusion prior (EDGE-style denoiser).
     Prior(TrainPriorArgs),
+    /// The 3D hand-pose network on undistorted hand crops (data: `egomocap synth --hand-crops`).
+    HandPose(TrainHandPoseArgs),
     /// Writes a run's latest checkpoint as safetensors weights (a run stopped early); for a
     /// prior run, `--out` is a model folder (prior.json + model.safetensors).
     Export {
@@ -433,6 +509,14 @@ pub struct SynthGenerateArgs {
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,
+    /// Also render both hands' undistorted crops of this side in pixels (the hand networks'
+    /// training data; the original crops 256).
+    #[arg(long, value_name = "PIXELS", value_parser = clap::value_parser!(u32).range(8..=512))]
+    pub hand_crops: Option<u32>,
+    /// Detector-like error of the crop boxes: centre shift up to this share of the box side,
+    /// side scaled within 1 ± this.
+    #[arg(long, default_value_t = 0.1)]
+    pub crop_jitter: f64,
 }
 
 #[derive(Debug, Subcommand)]
@@ -448,6 +532,9 @@ pub enum SynthCommand {
         frames: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Show the hand crops (datasets made with --hand-crops) with their joints instead.
+        #[arg(long)]
+        hands: bool,
     },
     /// Frames, per-joint visibility rates and joint distance ranges, as JSON.
     Stats {
@@ -560,9 +647,19 @@ pub struct RefineOptions {
     /// First denoising step (the original: 100).
     #[arg(long, default_value_t = 100)]
     pub steps: usize,
-    /// Denoiser passes per window with the fast strided (DDIM) sampler; 0 = every step.
-    #[arg(long, default_value_t = 0)]
+    /// Denoiser passes per window with the fast strided (DDIM) sampler; 0 = every step (the
+    /// original). The default, 20 passes × 4 averaged samples, beat the original's 100 steps ×
+    /// 1 sample on the held-out bench (docs/motion-prior.md).
+    #[arg(long, default_value_t = 20)]
     pub passes: usize,
+    /// Fresh-noise scale η of the fast sampler's jumps: 0 = deterministic DDIM, 1 = the DDPM
+    /// posterior's variance (measured best, docs/motion-prior.md).
+    #[arg(long, default_value_t = 1.0)]
+    pub eta: f64,
+    /// Independent samples per window, averaged (1 = the original; K samples cost K times the
+    /// denoiser passes).
+    #[arg(long, default_value_t = 4)]
+    pub samples: usize,
     #[arg(long, value_enum, default_value_t = MappingArg::Paper)]
     pub mapping: MappingArg,
     /// u = scale · uncertainty with --mapping paper (default: the prior's recommended scale,
@@ -625,6 +722,10 @@ pub struct EvalPriorArgs {
     /// Denoiser passes of the fast variant.
     #[arg(long, default_value_t = 20)]
     pub fast_passes: usize,
+    /// Also score the mean of this many fast samples per window (with and without the
+    /// uncertainty); 1 = no such rows.
+    #[arg(long, default_value_t = 4)]
+    pub mean_of: usize,
     /// Only the fast sampler's rows (skip every method that runs all the steps).
     #[arg(long)]
     pub fast_only: bool,

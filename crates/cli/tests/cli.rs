@@ -700,9 +700,168 @@ fn train_prior_refine_and_eval_prior_work_together() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let methods = v["methods"].as_array().unwrap();
-    assert_eq!(methods.len(), 6);
+    // input, Gaussian, fixed u, diffusion, fast, the two mean-of-4 rows, the code mapping
+    // (and the paper's scale 0.05 unless the tuned scale is 0.05).
+    assert!((8..=9).contains(&methods.len()), "{methods:?}");
     assert_eq!(methods[0]["method"], "input");
+    let mean = methods
+        .iter()
+        .find(|m| m["method"] == "diffusion fast, mean of 4")
+        .expect("a mean-of-4 row");
+    assert_eq!(mean["denoiser_passes_per_window"], 8);
     assert!(methods
         .iter()
         .all(|m| m["body_mpjpe_mm"].as_f64().unwrap() > 0.0));
+}
+
+#[test]
+fn hand_crops_train_hand_pose_and_eval_hands_work_together() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("hands");
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let o = egomocap(
+        &[
+            "synth",
+            "--out",
+            p(&data),
+            "--sequences",
+            "2",
+            "--frames",
+            "6",
+            "--seed",
+            "3",
+            "--samples",
+            "1",
+            "--procedural",
+            "1",
+            "--hand-crops",
+            "32",
+            "--motions",
+            &jog,
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(data.join("seq_00001/hands/left/000005.jpg").exists());
+    let sheet = dir.path().join("hands.png");
+    let o = egomocap(
+        &[
+            "synth",
+            "preview",
+            p(&data),
+            "--out",
+            p(&sheet),
+            "--hands",
+            "--frames",
+            "3",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(sheet.exists());
+    // A network small enough for a test, as a JSON preset file.
+    let cfg = dir.path().join("tiny.json");
+    std::fs::write(
+        &cfg,
+        r#"{"crop": 32, "stem": 4, "stages": [8], "reduce": 4, "hidden": 8, "bins": 8, "range_m": 0.25}"#,
+    )
+    .unwrap();
+    let run = dir.path().join("run");
+    let train = |steps: &str| {
+        egomocap(
+            &[
+                "train",
+                "hand-pose",
+                "--data",
+                p(&data),
+                "--val",
+                p(&data),
+                "--preset",
+                p(&cfg),
+                "--out",
+                p(&run),
+                "--steps",
+                steps,
+                "--batch",
+                "4",
+                "--validate-every",
+                "2",
+                "--checkpoint-every",
+                "2",
+                "--val-crops",
+                "8",
+                "--warmup",
+                "1",
+            ],
+            "",
+        )
+    };
+    let o = train("3");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["config.json", "model.safetensors", "loss.png", "log.jsonl"] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    // A resumed run with other settings is refused, naming the reason.
+    let o = train("5");
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("other settings"), "{}", stderr(&o));
+    let o = egomocap(
+        &[
+            "eval",
+            "hands",
+            "--hand-weights",
+            p(&run),
+            "--data",
+            p(&data),
+            "--json",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let crops = v["crops"].as_u64().unwrap();
+    assert!(crops > 0);
+    assert_eq!(
+        v["left"]["crops"].as_u64().unwrap() + v["right"]["crops"].as_u64().unwrap(),
+        crops
+    );
+    for k in ["mpjpe_mm", "pa_mpjpe_mm"] {
+        let x = v[k].as_f64().unwrap();
+        assert!(x.is_finite() && x > 0.0 && x < 500.0, "{k} = {x}");
+    }
+    assert_eq!(v["per_joint_mm"].as_object().unwrap().len(), 21);
+    // A dataset without crops: a clear error that says how to make them.
+    let plain = dir.path().join("plain");
+    let o = egomocap(
+        &[
+            "synth",
+            "--out",
+            p(&plain),
+            "--sequences",
+            "1",
+            "--frames",
+            "2",
+            "--samples",
+            "1",
+            "--procedural",
+            "1",
+            "--motions",
+            &jog,
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = egomocap(
+        &[
+            "eval",
+            "hands",
+            "--hand-weights",
+            p(&run),
+            "--data",
+            p(&plain),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--hand-crops"), "{}", stderr(&o));
 }

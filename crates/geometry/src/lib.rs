@@ -22,7 +22,7 @@ pub use camera::{
     load_camera, AnyCamera, CalibrationError, CameraError, FisheyeCamera, ImageTransform,
     KannalaBrandt, OcamCalib, Resampled,
 };
-pub use hand_crop::{HandBox, HandCrop};
+pub use hand_crop::{HandBox, HandCrop, HAND_BOX_ENLARGE};
 pub use patch_grid::{PatchGrid, PatchGridSpec};
 pub use tangent::TangentFrame;
 

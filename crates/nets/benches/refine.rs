@@ -1,7 +1,8 @@
 //! Refinement speed of the motion-prior presets on this CPU (Flex backend): one 196-frame
-//! sequence with the full sampler (100 denoiser passes per window, the original's setting) and
-//! the fast one (20 strided passes). Weights are random: the time does not depend on them.
-//! `cargo bench -p egomocap-nets --bench refine`.
+//! sequence with the full sampler (100 denoiser passes per window, the original's setting),
+//! the fast one (20 strided passes) and egomocap's default (the mean of 4 fast samples).
+//! Weights are random: the time does not depend on them.
+//! `cargo bench -p egomocap-nets --bench refine [-- paper/fast]`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use egomocap_nets::prior::features::WHOLE;
@@ -32,12 +33,18 @@ fn bench(c: &mut Criterion) {
             model.parameters(),
             flops / 1e9
         );
-        for (label, sampler) in [
-            ("full-100", Sampler::Ancestral),
-            ("fast-20", Sampler::Strided { passes: 20 }),
+        let fast = Sampler::Strided {
+            passes: 20,
+            eta: 1.0,
+        };
+        for (label, sampler, samples) in [
+            ("full-100", Sampler::Ancestral, 1),
+            ("fast-20", fast, 1),
+            ("fast-20x4", fast, 4),
         ] {
             let s = RefineSettings {
                 sampler,
+                samples,
                 ..RefineSettings::default()
             };
             group.bench_with_input(BenchmarkId::new(name, label), &s, |b, s| {

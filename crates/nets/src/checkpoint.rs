@@ -74,3 +74,55 @@ pub fn restore<M: Module, S: DeserializeOwned>(
         .map_err(|e| at(ckpt, &e))?;
     Ok((net, optim, state))
 }
+
+/// Drops the lines of a run's JSON-lines log whose `"step"` is past `step`. A resumed run
+/// redoes the steps after its checkpoint, which would otherwise be logged twice. Lines without
+/// a step are kept. Rewritten atomically; a missing log is fine.
+pub fn truncate_log(path: &Path, step: u64) -> Result<(), String> {
+    let at = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(at(&e)),
+    };
+    let kept: Vec<&str> = text
+        .lines()
+        .filter(|line| {
+            serde_json::from_str::<serde_json::Value>(line)
+                .ok()
+                .and_then(|v| v.get("step").and_then(|s| s.as_u64()))
+                .is_none_or(|s| s <= step)
+        })
+        .collect();
+    let tmp = path.with_extension("jsonl.tmp");
+    let mut out = kept.join("\n");
+    if !out.is_empty() {
+        out.push('\n');
+    }
+    std::fs::write(&tmp, out).map_err(|e| at(&e))?;
+    std::fs::rename(&tmp, path).map_err(|e| at(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truncating_a_log_keeps_the_steps_up_to_the_checkpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("log.jsonl");
+        let lines = [
+            r#"{"step":1,"loss":3.0}"#,
+            r#"{"step":2,"loss":2.0}"#,
+            r#"{"step":2,"val_loss":2.5}"#,
+            r#"{"note":"no step"}"#,
+            r#"{"step":3,"loss":1.0}"#,
+            r#"{"step":4,"loss":0.5}"#,
+        ];
+        std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+        truncate_log(&p, 2).unwrap();
+        let got = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(got, lines[..4].join("\n") + "\n");
+        truncate_log(&dir.path().join("missing.jsonl"), 2).unwrap();
+    }
+}

@@ -130,7 +130,7 @@ impl Tokeniser {
 
 /// Brightness ×0.65–1.35, contrast ×0.7–1.3, saturation ×0.6–1.4, channel gains ±10 %, noise
 /// σ ≤ 0.03, all clamped to [0, 1] (values are display-referred, as the JPEGs are).
-fn photometric(px: &mut [[f32; 3]], rng: &mut ChaCha8Rng) {
+pub(crate) fn photometric(px: &mut [[f32; 3]], rng: &mut ChaCha8Rng) {
     let brightness = rng.gen_range(0.65..1.35f32);
     let contrast = rng.gen_range(0.7..1.3f32);
     let saturation = rng.gen_range(0.6..1.4f32);

@@ -5,6 +5,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod data;
+pub mod hands;
 pub mod heatmap;
 pub mod model;
 pub mod posefile;

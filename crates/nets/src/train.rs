@@ -149,7 +149,7 @@ pub fn mpjpe_loss(pred: Tensor<3>, gt: Tensor<3>) -> Tensor<1> {
 /// Saves weights as safetensors (the store writes a scratch file and renames it into place).
 /// burn's default metadata is a hash map whose order changes from run to run; one key keeps
 /// the file's bytes a function of the weights alone.
-pub fn save_weights(net: &BodyNet, path: &Path) -> Result<(), TrainError> {
+pub fn save_weights<M: ModuleSnapshot>(net: &M, path: &Path) -> Result<(), TrainError> {
     let mut store = SafetensorsStore::from_file(path)
         .overwrite(true)
         .clear_metadata()
@@ -165,7 +165,12 @@ pub fn load_weights(
     path: &Path,
     device: &Device,
 ) -> Result<BodyNet, TrainError> {
-    let mut net = BodyNet::new(config, device);
+    load_into(BodyNet::new(config, device), path)
+}
+
+/// Loads weights from `path` into `net` (same architecture): safetensors written by
+/// [`save_weights`], or a checkpoint's burnpack record (`.bpk`).
+pub fn load_into<M: Module + ModuleSnapshot>(mut net: M, path: &Path) -> Result<M, TrainError> {
     if path.extension().is_some_and(|e| e == "bpk") {
         return net
             .try_load_file(path)
@@ -323,6 +328,8 @@ pub fn train(
         .map_err(TrainError::Invalid)?;
         (net, optim) = (n, o);
         start = state.step;
+        crate::checkpoint::truncate_log(&run.join("log.jsonl"), start)
+            .map_err(TrainError::Invalid)?;
         progress.message(&format!("resuming at step {start}"));
     } else {
         if let Some(w) = &settings.init_weights {

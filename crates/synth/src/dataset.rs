@@ -26,6 +26,7 @@ use crate::appearance::Appearance;
 use crate::effects::CameraEffects;
 use crate::frame::{frame_scene, render_frame, visibility};
 use crate::hand::HandClip;
+use crate::hand_crops::{joints_in_crop, render_crop, HandCropSettings, RenderedCrop};
 use crate::motion::{ego_sequence, floor_area, EgoFrame, SequenceSetup};
 use crate::procedural::{self, PropNeed, ACTIONS};
 use crate::render::raycast::RayTable;
@@ -77,6 +78,10 @@ pub struct SynthSettings {
     /// Random camera effects per sequence (exposure, white balance, blur, noise).
     #[serde(default)]
     pub effects: bool,
+    /// Also render both hands' undistorted crops per frame (`hands/{left,right}/NNNNNN.jpg`)
+    /// with their geometry in `labels.npz` (see [`CropLabels`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_crops: Option<HandCropSettings>,
 }
 
 impl SynthSettings {
@@ -101,6 +106,7 @@ impl SynthSettings {
             segmentation: false,
             procedural: 1.0,
             effects,
+            hand_crops: None,
         }
     }
 }
@@ -113,6 +119,8 @@ pub struct FrameImages {
     pub depth_mm: Option<image::ImageBuffer<image::Luma<u16>, Vec<u16>>>,
     /// Part label per pixel.
     pub parts: Option<image::GrayImage>,
+    /// The left and right hand crops (black where a hand has no box).
+    pub hands: Option<[image::RgbImage; 2]>,
 }
 
 /// `meta.json`.
@@ -242,6 +250,52 @@ pub struct SequenceLabels {
     pub left_hand_visible: Array2<f32>,
     pub right_hand_visible: Array2<f32>,
     pub cam_to_world: Array3<f32>,
+    /// Hand-crop geometry, when the dataset renders crops.
+    pub crops: Option<CropLabels>,
+}
+
+/// Per frame and hand (`left_*`, `right_*` in `labels.npz`): the crop's box and frame, and the
+/// hand in it. A frame without a box (no keypoint projects) has a zero box and rotation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CropLabels {
+    /// `(F, 2, 3)`: box centre u, v and side, full-resolution pixels; `[f, 0]` left, `[f, 1]` right.
+    pub boxes: Array3<f32>,
+    /// `(F, 2, 3, 3)`: `R = [right | down | ray]`, crop frame → camera frame.
+    pub rotation: ndarray::Array4<f32>,
+    /// `(F, 2)`: half-extent h on the tangent plane at unit distance.
+    pub half_extent: Array2<f32>,
+    /// `(F, 2, 21, 3)`: the hand's joints relative to its wrist in the crop frame, `Rᵀ (p − p₀)`,
+    /// metres.
+    pub joints: ndarray::Array4<f32>,
+}
+
+impl CropLabels {
+    fn new(frames: usize) -> Self {
+        CropLabels {
+            boxes: Array3::zeros((frames, 2, 3)),
+            rotation: ndarray::Array4::zeros((frames, 2, 3, 3)),
+            half_extent: Array2::zeros((frames, 2)),
+            joints: ndarray::Array4::zeros((frames, 2, 21, 3)),
+        }
+    }
+
+    fn set(&mut self, f: usize, side: usize, crop: &RenderedCrop, hand: &[Joint; 21]) {
+        let b = &crop.hand_box;
+        for (k, v) in [b.centre.x, b.centre.y, b.size].into_iter().enumerate() {
+            self.boxes[[f, side, k]] = v as f32;
+        }
+        for r in 0..3 {
+            for c in 0..3 {
+                self.rotation[[f, side, r, c]] = crop.rotation[(r, c)] as f32;
+            }
+        }
+        self.half_extent[[f, side]] = crop.half_extent as f32;
+        for (j, p) in joints_in_crop(&crop.rotation, hand).iter().enumerate() {
+            for k in 0..3 {
+                self.joints[[f, side, j, k]] = p[k] as f32;
+            }
+        }
+    }
 }
 
 impl SequenceLabels {
@@ -257,6 +311,7 @@ impl SequenceLabels {
             left_hand_visible: Array2::zeros((frames, 21)),
             right_hand_visible: Array2::zeros((frames, 21)),
             cam_to_world: Array3::zeros((frames, 4, 4)),
+            crops: None,
         }
     }
 
@@ -266,7 +321,7 @@ impl SequenceLabels {
     }
 
     fn named(&self) -> Vec<(&'static str, ArrayD<f32>)> {
-        vec![
+        let mut v = vec![
             ("body", self.body.clone().into_dyn()),
             ("left_hand", self.left_hand.clone().into_dyn()),
             ("right_hand", self.right_hand.clone().into_dyn()),
@@ -283,7 +338,16 @@ impl SequenceLabels {
                 self.right_hand_visible.clone().into_dyn(),
             ),
             ("cam_to_world", self.cam_to_world.clone().into_dyn()),
-        ]
+        ];
+        if let Some(c) = &self.crops {
+            v.extend([
+                ("crop_box", c.boxes.clone().into_dyn()),
+                ("crop_rotation", c.rotation.clone().into_dyn()),
+                ("crop_half_extent", c.half_extent.clone().into_dyn()),
+                ("crop_joints", c.joints.clone().into_dyn()),
+            ]);
+        }
+        v
     }
 
     /// Writes `labels.npz` (compressed).
@@ -311,6 +375,14 @@ impl SequenceLabels {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        let has_crops = npz
+            .names()
+            .map_err(|e| DatasetError::Invalid {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?
+            .iter()
+            .any(|n| n.trim_end_matches(".npy") == "crop_box");
         let mut get = |name: &str| -> Result<ArrayD<f32>, DatasetError> {
             npz.by_name(&format!("{name}.npy"))
                 .or_else(|_| npz.by_name(name))
@@ -333,6 +405,23 @@ impl SequenceLabels {
                     message: format!("array {name}: {e}"),
                 })
         };
+        let crops = if has_crops {
+            let a4 = |a: ArrayD<f32>, name: &str| {
+                a.into_dimensionality::<ndarray::Ix4>()
+                    .map_err(|e| DatasetError::Invalid {
+                        path: path.to_path_buf(),
+                        message: format!("array {name}: {e}"),
+                    })
+            };
+            Some(CropLabels {
+                boxes: a3(get("crop_box")?, "crop_box")?,
+                rotation: a4(get("crop_rotation")?, "crop_rotation")?,
+                half_extent: a2(get("crop_half_extent")?, "crop_half_extent")?,
+                joints: a4(get("crop_joints")?, "crop_joints")?,
+            })
+        } else {
+            None
+        };
         Ok(SequenceLabels {
             body: a3(get("body")?, "body")?,
             left_hand: a3(get("left_hand")?, "left_hand")?,
@@ -344,6 +433,7 @@ impl SequenceLabels {
             left_hand_visible: a2(get("left_hand_visible")?, "left_hand_visible")?,
             right_hand_visible: a2(get("right_hand_visible")?, "right_hand_visible")?,
             cam_to_world: a3(get("cam_to_world")?, "cam_to_world")?,
+            crops,
         })
     }
 }
@@ -563,6 +653,11 @@ pub fn generate_sequence(
     let noise_seed: u64 = rng.gen();
     let cam = OcamCalib::builtin_01_12();
     let mut labels = SequenceLabels::new(frames);
+    if settings.hand_crops.is_some() {
+        labels.crops = Some(CropLabels::new(frames));
+    }
+    // Box jitter draws from its own stream, so crops leave the rest of the dataset unchanged.
+    let mut crop_rng = sequence_rng(settings.seed ^ 0x00c0_ffee_0000_0000, index);
     let mut images = Vec::with_capacity(frames);
     for (f, frame) in seq.iter().enumerate() {
         let scene = frame_scene(frame, &setup.subject, &look, &room);
@@ -582,10 +677,36 @@ pub fn generate_sequence(
         let parts = settings.segmentation.then(|| {
             image::GrayImage::from_raw(w, h, r.part.clone()).expect("sized by the ray table")
         });
+        let hands = settings.hand_crops.map(|hc| {
+            let mut out: [image::RgbImage; 2] =
+                std::array::from_fn(|_| image::RgbImage::new(hc.size as u32, hc.size as u32));
+            for (side, hand) in [&frame.left_hand, &frame.right_hand]
+                .into_iter()
+                .enumerate()
+            {
+                let kp: Vec<egomocap_geometry::Pixel> =
+                    hand.iter().filter_map(|p| cam.project(*p).ok()).collect();
+                let Some((mut crop, table)) =
+                    render_crop(&scene, &cam, &kp, &hc, settings.samples, &mut crop_rng)
+                else {
+                    continue;
+                };
+                let mut noise = ChaCha8Rng::seed_from_u64(noise_seed);
+                noise.set_stream((frames * (1 + side) + f) as u64);
+                let width = crop.rgb.width() as usize;
+                effects.apply(&mut crop.rgb, width, |p| table.inside(p), &mut noise);
+                if let Some(c) = labels.crops.as_mut() {
+                    c.set(f, side, &crop, hand);
+                }
+                out[side] = crop.rgb;
+            }
+            out
+        });
         images.push(FrameImages {
             rgb: image::RgbImage::from_raw(w, h, r.rgb).expect("sized by the ray table"),
             depth_mm,
             parts,
+            hands,
         });
         let (vb, vl, vr) = visibility(&scene, &cam, frame, &setup.subject);
         fill_points(
@@ -681,6 +802,14 @@ pub fn write_sequence(
         }
         if let Some(parts) = &img.parts {
             png("segmentation", &|p| parts.save(p))?;
+        }
+        if let Some(hands) = &img.hands {
+            for (name, crop) in ["left", "right"].iter().zip(hands) {
+                let d = tmp.join("hands").join(name);
+                std::fs::create_dir_all(&d).map_err(io_err(&d))?;
+                let p = d.join(format!("{f:06}.jpg"));
+                std::fs::write(&p, encode_jpeg(crop, &p)?).map_err(io_err(&p))?;
+            }
         }
     }
     labels.write(&tmp.join("labels.npz"))?;
@@ -794,6 +923,7 @@ mod tests {
             segmentation: true,
             procedural: 0.5,
             effects: true,
+            hand_crops: None,
         }
     }
 
@@ -808,6 +938,89 @@ mod tests {
                 track: deepmimic("jog"),
             },
         ]
+    }
+
+    #[test]
+    fn hand_crops_show_their_hands_and_leave_the_frames_unchanged() {
+        let plain = SynthSettings {
+            procedural: 1.0,
+            frames: 8,
+            ..settings()
+        };
+        let with = SynthSettings {
+            hand_crops: Some(HandCropSettings {
+                size: 48,
+                jitter: 0.1,
+            }),
+            ..plain.clone()
+        };
+        let rays = ray_table(&plain);
+        let mut checked = 0;
+        for i in 0..2 {
+            let (a, la, _) = generate_sequence(&plain, &[], &[], &rays, i);
+            let (b, lb, _) = generate_sequence(&with, &[], &[], &rays, i);
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(x.rgb, y.rgb, "sequence {i}: crops changed a frame");
+            }
+            assert_eq!(la.body, lb.body);
+            let crops = lb.crops.as_ref().expect("crop labels");
+            // Round trip through labels.npz.
+            let dir = tempfile::tempdir().unwrap();
+            write_sequence(dir.path(), i, &b, &lb, &serde_json::json!({})).unwrap();
+            let back = SequenceLabels::read(&dir.path().join(sequence_name(i)).join("labels.npz"))
+                .unwrap();
+            assert_eq!(back, lb);
+            assert!(dir
+                .path()
+                .join(sequence_name(i))
+                .join("hands/right/000007.jpg")
+                .exists());
+            for (f, img) in b.iter().enumerate() {
+                let hands = img.hands.as_ref().unwrap();
+                for (side, crop_img) in hands.iter().enumerate() {
+                    let (hand, vis) = if side == 0 {
+                        (&lb.left_hand, &lb.left_hand_visible)
+                    } else {
+                        (&lb.right_hand, &lb.right_hand_visible)
+                    };
+                    let r = nalgebra::Matrix3::from_fn(|a, c| {
+                        f64::from(crops.rotation[[f, side, a, c]])
+                    });
+                    let h = f64::from(crops.half_extent[[f, side]]);
+                    if h == 0.0 {
+                        continue;
+                    }
+                    let wrist = Joint::from_fn(|k, _| f64::from(hand[[f, 0, k]]));
+                    for j in 0..21 {
+                        let p = Joint::from_fn(|k, _| f64::from(hand[[f, j, k]]));
+                        // The stored crop-frame joint rotates back onto the camera-frame label.
+                        let local = Joint::from_fn(|k, _| f64::from(crops.joints[[f, side, j, k]]));
+                        assert!((r * local + wrist - p).norm() < 1e-5);
+                        if vis[[f, j]] < 0.5 {
+                            continue;
+                        }
+                        // A visible joint falls inside its crop (the box holds every keypoint,
+                        // enlarged 1.3 and jittered 10 %), on a lit, non-black pixel.
+                        let q = r.transpose() * p;
+                        let (x, y) = (
+                            (q.x / q.z / h / 2.0 + 0.5) * 47.0,
+                            (q.y / q.z / h / 2.0 + 0.5) * 47.0,
+                        );
+                        assert!(
+                            (-1.0..=48.0).contains(&x) && (-1.0..=48.0).contains(&y),
+                            "sequence {i} frame {f} side {side} joint {j}: crop pixel ({x:.1}, {y:.1})"
+                        );
+                        let px = crop_img.get_pixel(
+                            x.round().clamp(0.0, 47.0) as u32,
+                            y.round().clamp(0.0, 47.0) as u32,
+                        );
+                        assert!(px.0.iter().any(|&c| c > 0), "black at a visible joint");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 50, "only {checked} visible hand joints checked");
     }
 
     #[test]

@@ -8,6 +8,7 @@ pub mod dataset;
 pub mod effects;
 pub mod frame;
 pub mod hand;
+pub mod hand_crops;
 pub mod motion;
 pub mod procedural;
 pub mod reader;

@@ -96,6 +96,15 @@ impl Dataset {
             .join(format!("{:06}.jpg", f.frame))
     }
 
+    /// The crop of a frame's left (`side` 0) or right (1) hand, when the dataset renders crops.
+    pub fn hand_crop_path(&self, f: FrameRef, side: usize) -> PathBuf {
+        self.sequences[f.sequence]
+            .0
+            .join("hands")
+            .join(if side == 0 { "left" } else { "right" })
+            .join(format!("{:06}.jpg", f.frame))
+    }
+
     /// The labels of a frame's sequence (index rows with `f.frame`).
     pub fn labels(&self, sequence: usize) -> &SequenceLabels {
         &self.sequences[sequence].1
@@ -140,6 +149,7 @@ mod tests {
             segmentation: false,
             procedural: 0.0,
             effects: false,
+            hand_crops: None,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

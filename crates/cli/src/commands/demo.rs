@@ -252,7 +252,7 @@ fn refinement(
             &ob,
             &RefineSettings {
                 seed: i as u64,
-                ..RefineSettings::default()
+                ..RefineSettings::recommended()
             },
         );
         for ((o, r), gt) in ob.poses.iter().zip(&refined).zip(gts) {

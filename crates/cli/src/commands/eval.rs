@@ -14,6 +14,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     match &args.what {
         Some(crate::args::EvalCommand::Body(body)) => return super::body::eval(body),
         Some(crate::args::EvalCommand::Prior(p)) => return super::prior::eval(p),
+        Some(crate::args::EvalCommand::Hands(h)) => return super::hands::eval(h),
         None => {}
     }
     let (Some(pred_path), Some(gt_path)) = (&args.pred, &args.gt) else {

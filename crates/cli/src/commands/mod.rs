@@ -4,6 +4,7 @@ mod body;
 mod camera;
 mod demo;
 mod eval;
+mod hands;
 mod mocap;
 mod patch_grid;
 mod prior;

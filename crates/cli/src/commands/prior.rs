@@ -190,7 +190,10 @@ fn settings(o: &RefineOptions, mapping: Mapping) -> RefineSettings {
         sampler: if o.passes == 0 {
             Sampler::Ancestral
         } else {
-            Sampler::Strided { passes: o.passes }
+            Sampler::Strided {
+                passes: o.passes,
+                eta: o.eta,
+            }
         },
         init: match o.init {
             InitArg::Observation => Init::Observation,
@@ -199,6 +202,7 @@ fn settings(o: &RefineOptions, mapping: Mapping) -> RefineSettings {
         mapping,
         seed: o.seed,
         batch: o.batch.max(1),
+        samples: o.samples.max(1),
     }
 }
 
@@ -533,7 +537,7 @@ fn run_bench(
 fn passes(method: Method, start: usize) -> Option<usize> {
     match method {
         Method::Prior(_, Sampler::Ancestral) => Some(start),
-        Method::Prior(_, Sampler::Strided { passes }) => Some(passes.min(start)),
+        Method::Prior(_, Sampler::Strided { passes, .. }) => Some(passes.min(start)),
         _ => None,
     }
 }
@@ -602,11 +606,16 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
     let observed: Vec<Vec<WholeBody>> = test.observed.iter().map(|o| o.poses.clone()).collect();
     let autocorrelation = error_autocorrelation(&observed, &test.truth);
     eprintln!("input error autocorrelation (lag 1 frame): {autocorrelation:.3}");
-    let base = settings(&args.refine, Mapping::Code);
+    // Every row says its own sampler and sample count; `--passes` and `--samples` do not apply.
+    let base = RefineSettings {
+        samples: 1,
+        ..settings(&args.refine, Mapping::Code)
+    };
     // Tune on the tuning bench: the baselines' σ and u, and (unless given) the scale of the
     // paper mapping; the prior's settings with the fast sampler.
     let fast = Sampler::Strided {
         passes: args.fast_passes,
+        eta: args.refine.eta,
     };
     let tune_grid = |grid: &[f64], make: &dyn Fn(f64) -> Method, what: &str| -> f64 {
         let mut best = (f64::MAX, grid[0]);
@@ -632,7 +641,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
     let scale = match args.refine.scale {
         Some(s) => s,
         None => tune_grid(
-            &[0.05, 0.1, 0.2, 0.3, 0.5],
+            &[0.03, 0.05, 0.07, 0.1, 0.13, 0.17, 0.2, 0.3, 0.5],
             &|scale| Method::Prior(Mapping::Paper { scale }, fast),
             "paper-mapping scale",
         ),
@@ -653,7 +662,10 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
             Method::Prior(mapping, Sampler::Ancestral),
         ),
         (
-            format!("diffusion fast ({} passes)", args.fast_passes),
+            format!(
+                "diffusion fast ({} passes, η={})",
+                args.fast_passes, args.refine.eta
+            ),
             Method::Prior(mapping, fast),
         ),
     ];
@@ -672,18 +684,47 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
     if args.fast_only {
         methods.retain(|(_, m)| !matches!(m, Method::Prior(_, Sampler::Ancestral)));
     }
+    // One sample per row, except the mean-of-K rows: `--mean-of` fast samples averaged, with
+    // and without the uncertainty (K = 4 is `refine`'s default).
+    let mut methods: Vec<(String, Method, usize)> =
+        methods.into_iter().map(|(n, m)| (n, m, 1)).collect();
+    if args.mean_of > 1 {
+        let k = args.mean_of;
+        let at = methods.len().min(5);
+        methods.insert(
+            at,
+            (
+                format!("fixed u={fixed_u}, fast, mean of {k}"),
+                Method::Prior(Mapping::Fixed { u: fixed_u }, fast),
+                k,
+            ),
+        );
+        methods.insert(
+            at + 1,
+            (
+                format!("diffusion fast, mean of {k}"),
+                Method::Prior(mapping, fast),
+                k,
+            ),
+        );
+    }
     let mut rows = Vec::new();
-    for (name, m) in &methods {
+    for (name, m, k) in &methods {
         eprintln!("running {name}");
-        let (s, t) = run_bench(Some(&model), &test, *m, &base);
-        rows.push((name.clone(), *m, s, t));
+        let s = RefineSettings {
+            samples: *k,
+            ..base.clone()
+        };
+        let (score, t) = run_bench(Some(&model), &test, *m, &s);
+        let p = passes(*m, base.start_step).map(|p| p * k);
+        rows.push((name.clone(), p, score, t));
     }
     let frames: usize = test.truth.iter().map(|t| t.len()).sum();
     let input = rows[0].2;
     if args.json {
         let v: Vec<serde_json::Value> = rows
             .iter()
-            .map(|(n, m, s, t)| {
+            .map(|(n, p, s, t)| {
                 json!({
                     "method": n,
                     "body_mpjpe_mm": s.body_mpjpe,
@@ -692,7 +733,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
                     "body_accel_mm_per_frame2": s.body_accel,
                     "hand_accel_mm_per_frame2": test.hands.then_some(s.hand_accel),
                     "body_mpjpe_change_percent": 100.0 * (s.body_mpjpe / input.body_mpjpe - 1.0),
-                    "denoiser_passes_per_window": passes(*m, base.start_step),
+                    "denoiser_passes_per_window": p,
                     "seconds_per_196_frames": t,
                 })
             })
@@ -720,7 +761,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
             test.truth.len()
         );
         println!(
-            "{:<28} {:>9} {:>9} {:>9} {:>8} {:>10} {:>10} {:>7} {:>9}",
+            "{:<34} {:>9} {:>9} {:>9} {:>8} {:>10} {:>10} {:>7} {:>9}",
             "method",
             "body mm",
             "change",
@@ -731,7 +772,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
             "passes",
             "s/196 fr"
         );
-        for (n, m, s, t) in &rows {
+        for (n, p, s, t) in &rows {
             let hand = |v: f64| {
                 if test.hands {
                     format!("{v:.1}")
@@ -740,7 +781,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
                 }
             };
             println!(
-                "{:<28} {:>9.1} {:>8.1}% {:>9.1} {:>8} {:>10.2} {:>10} {:>7} {:>9.2}",
+                "{:<34} {:>9.1} {:>8.1}% {:>9.1} {:>8} {:>10.2} {:>10} {:>7} {:>9.2}",
                 n,
                 s.body_mpjpe,
                 100.0 * (s.body_mpjpe / input.body_mpjpe - 1.0),
@@ -748,7 +789,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
                 hand(s.hand_mpjpe),
                 s.body_accel,
                 hand(s.hand_accel),
-                passes(*m, base.start_step).map_or("–".into(), |p| p.to_string()),
+                p.map_or("–".into(), |p| p.to_string()),
                 t
             );
         }

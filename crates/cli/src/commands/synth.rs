@@ -12,6 +12,7 @@ use egomocap_synth::dataset::{
     write_sequence, MotionSource, RenderSize, SequenceLabels, SynthSettings,
 };
 use egomocap_synth::hand::HandClip;
+use egomocap_synth::hand_crops::HandCropSettings;
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -27,7 +28,15 @@ pub fn run(args: SynthArgs) -> Result<()> {
             out,
             frames,
             seed,
+            hands: false,
         }) => preview(&dir, &out, frames, seed),
+        Some(SynthCommand::Preview {
+            dir,
+            out,
+            frames,
+            seed,
+            hands: true,
+        }) => hand_preview(&dir, &out, frames, seed),
         Some(SynthCommand::Stats { dir }) => stats(&dir),
         None => generate(&args.generate),
     }
@@ -149,6 +158,12 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     if !(args.fps.is_finite() && args.fps > 0.0) {
         return Err(bad_input!("--fps {} must be positive", args.fps));
     }
+    if !(0.0..0.5).contains(&args.crop_jitter) {
+        return Err(bad_input!(
+            "--crop-jitter {} must be in [0, 0.5)",
+            args.crop_jitter
+        ));
+    }
     let sources = load_sources(&args.motions)?;
     let hand_clips = load_hand_clips(&args.hands)?;
     let settings = SynthSettings {
@@ -167,6 +182,10 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         segmentation: args.segmentation,
         procedural: args.procedural,
         effects: !args.no_effects,
+        hand_crops: args.hand_crops.map(|size| HandCropSettings {
+            size: size as usize,
+            jitter: args.crop_jitter,
+        }),
     };
     write_or_check_meta(&out, &settings)?;
     let todo: Vec<usize> = (0..settings.sequences)
@@ -299,6 +318,98 @@ fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
     io::write_png(out, &draw::contact_sheet(&tiles, 4, Rgb([25, 25, 25])))?;
     eprintln!(
         "wrote {out:?}: {} frames; dots: visible joints in colour, hidden ones grey",
+        tiles.len()
+    );
+    Ok(())
+}
+
+/// A contact sheet of hand crops (left and right of random frames), zoomed 3×, with their
+/// joints projected through the crop's own frame: visible in colour, hidden grey; a red
+/// border marks a hand that is not in view (fewer than 7 visible joints).
+fn hand_preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
+    let meta = read_meta(dir)?;
+    if meta.settings.hand_crops.is_none() {
+        return Err(bad_input!(
+            "{dir:?} has no hand crops (make it with `egomocap synth --hand-crops 64 ...`)"
+        ));
+    }
+    let seqs = sequences(dir)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut tiles = Vec::new();
+    for _ in 0..frames.max(1) {
+        let seq = &seqs[rng.gen_range(0..seqs.len())];
+        let path = seq.join("labels.npz");
+        let labels = SequenceLabels::read(&path)?;
+        let crops = labels
+            .crops
+            .as_ref()
+            .ok_or_else(|| bad_input!("{path:?} has no crop labels"))?;
+        let f = rng.gen_range(0..labels.frames());
+        for (side, name) in ["left", "right"].iter().enumerate() {
+            let img = io::read_image(&seq.join("hands").join(name).join(format!("{f:06}.jpg")))?;
+            let size = img.width() as f64;
+            let zoom = 3;
+            let mut big = draw::zoom(&img, zoom);
+            let (hand, vis) = if side == 0 {
+                (&labels.left_hand, &labels.left_hand_visible)
+            } else {
+                (&labels.right_hand, &labels.right_hand_visible)
+            };
+            let h = f64::from(crops.half_extent[[f, side]]);
+            if h > 0.0 {
+                let r =
+                    nalgebra::Matrix3::from_fn(|a, c| f64::from(crops.rotation[[f, side, a, c]]));
+                let pts: Vec<egomocap_geometry::Pixel> = (0..21)
+                    .map(|j| {
+                        let p = nalgebra::Vector3::from_fn(|k, _| f64::from(hand[[f, j, k]]));
+                        let q = r.transpose() * p;
+                        let at = |x: f64| {
+                            ((x / q.z / h / 2.0 + 0.5) * (size - 1.0) + 0.5) * f64::from(zoom) - 0.5
+                        };
+                        egomocap_geometry::Pixel::new(at(q.x), at(q.y))
+                    })
+                    .collect();
+                let colour = if side == 0 {
+                    Rgb([60, 255, 255])
+                } else {
+                    Rgb([255, 120, 60])
+                };
+                for chain in HAND_CHAINS.iter() {
+                    for w in chain.windows(2) {
+                        if vis[[f, w[0]]] > 0.5 && vis[[f, w[1]]] > 0.5 {
+                            draw::polyline(&mut big, &[pts[w[0]], pts[w[1]]], colour);
+                        }
+                    }
+                }
+                for (j, p) in pts.iter().enumerate() {
+                    let c = if vis[[f, j]] > 0.5 {
+                        colour
+                    } else {
+                        Rgb([90, 90, 90])
+                    };
+                    draw::dot(&mut big, *p, 2, c);
+                }
+            }
+            let row = vis.row(f).to_vec();
+            if !egomocap_synth::hand_crops::in_view(&row) {
+                let (w, hgt) = big.dimensions();
+                for x in 0..w {
+                    for y in [0, 1, hgt - 2, hgt - 1] {
+                        big.put_pixel(x, y, Rgb([220, 30, 30]));
+                    }
+                }
+                for y in 0..hgt {
+                    for x in [0, 1, w - 2, w - 1] {
+                        big.put_pixel(x, y, Rgb([220, 30, 30]));
+                    }
+                }
+            }
+            tiles.push(big);
+        }
+    }
+    io::write_png(out, &draw::contact_sheet(&tiles, 4, Rgb([25, 25, 25])))?;
+    eprintln!(
+        "wrote {out:?}: {} crops (left, right per frame); visible joints in colour, hidden grey, red border: not in view",
         tiles.len()
     );
     Ok(())

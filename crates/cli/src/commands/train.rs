@@ -13,6 +13,7 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
     match cmd {
         TrainCommand::Body(args) => body(&args),
         TrainCommand::Prior(args) => super::prior::train(&args),
+        TrainCommand::HandPose(args) => super::hands::train(&args),
         TrainCommand::Export { run, out } if run.join("prior.json").exists() => {
             // A prior run: its latest checkpoint as a model folder (prior.json + weights).
             let model =
@@ -99,8 +100,16 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
             return Ok(());
         }
     };
-    let log = read_log(&args.out)?;
-    let png = args.out.join("loss.png");
+    let png = mm_loss_curve(&args.out)?;
+    eprintln!("wrote {} and {}", weights.display(), png.display());
+    Ok(())
+}
+
+/// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
+/// as `RUN/loss.png`; returns its path.
+pub fn mm_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> {
+    let log = read_log(run)?;
+    let png = run.join("loss.png");
     let train: Vec<(f64, f64)> = log
         .iter()
         .filter_map(|e| e.loss_mm.map(|l| (e.step as f64, l)))
@@ -112,8 +121,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
     loss_curve(&train, &val, 1.0)
         .save(&png)
         .with_context(|| format!("writing {}", png.display()))?;
-    eprintln!("wrote {} and {}", weights.display(), png.display());
-    Ok(())
+    Ok(png)
 }
 
 /// Rejects schedules that cannot run: zero steps, batch or intervals, a non-positive rate.

@@ -22,8 +22,12 @@ use super::model::PriorModel;
 pub enum Sampler {
     /// Every step from the start step down to 0 with the DDPM posterior (the original).
     Ancestral,
-    /// `passes` evenly spaced steps with deterministic DDIM updates (η = 0).
-    Strided { passes: usize },
+    /// `passes` evenly spaced steps with DDIM updates. `eta` scales the fresh noise of each
+    /// step: 0 is deterministic DDIM, 1 gives each jump the variance of the DDPM posterior
+    /// over the skipped steps. η = 1 is the default: measured on the held-out bench
+    /// (docs/motion-prior.md), deterministic jumps lost 3 % MPJPE against the full sampler,
+    /// stochastic ones 0.2 %.
+    Strided { passes: usize, eta: f64 },
 }
 
 /// Where the sampler starts.
@@ -62,6 +66,15 @@ pub struct RefineSettings {
     pub seed: u64,
     /// Windows per denoiser pass.
     pub batch: usize,
+    /// Independent samples per window, averaged (1 = the original). The sampler's output is
+    /// one draw from the prior's posterior; their mean estimates the posterior mean, which has
+    /// the lower expected joint error, and averages out the per-frame sampling noise.
+    #[serde(default = "one")]
+    pub samples: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for RefineSettings {
@@ -74,6 +87,23 @@ impl Default for RefineSettings {
             mapping: Mapping::Paper { scale: 0.05 },
             seed: 0,
             batch: 8,
+            samples: 1,
+        }
+    }
+}
+
+impl RefineSettings {
+    /// egomocap's recommended settings: the mean of 4 stochastic 20-pass samples (80 denoiser
+    /// passes per window instead of the original's 100). On the held-out bench it refines
+    /// better than the original sampler (docs/motion-prior.md); [`Default`] is the original.
+    pub fn recommended() -> Self {
+        RefineSettings {
+            sampler: Sampler::Strided {
+                passes: 20,
+                eta: 1.0,
+            },
+            samples: 4,
+            ..Self::default()
         }
     }
 }
@@ -196,7 +226,7 @@ fn sample_windows(
     };
     let steps: Vec<usize> = match s.sampler {
         Sampler::Ancestral => (0..start).rev().collect(),
-        Sampler::Strided { passes } => {
+        Sampler::Strided { passes, .. } => {
             let p = passes.clamp(1, start);
             if p == 1 {
                 vec![first]
@@ -230,11 +260,17 @@ fn sample_windows(
                     mean
                 }
             }
-            Sampler::Strided { .. } => match steps.get(i + 1) {
+            Sampler::Strided { eta, .. } => match steps.get(i + 1) {
                 Some(&next) => {
                     let (a, an) = (f64::from(sch.alpha_bar[t]), f64::from(sch.alpha_bar[next]));
                     let eps = (x - x0.clone().mul_scalar(a.sqrt())).div_scalar((1.0 - a).sqrt());
-                    x0.mul_scalar(an.sqrt()) + eps.mul_scalar((1.0 - an).sqrt())
+                    let var = ddim_variance(a, an, eta);
+                    let mean = x0.mul_scalar(an.sqrt()) + eps.mul_scalar((1.0 - an - var).sqrt());
+                    if var > 0.0 {
+                        mean + noise(rngs).mul_scalar(var.sqrt())
+                    } else {
+                        mean
+                    }
                 }
                 None => x0,
             },
@@ -242,6 +278,16 @@ fn sample_windows(
     }
     x.into_data().try_to_vec::<f32>().expect("f32 samples")
 }
+
+/// Variance of the fresh noise of a DDIM jump from ᾱ = `a` to ᾱ' = `an` (Song et al. 2021,
+/// Eq. 16): σ² = η² (1−ᾱ')/(1−ᾱ) (1 − ᾱ/ᾱ'), at most 1 − ᾱ'.
+fn ddim_variance(a: f64, an: f64, eta: f64) -> f64 {
+    (eta * eta * (1.0 - an) / (1.0 - a) * (1.0 - a / an)).clamp(0.0, 1.0 - an)
+}
+
+/// Noise streams reserved per sample: sample k of window w draws from stream
+/// `w + 1 + k · SAMPLE_STREAMS`.
+const SAMPLE_STREAMS: u64 = 1 << 32;
 
 /// Refines one sequence with the prior.
 pub fn refine(model: &PriorModel, ob: &Observation, s: &RefineSettings) -> Vec<WholeBody> {
@@ -277,23 +323,33 @@ pub fn refine(model: &PriorModel, ob: &Observation, s: &RefineSettings) -> Vec<W
         })
         .collect();
     let starts = window_starts(n, l);
+    // One job per (window, sample); its noise stream depends on those two alone, so the result
+    // does not depend on the batching, and sample 0 of window w uses stream w + 1 as before.
+    let jobs: Vec<(usize, u64)> = (0..s.samples.max(1))
+        .flat_map(|k| {
+            starts
+                .iter()
+                .enumerate()
+                .map(move |(w, &st)| (st, w as u64 + 1 + k as u64 * SAMPLE_STREAMS))
+        })
+        .collect();
     let mut acc = vec![0f32; n * f];
     let mut wsum = vec![0f32; n];
-    for (chunk_i, chunk) in starts.chunks(s.batch.max(1)).enumerate() {
+    for chunk in jobs.chunks(s.batch.max(1)) {
         let mut obs = Vec::with_capacity(chunk.len() * l * f);
         let mut u = Vec::with_capacity(chunk.len() * l * f);
         let mut rngs = Vec::with_capacity(chunk.len());
-        for (k, &st) in chunk.iter().enumerate() {
+        for &(st, stream) in chunk {
             for fr in window_of(&feats, st, l) {
                 obs.extend(fr);
             }
             u.extend(window_u(model, &window_of(&unc, st, l), s.mapping));
             let mut r = ChaCha8Rng::seed_from_u64(s.seed);
-            r.set_stream((chunk_i * s.batch.max(1) + k) as u64 + 1);
+            r.set_stream(stream);
             rngs.push(r);
         }
         let out = sample_windows(model, obs, u, &mut rngs, s);
-        for (k, &st) in chunk.iter().enumerate() {
+        for (k, &(st, _)) in chunk.iter().enumerate() {
             for i in 0..l {
                 let frame = st + i;
                 if frame >= n {
@@ -425,7 +481,13 @@ mod tests {
         let model = tiny_model();
         for n in [1, 5, 8, 19] {
             let ob = observation(n);
-            for sampler in [Sampler::Ancestral, Sampler::Strided { passes: 5 }] {
+            for sampler in [
+                Sampler::Ancestral,
+                Sampler::Strided {
+                    passes: 5,
+                    eta: 1.0,
+                },
+            ] {
                 let s = RefineSettings {
                     k: 50.0,
                     // u < 0 keeps w = 1 even at t = 0 (u = 0 would give w(0) = ½).
@@ -454,6 +516,21 @@ mod tests {
     }
 
     #[test]
+    fn a_one_step_stochastic_jump_has_the_ddpm_posterior_variance() {
+        // η = 1 over a single step must give the posterior σ_t of the schedule (its own
+        // formula, β_t (1 − ᾱ_{t−1}) / (1 − ᾱ_t), tested against the reference table).
+        let sch = crate::prior::schedule::Schedule::cosine(1000);
+        for t in [1usize, 10, 99, 500] {
+            let (a, an) = (f64::from(sch.alpha_bar[t]), f64::from(sch.alpha_bar[t - 1]));
+            let var = ddim_variance(a, an, 1.0);
+            let want = f64::from(sch.sigma[t]).powi(2);
+            // The schedule is stored in f32: agreement to 0.1 %.
+            assert!((var - want).abs() <= 1e-3 * want, "t {t}: {var} vs {want}");
+            assert_eq!(ddim_variance(a, an, 0.0), 0.0);
+        }
+    }
+
+    #[test]
     fn same_seed_same_output_other_seed_other_output() {
         let model = tiny_model();
         let ob = observation(12);
@@ -475,8 +552,77 @@ mod tests {
         );
         assert_ne!(a, c);
         // Batching windows differently does not change the result.
-        let d = refine(&model, &ob, &RefineSettings { batch: 1, ..s });
+        let d = refine(
+            &model,
+            &ob,
+            &RefineSettings {
+                batch: 1,
+                ..s.clone()
+            },
+        );
         assert_eq!(a, d);
+        // K samples: also batching-independent, and different from one sample.
+        let k2 = RefineSettings {
+            samples: 2,
+            ..s.clone()
+        };
+        let e = refine(&model, &ob, &k2);
+        assert_ne!(a, e);
+        assert_eq!(e, refine(&model, &ob, &RefineSettings { batch: 3, ..k2 }));
+    }
+
+    #[test]
+    fn the_mean_of_samples_is_the_mean_of_the_samples() {
+        // Samples are independent draws: the mean of 4 has about a quarter of the variance of
+        // one draw across seeds.
+        let model = tiny_model();
+        let ob = observation(12);
+        let s = RefineSettings {
+            mapping: Mapping::Fixed { u: 0.05 },
+            start_step: 10,
+            ..RefineSettings::default()
+        };
+        let flat = |v: &[WholeBody]| -> Vec<f64> {
+            v.iter()
+                .flat_map(|p| p.iter().flat_map(|j| j.iter().map(|x| f64::from(*x))))
+                .collect()
+        };
+        let draws: Vec<Vec<f64>> = (0..6)
+            .map(|seed| flat(&refine(&model, &ob, &RefineSettings { seed, ..s.clone() })))
+            .collect();
+        let means: Vec<Vec<f64>> = (0..6)
+            .map(|seed| {
+                flat(&refine(
+                    &model,
+                    &ob,
+                    &RefineSettings {
+                        seed: 100 + seed,
+                        samples: 4,
+                        ..s.clone()
+                    },
+                ))
+            })
+            .collect();
+        let spread = |set: &[Vec<f64>]| -> f64 {
+            let n = set[0].len();
+            let mean: Vec<f64> = (0..n)
+                .map(|i| set.iter().map(|v| v[i]).sum::<f64>() / set.len() as f64)
+                .collect();
+            set.iter()
+                .map(|v| {
+                    v.iter()
+                        .zip(&mean)
+                        .map(|(a, b)| (a - b).powi(2))
+                        .sum::<f64>()
+                })
+                .sum::<f64>()
+                / set.len() as f64
+        };
+        let (one, four) = (spread(&draws), spread(&means));
+        assert!(
+            four < 0.5 * one,
+            "variance of 1-sample draws {one}, of 4-sample means {four}"
+        );
     }
 
     #[test]

@@ -206,6 +206,8 @@ pub fn train_prior(
         .map_err(PriorError::Invalid)?;
         (net, optim) = (n, o);
         start = state.step;
+        crate::checkpoint::truncate_log(&run.join("log.jsonl"), start)
+            .map_err(PriorError::Invalid)?;
         progress.message(&format!("resuming at step {start}"));
     } else {
         let _ = std::fs::remove_file(run.join("log.jsonl"));

@@ -68,14 +68,25 @@ impl RayTable {
     /// Rays of every pixel of `camera`'s image, `samples × samples` per pixel.
     pub fn new<C: FisheyeCamera + Sync>(camera: &C, samples: usize) -> Self {
         let (w, h) = camera.image_size();
-        let (w, h) = (w as usize, h as usize);
-        let s = samples.max(1);
-        let ray = |x: f64, y: f64| {
+        Self::from_fn(w as usize, h as usize, samples, |x, y| {
             camera
                 .pixel_to_ray(egomocap_geometry::Pixel::new(x, y))
                 .ok()
                 .filter(|r| camera.sees_direction(*r))
-        };
+        })
+    }
+
+    /// Rays of a `w × h` image from any pixel → ray map: `ray(x, y)` takes continuous pixel
+    /// coordinates (pixel centres at integers) and returns a unit direction in the camera frame,
+    /// or `None` where the image sees nothing. Used for fisheye images ([`RayTable::new`]) and
+    /// for undistorted tangent-plane crops, which are rendered directly through their own rays.
+    pub fn from_fn(
+        w: usize,
+        h: usize,
+        samples: usize,
+        ray: impl Fn(f64, f64) -> Option<Joint> + Sync,
+    ) -> Self {
+        let s = samples.max(1);
         let centre: Vec<Option<Joint>> = (0..w * h)
             .into_par_iter()
             .map(|i| ray((i % w) as f64, (i / w) as f64))
@@ -161,6 +172,11 @@ impl RayTable {
     /// Whether pixel `p` (row-major index) lies inside the calibrated field of view.
     pub fn inside(&self, p: usize) -> bool {
         self.centre.get(p).is_some_and(|r| r.is_some())
+    }
+
+    /// The ray through pixel `p`'s centre (row-major index); `None` outside the field of view.
+    pub fn centre_ray(&self, p: usize) -> Option<Joint> {
+        self.centre.get(p).copied().flatten()
     }
 }
 

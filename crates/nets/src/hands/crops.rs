@@ -1,0 +1,171 @@
+//! Hand crops as network samples: read from a synthetic dataset made with `--hand-crops`,
+//! left hands mirrored to right ones, normalised like the body network's input.
+
+use egomocap_geometry::preprocess::{IMAGENET_MEAN, IMAGENET_STD};
+use egomocap_synth::hand_crops::in_view;
+use egomocap_synth::reader::{Dataset, FrameRef};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use super::pose_net::HAND_JOINTS;
+use crate::data::{read_rgb, DataError};
+
+/// Left (0) or right (1), the order of the dataset's crop arrays.
+pub const LEFT: usize = 0;
+/// See [`LEFT`].
+pub const RIGHT: usize = 1;
+
+/// One hand crop, as the right-hand network sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandSample {
+    /// RGB8, row-major, `crop² · 3`; a left hand's columns are reversed.
+    pub pixels: Vec<u8>,
+    /// Joints relative to the wrist in the crop frame, metres, `21 × 3`; a left hand's x is
+    /// negated (the mirror of its columns).
+    pub joints: [f32; HAND_JOINTS * 3],
+    /// [`LEFT`] or [`RIGHT`].
+    pub side: usize,
+    /// At least 7 of the 21 joints visible (`egomocap_synth::hand_crops::in_view`).
+    pub in_view: bool,
+    /// The frame the crop belongs to.
+    pub frame: FrameRef,
+}
+
+/// Which crops to keep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Keep {
+    /// Hands in view (the pose network's training and evaluation set, as the bar).
+    InView,
+    /// Every hand that has a crop.
+    All,
+}
+
+/// The crop side of a dataset, or an error saying how to make crops.
+pub fn crop_side(ds: &Dataset) -> Result<usize, DataError> {
+    ds.meta.settings.hand_crops.map(|c| c.size).ok_or_else(|| {
+        DataError::Dataset(format!(
+            "{}: no hand crops; make the dataset with `egomocap synth --hand-crops 64 ...`",
+            ds.root.display()
+        ))
+    })
+}
+
+/// Reverses the columns of a `side × side` RGB8 image.
+pub fn mirror_columns(pixels: &[u8], side: usize) -> Vec<u8> {
+    let mut out = vec![0u8; pixels.len()];
+    for r in 0..side {
+        for c in 0..side {
+            let (src, dst) = ((r * side + c) * 3, (r * side + side - 1 - c) * 3);
+            out[dst..dst + 3].copy_from_slice(&pixels[src..src + 3]);
+        }
+    }
+    out
+}
+
+/// Loads every `every`-th frame's crops (both hands) that `keep` accepts, in parallel.
+/// Errors name the unreadable file.
+pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSample>, DataError> {
+    let side = crop_side(ds)?;
+    let jobs: Vec<(FrameRef, usize)> = (0..ds.len())
+        .step_by(every.max(1))
+        .filter_map(|g| ds.frame(g))
+        .flat_map(|f| [(f, LEFT), (f, RIGHT)])
+        .filter(|&(f, s)| {
+            let labels = ds.labels(f.sequence);
+            let crops = labels.crops.as_ref();
+            let has_box = crops.is_some_and(|c| c.half_extent[[f.frame, s]] > 0.0);
+            let vis = if s == LEFT {
+                &labels.left_hand_visible
+            } else {
+                &labels.right_hand_visible
+            };
+            has_box && (keep == Keep::All || in_view(&vis.row(f.frame).to_vec()))
+        })
+        .collect();
+    jobs.par_iter()
+        .map(|&(f, s)| {
+            let path = ds.hand_crop_path(f, s);
+            let img = read_rgb(&path)?;
+            if img.width() as usize != side || img.height() as usize != side {
+                return Err(DataError::Image {
+                    path,
+                    message: format!(
+                        "{}×{} pixels, the dataset's crops are {side}²",
+                        img.width(),
+                        img.height()
+                    ),
+                });
+            }
+            let labels = ds.labels(f.sequence);
+            let c = labels.crops.as_ref().expect("filtered on crops");
+            let mut joints = [0f32; HAND_JOINTS * 3];
+            for j in 0..HAND_JOINTS {
+                for k in 0..3 {
+                    joints[j * 3 + k] = c.joints[[f.frame, s, j, k]];
+                }
+            }
+            let mut pixels = img.into_raw();
+            if s == LEFT {
+                pixels = mirror_columns(&pixels, side);
+                for j in 0..HAND_JOINTS {
+                    joints[j * 3] = -joints[j * 3];
+                }
+            }
+            let vis = if s == LEFT {
+                &labels.left_hand_visible
+            } else {
+                &labels.right_hand_visible
+            };
+            Ok(HandSample {
+                pixels,
+                joints,
+                side: s,
+                in_view: in_view(&vis.row(f.frame).to_vec()),
+                frame: f,
+            })
+        })
+        .collect()
+}
+
+/// RGB8 crop → planar `3 × side²` ImageNet-normalised input, optionally with the body
+/// network's photometric augmentation.
+pub fn normalise(pixels: &[u8], augment: Option<&mut ChaCha8Rng>) -> Vec<f32> {
+    let n = pixels.len() / 3;
+    let mut lin: Vec<[f32; 3]> = pixels
+        .chunks_exact(3)
+        .map(|p| [p[0], p[1], p[2]].map(|v| f32::from(v) / 255.0))
+        .collect();
+    if let Some(rng) = augment {
+        crate::data::photometric(&mut lin, rng);
+    }
+    let mut out = vec![0f32; 3 * n];
+    for (i, px) in lin.iter().enumerate() {
+        for c in 0..3 {
+            out[c * n + i] = (px[c] - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mirroring_reverses_columns_and_twice_is_identity() {
+        let px: Vec<u8> = (0..2 * 2 * 3).map(|v| v as u8).collect();
+        let m = mirror_columns(&px, 2);
+        assert_eq!(m, vec![3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8]);
+        assert_eq!(mirror_columns(&m, 2), px);
+    }
+
+    #[test]
+    fn normalised_planes_follow_imagenet_statistics() {
+        let px = vec![255u8, 0, 128, 0, 255, 0];
+        let x = normalise(&px, None);
+        assert_eq!(x.len(), 6);
+        assert!((x[0] - (1.0 - IMAGENET_MEAN[0]) / IMAGENET_STD[0]).abs() < 1e-6);
+        assert!((x[1] + IMAGENET_MEAN[0] / IMAGENET_STD[0]).abs() < 1e-6);
+        assert!((x[3] - (1.0 - IMAGENET_MEAN[1]) / IMAGENET_STD[1]).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,329 @@
+//! Training and evaluating the hand-pose network: MPJPE on the wrist-relative crop-frame
+//! joints, Adam with warm-up and cosine decay, photometric augmentation, checkpoints with exact
+//! resume, a log with validation MPJPE / PA-MPJPE; the same run layout and log format as the body
+//! network (`crate::train::read_log` reads it).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
+use egomocap_skeleton::Joint;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::crops::{normalise, HandSample, LEFT};
+use super::pose_net::{HandPoseConfig, HandPoseNet, HAND_JOINTS};
+use crate::train::{
+    load_into, mpjpe_loss, save_weights, warmup_cosine, LogEntry, Progress, TrainError,
+};
+use crate::uncertainty::spearman;
+
+/// Everything that decides a hand-pose run besides the architecture.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HandTrainSettings {
+    pub steps: u64,
+    /// Crops per step.
+    pub batch: usize,
+    /// Peak learning rate.
+    pub lr: f64,
+    pub warmup_steps: u64,
+    /// Final learning rate as a share of the peak.
+    pub final_lr_share: f64,
+    pub seed: u64,
+    pub checkpoint_every: u64,
+    pub validate_every: u64,
+    /// Validation crops (evenly spread over the validation set).
+    pub validation_crops: usize,
+    /// Photometric augmentation of the training crops.
+    pub augment: bool,
+    /// Training crops (for the record: a resumed run must see the same data).
+    pub train_crops: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct State {
+    step: u64,
+    config: HandPoseConfig,
+    settings: HandTrainSettings,
+}
+
+/// How a call to [`train_hand_pose`] ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HandTrainEnd {
+    /// All steps done; the final weights' path.
+    Finished(PathBuf),
+    /// Stopped on request after this many steps, with a checkpoint to resume from.
+    Stopped(u64),
+}
+
+/// The crops `samples[idx]` as a `(B, 3, S, S)` input and `(B, 21, 3)` target.
+fn batch(
+    samples: &[HandSample],
+    idx: &[usize],
+    side: usize,
+    mut augment: Option<&mut ChaCha8Rng>,
+    device: &Device,
+) -> (Tensor<4>, Tensor<3>) {
+    let mut x = Vec::with_capacity(idx.len() * 3 * side * side);
+    let mut y = Vec::with_capacity(idx.len() * HAND_JOINTS * 3);
+    for &i in idx {
+        x.extend(normalise(&samples[i].pixels, augment.as_deref_mut()));
+        y.extend_from_slice(&samples[i].joints);
+    }
+    let b = idx.len();
+    (
+        Tensor::from_data(TensorData::new(x, [b, 3, side, side]), device),
+        Tensor::from_data(TensorData::new(y, [b, HAND_JOINTS, 3]), device),
+    )
+}
+
+/// Loads hand-pose weights (`.safetensors` or a checkpoint's `model.bpk`).
+pub fn load_hand_weights(
+    config: &HandPoseConfig,
+    path: &Path,
+    device: &Device,
+) -> Result<HandPoseNet, TrainError> {
+    load_into(HandPoseNet::new(config, device), path)
+}
+
+/// Trains (or resumes) a hand-pose run in `run`: `config.json`, `log.jsonl`, `checkpoint/`,
+/// and `model.safetensors` at the end.
+pub fn train_hand_pose(
+    config: &HandPoseConfig,
+    settings: &HandTrainSettings,
+    train: &[HandSample],
+    val: &[HandSample],
+    run: &Path,
+    progress: &dyn Progress,
+) -> Result<HandTrainEnd, TrainError> {
+    config.check().map_err(TrainError::Invalid)?;
+    if train.is_empty() || val.is_empty() {
+        return Err(TrainError::Invalid(
+            "no hand crops to train or validate on".into(),
+        ));
+    }
+    let side = config.crop;
+    if let Some(s) = train
+        .iter()
+        .chain(val)
+        .find(|s| s.pixels.len() != 3 * side * side)
+    {
+        return Err(TrainError::Invalid(format!(
+            "a crop of frame {:?} has {} values, the preset's {side}² crops need {}; render the data with --hand-crops {side}",
+            s.frame,
+            s.pixels.len(),
+            3 * side * side
+        )));
+    }
+    let io = |p: &Path| {
+        let p = p.to_path_buf();
+        move |e: std::io::Error| TrainError::Io {
+            path: p,
+            message: e.to_string(),
+        }
+    };
+    std::fs::create_dir_all(run).map_err(io(run))?;
+    let ckpt = run.join("checkpoint");
+    let base = Device::flex();
+    let device = base.clone().autodiff();
+    device.seed(settings.seed);
+    let mut net = HandPoseNet::new(config, &device);
+    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut start = 0;
+    let log_path = run.join("log.jsonl");
+    if ckpt.join("state.json").exists() {
+        let (n, o, state) = crate::checkpoint::restore(net, optim, &ckpt, |s: &State| {
+            s.config == *config && s.settings == *settings
+        })
+        .map_err(TrainError::Invalid)?;
+        (net, optim) = (n, o);
+        start = state.step;
+        crate::checkpoint::truncate_log(&log_path, start).map_err(TrainError::Invalid)?;
+        progress.message(&format!("resuming at step {start}"));
+    } else {
+        let cfg = run.join("config.json");
+        std::fs::write(
+            &cfg,
+            serde_json::to_string_pretty(config).expect("serialisable"),
+        )
+        .map_err(io(&cfg))?;
+        let _ = std::fs::remove_file(&log_path);
+    }
+    let mut log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(io(&log_path))?;
+    let mut write_log = |e: &LogEntry| -> Result<(), TrainError> {
+        writeln!(log, "{}", serde_json::to_string(e).expect("serialisable")).map_err(io(&log_path))
+    };
+    let n_val = settings.validation_crops.clamp(1, val.len());
+    let val_idx: Vec<usize> = (0..n_val).map(|i| i * val.len() / n_val).collect();
+    let val_set: Vec<HandSample> = val_idx.iter().map(|&i| val[i].clone()).collect();
+    let clock = std::time::Instant::now();
+    for step in start..settings.steps {
+        let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
+        rng.set_stream(step + 1);
+        let idx: Vec<usize> = (0..settings.batch)
+            .map(|_| rng.gen_range(0..train.len()))
+            .collect();
+        let (x, y) = batch(
+            train,
+            &idx,
+            side,
+            settings.augment.then_some(&mut rng),
+            &device,
+        );
+        device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
+        let out = net.forward(x);
+        let loss = mpjpe_loss(out.joints, y);
+        let loss_mm = f64::from(loss.clone().into_scalar::<f32>()) * 1000.0;
+        if !loss_mm.is_finite() {
+            return Err(TrainError::Invalid(format!(
+                "the loss became {loss_mm} at step {step}; lower --lr"
+            )));
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        let lr = warmup_cosine(
+            settings.lr,
+            settings.warmup_steps,
+            settings.steps,
+            settings.final_lr_share,
+            step,
+        );
+        net = optim.step(lr, net, grads);
+        let done = step + 1;
+        progress.step(done, settings.steps, loss_mm);
+        write_log(&LogEntry {
+            step: done,
+            loss_mm: Some(loss_mm),
+            lr: Some(lr),
+            val_mpjpe_mm: None,
+            val_pa_mpjpe_mm: None,
+            elapsed_s: clock.elapsed().as_secs_f64(),
+        })?;
+        if done % settings.validate_every == 0 || done == settings.steps {
+            let e = evaluate_pose(&net.valid(), &val_set, settings.batch.max(1), &base);
+            progress.message(&format!(
+                "step {done}: validation MPJPE {:.1} mm, PA-MPJPE {:.1} mm",
+                e.all.mpjpe_mm, e.all.pa_mpjpe_mm
+            ));
+            write_log(&LogEntry {
+                step: done,
+                loss_mm: None,
+                lr: None,
+                val_mpjpe_mm: Some(e.all.mpjpe_mm),
+                val_pa_mpjpe_mm: Some(e.all.pa_mpjpe_mm),
+                elapsed_s: clock.elapsed().as_secs_f64(),
+            })?;
+        }
+        let stop = progress.should_stop() && done < settings.steps;
+        if done % settings.checkpoint_every == 0 || done == settings.steps || stop {
+            let state = State {
+                step: done,
+                config: config.clone(),
+                settings: settings.clone(),
+            };
+            crate::checkpoint::save(&net.valid(), &optim, &state, &ckpt)
+                .map_err(TrainError::Invalid)?;
+        }
+        if stop {
+            return Ok(HandTrainEnd::Stopped(done));
+        }
+    }
+    let final_path = run.join("model.safetensors");
+    save_weights(&net.valid(), &final_path)?;
+    Ok(HandTrainEnd::Finished(final_path))
+}
+
+/// Errors of one group of crops, millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HandScores {
+    pub crops: usize,
+    /// Mean joint error of the wrist-relative joints (root-aligned MPJPE, §6), over the 20
+    /// non-wrist joints (the wrist is 0 by construction).
+    pub mpjpe_mm: f64,
+    /// After a similarity (Procrustes) alignment of all 21 joints.
+    pub pa_mpjpe_mm: f64,
+}
+
+/// Evaluation of the hand-pose network on crops.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HandPoseEvaluation {
+    pub left: HandScores,
+    pub right: HandScores,
+    pub all: HandScores,
+    /// Spearman rank correlation of each joint's predicted spread with its error.
+    pub uncertainty_spearman: Option<f64>,
+    /// Mean error per joint (MANO order), millimetres.
+    pub per_joint_mm: Vec<f64>,
+}
+
+/// Runs `net` on `samples` and scores it.
+pub fn evaluate_pose(
+    net: &HandPoseNet,
+    samples: &[HandSample],
+    batch_size: usize,
+    device: &Device,
+) -> HandPoseEvaluation {
+    let side = (samples.first().map_or(0, |s| s.pixels.len() / 3) as f64).sqrt() as usize;
+    let mut sums = [[0f64; 3]; 2];
+    let mut per_joint = [0f64; HAND_JOINTS];
+    let (mut spreads, mut errors) = (Vec::new(), Vec::new());
+    let idx: Vec<usize> = (0..samples.len()).collect();
+    for chunk in idx.chunks(batch_size.max(1)) {
+        let (x, _) = batch(samples, chunk, side, None, device);
+        let out = net.forward(x);
+        let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
+        let spread = out.spread.into_data().try_to_vec::<f32>().expect("f32");
+        for (k, &i) in chunk.iter().enumerate() {
+            let to_joints = |v: &[f32]| -> Vec<Joint> {
+                (0..HAND_JOINTS)
+                    .map(|j| {
+                        Joint::new(
+                            f64::from(v[j * 3]),
+                            f64::from(v[j * 3 + 1]),
+                            f64::from(v[j * 3 + 2]),
+                        )
+                    })
+                    .collect()
+            };
+            let pred = to_joints(&joints[k * 63..(k + 1) * 63]);
+            let gt = to_joints(&samples[i].joints);
+            let e = joint_errors(&pred, &gt);
+            let pa = pa_joint_errors(&pred, &gt);
+            let s = usize::from(samples[i].side != LEFT);
+            sums[s][0] += 1.0;
+            sums[s][1] += e[1..].iter().sum::<f64>() / 20.0 * 1000.0;
+            sums[s][2] += pa.iter().sum::<f64>() / 21.0 * 1000.0;
+            for j in 0..HAND_JOINTS {
+                per_joint[j] += e[j] * 1000.0;
+            }
+            for j in 1..HAND_JOINTS {
+                spreads.push(f64::from(spread[k * HAND_JOINTS + j]));
+                errors.push(e[j]);
+            }
+        }
+    }
+    let scores = |c: f64, m: f64, p: f64| HandScores {
+        crops: c as usize,
+        mpjpe_mm: if c > 0.0 { m / c } else { f64::NAN },
+        pa_mpjpe_mm: if c > 0.0 { p / c } else { f64::NAN },
+    };
+    let n = samples.len().max(1) as f64;
+    HandPoseEvaluation {
+        left: scores(sums[0][0], sums[0][1], sums[0][2]),
+        right: scores(sums[1][0], sums[1][1], sums[1][2]),
+        all: scores(
+            sums[0][0] + sums[1][0],
+            sums[0][1] + sums[1][1],
+            sums[0][2] + sums[1][2],
+        ),
+        uncertainty_spearman: spearman(&spreads, &errors),
+        per_joint_mm: per_joint.iter().map(|v| v / n).collect(),
+    }
+}
