@@ -4,6 +4,7 @@
 //! `shipped_hand_pose`).
 fn main() {
     let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    println!("cargo:rerun-if-changed={}", models.display());
     for (folder, files, cfg) in [
         (
             "body-small",
@@ -24,7 +25,11 @@ fn main() {
         println!("cargo:rustc-check-cfg=cfg({cfg})");
         let dir = models.join(folder);
         for f in files {
-            println!("cargo:rerun-if-changed={}", dir.join(f).display());
+            // A path that does not exist would make cargo rerun this script (and rebuild the
+            // crate) on every build; `models/` itself is watched below for new folders.
+            if dir.join(f).exists() {
+                println!("cargo:rerun-if-changed={}", dir.join(f).display());
+            }
         }
         if files.iter().all(|f| dir.join(f).exists()) {
             println!("cargo:rustc-cfg={cfg}");
