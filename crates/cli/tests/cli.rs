@@ -792,6 +792,7 @@ fn hand_crops_train_hand_pose_and_eval_hands_work_together() {
                 "8",
                 "--warmup",
                 "1",
+                "--turn",
             ],
             "",
         )

@@ -51,6 +51,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         validate_every: args.validate_every,
         validation_crops: args.val_crops,
         augment: !args.no_augment,
+        turn_and_zoom: args.turn,
         train_crops: train.len(),
     };
     let bar = step_bar(args.steps);

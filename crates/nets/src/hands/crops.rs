@@ -127,6 +127,51 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
         .collect()
 }
 
+/// An exact geometric augmentation of a crop (`side²` RGB8): the tangent plane turned by
+/// `angle` radians about the crop's central ray and zoomed by `zoom` (> 1 shows less of it).
+/// Turning the tangent plane about its axis *is* a 3D rotation about the ray, so the joints turn
+/// with it, `R_z(angle)`, and zooming only changes the half-extent h, so the metric joints stay.
+/// Output pixel offset o (from the centre) samples the input at `R(−angle) o / zoom`
+/// (bilinear, black outside).
+pub fn turn_and_zoom(sample: &HandSample, side: usize, angle: f64, zoom: f64) -> HandSample {
+    let (sin, cos) = angle.sin_cos();
+    let c = (side as f64 - 1.0) / 2.0;
+    let px = &sample.pixels;
+    let at = |x: i64, y: i64, k: usize| -> f64 {
+        if x < 0 || y < 0 || x >= side as i64 || y >= side as i64 {
+            0.0
+        } else {
+            f64::from(px[(y as usize * side + x as usize) * 3 + k])
+        }
+    };
+    let mut pixels = vec![0u8; px.len()];
+    for y in 0..side {
+        for x in 0..side {
+            let (ox, oy) = ((x as f64 - c) / zoom, (y as f64 - c) / zoom);
+            let (sx, sy) = (cos * ox + sin * oy + c, -sin * ox + cos * oy + c);
+            let (x0, y0) = (sx.floor(), sy.floor());
+            let (fx, fy) = (sx - x0, sy - y0);
+            let (x0, y0) = (x0 as i64, y0 as i64);
+            for k in 0..3 {
+                let v = (1.0 - fy) * ((1.0 - fx) * at(x0, y0, k) + fx * at(x0 + 1, y0, k))
+                    + fy * ((1.0 - fx) * at(x0, y0 + 1, k) + fx * at(x0 + 1, y0 + 1, k));
+                pixels[(y * side + x) * 3 + k] = v.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    let mut joints = sample.joints;
+    for j in joints.chunks_exact_mut(3) {
+        let (a, b) = (f64::from(j[0]), f64::from(j[1]));
+        j[0] = (cos * a - sin * b) as f32;
+        j[1] = (sin * a + cos * b) as f32;
+    }
+    HandSample {
+        pixels,
+        joints,
+        ..sample.clone()
+    }
+}
+
 /// RGB8 crop → planar `3 × side²` ImageNet-normalised input, optionally with the body
 /// network's photometric augmentation.
 pub fn normalise(pixels: &[u8], augment: Option<&mut ChaCha8Rng>) -> Vec<f32> {
@@ -157,6 +202,84 @@ mod tests {
         let m = mirror_columns(&px, 2);
         assert_eq!(m, vec![3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8]);
         assert_eq!(mirror_columns(&m, 2), px);
+    }
+
+    #[test]
+    fn a_turned_crop_shows_each_joint_where_its_turned_label_projects() {
+        // A crop whose only bright pixels are the projections of the joints (wrist at `w` in the
+        // crop frame, half-extent h): after turn_and_zoom the bright pixels must sit at the
+        // projections of R_z(angle)·p with half-extent h / zoom — the turned labels plus the
+        // turned wrist, an independent pinhole projection.
+        let side = 64;
+        let h = 0.25;
+        let w = [0.01f64, -0.02, 0.5];
+        let rel: Vec<[f64; 3]> = vec![[0.0, 0.0, 0.0], [0.05, 0.03, 0.01], [-0.04, 0.06, -0.02]];
+        let project = |p: [f64; 3], h: f64| {
+            let s = (side - 1) as f64;
+            (
+                (p[0] / p[2] / h / 2.0 + 0.5) * s,
+                (p[1] / p[2] / h / 2.0 + 0.5) * s,
+            )
+        };
+        let mut pixels = vec![0u8; side * side * 3];
+        let mut joints = [0f32; HAND_JOINTS * 3];
+        for (j, r) in rel.iter().enumerate() {
+            let (x, y) = project([w[0] + r[0], w[1] + r[1], w[2] + r[2]], h);
+            let (x, y) = (x.round() as usize, y.round() as usize);
+            for dy in 0..2 {
+                for dx in 0..2 {
+                    pixels[((y + dy) * side + x + dx) * 3] = 255;
+                }
+            }
+            for k in 0..3 {
+                joints[j * 3 + k] = r[k] as f32;
+            }
+        }
+        let sample = HandSample {
+            pixels,
+            joints,
+            side: RIGHT,
+            in_view: true,
+            frame: FrameRef {
+                sequence: 0,
+                frame: 0,
+            },
+        };
+        let (angle, zoom) = (0.7f64, 1.15);
+        let out = turn_and_zoom(&sample, side, angle, zoom);
+        let turn = |p: [f64; 3]| {
+            let (s, c) = angle.sin_cos();
+            [c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]]
+        };
+        let tw = turn(w);
+        for (j, r) in rel.iter().enumerate() {
+            let tr: Vec<f64> = (0..3).map(|k| f64::from(out.joints[j * 3 + k])).collect();
+            let want = turn(*r);
+            for k in 0..3 {
+                assert!(
+                    (tr[k] - want[k]).abs() < 1e-6,
+                    "joint {j}: label {tr:?} vs {want:?}"
+                );
+            }
+            let (x, y) = project([tw[0] + tr[0], tw[1] + tr[1], tw[2] + tr[2]], h / zoom);
+            // The turned 2×2 dot (its centre half a pixel right and down of the projection).
+            let (cx, cy) = (x + 0.5, y + 0.5);
+            let mut best = 0u8;
+            for yy in (cy - 1.5).round() as i64..=(cy + 1.5).round() as i64 {
+                for xx in (cx - 1.5).round() as i64..=(cx + 1.5).round() as i64 {
+                    best = best.max(out.pixels[((yy as usize) * side + xx as usize) * 3]);
+                }
+            }
+            assert!(
+                best > 100,
+                "joint {j}: no bright pixel near ({cx:.1}, {cy:.1})"
+            );
+        }
+        // Nothing bright far from every joint.
+        let bright = out.pixels.chunks(3).filter(|p| p[0] > 100).count();
+        assert!(bright <= 3 * 9, "{bright} bright pixels");
+        // No turn, no zoom: the same sample.
+        assert_eq!(turn_and_zoom(&sample, side, 0.0, 1.0), sample);
     }
 
     #[test]

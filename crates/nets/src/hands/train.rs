@@ -15,7 +15,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::crops::{normalise, HandSample, LEFT};
+use super::crops::{normalise, turn_and_zoom, HandSample, LEFT};
 use super::pose_net::{HandPoseConfig, HandPoseNet, HAND_JOINTS};
 use crate::train::{
     load_into, mpjpe_loss, save_weights, warmup_cosine, LogEntry, Progress, TrainError,
@@ -40,6 +40,11 @@ pub struct HandTrainSettings {
     pub validation_crops: usize,
     /// Photometric augmentation of the training crops.
     pub augment: bool,
+    /// Geometric augmentation: each training crop turned about its central ray by a uniform
+    /// angle in ±180° and zoomed by 0.9–1.1 (`crops::turn_and_zoom`, exact for tangent-plane
+    /// crops; the labels turn with it).
+    #[serde(default)]
+    pub turn_and_zoom: bool,
     /// Training crops (for the record: a resumed run must see the same data).
     pub train_crops: usize,
 }
@@ -66,13 +71,23 @@ fn batch(
     idx: &[usize],
     side: usize,
     mut augment: Option<&mut ChaCha8Rng>,
+    turn: bool,
     device: &Device,
 ) -> (Tensor<4>, Tensor<3>) {
     let mut x = Vec::with_capacity(idx.len() * 3 * side * side);
     let mut y = Vec::with_capacity(idx.len() * HAND_JOINTS * 3);
     for &i in idx {
-        x.extend(normalise(&samples[i].pixels, augment.as_deref_mut()));
-        y.extend_from_slice(&samples[i].joints);
+        let turned = match augment.as_deref_mut() {
+            Some(rng) if turn => {
+                let angle = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+                let zoom = rng.gen_range(0.9..1.1);
+                Some(turn_and_zoom(&samples[i], side, angle, zoom))
+            }
+            _ => None,
+        };
+        let s = turned.as_ref().unwrap_or(&samples[i]);
+        x.extend(normalise(&s.pixels, augment.as_deref_mut()));
+        y.extend_from_slice(&s.joints);
     }
     let b = idx.len();
     (
@@ -176,6 +191,7 @@ pub fn train_hand_pose(
             &idx,
             side,
             settings.augment.then_some(&mut rng),
+            settings.turn_and_zoom,
             &device,
         );
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
@@ -276,7 +292,7 @@ pub fn evaluate_pose(
     let (mut spreads, mut errors) = (Vec::new(), Vec::new());
     let idx: Vec<usize> = (0..samples.len()).collect();
     for chunk in idx.chunks(batch_size.max(1)) {
-        let (x, _) = batch(samples, chunk, side, None, device);
+        let (x, _) = batch(samples, chunk, side, None, false, device);
         let out = net.forward(x);
         let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
         let spread = out.spread.into_data().try_to_vec::<f32>().expect("f32");
