@@ -96,3 +96,56 @@ impl HandPoseModel {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::save_weights;
+    use burn::tensor::{Distribution, Tensor};
+
+    fn tiny() -> HandPoseConfig {
+        HandPoseConfig {
+            crop: 16,
+            stem: 4,
+            stages: vec![8],
+            reduce: 4,
+            hidden: 8,
+            bins: 8,
+            range_m: 0.25,
+        }
+    }
+
+    #[test]
+    fn a_saved_run_loads_from_its_folder_or_its_weights_with_the_same_outputs() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = tiny();
+        let dev = Device::flex();
+        let net = HandPoseNet::new(&c, &dev);
+        std::fs::write(
+            dir.path().join("config.json"),
+            serde_json::to_string(&c).unwrap(),
+        )
+        .unwrap();
+        let w = dir.path().join("model.safetensors");
+        save_weights(&net, &w).unwrap();
+        let x = Tensor::<4>::random([2, 3, 16, 16], Distribution::Normal(0.0, 1.0), &dev);
+        let want = net.forward(x.clone()).joints.into_data();
+        for path in [dir.path().to_path_buf(), w] {
+            let m = HandPoseModel::load(&path).unwrap();
+            assert_eq!(m.config, c);
+            assert_eq!(m.net.forward(x.clone()).joints.into_data(), want);
+        }
+        // A folder without weights: the error names the missing file.
+        std::fs::remove_file(dir.path().join("model.safetensors")).unwrap();
+        let e = HandPoseModel::load(dir.path()).err().unwrap().to_string();
+        assert!(e.contains("model.bpk"), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_model_is_the_small_preset_or_its_absence_says_so() {
+        match HandPoseModel::shipped() {
+            Ok(m) => assert_eq!(m.config, HandPoseConfig::preset("small").unwrap()),
+            Err(e) => assert!(e.to_string().contains("--hand-weights"), "{e}"),
+        }
+    }
+}
