@@ -125,10 +125,10 @@ pub struct TrainHandPoseArgs {
     /// Train without photometric augmentation.
     #[arg(long)]
     pub no_augment: bool,
-    /// Also turn each training crop about its central ray (±180°) and zoom it (0.9–1.1), with
-    /// the labels: exact for tangent-plane crops.
-    #[arg(long)]
-    pub turn: bool,
+    /// Also turn each training crop about its central ray by up to ± this many degrees and
+    /// zoom it (0.9–1.1), with the labels: exact for tangent-plane crops (0 = off).
+    #[arg(long, value_name = "DEGREES", default_value_t = 0.0)]
+    pub turn: f64,
 }
 
 /// Which body network to run.

@@ -793,6 +793,7 @@ fn hand_crops_train_hand_pose_and_eval_hands_work_together() {
                 "--warmup",
                 "1",
                 "--turn",
+                "30",
             ],
             "",
         )

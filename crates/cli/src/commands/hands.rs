@@ -28,6 +28,12 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         args.validate_every,
         args.lr,
     )?;
+    if !(0.0..=180.0).contains(&args.turn) {
+        return Err(bad_input!(
+            "--turn {} must be in [0, 180] degrees",
+            args.turn
+        ));
+    }
     let (ds, vs) = (
         open(&args.data, "training data")?,
         open(&args.val, "validation data")?,
@@ -51,7 +57,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         validate_every: args.validate_every,
         validation_crops: args.val_crops,
         augment: !args.no_augment,
-        turn_and_zoom: args.turn,
+        turn_degrees: args.turn,
         train_crops: train.len(),
     };
     let bar = step_bar(args.steps);

@@ -41,10 +41,10 @@ pub struct HandTrainSettings {
     /// Photometric augmentation of the training crops.
     pub augment: bool,
     /// Geometric augmentation: each training crop turned about its central ray by a uniform
-    /// angle in ±180° and zoomed by 0.9–1.1 (`crops::turn_and_zoom`, exact for tangent-plane
-    /// crops; the labels turn with it).
+    /// angle in ±`turn_degrees` and zoomed by 0.9–1.1 (`crops::turn_and_zoom`, exact for
+    /// tangent-plane crops; the labels turn with it). 0 = off.
     #[serde(default)]
-    pub turn_and_zoom: bool,
+    pub turn_degrees: f64,
     /// Training crops (for the record: a resumed run must see the same data).
     pub train_crops: usize,
 }
@@ -71,15 +71,16 @@ fn batch(
     idx: &[usize],
     side: usize,
     mut augment: Option<&mut ChaCha8Rng>,
-    turn: bool,
+    turn_degrees: f64,
     device: &Device,
 ) -> (Tensor<4>, Tensor<3>) {
     let mut x = Vec::with_capacity(idx.len() * 3 * side * side);
     let mut y = Vec::with_capacity(idx.len() * HAND_JOINTS * 3);
     for &i in idx {
         let turned = match augment.as_deref_mut() {
-            Some(rng) if turn => {
-                let angle = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+            Some(rng) if turn_degrees > 0.0 => {
+                let max = turn_degrees.to_radians();
+                let angle = rng.gen_range(-max..=max);
                 let zoom = rng.gen_range(0.9..1.1);
                 Some(turn_and_zoom(&samples[i], side, angle, zoom))
             }
@@ -191,7 +192,7 @@ pub fn train_hand_pose(
             &idx,
             side,
             settings.augment.then_some(&mut rng),
-            settings.turn_and_zoom,
+            settings.turn_degrees,
             &device,
         );
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
@@ -292,7 +293,7 @@ pub fn evaluate_pose(
     let (mut spreads, mut errors) = (Vec::new(), Vec::new());
     let idx: Vec<usize> = (0..samples.len()).collect();
     for chunk in idx.chunks(batch_size.max(1)) {
-        let (x, _) = batch(samples, chunk, side, None, false, device);
+        let (x, _) = batch(samples, chunk, side, None, 0.0, device);
         let out = net.forward(x);
         let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
         let spread = out.spread.into_data().try_to_vec::<f32>().expect("f32");
