@@ -270,3 +270,81 @@ fn the_loss_falls() {
     let last: f64 = losses[losses.len() - 10..].iter().sum::<f64>() / 10.0;
     assert!(last < 0.7 * first, "{first} → {last}");
 }
+
+/// The hand-pose loop: 5 straight steps and 2 + 3 resumed steps (with both augmentations) give
+/// the same bytes, and a resumed log has each step once.
+#[test]
+fn hand_pose_training_resumes_exactly() {
+    use egomocap_nets::hands::crops::{HandSample, RIGHT};
+    use egomocap_nets::hands::train::{train_hand_pose, HandTrainEnd, HandTrainSettings};
+    use egomocap_nets::hands::HandPoseConfig;
+    use egomocap_synth::reader::FrameRef;
+
+    let _one = one_training_at_a_time();
+    let config = HandPoseConfig {
+        crop: 16,
+        stem: 4,
+        stages: vec![8],
+        reduce: 4,
+        hidden: 8,
+        bins: 8,
+        range_m: 0.25,
+    };
+    let samples: Vec<HandSample> = (0..12)
+        .map(|i| HandSample {
+            pixels: (0..16 * 16 * 3)
+                .map(|k| ((k * 31 + i * 17) % 256) as u8)
+                .collect(),
+            joints: std::array::from_fn(|k| {
+                if k < 3 {
+                    0.0
+                } else {
+                    0.001 * ((k + i) % 90) as f32
+                }
+            }),
+            side: RIGHT,
+            in_view: true,
+            frame: FrameRef {
+                sequence: 0,
+                frame: i,
+            },
+        })
+        .collect();
+    let s = HandTrainSettings {
+        steps: 5,
+        batch: 4,
+        lr: 1e-3,
+        warmup_steps: 1,
+        final_lr_share: 0.01,
+        seed: 3,
+        checkpoint_every: 2,
+        validate_every: 2,
+        validation_crops: 4,
+        augment: true,
+        turn_degrees: 30.0,
+        train_crops: samples.len(),
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let quiet = |stop_at| Quiet {
+        stop_at,
+        at: Cell::new(0),
+    };
+    let whole = tmp.path().join("whole");
+    train_hand_pose(&config, &s, &samples, &samples, &whole, &quiet(None)).unwrap();
+    let parts = tmp.path().join("parts");
+    let end = train_hand_pose(&config, &s, &samples, &samples, &parts, &quiet(Some(2))).unwrap();
+    assert_eq!(end, HandTrainEnd::Stopped(2));
+    train_hand_pose(&config, &s, &samples, &samples, &parts, &quiet(None)).unwrap();
+    assert_eq!(
+        std::fs::read(whole.join("model.safetensors")).unwrap(),
+        std::fs::read(parts.join("model.safetensors")).unwrap()
+    );
+    let log = read_log(&parts).unwrap();
+    let steps: Vec<u64> = log
+        .iter()
+        .filter(|e| e.loss_mm.is_some())
+        .map(|e| e.step)
+        .collect();
+    assert_eq!(steps, vec![1, 2, 3, 4, 5]);
+    assert_eq!(log.iter().filter(|e| e.val_mpjpe_mm.is_some()).count(), 3);
+}
