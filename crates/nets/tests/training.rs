@@ -281,18 +281,10 @@ fn hand_pose_training_resumes_exactly() {
     use egomocap_synth::reader::FrameRef;
 
     let _one = one_training_at_a_time();
-    let config = HandPoseConfig {
-        crop: 16,
-        stem: 4,
-        stages: vec![8],
-        reduce: 4,
-        hidden: 8,
-        bins: 8,
-        range_m: 0.25,
-    };
+    let config = HandPoseConfig::preset("tiny").unwrap();
     let samples: Vec<HandSample> = (0..12)
         .map(|i| HandSample {
-            pixels: (0..16 * 16 * 3)
+            pixels: (0..32 * 32 * 3)
                 .map(|k| ((k * 31 + i * 17) % 256) as u8)
                 .collect(),
             joints: std::array::from_fn(|k| {

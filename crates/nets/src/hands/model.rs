@@ -104,15 +104,7 @@ mod tests {
     use burn::tensor::{Distribution, Tensor};
 
     fn tiny() -> HandPoseConfig {
-        HandPoseConfig {
-            crop: 16,
-            stem: 4,
-            stages: vec![8],
-            reduce: 4,
-            hidden: 8,
-            bins: 8,
-            range_m: 0.25,
-        }
+        HandPoseConfig::preset("tiny").unwrap()
     }
 
     #[test]
@@ -128,7 +120,7 @@ mod tests {
         .unwrap();
         let w = dir.path().join("model.safetensors");
         save_weights(&net, &w).unwrap();
-        let x = Tensor::<4>::random([2, 3, 16, 16], Distribution::Normal(0.0, 1.0), &dev);
+        let x = Tensor::<4>::random([2, 3, 32, 32], Distribution::Normal(0.0, 1.0), &dev);
         let want = net.forward(x.clone()).joints.into_data();
         for path in [dir.path().to_path_buf(), w] {
             let m = HandPoseModel::load(&path).unwrap();

@@ -47,11 +47,12 @@ pub struct HandPoseConfig {
 }
 
 impl HandPoseConfig {
-    /// A named preset (`small`, `paper`).
+    /// A named preset (`small`, `paper`; `tiny` for tests and smoke runs).
     pub fn preset(name: &str) -> Option<Self> {
         let text = match name {
             "small" => include_str!("../../presets/hand-pose-small.json"),
             "paper" => include_str!("../../presets/hand-pose-paper.json"),
+            "tiny" => include_str!("../../presets/hand-pose-tiny.json"),
             _ => return None,
         };
         Some(serde_json::from_str(text).expect("valid preset"))
@@ -63,7 +64,7 @@ impl HandPoseConfig {
             return Ok(c);
         }
         let text = std::fs::read_to_string(name_or_path).map_err(|e| {
-            format!("{name_or_path}: not a preset (small, paper) nor a readable file: {e}")
+            format!("{name_or_path}: not a preset (small, paper, tiny) nor a readable file: {e}")
         })?;
         let c: Self = serde_json::from_str(&text).map_err(|e| format!("{name_or_path}: {e}"))?;
         c.check().map_err(|e| format!("{name_or_path}: {e}"))?;
@@ -259,7 +260,7 @@ mod tests {
 
     #[test]
     fn presets_build_and_give_wrist_relative_joints_in_range() {
-        for name in ["small", "paper"] {
+        for name in ["small", "paper", "tiny"] {
             let c = HandPoseConfig::preset(name).unwrap();
             c.check().unwrap();
             let dev = Device::flex();
