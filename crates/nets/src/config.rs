@@ -220,6 +220,24 @@ impl BodyNetConfig {
     }
 }
 
+/// A configuration given as a preset name (`preset` knows the names listed in `names`) or as a
+/// JSON file, checked with `check`; errors name the file and, for an unknown name, the presets.
+pub fn preset_or_file<T: serde::de::DeserializeOwned>(
+    name_or_path: &str,
+    names: &str,
+    preset: impl Fn(&str) -> Option<T>,
+    check: impl Fn(&T) -> Result<(), String>,
+) -> Result<T, String> {
+    if let Some(c) = preset(name_or_path) {
+        return Ok(c);
+    }
+    let text = std::fs::read_to_string(name_or_path)
+        .map_err(|e| format!("{name_or_path}: not a preset ({names}) nor a readable file: {e}"))?;
+    let c: T = serde_json::from_str(&text).map_err(|e| format!("{name_or_path}: {e}"))?;
+    check(&c).map_err(|e| format!("{name_or_path}: {e}"))?;
+    Ok(c)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

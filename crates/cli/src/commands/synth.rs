@@ -242,6 +242,27 @@ fn sequences(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(seqs)
 }
 
+/// Bones between visible joints and a dot per joint: visible in `colour`, hidden grey.
+fn draw_labels(
+    img: &mut RgbImage,
+    pts: &[egomocap_geometry::Pixel],
+    seen: &[bool],
+    chains: &[&[usize]],
+    colour: Rgb<u8>,
+    radius: i32,
+) {
+    for chain in chains {
+        for w in chain.windows(2) {
+            if seen[w[0]] && seen[w[1]] {
+                draw::polyline(img, &[pts[w[0]], pts[w[1]]], colour);
+            }
+        }
+    }
+    for (p, &v) in pts.iter().zip(seen) {
+        draw::dot(img, *p, radius, if v { colour } else { Rgb([90, 90, 90]) });
+    }
+}
+
 fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
     let meta = read_meta(dir)?;
     let seqs = sequences(dir)?;
@@ -276,21 +297,8 @@ fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
             let pts: Vec<egomocap_geometry::Pixel> = (0..uv.shape()[1])
                 .map(|j| to_img(uv[[f, j, 0]], uv[[f, j, 1]]))
                 .collect();
-            for chain in chains {
-                for w in chain.windows(2) {
-                    if vis[[f, w[0]]] > 0.5 && vis[[f, w[1]]] > 0.5 {
-                        draw::polyline(img, &[pts[w[0]], pts[w[1]]], colour);
-                    }
-                }
-            }
-            for (j, p) in pts.iter().enumerate() {
-                let c = if vis[[f, j]] > 0.5 {
-                    colour
-                } else {
-                    Rgb([90, 90, 90])
-                };
-                draw::dot(img, *p, scale, c);
-            }
+            let seen: Vec<bool> = vis.row(f).iter().map(|v| *v > 0.5).collect();
+            draw_labels(img, &pts, &seen, chains, colour, scale);
         };
         draw_set(
             &mut img,
@@ -374,21 +382,8 @@ fn hand_preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> 
                 } else {
                     Rgb([255, 120, 60])
                 };
-                for chain in HAND_CHAINS.iter() {
-                    for w in chain.windows(2) {
-                        if vis[[f, w[0]]] > 0.5 && vis[[f, w[1]]] > 0.5 {
-                            draw::polyline(&mut big, &[pts[w[0]], pts[w[1]]], colour);
-                        }
-                    }
-                }
-                for (j, p) in pts.iter().enumerate() {
-                    let c = if vis[[f, j]] > 0.5 {
-                        colour
-                    } else {
-                        Rgb([90, 90, 90])
-                    };
-                    draw::dot(&mut big, *p, 2, c);
-                }
+                let seen: Vec<bool> = vis.row(f).iter().map(|v| *v > 0.5).collect();
+                draw_labels(&mut big, &pts, &seen, &HAND_CHAINS, colour, 2);
             }
             let row = vis.row(f).to_vec();
             if !egomocap_synth::hand_crops::in_view(&row) {

@@ -66,24 +66,28 @@ pub fn mirror_columns(pixels: &[u8], side: usize) -> Vec<u8> {
 /// Errors name the unreadable file.
 pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSample>, DataError> {
     let side = crop_side(ds)?;
-    let jobs: Vec<(FrameRef, usize)> = (0..ds.len())
+    // (frame, side, in view) of every crop to read.
+    let jobs: Vec<(FrameRef, usize, bool)> = (0..ds.len())
         .step_by(every.max(1))
         .filter_map(|g| ds.frame(g))
         .flat_map(|f| [(f, LEFT), (f, RIGHT)])
-        .filter(|&(f, s)| {
+        .filter_map(|(f, s)| {
             let labels = ds.labels(f.sequence);
-            let crops = labels.crops.as_ref();
-            let has_box = crops.is_some_and(|c| c.half_extent[[f.frame, s]] > 0.0);
+            let has_box = labels
+                .crops
+                .as_ref()
+                .is_some_and(|c| c.half_extent[[f.frame, s]] > 0.0);
             let vis = if s == LEFT {
                 &labels.left_hand_visible
             } else {
                 &labels.right_hand_visible
             };
-            has_box && (keep == Keep::All || in_view(&vis.row(f.frame).to_vec()))
+            let seen = in_view(&vis.row(f.frame).to_vec());
+            (has_box && (keep == Keep::All || seen)).then_some((f, s, seen))
         })
         .collect();
     jobs.par_iter()
-        .map(|&(f, s)| {
+        .map(|&(f, s, seen)| {
             let path = ds.hand_crop_path(f, s);
             let img = read_rgb(&path)?;
             if img.width() as usize != side || img.height() as usize != side {
@@ -111,16 +115,11 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
                     joints[j * 3] = -joints[j * 3];
                 }
             }
-            let vis = if s == LEFT {
-                &labels.left_hand_visible
-            } else {
-                &labels.right_hand_visible
-            };
             Ok(HandSample {
                 pixels,
                 joints,
                 side: s,
-                in_view: in_view(&vis.row(f.frame).to_vec()),
+                in_view: seen,
                 frame: f,
             })
         })

@@ -60,15 +60,12 @@ impl HandPoseConfig {
 
     /// A preset name or a JSON file; the error says which presets exist.
     pub fn load(name_or_path: &str) -> Result<Self, String> {
-        if let Some(c) = Self::preset(name_or_path) {
-            return Ok(c);
-        }
-        let text = std::fs::read_to_string(name_or_path).map_err(|e| {
-            format!("{name_or_path}: not a preset (small, paper, tiny) nor a readable file: {e}")
-        })?;
-        let c: Self = serde_json::from_str(&text).map_err(|e| format!("{name_or_path}: {e}"))?;
-        c.check().map_err(|e| format!("{name_or_path}: {e}"))?;
-        Ok(c)
+        crate::config::preset_or_file(
+            name_or_path,
+            "small, paper, tiny",
+            Self::preset,
+            Self::check,
+        )
     }
 
     /// Side of the final feature map.
