@@ -1,7 +1,8 @@
 //! Embeds the shipped models when `models/` holds them: the body network
 //! (`models/body-small/`, cfg `shipped_model`), the motion prior (`models/prior-small/`,
-//! cfg `shipped_prior`) and the hand-pose network (`models/hand-pose-small/`, cfg
-//! `shipped_hand_pose`).
+//! cfg `shipped_prior`), the hand-pose network (`models/hand-pose-small/`, cfg
+//! `shipped_hand_pose`) and the hand detector (`models/hand-detector-small/`, cfg
+//! `shipped_hand_detector`).
 fn main() {
     let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
     println!("cargo:rerun-if-changed={}", models.display());
@@ -20,6 +21,11 @@ fn main() {
             "hand-pose-small",
             ["model.safetensors", "config.json"],
             "shipped_hand_pose",
+        ),
+        (
+            "hand-detector-small",
+            ["model.safetensors", "config.json"],
+            "shipped_hand_detector",
         ),
     ] {
         println!("cargo:rustc-check-cfg=cfg({cfg})");

@@ -51,8 +51,9 @@ pub enum EvalCommand {
     /// Scores every refinement method on held-out motions with simulated single-frame errors,
     /// or on the body network's predictions of a synthetic dataset (--predictions, --data).
     Prior(Box<EvalPriorArgs>),
-    /// Scores the hand-pose network on a synthetic dataset's hand crops (hands in view):
-    /// root-aligned MPJPE and PA-MPJPE per hand, per-joint errors, uncertainty ranking.
+    /// Scores the hands on a synthetic dataset (hands in view): the hand-pose network on the
+    /// rendered crops, the detector (keypoint pixels, in-view accuracy), and the whole stage
+    /// (detected crops, hand pose, body wrists): root-aligned, PA and absolute MPJPE per hand.
     Hands(EvalHandsArgs),
 }
 
@@ -65,19 +66,36 @@ pub struct HandWeightsArgs {
     pub hand_weights: Option<PathBuf>,
 }
 
+#[derive(Debug, Clone, Args)]
+pub struct DetectorWeightsArgs {
+    /// A hand-detector run or model folder (config.json + model.safetensors), or its
+    /// model.safetensors / checkpoint/model.bpk; default: the detector shipped in the binary.
+    #[arg(long, value_name = "DIR|W.safetensors")]
+    pub detector_weights: Option<PathBuf>,
+}
+
 #[derive(Debug, Args)]
 pub struct EvalHandsArgs {
     #[command(flatten)]
     pub model: HandWeightsArgs,
-    /// A synthetic dataset made with `--hand-crops`.
+    #[command(flatten)]
+    pub detector: DetectorWeightsArgs,
+    #[command(flatten)]
+    pub body: BodyWeightsArgs,
+    /// A synthetic dataset (`egomocap synth`; with `--hand-crops` the hand-pose network is
+    /// also scored on its rendered crops).
     #[arg(long, value_name = "DIR")]
     pub data: PathBuf,
     /// Use every N-th frame.
     #[arg(long, default_value_t = 1)]
     pub every: usize,
-    /// Crops per forward pass.
+    /// What to score: `pose` (the hand-pose network on the rendered crops), `detector`,
+    /// `stage` (detector → crops → hand pose → body wrists), or `all`.
+    #[arg(long, default_value = "all", value_parser = ["pose", "detector", "stage", "all"])]
+    pub part: String,
+    /// Crops per forward pass of the hand-pose network on rendered crops.
     #[arg(long, default_value_t = 64)]
-    pub batch: usize,
+    pub crop_batch: usize,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -131,6 +149,51 @@ pub struct TrainHandPoseArgs {
     pub turn: f64,
 }
 
+#[derive(Debug, Args)]
+pub struct TrainHandDetectorArgs {
+    /// Training dataset (`egomocap synth` folder, 256² renders).
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Validation dataset.
+    #[arg(long, value_name = "DIR")]
+    pub val: PathBuf,
+    /// Preset (small, paper, tiny) or a JSON configuration file.
+    #[arg(long, default_value = "small")]
+    pub preset: String,
+    /// Run folder: config, log, checkpoints, final weights, loss curve.
+    #[arg(long, value_name = "RUN")]
+    pub out: PathBuf,
+    /// Optimiser steps.
+    #[arg(long, default_value_t = 4000)]
+    pub steps: u64,
+    #[arg(long, default_value_t = 16)]
+    pub batch: usize,
+    /// Peak learning rate (Adam).
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f64,
+    /// Linear warm-up steps.
+    #[arg(long, default_value_t = 200)]
+    pub warmup: u64,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Save a checkpoint every N steps.
+    #[arg(long, default_value_t = 200)]
+    pub checkpoint_every: u64,
+    /// Validate every N steps.
+    #[arg(long, default_value_t = 500)]
+    pub validate_every: u64,
+    /// Validation frames (evenly spaced).
+    #[arg(long, default_value_t = 512)]
+    pub val_frames: usize,
+    /// Train without photometric augmentation.
+    #[arg(long)]
+    pub no_augment: bool,
+    /// Weight of the heatmaps' cross-entropy against Gaussian targets (0 = the soft-argmax
+    /// pixel loss and the in-view loss only).
+    #[arg(long, default_value_t = 0.5)]
+    pub heatmap_loss: f64,
+}
+
 /// Which body network to run.
 #[derive(Debug, Clone, Args)]
 pub struct BodyWeightsArgs {
@@ -164,6 +227,32 @@ pub struct EvalBodyArgs {
 pub enum PredictCommand {
     /// 3D body joints of every frame, written as a pose file (docs/pose-file.md).
     Body(PredictBodyArgs),
+    /// Body and both hands of every frame — hand detector, undistorted hand crops, 3D hand
+    /// pose, attached at the body's wrists — written as a pose file (docs/pose-file.md).
+    WholeBody(PredictWholeBodyArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PredictWholeBodyArgs {
+    #[command(flatten)]
+    pub model: BodyWeightsArgs,
+    #[command(flatten)]
+    pub hands: HandWeightsArgs,
+    #[command(flatten)]
+    pub detector: DetectorWeightsArgs,
+    /// A synthetic dataset folder, or a folder of images (256² network inputs or full frames
+    /// with the calibration's size, e.g. 1280×1024; hand crops are then cut from the full frame).
+    #[arg(long, value_name = "DIR")]
+    pub input: PathBuf,
+    /// The pose file to write (.npz).
+    #[arg(long, value_name = "poses.npz")]
+    pub out: PathBuf,
+    /// Also print the poses as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Skip unreadable images (listed at the end) instead of stopping at the first.
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 #[derive(Debug, Args)]
@@ -193,6 +282,9 @@ pub enum TrainCommand {
     Prior(TrainPriorArgs),
     /// The 3D hand-pose network on undistorted hand crops (data: `egomocap synth --hand-crops`).
     HandPose(TrainHandPoseArgs),
+    /// The hand detector: 2D keypoints of both hands and their in-view flags from the 256²
+    /// fisheye input.
+    HandDetector(TrainHandDetectorArgs),
     /// Writes a run's latest checkpoint as safetensors weights (a run stopped early); for a
     /// prior run, `--out` is a model folder (prior.json + model.safetensors).
     Export {

@@ -715,7 +715,7 @@ fn train_prior_refine_and_eval_prior_work_together() {
 }
 
 #[test]
-fn hand_crops_train_hand_pose_and_eval_hands_work_together() {
+fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("hands");
     let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
@@ -807,12 +807,53 @@ fn hand_crops_train_hand_pose_and_eval_hands_work_together() {
     let o = train("5");
     assert!(!o.status.success());
     assert!(stderr(&o).contains("other settings"), "{}", stderr(&o));
+    // A detector small enough for a test: trains, and resumes from its checkpoint.
+    let det = dir.path().join("det");
+    let train_det = |steps: &str| {
+        egomocap(
+            &[
+                "train",
+                "hand-detector",
+                "--data",
+                p(&data),
+                "--val",
+                p(&data),
+                "--preset",
+                "tiny",
+                "--out",
+                p(&det),
+                "--steps",
+                steps,
+                "--batch",
+                "2",
+                "--validate-every",
+                "2",
+                "--checkpoint-every",
+                "2",
+                "--val-frames",
+                "4",
+                "--warmup",
+                "1",
+            ],
+            "",
+        )
+    };
+    let o = train_det("3");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["config.json", "model.safetensors", "loss.png", "log.jsonl"] {
+        assert!(det.join(f).exists(), "{f}");
+    }
+    let log = std::fs::read_to_string(det.join("log.jsonl")).unwrap();
+    assert_eq!(log.matches("\"keypoint_px\"").count(), 3, "{log}");
+    assert!(log.contains("val_in_view_accuracy"), "{log}");
     let o = egomocap(
         &[
             "eval",
             "hands",
             "--hand-weights",
             p(&run),
+            "--detector-weights",
+            p(&det),
             "--data",
             p(&data),
             "--json",
@@ -820,7 +861,78 @@ fn hand_crops_train_hand_pose_and_eval_hands_work_together() {
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let all: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The detector: every (frame, hand) scored, accuracy a share.
+    let d = &all["detector"];
+    assert_eq!(d["frames"].as_u64(), Some(12));
+    assert_eq!(d["all"]["hands"].as_u64(), Some(24));
+    let acc = d["all"]["in_view_accuracy"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&acc), "{acc}");
+    // The whole stage: errors in millimetres for the hands in view.
+    let st = &all["stage"]["all"];
+    for k in ["mpjpe_mm", "pa_mpjpe_mm", "absolute_mpjpe_mm"] {
+        let x = st[k].as_f64().unwrap();
+        assert!(x.is_finite() && x > 0.0 && x < 2000.0, "{k} = {x}");
+    }
+    // Body and hands of every frame as a pose file, which the refiner reads with its hands.
+    let poses = dir.path().join("whole.npz");
+    let o = egomocap(
+        &[
+            "predict",
+            "whole-body",
+            "--hand-weights",
+            p(&run),
+            "--detector-weights",
+            p(&det),
+            "--input",
+            p(&data),
+            "--out",
+            p(&poses),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&poses).unwrap()).unwrap();
+    let names = npz.names().unwrap();
+    for k in [
+        "body",
+        "left_hand",
+        "right_hand_uncertainty",
+        "left_hand_in_view",
+        "right_hand_uv",
+    ] {
+        assert!(
+            names.iter().any(|n| n.trim_end_matches(".npy") == k),
+            "{k} in {names:?}"
+        );
+    }
+    let lh: ndarray::Array3<f32> = npz.by_name("left_hand").unwrap();
+    let body: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+    assert_eq!(lh.shape(), &[12, 21, 3]);
+    // The left hand hangs at the body's left wrist (joint 6).
+    for f in 0..12 {
+        for c in 0..3 {
+            assert!((lh[[f, 0, c]] - body[[f, 6, c]]).abs() < 1e-5);
+        }
+    }
+    let refined = dir.path().join("refined.npz");
+    let o = egomocap(
+        &[
+            "refine",
+            "--input",
+            p(&poses),
+            "--out",
+            p(&refined),
+            "--method",
+            "gaussian",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&refined).unwrap()).unwrap();
+    let rh: ndarray::Array3<f32> = npz.by_name("right_hand").unwrap();
+    assert_eq!(rh.shape(), &[12, 21, 3]);
+    let v = &all["pose"];
     let crops = v["crops"].as_u64().unwrap();
     assert!(crops > 0);
     assert_eq!(
@@ -861,6 +973,8 @@ fn hand_crops_train_hand_pose_and_eval_hands_work_together() {
             p(&run),
             "--data",
             p(&plain),
+            "--part",
+            "pose",
         ],
         "",
     );

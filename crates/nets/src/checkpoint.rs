@@ -48,6 +48,26 @@ pub fn save<M: Module, S: Serialize>(
     Ok(())
 }
 
+/// Saves the checkpoint `ckpt` after step `done` of `total` when one is due: every `every`
+/// steps, after the last step, and when the run stops early (`stop`). `valid` and `state` are
+/// only evaluated then.
+#[allow(clippy::too_many_arguments)]
+pub fn save_if_due<M: Module, S: Serialize>(
+    valid: impl FnOnce() -> M,
+    optim: &ModuleOptimizer,
+    state: impl FnOnce() -> S,
+    ckpt: &Path,
+    done: u64,
+    total: u64,
+    every: u64,
+    stop: bool,
+) -> Result<(), String> {
+    if done % every == 0 || done == total || stop {
+        save(&valid(), optim, &state(), ckpt)?;
+    }
+    Ok(())
+}
+
 /// Restores a checkpoint written by [`save`]: the network and optimizer state, and the JSON
 /// state, which `same_run` must accept (a run resumed with other settings is refused).
 pub fn restore<M: Module, S: DeserializeOwned>(
@@ -73,6 +93,72 @@ pub fn restore<M: Module, S: DeserializeOwned>(
         .load(ckpt.join("optimizer.bpk"))
         .map_err(|e| at(ckpt, &e))?;
     Ok((net, optim, state))
+}
+
+/// The JSON-lines log of a run being trained, opened for appending.
+pub struct RunLog {
+    file: std::fs::File,
+    path: std::path::PathBuf,
+}
+
+impl RunLog {
+    /// Appends one entry as a line of JSON.
+    pub fn write<E: Serialize>(&mut self, entry: &E) -> Result<(), String> {
+        use std::io::Write;
+        writeln!(
+            self.file,
+            "{}",
+            serde_json::to_string(entry).expect("serialisable")
+        )
+        .map_err(|e| format!("{}: {e}", self.path.display()))
+    }
+}
+
+/// Opens the run folder `run` for training: a run with a checkpoint is resumed — network and
+/// optimizer restored, the state checked by `same_run`, the log cut back to the checkpoint's
+/// step (`step_of`) — and a new one gets `config.json` and an empty log. Returns the network,
+/// the optimizer, the first step to run and the log.
+pub fn open_run<M: Module, S: DeserializeOwned, C: Serialize>(
+    run: &Path,
+    net: M,
+    optim: ModuleOptimizer,
+    config: &C,
+    same_run: impl FnOnce(&S) -> bool,
+    step_of: impl FnOnce(&S) -> u64,
+) -> Result<(M, ModuleOptimizer, u64, RunLog), String> {
+    let at = |p: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
+    std::fs::create_dir_all(run).map_err(|e| at(run, &e))?;
+    let ckpt = run.join("checkpoint");
+    let log_path = run.join("log.jsonl");
+    let (net, optim, start) = if ckpt.join("state.json").exists() {
+        let (net, optim, state) = restore(net, optim, &ckpt, same_run)?;
+        let start = step_of(&state);
+        truncate_log(&log_path, start)?;
+        (net, optim, start)
+    } else {
+        let cfg = run.join("config.json");
+        std::fs::write(
+            &cfg,
+            serde_json::to_string_pretty(config).expect("serialisable"),
+        )
+        .map_err(|e| at(&cfg, &e))?;
+        let _ = std::fs::remove_file(&log_path);
+        (net, optim, 0)
+    };
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(|e| at(&log_path, &e))?;
+    Ok((
+        net,
+        optim,
+        start,
+        RunLog {
+            file,
+            path: log_path,
+        },
+    ))
 }
 
 /// Drops the lines of a run's JSON-lines log whose `"step"` is past `step`. A resumed run

@@ -153,6 +153,33 @@ pub(crate) fn photometric(px: &mut [[f32; 3]], rng: &mut ChaCha8Rng) {
     }
 }
 
+/// Reads a 256² render of a synthetic dataset: training and evaluation read the network
+/// input directly.
+pub fn read_render(path: &Path) -> Result<image::RgbImage, DataError> {
+    let rgb = read_rgb(path)?;
+    if rgb.dimensions() != (INPUT_SIDE as u32, INPUT_SIDE as u32) {
+        return Err(DataError::Image {
+            path: path.to_path_buf(),
+            message: format!(
+                "{}×{} image; training reads 256² renders (`egomocap synth --size 256`)",
+                rgb.width(),
+                rgb.height()
+            ),
+        });
+    }
+    Ok(rgb)
+}
+
+/// The augmentation random stream of item `i` of a batch whose augmentation is seeded with
+/// `(seed, first stream)`; `None` when the batch is not augmented.
+pub fn augment_stream(augment_seed: Option<(u64, u64)>, i: usize) -> Option<ChaCha8Rng> {
+    augment_seed.map(|(seed, pos)| {
+        let mut r = ChaCha8Rng::seed_from_u64(seed);
+        r.set_stream(pos + i as u64);
+        r
+    })
+}
+
 /// Reads an image file as RGB8.
 pub fn read_rgb(path: &Path) -> Result<image::RgbImage, DataError> {
     image::open(path)
@@ -214,22 +241,8 @@ pub fn load_batch(
         .enumerate()
         .map(|(i, &g)| {
             let (path, joints) = frame_sample(ds, g)?;
-            let rgb = read_rgb(&path)?;
-            if rgb.dimensions() != (INPUT_SIDE as u32, INPUT_SIDE as u32) {
-                return Err(DataError::Image {
-                    path,
-                    message: format!(
-                        "{}×{} image; training reads 256² renders",
-                        rgb.width(),
-                        rgb.height()
-                    ),
-                });
-            }
-            let mut rng = augment_seed.map(|(seed, pos)| {
-                let mut r = ChaCha8Rng::seed_from_u64(seed);
-                r.set_stream(pos + i as u64);
-                r
-            });
+            let rgb = read_render(&path)?;
+            let mut rng = augment_stream(augment_seed, i);
             let planar = tok.normalise(&rgb, rng.as_mut());
             Ok((tok.tokens(&planar), joints, frame_uv(ds, g)?))
         })
@@ -281,12 +294,23 @@ pub fn prefetch(
     steps: std::ops::Range<u64>,
     augment: bool,
 ) -> Receiver<Result<Batch, DataError>> {
+    prefetch_steps(steps, move |step| {
+        let frames = step_frames(seed, ds.len(), batch, step);
+        let aug = augment.then_some((seed ^ 0x5eed, step * batch as u64));
+        load_batch(&ds, &tok, &frames, aug)
+    })
+}
+
+/// `load(step)` for each of `steps` in order on a background thread, up to three ahead of the
+/// consumer; stops after the first error (which it passes on) or when the receiver is dropped.
+pub fn prefetch_steps<T: Send + 'static>(
+    steps: std::ops::Range<u64>,
+    load: impl Fn(u64) -> Result<T, DataError> + Send + 'static,
+) -> Receiver<Result<T, DataError>> {
     let (tx, rx) = sync_channel(3);
     std::thread::spawn(move || {
         for step in steps {
-            let frames = step_frames(seed, ds.len(), batch, step);
-            let aug = augment.then_some((seed ^ 0x5eed, step * batch as u64));
-            let b = load_batch(&ds, &tok, &frames, aug);
+            let b = load(step);
             let failed = b.is_err();
             if tx.send(b).is_err() || failed {
                 return;

@@ -2,8 +2,10 @@
 //! docs/pose-file.md): `body` (F, 15, 3) float32 metres in the camera frame, `body_uncertainty`
 //! (F, 15) in [0, 1] (0 = trust fully), `frames` (F) image names (NumPy unicode); the body
 //! network adds `body_uv` (F, 15, 2) full-resolution pixels and the reference uncertainty value
-//! `body_hm` (F, 15); hands add `left_hand` / `right_hand` (F, 21, 3) and their uncertainties
-//! (F, 21); the refiner adds `body_input` (F, 15, 3), the unrefined body.
+//! `body_hm` (F, 15); hands add `left_hand` / `right_hand` (F, 21, 3), their uncertainties
+//! (F, 21), the detector's `left_hand_in_view` / `right_hand_in_view` (F) in [0, 1] and 2D
+//! keypoints `left_hand_uv` / `right_hand_uv` (F, 21, 2); the refiner adds `body_input`
+//! (F, 15, 3), the unrefined body.
 
 use std::path::{Path, PathBuf};
 
@@ -101,6 +103,12 @@ pub struct Poses {
     /// (F, 21) in [0, 1].
     pub left_hand_uncertainty: Option<Array2<f32>>,
     pub right_hand_uncertainty: Option<Array2<f32>>,
+    /// (F) probability in [0, 1] that the hand is in view (the hand detector's flag).
+    pub left_hand_in_view: Option<Array1<f32>>,
+    pub right_hand_in_view: Option<Array1<f32>>,
+    /// (F, 21, 2) the hand detector's 2D keypoints, full-resolution pixels.
+    pub left_hand_uv: Option<Array3<f32>>,
+    pub right_hand_uv: Option<Array3<f32>>,
     /// (F, 15, 3) the body before refinement.
     pub body_input: Option<Array3<f32>>,
 }
@@ -130,6 +138,10 @@ impl Poses {
             right_hand: None,
             left_hand_uncertainty: None,
             right_hand_uncertainty: None,
+            left_hand_in_view: None,
+            right_hand_in_view: None,
+            left_hand_uv: None,
+            right_hand_uv: None,
             body_input: None,
         }
     }
@@ -160,6 +172,8 @@ impl Poses {
             ("left_hand", &self.left_hand),
             ("right_hand", &self.right_hand),
             ("body_input", &self.body_input),
+            ("left_hand_uv", &self.left_hand_uv),
+            ("right_hand_uv", &self.right_hand_uv),
         ] {
             if let Some(a) = a {
                 npz.add_array(name, a).map_err(e)?;
@@ -169,6 +183,14 @@ impl Poses {
             ("body_hm", &self.body_hm),
             ("left_hand_uncertainty", &self.left_hand_uncertainty),
             ("right_hand_uncertainty", &self.right_hand_uncertainty),
+        ] {
+            if let Some(a) = a {
+                npz.add_array(name, a).map_err(e)?;
+            }
+        }
+        for (name, a) in [
+            ("left_hand_in_view", &self.left_hand_in_view),
+            ("right_hand_in_view", &self.right_hand_in_view),
         ] {
             if let Some(a) = a {
                 npz.add_array(name, a).map_err(e)?;
@@ -208,6 +230,8 @@ impl Poses {
         let left_hand = a3("left_hand")?;
         let right_hand = a3("right_hand")?;
         let body_input = a3("body_input")?;
+        let left_hand_uv = a3("left_hand_uv")?;
+        let right_hand_uv = a3("right_hand_uv")?;
         let mut a2 = |n: &str| -> Result<Option<Array2<f32>>, PoseFileError> {
             if !has(n) {
                 return Ok(None);
@@ -221,6 +245,16 @@ impl Poses {
         let body_hm = a2("body_hm")?;
         let left_hand_uncertainty = a2("left_hand_uncertainty")?;
         let right_hand_uncertainty = a2("right_hand_uncertainty")?;
+        let mut a1 = |n: &str| -> Result<Option<Array1<f32>>, PoseFileError> {
+            if !has(n) {
+                return Ok(None);
+            }
+            npz.by_name::<ndarray::OwnedRepr<f32>, Ix1>(n)
+                .map(Some)
+                .map_err(|e| err(format!("`{n}`: {e} (want float32 of 1 dimension)")))
+        };
+        let left_hand_in_view = a1("left_hand_in_view")?;
+        let right_hand_in_view = a1("right_hand_in_view")?;
         let frames = if has("frames") {
             npz.by_name::<ndarray::OwnedRepr<NpyName>, Ix1>("frames")
                 .map_err(|e| err(format!("`frames`: {e} (want NumPy unicode strings)")))?
@@ -240,6 +274,10 @@ impl Poses {
             right_hand,
             left_hand_uncertainty,
             right_hand_uncertainty,
+            left_hand_in_view,
+            right_hand_in_view,
+            left_hand_uv,
+            right_hand_uv,
             body_input,
         };
         p.check().map_err(err)?;
@@ -313,6 +351,33 @@ impl Poses {
                 (None, None) => {}
             }
         }
+        for (name, a) in [
+            ("left_hand_uv", &self.left_hand_uv),
+            ("right_hand_uv", &self.right_hand_uv),
+        ] {
+            if let Some(a) = a {
+                want3(name, a, 21, 2)?;
+            }
+        }
+        for (name, a) in [
+            ("left_hand_in_view", &self.left_hand_in_view),
+            ("right_hand_in_view", &self.right_hand_in_view),
+        ] {
+            if let Some(a) = a {
+                if a.len() != f {
+                    return Err(format!("`{name}` has {} values for {f} frames", a.len()));
+                }
+                if let Some((i, v)) = a
+                    .iter()
+                    .enumerate()
+                    .find(|(_, v)| !(0.0..=1.0).contains(*v))
+                {
+                    return Err(format!(
+                        "`{name}` is {v} at frame {i}; it is a probability in [0, 1]"
+                    ));
+                }
+            }
+        }
         Ok(())
     }
 
@@ -350,6 +415,8 @@ mod tests {
         );
         p.left_hand = Some(Array3::from_elem((f, 21, 3), 0.5));
         p.left_hand_uncertainty = Some(Array2::from_elem((f, 21), 1.0));
+        p.left_hand_in_view = Some(Array1::from_elem(f, 0.75));
+        p.left_hand_uv = Some(Array3::from_elem((f, 21, 2), 300.0));
         p
     }
 
@@ -377,6 +444,15 @@ mod tests {
         p.body_uncertainty[[2, 3]] = 1.5;
         let e = p.write(&path).unwrap_err().to_string();
         assert!(e.contains("frame 2, joint 3"), "{e}");
+        let mut p = sample();
+        p.right_hand_in_view = Some(Array1::from_elem(p.frames(), 0.5));
+        p.right_hand_in_view.as_mut().unwrap()[2] = -0.1;
+        let e = p.write(&path).unwrap_err().to_string();
+        assert!(e.contains("`right_hand_in_view` is -0.1 at frame 2"), "{e}");
+        let mut p = sample();
+        p.left_hand_uv = Some(Array3::zeros((p.frames(), 20, 2)));
+        let e = p.write(&path).unwrap_err().to_string();
+        assert!(e.contains("`left_hand_uv` has shape"), "{e}");
         std::fs::write(&path, b"not a zip").unwrap();
         let e = Poses::read(&path).unwrap_err().to_string();
         assert!(e.contains("p.npz") && e.contains("not an npz"), "{e}");

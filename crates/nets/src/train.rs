@@ -122,6 +122,11 @@ pub struct LogEntry {
 
 /// Reads a run's `log.jsonl`.
 pub fn read_log(run: &Path) -> Result<Vec<LogEntry>, TrainError> {
+    read_jsonl(run)
+}
+
+/// Reads a run's `log.jsonl` as entries of type `E`; errors name the file and line.
+pub fn read_jsonl<E: serde::de::DeserializeOwned>(run: &Path) -> Result<Vec<E>, TrainError> {
     let path = run.join("log.jsonl");
     let text = std::fs::read_to_string(&path).map_err(io(&path))?;
     text.lines()
@@ -283,7 +288,7 @@ pub trait Progress {
     }
 }
 
-/// How a call to [`train`] ended.
+/// How a training call ended ([`train`], the hand networks' loops).
 #[derive(Debug, Clone, PartialEq)]
 pub enum TrainEnd {
     /// All steps done; the final weights' path.

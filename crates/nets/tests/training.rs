@@ -276,8 +276,9 @@ fn the_loss_falls() {
 #[test]
 fn hand_pose_training_resumes_exactly() {
     use egomocap_nets::hands::crops::{HandSample, RIGHT};
-    use egomocap_nets::hands::train::{train_hand_pose, HandTrainEnd, HandTrainSettings};
+    use egomocap_nets::hands::train::{train_hand_pose, HandTrainSettings};
     use egomocap_nets::hands::HandPoseConfig;
+    use egomocap_nets::train::TrainEnd;
     use egomocap_synth::reader::FrameRef;
 
     let _one = one_training_at_a_time();
@@ -325,7 +326,7 @@ fn hand_pose_training_resumes_exactly() {
     train_hand_pose(&config, &s, &samples, &samples, &whole, &quiet(None)).unwrap();
     let parts = tmp.path().join("parts");
     let end = train_hand_pose(&config, &s, &samples, &samples, &parts, &quiet(Some(2))).unwrap();
-    assert_eq!(end, HandTrainEnd::Stopped(2));
+    assert_eq!(end, TrainEnd::Stopped(2));
     train_hand_pose(&config, &s, &samples, &samples, &parts, &quiet(None)).unwrap();
     assert_eq!(
         std::fs::read(whole.join("model.safetensors")).unwrap(),
@@ -339,4 +340,73 @@ fn hand_pose_training_resumes_exactly() {
         .collect();
     assert_eq!(steps, vec![1, 2, 3, 4, 5]);
     assert_eq!(log.iter().filter(|e| e.val_mpjpe_mm.is_some()).count(), 3);
+}
+
+/// The hand detector's loop: 5 straight steps and 2 + 3 resumed steps (augmented, heatmap term
+/// on) give the same bytes; the resumed log has each step once and its validation entries.
+#[test]
+fn hand_detector_training_resumes_exactly() {
+    use egomocap_nets::hands::detector_train::{
+        read_detector_log, train_hand_detector, DetectorTrainSettings,
+    };
+    use egomocap_nets::hands::HandDetectorConfig;
+    use egomocap_synth::reader::Dataset;
+
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data, 4);
+    let ds = std::sync::Arc::new(Dataset::open(&data).unwrap());
+    let config = HandDetectorConfig::preset("tiny").unwrap();
+    let s = DetectorTrainSettings {
+        steps: 5,
+        batch: 2,
+        lr: 1e-3,
+        warmup_steps: 1,
+        final_lr_share: 0.01,
+        seed: 5,
+        checkpoint_every: 2,
+        validate_every: 2,
+        validation_frames: 3,
+        augment: true,
+        heatmap_weight: 0.5,
+        train_frames: ds.len(),
+    };
+    let quiet = |stop_at| Quiet {
+        stop_at,
+        at: Cell::new(0),
+    };
+    let whole = tmp.path().join("whole");
+    train_hand_detector(&config, &s, ds.clone(), &ds, &whole, &quiet(None)).unwrap();
+    let parts = tmp.path().join("parts");
+    let end = train_hand_detector(&config, &s, ds.clone(), &ds, &parts, &quiet(Some(2))).unwrap();
+    assert_eq!(end, TrainEnd::Stopped(2));
+    train_hand_detector(&config, &s, ds.clone(), &ds, &parts, &quiet(None)).unwrap();
+    assert_eq!(
+        std::fs::read(whole.join("model.safetensors")).unwrap(),
+        std::fs::read(parts.join("model.safetensors")).unwrap()
+    );
+    let log = read_detector_log(&parts).unwrap();
+    let steps: Vec<u64> = log
+        .iter()
+        .filter(|e| e.loss.is_some())
+        .map(|e| e.step)
+        .collect();
+    assert_eq!(steps, vec![1, 2, 3, 4, 5]);
+    let val: Vec<u64> = log
+        .iter()
+        .filter(|e| e.val_in_view_accuracy.is_some())
+        .map(|e| e.step)
+        .collect();
+    assert_eq!(val, vec![2, 4, 5]);
+    // Other settings on the same run folder are refused.
+    let other = DetectorTrainSettings {
+        heatmap_weight: 0.0,
+        ..s.clone()
+    };
+    let e = train_hand_detector(&config, &other, ds.clone(), &ds, &parts, &quiet(None))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("other settings"), "{e}");
 }

@@ -4,12 +4,16 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use egomocap_geometry::preprocess::Preprocess;
+use egomocap_nets::posefile::Poses;
 use egomocap_nets::predict::{evaluate, predict_dataset, to_poses, BodyModel, Prediction};
+use egomocap_pipeline::hands::{CropSource, HandPrediction, WRISTS};
 use egomocap_skeleton::metrics::SkeletonKind;
+use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
+use ndarray::{Array1, Array2, Array3};
 use serde_json::json;
 
-use crate::args::{BodyWeightsArgs, EvalBodyArgs, PredictBodyArgs};
+use crate::args::{BodyWeightsArgs, EvalBodyArgs, PredictBodyArgs, PredictWholeBodyArgs};
 use crate::bad_input;
 
 /// The requested model: `--weights` + `--config`, or the shipped one.
@@ -97,12 +101,22 @@ fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// A frame as the network sees it: the 256² input, and the disc-masked calibrated-size image
+/// when the file was a 1280×1024 frame (the hand crops are sampled from it).
+struct Frame {
+    input: image::RgbImage,
+    calibrated: Option<image::RgbImage>,
+}
+
 /// A file as the 256² network input: 256² images as they are, calibrated-size frames through
 /// the reference preprocessing (§1.5).
-fn network_input(path: &Path) -> Result<image::RgbImage, String> {
+fn network_input(path: &Path) -> Result<Frame, String> {
     let img = image::open(path).map_err(|e| e.to_string())?.to_rgb8();
     if img.dimensions() == (256, 256) {
-        return Ok(img);
+        return Ok(Frame {
+            input: img,
+            calibrated: None,
+        });
     }
     let pre = Preprocess::for_image_size(img.dimensions())
         .ok_or_else(|| format!("{}×{} is taller than wide", img.width(), img.height()))?;
@@ -113,74 +127,121 @@ fn network_input(path: &Path) -> Result<image::RgbImage, String> {
             img.height()
         ));
     }
-    Ok(pre.run(&img).map_err(|e| e.to_string())?.input_rgb)
+    let out = pre.run(&img).map_err(|e| e.to_string())?;
+    Ok(Frame {
+        input: out.input_rgb,
+        calibrated: (img.dimensions() == (1280, 1024)).then_some(out.masked),
+    })
+}
+
+/// A batch of frames: names (as written to the pose file), inputs, and the calibrated images
+/// when every frame of the batch had one.
+pub struct FrameBatch {
+    pub names: Vec<String>,
+    pub inputs: Vec<image::RgbImage>,
+    pub calibrated: Option<Vec<image::RgbImage>>,
+}
+
+/// Reads `input` — a synthetic dataset folder or a folder of images — in batches of `batch`
+/// frames and hands each to `run`. Unreadable images stop it with an error naming the file,
+/// or, with `skip_bad`, are listed in the returned strings.
+fn for_each_batch(
+    input: &Path,
+    batch: usize,
+    skip_bad: bool,
+    mut run: impl FnMut(FrameBatch) -> Result<()>,
+) -> Result<Vec<String>> {
+    if !input.is_dir() {
+        return Err(bad_input!("{}: not a folder", input.display()));
+    }
+    let mut bad = Vec::new();
+    if input.join("meta.json").exists() {
+        let ds = Dataset::open(input).map_err(|e| bad_input!("{e}"))?;
+        let pb = bar(ds.len() as u64, "frames");
+        let all: Vec<usize> = (0..ds.len()).collect();
+        for chunk in all.chunks(batch) {
+            let paths: Vec<PathBuf> = chunk
+                .iter()
+                .map(|&g| ds.image_path(ds.frame(g).expect("in range")))
+                .collect();
+            let inputs = paths
+                .iter()
+                .map(|p| egomocap_nets::data::read_rgb(p))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| bad_input!("{e}"))?;
+            let names = paths
+                .iter()
+                .map(|p| p.strip_prefix(input).unwrap_or(p).display().to_string())
+                .collect();
+            run(FrameBatch {
+                names,
+                inputs,
+                calibrated: None,
+            })?;
+            pb.inc(chunk.len() as u64);
+        }
+        pb.finish_and_clear();
+        return Ok(bad);
+    }
+    let files = image_files(input)?;
+    if files.is_empty() {
+        return Err(bad_input!(
+            "{}: no .jpg/.png images and no meta.json",
+            input.display()
+        ));
+    }
+    let pb = bar(files.len() as u64, "images");
+    for chunk in files.chunks(batch) {
+        let mut frames = Vec::new();
+        let mut names = Vec::new();
+        for f in chunk {
+            match network_input(f) {
+                Ok(frame) => {
+                    frames.push(frame);
+                    names.push(
+                        f.file_name()
+                            .unwrap_or_default()
+                            .to_string_lossy()
+                            .to_string(),
+                    );
+                }
+                Err(e) if skip_bad => bad.push(format!("{}: {e}", f.display())),
+                Err(e) => {
+                    return Err(bad_input!(
+                        "{}: {e} (nothing was written; --skip-bad skips such files)",
+                        f.display()
+                    ))
+                }
+            }
+        }
+        if !frames.is_empty() {
+            let calibrated = frames.iter().all(|f| f.calibrated.is_some()).then(|| {
+                frames
+                    .iter_mut()
+                    .filter_map(|f| f.calibrated.take())
+                    .collect()
+            });
+            run(FrameBatch {
+                names,
+                inputs: frames.into_iter().map(|f| f.input).collect(),
+                calibrated,
+            })?;
+        }
+        pb.inc(chunk.len() as u64);
+    }
+    pb.finish_and_clear();
+    Ok(bad)
 }
 
 pub fn predict(args: &PredictBodyArgs) -> Result<()> {
     let model = load_model(&args.model)?;
-    if !args.input.is_dir() {
-        return Err(bad_input!("{}: not a folder", args.input.display()));
-    }
-    let (preds, names, bad) = if args.input.join("meta.json").exists() {
-        let ds = Dataset::open(&args.input).map_err(|e| bad_input!("{e}"))?;
-        let frames: Vec<usize> = (0..ds.len()).collect();
-        let pb = bar(frames.len() as u64, "frames");
-        let preds = predict_dataset(&model, &ds, &frames, args.model.batch, &|d| {
-            pb.set_position(d as u64)
-        })
-        .map_err(|e| bad_input!("{e}"))?;
-        pb.finish_and_clear();
-        let names = frames
-            .iter()
-            .map(|&g| {
-                let p = ds.image_path(ds.frame(g).expect("in range"));
-                p.strip_prefix(&args.input)
-                    .unwrap_or(&p)
-                    .display()
-                    .to_string()
-            })
-            .collect();
-        (preds, names, Vec::new())
-    } else {
-        let files = image_files(&args.input)?;
-        if files.is_empty() {
-            return Err(bad_input!(
-                "{}: no .jpg/.png images and no meta.json",
-                args.input.display()
-            ));
-        }
-        let pb = bar(files.len() as u64, "images");
-        let mut preds: Vec<Prediction> = Vec::new();
-        let mut names = Vec::new();
-        let mut bad = Vec::new();
-        for chunk in files.chunks(args.model.batch) {
-            let mut images = Vec::new();
-            for f in chunk {
-                match network_input(f) {
-                    Ok(img) => {
-                        images.push(img);
-                        names.push(
-                            f.file_name()
-                                .unwrap_or_default()
-                                .to_string_lossy()
-                                .to_string(),
-                        );
-                    }
-                    Err(e) if args.skip_bad => bad.push(format!("{}: {e}", f.display())),
-                    Err(e) => {
-                        return Err(bad_input!(
-                            "{}: {e} (nothing was written; --skip-bad skips such files)",
-                            f.display()
-                        ))
-                    }
-                }
-            }
-            preds.extend(model.predict_images(&images));
-            pb.inc(chunk.len() as u64);
-        }
-        pb.finish_and_clear();
-        (preds, names, bad)
-    };
+    let mut preds: Vec<Prediction> = Vec::new();
+    let mut names = Vec::new();
+    let bad = for_each_batch(&args.input, args.model.batch, args.skip_bad, |b| {
+        preds.extend(model.predict_images(&b.inputs));
+        names.extend(b.names);
+        Ok(())
+    })?;
     if preds.is_empty() {
         return Err(bad_input!("no readable frame; nothing written"));
     }
@@ -204,4 +265,92 @@ pub fn predict(args: &PredictBodyArgs) -> Result<()> {
         model.config.name
     );
     Ok(())
+}
+
+pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
+    let model = load_model(&args.model)?;
+    let stage = super::hands::hand_stage(&args.hands, &args.detector)?;
+    let mut preds: Vec<Prediction> = Vec::new();
+    let mut hands: Vec<[HandPrediction; 2]> = Vec::new();
+    let mut names = Vec::new();
+    let bad = for_each_batch(&args.input, args.model.batch, args.skip_bad, |b| {
+        let body = model.predict_images(&b.inputs);
+        let wrists: Vec<[Joint; 2]> = body.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
+        let source = match &b.calibrated {
+            Some(c) => CropSource::Calibrated(c),
+            None => CropSource::Input,
+        };
+        hands.extend(
+            stage
+                .run(&b.inputs, source, &wrists)
+                .map_err(|e| bad_input!("{e}"))?,
+        );
+        preds.extend(body);
+        names.extend(b.names);
+        Ok(())
+    })?;
+    if preds.is_empty() {
+        return Err(bad_input!("no readable frame; nothing written"));
+    }
+    let mut poses = to_poses(&preds, names);
+    add_hands(&mut poses, &hands);
+    poses.write(&args.out)?;
+    if args.json {
+        let hand = |h: usize| -> Vec<serde_json::Value> {
+            hands
+                .iter()
+                .map(|f| {
+                    json!({
+                        "joints": f[h].joints.iter().map(|j| [j.x, j.y, j.z]).collect::<Vec<_>>(),
+                        "uncertainty": f[h].uncertainty.to_vec(),
+                        "in_view": f[h].in_view,
+                    })
+                })
+                .collect()
+        };
+        let v = json!({
+            "frames": poses.frames,
+            "body": preds.iter().map(|p| p.joints.iter().map(|j| [j.x, j.y, j.z]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            "body_uncertainty": preds.iter().map(|p| p.uncertainty.to_vec()).collect::<Vec<_>>(),
+            "left_hand": hand(0),
+            "right_hand": hand(1),
+        });
+        println!("{}", serde_json::to_string(&v)?);
+    }
+    for b in &bad {
+        eprintln!("skipped {b}");
+    }
+    let seen = |h: usize| hands.iter().filter(|f| f[h].in_view > 0.5).count();
+    eprintln!(
+        "wrote {} ({} frames; left hand in view in {}, right in {}; body model {})",
+        args.out.display(),
+        preds.len(),
+        seen(0),
+        seen(1),
+        model.config.name
+    );
+    Ok(())
+}
+
+/// The hands stage's results as the pose file's hand arrays.
+pub fn add_hands(poses: &mut Poses, hands: &[[HandPrediction; 2]]) {
+    let f = hands.len();
+    let arrays = |h: usize| {
+        (
+            Array3::from_shape_fn((f, 21, 3), |(i, j, c)| hands[i][h].joints[j][c] as f32),
+            Array2::from_shape_fn((f, 21), |(i, j)| hands[i][h].uncertainty[j]),
+            Array1::from_shape_fn(f, |i| hands[i][h].in_view),
+            Array3::from_shape_fn((f, 21, 2), |(i, j, c)| hands[i][h].keypoints[j][c] as f32),
+        )
+    };
+    let (joints, unc, seen, uv) = arrays(0);
+    poses.left_hand = Some(joints);
+    poses.left_hand_uncertainty = Some(unc);
+    poses.left_hand_in_view = Some(seen);
+    poses.left_hand_uv = Some(uv);
+    let (joints, unc, seen, uv) = arrays(1);
+    poses.right_hand = Some(joints);
+    poses.right_hand_uncertainty = Some(unc);
+    poses.right_hand_in_view = Some(seen);
+    poses.right_hand_uv = Some(uv);
 }

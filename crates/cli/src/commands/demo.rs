@@ -123,6 +123,8 @@ fn body_network(out: &std::path::Path) -> Result<()> {
     let rays = ray_table(&settings);
     let cam = egomocap_geometry::OcamCalib::builtin_01_12();
     let (mut tiles, mut pred, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    // Frames with both hands in view, for the hands below.
+    let mut hand_frames: Vec<HandFrame> = Vec::new();
     // Whole sequences, for the refinement below.
     let mut sequences: Vec<(
         Vec<egomocap_nets::predict::Prediction>,
@@ -145,6 +147,25 @@ fn body_network(out: &std::path::Path) -> Result<()> {
                     .collect()
             })
             .collect();
+        for f in (0..images.len()).step_by(5) {
+            let seen =
+                |v: &ndarray::Array2<f32>| egomocap_synth::hand_crops::in_view(&v.row(f).to_vec());
+            if seen(&labels.left_hand_visible) && seen(&labels.right_hand_visible) {
+                let hand = |a: &ndarray::Array3<f32>| -> [egomocap_skeleton::Joint; 21] {
+                    std::array::from_fn(|j| {
+                        egomocap_skeleton::Joint::new(
+                            a[[f, j, 0]].into(),
+                            a[[f, j, 1]].into(),
+                            a[[f, j, 2]].into(),
+                        )
+                    })
+                };
+                hand_frames.push(HandFrame {
+                    image: rgb[f].clone(),
+                    truth: [hand(&labels.left_hand), hand(&labels.right_hand)],
+                });
+            }
+        }
         let picks: Vec<usize> = (0..4).map(|k| k * (images.len() - 1) / 3).collect();
         for &f in &picks {
             let (img, p, gt) = (&rgb[f], &preds[f], &gts[f]);
@@ -197,7 +218,123 @@ fn body_network(out: &std::path::Path) -> Result<()> {
         m.mpjpe * 1000.0,
         m.pa_mpjpe * 1000.0
     );
+    hands(out, &model, &hand_frames)?;
     refinement(out, &sequences)
+}
+
+/// A demo frame with both hands in view: the 256² image and the true hands (camera frame).
+struct HandFrame {
+    image: image::RgbImage,
+    truth: [[egomocap_skeleton::Joint; 21]; 2],
+}
+
+/// Runs the shipped hands stage (detector, crops, hand pose, at the body network's wrists) on
+/// up to 8 demo frames with both hands in view and draws each frame's hands (red predicted,
+/// green true, yellow the crop boxes) beside the two crops the hand-pose network saw.
+fn hands(
+    out: &std::path::Path,
+    body: &egomocap_nets::predict::BodyModel,
+    frames: &[HandFrame],
+) -> Result<()> {
+    use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
+    use egomocap_pipeline::hands::{CropSource, HandStage, WRISTS};
+    use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
+    let stage = match (HandDetectorModel::shipped(), HandPoseModel::shipped()) {
+        (Ok(d), Ok(p)) => HandStage::new(d, p),
+        (Err(e), _) | (_, Err(e)) => {
+            println!("(skipping the hands: {e})");
+            return Ok(());
+        }
+    };
+    if frames.is_empty() {
+        println!("(no demo frame had both hands in view: skipping the hands)");
+        return Ok(());
+    }
+    let step = frames.len().div_ceil(8);
+    let picks: Vec<&HandFrame> = frames.iter().step_by(step).take(8).collect();
+    let inputs: Vec<image::RgbImage> = picks.iter().map(|f| f.image.clone()).collect();
+    let wrists: Vec<[egomocap_skeleton::Joint; 2]> = body
+        .predict_images(&inputs)
+        .iter()
+        .map(|p| WRISTS.map(|w| p.joints[w]))
+        .collect();
+    let preds = stage.run(&inputs, CropSource::Input, &wrists)?;
+    let cam = egomocap_geometry::OcamCalib::builtin_01_12();
+    // Calibrated pixel → the 2× zoomed 256² input.
+    let to_tile = |u: egomocap_geometry::Pixel| {
+        egomocap_geometry::Pixel::new((u.x - 129.5) / 2.0, (u.y - 1.5) / 2.0)
+    };
+    let (mut tiles, mut root, mut pa, mut abs, mut seen) = (Vec::new(), 0.0, 0.0, 0.0, 0);
+    for (f, hands) in picks.iter().zip(&preds) {
+        let mut tile = draw::zoom(&f.image, 2);
+        let mut crops = Vec::new();
+        for (h, hand) in hands.iter().enumerate() {
+            seen += usize::from(hand.in_view > 0.5);
+            let truth = &f.truth[h];
+            for (pose, colour) in [
+                (truth, Rgb([40, 230, 60])),
+                (&hand.joints, Rgb([240, 40, 40])),
+            ] {
+                let px: Vec<Option<egomocap_geometry::Pixel>> = pose
+                    .iter()
+                    .map(|j| cam.project(*j).ok().map(to_tile))
+                    .collect();
+                for chain in egomocap_skeleton::joints::HAND_CHAINS {
+                    let pts: Vec<egomocap_geometry::Pixel> =
+                        chain.iter().filter_map(|&j| px[j]).collect();
+                    draw::polyline(&mut tile, &pts, colour);
+                }
+            }
+            if let Some(c) = &hand.crop {
+                let (b, r) = (c.hand_box.centre, c.hand_box.size / 2.0);
+                let corners = [(-r, -r), (r, -r), (r, r), (-r, r), (-r, -r)]
+                    .map(|(dx, dy)| to_tile(egomocap_geometry::Pixel::new(b.x + dx, b.y + dy)));
+                draw::polyline(&mut tile, &corners, Rgb([250, 220, 40]));
+                let crop = egomocap_geometry::HandCrop::new(&cam, &c.hand_box, 128)?;
+                let px = stage.crop_pixels(&crop, &f.image, true);
+                crops.push(image::RgbImage::from_raw(128, 128, px).expect("128² RGB"));
+            }
+            let rel: Vec<egomocap_skeleton::Joint> = truth.iter().map(|j| j - truth[0]).collect();
+            let e = joint_errors(&hand.local, &rel);
+            root += e[1..].iter().sum::<f64>() / 20.0;
+            pa += pa_joint_errors(&hand.local, &rel).iter().sum::<f64>() / 21.0;
+            abs += joint_errors(&hand.joints, truth).iter().sum::<f64>() / 21.0;
+        }
+        // The frame (512²) with its two crops stacked on the right (2 × 128² scaled to 256²).
+        let mut sheet = image::RgbImage::from_pixel(512 + 256, 512, Rgb([20, 20, 20]));
+        image::imageops::overlay(&mut sheet, &tile, 0, 0);
+        for (k, c) in crops.iter().enumerate() {
+            image::imageops::overlay(&mut sheet, &draw::zoom(c, 2), 512, 256 * k as i64);
+        }
+        tiles.push(sheet);
+    }
+    let n = (2 * picks.len()) as f64;
+    let path = out.join("hands_prediction.png");
+    io::write_png(&path, &draw::contact_sheet(&tiles, 2, Rgb([20, 20, 20])))?;
+    println!(
+        "{:<40} the shipped hands stage on {} synthetic frames: red predicted, green true, yellow the crop boxes; right, the crops (left hand first)",
+        path.display(),
+        picks.len()
+    );
+    let metrics = serde_json::json!({
+        "frames": picks.len(),
+        "hands": 2 * picks.len(),
+        "hands_flagged_in_view": seen,
+        "root_aligned_mpjpe_mm": root / n * 1000.0,
+        "pa_mpjpe_mm": pa / n * 1000.0,
+        "absolute_mpjpe_mm": abs / n * 1000.0,
+        "note": "hands labelled in view; root-aligned over the 20 non-wrist joints; absolute = attached at the body network's wrists",
+    });
+    let mpath = out.join("hands_metrics.json");
+    std::fs::write(&mpath, serde_json::to_string_pretty(&metrics)?)?;
+    println!(
+        "{:<40} hand MPJPE {:.1} mm root-aligned, {:.1} mm PA, {:.1} mm at the body's wrists",
+        mpath.display(),
+        root / n * 1000.0,
+        pa / n * 1000.0,
+        abs / n * 1000.0
+    );
+    Ok(())
 }
 
 /// Refines the demo's predicted sequences with the shipped motion prior and plots the body

@@ -3,16 +3,27 @@
 
 use anyhow::{Context, Result};
 use egomocap_nets::hands::crops::{load_samples, Keep};
-use egomocap_nets::hands::model::HandPoseModel;
+use egomocap_nets::hands::detector_train::evaluate_detector;
+use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
 use egomocap_nets::hands::train::{
-    evaluate_pose, train_hand_pose, HandPoseEvaluation, HandTrainEnd, HandTrainSettings,
+    evaluate_pose, train_hand_pose, HandPoseEvaluation, HandTrainSettings,
 };
 use egomocap_nets::hands::HandPoseConfig;
+use egomocap_pipeline::evaluate::evaluate_stage;
+use egomocap_pipeline::hands::HandStage;
 use egomocap_skeleton::joints::HAND_NAMES;
 use egomocap_synth::reader::Dataset;
 
-use super::train::{check_schedule, mm_loss_curve, step_bar, Bar};
-use crate::args::{EvalHandsArgs, HandWeightsArgs, TrainHandPoseArgs};
+use egomocap_nets::hands::detector_train::{
+    read_detector_log, train_hand_detector, DetectorTrainSettings,
+};
+use egomocap_nets::hands::HandDetectorConfig;
+use egomocap_nets::train::TrainEnd;
+
+use super::train::{check_schedule, mm_loss_curve, save_curve, step_bar, Bar};
+use crate::args::{
+    DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs, TrainHandDetectorArgs, TrainHandPoseArgs,
+};
 use crate::bad_input;
 
 fn open(dir: &std::path::Path, what: &str) -> Result<Dataset> {
@@ -72,8 +83,8 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
     .with_context(|| format!("training {}", args.out.display()))?;
     bar.finish();
     let weights = match end {
-        HandTrainEnd::Finished(w) => w,
-        HandTrainEnd::Stopped(step) => {
+        TrainEnd::Finished(w) => w,
+        TrainEnd::Stopped(step) => {
             eprintln!("stopped after step {step}; run the same command to resume");
             return Ok(());
         }
@@ -81,6 +92,86 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
     let png = mm_loss_curve(&args.out)?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
+}
+
+pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
+    let config = HandDetectorConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    check_schedule(
+        args.steps,
+        args.batch,
+        args.checkpoint_every,
+        args.validate_every,
+        args.lr,
+    )?;
+    let (ds, vs) = (
+        open(&args.data, "training data")?,
+        open(&args.val, "validation data")?,
+    );
+    let settings = DetectorTrainSettings {
+        steps: args.steps,
+        batch: args.batch,
+        lr: args.lr,
+        warmup_steps: args.warmup.min(args.steps),
+        final_lr_share: 0.01,
+        seed: args.seed,
+        checkpoint_every: args.checkpoint_every,
+        validate_every: args.validate_every,
+        validation_frames: args.val_frames,
+        augment: !args.no_augment,
+        heatmap_weight: args.heatmap_loss,
+        train_frames: ds.len(),
+    };
+    let bar = step_bar(args.steps);
+    let end = train_hand_detector(
+        &config,
+        &settings,
+        std::sync::Arc::new(ds),
+        &vs,
+        &args.out,
+        &Bar::with_unit(bar.clone(), "px"),
+    )
+    .with_context(|| format!("training {}", args.out.display()))?;
+    bar.finish();
+    let weights = match end {
+        TrainEnd::Finished(w) => w,
+        TrainEnd::Stopped(step) => {
+            eprintln!("stopped after step {step}; run the same command to resume");
+            return Ok(());
+        }
+    };
+    let png = detector_loss_curve(&args.out)?;
+    eprintln!("wrote {} and {}", weights.display(), png.display());
+    Ok(())
+}
+
+/// `RUN/loss.png` of a detector run: training keypoint error per step and the validation
+/// keypoint error, calibrated pixels on a log scale.
+pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> {
+    let log = read_detector_log(run)?;
+    let train: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|e| e.keypoint_px.map(|v| (e.step as f64, v)))
+        .collect();
+    let val: Vec<(f64, f64)> = log
+        .iter()
+        .filter_map(|e| e.val_keypoint_px.map(|v| (e.step as f64, v)))
+        .collect();
+    let png = run.join("loss.png");
+    save_curve(&png, &train, &val)?;
+    Ok(png)
+}
+
+/// The detector of `--detector-weights`, else the shipped one.
+pub fn detector_model(args: &DetectorWeightsArgs) -> Result<HandDetectorModel> {
+    match &args.detector_weights {
+        Some(w) => HandDetectorModel::load(w).map_err(|e| bad_input!("{e}")),
+        None => HandDetectorModel::shipped().map_err(|e| bad_input!("{e}")),
+    }
+}
+
+/// The hands stage: detector and hand-pose network.
+pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Result<HandStage> {
+    Ok(HandStage::new(detector_model(detector)?, hand_model(pose)?))
 }
 
 /// The hand-pose model of `--hand-weights`, else the shipped one.
@@ -92,33 +183,105 @@ pub fn hand_model(args: &HandWeightsArgs) -> Result<HandPoseModel> {
 }
 
 pub fn eval(args: &EvalHandsArgs) -> Result<()> {
-    let model = hand_model(&args.model)?;
     let ds = open(&args.data, "dataset")?;
-    let samples = load_samples(&ds, Keep::InView, args.every).map_err(|e| bad_input!("{e}"))?;
-    if samples.is_empty() {
-        return Err(bad_input!("{}: no hand in view", args.data.display()));
-    }
-    if samples[0].pixels.len() != 3 * model.config.crop * model.config.crop {
+    if ds.is_empty() {
         return Err(bad_input!(
-            "{}: crops are {} pixels wide, the network expects {}",
-            args.data.display(),
-            ((samples[0].pixels.len() / 3) as f64).sqrt(),
-            model.config.crop
+            "{}: the dataset has no frames",
+            args.data.display()
         ));
     }
-    let clock = std::time::Instant::now();
-    let e = evaluate_pose(&model.net, &samples, args.batch, &model.device);
-    let secs = clock.elapsed().as_secs_f64();
-    if args.json {
-        println!("{}", serde_json::to_string(&to_json(&e, secs))?);
-    } else {
-        print!("{}", table(&e));
-        eprintln!(
-            "{} crops in {secs:.1} s ({:.0} crops/s, batch {})",
+    let every = args.every.max(1);
+    let frames: Vec<usize> = (0..ds.len()).step_by(every).collect();
+    let part = |p: &str| args.part == "all" || args.part == p;
+    let mut out = serde_json::Map::new();
+    let mut text = String::new();
+    let has_crops = ds.meta.settings.hand_crops.is_some();
+    if part("pose") && (has_crops || args.part == "pose") {
+        let model = hand_model(&args.model)?;
+        let samples = load_samples(&ds, Keep::InView, every).map_err(|e| bad_input!("{e}"))?;
+        if samples.is_empty() {
+            return Err(bad_input!("{}: no hand in view", args.data.display()));
+        }
+        if samples[0].pixels.len() != 3 * model.config.crop * model.config.crop {
+            return Err(bad_input!(
+                "{}: crops are {} pixels wide, the network expects {}",
+                args.data.display(),
+                ((samples[0].pixels.len() / 3) as f64).sqrt(),
+                model.config.crop
+            ));
+        }
+        let clock = std::time::Instant::now();
+        let e = evaluate_pose(&model.net, &samples, args.crop_batch, &model.device);
+        let secs = clock.elapsed().as_secs_f64();
+        out.insert("pose".into(), to_json(&e, secs));
+        text += "hand-pose network on the dataset's rendered crops\n";
+        text += &table(&e);
+        text += &format!(
+            "{} crops in {secs:.1} s ({:.0} crops/s, batch {})\n\n",
             e.all.crops,
             e.all.crops as f64 / secs,
-            args.batch
+            args.crop_batch
         );
+    }
+    if part("detector") {
+        let det = detector_model(&args.detector)?;
+        let clock = std::time::Instant::now();
+        let e = evaluate_detector(&det.net, &ds, &frames, args.body.batch, &det.device)
+            .map_err(|e| bad_input!("{e}"))?;
+        let secs = clock.elapsed().as_secs_f64();
+        out.insert("detector".into(), serde_json::to_value(&e)?);
+        text += &format!(
+            "hand detector on {} frames ({:.1} frames/s)\n",
+            e.frames,
+            e.frames as f64 / secs
+        );
+        text += "hand     in view   keypoint error px (mean / median hand)   in-view correct   missed   false alarms\n";
+        for (name, h) in [("left", &e.left), ("right", &e.right), ("both", &e.all)] {
+            text += &format!(
+                "{name:<8} {:>7}   {:>16.1} / {:<20.1}   {:>14.1} %   {:>6}   {:>12}\n",
+                h.in_view,
+                h.keypoint_px,
+                h.median_hand_px,
+                100.0 * h.in_view_accuracy,
+                h.missed,
+                h.false_alarms
+            );
+        }
+        text += "(pixels of the 1280×1024 calibrated image)\n\n";
+    }
+    if part("stage") {
+        let stage = hand_stage(&args.model, &args.detector)?;
+        let body = super::body::load_model(&args.body)?;
+        let pb = indicatif::ProgressBar::new(frames.len() as u64);
+        let clock = std::time::Instant::now();
+        let e = evaluate_stage(&stage, &body, &ds, &frames, args.body.batch, &|d| {
+            pb.set_position(d as u64)
+        })
+        .map_err(|e| bad_input!("{e}"))?;
+        pb.finish_and_clear();
+        let secs = clock.elapsed().as_secs_f64();
+        let mut v = serde_json::to_value(&e)?;
+        v["seconds"] = serde_json::json!(secs);
+        out.insert("stage".into(), v);
+        text += &format!(
+            "whole hands stage (body network, detector, crops from the 256² input, hand pose) on {} frames, {secs:.0} s\n",
+            e.frames
+        );
+        text += "hand     in view   MPJPE root-aligned mm (20 joints / §6's 21)   PA-MPJPE mm   absolute MPJPE mm (at the body's wrists)\n";
+        for (name, h) in [("left", &e.left), ("right", &e.right), ("both", &e.all)] {
+            text += &format!(
+                "{name:<8} {:>7}   {:>20.1} / {:<20.1}   {:>11.1}   {:>10.1}\n",
+                h.hands, h.mpjpe_mm, h.mpjpe_reference_mm, h.pa_mpjpe_mm, h.absolute_mpjpe_mm,
+            );
+        }
+        if let Some(r) = e.uncertainty_spearman {
+            text += &format!("hand uncertainty vs root-aligned error, Spearman: {r:.3}\n");
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::Value::Object(out));
+    } else {
+        print!("{text}");
     }
     Ok(())
 }

@@ -28,6 +28,9 @@ pub fn run(command: Command) -> Result<()> {
         Command::Synth(args) => synth::run(args),
         Command::Train(cmd) => train::run(cmd),
         Command::Predict(crate::args::PredictCommand::Body(args)) => body::predict(&args),
+        Command::Predict(crate::args::PredictCommand::WholeBody(args)) => {
+            body::predict_whole_body(&args)
+        }
         Command::Refine(args) => prior::refine_file(&args),
     }
 }

@@ -14,6 +14,7 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
         TrainCommand::Body(args) => body(&args),
         TrainCommand::Prior(args) => super::prior::train(&args),
         TrainCommand::HandPose(args) => super::hands::train(&args),
+        TrainCommand::HandDetector(args) => super::hands::train_detector(&args),
         TrainCommand::Export { run, out } if run.join("prior.json").exists() => {
             // A prior run: its latest checkpoint as a model folder (prior.json + weights).
             let model =
@@ -26,6 +27,24 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
             );
             Ok(())
         }
+        TrainCommand::Export { run, out } if hand_run(&run).is_some() => {
+            // A hand-detector or hand-pose run: its latest weights (final, else checkpoint).
+            let net = match hand_run(&run) {
+                Some(HandRun::Detector) => {
+                    let m = egomocap_nets::hands::model::HandDetectorModel::load(&run)
+                        .map_err(|e| bad_input!("{e}"))?;
+                    egomocap_nets::train::save_weights(&m.net, &out)
+                }
+                _ => {
+                    let m = egomocap_nets::hands::model::HandPoseModel::load(&run)
+                        .map_err(|e| bad_input!("{e}"))?;
+                    egomocap_nets::train::save_weights(&m.net, &out)
+                }
+            };
+            net.map_err(|e| bad_input!("{e}"))?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
         TrainCommand::Export { run, out } => {
             let step = egomocap_nets::train::export_checkpoint(&run, &out)
                 .map_err(|e| bad_input!("{e}"))?;
@@ -36,6 +55,23 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
 }
 
 /// A progress bar for training; `unit` follows the loss ("mm": one decimal, else four).
+/// Which hand network a run folder holds, read from its `config.json`.
+enum HandRun {
+    Detector,
+    Pose,
+}
+
+fn hand_run(run: &std::path::Path) -> Option<HandRun> {
+    let text = std::fs::read_to_string(run.join("config.json")).ok()?;
+    if serde_json::from_str::<egomocap_nets::hands::HandDetectorConfig>(&text).is_ok() {
+        Some(HandRun::Detector)
+    } else if serde_json::from_str::<egomocap_nets::hands::HandPoseConfig>(&text).is_ok() {
+        Some(HandRun::Pose)
+    } else {
+        None
+    }
+}
+
 pub struct Bar(indicatif::ProgressBar, &'static str);
 
 impl Bar {
@@ -48,8 +84,8 @@ impl Progress for Bar {
     fn step(&self, step: u64, total: u64, loss: f64) {
         self.0.set_length(total);
         self.0.set_position(step);
-        if self.1 == "mm" {
-            self.0.set_message(format!("loss {loss:.1} mm"));
+        if !self.1.is_empty() {
+            self.0.set_message(format!("loss {loss:.1} {}", self.1));
         } else {
             self.0.set_message(format!("loss {loss:.4}"));
         }
@@ -118,10 +154,15 @@ pub fn mm_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> {
         .iter()
         .filter_map(|e| e.val_mpjpe_mm.map(|l| (e.step as f64, l)))
         .collect();
-    loss_curve(&train, &val, 1.0)
-        .save(&png)
-        .with_context(|| format!("writing {}", png.display()))?;
+    save_curve(&png, &train, &val)?;
     Ok(png)
+}
+
+/// Writes [`loss_curve`] of `(step, value)` points to `png` (values below 1 drawn at 1).
+pub fn save_curve(png: &std::path::Path, train: &[(f64, f64)], val: &[(f64, f64)]) -> Result<()> {
+    loss_curve(train, val, 1.0)
+        .save(png)
+        .with_context(|| format!("writing {}", png.display()))
 }
 
 /// Rejects schedules that cannot run: zero steps, batch or intervals, a non-positive rate.

@@ -3,8 +3,11 @@
 //! evaluation.
 
 pub mod crops;
+pub mod detector;
+pub mod detector_train;
 pub mod model;
 pub mod pose_net;
 pub mod train;
 
+pub use detector::{HandDetectorConfig, HandDetectorNet, HandDetectorOut};
 pub use pose_net::{HandPoseConfig, HandPoseNet, HandPoseOut, HAND_JOINTS};

@@ -1,22 +1,34 @@
-//! A loaded hand-pose network: from a run or model folder, its weights file, a checkpoint, or
-//! the model shipped in the binary (`models/hand-pose-small/`, cfg `shipped_hand_pose`).
+//! Loaded hand networks — the 3D hand-pose network and the hand detector — from a run or model
+//! folder, its weights file, a checkpoint, or the models shipped in the binary
+//! (`models/hand-pose-small/`, cfg `shipped_hand_pose`; `models/hand-detector-small/`, cfg
+//! `shipped_hand_detector`).
 
 use std::path::{Path, PathBuf};
 
+use burn::module::Module;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::Device;
+use serde::de::DeserializeOwned;
 
+use super::detector::{HandDetectorConfig, HandDetectorNet};
 use super::pose_net::{HandPoseConfig, HandPoseNet};
-use super::train::load_hand_weights;
-use crate::train::TrainError;
+use crate::train::{load_into, TrainError};
 
 #[cfg(shipped_hand_pose)]
-const SHIPPED: Option<(&str, &[u8])> = Some((
+const SHIPPED_POSE: Option<(&str, &[u8])> = Some((
     include_str!("../../../../models/hand-pose-small/config.json"),
     include_bytes!("../../../../models/hand-pose-small/model.safetensors"),
 ));
 #[cfg(not(shipped_hand_pose))]
-const SHIPPED: Option<(&str, &[u8])> = None;
+const SHIPPED_POSE: Option<(&str, &[u8])> = None;
+
+#[cfg(shipped_hand_detector)]
+const SHIPPED_DETECTOR: Option<(&str, &[u8])> = Some((
+    include_str!("../../../../models/hand-detector-small/config.json"),
+    include_bytes!("../../../../models/hand-detector-small/model.safetensors"),
+));
+#[cfg(not(shipped_hand_detector))]
+const SHIPPED_DETECTOR: Option<(&str, &[u8])> = None;
 
 /// A hand-pose network ready to run.
 pub struct HandPoseModel {
@@ -25,21 +37,92 @@ pub struct HandPoseModel {
     pub device: Device,
 }
 
+/// A hand detector ready to run.
+pub struct HandDetectorModel {
+    pub config: HandDetectorConfig,
+    pub net: HandDetectorNet,
+    pub device: Device,
+}
+
+/// The configuration file and weights of a run or model folder (`config.json` with
+/// `model.safetensors`, else the run's latest `checkpoint/model.bpk`), or of a weights file
+/// with `config.json` beside it (or, for a checkpoint's `model.bpk`, in the run folder above).
+fn run_files(path: &Path) -> (PathBuf, PathBuf) {
+    if path.is_dir() {
+        let w = path.join("model.safetensors");
+        let w = if w.exists() {
+            w
+        } else {
+            path.join("checkpoint").join("model.bpk")
+        };
+        return (path.join("config.json"), w);
+    }
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let beside = dir.join("config.json");
+    let cfg = if !beside.exists() && dir.file_name().is_some_and(|n| n == "checkpoint") {
+        dir.parent().unwrap_or(Path::new(".")).join("config.json")
+    } else {
+        beside
+    };
+    (cfg, path.to_path_buf())
+}
+
+/// Reads a network from `path` (see [`run_files`]): its configuration, checked, and weights.
+fn load_run<C: DeserializeOwned, M: Module + ModuleSnapshot>(
+    path: &Path,
+    check: impl Fn(&C) -> Result<(), String>,
+    build: impl Fn(&C, &Device) -> M,
+) -> Result<(C, M, Device), TrainError> {
+    let (config_path, weights) = run_files(path);
+    let at = |message: String| TrainError::Io {
+        path: config_path.clone(),
+        message,
+    };
+    let text = std::fs::read_to_string(&config_path).map_err(|e| at(e.to_string()))?;
+    let config: C = serde_json::from_str(&text).map_err(|e| at(e.to_string()))?;
+    check(&config).map_err(at)?;
+    if !weights.exists() {
+        return Err(TrainError::Io {
+            path: weights,
+            message: "no such weights (train the run further or export it)".into(),
+        });
+    }
+    let device = Device::flex();
+    let net = load_into(build(&config, &device), &weights)?;
+    Ok((config, net, device))
+}
+
+/// Builds a network from an embedded configuration and safetensors weights.
+fn load_embedded<C: DeserializeOwned, M: Module + ModuleSnapshot>(
+    shipped: Option<(&str, &[u8])>,
+    what: &str,
+    flag: &str,
+    build: impl Fn(&C, &Device) -> M,
+) -> Result<(C, M, Device), TrainError> {
+    let (config, bytes) = shipped.ok_or_else(|| {
+        TrainError::Invalid(format!(
+            "this build ships no {what} (models/{what}-small/ was missing); pass {flag}"
+        ))
+    })?;
+    let config: C = serde_json::from_str(config)
+        .map_err(|e| TrainError::Invalid(format!("embedded {what} config: {e}")))?;
+    let device = Device::flex();
+    let mut net = build(&config, &device);
+    let mut store = SafetensorsStore::from_bytes(Some(bytes.to_vec()));
+    net.load_from(&mut store)
+        .map_err(|e| TrainError::Invalid(format!("embedded {what} weights: {e}")))?;
+    Ok((config, net, device))
+}
+
 impl HandPoseModel {
     /// The model shipped in the binary; an error when this build has none.
     pub fn shipped() -> Result<Self, TrainError> {
-        let (config, bytes) = SHIPPED.ok_or_else(|| {
-            TrainError::Invalid(
-                "this build ships no hand-pose model (models/hand-pose-small/ was missing); pass --hand-weights".into(),
-            )
-        })?;
-        let config: HandPoseConfig = serde_json::from_str(config)
-            .map_err(|e| TrainError::Invalid(format!("embedded hand-pose config: {e}")))?;
-        let device = Device::flex();
-        let mut net = HandPoseNet::new(&config, &device);
-        let mut store = SafetensorsStore::from_bytes(Some(bytes.to_vec()));
-        net.load_from(&mut store)
-            .map_err(|e| TrainError::Invalid(format!("embedded hand-pose weights: {e}")))?;
+        let (config, net, device) = load_embedded(
+            SHIPPED_POSE,
+            "hand-pose",
+            "--hand-weights",
+            HandPoseNet::new,
+        )?;
         Ok(HandPoseModel {
             config,
             net,
@@ -47,49 +130,38 @@ impl HandPoseModel {
         })
     }
 
-    /// A run or model folder (`config.json` with `model.safetensors`, else the run's latest
-    /// `checkpoint/model.bpk`), or a weights file with `config.json` beside it (or, for a
-    /// checkpoint's `model.bpk`, in the run folder above it).
+    /// A run or model folder, or a weights file (see the module documentation).
     pub fn load(path: &Path) -> Result<Self, TrainError> {
-        let (config_path, weights): (PathBuf, PathBuf) = if path.is_dir() {
-            let w = path.join("model.safetensors");
-            let w = if w.exists() {
-                w
-            } else {
-                path.join("checkpoint").join("model.bpk")
-            };
-            (path.join("config.json"), w)
-        } else {
-            let dir = path.parent().unwrap_or(Path::new("."));
-            let beside = dir.join("config.json");
-            let cfg = if !beside.exists() && dir.file_name().is_some_and(|n| n == "checkpoint") {
-                dir.parent().unwrap_or(Path::new(".")).join("config.json")
-            } else {
-                beside
-            };
-            (cfg, path.to_path_buf())
-        };
-        let text = std::fs::read_to_string(&config_path).map_err(|e| TrainError::Io {
-            path: config_path.clone(),
-            message: e.to_string(),
-        })?;
-        let config: HandPoseConfig = serde_json::from_str(&text).map_err(|e| TrainError::Io {
-            path: config_path.clone(),
-            message: e.to_string(),
-        })?;
-        config.check().map_err(|e| TrainError::Io {
-            path: config_path,
-            message: e,
-        })?;
-        if !weights.exists() {
-            return Err(TrainError::Io {
-                path: weights,
-                message: "no such weights (train the run further or export it)".into(),
-            });
-        }
-        let device = Device::flex();
-        let net = load_hand_weights(&config, &weights, &device)?;
+        let (config, net, device) = load_run(path, HandPoseConfig::check, HandPoseNet::new)?;
         Ok(HandPoseModel {
+            config,
+            net,
+            device,
+        })
+    }
+}
+
+impl HandDetectorModel {
+    /// The detector shipped in the binary; an error when this build has none.
+    pub fn shipped() -> Result<Self, TrainError> {
+        let (config, net, device) = load_embedded(
+            SHIPPED_DETECTOR,
+            "hand-detector",
+            "--detector-weights",
+            HandDetectorNet::new,
+        )?;
+        Ok(HandDetectorModel {
+            config,
+            net,
+            device,
+        })
+    }
+
+    /// A run or model folder, or a weights file (see the module documentation).
+    pub fn load(path: &Path) -> Result<Self, TrainError> {
+        let (config, net, device) =
+            load_run(path, HandDetectorConfig::check, HandDetectorNet::new)?;
+        Ok(HandDetectorModel {
             config,
             net,
             device,
@@ -134,7 +206,43 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_model_is_the_small_preset_or_its_absence_says_so() {
+    fn a_detector_run_loads_from_its_folder_with_the_same_outputs() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = HandDetectorConfig::preset("tiny").unwrap();
+        let dev = Device::flex();
+        let net = HandDetectorNet::new(&c, &dev);
+        std::fs::write(
+            dir.path().join("config.json"),
+            serde_json::to_string(&c).unwrap(),
+        )
+        .unwrap();
+        save_weights(&net, &dir.path().join("model.safetensors")).unwrap();
+        let x = Tensor::<4>::random([1, 3, 256, 256], Distribution::Normal(0.0, 1.0), &dev);
+        let want = net.forward(x.clone()).keypoints.into_data();
+        let m = HandDetectorModel::load(dir.path()).unwrap();
+        assert_eq!(m.net.forward(x).keypoints.into_data(), want);
+        // A configuration that does not check is refused with its file's name.
+        std::fs::write(
+            dir.path().join("config.json"),
+            r#"{"stem":4,"stages":[8],"head":8,"heatmap_side":48}"#,
+        )
+        .unwrap();
+        let e = HandDetectorModel::load(dir.path())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("config.json") && e.contains("heatmap_side"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_shipped_models_are_the_small_presets_or_their_absence_says_so() {
+        match HandDetectorModel::shipped() {
+            Ok(m) => assert_eq!(m.config, HandDetectorConfig::preset("small").unwrap()),
+            Err(e) => assert!(e.to_string().contains("--detector-weights"), "{e}"),
+        }
         match HandPoseModel::shipped() {
             Ok(m) => assert_eq!(m.config, HandPoseConfig::preset("small").unwrap()),
             Err(e) => assert!(e.to_string().contains("--hand-weights"), "{e}"),

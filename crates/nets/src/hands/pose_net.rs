@@ -94,13 +94,13 @@ impl HandPoseConfig {
 
 /// 3×3 convolution (padding 1) + BatchNorm.
 #[derive(Module, Debug)]
-struct ConvBn {
+pub(crate) struct ConvBn {
     conv: Conv2d,
     norm: BatchNorm,
 }
 
 impl ConvBn {
-    fn new(cin: usize, cout: usize, stride: usize, device: &Device) -> Self {
+    pub(crate) fn new(cin: usize, cout: usize, stride: usize, device: &Device) -> Self {
         ConvBn {
             conv: Conv2dConfig::new([cin, cout], [3, 3])
                 .with_stride([stride, stride])
@@ -111,21 +111,30 @@ impl ConvBn {
         }
     }
 
-    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+    pub(crate) fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         self.norm.forward(self.conv.forward(x))
     }
 }
 
 /// A downsampling convolution and one residual block.
 #[derive(Module, Debug)]
-struct Stage {
+pub(crate) struct Stage {
     down: ConvBn,
     a: ConvBn,
     b: ConvBn,
 }
 
 impl Stage {
-    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+    /// `cin` channels at side s → `cout` channels at side s / 2.
+    pub(crate) fn new(cin: usize, cout: usize, device: &Device) -> Self {
+        Stage {
+            down: ConvBn::new(cin, cout, 2, device),
+            a: ConvBn::new(cout, cout, 1, device),
+            b: ConvBn::new(cout, cout, 1, device),
+        }
+    }
+
+    pub(crate) fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let x = relu(self.down.forward(x));
         let y = self.b.forward(relu(self.a.forward(x.clone())));
         relu(y + x)
@@ -162,11 +171,7 @@ impl HandPoseNet {
             .stages
             .iter()
             .map(|&c| {
-                let s = Stage {
-                    down: ConvBn::new(cin, c, 2, device),
-                    a: ConvBn::new(c, c, 1, device),
-                    b: ConvBn::new(c, c, 1, device),
-                };
+                let s = Stage::new(cin, c, device);
                 cin = c;
                 s
             })

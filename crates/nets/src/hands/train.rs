@@ -3,8 +3,7 @@
 //! resume, a log with validation MPJPE / PA-MPJPE; the same run layout and log format as the body
 //! network (`crate::train::read_log` reads it).
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
@@ -18,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use super::crops::{normalise, turn_and_zoom, HandSample, LEFT};
 use super::pose_net::{HandPoseConfig, HandPoseNet, HAND_JOINTS};
 use crate::train::{
-    load_into, mpjpe_loss, save_weights, warmup_cosine, LogEntry, Progress, TrainError,
+    mpjpe_loss, save_weights, warmup_cosine, LogEntry, Progress, TrainEnd, TrainError,
 };
 use crate::uncertainty::spearman;
 
@@ -56,15 +55,6 @@ struct State {
     settings: HandTrainSettings,
 }
 
-/// How a call to [`train_hand_pose`] ended.
-#[derive(Debug, Clone, PartialEq)]
-pub enum HandTrainEnd {
-    /// All steps done; the final weights' path.
-    Finished(PathBuf),
-    /// Stopped on request after this many steps, with a checkpoint to resume from.
-    Stopped(u64),
-}
-
 /// The crops `samples[idx]` as a `(B, 3, S, S)` input and `(B, 21, 3)` target.
 fn batch(
     samples: &[HandSample],
@@ -97,15 +87,6 @@ fn batch(
     )
 }
 
-/// Loads hand-pose weights (`.safetensors` or a checkpoint's `model.bpk`).
-pub fn load_hand_weights(
-    config: &HandPoseConfig,
-    path: &Path,
-    device: &Device,
-) -> Result<HandPoseNet, TrainError> {
-    load_into(HandPoseNet::new(config, device), path)
-}
-
 /// Trains (or resumes) a hand-pose run in `run`: `config.json`, `log.jsonl`, `checkpoint/`,
 /// and `model.safetensors` at the end.
 pub fn train_hand_pose(
@@ -115,7 +96,7 @@ pub fn train_hand_pose(
     val: &[HandSample],
     run: &Path,
     progress: &dyn Progress,
-) -> Result<HandTrainEnd, TrainError> {
+) -> Result<TrainEnd, TrainError> {
     config.check().map_err(TrainError::Invalid)?;
     if train.is_empty() || val.is_empty() {
         return Err(TrainError::Invalid(
@@ -135,48 +116,25 @@ pub fn train_hand_pose(
             3 * side * side
         )));
     }
-    let io = |p: &Path| {
-        let p = p.to_path_buf();
-        move |e: std::io::Error| TrainError::Io {
-            path: p,
-            message: e.to_string(),
-        }
-    };
-    std::fs::create_dir_all(run).map_err(io(run))?;
     let ckpt = run.join("checkpoint");
     let base = Device::flex();
     let device = base.clone().autodiff();
     device.seed(settings.seed);
-    let mut net = HandPoseNet::new(config, &device);
-    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
-    let mut start = 0;
-    let log_path = run.join("log.jsonl");
-    if ckpt.join("state.json").exists() {
-        let (n, o, state) = crate::checkpoint::restore(net, optim, &ckpt, |s: &State| {
-            s.config == *config && s.settings == *settings
-        })
-        .map_err(TrainError::Invalid)?;
-        (net, optim) = (n, o);
-        start = state.step;
-        crate::checkpoint::truncate_log(&log_path, start).map_err(TrainError::Invalid)?;
+    let net = HandPoseNet::new(config, &device);
+    let optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let (mut net, mut optim, start, mut log) = crate::checkpoint::open_run(
+        run,
+        net,
+        optim,
+        config,
+        |s: &State| s.config == *config && s.settings == *settings,
+        |s: &State| s.step,
+    )
+    .map_err(TrainError::Invalid)?;
+    if start > 0 {
         progress.message(&format!("resuming at step {start}"));
-    } else {
-        let cfg = run.join("config.json");
-        std::fs::write(
-            &cfg,
-            serde_json::to_string_pretty(config).expect("serialisable"),
-        )
-        .map_err(io(&cfg))?;
-        let _ = std::fs::remove_file(&log_path);
     }
-    let mut log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&log_path)
-        .map_err(io(&log_path))?;
-    let mut write_log = |e: &LogEntry| -> Result<(), TrainError> {
-        writeln!(log, "{}", serde_json::to_string(e).expect("serialisable")).map_err(io(&log_path))
-    };
+    let mut write_log = |e: &LogEntry| log.write(e).map_err(TrainError::Invalid);
     let n_val = settings.validation_crops.clamp(1, val.len());
     let val_idx: Vec<usize> = (0..n_val).map(|i| i * val.len() / n_val).collect();
     let val_set: Vec<HandSample> = val_idx.iter().map(|&i| val[i].clone()).collect();
@@ -239,22 +197,28 @@ pub fn train_hand_pose(
             })?;
         }
         let stop = progress.should_stop() && done < settings.steps;
-        if done % settings.checkpoint_every == 0 || done == settings.steps || stop {
-            let state = State {
+        crate::checkpoint::save_if_due(
+            || net.valid(),
+            &optim,
+            || State {
                 step: done,
                 config: config.clone(),
                 settings: settings.clone(),
-            };
-            crate::checkpoint::save(&net.valid(), &optim, &state, &ckpt)
-                .map_err(TrainError::Invalid)?;
-        }
+            },
+            &ckpt,
+            done,
+            settings.steps,
+            settings.checkpoint_every,
+            stop,
+        )
+        .map_err(TrainError::Invalid)?;
         if stop {
-            return Ok(HandTrainEnd::Stopped(done));
+            return Ok(TrainEnd::Stopped(done));
         }
     }
     let final_path = run.join("model.safetensors");
     save_weights(&net.valid(), &final_path)?;
-    Ok(HandTrainEnd::Finished(final_path))
+    Ok(TrainEnd::Finished(final_path))
 }
 
 /// Errors of one group of crops, millimetres.

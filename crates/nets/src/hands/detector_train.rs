@@ -1,0 +1,620 @@
+//! Training and evaluating the hand detector on synthetic datasets: the pixel error of the
+//! soft-argmax keypoints of hands in view plus the binary cross-entropy of the in-view flags,
+//! Adam with warm-up and cosine decay, photometric augmentation, a background loader,
+//! checkpoints with exact resume; the run layout of the other networks.
+//!
+//! Labels come from the dataset: each hand's 21 projected joints (calibrated pixels, mapped to
+//! input pixels with the reference preprocessing of the 1280×1024 camera) and its in-view flag
+//! (`egomocap_synth::hand_crops::in_view`: ≥ 7 of 21 joints visible).
+
+use std::path::Path;
+use std::sync::Arc;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use egomocap_geometry::preprocess::Preprocess;
+use egomocap_geometry::{OcamCalib, Pixel};
+use egomocap_synth::hand_crops::in_view;
+use egomocap_synth::reader::Dataset;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use burn::tensor::activation::log_softmax;
+
+use super::detector::{
+    cell_centres, HandDetectorConfig, HandDetectorNet, HandDetectorOut, DETECTOR_KEYPOINTS,
+};
+use super::pose_net::HAND_JOINTS;
+use crate::config::{InputConfig, INPUT_SIDE};
+use crate::data::{augment_stream, prefetch_steps, read_render, step_frames, DataError, Tokeniser};
+use crate::train::{save_weights, warmup_cosine, Progress, TrainEnd, TrainError};
+
+/// One unit of the in-view cross-entropy weighs as much as this many input pixels of keypoint
+/// error in the training loss.
+pub const PIXELS_PER_BCE: f64 = 10.0;
+
+/// Everything that decides a detector run besides the architecture.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectorTrainSettings {
+    pub steps: u64,
+    /// Images per step.
+    pub batch: usize,
+    /// Peak learning rate.
+    pub lr: f64,
+    pub warmup_steps: u64,
+    /// Final learning rate as a share of the peak.
+    pub final_lr_share: f64,
+    pub seed: u64,
+    pub checkpoint_every: u64,
+    pub validate_every: u64,
+    /// Validation frames (evenly spaced over the validation set).
+    pub validation_frames: usize,
+    /// Photometric augmentation of the training images.
+    pub augment: bool,
+    /// Weight of the heatmap cross-entropy term (0 = the pixel and in-view terms only).
+    #[serde(default)]
+    pub heatmap_weight: f64,
+    /// Training frames (for the record: a resumed run must see the same data).
+    pub train_frames: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct State {
+    step: u64,
+    config: HandDetectorConfig,
+    settings: DetectorTrainSettings,
+}
+
+/// One line of a detector run's `log.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectorLogEntry {
+    pub step: u64,
+    /// Training loss (keypoint input pixels / [`PIXELS_PER_BCE`] + cross-entropy).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub loss: Option<f64>,
+    /// Mean keypoint error of the batch's hands in view, calibrated (1280×1024) pixels.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub keypoint_px: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub lr: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub val_keypoint_px: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub val_in_view_accuracy: Option<f64>,
+    pub elapsed_s: f64,
+}
+
+/// Reads a detector run's `log.jsonl`.
+pub fn read_detector_log(run: &Path) -> Result<Vec<DetectorLogEntry>, TrainError> {
+    crate::train::read_jsonl(run)
+}
+
+/// Images and labels of a batch.
+#[derive(Debug, Clone)]
+pub struct DetectorBatch {
+    pub size: usize,
+    /// Planar normalised inputs, `B × 3 × 256 × 256`.
+    pub images: Vec<f32>,
+    /// Keypoint labels in input pixels, `B × 42 × 2`.
+    pub keypoints: Vec<f32>,
+    /// In-view labels (0 or 1), `B × 2`: left, right.
+    pub in_view: Vec<f32>,
+    /// Global frame indices.
+    pub frames: Vec<usize>,
+}
+
+/// The input normaliser of the detector: the body network's, without its patch gather.
+pub fn input_normaliser() -> Tokeniser {
+    Tokeniser::new(
+        &InputConfig::Plain { patches: 16 },
+        &OcamCalib::builtin_01_12(),
+    )
+    .expect("the plain tokeniser needs no grid")
+}
+
+/// The labels of global frame `g`: keypoints in input pixels (`42 × 2`) and in-view flags.
+pub fn frame_labels(ds: &Dataset, g: usize) -> Result<([f32; 84], [f32; 2]), DataError> {
+    let r = ds
+        .frame(g)
+        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
+    let labels = ds.labels(r.sequence);
+    let to_input = Preprocess::default().input_transform();
+    let mut kp = [0f32; 84];
+    let mut seen = [0f32; 2];
+    for (h, (uv, vis)) in [
+        (&labels.left_hand_uv, &labels.left_hand_visible),
+        (&labels.right_hand_uv, &labels.right_hand_visible),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for j in 0..HAND_JOINTS {
+            let p = to_input.forward(Pixel::new(
+                f64::from(uv[[r.frame, j, 0]]),
+                f64::from(uv[[r.frame, j, 1]]),
+            ));
+            // A joint behind the camera projects to NaN; its hand is not in view (no loss).
+            let k = 2 * (h * HAND_JOINTS + j);
+            kp[k] = if p.x.is_finite() { p.x as f32 } else { 0.0 };
+            kp[k + 1] = if p.y.is_finite() { p.y as f32 } else { 0.0 };
+        }
+        seen[h] = f32::from(u8::from(in_view(&vis.row(r.frame).to_vec())));
+    }
+    Ok((kp, seen))
+}
+
+/// Reads and labels `frames` of `ds`, photometrically augmented with `(seed, stream)` streams.
+pub fn load_detector_batch(
+    ds: &Dataset,
+    norm: &Tokeniser,
+    frames: &[usize],
+    augment_seed: Option<(u64, u64)>,
+) -> Result<DetectorBatch, DataError> {
+    let items: Vec<(Vec<f32>, [f32; 84], [f32; 2])> = frames
+        .par_iter()
+        .enumerate()
+        .map(|(i, &g)| {
+            let r = ds
+                .frame(g)
+                .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
+            let rgb = read_render(&ds.image_path(r))?;
+            let mut rng = augment_stream(augment_seed, i);
+            let (kp, seen) = frame_labels(ds, g)?;
+            Ok((norm.normalise(&rgb, rng.as_mut()), kp, seen))
+        })
+        .collect::<Result<_, DataError>>()?;
+    let mut b = DetectorBatch {
+        size: frames.len(),
+        images: Vec::with_capacity(frames.len() * 3 * INPUT_SIDE * INPUT_SIDE),
+        keypoints: Vec::with_capacity(frames.len() * 84),
+        in_view: Vec::with_capacity(frames.len() * 2),
+        frames: frames.to_vec(),
+    };
+    for (img, kp, seen) in items {
+        b.images.extend_from_slice(&img);
+        b.keypoints.extend_from_slice(&kp);
+        b.in_view.extend_from_slice(&seen);
+    }
+    Ok(b)
+}
+
+fn tensors(b: &DetectorBatch, device: &Device) -> (Tensor<4>, Tensor<3>, Tensor<2>) {
+    let n = b.size;
+    (
+        Tensor::from_data(
+            TensorData::new(b.images.clone(), [n, 3, INPUT_SIDE, INPUT_SIDE]),
+            device,
+        ),
+        Tensor::from_data(
+            TensorData::new(b.keypoints.clone(), [n, DETECTOR_KEYPOINTS, 2]),
+            device,
+        ),
+        Tensor::from_data(TensorData::new(b.in_view.clone(), [n, 2]), device),
+    )
+}
+
+/// The training loss: mean keypoint distance (input pixels) over the joints of hands in view,
+/// divided by [`PIXELS_PER_BCE`], plus the mean binary cross-entropy of the in-view logits,
+/// plus `heatmap_weight` times the heatmaps' cross-entropy against Gaussian targets
+/// ([`heatmap_cross_entropy`]). Also returns the keypoint distance alone (input pixels).
+pub fn detector_loss(
+    out: &HandDetectorOut,
+    gt_keypoints: Tensor<3>,
+    gt_in_view: Tensor<2>,
+    heatmap_weight: f64,
+) -> (Tensor<1>, Tensor<1>) {
+    let keypoints = out.keypoints.clone();
+    let logits = out.in_view_logits.clone();
+    let [b, k, _] = keypoints.dims();
+    let d: Tensor<2> = (keypoints - gt_keypoints.clone())
+        .powf_scalar(2.0)
+        .sum_dim(2)
+        .add_scalar(1e-9)
+        .sqrt()
+        .reshape([b, k]);
+    // Each hand's flag over its 21 joints.
+    let mask: Tensor<2> = gt_in_view
+        .clone()
+        .reshape([b, 2, 1])
+        .repeat_dim(2, HAND_JOINTS)
+        .reshape([b, k]);
+    let count = mask.clone().sum().clamp_min(1.0);
+    let px: Tensor<1> = (d * mask.clone()).sum() / count.clone();
+    // softplus(z) − y·z, written stably as max(z, 0) − y·z + ln(1 + e^{−|z|}).
+    let bce = logits.clone().clamp_min(0.0) - gt_in_view * logits.clone()
+        + logits.abs().neg().exp().add_scalar(1.0).log();
+    let mut loss = px.clone().div_scalar(PIXELS_PER_BCE) + bce.mean();
+    if heatmap_weight > 0.0 {
+        let ce = heatmap_cross_entropy(out.heatmaps.clone(), gt_keypoints, HEATMAP_SIGMA_CELLS);
+        loss = loss + ((ce * mask).sum() / count).mul_scalar(heatmap_weight);
+    }
+    (loss, px)
+}
+
+/// Standard deviation of the Gaussian heatmap targets, heatmap cells (the original: 1.5 on 64²).
+pub const HEATMAP_SIGMA_CELLS: f64 = 1.0;
+
+/// Per heatmap, the cross-entropy `−Σ t log softmax(logits)` of `logits` `(B, K, H, W)` against
+/// a normalised Gaussian target `t` of `sigma_cells` cells around the labelled keypoint
+/// (input pixels, `(B, K, 2)`): `(B, K)`. It gives every cell a gradient, where the pixel loss
+/// of the soft-argmax alone trains slowly from random weights.
+pub fn heatmap_cross_entropy(logits: Tensor<4>, gt: Tensor<3>, sigma_cells: f64) -> Tensor<2> {
+    let [b, k, h, w] = logits.dims();
+    let device = logits.device();
+    let (gx, gy) = cell_centres(w, &device);
+    let sigma = sigma_cells * INPUT_SIDE as f64 / w as f64;
+    let x = gt.clone().narrow(2, 0, 1);
+    let y = gt.narrow(2, 1, 1);
+    let d2 = (gx - x).powf_scalar(2.0) + (gy - y).powf_scalar(2.0);
+    let g = d2.div_scalar(-2.0 * sigma * sigma).exp();
+    let t = g.clone() / g.sum_dim(2).clamp_min(1e-30);
+    let logp = log_softmax(logits.reshape([b, k, h * w]), 2);
+    (t * logp).sum_dim(2).neg().reshape([b, k])
+}
+
+/// Calibrated pixels per input pixel of the reference preprocessing (1024 / 256).
+fn calibrated_per_input() -> f64 {
+    let p = Preprocess::default();
+    f64::from(p.crop_side) / f64::from(p.input_side)
+}
+
+/// Trains (or resumes) a detector run in `run`: `config.json`, `log.jsonl`, `checkpoint/`,
+/// and `model.safetensors` at the end.
+pub fn train_hand_detector(
+    config: &HandDetectorConfig,
+    settings: &DetectorTrainSettings,
+    train: Arc<Dataset>,
+    val: &Dataset,
+    run: &Path,
+    progress: &dyn Progress,
+) -> Result<TrainEnd, TrainError> {
+    config.check().map_err(TrainError::Invalid)?;
+    if train.is_empty() || val.is_empty() {
+        return Err(TrainError::Invalid(
+            "no frames to train or validate on".into(),
+        ));
+    }
+    let ckpt = run.join("checkpoint");
+    let base = Device::flex();
+    let device = base.clone().autodiff();
+    device.seed(settings.seed);
+    let net = HandDetectorNet::new(config, &device);
+    let optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let (mut net, mut optim, start, mut log) = crate::checkpoint::open_run(
+        run,
+        net,
+        optim,
+        config,
+        |s: &State| s.config == *config && s.settings == *settings,
+        |s: &State| s.step,
+    )
+    .map_err(TrainError::Invalid)?;
+    if start > 0 {
+        progress.message(&format!("resuming at step {start}"));
+    }
+    let mut write_log = |e: &DetectorLogEntry| log.write(e).map_err(TrainError::Invalid);
+    let n_val = settings.validation_frames.clamp(1, val.len());
+    let val_frames: Vec<usize> = (0..n_val).map(|i| i * val.len() / n_val).collect();
+    let norm = input_normaliser();
+    let (seed, batch, augment) = (settings.seed, settings.batch, settings.augment);
+    let loader = {
+        let (ds, norm) = (train.clone(), norm.clone());
+        prefetch_steps(start..settings.steps, move |step| {
+            let frames = step_frames(seed, ds.len(), batch, step);
+            let aug = augment.then_some((seed ^ 0xde7e_c7ed, step * batch as u64));
+            load_detector_batch(&ds, &norm, &frames, aug)
+        })
+    };
+    let clock = std::time::Instant::now();
+    let scale = calibrated_per_input();
+    for step in start..settings.steps {
+        let b = loader
+            .recv()
+            .map_err(|_| TrainError::Invalid("the data loader stopped".into()))??;
+        let (x, kp, seen) = tensors(&b, &device);
+        device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
+        let out = net.forward(x);
+        let (loss, px) = detector_loss(&out, kp, seen, settings.heatmap_weight);
+        let loss_value = f64::from(loss.clone().into_scalar::<f32>());
+        if !loss_value.is_finite() {
+            return Err(TrainError::Invalid(format!(
+                "the loss became {loss_value} at step {step}; lower --lr"
+            )));
+        }
+        let px = f64::from(px.into_scalar::<f32>()) * scale;
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        let lr = warmup_cosine(
+            settings.lr,
+            settings.warmup_steps,
+            settings.steps,
+            settings.final_lr_share,
+            step,
+        );
+        net = optim.step(lr, net, grads);
+        let done = step + 1;
+        progress.step(done, settings.steps, px);
+        write_log(&DetectorLogEntry {
+            step: done,
+            loss: Some(loss_value),
+            keypoint_px: Some(px),
+            lr: Some(lr),
+            val_keypoint_px: None,
+            val_in_view_accuracy: None,
+            elapsed_s: clock.elapsed().as_secs_f64(),
+        })?;
+        if done % settings.validate_every == 0 || done == settings.steps {
+            let e = evaluate_detector(&net.valid(), val, &val_frames, batch.max(1), &base)
+                .map_err(TrainError::Data)?;
+            progress.message(&format!(
+                "step {done}: validation keypoint error {:.1} px, in view {:.1} % correct",
+                e.all.keypoint_px,
+                100.0 * e.all.in_view_accuracy
+            ));
+            write_log(&DetectorLogEntry {
+                step: done,
+                loss: None,
+                keypoint_px: None,
+                lr: None,
+                val_keypoint_px: Some(e.all.keypoint_px),
+                val_in_view_accuracy: Some(e.all.in_view_accuracy),
+                elapsed_s: clock.elapsed().as_secs_f64(),
+            })?;
+        }
+        let stop = progress.should_stop() && done < settings.steps;
+        crate::checkpoint::save_if_due(
+            || net.valid(),
+            &optim,
+            || State {
+                step: done,
+                config: config.clone(),
+                settings: settings.clone(),
+            },
+            &ckpt,
+            done,
+            settings.steps,
+            settings.checkpoint_every,
+            stop,
+        )
+        .map_err(TrainError::Invalid)?;
+        if stop {
+            return Ok(TrainEnd::Stopped(done));
+        }
+    }
+    let final_path = run.join("model.safetensors");
+    save_weights(&net.valid(), &final_path)?;
+    Ok(TrainEnd::Finished(final_path))
+}
+
+/// Scores of one hand (or both) over a set of frames.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DetectorScores {
+    /// (frame, hand) pairs scored.
+    pub hands: usize,
+    /// Of those, labelled in view.
+    pub in_view: usize,
+    /// Mean 2D keypoint error of the hands labelled in view, calibrated (1280×1024) pixels.
+    pub keypoint_px: f64,
+    /// Median of the per-hand mean keypoint errors, calibrated pixels.
+    pub median_hand_px: f64,
+    /// Share of hands whose in-view flag (probability > 0.5) matches the label.
+    pub in_view_accuracy: f64,
+    /// Hands in view flagged out of view.
+    pub missed: usize,
+    /// Hands out of view flagged in view.
+    pub false_alarms: usize,
+}
+
+/// The detector's evaluation on a set of frames.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectorEvaluation {
+    pub frames: usize,
+    pub left: DetectorScores,
+    pub right: DetectorScores,
+    pub all: DetectorScores,
+}
+
+#[derive(Default)]
+struct Tally {
+    hands: usize,
+    in_view: usize,
+    px_sum: f64,
+    per_hand: Vec<f64>,
+    correct: usize,
+    missed: usize,
+    false_alarms: usize,
+}
+
+impl Tally {
+    fn add(&mut self, label: bool, p: f32, mean_px: f64) {
+        self.hands += 1;
+        let said = p > 0.5;
+        self.correct += usize::from(said == label);
+        self.missed += usize::from(label && !said);
+        self.false_alarms += usize::from(!label && said);
+        if label {
+            self.in_view += 1;
+            self.px_sum += mean_px;
+            self.per_hand.push(mean_px);
+        }
+    }
+
+    fn merge(a: &Tally, b: &Tally) -> Tally {
+        Tally {
+            hands: a.hands + b.hands,
+            in_view: a.in_view + b.in_view,
+            px_sum: a.px_sum + b.px_sum,
+            per_hand: a.per_hand.iter().chain(&b.per_hand).copied().collect(),
+            correct: a.correct + b.correct,
+            missed: a.missed + b.missed,
+            false_alarms: a.false_alarms + b.false_alarms,
+        }
+    }
+
+    fn scores(&self) -> DetectorScores {
+        let mut sorted = self.per_hand.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = if sorted.is_empty() {
+            f64::NAN
+        } else {
+            let m = sorted.len() / 2;
+            if sorted.len() % 2 == 1 {
+                sorted[m]
+            } else {
+                (sorted[m - 1] + sorted[m]) / 2.0
+            }
+        };
+        DetectorScores {
+            hands: self.hands,
+            in_view: self.in_view,
+            keypoint_px: if self.in_view > 0 {
+                self.px_sum / self.in_view as f64
+            } else {
+                f64::NAN
+            },
+            median_hand_px: median,
+            in_view_accuracy: self.correct as f64 / self.hands.max(1) as f64,
+            missed: self.missed,
+            false_alarms: self.false_alarms,
+        }
+    }
+}
+
+/// Runs the detector on `frames` of `ds` and scores it against the dataset's labels.
+pub fn evaluate_detector(
+    net: &HandDetectorNet,
+    ds: &Dataset,
+    frames: &[usize],
+    batch: usize,
+    device: &Device,
+) -> Result<DetectorEvaluation, DataError> {
+    let norm = input_normaliser();
+    let scale = calibrated_per_input();
+    let mut tallies = [Tally::default(), Tally::default()];
+    for chunk in frames.chunks(batch.max(1)) {
+        let b = load_detector_batch(ds, &norm, chunk, None)?;
+        let (x, _, _) = tensors(&b, device);
+        let out = net.forward(x);
+        let p = out.in_view().into_data().try_to_vec::<f32>().expect("f32");
+        let kp = out.keypoints.into_data().try_to_vec::<f32>().expect("f32");
+        for i in 0..b.size {
+            for (h, tally) in tallies.iter_mut().enumerate() {
+                let label = b.in_view[2 * i + h] > 0.5;
+                let mut sum = 0.0;
+                for j in 0..HAND_JOINTS {
+                    let k = 2 * (i * DETECTOR_KEYPOINTS + h * HAND_JOINTS + j);
+                    let dx = f64::from(kp[k] - b.keypoints[k]);
+                    let dy = f64::from(kp[k + 1] - b.keypoints[k + 1]);
+                    sum += (dx * dx + dy * dy).sqrt();
+                }
+                tally.add(label, p[2 * i + h], sum / HAND_JOINTS as f64 * scale);
+            }
+        }
+    }
+    Ok(DetectorEvaluation {
+        frames: frames.len(),
+        left: tallies[0].scores(),
+        right: tallies[1].scores(),
+        all: Tally::merge(&tallies[0], &tallies[1]).scores(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t3(v: Vec<f32>, s: [usize; 3]) -> Tensor<3> {
+        Tensor::from_data(TensorData::new(v, s), &Device::flex())
+    }
+
+    fn t2(v: Vec<f32>, s: [usize; 2]) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(v, s), &Device::flex())
+    }
+
+    #[test]
+    fn the_loss_counts_pixels_of_hands_in_view_only_and_the_flags_cross_entropy() {
+        // One image: every left keypoint 3-4-5 px off, every right one 100 px off.
+        let mut pred = vec![0f32; 84];
+        for j in 0..21 {
+            pred[2 * j] = 3.0;
+            pred[2 * j + 1] = 4.0;
+            pred[2 * (21 + j)] = 100.0;
+        }
+        let gt = vec![0f32; 84];
+        let logits = vec![2.0f32, -1.0];
+        // Left in view, right not: only the left's 5 px count.
+        let out = |pred: Vec<f32>, logits: Vec<f32>| HandDetectorOut {
+            keypoints: t3(pred, [1, 42, 2]),
+            spread: t2(vec![1.0; 42], [1, 42]),
+            in_view_logits: t2(logits, [1, 2]),
+            heatmaps: Tensor::zeros([1, 42, 4, 4], &Device::flex()),
+        };
+        let (loss, px) = detector_loss(
+            &out(pred.clone(), logits.clone()),
+            t3(gt.clone(), [1, 42, 2]),
+            t2(vec![1.0, 0.0], [1, 2]),
+            0.0,
+        );
+        let px = px.into_scalar::<f32>();
+        assert!((px - 5.0).abs() < 1e-4, "{px}");
+        // BCE: −ln σ(2) and −ln(1 − σ(−1)), computed by hand.
+        let sig = |z: f64| 1.0 / (1.0 + (-z).exp());
+        let bce = (-(sig(2.0).ln()) - (1.0 - sig(-1.0)).ln()) / 2.0;
+        let want = 5.0 / PIXELS_PER_BCE + bce;
+        let got = f64::from(loss.into_scalar::<f32>());
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        // Both out of view: no keypoint term (and no division by zero).
+        let (_, px) = detector_loss(
+            &out(pred.clone(), logits.clone()),
+            t3(gt.clone(), [1, 42, 2]),
+            t2(vec![0.0, 0.0], [1, 2]),
+            0.0,
+        );
+        assert_eq!(px.into_scalar::<f32>(), 0.0);
+        // The heatmap term of flat (all-zero) 4×4 heatmaps is ln 16 per joint of a hand in view.
+        let (with, _) = detector_loss(
+            &out(pred, logits),
+            t3(gt, [1, 42, 2]),
+            t2(vec![1.0, 0.0], [1, 2]),
+            0.5,
+        );
+        let got = f64::from(with.into_scalar::<f32>());
+        let want = 5.0 / PIXELS_PER_BCE + bce + 0.5 * 16f64.ln();
+        assert!((got - want).abs() < 1e-4, "{got} vs {want}");
+    }
+
+    #[test]
+    fn the_heatmap_cross_entropy_is_least_for_logits_peaked_at_the_label() {
+        // Label at the centre of cell (1, 2) of a 4×4 map (stride 64: x = 2·64 + 31.5).
+        let gt = t3(vec![159.5, 95.5], [1, 1, 2]);
+        let mut peaked = vec![0f32; 16];
+        peaked[4 + 2] = 8.0;
+        let mut wrong = vec![0f32; 16];
+        wrong[3 * 4] = 8.0;
+        let ce = |v: Vec<f32>| {
+            let l = Tensor::<1>::from_data(TensorData::new(v, [16]), &Device::flex())
+                .reshape([1, 1, 4, 4]);
+            f64::from(heatmap_cross_entropy(l, gt.clone(), 0.25).into_scalar::<f32>())
+        };
+        let (p, f, w) = (ce(peaked), ce(vec![0.0; 16]), ce(wrong));
+        assert!(p < f && f < w, "{p} {f} {w}");
+        // The target is nearly one-hot at σ = ¼ cell: CE ≈ −log softmax at the peak cell.
+        let lse = (8f64.exp() + 15.0).ln();
+        assert!((p - (lse - 8.0)).abs() < 0.2, "{p} vs {}", lse - 8.0);
+    }
+
+    #[test]
+    fn tallies_count_misses_false_alarms_and_the_median() {
+        let mut t = Tally::default();
+        t.add(true, 0.9, 10.0);
+        t.add(true, 0.2, 30.0);
+        t.add(false, 0.7, 500.0);
+        t.add(false, 0.1, 500.0);
+        t.add(true, 0.6, 20.0);
+        let s = t.scores();
+        assert_eq!((s.hands, s.in_view, s.missed, s.false_alarms), (5, 3, 1, 1));
+        assert!((s.in_view_accuracy - 0.6).abs() < 1e-12);
+        assert!((s.keypoint_px - 20.0).abs() < 1e-12);
+        assert_eq!(s.median_hand_px, 20.0);
+    }
+}

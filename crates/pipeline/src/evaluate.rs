@@ -1,0 +1,213 @@
+//! Scoring the whole hands stage — detector, crops cut around the detected keypoints, hand-pose
+//! network, attachment at the body network's wrists — against a synthetic dataset's labels,
+//! on the hands labelled in view (≥ 7 of 21 joints visible).
+
+use egomocap_nets::data::{read_rgb, DataError};
+use egomocap_nets::predict::BodyModel;
+use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
+use egomocap_skeleton::Joint;
+use egomocap_synth::hand_crops::in_view;
+use egomocap_synth::reader::Dataset;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::hands::{CropSource, HandPrediction, HandStage, WRISTS};
+use egomocap_nets::hands::HAND_JOINTS;
+use egomocap_nets::uncertainty::spearman;
+
+/// Errors of one hand (or both) over the hands labelled in view, millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StageScores {
+    /// Hands labelled in view.
+    pub hands: usize,
+    /// Root-aligned MPJPE over the 20 non-wrist joints (the wrist's error is 0 by construction).
+    pub mpjpe_mm: f64,
+    /// Root-aligned MPJPE as the reference computes it (§6): over all 21 joints, the wrist's 0
+    /// included (= 20/21 of `mpjpe_mm`).
+    pub mpjpe_reference_mm: f64,
+    /// After a similarity (Procrustes, with scale) alignment of the 21 joints.
+    pub pa_mpjpe_mm: f64,
+    /// Camera-frame MPJPE of the 21 joints attached at the body network's wrists: what a user
+    /// gets, the body's wrist error included. (Attached at the true wrists it would be
+    /// `mpjpe_reference_mm`.)
+    pub absolute_mpjpe_mm: f64,
+}
+
+/// Evaluation of the hands stage.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StageEvaluation {
+    pub frames: usize,
+    pub left: StageScores,
+    pub right: StageScores,
+    pub all: StageScores,
+    /// Spearman rank correlation of each non-wrist joint's uncertainty with its root-aligned
+    /// error.
+    pub uncertainty_spearman: Option<f64>,
+}
+
+#[derive(Default, Clone)]
+struct Sums {
+    n: usize,
+    root: f64,
+    pa: f64,
+    abs: f64,
+}
+
+impl Sums {
+    fn scores(&self) -> StageScores {
+        let m = |v: f64| {
+            if self.n > 0 {
+                v / self.n as f64
+            } else {
+                f64::NAN
+            }
+        };
+        StageScores {
+            hands: self.n,
+            mpjpe_mm: m(self.root),
+            mpjpe_reference_mm: m(self.root) * 20.0 / 21.0,
+            pa_mpjpe_mm: m(self.pa),
+            absolute_mpjpe_mm: m(self.abs),
+        }
+    }
+}
+
+/// Runs the body network and the hands stage on `frames` of `ds` (in batches of `batch`,
+/// crops cut from the 256² renders) and scores the hands labelled in view.
+pub fn evaluate_stage(
+    stage: &HandStage,
+    body: &BodyModel,
+    ds: &Dataset,
+    frames: &[usize],
+    batch: usize,
+    progress: &dyn Fn(usize),
+) -> Result<StageEvaluation, DataError> {
+    let mut sums = [Sums::default(), Sums::default()];
+    let (mut unc, mut err) = (Vec::new(), Vec::new());
+    let mut done = 0;
+    for chunk in frames.chunks(batch.max(1)) {
+        let refs: Vec<_> = chunk
+            .iter()
+            .map(|&g| {
+                ds.frame(g)
+                    .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))
+            })
+            .collect::<Result<_, _>>()?;
+        let inputs = refs
+            .par_iter()
+            .map(|r| read_rgb(&ds.image_path(*r)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let preds = body.predict_images(&inputs);
+        let wrists: Vec<[Joint; 2]> = preds.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
+        let hands = stage
+            .run(&inputs, CropSource::Input, &wrists)
+            .map_err(|e| DataError::Dataset(e.to_string()))?;
+        for (r, frame) in refs.iter().zip(&hands) {
+            let labels = ds.labels(r.sequence);
+            for (h, (gt, vis)) in [
+                (&labels.left_hand, &labels.left_hand_visible),
+                (&labels.right_hand, &labels.right_hand_visible),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                if !in_view(&vis.row(r.frame).to_vec()) {
+                    continue;
+                }
+                let truth: Vec<Joint> = (0..HAND_JOINTS)
+                    .map(|j| {
+                        Joint::new(
+                            f64::from(gt[[r.frame, j, 0]]),
+                            f64::from(gt[[r.frame, j, 1]]),
+                            f64::from(gt[[r.frame, j, 2]]),
+                        )
+                    })
+                    .collect();
+                score(&frame[h], &truth, &mut sums[h], &mut unc, &mut err);
+            }
+        }
+        done += chunk.len();
+        progress(done);
+    }
+    let mut all = sums[0].clone();
+    all.n += sums[1].n;
+    all.root += sums[1].root;
+    all.pa += sums[1].pa;
+    all.abs += sums[1].abs;
+    Ok(StageEvaluation {
+        frames: frames.len(),
+        left: sums[0].scores(),
+        right: sums[1].scores(),
+        all: all.scores(),
+        uncertainty_spearman: spearman(&unc, &err),
+    })
+}
+
+fn score(
+    pred: &HandPrediction,
+    truth: &[Joint],
+    sums: &mut Sums,
+    unc: &mut Vec<f64>,
+    err: &mut Vec<f64>,
+) {
+    let rel_truth: Vec<Joint> = truth.iter().map(|j| j - truth[0]).collect();
+    let root = joint_errors(&pred.local, &rel_truth);
+    let pa = pa_joint_errors(&pred.local, &rel_truth);
+    let abs = joint_errors(&pred.joints, truth);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64 * 1000.0;
+    sums.n += 1;
+    sums.root += root[1..].iter().sum::<f64>() / 20.0 * 1000.0;
+    sums.pa += mean(&pa);
+    sums.abs += mean(&abs);
+    unc.extend(pred.uncertainty[1..].iter().map(|&u| f64::from(u)));
+    err.extend_from_slice(&root[1..]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egomocap_geometry::Pixel;
+
+    fn hand(local: [Joint; 21], wrist: Joint) -> HandPrediction {
+        HandPrediction {
+            keypoints: [Pixel::zeros(); 21],
+            keypoint_spread_px: [0.0; 21],
+            in_view: 1.0,
+            crop: None,
+            local,
+            joints: local.map(|l| l + wrist),
+            uncertainty: [0.5; 21],
+        }
+    }
+
+    #[test]
+    fn scores_separate_the_wrist_error_from_the_hands_own() {
+        // The true hand: joints along x, 1 cm apart, wrist at (0, 0, 0.5).
+        let wrist = Joint::new(0.0, 0.0, 0.5);
+        let truth: Vec<Joint> = (0..21)
+            .map(|j| wrist + Joint::new(0.01 * j as f64, 0.0, 0.0))
+            .collect();
+        let local: [Joint; 21] = std::array::from_fn(|j| truth[j] - truth[0]);
+        // A perfect hand attached at a body wrist 3 cm off.
+        let p = hand(local, wrist + Joint::new(0.0, 0.03, 0.0));
+        let (mut s, mut u, mut e) = (Sums::default(), Vec::new(), Vec::new());
+        score(&p, &truth, &mut s, &mut u, &mut e);
+        let r = s.scores();
+        assert!(r.mpjpe_mm.abs() < 1e-9 && r.pa_mpjpe_mm.abs() < 1e-6);
+        assert!((r.absolute_mpjpe_mm - 30.0).abs() < 1e-9);
+        // Every joint but the wrist shifted 2 cm along z: root-aligned 20 mm over the 20
+        // joints, the reference's mean over 21 is 20·20/21; Procrustes moves the whole hand and
+        // leaves less.
+        let mut longer = local;
+        for l in longer.iter_mut().skip(1) {
+            *l += Joint::new(0.0, 0.0, 0.02);
+        }
+        let (mut s, mut u, mut e) = (Sums::default(), Vec::new(), Vec::new());
+        score(&hand(longer, wrist), &truth, &mut s, &mut u, &mut e);
+        let r = s.scores();
+        assert!((r.mpjpe_mm - 20.0).abs() < 1e-9);
+        assert!((r.mpjpe_reference_mm - 20.0 * 20.0 / 21.0).abs() < 1e-9);
+        assert!(r.pa_mpjpe_mm < r.mpjpe_mm);
+        assert_eq!(e.len(), 20);
+    }
+}

@@ -1,0 +1,394 @@
+//! The hands stage (reference-method §4.2–4.6): the detector's 2D keypoints and in-view flags
+//! on the 256² input, an undistorted tangent-plane crop around each hand (box = keypoints'
+//! bounding square enlarged 1.3, §4.3), the 3D hand-pose network on the crops (left crops
+//! mirrored, their x negated back, §4.5), the joints rotated by the crop frame
+//! `R = [right | down | ray]` into the camera frame and attached at the body's wrists (§4.6:
+//! left = body joint 6, right = 3).
+//!
+//! Crops are sampled from the calibrated-size image when the caller has it (the reference's
+//! `img_original`), else from the 256² network input itself, through the same crop rays.
+
+use burn::tensor::{Device, Tensor, TensorData};
+use egomocap_geometry::preprocess::Preprocess;
+use egomocap_geometry::sampling::BilinearPlan;
+use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel, HAND_BOX_ENLARGE};
+use egomocap_nets::config::INPUT_SIDE;
+use egomocap_nets::hands::crops::{mirror_columns, normalise};
+use egomocap_nets::hands::detector::DETECTOR_KEYPOINTS;
+use egomocap_nets::hands::detector_train::input_normaliser;
+use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
+use egomocap_nets::hands::{
+    HandDetectorConfig, HandDetectorNet, HandPoseConfig, HandPoseNet, HAND_JOINTS,
+};
+use egomocap_skeleton::Joint;
+use image::RgbImage;
+use nalgebra::Matrix3;
+use rayon::prelude::*;
+
+/// Body joints the hands attach to (mo2cap2 order, §4.6): `[left wrist, right wrist]`.
+pub const WRISTS: [usize; 2] = [6, 3];
+
+/// Index of the left hand in every `[_; 2]` of this module; the right is 1.
+pub const LEFT: usize = 0;
+
+/// Where the crops are sampled from.
+#[derive(Debug, Clone, Copy)]
+pub enum CropSource<'a> {
+    /// The 256² network inputs themselves.
+    Input,
+    /// Calibrated-size images (1280×1024 for the 01_12 camera), one per input, disc-masked.
+    Calibrated(&'a [RgbImage]),
+}
+
+/// Why the hands stage could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum HandsError {
+    #[error("{0}")]
+    Input(String),
+}
+
+/// One hand of one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandPrediction {
+    /// The detector's 21 keypoints, calibrated pixels.
+    pub keypoints: [Pixel; HAND_JOINTS],
+    /// Their heatmap spread, calibrated pixels.
+    pub keypoint_spread_px: [f32; HAND_JOINTS],
+    /// Probability that the hand is in view.
+    pub in_view: f32,
+    /// The crop's box and frame (`None` when the keypoints gave no usable box).
+    pub crop: Option<CropFrame>,
+    /// Joints relative to the wrist in the camera frame's axes, metres (rotated, not attached).
+    pub local: [Joint; HAND_JOINTS],
+    /// Absolute camera-frame joints, metres: `local` attached at the body's wrist.
+    pub joints: [Joint; HAND_JOINTS],
+    /// Per-joint uncertainty in [0, 1]: the hand-pose softmax spread over that of a flat
+    /// softmax, raised to `1 − in_view` when the detector doubts the hand is visible; 1 without
+    /// a crop.
+    pub uncertainty: [f32; HAND_JOINTS],
+}
+
+/// The geometry of one crop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CropFrame {
+    pub hand_box: HandBox,
+    /// Crop frame → camera frame, columns `[right | down | ray]`.
+    pub rotation: Matrix3<f64>,
+    /// Half-extent of the crop on the tangent plane (unit-sphere units).
+    pub half_extent: f64,
+}
+
+/// The detector and hand-pose networks with the camera they run for.
+pub struct HandStage {
+    pub detector: HandDetectorModel,
+    pub pose: HandPoseModel,
+    camera: OcamCalib,
+    preprocess: Preprocess,
+}
+
+/// The detector's output for one frame.
+struct Detection {
+    keypoints: [[Pixel; HAND_JOINTS]; 2],
+    spread_px: [[f32; HAND_JOINTS]; 2],
+    in_view: [f32; 2],
+}
+
+impl HandStage {
+    /// The stage for the built-in 01_12 camera and the reference preprocessing.
+    pub fn new(detector: HandDetectorModel, pose: HandPoseModel) -> Self {
+        HandStage {
+            detector,
+            pose,
+            camera: OcamCalib::builtin_01_12(),
+            preprocess: Preprocess::default(),
+        }
+    }
+
+    /// A stage with freshly initialised (untrained) networks of two configurations: for tests
+    /// and speed measurements, whose results do not depend on the weights.
+    pub fn untrained(detector: &HandDetectorConfig, pose: &HandPoseConfig) -> Self {
+        let device = Device::flex();
+        HandStage::new(
+            HandDetectorModel {
+                net: HandDetectorNet::new(detector, &device),
+                config: detector.clone(),
+                device: device.clone(),
+            },
+            HandPoseModel {
+                net: HandPoseNet::new(pose, &device),
+                config: pose.clone(),
+                device,
+            },
+        )
+    }
+
+    fn detect(&self, inputs: &[RgbImage]) -> Vec<Detection> {
+        let norm = input_normaliser();
+        let planar: Vec<f32> = inputs
+            .par_iter()
+            .flat_map_iter(|img| norm.normalise(img, None))
+            .collect();
+        let b = inputs.len();
+        let x = Tensor::<4>::from_data(
+            TensorData::new(planar, [b, 3, INPUT_SIDE, INPUT_SIDE]),
+            &self.detector.device,
+        );
+        let out = self.detector.net.forward(x);
+        let p = out.in_view().into_data().try_to_vec::<f32>().expect("f32");
+        let kp = out.keypoints.into_data().try_to_vec::<f32>().expect("f32");
+        let spread = out.spread.into_data().try_to_vec::<f32>().expect("f32");
+        let to_calibrated = self.preprocess.input_transform();
+        let px_per_input = f64::from(self.preprocess.crop_side) / f64::from(INPUT_SIDE as u32);
+        (0..b)
+            .map(|i| {
+                let k = |h: usize, j: usize| i * DETECTOR_KEYPOINTS + h * HAND_JOINTS + j;
+                Detection {
+                    keypoints: std::array::from_fn(|h| {
+                        std::array::from_fn(|j| {
+                            let q = k(h, j);
+                            to_calibrated
+                                .inverse(Pixel::new(f64::from(kp[2 * q]), f64::from(kp[2 * q + 1])))
+                        })
+                    }),
+                    spread_px: std::array::from_fn(|h| {
+                        std::array::from_fn(|j| (f64::from(spread[k(h, j)]) * px_per_input) as f32)
+                    }),
+                    in_view: [p[2 * i], p[2 * i + 1]],
+                }
+            })
+            .collect()
+    }
+
+    /// The crop of a box as RGB8, sampled from `source` (the 256² input or a calibrated image).
+    pub fn crop_pixels(&self, crop: &HandCrop, source: &RgbImage, from_input: bool) -> Vec<u8> {
+        let points: Vec<Pixel> = if from_input {
+            let t = self.preprocess.input_transform();
+            crop.pixels.iter().map(|p| t.forward(*p)).collect()
+        } else {
+            crop.pixels.clone()
+        };
+        let plan = BilinearPlan::new(&points, source.width() as usize, source.height() as usize);
+        plan.sample_rgb(source)
+            .into_iter()
+            .flat_map(|c| c.map(|v| v.round().clamp(0.0, 255.0) as u8))
+            .collect()
+    }
+
+    /// Runs the stage on B 256² inputs; `wrists[i]` are frame i's body wrists `[left, right]`
+    /// (camera frame, metres).
+    pub fn run(
+        &self,
+        inputs: &[RgbImage],
+        source: CropSource,
+        wrists: &[[Joint; 2]],
+    ) -> Result<Vec<[HandPrediction; 2]>, HandsError> {
+        if wrists.len() != inputs.len() {
+            return Err(HandsError::Input(format!(
+                "{} frames but {} pairs of wrists",
+                inputs.len(),
+                wrists.len()
+            )));
+        }
+        if let Some(img) = inputs
+            .iter()
+            .find(|i| i.dimensions() != (INPUT_SIDE as u32, INPUT_SIDE as u32))
+        {
+            return Err(HandsError::Input(format!(
+                "a {}×{} image where the hands stage needs the 256² network input",
+                img.width(),
+                img.height()
+            )));
+        }
+        if let CropSource::Calibrated(c) = source {
+            if c.len() != inputs.len() {
+                return Err(HandsError::Input(format!(
+                    "{} calibrated images for {} inputs",
+                    c.len(),
+                    inputs.len()
+                )));
+            }
+        }
+        if inputs.is_empty() {
+            return Ok(Vec::new());
+        }
+        let detections = self.detect(inputs);
+        let side = self.pose.config.crop;
+        // Per (frame, hand): the crop (or none) and its normalised pixels.
+        let crops: Vec<Option<(HandCrop, Vec<f32>)>> = (0..inputs.len() * 2)
+            .into_par_iter()
+            .map(|q| {
+                let (i, h) = (q / 2, q % 2);
+                let hand_box =
+                    HandBox::from_keypoints(&detections[i].keypoints[h], HAND_BOX_ENLARGE)?;
+                let crop = HandCrop::new(&self.camera, &hand_box, side).ok()?;
+                let mut px = match source {
+                    CropSource::Input => self.crop_pixels(&crop, &inputs[i], true),
+                    CropSource::Calibrated(c) => self.crop_pixels(&crop, &c[i], false),
+                };
+                if h == LEFT {
+                    px = mirror_columns(&px, side);
+                }
+                Some((crop, normalise(&px, None)))
+            })
+            .collect();
+        let with_crop: Vec<usize> = (0..crops.len()).filter(|&q| crops[q].is_some()).collect();
+        let mut local = vec![[Joint::zeros(); HAND_JOINTS]; crops.len()];
+        let mut spread = vec![[f32::INFINITY; HAND_JOINTS]; crops.len()];
+        if !with_crop.is_empty() {
+            let x: Vec<f32> = with_crop
+                .iter()
+                .flat_map(|&q| crops[q].as_ref().expect("filtered").1.iter().copied())
+                .collect();
+            let x = Tensor::<4>::from_data(
+                TensorData::new(x, [with_crop.len(), 3, side, side]),
+                &self.pose.device,
+            );
+            let out = self.pose.net.forward(x);
+            let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
+            let s = out.spread.into_data().try_to_vec::<f32>().expect("f32");
+            for (n, &q) in with_crop.iter().enumerate() {
+                let crop = &crops[q].as_ref().expect("filtered").0;
+                let r = crop.frame.rotation();
+                let mirror = if q % 2 == LEFT { -1.0 } else { 1.0 };
+                for j in 0..HAND_JOINTS {
+                    let v = &joints[(n * HAND_JOINTS + j) * 3..];
+                    let in_crop =
+                        Joint::new(mirror * f64::from(v[0]), f64::from(v[1]), f64::from(v[2]));
+                    local[q][j] = r * in_crop;
+                    spread[q][j] = s[n * HAND_JOINTS + j];
+                }
+            }
+        }
+        let flat = flat_spread(self.pose.config.bins, self.pose.config.range_m);
+        Ok((0..inputs.len())
+            .map(|i| {
+                std::array::from_fn(|h| {
+                    let q = 2 * i + h;
+                    let d = &detections[i];
+                    let wrist = wrists[i][h];
+                    let doubt = 1.0 - d.in_view[h];
+                    HandPrediction {
+                        keypoints: d.keypoints[h],
+                        keypoint_spread_px: d.spread_px[h],
+                        in_view: d.in_view[h],
+                        crop: crops[q].as_ref().map(|(c, _)| CropFrame {
+                            hand_box: HandBox::from_keypoints(&d.keypoints[h], HAND_BOX_ENLARGE)
+                                .expect("a crop has a box"),
+                            rotation: c.frame.rotation(),
+                            half_extent: c.half_extent,
+                        }),
+                        local: local[q],
+                        joints: local[q].map(|l| wrist + l),
+                        uncertainty: std::array::from_fn(|j| {
+                            let u = if spread[q][j].is_finite() {
+                                (f64::from(spread[q][j]) / flat) as f32
+                            } else {
+                                1.0
+                            };
+                            u.max(doubt).clamp(0.0, 1.0)
+                        }),
+                    }
+                })
+            })
+            .collect())
+    }
+}
+
+/// Spread of an untrained (flat) hand-pose softmax: three axes of `bins` centres over
+/// ±`range_m`, each with the variance of a uniform distribution on those centres. The wrist's
+/// spread is 0 by construction.
+pub fn flat_spread(bins: usize, range_m: f64) -> f64 {
+    let n = bins as f64;
+    range_m * ((n + 1.0) / (3.0 * (n - 1.0))).sqrt() * 3f64.sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny_stage() -> HandStage {
+        HandStage::untrained(
+            &HandDetectorConfig::preset("tiny").unwrap(),
+            &HandPoseConfig::preset("tiny").unwrap(),
+        )
+    }
+
+    #[test]
+    fn the_flat_spread_is_that_of_a_uniform_grid() {
+        // 3 bins at −r, 0, r: variance 2r²/3 per axis, three axes.
+        let r = 0.25;
+        let want = (3.0 * 2.0 * r * r / 3.0f64).sqrt();
+        assert!((flat_spread(3, r) - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn crops_from_the_input_and_from_the_calibrated_image_agree() {
+        // A calibrated image that is a steep linear ramp over the crop's region (0.8 levels per
+        // pixel: an input pixel off is 3 levels off) and its 256² input made the reference way.
+        // Box filtering and bilinear sampling are exact on a linear ramp, so both samplings of
+        // one crop agree up to rounding only if the input ↔ calibrated mapping is right.
+        let pre = Preprocess::default();
+        let ramp =
+            |x: u32, from: u32| ((f64::from(x) - f64::from(from)) * 0.8).clamp(0.0, 255.0) as u8;
+        let full = RgbImage::from_fn(1280, 1024, |u, v| {
+            image::Rgb([ramp(u, 380), ramp(v, 620), 128])
+        });
+        let input = pre.run(&full).unwrap().input_rgb;
+        let stage = tiny_stage();
+        let hand_box = HandBox {
+            centre: Pixel::new(520.0, 760.0),
+            size: 220.0,
+        };
+        let crop = HandCrop::new(&stage.camera, &hand_box, 32).unwrap();
+        let a = stage.crop_pixels(&crop, &input, true);
+        let b = stage.crop_pixels(&crop, &full, false);
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (i32::from(*x) - i32::from(*y)).abs())
+            .max()
+            .unwrap();
+        assert!(worst <= 2, "worst difference {worst}");
+    }
+
+    #[test]
+    fn hands_are_rotated_into_the_camera_frame_and_attached_at_the_wrists() {
+        let stage = tiny_stage();
+        let inputs = vec![RgbImage::from_pixel(256, 256, image::Rgb([90, 120, 150])); 2];
+        let wrists = [
+            [Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)],
+            [Joint::new(-0.1, 0.5, 0.3), Joint::new(0.1, 0.5, 0.3)],
+        ];
+        let out = stage.run(&inputs, CropSource::Input, &wrists).unwrap();
+        assert_eq!(out.len(), 2);
+        for (i, frame) in out.iter().enumerate() {
+            for (h, hand) in frame.iter().enumerate() {
+                assert!((0.0..=1.0).contains(&hand.in_view));
+                // The wrist sits on the body's wrist; every joint is local + wrist.
+                assert!((hand.joints[0] - wrists[i][h]).norm() < 1e-6);
+                for j in 0..HAND_JOINTS {
+                    assert!((hand.joints[j] - wrists[i][h] - hand.local[j]).norm() < 1e-9);
+                    assert!((0.0..=1.0).contains(&hand.uncertainty[j]));
+                }
+                let crop = hand
+                    .crop
+                    .as_ref()
+                    .expect("an untrained detector still gives a box");
+                // R is a rotation, and the local joints are R times crop-frame joints within
+                // the network's ±range box.
+                let r = crop.rotation;
+                assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-9);
+                let range = stage.pose.config.range_m;
+                for l in &hand.local {
+                    let c = r.transpose() * l;
+                    assert!(c.iter().all(|v| v.abs() <= range + 1e-6), "{c:?}");
+                }
+            }
+        }
+        // Wrong counts are refused.
+        let e = stage
+            .run(&inputs, CropSource::Input, &wrists[..1])
+            .unwrap_err();
+        assert!(e.to_string().contains("2 frames but 1"), "{e}");
+    }
+}
