@@ -93,6 +93,10 @@ pub struct EvalHandsArgs {
     /// `stage` (detector → crops → hand pose → body wrists), or `all`.
     #[arg(long, default_value = "all", value_parser = ["pose", "detector", "stage", "all"])]
     pub part: String,
+    /// For `stage`: cut the crops around the true 2D keypoints (an oracle detector), to
+    /// separate the crops' and the hand-pose network's error from the detector's.
+    #[arg(long)]
+    pub oracle_keypoints: bool,
     /// Crops per forward pass of the hand-pose network on rendered crops.
     #[arg(long, default_value_t = 64)]
     pub crop_batch: usize,
@@ -147,6 +151,17 @@ pub struct TrainHandPoseArgs {
     /// zoom it (0.9–1.1), with the labels: exact for tangent-plane crops (0 = off).
     #[arg(long, value_name = "DEGREES", default_value_t = 0.0)]
     pub turn: f64,
+    /// Where the crops come from: `rendered` (the generator's, needs `--hand-crops`) or
+    /// `input` (cut from the 256² renders around the true keypoints' box, jittered by
+    /// --crop-jitter, as `predict whole-body` cuts them from the network input).
+    #[arg(long, default_value = "rendered", value_parser = ["rendered", "input"])]
+    pub crops: String,
+    /// Box jitter of `--crops input` (share of the box side).
+    #[arg(long, default_value_t = 0.1)]
+    pub crop_jitter: f64,
+    /// Start from these weights (same preset), e.g. the shipped model's.
+    #[arg(long, value_name = "W.safetensors")]
+    pub init: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

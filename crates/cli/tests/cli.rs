@@ -807,6 +807,38 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     let o = train("5");
     assert!(!o.status.success());
     assert!(stderr(&o).contains("other settings"), "{}", stderr(&o));
+    // Fine-tuning on crops cut from the 256² renders, starting from that run's weights.
+    let tuned = dir.path().join("tuned");
+    let o = egomocap(
+        &[
+            "train",
+            "hand-pose",
+            "--data",
+            p(&data),
+            "--val",
+            p(&data),
+            "--preset",
+            p(&cfg),
+            "--out",
+            p(&tuned),
+            "--steps",
+            "2",
+            "--batch",
+            "4",
+            "--val-crops",
+            "8",
+            "--warmup",
+            "1",
+            "--crops",
+            "input",
+            "--init",
+            p(&run.join("model.safetensors")),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(tuned.join("model.safetensors").exists());
+    assert!(stderr(&o).contains("cutting hand crops"), "{}", stderr(&o));
     // A detector small enough for a test: trains, and resumes from its checkpoint.
     let det = dir.path().join("det");
     let train_det = |steps: &str| {

@@ -1,6 +1,9 @@
 //! Undistorted hand crops (reference-method §4.3): a tangent-plane patch around a detected hand.
 
-use crate::camera::{CameraError, FisheyeCamera};
+use image::RgbImage;
+
+use crate::camera::{CameraError, FisheyeCamera, ImageTransform};
+use crate::sampling::BilinearPlan;
 use crate::tangent::TangentFrame;
 use crate::Pixel;
 
@@ -75,6 +78,24 @@ impl HandCrop {
             size,
             pixels,
         })
+    }
+}
+
+impl HandCrop {
+    /// The crop's RGB8 pixels (`size² · 3`, row-major), sampled bilinearly from `image`: the
+    /// calibrated image itself (`derived = None`), or an image derived from it by a crop and
+    /// resize (`Some(transform)`, e.g. the 256² network input of
+    /// `Preprocess::input_transform`). Pixels outside the image are black.
+    pub fn sample(&self, image: &RgbImage, derived: Option<&ImageTransform>) -> Vec<u8> {
+        let points: Vec<Pixel> = match derived {
+            Some(t) => self.pixels.iter().map(|p| t.forward(*p)).collect(),
+            None => self.pixels.clone(),
+        };
+        BilinearPlan::new(&points, image.width() as usize, image.height() as usize)
+            .sample_rgb(image)
+            .into_iter()
+            .flat_map(|c| c.map(|v| v.round().clamp(0.0, 255.0) as u8))
+            .collect()
     }
 }
 

@@ -316,6 +316,8 @@ fn hand_pose_training_resumes_exactly() {
         augment: true,
         turn_degrees: 30.0,
         train_crops: samples.len(),
+        input_crops_jitter: None,
+        init_weights: None,
     };
     let tmp = tempfile::tempdir().unwrap();
     let quiet = |stop_at| Quiet {

@@ -2,6 +2,7 @@
 //! network, attachment at the body network's wrists — against a synthetic dataset's labels,
 //! on the hands labelled in view (≥ 7 of 21 joints visible).
 
+use egomocap_geometry::Pixel;
 use egomocap_nets::data::{read_rgb, DataError};
 use egomocap_nets::predict::BodyModel;
 use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
@@ -73,13 +74,15 @@ impl Sums {
 }
 
 /// Runs the body network and the hands stage on `frames` of `ds` (in batches of `batch`,
-/// crops cut from the 256² renders) and scores the hands labelled in view.
+/// crops cut from the 256² renders) and scores the hands labelled in view. With `oracle`, the
+/// crops are cut around the true 2D keypoints instead of the detected ones.
 pub fn evaluate_stage(
     stage: &HandStage,
     body: &BodyModel,
     ds: &Dataset,
     frames: &[usize],
     batch: usize,
+    oracle: bool,
     progress: &dyn Fn(usize),
 ) -> Result<StageEvaluation, DataError> {
     let mut sums = [Sums::default(), Sums::default()];
@@ -99,9 +102,26 @@ pub fn evaluate_stage(
             .collect::<Result<Vec<_>, _>>()?;
         let preds = body.predict_images(&inputs);
         let wrists: Vec<[Joint; 2]> = preds.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
-        let hands = stage
-            .run(&inputs, CropSource::Input, &wrists)
-            .map_err(|e| DataError::Dataset(e.to_string()))?;
+        let hands = if oracle {
+            let keypoints: Vec<[[Pixel; HAND_JOINTS]; 2]> = refs
+                .iter()
+                .map(|r| {
+                    let l = ds.labels(r.sequence);
+                    [&l.left_hand_uv, &l.right_hand_uv].map(|uv| {
+                        std::array::from_fn(|j| {
+                            Pixel::new(
+                                f64::from(uv[[r.frame, j, 0]]),
+                                f64::from(uv[[r.frame, j, 1]]),
+                            )
+                        })
+                    })
+                })
+                .collect();
+            stage.run_with_keypoints(&inputs, CropSource::Input, &wrists, &keypoints)
+        } else {
+            stage.run(&inputs, CropSource::Input, &wrists)
+        }
+        .map_err(|e| DataError::Dataset(e.to_string()))?;
         for (r, frame) in refs.iter().zip(&hands) {
             let labels = ds.labels(r.sequence);
             for (h, (gt, vis)) in [
@@ -166,7 +186,6 @@ fn score(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use egomocap_geometry::Pixel;
 
     fn hand(local: [Joint; 21], wrist: Joint) -> HandPrediction {
         HandPrediction {

@@ -10,7 +10,6 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::preprocess::Preprocess;
-use egomocap_geometry::sampling::BilinearPlan;
 use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel, HAND_BOX_ENLARGE};
 use egomocap_nets::config::INPUT_SIDE;
 use egomocap_nets::hands::crops::{mirror_columns, normalise};
@@ -161,17 +160,8 @@ impl HandStage {
 
     /// The crop of a box as RGB8, sampled from `source` (the 256² input or a calibrated image).
     pub fn crop_pixels(&self, crop: &HandCrop, source: &RgbImage, from_input: bool) -> Vec<u8> {
-        let points: Vec<Pixel> = if from_input {
-            let t = self.preprocess.input_transform();
-            crop.pixels.iter().map(|p| t.forward(*p)).collect()
-        } else {
-            crop.pixels.clone()
-        };
-        let plan = BilinearPlan::new(&points, source.width() as usize, source.height() as usize);
-        plan.sample_rgb(source)
-            .into_iter()
-            .flat_map(|c| c.map(|v| v.round().clamp(0.0, 255.0) as u8))
-            .collect()
+        let t = self.preprocess.input_transform();
+        crop.sample(source, from_input.then_some(&t))
     }
 
     /// Runs the stage on B 256² inputs; `wrists[i]` are frame i's body wrists `[left, right]`
@@ -181,6 +171,36 @@ impl HandStage {
         inputs: &[RgbImage],
         source: CropSource,
         wrists: &[[Joint; 2]],
+    ) -> Result<Vec<[HandPrediction; 2]>, HandsError> {
+        self.run_with(inputs, source, wrists, None)
+    }
+
+    /// [`HandStage::run`] with the detector's keypoints replaced by `keypoints[i]` (calibrated
+    /// pixels, `[left, right]`) and its in-view flags by 1: an oracle detector, which separates
+    /// the crops' and the hand-pose network's error from the detection's.
+    pub fn run_with_keypoints(
+        &self,
+        inputs: &[RgbImage],
+        source: CropSource,
+        wrists: &[[Joint; 2]],
+        keypoints: &[[[Pixel; HAND_JOINTS]; 2]],
+    ) -> Result<Vec<[HandPrediction; 2]>, HandsError> {
+        if keypoints.len() != inputs.len() {
+            return Err(HandsError::Input(format!(
+                "{} frames but keypoints for {}",
+                inputs.len(),
+                keypoints.len()
+            )));
+        }
+        self.run_with(inputs, source, wrists, Some(keypoints))
+    }
+
+    fn run_with(
+        &self,
+        inputs: &[RgbImage],
+        source: CropSource,
+        wrists: &[[Joint; 2]],
+        oracle: Option<&[[[Pixel; HAND_JOINTS]; 2]]>,
     ) -> Result<Vec<[HandPrediction; 2]>, HandsError> {
         if wrists.len() != inputs.len() {
             return Err(HandsError::Input(format!(
@@ -211,7 +231,17 @@ impl HandStage {
         if inputs.is_empty() {
             return Ok(Vec::new());
         }
-        let detections = self.detect(inputs);
+        let detections = match oracle {
+            None => self.detect(inputs),
+            Some(k) => k
+                .iter()
+                .map(|k| Detection {
+                    keypoints: *k,
+                    spread_px: [[0.0; HAND_JOINTS]; 2],
+                    in_view: [1.0; 2],
+                })
+                .collect(),
+        };
         let side = self.pose.config.crop;
         // Per (frame, hand): the crop (or none) and its normalised pixels.
         let crops: Vec<Option<(HandCrop, Vec<f32>)>> = (0..inputs.len() * 2)

@@ -2,7 +2,7 @@
 //! crops of synthetic datasets.
 
 use anyhow::{Context, Result};
-use egomocap_nets::hands::crops::{load_samples, Keep};
+use egomocap_nets::hands::crops::{load_input_crops, load_samples, Keep};
 use egomocap_nets::hands::detector_train::evaluate_detector;
 use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
 use egomocap_nets::hands::train::{
@@ -49,9 +49,30 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         open(&args.data, "training data")?,
         open(&args.val, "validation data")?,
     );
-    eprintln!("reading hand crops ...");
-    let train = load_samples(&ds, Keep::InView, args.every).map_err(|e| bad_input!("{e}"))?;
-    let val = load_samples(&vs, Keep::InView, 1).map_err(|e| bad_input!("{e}"))?;
+    let from_input = args.crops == "input";
+    if !(0.0..0.5).contains(&args.crop_jitter) {
+        return Err(bad_input!(
+            "--crop-jitter {} must be in [0, 0.5)",
+            args.crop_jitter
+        ));
+    }
+    let (train, val) = if from_input {
+        eprintln!("cutting hand crops from the 256² renders ...");
+        let cut = |d: &Dataset, every: usize, seed: u64| {
+            load_input_crops(d, every, config.crop, args.crop_jitter, seed)
+                .map_err(|e| bad_input!("{e}"))
+        };
+        (
+            cut(&ds, args.every, args.seed)?,
+            cut(&vs, 1, args.seed.wrapping_add(1))?,
+        )
+    } else {
+        eprintln!("reading hand crops ...");
+        (
+            load_samples(&ds, Keep::InView, args.every).map_err(|e| bad_input!("{e}"))?,
+            load_samples(&vs, Keep::InView, 1).map_err(|e| bad_input!("{e}"))?,
+        )
+    };
     eprintln!(
         "{} training and {} validation crops of hands in view",
         train.len(),
@@ -70,6 +91,8 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         augment: !args.no_augment,
         turn_degrees: args.turn,
         train_crops: train.len(),
+        input_crops_jitter: from_input.then_some(args.crop_jitter),
+        init_weights: args.init.clone(),
     };
     let bar = step_bar(args.steps);
     let end = train_hand_pose(
@@ -254,17 +277,25 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         let body = super::body::load_model(&args.body)?;
         let pb = indicatif::ProgressBar::new(frames.len() as u64);
         let clock = std::time::Instant::now();
-        let e = evaluate_stage(&stage, &body, &ds, &frames, args.body.batch, &|d| {
-            pb.set_position(d as u64)
-        })
+        let e = evaluate_stage(
+            &stage,
+            &body,
+            &ds,
+            &frames,
+            args.body.batch,
+            args.oracle_keypoints,
+            &|d| pb.set_position(d as u64),
+        )
         .map_err(|e| bad_input!("{e}"))?;
         pb.finish_and_clear();
         let secs = clock.elapsed().as_secs_f64();
         let mut v = serde_json::to_value(&e)?;
         v["seconds"] = serde_json::json!(secs);
+        v["oracle_keypoints"] = serde_json::json!(args.oracle_keypoints);
         out.insert("stage".into(), v);
         text += &format!(
-            "whole hands stage (body network, detector, crops from the 256² input, hand pose) on {} frames, {secs:.0} s\n",
+            "whole hands stage (body network, {}, crops from the 256² input, hand pose) on {} frames, {secs:.0} s\n",
+            if args.oracle_keypoints { "true 2D keypoints" } else { "detector" },
             e.frames
         );
         text += "hand     in view   MPJPE root-aligned mm (20 joints / §6's 21)   PA-MPJPE mm   absolute MPJPE mm (at the body's wrists)\n";

@@ -1,9 +1,12 @@
 //! Hand crops as network samples: read from a synthetic dataset made with `--hand-crops`,
 //! left hands mirrored to right ones, normalised like the body network's input.
 
-use egomocap_geometry::preprocess::{IMAGENET_MEAN, IMAGENET_STD};
-use egomocap_synth::hand_crops::in_view;
+use egomocap_geometry::preprocess::{Preprocess, IMAGENET_MEAN, IMAGENET_STD};
+use egomocap_geometry::{HandCrop, OcamCalib, Pixel};
+use egomocap_skeleton::Joint;
+use egomocap_synth::hand_crops::{in_view, jittered_box, joints_in_crop};
 use egomocap_synth::reader::{Dataset, FrameRef};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
@@ -126,6 +129,101 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
         .collect()
 }
 
+/// Crops cut from every `every`-th frame's 256² render the way the whole-body pipeline cuts
+/// them — the tangent-plane crop of the hand's box, sampled bilinearly from the network input
+/// (`HandCrop::sample`) — for the hands in view. The box is that of the true 2D keypoints,
+/// jittered like a detector's (`egomocap_synth::hand_crops::jittered_box`, seeded per frame and
+/// hand from `seed`); labels are the true joints in the crop frame. Left hands mirrored, as
+/// [`load_samples`]. This is the data of the pipeline, where the rendered crops of
+/// [`load_samples`] are sharper than a crop resampled from a 256² image.
+pub fn load_input_crops(
+    ds: &Dataset,
+    every: usize,
+    side: usize,
+    jitter: f64,
+    seed: u64,
+) -> Result<Vec<HandSample>, DataError> {
+    let camera = OcamCalib::builtin_01_12();
+    let to_input = Preprocess::default().input_transform();
+    let frames: Vec<(usize, FrameRef)> = (0..ds.len())
+        .step_by(every.max(1))
+        .filter_map(|g| ds.frame(g).map(|f| (g, f)))
+        .collect();
+    let per_frame: Vec<Vec<HandSample>> = frames
+        .par_iter()
+        .map(|&(g, f)| {
+            let labels = ds.labels(f.sequence);
+            let hands = [
+                (
+                    &labels.left_hand,
+                    &labels.left_hand_uv,
+                    &labels.left_hand_visible,
+                ),
+                (
+                    &labels.right_hand,
+                    &labels.right_hand_uv,
+                    &labels.right_hand_visible,
+                ),
+            ];
+            let seen: Vec<usize> = (0..2)
+                .filter(|&s| in_view(&hands[s].2.row(f.frame).to_vec()))
+                .collect();
+            if seen.is_empty() {
+                return Ok(Vec::new());
+            }
+            let img = crate::data::read_render(&ds.image_path(f))?;
+            let mut out = Vec::new();
+            for s in seen {
+                let (xyz, uv, _) = hands[s];
+                let keypoints: Vec<Pixel> = (0..HAND_JOINTS)
+                    .map(|j| {
+                        Pixel::new(
+                            f64::from(uv[[f.frame, j, 0]]),
+                            f64::from(uv[[f.frame, j, 1]]),
+                        )
+                    })
+                    .collect();
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(2 * g as u64 + s as u64);
+                let Some(hand_box) = jittered_box(&keypoints, jitter, &mut rng) else {
+                    continue;
+                };
+                let Ok(crop) = HandCrop::new(&camera, &hand_box, side) else {
+                    continue;
+                };
+                let hand: [Joint; HAND_JOINTS] = std::array::from_fn(|j| {
+                    Joint::new(
+                        f64::from(xyz[[f.frame, j, 0]]),
+                        f64::from(xyz[[f.frame, j, 1]]),
+                        f64::from(xyz[[f.frame, j, 2]]),
+                    )
+                });
+                let local = joints_in_crop(&crop.frame.rotation(), &hand);
+                let mirror = if s == LEFT { -1.0 } else { 1.0 };
+                let mut joints = [0f32; HAND_JOINTS * 3];
+                for (j, p) in local.iter().enumerate() {
+                    joints[3 * j] = (mirror * p.x) as f32;
+                    joints[3 * j + 1] = p.y as f32;
+                    joints[3 * j + 2] = p.z as f32;
+                }
+                let mut pixels = crop.sample(&img, Some(&to_input));
+                if s == LEFT {
+                    pixels = mirror_columns(&pixels, side);
+                }
+                out.push(HandSample {
+                    pixels,
+                    joints,
+                    side: s,
+                    in_view: true,
+                    frame: f,
+                });
+            }
+            Ok(out)
+        })
+        .collect::<Result<_, DataError>>()?;
+    Ok(per_frame.into_iter().flatten().collect())
+}
+
 /// An exact geometric augmentation of a crop (`side²` RGB8): the tangent plane turned by
 /// `angle` radians about the crop's central ray and zoomed by `zoom` (> 1 shows less of it).
 /// Turning the tangent plane about its axis *is* a 3D rotation about the ray, so the joints turn
@@ -194,6 +292,46 @@ pub fn normalise(pixels: &[u8], augment: Option<&mut ChaCha8Rng>) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn crops_cut_from_the_input_match_the_rendered_ones() {
+        // A dataset whose rendered crops use the exact keypoint box (no jitter): cutting the
+        // same box from the 256² render must give the generator's labels and nearly its pixels.
+        use egomocap_synth::dataset::*;
+        let dir = tempfile::tempdir().unwrap();
+        let mut settings = SynthSettings::procedural_only(1, 8, 11, 1, false);
+        settings.hand_crops = Some(egomocap_synth::hand_crops::HandCropSettings {
+            size: 32,
+            jitter: 0.0,
+        });
+        write_or_check_meta(dir.path(), &settings).unwrap();
+        let rays = ray_table(&settings);
+        let (imgs, labels, info) = generate_sequence(&settings, &[], &[], &rays, 0);
+        write_sequence(dir.path(), 0, &imgs, &labels, &info).unwrap();
+        let ds = Dataset::open(dir.path()).unwrap();
+        let rendered = load_samples(&ds, Keep::InView, 1).unwrap();
+        let cut = load_input_crops(&ds, 1, 32, 0.0, 0).unwrap();
+        assert!(!cut.is_empty(), "the procedural clip shows hands");
+        assert_eq!(rendered.len(), cut.len());
+        let mut diff = 0f64;
+        for (r, c) in rendered.iter().zip(&cut) {
+            assert_eq!((r.frame, r.side), (c.frame, c.side));
+            for (a, b) in r.joints.iter().zip(&c.joints) {
+                assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+            }
+            diff += r
+                .pixels
+                .iter()
+                .zip(&c.pixels)
+                .map(|(a, b)| (f64::from(*a) - f64::from(*b)).abs())
+                .sum::<f64>()
+                / r.pixels.len() as f64;
+        }
+        // JPEG, anti-aliasing and the 256² input's resolution differ; a misplaced or unmirrored
+        // crop would differ by far more.
+        let mean = diff / cut.len() as f64;
+        assert!(mean < 8.0, "mean difference {mean} levels");
+    }
 
     #[test]
     fn mirroring_reverses_columns_and_twice_is_identity() {

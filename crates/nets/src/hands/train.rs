@@ -46,6 +46,15 @@ pub struct HandTrainSettings {
     pub turn_degrees: f64,
     /// Training crops (for the record: a resumed run must see the same data).
     pub train_crops: usize,
+    /// Where the crops come from: `None` = rendered by the generator; `Some(jitter)` = cut from
+    /// the 256² renders around the true keypoints' box jittered by `jitter`
+    /// (`crops::load_input_crops`), as the pipeline cuts them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_crops_jitter: Option<f64>,
+    /// Start from these weights (same configuration) instead of random ones: a new schedule
+    /// on top of an earlier model (fine-tuning).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_weights: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -120,7 +129,13 @@ pub fn train_hand_pose(
     let base = Device::flex();
     let device = base.clone().autodiff();
     device.seed(settings.seed);
-    let net = HandPoseNet::new(config, &device);
+    let mut net = HandPoseNet::new(config, &device);
+    let fresh = !ckpt.join("state.json").exists();
+    if let (true, Some(w)) = (fresh, &settings.init_weights) {
+        net = crate::train::load_into(net, w)
+            .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
+        progress.message(&format!("starting from {}", w.display()));
+    }
     let optim = AdamConfig::new().with_epsilon(1e-8).init();
     let (mut net, mut optim, start, mut log) = crate::checkpoint::open_run(
         run,
