@@ -207,6 +207,10 @@ pub struct TrainHandDetectorArgs {
     /// pixel loss and the in-view loss only).
     #[arg(long, default_value_t = 0.5)]
     pub heatmap_loss: f64,
+    /// Start from a trained detector's weights (.safetensors, same backbone); its in-view head
+    /// starts afresh (so a preset with another `in_view_head` can be trained on top).
+    #[arg(long, value_name = "W.safetensors")]
+    pub init: Option<PathBuf>,
 }
 
 /// Which body network to run.

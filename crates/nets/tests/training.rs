@@ -372,6 +372,7 @@ fn hand_detector_training_resumes_exactly() {
         validation_frames: 3,
         augment: true,
         heatmap_weight: 0.5,
+        init_weights: None,
         train_frames: ds.len(),
     };
     let quiet = |stop_at| Quiet {

@@ -142,6 +142,7 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
         validation_frames: args.val_frames,
         augment: !args.no_augment,
         heatmap_weight: args.heatmap_loss,
+        init_weights: args.init.clone(),
         train_frames: ds.len(),
     };
     let bar = step_bar(args.steps);

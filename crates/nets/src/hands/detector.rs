@@ -51,6 +51,22 @@ pub struct HandDetectorConfig {
     pub head: usize,
     /// Side of the heatmaps: the side of one of the stages' outputs (the original: 64).
     pub heatmap_side: usize,
+    /// What the in-view head looks at.
+    #[serde(default)]
+    pub in_view_head: InViewHead,
+}
+
+/// The in-view head's input.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InViewHead {
+    /// The coarsest feature map, average-pooled over the whole image.
+    #[default]
+    Global,
+    /// Also each hand's own features: the pyramid head's map pooled with the hand's mean
+    /// keypoint softmax as weights (held fixed: the flag does not move the keypoints), so the
+    /// flag looks where the hand is.
+    HandPooled,
 }
 
 impl HandDetectorConfig {
@@ -123,6 +139,8 @@ pub struct HandDetectorNet {
     smooth: ConvBn,
     heatmaps: Conv2d,
     in_view: Linear,
+    /// `InViewHead::HandPooled`.
+    hand_pooled: bool,
 }
 
 /// The first layer: a 3×3 stride-2 convolution or a 4×4 stride-4 one, then BatchNorm.
@@ -196,7 +214,15 @@ impl HandDetectorNet {
             lateral,
             smooth: ConvBn::new(config.head, config.head, 1, device),
             heatmaps: Conv2dConfig::new([config.head, DETECTOR_KEYPOINTS], [1, 1]).init(device),
-            in_view: LinearConfig::new(cin, 2).init(device),
+            in_view: LinearConfig::new(
+                match config.in_view_head {
+                    InViewHead::Global => cin,
+                    InViewHead::HandPooled => cin + 2 * config.head,
+                },
+                2,
+            )
+            .init(device),
+            hand_pooled: config.in_view_head == InViewHead::HandPooled,
         }
     }
 
@@ -211,7 +237,6 @@ impl HandDetectorNet {
         }
         let [b, c, _, _] = x.dims();
         let pooled: Tensor<2> = x.mean_dim(2).mean_dim(3).reshape([b, c]);
-        let in_view_logits = self.in_view.forward(pooled);
         let last = feats.len() - 1;
         let mut y = self.lateral[0].forward(feats[last].clone());
         for (k, lateral) in self.lateral.iter().enumerate().skip(1) {
@@ -224,8 +249,27 @@ impl HandDetectorNet {
             y = up + lateral.forward(f);
         }
         let y = relu(self.smooth.forward(relu(y)));
-        let logits = self.heatmaps.forward(y);
+        let logits = self.heatmaps.forward(y.clone());
         let (keypoints, spread) = soft_argmax_2d(logits.clone());
+        let in_view_logits = if self.hand_pooled {
+            let [_, ch, h, w] = y.dims();
+            let p = softmax(
+                logits
+                    .clone()
+                    .detach()
+                    .reshape([b, DETECTOR_KEYPOINTS, h * w]),
+                2,
+            );
+            let flat: Tensor<3> = y.reshape([b, ch, h * w]);
+            let hand = |first: usize| -> Tensor<2> {
+                let weights: Tensor<3> = p.clone().narrow(1, first, HAND_JOINTS).mean_dim(1);
+                (flat.clone() * weights).sum_dim(2).reshape([b, ch])
+            };
+            self.in_view
+                .forward(Tensor::cat(vec![pooled, hand(0), hand(HAND_JOINTS)], 1))
+        } else {
+            self.in_view.forward(pooled)
+        };
         HandDetectorOut {
             keypoints,
             spread,
@@ -304,7 +348,11 @@ pub fn size(config: &HandDetectorConfig) -> (usize, f64) {
     let hs = config.heatmap_side;
     add(conv(config.head, config.head, 3, hs));
     add(conv(config.head, DETECTOR_KEYPOINTS, 1, hs));
-    add((cin * 2, (cin * 2) as f64));
+    let in_view_inputs = match config.in_view_head {
+        InViewHead::Global => cin,
+        InViewHead::HandPooled => cin + 2 * config.head,
+    };
+    add((in_view_inputs * 2, (in_view_inputs * 2) as f64));
     total
 }
 
@@ -331,6 +379,25 @@ mod tests {
             let p = out.in_view_logits.into_data().try_to_vec::<f32>().unwrap();
             assert!(p.iter().all(|v| v.is_finite()));
         }
+    }
+
+    #[test]
+    fn the_hand_pooled_in_view_head_runs_and_counts_its_weights() {
+        let mut c = HandDetectorConfig::preset("tiny").unwrap();
+        c.in_view_head = InViewHead::HandPooled;
+        let dev = Device::flex();
+        let net = HandDetectorNet::new(&c, &dev);
+        let x = Tensor::<4>::random([2, 3, 256, 256], Distribution::Normal(0.0, 1.0), &dev);
+        let out = net.forward(x);
+        assert_eq!(out.in_view_logits.dims(), [2, 2]);
+        let bn = 4 * (c.stem + 3 * c.stages.iter().sum::<usize>() + c.head);
+        let biases = (c.levels() + 1) * c.head + DETECTOR_KEYPOINTS + 2;
+        assert_eq!(net.num_params(), size(&c).0 + bn + biases);
+        // Existing configuration files without the field keep the global head.
+        let old: HandDetectorConfig =
+            serde_json::from_str(r#"{"stem":4,"stages":[8,8],"head":8,"heatmap_side":32}"#)
+                .unwrap();
+        assert_eq!(old.in_view_head, InViewHead::Global);
     }
 
     #[test]

@@ -12,6 +12,7 @@ use std::sync::Arc;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
+use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::preprocess::Preprocess;
 use egomocap_geometry::{OcamCalib, Pixel};
@@ -55,6 +56,11 @@ pub struct DetectorTrainSettings {
     /// Weight of the heatmap cross-entropy term (0 = the pixel and in-view terms only).
     #[serde(default)]
     pub heatmap_weight: f64,
+    /// Start from these weights (`.safetensors` of a detector with the same backbone and
+    /// heatmap head) instead of random ones; the in-view head starts afresh, so that another
+    /// kind of in-view head can be trained on top of a trained detector.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_weights: Option<std::path::PathBuf>,
     /// Training frames (for the record: a resumed run must see the same data).
     pub train_frames: usize,
 }
@@ -279,7 +285,14 @@ pub fn train_hand_detector(
     let base = Device::flex();
     let device = base.clone().autodiff();
     device.seed(settings.seed);
-    let net = HandDetectorNet::new(config, &device);
+    let mut net = HandDetectorNet::new(config, &device);
+    if let (false, Some(w)) = (ckpt.join("state.json").exists(), &settings.init_weights) {
+        net = load_backbone(net, w)?;
+        progress.message(&format!(
+            "starting from {} (the in-view head starts afresh)",
+            w.display()
+        ));
+    }
     let optim = AdamConfig::new().with_epsilon(1e-8).init();
     let (mut net, mut optim, start, mut log) = crate::checkpoint::open_run(
         run,
@@ -384,6 +397,19 @@ pub fn train_hand_detector(
     let final_path = run.join("model.safetensors");
     save_weights(&net.valid(), &final_path)?;
     Ok(TrainEnd::Finished(final_path))
+}
+
+/// Loads everything but the in-view head of a detector's safetensors `weights` into `net`.
+pub fn load_backbone(
+    mut net: HandDetectorNet,
+    weights: &Path,
+) -> Result<HandDetectorNet, TrainError> {
+    let mut store = SafetensorsStore::from_file(weights)
+        .with_regex(r"^(stem|stages|lateral|smooth|heatmaps)\.")
+        .allow_partial(true);
+    net.load_from(&mut store)
+        .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", weights.display())))?;
+    Ok(net)
 }
 
 /// Scores of one hand (or both) over a set of frames.
@@ -601,6 +627,31 @@ mod tests {
         // The target is nearly one-hot at σ = ¼ cell: CE ≈ −log softmax at the peak cell.
         let lse = (8f64.exp() + 15.0).ln();
         assert!((p - (lse - 8.0)).abs() < 0.2, "{p} vs {}", lse - 8.0);
+    }
+
+    #[test]
+    fn a_backbone_loads_into_a_detector_with_another_in_view_head() {
+        use super::super::detector::InViewHead;
+        let dir = tempfile::tempdir().unwrap();
+        let dev = Device::flex();
+        let global = HandDetectorConfig::preset("tiny").unwrap();
+        let trained = HandDetectorNet::new(&global, &dev);
+        let w = dir.path().join("model.safetensors");
+        save_weights(&trained, &w).unwrap();
+        let mut pooled = global.clone();
+        pooled.in_view_head = InViewHead::HandPooled;
+        let fresh = HandDetectorNet::new(&pooled, &dev);
+        let loaded = load_backbone(fresh, &w).unwrap();
+        // Same keypoints as the trained detector: the backbone and heatmap head came over.
+        let x = Tensor::<4>::random(
+            [1, 3, 256, 256],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &dev,
+        );
+        assert_eq!(
+            loaded.forward(x.clone()).keypoints.into_data(),
+            trained.forward(x).keypoints.into_data()
+        );
     }
 
     #[test]
