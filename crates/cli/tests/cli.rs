@@ -947,6 +947,51 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             assert!((lh[[f, 0, c]] - body[[f, 6, c]]).abs() < 1e-5);
         }
     }
+    // Full 1280×1024 frames: preprocessed for the networks, the crops cut from the frame.
+    let full = dir.path().join("full");
+    let o = egomocap(
+        &[
+            "synth",
+            "--out",
+            p(&full),
+            "--sequences",
+            "1",
+            "--frames",
+            "2",
+            "--seed",
+            "5",
+            "--samples",
+            "1",
+            "--procedural",
+            "1",
+            "--size",
+            "full",
+            "--motions",
+            &jog,
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = egomocap(
+        &[
+            "predict",
+            "whole-body",
+            "--hand-weights",
+            p(&run),
+            "--detector-weights",
+            p(&det),
+            "--input",
+            p(&full.join("seq_00000/images")),
+            "--out",
+            p(&dir.path().join("full.npz")),
+            "--json",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["right_hand"].as_array().unwrap().len(), 2);
+    assert_eq!(v["right_hand"][0]["joints"].as_array().unwrap().len(), 21);
     let refined = dir.path().join("refined.npz");
     let o = egomocap(
         &[

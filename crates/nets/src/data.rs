@@ -170,6 +170,29 @@ pub fn read_render(path: &Path) -> Result<image::RgbImage, DataError> {
     Ok(rgb)
 }
 
+/// Reads a frame as the 256² network input: a 256² image as it is, a calibrated-size frame
+/// (5:4, e.g. 1280×1024) through the reference preprocessing (§1.5). Errors name the file.
+pub fn read_network_input(path: &Path) -> Result<image::RgbImage, DataError> {
+    let rgb = read_rgb(path)?;
+    if rgb.dimensions() == (INPUT_SIDE as u32, INPUT_SIDE as u32) {
+        return Ok(rgb);
+    }
+    let bad = |message: String| DataError::Image {
+        path: path.to_path_buf(),
+        message,
+    };
+    if u64::from(rgb.width()) * 4 != u64::from(rgb.height()) * 5 {
+        return Err(bad(format!(
+            "{}×{} is neither the 256² network input nor a 5:4 frame of the calibration",
+            rgb.width(),
+            rgb.height()
+        )));
+    }
+    let pre = egomocap_geometry::preprocess::Preprocess::for_image_size(rgb.dimensions())
+        .ok_or_else(|| bad("taller than wide".into()))?;
+    Ok(pre.run(&rgb).map_err(|e| bad(e.to_string()))?.input_rgb)
+}
+
 /// The augmentation random stream of item `i` of a batch whose augmentation is seeded with
 /// `(seed, first stream)`; `None` when the batch is not augmented.
 pub fn augment_stream(augment_seed: Option<(u64, u64)>, i: usize) -> Option<ChaCha8Rng> {

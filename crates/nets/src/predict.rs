@@ -12,7 +12,7 @@ use ndarray::{Array2, Array3};
 use rayon::prelude::*;
 
 use crate::config::{BodyNetConfig, HeadConfig, JOINTS};
-use crate::data::{frame_sample, read_rgb, DataError, Tokeniser};
+use crate::data::{frame_sample, read_network_input, DataError, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
 use crate::posefile::Poses;
@@ -193,7 +193,7 @@ pub fn predict_dataset(
     for chunk in frames.chunks(batch.max(1)) {
         let images = chunk
             .par_iter()
-            .map(|&g| read_rgb(&frame_sample(ds, g)?.0))
+            .map(|&g| read_network_input(&frame_sample(ds, g)?.0))
             .collect::<Result<Vec<_>, _>>()?;
         out.extend(model.predict_images(&images));
         progress(out.len());

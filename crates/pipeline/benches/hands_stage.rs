@@ -23,6 +23,13 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     for (name, batch) in [("small", 16), ("paper", 2)] {
         let st = stage(name);
+        let (params, macs) = egomocap_nets::hands::detector::size(&st.detector.config);
+        let (pose_params, pose_macs) = egomocap_nets::hands::pose_net::size(&st.pose.config);
+        eprintln!(
+            "{name}: detector {params} weights, {:.2} GMAC per frame; hand pose {pose_params} weights, {:.2} GMAC per crop; batch {batch} frames",
+            macs / 1e9,
+            pose_macs / 1e9
+        );
         // A textured input, so that the crops sample something.
         let inputs: Vec<RgbImage> = (0..batch)
             .map(|k| {

@@ -3,7 +3,7 @@
 //! on the hands labelled in view (≥ 7 of 21 joints visible).
 
 use egomocap_geometry::Pixel;
-use egomocap_nets::data::{read_rgb, DataError};
+use egomocap_nets::data::{read_network_input, DataError};
 use egomocap_nets::predict::BodyModel;
 use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
 use egomocap_skeleton::Joint;
@@ -98,7 +98,7 @@ pub fn evaluate_stage(
             .collect::<Result<_, _>>()?;
         let inputs = refs
             .par_iter()
-            .map(|r| read_rgb(&ds.image_path(*r)))
+            .map(|r| read_network_input(&ds.image_path(*r)))
             .collect::<Result<Vec<_>, _>>()?;
         let preds = body.predict_images(&inputs);
         let wrists: Vec<[Joint; 2]> = preds.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();

@@ -11,6 +11,7 @@ use egomocap_skeleton::metrics::SkeletonKind;
 use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
 use ndarray::{Array1, Array2, Array3};
+use rayon::prelude::*;
 use serde_json::json;
 
 use crate::args::{BodyWeightsArgs, EvalBodyArgs, PredictBodyArgs, PredictWholeBodyArgs};
@@ -111,7 +112,11 @@ struct Frame {
 /// A file as the 256² network input: 256² images as they are, calibrated-size frames through
 /// the reference preprocessing (§1.5).
 fn network_input(path: &Path) -> Result<Frame, String> {
-    let img = image::open(path).map_err(|e| e.to_string())?.to_rgb8();
+    to_frame(image::open(path).map_err(|e| e.to_string())?.to_rgb8())
+}
+
+/// An image as the network input (see [`network_input`]).
+fn to_frame(img: image::RgbImage) -> Result<Frame, String> {
     if img.dimensions() == (256, 256) {
         return Ok(Frame {
             input: img,
@@ -164,19 +169,27 @@ fn for_each_batch(
                 .iter()
                 .map(|&g| ds.image_path(ds.frame(g).expect("in range")))
                 .collect();
-            let inputs = paths
-                .iter()
-                .map(|p| egomocap_nets::data::read_rgb(p))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(|e| bad_input!("{e}"))?;
+            let mut frames = paths
+                .par_iter()
+                .map(|p| {
+                    let img = egomocap_nets::data::read_rgb(p).map_err(|e| bad_input!("{e}"))?;
+                    to_frame(img).map_err(|e| bad_input!("{}: {e}", p.display()))
+                })
+                .collect::<Result<Vec<_>>>()?;
             let names = paths
                 .iter()
                 .map(|p| p.strip_prefix(input).unwrap_or(p).display().to_string())
                 .collect();
+            let calibrated = frames.iter().all(|f| f.calibrated.is_some()).then(|| {
+                frames
+                    .iter_mut()
+                    .filter_map(|f| f.calibrated.take())
+                    .collect()
+            });
             run(FrameBatch {
                 names,
-                inputs,
-                calibrated: None,
+                inputs: frames.into_iter().map(|f| f.input).collect(),
+                calibrated,
             })?;
             pb.inc(chunk.len() as u64);
         }
