@@ -271,8 +271,12 @@ fn hands(
         for (h, hand) in hands.iter().enumerate() {
             seen += usize::from(hand.in_view > 0.5);
             let truth = &f.truth[h];
+            // The hand as predicted, at the true wrist (its own error) and at the body
+            // network's wrist (what the pose file holds).
+            let at_true: [egomocap_skeleton::Joint; 21] = hand.local.map(|l| l + truth[0]);
             for (pose, colour) in [
                 (truth, Rgb([40, 230, 60])),
+                (&at_true, Rgb([255, 150, 30])),
                 (&hand.joints, Rgb([240, 40, 40])),
             ] {
                 let px: Vec<Option<egomocap_geometry::Pixel>> = pose
@@ -312,7 +316,7 @@ fn hands(
     let path = out.join("hands_prediction.png");
     io::write_png(&path, &draw::contact_sheet(&tiles, 2, Rgb([20, 20, 20])))?;
     println!(
-        "{:<40} the shipped hands stage on {} synthetic frames: red predicted, green true, yellow the crop boxes; right, the crops (left hand first)",
+        "{:<40} the shipped hands stage on {} synthetic frames: green true, orange predicted at the true wrist, red at the body network's wrist, yellow the crop boxes; right, the crops (left hand first)",
         path.display(),
         picks.len()
     );
