@@ -170,27 +170,48 @@ pub fn read_render(path: &Path) -> Result<image::RgbImage, DataError> {
     Ok(rgb)
 }
 
-/// Reads a frame as the 256² network input: a 256² image as it is, a calibrated-size frame
-/// (5:4, e.g. 1280×1024) through the reference preprocessing (§1.5). Errors name the file.
-pub fn read_network_input(path: &Path) -> Result<image::RgbImage, DataError> {
-    let rgb = read_rgb(path)?;
+/// A frame as the networks see it: the 256² input, and the disc-masked frame itself when it
+/// has the built-in camera's calibrated size 1280×1024 (the hand crops are cut from it).
+#[derive(Debug, Clone)]
+pub struct NetworkFrame {
+    pub input: image::RgbImage,
+    pub calibrated: Option<image::RgbImage>,
+}
+
+/// An image as the network input: a 256² image as it is, a calibrated-size frame (5:4, e.g.
+/// 1280×1024) through the reference preprocessing (§1.5). The error says what is wrong with
+/// the size.
+pub fn network_frame(rgb: image::RgbImage) -> Result<NetworkFrame, String> {
     if rgb.dimensions() == (INPUT_SIDE as u32, INPUT_SIDE as u32) {
-        return Ok(rgb);
+        return Ok(NetworkFrame {
+            input: rgb,
+            calibrated: None,
+        });
     }
-    let bad = |message: String| DataError::Image {
-        path: path.to_path_buf(),
-        message,
-    };
     if u64::from(rgb.width()) * 4 != u64::from(rgb.height()) * 5 {
-        return Err(bad(format!(
+        return Err(format!(
             "{}×{} is neither the 256² network input nor a 5:4 frame of the calibration",
             rgb.width(),
             rgb.height()
-        )));
+        ));
     }
     let pre = egomocap_geometry::preprocess::Preprocess::for_image_size(rgb.dimensions())
-        .ok_or_else(|| bad("taller than wide".into()))?;
-    Ok(pre.run(&rgb).map_err(|e| bad(e.to_string()))?.input_rgb)
+        .ok_or_else(|| "taller than wide".to_string())?;
+    let out = pre.run(&rgb).map_err(|e| e.to_string())?;
+    Ok(NetworkFrame {
+        input: out.input_rgb,
+        calibrated: (rgb.dimensions() == (1280, 1024)).then_some(out.masked),
+    })
+}
+
+/// Reads a frame as the 256² network input ([`network_frame`]). Errors name the file.
+pub fn read_network_input(path: &Path) -> Result<image::RgbImage, DataError> {
+    network_frame(read_rgb(path)?)
+        .map(|f| f.input)
+        .map_err(|message| DataError::Image {
+            path: path.to_path_buf(),
+            message,
+        })
 }
 
 /// The augmentation random stream of item `i` of a batch whose augmentation is seeded with

@@ -244,7 +244,7 @@ impl HandStage {
         };
         let side = self.pose.config.crop;
         // Per (frame, hand): the crop (or none) and its normalised pixels.
-        let crops: Vec<Option<(HandCrop, Vec<f32>)>> = (0..inputs.len() * 2)
+        let crops: Vec<Option<(HandBox, HandCrop, Vec<f32>)>> = (0..inputs.len() * 2)
             .into_par_iter()
             .map(|q| {
                 let (i, h) = (q / 2, q % 2);
@@ -258,7 +258,7 @@ impl HandStage {
                 if h == LEFT {
                     px = mirror_columns(&px, side);
                 }
-                Some((crop, normalise(&px, None)))
+                Some((hand_box, crop, normalise(&px, None)))
             })
             .collect();
         let with_crop: Vec<usize> = (0..crops.len()).filter(|&q| crops[q].is_some()).collect();
@@ -267,7 +267,7 @@ impl HandStage {
         if !with_crop.is_empty() {
             let x: Vec<f32> = with_crop
                 .iter()
-                .flat_map(|&q| crops[q].as_ref().expect("filtered").1.iter().copied())
+                .flat_map(|&q| crops[q].as_ref().expect("filtered").2.iter().copied())
                 .collect();
             let x = Tensor::<4>::from_data(
                 TensorData::new(x, [with_crop.len(), 3, side, side]),
@@ -277,7 +277,7 @@ impl HandStage {
             let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
             let s = out.spread.into_data().try_to_vec::<f32>().expect("f32");
             for (n, &q) in with_crop.iter().enumerate() {
-                let crop = &crops[q].as_ref().expect("filtered").0;
+                let crop = &crops[q].as_ref().expect("filtered").1;
                 let r = crop.frame.rotation();
                 let mirror = if q % 2 == LEFT { -1.0 } else { 1.0 };
                 for j in 0..HAND_JOINTS {
@@ -301,9 +301,8 @@ impl HandStage {
                         keypoints: d.keypoints[h],
                         keypoint_spread_px: d.spread_px[h],
                         in_view: d.in_view[h],
-                        crop: crops[q].as_ref().map(|(c, _)| CropFrame {
-                            hand_box: HandBox::from_keypoints(&d.keypoints[h], HAND_BOX_ENLARGE)
-                                .expect("a crop has a box"),
+                        crop: crops[q].as_ref().map(|(b, c, _)| CropFrame {
+                            hand_box: *b,
                             rotation: c.frame.rotation(),
                             half_extent: c.half_extent,
                         }),

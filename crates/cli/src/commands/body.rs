@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use egomocap_geometry::preprocess::Preprocess;
+use egomocap_nets::data::{network_frame, NetworkFrame};
 use egomocap_nets::posefile::Poses;
 use egomocap_nets::predict::{evaluate, predict_dataset, to_poses, BodyModel, Prediction};
 use egomocap_pipeline::hands::{CropSource, HandPrediction, WRISTS};
@@ -102,41 +102,9 @@ fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// A frame as the network sees it: the 256² input, and the disc-masked calibrated-size image
-/// when the file was a 1280×1024 frame (the hand crops are sampled from it).
-struct Frame {
-    input: image::RgbImage,
-    calibrated: Option<image::RgbImage>,
-}
-
-/// A file as the 256² network input: 256² images as they are, calibrated-size frames through
-/// the reference preprocessing (§1.5).
-fn network_input(path: &Path) -> Result<Frame, String> {
-    to_frame(image::open(path).map_err(|e| e.to_string())?.to_rgb8())
-}
-
-/// An image as the network input (see [`network_input`]).
-fn to_frame(img: image::RgbImage) -> Result<Frame, String> {
-    if img.dimensions() == (256, 256) {
-        return Ok(Frame {
-            input: img,
-            calibrated: None,
-        });
-    }
-    let pre = Preprocess::for_image_size(img.dimensions())
-        .ok_or_else(|| format!("{}×{} is taller than wide", img.width(), img.height()))?;
-    if u64::from(img.width()) * 4 != u64::from(img.height()) * 5 {
-        return Err(format!(
-            "{}×{} does not have the 1280×1024 calibration's 5:4 aspect ratio",
-            img.width(),
-            img.height()
-        ));
-    }
-    let out = pre.run(&img).map_err(|e| e.to_string())?;
-    Ok(Frame {
-        input: out.input_rgb,
-        calibrated: (img.dimensions() == (1280, 1024)).then_some(out.masked),
-    })
+/// A file as the network input (`egomocap_nets::data::network_frame`).
+fn network_input(path: &Path) -> Result<NetworkFrame, String> {
+    network_frame(image::open(path).map_err(|e| e.to_string())?.to_rgb8())
 }
 
 /// A batch of frames: names (as written to the pose file), inputs, and the calibrated images
@@ -173,7 +141,7 @@ fn for_each_batch(
                 .par_iter()
                 .map(|p| {
                     let img = egomocap_nets::data::read_rgb(p).map_err(|e| bad_input!("{e}"))?;
-                    to_frame(img).map_err(|e| bad_input!("{}: {e}", p.display()))
+                    network_frame(img).map_err(|e| bad_input!("{}: {e}", p.display()))
                 })
                 .collect::<Result<Vec<_>>>()?;
             let names = paths
