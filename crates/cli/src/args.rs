@@ -266,6 +266,10 @@ pub struct PredictWholeBodyArgs {
     /// The pose file to write (.npz).
     #[arg(long, value_name = "poses.npz")]
     pub out: PathBuf,
+    /// OCamCalib calibration of the camera (1280×1024) the frames come from; default: the
+    /// dataset's meta.json calibration, else the built-in 01_12 camera.
+    #[arg(long, value_name = "CALIB.json")]
+    pub calib: Option<PathBuf>,
     /// Also print the poses as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -285,6 +289,10 @@ pub struct PredictBodyArgs {
     /// The pose file to write (.npz).
     #[arg(long, value_name = "poses.npz")]
     pub out: PathBuf,
+    /// OCamCalib calibration of the camera (1280×1024) the frames come from; default: the
+    /// dataset's meta.json calibration, else the built-in 01_12 camera.
+    #[arg(long, value_name = "CALIB.json")]
+    pub calib: Option<PathBuf>,
     /// Also print the poses as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -357,6 +365,11 @@ pub struct TrainBodyArgs {
     /// original's 3D loss only.
     #[arg(long, default_value_t = 1.0)]
     pub uv_loss: f64,
+    /// Weight of the auxiliary heatmap loss: each joint's voxel softmax against a Gaussian
+    /// (σ 1 voxel) around its labelled voxel, cross-entropy in nats added to the metres of the
+    /// 3D loss; 0 = off (heatmap presets only).
+    #[arg(long, default_value_t = 0.0)]
+    pub heatmap_loss: f64,
     /// Start from these weights (same preset) instead of random ones, e.g. the shipped model.
     #[arg(long, value_name = "W.safetensors")]
     pub init: Option<PathBuf>,

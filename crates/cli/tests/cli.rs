@@ -560,6 +560,50 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(bad.exists() && stderr(&o).contains("skipped"));
+    // Another 1280×1024 camera (the synthetic EgoWholeBody one): other rays, other joints.
+    std::fs::remove_file(imgs.join("b.jpg")).unwrap();
+    let one = |calib: Option<&str>| {
+        let out = dir.path().join("calib.npz");
+        let mut a = vec!["predict", "body", "--input", p(&imgs), "--out", p(&out)];
+        if let Some(c) = calib {
+            a.extend(["--calib", c]);
+        }
+        let o = egomocap(&a, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
+        let body: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+        (body, stderr(&o))
+    };
+    let egosyn = shared("calibration/fisheye.calibration.json");
+    let (builtin, said) = one(None);
+    assert!(said.contains("built-in"), "{said}");
+    let (other, said) = one(Some(&egosyn));
+    assert!(said.contains("fisheye.calibration.json"), "{said}");
+    let moved = builtin
+        .iter()
+        .zip(other.iter())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(moved > 1e-3, "the calibration changed nothing ({moved} m)");
+    // A calibration of another size is refused, naming the size.
+    let text = std::fs::read_to_string(&egosyn).unwrap();
+    let small = dir.path().join("small.json");
+    std::fs::write(&small, text.replacen("1280, 1024", "640, 512", 1)).unwrap();
+    let o = egomocap(
+        &[
+            "predict",
+            "body",
+            "--input",
+            p(&imgs),
+            "--out",
+            p(&bad),
+            "--calib",
+            p(&small),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("640×512"), "{}", stderr(&o));
 }
 
 #[test]

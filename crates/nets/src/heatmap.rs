@@ -155,6 +155,53 @@ pub fn soft_argmax(logits: Tensor<5>) -> (Tensor<3>, Tensor<2>) {
     (Tensor::cat(vec![mx, my, mz], 2), spread)
 }
 
+/// The voxel `(x̂ column, ŷ row, ẑ depth bin)` of a labelled full-resolution pixel `(u, v)` and
+/// distance `depth` (metres) in a `[D, H, W]` grid: the inverse of §3.4's mapping in
+/// [`HeatmapHead::forward`] (`u = x̂/W·1024 + 128`, `v = ŷ/H·1024`, `d = ẑ·max/D`).
+pub fn label_voxel(u: f64, v: f64, depth: f64, grid: [usize; 3], max_depth_m: f64) -> [f64; 3] {
+    let [d, h, w] = grid;
+    [
+        (u - 128.0) * w as f64 / 1024.0,
+        v * h as f64 / 1024.0,
+        depth * d as f64 / max_depth_m,
+    ]
+}
+
+/// Per joint, the cross-entropy `−Σ t log softmax(logits)` of `logits` `(B, J, D, H, W)` (one
+/// softmax over all voxels of a joint, as [`soft_argmax`]) against a normalised Gaussian target
+/// `t` of `sigma` voxels around `target` `(B, J, 3)` (x̂, ŷ, ẑ voxels, [`label_voxel`]): `(B, J)`.
+/// The target is separable, `t = tz·ty·tx`, so `Σ t·logits` is three contractions and no
+/// `(B, J, D, H, W)` target is built. Where the soft-argmax loss alone gives every voxel a
+/// gradient only through the mean, this one tells each voxel whether the joint is there.
+pub fn voxel_cross_entropy(logits: Tensor<5>, target: Tensor<3>, sigma: f64) -> Tensor<2> {
+    let [b, j, d, h, w] = logits.dims();
+    let device = logits.device();
+    let axis = |len: usize, k: usize| -> Tensor<3> {
+        let idx: Tensor<3> = Tensor::<1>::from_data(
+            TensorData::new((0..len).map(|i| i as f32).collect::<Vec<_>>(), [len]),
+            &device,
+        )
+        .reshape([1, 1, len]);
+        let g = (idx - target.clone().narrow(2, k, 1))
+            .powf_scalar(2.0)
+            .div_scalar(-2.0 * sigma * sigma)
+            .exp();
+        g.clone() / g.sum_dim(2).clamp_min(1e-30)
+    };
+    let (tx, ty, tz) = (axis(w, 0), axis(h, 1), axis(d, 2));
+    let along_x: Tensor<4> = (logits.clone() * tx.reshape([b, j, 1, 1, w]))
+        .sum_dim(4)
+        .reshape([b, j, d, h]);
+    let along_y: Tensor<3> = (along_x * ty.reshape([b, j, 1, h]))
+        .sum_dim(3)
+        .reshape([b, j, d]);
+    let expected: Tensor<2> = (along_y * tz).sum_dim(2).reshape([b, j]);
+    let flat: Tensor<3> = logits.reshape([b, j, d * h * w]);
+    let peak = flat.clone().detach().max_dim(2);
+    let lse: Tensor<2> = ((flat - peak.clone()).exp().sum_dim(2).log() + peak).reshape([b, j]);
+    lse - expected
+}
+
 /// The OCamCalib unprojection of reference-method §1.2 as tensor operations, so that gradients
 /// flow from 3D joints back to the soft-argmax: `ray = normalise(u − cx, v − cy, −Σ cᵢ ρⁱ)`.
 #[derive(Debug, Clone)]
@@ -227,6 +274,71 @@ mod tests {
             assert!(
                 (f64::from(p[k]) - 1.3 * ray[k]).abs() < 1e-5,
                 "{p:?} vs {ray:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn label_voxel_inverts_the_reference_mapping() {
+        // §3.4's check value: voxel (32, 32, 32) of 64³ ↔ pixel (640, 512), 1 m of 2 m.
+        let v = label_voxel(640.0, 512.0, 1.0, [64, 64, 64], 2.0);
+        assert_eq!(v, [32.0, 32.0, 32.0]);
+        let v = label_voxel(128.0, 1024.0, 2.0, [32, 16, 8], 2.0);
+        assert_eq!(v, [0.0, 16.0, 32.0]);
+    }
+
+    #[test]
+    fn voxel_cross_entropy_matches_a_brute_force_sum() {
+        let (b, j, d, h, w) = (2, 2, 3, 4, 5);
+        let n = b * j * d * h * w;
+        // Deterministic, uneven logits.
+        let logits: Vec<f32> = (0..n)
+            .map(|i| ((i * 37 % 23) as f32 - 11.0) * 0.3)
+            .collect();
+        let target = vec![
+            2.2f32, 1.0, 0.5, //
+            0.0, 3.0, 2.0, //
+            4.5, 0.2, 1.7, //
+            1.0, 1.9, 0.0,
+        ];
+        let sigma = 0.8;
+        let got = voxel_cross_entropy(
+            Tensor::<5>::from_data(TensorData::new(logits.clone(), [b, j, d, h, w]), &device()),
+            Tensor::<3>::from_data(TensorData::new(target.clone(), [b, j, 3]), &device()),
+            sigma,
+        )
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+        for q in 0..b * j {
+            let l = &logits[q * d * h * w..(q + 1) * d * h * w];
+            let (tx, ty, tz) = (
+                target[3 * q] as f64,
+                target[3 * q + 1] as f64,
+                target[3 * q + 2] as f64,
+            );
+            let mut t = vec![0.0f64; d * h * w];
+            for z in 0..d {
+                for y in 0..h {
+                    for x in 0..w {
+                        let r2 = (x as f64 - tx).powi(2)
+                            + (y as f64 - ty).powi(2)
+                            + (z as f64 - tz).powi(2);
+                        t[(z * h + y) * w + x] = (-r2 / (2.0 * sigma * sigma)).exp();
+                    }
+                }
+            }
+            let tsum: f64 = t.iter().sum();
+            let lse = l.iter().map(|&v| (v as f64).exp()).sum::<f64>().ln();
+            let ce: f64 = t
+                .iter()
+                .zip(l)
+                .map(|(t, &v)| -(t / tsum) * (v as f64 - lse))
+                .sum();
+            assert!(
+                (f64::from(got[q]) - ce).abs() < 1e-4,
+                "joint {q}: {} vs {ce}",
+                got[q]
             );
         }
     }

@@ -91,6 +91,18 @@ impl BodyModel {
         })
     }
 
+    /// The same network for frames of another camera: the tangent-plane patch grid (FisheyeViT)
+    /// and the unprojection of the heatmap's (u, v, d) to 3D are rebuilt from `camera`; the
+    /// weights stay. The preprocessing of §1.5 (disc mask, 1024² centre crop, 4× reduction) and
+    /// the voxel-to-pixel mapping of §3.4 are those of a 1280×1024 image, so the calibration
+    /// must be of that size ([`check_network_camera`]).
+    pub fn with_camera(mut self, camera: &OcamCalib) -> Result<Self, TrainError> {
+        check_network_camera(camera).map_err(TrainError::Invalid)?;
+        self.tok = Tokeniser::new(&self.config.input, camera)?;
+        self.rays = OcamRays::new(camera);
+        Ok(self)
+    }
+
     /// Predicts 256² network-input images (RGB), all in one batch.
     pub fn predict_images(&self, images: &[image::RgbImage]) -> Vec<Prediction> {
         if images.is_empty() {
@@ -153,6 +165,22 @@ impl BodyModel {
             }
         }
         preds
+    }
+}
+
+/// Whether the networks can run for `camera`: its calibrated image must be 1280×1024, the size
+/// that the preprocessing (§1.5) and the heatmap's pixel mapping (§3.4) are defined for. The
+/// error names the size and what to do.
+pub fn check_network_camera(camera: &OcamCalib) -> Result<(), String> {
+    use egomocap_geometry::FisheyeCamera;
+    match camera.image_size() {
+        (1280, 1024) => Ok(()),
+        (w, h) => Err(format!(
+            "calibration \"{}\" is for {w}×{h} images; the networks take cameras calibrated at \
+             1280×1024 (the EgoWholeMocap rigs) — recalibrate at that size, or scale the \
+             calibration's polynomials and centre to it",
+            camera.name()
+        )),
     }
 }
 
@@ -243,4 +271,68 @@ pub fn evaluate(
         spearman_spread: spearman(&err, &unc),
         spearman_reference: if finite { spearman(&err, &hm) } else { None },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egomocap_geometry::{FisheyeCamera, Pixel};
+
+    fn untrained() -> BodyModel {
+        let config = BodyNetConfig::preset("tiny").unwrap();
+        let device = Device::flex();
+        device.seed(3);
+        let net = BodyNet::new(&config, &device);
+        BodyModel::with_net(config, net, device).unwrap()
+    }
+
+    fn shifted(size: (u32, u32)) -> OcamCalib {
+        let b = OcamCalib::builtin_01_12();
+        let c = b.principal_point();
+        OcamCalib::new(
+            "shifted",
+            size,
+            Pixel::new(c.x + 30.0, c.y - 20.0),
+            b.c2w().to_vec(),
+            b.w2c().to_vec(),
+            None,
+        )
+        .unwrap()
+    }
+
+    fn test_image() -> image::RgbImage {
+        image::RgbImage::from_fn(256, 256, |x, y| {
+            image::Rgb([(x % 251) as u8, (y * 3 % 256) as u8, ((x + y) % 200) as u8])
+        })
+    }
+
+    #[test]
+    fn another_camera_unprojects_through_its_own_rays() {
+        let img = test_image();
+        let builtin = untrained().predict_images(std::slice::from_ref(&img));
+        let cam = shifted((1280, 1024));
+        let other = untrained()
+            .with_camera(&cam)
+            .unwrap()
+            .predict_images(std::slice::from_ref(&img));
+        assert_ne!(builtin[0].joints, other[0].joints);
+        // Each joint lies on the new camera's ray through its predicted pixel, at its depth.
+        for j in 0..JOINTS {
+            let p = other[0].joints[j];
+            let uv = other[0].uv[j];
+            let ray = cam
+                .pixel_to_ray(Pixel::new(uv[0].into(), uv[1].into()))
+                .unwrap();
+            let want = ray * p.norm();
+            assert!((p - want).norm() < 1e-4, "joint {j}: {p:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn a_camera_of_another_size_is_refused_with_its_size() {
+        let e = check_network_camera(&shifted((640, 512))).unwrap_err();
+        assert!(e.contains("640×512") && e.contains("1280×1024"), "{e}");
+        assert!(untrained().with_camera(&shifted((640, 512))).is_err());
+        assert!(check_network_camera(&OcamCalib::builtin_01_12()).is_ok());
+    }
 }

@@ -29,7 +29,7 @@ use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{BodyNetConfig, INPUT_SIDE, JOINTS};
+use crate::config::{BodyNetConfig, HeadConfig, INPUT_SIDE, JOINTS};
 use crate::data::{load_batch, prefetch, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
@@ -73,10 +73,68 @@ pub struct TrainSettings {
     /// labels, counted as 1 mm per pixel (0 = the original's 3D loss only).
     #[serde(default)]
     pub uv_loss_weight: f64,
+    /// Weight of the auxiliary heatmap loss: the cross-entropy of each joint's voxel softmax
+    /// against a Gaussian of [`HEATMAP_TARGET_SIGMA_VOXELS`] around its labelled voxel
+    /// ([`crate::heatmap::voxel_cross_entropy`]), nats, added to the loss in metres (0 = off).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub heatmap_loss_weight: f64,
     /// Start from these weights (`.safetensors` of the same configuration) instead of random
     /// ones: a new schedule on top of an earlier run (fine-tuning).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_weights: Option<PathBuf>,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// Standard deviation of the heatmap loss's Gaussian target, voxels.
+pub const HEATMAP_TARGET_SIGMA_VOXELS: f64 = 1.0;
+
+/// The heatmap loss of a batch: [`crate::heatmap::voxel_cross_entropy`] averaged over the
+/// joints whose labelled voxel lies inside the grid (the others have no target there), `None`
+/// when no joint does. `uv` `(B·15·2)` full-resolution pixels, `joints` `(B·15·3)` metres.
+pub fn heatmap_loss(
+    logits: Tensor<5>,
+    uv: &[f32],
+    joints: &[f32],
+    max_depth_m: f64,
+) -> Option<Tensor<1>> {
+    let [b, j, d, h, w] = logits.dims();
+    let device = logits.device();
+    let mut target = Vec::with_capacity(b * j * 3);
+    let mut mask = Vec::with_capacity(b * j);
+    for q in 0..b * j {
+        let p = &joints[3 * q..3 * q + 3];
+        let depth = (p.iter().map(|&c| f64::from(c).powi(2)).sum::<f64>()).sqrt();
+        let v = crate::heatmap::label_voxel(
+            f64::from(uv[2 * q]),
+            f64::from(uv[2 * q + 1]),
+            depth,
+            [d, h, w],
+            max_depth_m,
+        );
+        let inside = v
+            .iter()
+            .zip([w, h, d])
+            .all(|(&c, n)| c.is_finite() && c >= -0.5 && c <= n as f64 - 0.5);
+        mask.push(if inside { 1.0f32 } else { 0.0 });
+        target.extend(
+            v.iter()
+                .map(|&c| if c.is_finite() { c as f32 } else { 0.0 }),
+        );
+    }
+    let count: f32 = mask.iter().sum();
+    if count == 0.0 {
+        return None;
+    }
+    let ce = crate::heatmap::voxel_cross_entropy(
+        logits,
+        Tensor::<3>::from_data(TensorData::new(target, [b, j, 3]), &device),
+        HEATMAP_TARGET_SIGMA_VOXELS,
+    );
+    let mask = Tensor::<2>::from_data(TensorData::new(mask, [b, j]), &device);
+    Some((ce * mask).sum().div_scalar(count))
 }
 
 /// The learning rate at `step`: linear warm-up from 0.1 % of the peak, then a cosine to
@@ -381,16 +439,28 @@ pub fn train(
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
         let x = Tensor::<3>::from_data(TensorData::new(batch.tokens, [batch.size, t, k]), &device);
         let gt = Tensor::<3>::from_data(
-            TensorData::new(batch.joints, [batch.size, JOINTS, 3]),
+            TensorData::new(batch.joints.clone(), [batch.size, JOINTS, 3]),
             &device,
         );
         let out = net.forward(x, &rays);
         let mut loss = mpjpe_loss(out.joints, gt);
         let loss_mm = f64::from(loss.clone().into_scalar::<f32>()) * 1000.0;
         if let (Some(h), true) = (&out.heatmap, settings.uv_loss_weight > 0.0) {
-            let uv =
-                Tensor::<3>::from_data(TensorData::new(batch.uv, [batch.size, JOINTS, 2]), &device);
+            let uv = Tensor::<3>::from_data(
+                TensorData::new(batch.uv.clone(), [batch.size, JOINTS, 2]),
+                &device,
+            );
             loss = loss + mpjpe_loss(h.uv.clone(), uv).mul_scalar(1e-3 * settings.uv_loss_weight);
+        }
+        if let (Some(h), HeadConfig::Heatmap { max_depth_m, .. }, true) = (
+            &out.heatmap,
+            &config.head,
+            settings.heatmap_loss_weight > 0.0,
+        ) {
+            if let Some(ce) = heatmap_loss(h.logits.clone(), &batch.uv, &batch.joints, *max_depth_m)
+            {
+                loss = loss + ce.mul_scalar(settings.heatmap_loss_weight);
+            }
         }
         if !loss_mm.is_finite() {
             return Err(TrainError::Invalid(format!(

@@ -91,6 +91,7 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         validation_frames: 4,
         augment: true,
         uv_loss_weight: 1.0,
+        heatmap_loss_weight: 0.05,
         init_weights: None,
     };
     let whole = tmp.path().join("whole");

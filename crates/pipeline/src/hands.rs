@@ -103,6 +103,20 @@ impl HandStage {
         }
     }
 
+    /// The same networks for frames of another camera, calibrated at 1280×1024 (see
+    /// `egomocap_nets::predict::check_network_camera`): the hand crops' tangent planes are
+    /// then built with its rays.
+    pub fn with_camera(mut self, camera: OcamCalib) -> Result<Self, String> {
+        egomocap_nets::predict::check_network_camera(&camera)?;
+        self.camera = camera;
+        Ok(self)
+    }
+
+    /// The camera the stage cuts crops for.
+    pub fn camera(&self) -> &OcamCalib {
+        &self.camera
+    }
+
     /// A stage with freshly initialised (untrained) networks of two configurations: for tests
     /// and speed measurements, whose results do not depend on the weights.
     pub fn untrained(detector: &HandDetectorConfig, pose: &HandPoseConfig) -> Self {

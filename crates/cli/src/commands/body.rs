@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use egomocap_geometry::{load_camera, AnyCamera, OcamCalib};
 use egomocap_nets::data::{network_frame, NetworkFrame};
 use egomocap_nets::posefile::Poses;
 use egomocap_nets::predict::{evaluate, predict_dataset, to_poses, BodyModel, Prediction};
@@ -33,6 +34,58 @@ pub fn load_model(args: &BodyWeightsArgs) -> Result<BodyModel> {
         }
         _ => Ok(BodyModel::shipped()?),
     }
+}
+
+/// The camera the frames of `input` come from, and how it was chosen: `--calib`, else the
+/// calibration a synthetic dataset's `meta.json` names, else the built-in 01_12 camera.
+pub fn frames_camera(calib: Option<&Path>, input: &Path) -> Result<(OcamCalib, String)> {
+    let load = |path: &Path| -> Result<OcamCalib> {
+        match load_camera(path).map_err(|e| bad_input!("{e}"))? {
+            AnyCamera::Ocam(c) => Ok(c),
+            AnyCamera::KannalaBrandt(_) => Err(bad_input!(
+                "{}: a Kannala–Brandt calibration; the networks unproject through the \
+                 OCamCalib model they were trained with — pass an OCamCalib file",
+                path.display()
+            )),
+        }
+    };
+    if let Some(path) = calib {
+        return Ok((load(path)?, path.display().to_string()));
+    }
+    let meta = input.join("meta.json");
+    if meta.exists() {
+        let text = std::fs::read_to_string(&meta)
+            .with_context(|| format!("reading {}", meta.display()))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| bad_input!("{}: {e}", meta.display()))?;
+        match value.get("calibration").and_then(|c| c.as_str()) {
+            None => {}
+            Some(name) if name.ends_with("(built in)") => {}
+            Some(name) => {
+                let path = Path::new(name);
+                let path = if path.is_absolute() {
+                    path.to_path_buf()
+                } else {
+                    input.join(path)
+                };
+                if !path.exists() {
+                    return Err(bad_input!(
+                        "{}: field calibration names \"{name}\", which is not at {}; pass --calib",
+                        meta.display(),
+                        path.display()
+                    ));
+                }
+                return Ok((
+                    load(&path)?,
+                    format!("{} (from {})", path.display(), meta.display()),
+                ));
+            }
+        }
+    }
+    Ok((
+        OcamCalib::builtin_01_12(),
+        "built-in fisheye.calibration_01_12.json".into(),
+    ))
 }
 
 fn bar(len: u64, what: &str) -> indicatif::ProgressBar {
@@ -215,7 +268,10 @@ fn for_each_batch(
 }
 
 pub fn predict(args: &PredictBodyArgs) -> Result<()> {
-    let model = load_model(&args.model)?;
+    let (camera, camera_name) = frames_camera(args.calib.as_deref(), &args.input)?;
+    let model = load_model(&args.model)?
+        .with_camera(&camera)
+        .map_err(|e| bad_input!("{camera_name}: {e}"))?;
     let mut preds: Vec<Prediction> = Vec::new();
     let mut names = Vec::new();
     let bad = for_each_batch(&args.input, args.model.batch, args.skip_bad, |b| {
@@ -240,7 +296,7 @@ pub fn predict(args: &PredictBodyArgs) -> Result<()> {
         eprintln!("skipped {b}");
     }
     eprintln!(
-        "wrote {} ({} frames, model {})",
+        "wrote {} ({} frames, model {}, camera {camera_name})",
         args.out.display(),
         preds.len(),
         model.config.name
@@ -249,8 +305,13 @@ pub fn predict(args: &PredictBodyArgs) -> Result<()> {
 }
 
 pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
-    let model = load_model(&args.model)?;
-    let stage = super::hands::hand_stage(&args.hands, &args.detector)?;
+    let (camera, camera_name) = frames_camera(args.calib.as_deref(), &args.input)?;
+    let model = load_model(&args.model)?
+        .with_camera(&camera)
+        .map_err(|e| bad_input!("{camera_name}: {e}"))?;
+    let stage = super::hands::hand_stage(&args.hands, &args.detector)?
+        .with_camera(camera)
+        .map_err(|e| bad_input!("{camera_name}: {e}"))?;
     let mut preds: Vec<Prediction> = Vec::new();
     let mut hands: Vec<[HandPrediction; 2]> = Vec::new();
     let mut names = Vec::new();
@@ -303,7 +364,7 @@ pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
     }
     let seen = |h: usize| hands.iter().filter(|f| f[h].in_view > 0.5).count();
     eprintln!(
-        "wrote {} ({} frames; left hand in view in {}, right in {}; body model {})",
+        "wrote {} ({} frames; left hand in view in {}, right in {}; body model {}; camera {camera_name})",
         args.out.display(),
         preds.len(),
         seen(0),

@@ -116,6 +116,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         validation_frames: args.val_frames,
         augment: !args.no_augment,
         uv_loss_weight: args.uv_loss,
+        heatmap_loss_weight: args.heatmap_loss,
         init_weights: args.init.clone(),
     };
     let bar = step_bar(args.steps);
