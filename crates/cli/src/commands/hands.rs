@@ -271,7 +271,17 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
                 h.false_alarms
             );
         }
-        text += "(pixels of the 1280×1024 calibrated image)\n\n";
+        text += "(pixels of the 1280×1024 calibrated image)\n";
+        text += "in-view flag by visible joints (both hands; in view = 7 or more):";
+        for b in &e.all.by_visible_joints {
+            text += &format!(
+                "  {}: {} hands, {:.0} % flagged",
+                b.joints,
+                b.hands,
+                100.0 * b.flagged_in_view
+            );
+        }
+        text += "\n\n";
     }
     if part("stage") {
         let stage = hand_stage(&args.model, &args.detector)?;

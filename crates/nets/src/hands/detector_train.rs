@@ -150,6 +150,16 @@ pub fn frame_labels(ds: &Dataset, g: usize) -> Result<([f32; 84], [f32; 2]), Dat
     Ok((kp, seen))
 }
 
+/// How many of each hand's 21 joints are visible in frame `g` (left, right).
+pub fn visible_joints(ds: &Dataset, g: usize) -> Result<[usize; 2], DataError> {
+    let r = ds
+        .frame(g)
+        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
+    let labels = ds.labels(r.sequence);
+    Ok([&labels.left_hand_visible, &labels.right_hand_visible]
+        .map(|v| v.row(r.frame).iter().filter(|&&x| x > 0.5).count()))
+}
+
 /// Reads and labels `frames` of `ds`, photometrically augmented with `(seed, stream)` streams.
 pub fn load_detector_batch(
     ds: &Dataset,
@@ -413,7 +423,7 @@ pub fn load_backbone(
 }
 
 /// Scores of one hand (or both) over a set of frames.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DetectorScores {
     /// (frame, hand) pairs scored.
     pub hands: usize,
@@ -429,7 +439,26 @@ pub struct DetectorScores {
     pub missed: usize,
     /// Hands out of view flagged in view.
     pub false_alarms: usize,
+    /// The in-view flag's accuracy by how many of the hand's 21 joints are visible (the label
+    /// is "in view" from [`VISIBLE_BUCKETS`]' fourth bucket on): where the errors lie.
+    pub by_visible_joints: Vec<VisibleBucket>,
 }
+
+/// Hands whose visible joint count lies in `joints` (inclusive range, "lo–hi").
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VisibleBucket {
+    pub joints: String,
+    pub hands: usize,
+    /// Share flagged in view (probability > 0.5).
+    pub flagged_in_view: f64,
+    /// Share whose flag matches the label.
+    pub accuracy: f64,
+}
+
+/// Visible-joint ranges of [`DetectorScores::by_visible_joints`]; the in-view threshold
+/// (`MIN_VISIBLE_JOINTS` = 7) starts the fourth.
+pub const VISIBLE_BUCKETS: [(usize, usize); 6] =
+    [(0, 0), (1, 3), (4, 6), (7, 10), (11, 15), (16, 21)];
 
 /// The detector's evaluation on a set of frames.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -449,12 +478,22 @@ struct Tally {
     correct: usize,
     missed: usize,
     false_alarms: usize,
+    /// Per visible-joint bucket: hands, flagged in view, correct.
+    buckets: [[usize; 3]; 6],
 }
 
 impl Tally {
-    fn add(&mut self, label: bool, p: f32, mean_px: f64) {
+    fn add(&mut self, label: bool, visible: usize, p: f32, mean_px: f64) {
         self.hands += 1;
         let said = p > 0.5;
+        if let Some(k) = VISIBLE_BUCKETS
+            .iter()
+            .position(|&(lo, hi)| (lo..=hi).contains(&visible))
+        {
+            self.buckets[k][0] += 1;
+            self.buckets[k][1] += usize::from(said);
+            self.buckets[k][2] += usize::from(said == label);
+        }
         self.correct += usize::from(said == label);
         self.missed += usize::from(label && !said);
         self.false_alarms += usize::from(!label && said);
@@ -474,6 +513,9 @@ impl Tally {
             correct: a.correct + b.correct,
             missed: a.missed + b.missed,
             false_alarms: a.false_alarms + b.false_alarms,
+            buckets: std::array::from_fn(|k| {
+                std::array::from_fn(|c| a.buckets[k][c] + b.buckets[k][c])
+            }),
         }
     }
 
@@ -502,6 +544,20 @@ impl Tally {
             in_view_accuracy: self.correct as f64 / self.hands.max(1) as f64,
             missed: self.missed,
             false_alarms: self.false_alarms,
+            by_visible_joints: VISIBLE_BUCKETS
+                .iter()
+                .zip(&self.buckets)
+                .map(|(&(lo, hi), &[n, flagged, correct])| VisibleBucket {
+                    joints: if lo == hi {
+                        lo.to_string()
+                    } else {
+                        format!("{lo}–{hi}")
+                    },
+                    hands: n,
+                    flagged_in_view: flagged as f64 / n.max(1) as f64,
+                    accuracy: correct as f64 / n.max(1) as f64,
+                })
+                .collect(),
         }
     }
 }
@@ -524,6 +580,7 @@ pub fn evaluate_detector(
         let p = out.in_view().into_data().try_to_vec::<f32>().expect("f32");
         let kp = out.keypoints.into_data().try_to_vec::<f32>().expect("f32");
         for i in 0..b.size {
+            let visible = visible_joints(ds, chunk[i])?;
             for (h, tally) in tallies.iter_mut().enumerate() {
                 let label = b.in_view[2 * i + h] > 0.5;
                 let mut sum = 0.0;
@@ -533,7 +590,12 @@ pub fn evaluate_detector(
                     let dy = f64::from(kp[k + 1] - b.keypoints[k + 1]);
                     sum += (dx * dx + dy * dy).sqrt();
                 }
-                tally.add(label, p[2 * i + h], sum / HAND_JOINTS as f64 * scale);
+                tally.add(
+                    label,
+                    visible[h],
+                    p[2 * i + h],
+                    sum / HAND_JOINTS as f64 * scale,
+                );
             }
         }
     }
@@ -657,15 +719,33 @@ mod tests {
     #[test]
     fn tallies_count_misses_false_alarms_and_the_median() {
         let mut t = Tally::default();
-        t.add(true, 0.9, 10.0);
-        t.add(true, 0.2, 30.0);
-        t.add(false, 0.7, 500.0);
-        t.add(false, 0.1, 500.0);
-        t.add(true, 0.6, 20.0);
+        t.add(true, 21, 0.9, 10.0);
+        t.add(true, 8, 0.2, 30.0);
+        t.add(false, 5, 0.7, 500.0);
+        t.add(false, 0, 0.1, 500.0);
+        t.add(true, 7, 0.6, 20.0);
         let s = t.scores();
         assert_eq!((s.hands, s.in_view, s.missed, s.false_alarms), (5, 3, 1, 1));
         assert!((s.in_view_accuracy - 0.6).abs() < 1e-12);
         assert!((s.keypoint_px - 20.0).abs() < 1e-12);
         assert_eq!(s.median_hand_px, 20.0);
+        // Buckets 0, 1–3, 4–6, 7–10, 11–15, 16–21.
+        let b: Vec<(usize, f64, f64)> = s
+            .by_visible_joints
+            .iter()
+            .map(|b| (b.hands, b.flagged_in_view, b.accuracy))
+            .collect();
+        assert_eq!(
+            b,
+            vec![
+                (1, 0.0, 1.0),
+                (0, 0.0, 0.0),
+                (1, 1.0, 0.0),
+                (2, 0.5, 0.5),
+                (0, 0.0, 0.0),
+                (1, 1.0, 1.0)
+            ]
+        );
+        assert_eq!(s.by_visible_joints[3].joints, "7–10");
     }
 }
