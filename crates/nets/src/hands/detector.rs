@@ -67,7 +67,16 @@ pub enum InViewHead {
     /// keypoint softmax as weights (held fixed: the flag does not move the keypoints), so the
     /// flag looks where the hand is.
     HandPooled,
+    /// Per joint: a visibility map (a 1×1 convolution of the pyramid head's map, one channel
+    /// per keypoint) read at the joint's own softmax (held fixed), trained on the 42 per-joint
+    /// visibility labels; a hand's flag is then the soft count of its visible joints against
+    /// the label's threshold: logit = Σⱼ σ(vⱼ) − (7 − ½).
+    JointMaps,
 }
+
+/// The soft visible-joint count at which a hand's in-view logit is 0 (the label counts a hand
+/// in view from `egomocap_synth::hand_crops::MIN_VISIBLE_JOINTS` = 7 joints on).
+pub const IN_VIEW_SOFT_COUNT: f64 = 6.5;
 
 impl HandDetectorConfig {
     /// A named preset (`small`, `paper`; `tiny` for tests and smoke runs).
@@ -141,6 +150,8 @@ pub struct HandDetectorNet {
     in_view: Linear,
     /// `InViewHead::HandPooled`.
     hand_pooled: bool,
+    /// `InViewHead::JointMaps`: the per-keypoint visibility maps.
+    visibility: Option<Conv2d>,
 }
 
 /// The first layer: a 3×3 stride-2 convolution or a 4×4 stride-4 one, then BatchNorm.
@@ -165,6 +176,8 @@ pub struct HandDetectorOut {
     pub spread: Tensor<2>,
     /// Logits of "this hand is in view", `(B, 2)`: left, right.
     pub in_view_logits: Tensor<2>,
+    /// Logits of "this joint is visible", `(B, 42)` (`InViewHead::JointMaps` only).
+    pub joint_visible_logits: Option<Tensor<2>>,
     /// The heatmap logits, `(B, 42, H, W)`.
     pub heatmaps: Tensor<4>,
 }
@@ -216,13 +229,15 @@ impl HandDetectorNet {
             heatmaps: Conv2dConfig::new([config.head, DETECTOR_KEYPOINTS], [1, 1]).init(device),
             in_view: LinearConfig::new(
                 match config.in_view_head {
-                    InViewHead::Global => cin,
+                    InViewHead::Global | InViewHead::JointMaps => cin,
                     InViewHead::HandPooled => cin + 2 * config.head,
                 },
                 2,
             )
             .init(device),
             hand_pooled: config.in_view_head == InViewHead::HandPooled,
+            visibility: (config.in_view_head == InViewHead::JointMaps)
+                .then(|| Conv2dConfig::new([config.head, DETECTOR_KEYPOINTS], [1, 1]).init(device)),
         }
     }
 
@@ -251,6 +266,30 @@ impl HandDetectorNet {
         let y = relu(self.smooth.forward(relu(y)));
         let logits = self.heatmaps.forward(y.clone());
         let (keypoints, spread) = soft_argmax_2d(logits.clone());
+        if let Some(vis) = &self.visibility {
+            let [_, _, h, w] = y.dims();
+            let p = softmax(
+                logits
+                    .clone()
+                    .detach()
+                    .reshape([b, DETECTOR_KEYPOINTS, h * w]),
+                2,
+            );
+            let maps: Tensor<3> = vis.forward(y).reshape([b, DETECTOR_KEYPOINTS, h * w]);
+            let joints: Tensor<2> = (maps * p).sum_dim(2).reshape([b, DETECTOR_KEYPOINTS]);
+            let count = |first: usize| -> Tensor<2> {
+                sigmoid(joints.clone().narrow(1, first, HAND_JOINTS))
+                    .sum_dim(1)
+                    .sub_scalar(IN_VIEW_SOFT_COUNT)
+            };
+            return HandDetectorOut {
+                keypoints,
+                spread,
+                in_view_logits: Tensor::cat(vec![count(0), count(HAND_JOINTS)], 1),
+                joint_visible_logits: Some(joints),
+                heatmaps: logits,
+            };
+        }
         let in_view_logits = if self.hand_pooled {
             let [_, ch, h, w] = y.dims();
             let p = softmax(
@@ -274,6 +313,7 @@ impl HandDetectorNet {
             keypoints,
             spread,
             in_view_logits,
+            joint_visible_logits: None,
             heatmaps: logits,
         }
     }
@@ -349,10 +389,13 @@ pub fn size(config: &HandDetectorConfig) -> (usize, f64) {
     add(conv(config.head, config.head, 3, hs));
     add(conv(config.head, DETECTOR_KEYPOINTS, 1, hs));
     let in_view_inputs = match config.in_view_head {
-        InViewHead::Global => cin,
+        InViewHead::Global | InViewHead::JointMaps => cin,
         InViewHead::HandPooled => cin + 2 * config.head,
     };
     add((in_view_inputs * 2, (in_view_inputs * 2) as f64));
+    if config.in_view_head == InViewHead::JointMaps {
+        add(conv(config.head, DETECTOR_KEYPOINTS, 1, hs));
+    }
     total
 }
 
@@ -379,6 +422,34 @@ mod tests {
             let p = out.in_view_logits.into_data().try_to_vec::<f32>().unwrap();
             assert!(p.iter().all(|v| v.is_finite()));
         }
+    }
+
+    #[test]
+    fn the_joint_maps_head_counts_visible_joints_into_the_hand_flag() {
+        let mut c = HandDetectorConfig::preset("tiny").unwrap();
+        c.in_view_head = InViewHead::JointMaps;
+        let dev = Device::flex();
+        let net = HandDetectorNet::new(&c, &dev);
+        let x = Tensor::<4>::random([2, 3, 256, 256], Distribution::Normal(0.0, 1.0), &dev);
+        let out = net.forward(x);
+        let joints = out.joint_visible_logits.unwrap();
+        assert_eq!(joints.dims(), [2, 42]);
+        let v = joints.into_data().try_to_vec::<f32>().unwrap();
+        let flags = out.in_view_logits.into_data().try_to_vec::<f32>().unwrap();
+        for i in 0..2 {
+            for h in 0..2 {
+                let count: f64 = (0..21)
+                    .map(|j| 1.0 / (1.0 + (-f64::from(v[i * 42 + h * 21 + j])).exp()))
+                    .sum();
+                let got = f64::from(flags[i * 2 + h]);
+                assert!((got - (count - 6.5)).abs() < 1e-4, "{got} vs {count}");
+            }
+        }
+        let bn = 4 * (c.stem + 3 * c.stages.iter().sum::<usize>() + c.head);
+        let biases = (c.levels() + 1) * c.head + 2 * DETECTOR_KEYPOINTS + 2;
+        assert_eq!(net.num_params(), size(&c).0 + bn + biases);
+        let text = serde_json::to_string(&c).unwrap();
+        assert!(text.contains("\"joint-maps\""), "{text}");
     }
 
     #[test]

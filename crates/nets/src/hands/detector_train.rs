@@ -106,6 +106,8 @@ pub struct DetectorBatch {
     pub keypoints: Vec<f32>,
     /// In-view labels (0 or 1), `B × 2`: left, right.
     pub in_view: Vec<f32>,
+    /// Per-joint visibility labels (0 or 1), `B × 42`.
+    pub visible: Vec<f32>,
     /// Global frame indices.
     pub frames: Vec<usize>,
 }
@@ -152,12 +154,26 @@ pub fn frame_labels(ds: &Dataset, g: usize) -> Result<([f32; 84], [f32; 2]), Dat
 
 /// How many of each hand's 21 joints are visible in frame `g` (left, right).
 pub fn visible_joints(ds: &Dataset, g: usize) -> Result<[usize; 2], DataError> {
+    let v = joint_visibility(ds, g)?;
+    Ok([0, 1].map(|h| {
+        v[h * HAND_JOINTS..(h + 1) * HAND_JOINTS]
+            .iter()
+            .filter(|&&x| x > 0.5)
+            .count()
+    }))
+}
+
+/// The visibility labels (1 = inside the image circle and unoccluded, else 0) of the 42
+/// keypoints of frame `g`: left hand, then right.
+pub fn joint_visibility(ds: &Dataset, g: usize) -> Result<[f32; 42], DataError> {
     let r = ds
         .frame(g)
         .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
     let labels = ds.labels(r.sequence);
-    Ok([&labels.left_hand_visible, &labels.right_hand_visible]
-        .map(|v| v.row(r.frame).iter().filter(|&&x| x > 0.5).count()))
+    let rows = [&labels.left_hand_visible, &labels.right_hand_visible].map(|v| v.row(r.frame));
+    Ok(std::array::from_fn(|k| {
+        f32::from(u8::from(rows[k / HAND_JOINTS][k % HAND_JOINTS] > 0.5))
+    }))
 }
 
 /// Reads and labels `frames` of `ds`, photometrically augmented with `(seed, stream)` streams.
@@ -167,7 +183,9 @@ pub fn load_detector_batch(
     frames: &[usize],
     augment_seed: Option<(u64, u64)>,
 ) -> Result<DetectorBatch, DataError> {
-    let items: Vec<(Vec<f32>, [f32; 84], [f32; 2])> = frames
+    /// One frame: planar input, keypoints, in-view flags, joint visibility.
+    type Item = (Vec<f32>, [f32; 84], [f32; 2], [f32; 42]);
+    let items: Vec<Item> = frames
         .par_iter()
         .enumerate()
         .map(|(i, &g)| {
@@ -177,7 +195,8 @@ pub fn load_detector_batch(
             let rgb = read_render(&ds.image_path(r))?;
             let mut rng = augment_stream(augment_seed, i);
             let (kp, seen) = frame_labels(ds, g)?;
-            Ok((norm.normalise(&rgb, rng.as_mut()), kp, seen))
+            let visible = joint_visibility(ds, g)?;
+            Ok((norm.normalise(&rgb, rng.as_mut()), kp, seen, visible))
         })
         .collect::<Result<_, DataError>>()?;
     let mut b = DetectorBatch {
@@ -185,17 +204,19 @@ pub fn load_detector_batch(
         images: Vec::with_capacity(frames.len() * 3 * INPUT_SIDE * INPUT_SIDE),
         keypoints: Vec::with_capacity(frames.len() * 84),
         in_view: Vec::with_capacity(frames.len() * 2),
+        visible: Vec::with_capacity(frames.len() * DETECTOR_KEYPOINTS),
         frames: frames.to_vec(),
     };
-    for (img, kp, seen) in items {
+    for (img, kp, seen, visible) in items {
         b.images.extend_from_slice(&img);
         b.keypoints.extend_from_slice(&kp);
         b.in_view.extend_from_slice(&seen);
+        b.visible.extend_from_slice(&visible);
     }
     Ok(b)
 }
 
-fn tensors(b: &DetectorBatch, device: &Device) -> (Tensor<4>, Tensor<3>, Tensor<2>) {
+fn tensors(b: &DetectorBatch, device: &Device) -> (Tensor<4>, Tensor<3>, Tensor<2>, Tensor<2>) {
     let n = b.size;
     (
         Tensor::from_data(
@@ -207,6 +228,10 @@ fn tensors(b: &DetectorBatch, device: &Device) -> (Tensor<4>, Tensor<3>, Tensor<
             device,
         ),
         Tensor::from_data(TensorData::new(b.in_view.clone(), [n, 2]), device),
+        Tensor::from_data(
+            TensorData::new(b.visible.clone(), [n, DETECTOR_KEYPOINTS]),
+            device,
+        ),
     )
 }
 
@@ -237,15 +262,27 @@ pub fn detector_loss(
         .reshape([b, k]);
     let count = mask.clone().sum().clamp_min(1.0);
     let px: Tensor<1> = (d * mask.clone()).sum() / count.clone();
-    // softplus(z) − y·z, written stably as max(z, 0) − y·z + ln(1 + e^{−|z|}).
-    let bce = logits.clone().clamp_min(0.0) - gt_in_view * logits.clone()
-        + logits.abs().neg().exp().add_scalar(1.0).log();
-    let mut loss = px.clone().div_scalar(PIXELS_PER_BCE) + bce.mean();
+    let mut loss =
+        px.clone().div_scalar(PIXELS_PER_BCE) + bce_with_logits(logits, gt_in_view).mean();
     if heatmap_weight > 0.0 {
         let ce = heatmap_cross_entropy(out.heatmaps.clone(), gt_keypoints, HEATMAP_SIGMA_CELLS);
         loss = loss + ((ce * mask).sum() / count).mul_scalar(heatmap_weight);
     }
     (loss, px)
+}
+
+/// Elementwise binary cross-entropy of logits `z` against labels `y` in [0, 1]: softplus(z) −
+/// y·z, written stably as max(z, 0) − y·z + ln(1 + e^{−|z|}).
+pub fn bce_with_logits(z: Tensor<2>, y: Tensor<2>) -> Tensor<2> {
+    z.clone().clamp_min(0.0) - y * z.clone() + z.abs().neg().exp().add_scalar(1.0).log()
+}
+
+/// The per-joint visibility term of `InViewHead::JointMaps`: the mean binary cross-entropy of
+/// the 42 joint logits against the visibility labels `(B, 42)`; `None` for the other heads.
+pub fn joint_visibility_loss(out: &HandDetectorOut, gt_visible: Tensor<2>) -> Option<Tensor<1>> {
+    out.joint_visible_logits
+        .clone()
+        .map(|z| bce_with_logits(z, gt_visible).mean())
 }
 
 /// Standard deviation of the Gaussian heatmap targets, heatmap cells (the original: 1.5 on 64²).
@@ -335,10 +372,13 @@ pub fn train_hand_detector(
         let b = loader
             .recv()
             .map_err(|_| TrainError::Invalid("the data loader stopped".into()))??;
-        let (x, kp, seen) = tensors(&b, &device);
+        let (x, kp, seen, visible) = tensors(&b, &device);
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
         let out = net.forward(x);
-        let (loss, px) = detector_loss(&out, kp, seen, settings.heatmap_weight);
+        let (mut loss, px) = detector_loss(&out, kp, seen, settings.heatmap_weight);
+        if let Some(v) = joint_visibility_loss(&out, visible) {
+            loss = loss + v;
+        }
         let loss_value = f64::from(loss.clone().into_scalar::<f32>());
         if !loss_value.is_finite() {
             return Err(TrainError::Invalid(format!(
@@ -575,7 +615,7 @@ pub fn evaluate_detector(
     let mut tallies = [Tally::default(), Tally::default()];
     for chunk in frames.chunks(batch.max(1)) {
         let b = load_detector_batch(ds, &norm, chunk, None)?;
-        let (x, _, _) = tensors(&b, device);
+        let (x, _, _, _) = tensors(&b, device);
         let out = net.forward(x);
         let p = out.in_view().into_data().try_to_vec::<f32>().expect("f32");
         let kp = out.keypoints.into_data().try_to_vec::<f32>().expect("f32");
@@ -635,6 +675,7 @@ mod tests {
             keypoints: t3(pred, [1, 42, 2]),
             spread: t2(vec![1.0; 42], [1, 42]),
             in_view_logits: t2(logits, [1, 2]),
+            joint_visible_logits: None,
             heatmaps: Tensor::zeros([1, 42, 4, 4], &Device::flex()),
         };
         let (loss, px) = detector_loss(
@@ -669,6 +710,40 @@ mod tests {
         let got = f64::from(with.into_scalar::<f32>());
         let want = 5.0 / PIXELS_PER_BCE + bce + 0.5 * 16f64.ln();
         assert!((got - want).abs() < 1e-4, "{got} vs {want}");
+    }
+
+    #[test]
+    fn the_joint_visibility_term_is_the_mean_cross_entropy_of_the_42_joints() {
+        let z: Vec<f32> = (0..42).map(|k| (k as f32 - 20.0) * 0.25).collect();
+        let y: Vec<f32> = (0..42).map(|k| f32::from(u8::from(k % 3 == 0))).collect();
+        let out = HandDetectorOut {
+            keypoints: t3(vec![0.0; 84], [1, 42, 2]),
+            spread: t2(vec![1.0; 42], [1, 42]),
+            in_view_logits: t2(vec![0.0, 0.0], [1, 2]),
+            joint_visible_logits: Some(t2(z.clone(), [1, 42])),
+            heatmaps: Tensor::zeros([1, 42, 4, 4], &Device::flex()),
+        };
+        let got = f64::from(
+            joint_visibility_loss(&out, t2(y.clone(), [1, 42]))
+                .unwrap()
+                .into_scalar::<f32>(),
+        );
+        let sig = |z: f64| 1.0 / (1.0 + (-z).exp());
+        let want: f64 = z
+            .iter()
+            .zip(&y)
+            .map(|(&z, &y)| {
+                let p = sig(z.into());
+                -(f64::from(y) * p.ln() + (1.0 - f64::from(y)) * (1.0 - p).ln())
+            })
+            .sum::<f64>()
+            / 42.0;
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        let none = HandDetectorOut {
+            joint_visible_logits: None,
+            ..out
+        };
+        assert!(joint_visibility_loss(&none, t2(y, [1, 42])).is_none());
     }
 
     #[test]
