@@ -424,14 +424,28 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_joint_maps_head_counts_visible_joints_into_the_hand_flag() {
+    /// The `tiny` preset with another in-view head, and its output for two random images.
+    fn tiny_with(head: InViewHead) -> (HandDetectorConfig, HandDetectorNet, HandDetectorOut) {
         let mut c = HandDetectorConfig::preset("tiny").unwrap();
-        c.in_view_head = InViewHead::JointMaps;
+        c.in_view_head = head;
         let dev = Device::flex();
         let net = HandDetectorNet::new(&c, &dev);
         let x = Tensor::<4>::random([2, 3, 256, 256], Distribution::Normal(0.0, 1.0), &dev);
         let out = net.forward(x);
+        (c, net, out)
+    }
+
+    /// [`size`]'s weights plus BatchNorm's four vectors per layer and the biases of the
+    /// lateral convolutions, the in-view linear and `keypoint_convs` 42-channel convolutions.
+    fn expected_params(c: &HandDetectorConfig, keypoint_convs: usize) -> usize {
+        let bn = 4 * (c.stem + 3 * c.stages.iter().sum::<usize>() + c.head);
+        let biases = (c.levels() + 1) * c.head + keypoint_convs * DETECTOR_KEYPOINTS + 2;
+        size(c).0 + bn + biases
+    }
+
+    #[test]
+    fn the_joint_maps_head_counts_visible_joints_into_the_hand_flag() {
+        let (c, net, out) = tiny_with(InViewHead::JointMaps);
         let joints = out.joint_visible_logits.unwrap();
         assert_eq!(joints.dims(), [2, 42]);
         let v = joints.into_data().try_to_vec::<f32>().unwrap();
@@ -445,25 +459,16 @@ mod tests {
                 assert!((got - (count - 6.5)).abs() < 1e-4, "{got} vs {count}");
             }
         }
-        let bn = 4 * (c.stem + 3 * c.stages.iter().sum::<usize>() + c.head);
-        let biases = (c.levels() + 1) * c.head + 2 * DETECTOR_KEYPOINTS + 2;
-        assert_eq!(net.num_params(), size(&c).0 + bn + biases);
+        assert_eq!(net.num_params(), expected_params(&c, 2));
         let text = serde_json::to_string(&c).unwrap();
         assert!(text.contains("\"joint-maps\""), "{text}");
     }
 
     #[test]
     fn the_hand_pooled_in_view_head_runs_and_counts_its_weights() {
-        let mut c = HandDetectorConfig::preset("tiny").unwrap();
-        c.in_view_head = InViewHead::HandPooled;
-        let dev = Device::flex();
-        let net = HandDetectorNet::new(&c, &dev);
-        let x = Tensor::<4>::random([2, 3, 256, 256], Distribution::Normal(0.0, 1.0), &dev);
-        let out = net.forward(x);
+        let (c, net, out) = tiny_with(InViewHead::HandPooled);
         assert_eq!(out.in_view_logits.dims(), [2, 2]);
-        let bn = 4 * (c.stem + 3 * c.stages.iter().sum::<usize>() + c.head);
-        let biases = (c.levels() + 1) * c.head + DETECTOR_KEYPOINTS + 2;
-        assert_eq!(net.num_params(), size(&c).0 + bn + biases);
+        assert_eq!(net.num_params(), expected_params(&c, 1));
         // Existing configuration files without the field keep the global head.
         let old: HandDetectorConfig =
             serde_json::from_str(r#"{"stem":4,"stages":[8,8],"head":8,"heatmap_side":32}"#)
