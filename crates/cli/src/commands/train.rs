@@ -45,6 +45,17 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
             eprintln!("wrote {}", out.display());
             Ok(())
         }
+        TrainCommand::Curve { runs, out } => {
+            let (train, val) = staged_log(&runs)?;
+            save_curve(&out, &train, &val)?;
+            eprintln!(
+                "wrote {} ({} stages, {} steps)",
+                out.display(),
+                runs.len(),
+                train.last().map_or(0.0, |p| p.0)
+            );
+            Ok(())
+        }
         TrainCommand::Export { run, out } => {
             let step = egomocap_nets::train::export_checkpoint(&run, &out)
                 .map_err(|e| bad_input!("{e}"))?;
@@ -140,6 +151,33 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
     let png = mm_loss_curve(&args.out)?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
+}
+
+/// Points `(step, value)` of a loss curve.
+pub type Curve = Vec<(f64, f64)>;
+
+/// The training losses and validation MPJPEs `(step, mm)` of runs trained one after the
+/// other: each run's steps are shifted to follow the last step of the run before.
+pub fn staged_log(runs: &[std::path::PathBuf]) -> Result<(Curve, Curve)> {
+    let (mut train, mut val) = (Vec::new(), Vec::new());
+    let mut offset = 0u64;
+    for run in runs {
+        let log = read_log(run)?;
+        let before = train.len();
+        for e in &log {
+            let step = (offset + e.step) as f64;
+            train.extend(e.loss_mm.map(|l| (step, l)));
+            val.extend(e.val_mpjpe_mm.map(|l| (step, l)));
+        }
+        if train.len() == before {
+            return Err(bad_input!(
+                "{}: the log has no millimetre training losses (body and hand-pose runs only)",
+                run.join("log.jsonl").display()
+            ));
+        }
+        offset += log.iter().map(|e| e.step).max().unwrap_or(0);
+    }
+    Ok((train, val))
 }
 
 /// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
@@ -267,4 +305,41 @@ pub fn loss_curve(train: &[(f64, f64)], val: &[(f64, f64)], floor: f64) -> RgbIm
         );
     }
     img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn staged_logs_follow_each_other_and_a_log_without_millimetres_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b, c) = (
+            dir.path().join("a"),
+            dir.path().join("b"),
+            dir.path().join("c"),
+        );
+        for (run, text) in [
+            (
+                &a,
+                "{\"step\":1,\"loss_mm\":300.0,\"elapsed_s\":1.0}\n{\"step\":2,\"loss_mm\":250.0,\"elapsed_s\":2.0}\n{\"step\":2,\"val_mpjpe_mm\":260.0,\"elapsed_s\":3.0}\n",
+            ),
+            (
+                &b,
+                "{\"step\":1,\"loss_mm\":200.0,\"elapsed_s\":1.0}\n{\"step\":1,\"val_mpjpe_mm\":210.0,\"elapsed_s\":2.0}\n",
+            ),
+            (&c, "{\"step\":1,\"loss\":2.5,\"keypoint_px\":16.0,\"elapsed_s\":1.0}\n"),
+        ] {
+            std::fs::create_dir_all(run).unwrap();
+            std::fs::write(run.join("log.jsonl"), text).unwrap();
+        }
+        let (train, val) = staged_log(&[a.clone(), b]).unwrap();
+        assert_eq!(train, vec![(1.0, 300.0), (2.0, 250.0), (3.0, 200.0)]);
+        assert_eq!(val, vec![(2.0, 260.0), (3.0, 210.0)]);
+        let e = staged_log(&[a, c]).unwrap_err().to_string();
+        assert!(
+            e.contains("c/log.jsonl") && e.contains("no millimetre"),
+            "{e}"
+        );
+    }
 }
