@@ -376,8 +376,8 @@ pub struct TrainBodyArgs {
     pub uv_loss: f64,
     /// Weight of the auxiliary heatmap loss: each joint's voxel softmax against a Gaussian
     /// (σ 1 voxel) around its labelled voxel, cross-entropy in nats added to the metres of the
-    /// 3D loss; 0 = off (heatmap presets only).
-    #[arg(long, default_value_t = 0.0)]
+    /// 3D loss; 0 = off, the original's loss (heatmap presets only).
+    #[arg(long, default_value_t = 0.2)]
     pub heatmap_loss: f64,
     /// Start from these weights (same preset) instead of random ones, e.g. the shipped model.
     #[arg(long, value_name = "W.safetensors")]
