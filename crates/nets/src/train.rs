@@ -523,3 +523,38 @@ fn save_checkpoint(
     };
     crate::checkpoint::save(&net.valid(), optim, &state, ckpt).map_err(TrainError::Invalid)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_heatmap_loss_averages_the_joints_inside_the_grid_only() {
+        let device = Device::flex();
+        let (d, h, w) = (4, 4, 4);
+        let values: Vec<f32> = (0..2 * d * h * w)
+            .map(|i| ((i * 29 % 17) as f32 - 8.0) * 0.2)
+            .collect();
+        let logits =
+            || Tensor::<5>::from_data(TensorData::new(values.clone(), [1, 2, d, h, w]), &device);
+        // Joint 0 at voxel (1.5, 2.5, 1.0) of the 4³ grid over 2 m: u = 1.5·256 + 128,
+        // v = 2.5·256, 0.5 m away. Joint 1 far outside the image.
+        let uv = [512.0f32, 640.0, 5000.0, 640.0];
+        let joints = [0.0f32, 0.0, 0.5, 0.0, 0.0, 0.5];
+        let got = heatmap_loss(logits(), &uv, &joints, 2.0)
+            .unwrap()
+            .into_scalar::<f32>();
+        let first = Tensor::<5>::from_data(
+            TensorData::new(values[..d * h * w].to_vec(), [1, 1, d, h, w]),
+            &device,
+        );
+        let target =
+            Tensor::<3>::from_data(TensorData::new(vec![1.5f32, 2.5, 1.0], [1, 1, 3]), &device);
+        let want = crate::heatmap::voxel_cross_entropy(first, target, HEATMAP_TARGET_SIGMA_VOXELS)
+            .into_scalar::<f32>();
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        // No joint inside: no loss at all.
+        let outside = [5000.0f32, 640.0, 5000.0, 640.0];
+        assert!(heatmap_loss(logits(), &outside, &joints, 2.0).is_none());
+    }
+}
