@@ -266,54 +266,47 @@ impl HandDetectorNet {
         let y = relu(self.smooth.forward(relu(y)));
         let logits = self.heatmaps.forward(y.clone());
         let (keypoints, spread) = soft_argmax_2d(logits.clone());
-        if let Some(vis) = &self.visibility {
-            let [_, _, h, w] = y.dims();
-            let p = softmax(
+        let [_, ch, h, w] = y.dims();
+        // Each keypoint's softmax, held fixed: the in-view heads look where the keypoints are
+        // without moving them.
+        let fixed = || {
+            softmax(
                 logits
                     .clone()
                     .detach()
                     .reshape([b, DETECTOR_KEYPOINTS, h * w]),
                 2,
-            );
+            )
+        };
+        let (in_view_logits, joint_visible_logits) = if let Some(vis) = &self.visibility {
             let maps: Tensor<3> = vis.forward(y).reshape([b, DETECTOR_KEYPOINTS, h * w]);
-            let joints: Tensor<2> = (maps * p).sum_dim(2).reshape([b, DETECTOR_KEYPOINTS]);
+            let joints: Tensor<2> = (maps * fixed()).sum_dim(2).reshape([b, DETECTOR_KEYPOINTS]);
             let count = |first: usize| -> Tensor<2> {
                 sigmoid(joints.clone().narrow(1, first, HAND_JOINTS))
                     .sum_dim(1)
                     .sub_scalar(IN_VIEW_SOFT_COUNT)
             };
-            return HandDetectorOut {
-                keypoints,
-                spread,
-                in_view_logits: Tensor::cat(vec![count(0), count(HAND_JOINTS)], 1),
-                joint_visible_logits: Some(joints),
-                heatmaps: logits,
-            };
-        }
-        let in_view_logits = if self.hand_pooled {
-            let [_, ch, h, w] = y.dims();
-            let p = softmax(
-                logits
-                    .clone()
-                    .detach()
-                    .reshape([b, DETECTOR_KEYPOINTS, h * w]),
-                2,
-            );
+            (
+                Tensor::cat(vec![count(0), count(HAND_JOINTS)], 1),
+                Some(joints),
+            )
+        } else if self.hand_pooled {
+            let p = fixed();
             let flat: Tensor<3> = y.reshape([b, ch, h * w]);
             let hand = |first: usize| -> Tensor<2> {
                 let weights: Tensor<3> = p.clone().narrow(1, first, HAND_JOINTS).mean_dim(1);
                 (flat.clone() * weights).sum_dim(2).reshape([b, ch])
             };
-            self.in_view
-                .forward(Tensor::cat(vec![pooled, hand(0), hand(HAND_JOINTS)], 1))
+            let x = Tensor::cat(vec![pooled, hand(0), hand(HAND_JOINTS)], 1);
+            (self.in_view.forward(x), None)
         } else {
-            self.in_view.forward(pooled)
+            (self.in_view.forward(pooled), None)
         };
         HandDetectorOut {
             keypoints,
             spread,
             in_view_logits,
-            joint_visible_logits: None,
+            joint_visible_logits,
             heatmaps: logits,
         }
     }
