@@ -102,7 +102,7 @@ impl CameraEffects {
                 }
                 for c in 0..3 {
                     let v = f32::from(srgb_byte(img[3 * p + c])) + next_noise(rng);
-                    rgb[3 * p + c] = v.round().clamp(0.0, 255.0) as u8;
+                    rgb[3 * p + c] = round_byte(v);
                 }
             }
         } else {
@@ -116,11 +116,18 @@ impl CameraEffects {
                 }
                 for c in 0..3 {
                     let v = f32::from(tables[c][usize::from(rgb[3 * p + c])]) + next_noise(rng);
-                    rgb[3 * p + c] = v.round().clamp(0.0, 255.0) as u8;
+                    rgb[3 * p + c] = round_byte(v);
                 }
             }
         }
     }
+}
+
+/// Rounds to the nearest level, clamped to 0..=255: after the clamp, adding ½ and truncating
+/// is `round` (halves up) without its libm call (1 % of the generator's time); it differs
+/// only for values within one float step below a half, which the sum rounds up.
+fn round_byte(v: f32) -> u8 {
+    (v.clamp(0.0, 255.0) + 0.5) as u8
 }
 
 /// Standard deviation of the sum of four independent uniform bytes: √(4 (256² − 1) / 12).
@@ -202,6 +209,21 @@ mod tests {
         assert!((0..w * h)
             .filter(|p| p % w >= 32)
             .all(|p| img[3 * p..3 * p + 3] == [0, 0, 0]));
+    }
+
+    #[test]
+    fn rounding_to_a_byte_matches_round_and_clamps() {
+        // Every quarter level from below 0 to above 255, and values next to the halves.
+        for k in -40..=1100 {
+            let v = k as f32 / 4.0;
+            assert_eq!(round_byte(v), v.round().clamp(0.0, 255.0) as u8, "{v}");
+        }
+        for h in [0.5f32, 17.5, 127.5, 254.5] {
+            assert_eq!(round_byte(h + 1e-3), h.ceil() as u8);
+            assert_eq!(round_byte(h - 1e-3), h.floor() as u8);
+        }
+        assert_eq!(round_byte(f32::NAN), 0);
+        assert_eq!(round_byte(1e9), 255);
     }
 
     #[test]

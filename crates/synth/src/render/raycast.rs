@@ -247,25 +247,87 @@ fn nearest_hit(scene: &Scene, dir: &Joint, candidates: &[Candidate]) -> Option<(
     best
 }
 
-/// One traced ray: linear colour, object index and distance (`None` = nothing hit).
+/// How the light reached a traced sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Light {
+    /// Facing the light, nothing in between.
+    Lit,
+    /// Facing the light behind a shadow caster.
+    Shadowed,
+    /// Facing away from the light (no shadow ray traced), or nothing hit.
+    Away,
+}
+
+/// One traced sample: linear colour, object index, distance and how it was lit.
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    colour: [f32; 3],
+    object: usize,
+    t: f64,
+    light: Light,
+}
+
+/// One traced ray (`None` = nothing hit).
 fn shade(
     scene: &Scene,
     shadows: &ShadowGrid,
     dir: &Joint,
     candidates: &[Candidate],
-) -> Option<([f32; 3], usize, f64)> {
+) -> Option<Sample> {
     let (hit, i) = nearest_hit(scene, dir, candidates)?;
+    Some(lit_sample(scene, shadows, dir, hit, i, None))
+}
+
+/// A sub-pixel ray of a pixel whose centre and 4-neighbour centre rays all hit `object`: it
+/// meets only that object's surface (a surface the five rays around it all hit also covers
+/// the rays between them, up to features thinner than a pixel, which the centre rays miss
+/// anyway). `shadow`: the shadow state the five agree on, reused instead of a shadow ray.
+/// Falls back to the full trace if the ray misses the object after all.
+fn shade_on(
+    scene: &Scene,
+    shadows: &ShadowGrid,
+    dir: &Joint,
+    candidates: &[Candidate],
+    object: usize,
+    shadow: Option<bool>,
+) -> Option<Sample> {
+    match scene.objects[object].shape.intersect(&Joint::zeros(), dir) {
+        Some(hit) => Some(lit_sample(scene, shadows, dir, hit, object, shadow)),
+        None => shade(scene, shadows, dir, candidates),
+    }
+}
+
+/// Lambert + ambient shading of a hit on object `i`; `shadow` known beforehand or traced.
+fn lit_sample(
+    scene: &Scene,
+    shadows: &ShadowGrid,
+    dir: &Joint,
+    hit: Hit,
+    i: usize,
+    shadow: Option<bool>,
+) -> Sample {
     let obj = &scene.objects[i];
     let point = dir * hit.t;
     let albedo = obj.material.albedo(&point);
     let lambert = hit.normal.dot(&scene.light).max(0.0) as f32;
-    let lit = if lambert > 0.0 && shadows.in_shadow_except(scene, &(point + hit.normal * 1e-4), i) {
-        0.0
+    let (lit, light) = if lambert > 0.0 {
+        let dark = shadow
+            .unwrap_or_else(|| shadows.in_shadow_except(scene, &(point + hit.normal * 1e-4), i));
+        if dark {
+            (0.0, Light::Shadowed)
+        } else {
+            (lambert, Light::Lit)
+        }
     } else {
-        lambert
+        (0.0, Light::Away)
     };
-    let light = scene.ambient + (1.0 - scene.ambient) * lit;
-    Some((albedo.map(|a| a * light), i, hit.t))
+    let amount = scene.ambient + (1.0 - scene.ambient) * lit;
+    Sample {
+        colour: albedo.map(|a| a * amount),
+        object: i,
+        t: hit.t,
+        light,
+    }
 }
 
 /// The nearest distance at which a ray of a tile's cone can hit an unbounded plane from the
@@ -359,6 +421,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
         supersampled: 0.0,
     };
     let mut id = vec![OUTSIDE; n];
+    let mut light = vec![Light::Away; n];
     let band_len = TILE * w;
     // Pass 1: the centre ray of every pixel, band by band straight into the buffers.
     out.rgb
@@ -366,9 +429,10 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
         .zip(out.part.par_chunks_mut(band_len))
         .zip(out.depth.par_chunks_mut(band_len))
         .zip(id.par_chunks_mut(band_len))
+        .zip(light.par_chunks_mut(band_len))
         .zip(&table.bands)
         .enumerate()
-        .for_each(|(b, ((((rgb, part), depth), id), tiles))| {
+        .for_each(|(b, (((((rgb, part), depth), id), light), tiles))| {
             let base = b * band_len;
             for t in tiles.clone() {
                 for &p in &table.tiles[t].pixels {
@@ -378,11 +442,12 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                     let q = p - base;
                     match shade(scene, &shadows, dir, &candidates[t]) {
                         None => id[q] = NOTHING,
-                        Some((c, i, dist)) => {
-                            id[q] = i as u32;
-                            rgb[3 * q..3 * q + 3].copy_from_slice(&c.map(srgb_byte));
-                            part[q] = scene.objects[i].part as u8;
-                            depth[q] = dist as f32;
+                        Some(s) => {
+                            id[q] = s.object as u32;
+                            light[q] = s.light;
+                            rgb[3 * q..3 * q + 3].copy_from_slice(&s.colour.map(srgb_byte));
+                            part[q] = scene.objects[s.object].part as u8;
+                            depth[q] = s.t as f32;
                         }
                     }
                 }
@@ -391,26 +456,54 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     if table.samples == 1 {
         return out;
     }
-    // Pass 2: supersample the pixels at object or colour edges.
-    let centre_rgb = out.rgb.clone();
-    let differs = |p: usize, q: usize| {
-        id[q] != id[p]
-            || centre_rgb[3 * q..3 * q + 3]
-                .iter()
-                .zip(&centre_rgb[3 * p..3 * p + 3])
-                .any(|(a, b)| a.abs_diff(*b) > EDGE_LEVELS)
+    // Pass 2: supersample the pixels at object or colour edges. Each link between
+    // 4-neighbours is compared once: bit 0 = they differ (object or colour), bit 1 = they show
+    // different objects. `right[p]` links p and p + 1, `down[p]` p and p + w.
+    let centre_rgb = &out.rgb;
+    let link = |p: usize, q: usize| -> u8 {
+        if id[q] != id[p] {
+            3
+        } else {
+            u8::from(
+                centre_rgb[3 * q..3 * q + 3]
+                    .iter()
+                    .zip(&centre_rgb[3 * p..3 * p + 3])
+                    .any(|(a, b)| a.abs_diff(*b) > EDGE_LEVELS),
+            )
+        }
     };
-    // A pixel on either side of an edge between 4-neighbours (an edge that only meets a pixel
+    let right: Vec<u8> = (0..n)
+        .into_par_iter()
+        .map(|p| if p % w + 1 < w { link(p, p + 1) } else { 0 })
+        .collect();
+    let down: Vec<u8> = (0..n)
+        .into_par_iter()
+        .map(|p| if p + w < n { link(p, p + w) } else { 0 })
+        .collect();
+    // The links of pixel p to its 4-neighbours, OR-ed (an edge that only meets a pixel
     // diagonally also meets one of its 4-neighbours, so the cross finds it).
-    let is_edge = |p: usize| {
+    let links = |p: usize| {
         let (x, y) = (p % w, p / w);
-        (x > 0 && differs(p, p - 1))
-            || (x + 1 < w && differs(p, p + 1))
-            || (y > 0 && differs(p, p - w))
-            || (y + 1 < h && differs(p, p + w))
+        let mut l = right[p] | down[p];
+        if x > 0 {
+            l |= right[p - 1];
+        }
+        if y > 0 {
+            l |= down[p - w];
+        }
+        l
     };
-    let refined: usize = out
-        .rgb
+    let neighbours = |p: usize| {
+        let (x, y) = (p % w, p / w);
+        [
+            (x > 0).then(|| p - 1),
+            (x + 1 < w).then(|| p + 1),
+            (y > 0).then(|| p - w),
+            (y + 1 < h).then(|| p + w),
+        ]
+    };
+    let mut rgb = std::mem::take(&mut out.rgb);
+    let refined: usize = rgb
         .par_chunks_mut(3 * band_len)
         .zip(&table.bands)
         .enumerate()
@@ -418,17 +511,38 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
             let base = b * band_len;
             let mut count = 0;
             for t in tiles.clone() {
-                for &p in table.tiles[t]
-                    .pixels
-                    .iter()
-                    .filter(|&&p| refine == Refine::All || is_edge(p))
-                {
+                for &p in &table.tiles[t].pixels {
+                    let l = links(p);
+                    if refine == Refine::Edges && l == 0 {
+                        continue;
+                    }
+                    // A colour edge inside one object (textures, shadows): its sub-samples
+                    // need only that object, and the shadow state if the five centre rays
+                    // agree on it.
+                    let within =
+                        (refine == Refine::Edges && l & 2 == 0 && id[p] < NOTHING).then(|| {
+                            let mut states = neighbours(p).into_iter().flatten().map(|q| light[q]);
+                            let shadow = match light[p] {
+                                Light::Lit if states.all(|s| s == Light::Lit) => Some(false),
+                                Light::Shadowed if states.all(|s| s == Light::Shadowed) => {
+                                    Some(true)
+                                }
+                                _ => None,
+                            };
+                            (id[p] as usize, shadow)
+                        });
                     let rays = &table.sub[p];
                     let mut acc = [0.0f32; 3];
                     for dir in rays.iter().flatten() {
-                        if let Some((c, _, _)) = shade(scene, &shadows, dir, &candidates[t]) {
-                            for k in 0..3 {
-                                acc[k] += c[k];
+                        let sample = match within {
+                            Some((object, shadow)) => {
+                                shade_on(scene, &shadows, dir, &candidates[t], object, shadow)
+                            }
+                            None => shade(scene, &shadows, dir, &candidates[t]),
+                        };
+                        if let Some(s) = sample {
+                            for (a, c) in acc.iter_mut().zip(s.colour) {
+                                *a += c;
                             }
                         }
                     }
@@ -441,6 +555,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
             count
         })
         .sum();
+    out.rgb = rgb;
     out.supersampled = refined as f32 / n.max(1) as f32;
     out
 }

@@ -181,7 +181,11 @@ pub struct ShadowGrid {
     origin: [f64; 2],
     cell: f64,
     size: usize,
-    cells: Vec<Vec<usize>>,
+    /// The casters binned per cell, cell after cell (one allocation instead of one per cell,
+    /// which took 3 % of the generator's time): cell `c` holds
+    /// `items[starts[c]..starts[c + 1]]`.
+    starts: Vec<u32>,
+    items: Vec<u32>,
     /// Per object: position of its bounding sphere's far end along the light.
     reach: Vec<f64>,
     /// Per object: bounding sphere centre and squared radius (zero for unbounded ones).
@@ -232,16 +236,31 @@ impl ShadowGrid {
         }
         let size = Self::SIZE;
         let cell = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / size as f64).max(1e-6);
-        let mut cells = vec![Vec::new(); size * size];
+        let cell_range = |p: &[f64; 2], r: f64, k: usize| {
+            let a = (((p[k] - r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
+            let b = (((p[k] + r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
+            a..=b
+        };
+        // Counting pass, prefix sums, then the fill in the same order as the discs.
+        let mut starts = vec![0u32; size * size + 1];
+        for (_, p, r) in &discs {
+            for y in cell_range(p, *r, 1) {
+                for x in cell_range(p, *r, 0) {
+                    starts[y * size + x + 1] += 1;
+                }
+            }
+        }
+        for c in 0..size * size {
+            starts[c + 1] += starts[c];
+        }
+        let mut fill: Vec<u32> = starts[..size * size].to_vec();
+        let mut items = vec![0u32; starts[size * size] as usize];
         for (i, p, r) in &discs {
-            let range = |k: usize| {
-                let a = (((p[k] - r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
-                let b = (((p[k] + r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
-                a..=b
-            };
-            for y in range(1) {
-                for x in range(0) {
-                    cells[y * size + x].push(*i);
+            for y in cell_range(p, *r, 1) {
+                for x in cell_range(p, *r, 0) {
+                    let slot = &mut fill[y * size + x];
+                    items[*slot as usize] = *i as u32;
+                    *slot += 1;
                 }
             }
         }
@@ -252,7 +271,8 @@ impl ShadowGrid {
             origin: lo,
             cell,
             size,
-            cells,
+            starts,
+            items,
             reach,
             spheres,
             unbounded,
@@ -280,16 +300,18 @@ impl ShadowGrid {
             return false;
         }
         let along = p.dot(&self.light);
-        self.cells[y as usize * self.size + x as usize]
+        let c = y as usize * self.size + x as usize;
+        self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
             .iter()
-            .filter(|&&i| {
+            .map(|&i| i as usize)
+            .filter(|&i| {
                 // The shadow ray must pass through the caster's bounding sphere.
                 let (c, r2) = self.spheres[i];
                 let oc = c - p;
                 let t = oc.dot(&self.light);
                 self.reach[i] > along && (oc - self.light * t).norm_squared() <= r2
             })
-            .any(hit)
+            .any(|i| hit(&i))
     }
 }
 
