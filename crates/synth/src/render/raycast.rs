@@ -14,6 +14,7 @@ use rayon::prelude::*;
 
 use super::primitives::Hit;
 use super::scene::{Scene, ShadowGrid};
+use crate::appearance::Pattern;
 
 /// Tile side in pixels: small tiles give narrow cones, so few shapes per tile.
 const TILE: usize = 8;
@@ -457,19 +458,23 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
         return out;
     }
     // Pass 2: supersample the pixels at object or colour edges. Each link between
-    // 4-neighbours is compared once: bit 0 = they differ (object or colour), bit 1 = they show
-    // different objects. `right[p]` links p and p + 1, `down[p]` p and p + w.
+    // 4-neighbours is compared once: bit 0 = an edge (colours differ, or the objects differ
+    // and look different), bit 1 = they show different objects. `right[p]` links p and p + 1,
+    // `down[p]` p and p + w.
     let centre_rgb = &out.rgb;
     let link = |p: usize, q: usize| -> u8 {
-        if id[q] != id[p] {
-            3
+        let colour_edge = u8::from(
+            centre_rgb[3 * q..3 * q + 3]
+                .iter()
+                .zip(&centre_rgb[3 * p..3 * p + 3])
+                .any(|(a, b)| a.abs_diff(*b) > EDGE_LEVELS),
+        );
+        if id[q] == id[p] {
+            colour_edge
+        } else if seamless(scene, id[p], id[q]) {
+            2 | colour_edge
         } else {
-            u8::from(
-                centre_rgb[3 * q..3 * q + 3]
-                    .iter()
-                    .zip(&centre_rgb[3 * p..3 * p + 3])
-                    .any(|(a, b)| a.abs_diff(*b) > EDGE_LEVELS),
-            )
+            3
         }
     };
     let right: Vec<u8> = (0..n)
@@ -513,7 +518,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
             for t in tiles.clone() {
                 for &p in &table.tiles[t].pixels {
                     let l = links(p);
-                    if refine == Refine::Edges && l == 0 {
+                    if refine == Refine::Edges && l & 1 == 0 {
                         continue;
                     }
                     // A colour edge inside one object (textures, shadows): its sub-samples
@@ -558,6 +563,23 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     out.rgb = rgb;
     out.supersampled = refined as f32 / n.max(1) as f32;
     out
+}
+
+/// Whether two objects' surfaces meet without a visible edge: the same plain colour (the
+/// body's primitives overlap, and its skin and clothes are solid colours). Where such a seam
+/// runs between two centre rays whose colours agree, the sub-pixel rays see one surface or the
+/// other with a colour between theirs, so the seam needs no supersampling.
+fn seamless(scene: &Scene, a: u32, b: u32) -> bool {
+    if a >= NOTHING || b >= NOTHING {
+        return false;
+    }
+    let (ma, mb) = (
+        &scene.objects[a as usize].material,
+        &scene.objects[b as usize].material,
+    );
+    matches!(ma.pattern, Pattern::Solid)
+        && matches!(mb.pattern, Pattern::Solid)
+        && ma.colour == mb.colour
 }
 
 /// Entries of the linear → sRGB lookup table (linear steps of 1/4095).
@@ -667,6 +689,42 @@ mod tests {
             );
             assert_eq!(fast.part, full.part);
         }
+    }
+
+    #[test]
+    fn only_plain_surfaces_of_one_colour_meet_without_an_edge() {
+        use crate::render::primitives::Shape;
+        use crate::render::scene::{Material, Object, Part};
+        let object = |material: Material| Object {
+            shape: Shape::Sphere {
+                centre: Joint::new(0.0, 0.0, 2.0),
+                radius: 0.1,
+            },
+            material,
+            part: Part::Scene,
+            casts_shadow: true,
+        };
+        let mut striped = Material::solid([0.5, 0.4, 0.3]);
+        striped.pattern = Pattern::Stripes {
+            period: 0.1,
+            colour: [0.1; 3],
+        };
+        let scene = Scene {
+            objects: vec![
+                object(Material::solid([0.5, 0.4, 0.3])),
+                object(Material::solid([0.5, 0.4, 0.3])),
+                object(Material::solid([0.5, 0.4, 0.31])),
+                object(striped),
+                object(striped),
+            ],
+            light: Joint::new(0.0, -1.0, 0.0),
+            ambient: 0.3,
+        };
+        assert!(seamless(&scene, 0, 1));
+        assert!(!seamless(&scene, 0, 2), "another colour");
+        assert!(!seamless(&scene, 3, 4), "a pattern has edges of its own");
+        assert!(!seamless(&scene, 0, NOTHING));
+        assert!(!seamless(&scene, OUTSIDE, 0));
     }
 
     #[test]
