@@ -107,9 +107,10 @@ pub struct EvalHandsArgs {
 
 #[derive(Debug, Args)]
 pub struct TrainHandPoseArgs {
-    /// Training dataset (`egomocap synth --hand-crops` folder).
-    #[arg(long, value_name = "DIR")]
-    pub data: PathBuf,
+    /// Training dataset (`egomocap synth --hand-crops` folder); several folders (`--data A B`) train on all of
+    /// them as one set.
+    #[arg(long, value_name = "DIR", num_args = 1.., required = true)]
+    pub data: Vec<PathBuf>,
     /// Validation dataset (same crop size).
     #[arg(long, value_name = "DIR")]
     pub val: PathBuf,
@@ -166,9 +167,10 @@ pub struct TrainHandPoseArgs {
 
 #[derive(Debug, Args)]
 pub struct TrainHandDetectorArgs {
-    /// Training dataset (`egomocap synth` folder, 256² renders).
-    #[arg(long, value_name = "DIR")]
-    pub data: PathBuf,
+    /// Training dataset (`egomocap synth` folder, 256² renders); several folders (`--data A B`) train on all of
+    /// them as one set.
+    #[arg(long, value_name = "DIR", num_args = 1.., required = true)]
+    pub data: Vec<PathBuf>,
     /// Validation dataset.
     #[arg(long, value_name = "DIR")]
     pub val: PathBuf,
@@ -333,9 +335,10 @@ pub enum TrainCommand {
 
 #[derive(Debug, Args)]
 pub struct TrainBodyArgs {
-    /// Training dataset (`egomocap synth` folder).
-    #[arg(long, value_name = "DIR")]
-    pub data: PathBuf,
+    /// Training dataset (`egomocap synth` folder); several folders (`--data A B`) train on all of
+    /// them as one set.
+    #[arg(long, value_name = "DIR", num_args = 1.., required = true)]
+    pub data: Vec<PathBuf>,
     /// Validation dataset.
     #[arg(long, value_name = "DIR")]
     pub val: PathBuf,

@@ -355,11 +355,11 @@ pub enum TrainEnd {
     Stopped(u64),
 }
 
-/// Trains (or resumes) a run in `run`.
+/// Trains (or resumes) a run in `run` on the frames of every folder in `data` (one set).
 pub fn train(
     config: &BodyNetConfig,
     settings: &TrainSettings,
-    data: &Path,
+    data: &[PathBuf],
     val: &Path,
     run: &Path,
     progress: &dyn Progress,
@@ -369,7 +369,7 @@ pub fn train(
     let rays = OcamRays::new(&camera);
     let tok = Tokeniser::new(&config.input, &camera)?;
     let ds = Arc::new(
-        Dataset::open(data).map_err(|e| TrainError::Invalid(format!("training data: {e}")))?,
+        Dataset::open_all(data).map_err(|e| TrainError::Invalid(format!("training data: {e}")))?,
     );
     let vs =
         Dataset::open(val).map_err(|e| TrainError::Invalid(format!("validation data: {e}")))?;

@@ -56,6 +56,41 @@ impl Dataset {
         })
     }
 
+    /// Opens several datasets as one, sequences in the order given (e.g. a training set and a
+    /// second one rendered with another seed). The frames must have one size; `meta` is the
+    /// first dataset's, except that hand crops count only when every dataset has them at one
+    /// size. An error names the folder that does not fit.
+    pub fn open_all<P: AsRef<Path>>(roots: &[P]) -> Result<Self, DatasetError> {
+        let (first, rest) = roots.split_first().ok_or_else(|| DatasetError::Invalid {
+            path: PathBuf::new(),
+            message: "no dataset folder given".into(),
+        })?;
+        let mut all = Dataset::open(first)?;
+        for root in rest {
+            let other = Dataset::open(root)?;
+            if other.meta.settings.size != all.meta.settings.size {
+                return Err(DatasetError::Invalid {
+                    path: other.root,
+                    message: format!(
+                        "frames rendered at {:?}, but {} has {:?}",
+                        other.meta.settings.size,
+                        all.root.display(),
+                        all.meta.settings.size
+                    ),
+                });
+            }
+            let crop = |m: &Meta| m.settings.hand_crops.map(|c| c.size);
+            if crop(&other.meta) != crop(&all.meta) {
+                all.meta.settings.hand_crops = None;
+            }
+            let offset = all.len();
+            all.starts
+                .extend(other.starts[1..].iter().map(|s| s + offset));
+            all.sequences.extend(other.sequences);
+        }
+        Ok(all)
+    }
+
     /// Total frames.
     pub fn len(&self) -> usize {
         *self.starts.last().unwrap_or(&0)
@@ -186,5 +221,39 @@ mod tests {
         assert_eq!(ds.windows(5, 2).len(), 2);
         assert!(ds.windows(6, 1).is_empty());
         assert!(Dataset::open(dir.path().join("nothing")).is_err());
+
+        // Two datasets as one: the second's sequences follow the first's.
+        let both = Dataset::open_all(&[dir.path(), dir.path()]).unwrap();
+        assert_eq!(both.sequences(), 4);
+        assert_eq!(both.len(), 20);
+        assert_eq!(
+            both.frame(13),
+            Some(FrameRef {
+                sequence: 2,
+                frame: 3
+            })
+        );
+        assert_eq!(
+            both.image_path(both.frame(13).unwrap()),
+            ds.image_path(ds.frame(3).unwrap())
+        );
+        assert_eq!(both.windows(3, 1).len(), 4 * 3);
+        // Another frame size is refused, naming the folder.
+        let full = tempfile::tempdir().unwrap();
+        let s_full = SynthSettings {
+            size: RenderSize::Full,
+            sequences: 1,
+            frames: 1,
+            ..s.clone()
+        };
+        write_or_check_meta(full.path(), &s_full).unwrap();
+        let rays = ray_table(&s_full);
+        let (imgs, labels, info) = generate_sequence(&s_full, &src, &[], &rays, 0);
+        write_sequence(full.path(), 0, &imgs, &labels, &info).unwrap();
+        let err = Dataset::open_all(&[dir.path(), full.path()])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(&full.path().display().to_string()), "{err}");
+        assert!(Dataset::open_all::<&Path>(&[]).is_err());
     }
 }

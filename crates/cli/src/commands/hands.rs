@@ -30,6 +30,11 @@ fn open(dir: &std::path::Path, what: &str) -> Result<Dataset> {
     Dataset::open(dir).map_err(|e| bad_input!("{what} {}: {e}", dir.display()))
 }
 
+/// The training folders as one dataset.
+fn open_training(dirs: &[std::path::PathBuf]) -> Result<Dataset> {
+    Dataset::open_all(dirs).map_err(|e| bad_input!("training data: {e}"))
+}
+
 pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
     let config = HandPoseConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
     check_schedule(
@@ -46,7 +51,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         ));
     }
     let (ds, vs) = (
-        open(&args.data, "training data")?,
+        open_training(&args.data)?,
         open(&args.val, "validation data")?,
     );
     let from_input = args.crops == "input";
@@ -127,7 +132,7 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
         args.lr,
     )?;
     let (ds, vs) = (
-        open(&args.data, "training data")?,
+        open_training(&args.data)?,
         open(&args.val, "validation data")?,
     );
     let settings = DetectorTrainSettings {
