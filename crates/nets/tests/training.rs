@@ -179,7 +179,7 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
     assert!(train(
         &other.unwrap(),
         &s2,
-        &data,
+        std::slice::from_ref(&data),
         &val,
         &parts,
         &Quiet {
