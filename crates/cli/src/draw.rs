@@ -77,36 +77,3 @@ pub fn contact_sheet(tiles: &[RgbImage], gap: u32, background: Rgb<u8>) -> RgbIm
     }
     out
 }
-
-/// A line chart of `series` (values against their index), each in its colour, on white with
-/// axes; the y axis runs from 0 to the largest value.
-pub fn line_chart(series: &[(&[f64], Rgb<u8>)]) -> RgbImage {
-    let (w, h, m) = (900u32, 400u32, 40.0f64);
-    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
-    let n = series.iter().map(|s| s.0.len()).max().unwrap_or(1).max(2);
-    let top = series
-        .iter()
-        .flat_map(|s| s.0.iter().copied())
-        .filter(|v| v.is_finite())
-        .fold(1e-9, f64::max);
-    let x = |i: usize| m + (f64::from(w) - 2.0 * m) * i as f64 / (n - 1) as f64;
-    let y = |v: f64| f64::from(h) - m - (f64::from(h) - 2.0 * m) * v / top;
-    polyline(
-        &mut img,
-        &[
-            Pixel::new(m, m),
-            Pixel::new(m, f64::from(h) - m),
-            Pixel::new(f64::from(w) - m, f64::from(h) - m),
-        ],
-        Rgb([0, 0, 0]),
-    );
-    for (values, colour) in series {
-        let pts: Vec<Pixel> = values
-            .iter()
-            .enumerate()
-            .map(|(i, v)| Pixel::new(x(i), y(*v)))
-            .collect();
-        polyline(&mut img, &pts, *colour);
-    }
-    img
-}

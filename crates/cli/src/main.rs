@@ -8,6 +8,7 @@ mod commands;
 mod draw;
 mod error;
 mod io;
+mod plot;
 
 use std::process::ExitCode;
 

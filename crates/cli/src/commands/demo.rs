@@ -403,10 +403,35 @@ fn refinement(
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     let path = out.join("refinement.png");
-    io::write_png(
-        &path,
-        &draw::line_chart(&[(&before, Rgb([240, 40, 40])), (&after, Rgb([30, 90, 200]))]),
-    )?;
+    let per_frame = |v: &[f64]| -> Vec<(f64, f64)> {
+        v.iter().enumerate().map(|(i, e)| (i as f64, *e)).collect()
+    };
+    let (label_before, label_after) = (
+        format!("body network, mean {:.1} mm", mean(&before)),
+        format!("refined, mean {:.1} mm", mean(&after)),
+    );
+    let chart = crate::plot::Chart {
+        title: "body error per frame, before and after the motion prior",
+        x_label: "frame",
+        y_label: "MPJPE (mm)",
+        y_scale: crate::plot::Scale::Linear,
+        log_floor: 1.0,
+        series: vec![
+            crate::plot::Series {
+                label: &label_before,
+                points: per_frame(&before),
+                colour: Rgb([240, 40, 40]),
+                mark: crate::plot::Mark::Line,
+            },
+            crate::plot::Series {
+                label: &label_after,
+                points: per_frame(&after),
+                colour: Rgb([30, 90, 200]),
+                mark: crate::plot::Mark::Line,
+            },
+        ],
+    };
+    io::write_png(&path, &chart.render())?;
     println!(
         "{:<40} body MPJPE per frame of {} frames: red the body network ({:.1} mm), blue refined by the shipped prior ({:.1} mm)",
         path.display(),

@@ -20,7 +20,7 @@ use egomocap_nets::hands::detector_train::{
 use egomocap_nets::hands::HandDetectorConfig;
 use egomocap_nets::train::TrainEnd;
 
-use super::train::{check_schedule, mm_loss_curve, save_curve, step_bar, Bar};
+use super::train::{check_schedule, mm_loss_curve, save_curve, step_bar, Bar, CurveText};
 use crate::args::{
     DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs, TrainHandDetectorArgs, TrainHandPoseArgs,
 };
@@ -117,7 +117,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
             return Ok(());
         }
     };
-    let png = mm_loss_curve(&args.out)?;
+    let png = mm_loss_curve(&args.out, "hand-pose network training")?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
 }
@@ -186,7 +186,13 @@ pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> 
         .filter_map(|e| e.val_keypoint_px.map(|v| (e.step as f64, v)))
         .collect();
     let png = run.join("loss.png");
-    save_curve(&png, &train, &val)?;
+    let text = CurveText {
+        title: "hand detector training",
+        y: "keypoint error, px at 1280×1024 (log scale)",
+        train: "training error, per step",
+        val: "validation error",
+    };
+    save_curve(&png, &train, &val, text)?;
     Ok(png)
 }
 

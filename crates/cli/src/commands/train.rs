@@ -47,7 +47,16 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
         }
         TrainCommand::Curve { runs, out } => {
             let (train, val) = staged_log(&runs)?;
-            save_curve(&out, &train, &val)?;
+            let title = format!("training in {} stages", runs.len());
+            save_curve(
+                &out,
+                &train,
+                &val,
+                CurveText {
+                    title: &title,
+                    ..CurveText::MM
+                },
+            )?;
             eprintln!(
                 "wrote {} ({} stages, {} steps)",
                 out.display(),
@@ -148,7 +157,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
             return Ok(());
         }
     };
-    let png = mm_loss_curve(&args.out)?;
+    let png = mm_loss_curve(&args.out, "body network training")?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
 }
@@ -182,7 +191,7 @@ pub fn staged_log(runs: &[std::path::PathBuf]) -> Result<(Curve, Curve)> {
 
 /// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
 /// as `RUN/loss.png`; returns its path.
-pub fn mm_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> {
+pub fn mm_loss_curve(run: &std::path::Path, title: &str) -> Result<std::path::PathBuf> {
     let log = read_log(run)?;
     let png = run.join("loss.png");
     let train: Vec<(f64, f64)> = log
@@ -193,13 +202,26 @@ pub fn mm_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> {
         .iter()
         .filter_map(|e| e.val_mpjpe_mm.map(|l| (e.step as f64, l)))
         .collect();
-    save_curve(&png, &train, &val)?;
+    save_curve(
+        &png,
+        &train,
+        &val,
+        CurveText {
+            title,
+            ..CurveText::MM
+        },
+    )?;
     Ok(png)
 }
 
 /// Writes [`loss_curve`] of `(step, value)` points to `png` (values below 1 drawn at 1).
-pub fn save_curve(png: &std::path::Path, train: &[(f64, f64)], val: &[(f64, f64)]) -> Result<()> {
-    loss_curve(train, val, 1.0)
+pub fn save_curve(
+    png: &std::path::Path,
+    train: &[(f64, f64)],
+    val: &[(f64, f64)],
+    text: CurveText,
+) -> Result<()> {
+    loss_curve(train, val, 1.0, text)
         .save(png)
         .with_context(|| format!("writing {}", png.display()))
 }
@@ -230,81 +252,72 @@ pub fn step_bar(steps: u64) -> indicatif::ProgressBar {
     bar
 }
 
+/// What a loss curve shows: its title, the y axis and the two series' names.
+#[derive(Debug, Clone, Copy)]
+pub struct CurveText<'a> {
+    pub title: &'a str,
+    pub y: &'a str,
+    pub train: &'a str,
+    pub val: &'a str,
+}
+
+impl CurveText<'static> {
+    /// A body or hand-pose run, millimetres.
+    pub const MM: CurveText<'static> = CurveText {
+        title: "training",
+        y: "mm (log scale)",
+        train: "training loss, per step",
+        val: "validation MPJPE",
+    };
+}
+
 /// A loss-curve picture: training loss per step (grey, and its running mean in blue) and the
 /// validation values (orange dots), on a log scale (values below `floor` drawn at it) against
-/// steps; grid lines at every power of ten.
-pub fn loss_curve(train: &[(f64, f64)], val: &[(f64, f64)], floor: f64) -> RgbImage {
-    let (w, h, m) = (900u32, 500u32, 50.0f64);
-    let mut img = RgbImage::from_pixel(w, h, Rgb([255, 255, 255]));
-    let last = train.iter().chain(val).map(|e| e.0).fold(1.0, f64::max);
-    let values: Vec<f64> = train
-        .iter()
-        .chain(val)
-        .map(|e| e.1)
-        .filter(|v| *v > 0.0)
-        .collect();
-    let lo = values
-        .iter()
-        .copied()
-        .fold(f64::MAX, f64::min)
-        .max(floor)
-        .log10()
-        .floor();
-    let hi = values
-        .iter()
-        .copied()
-        .fold(floor, f64::max)
-        .log10()
-        .ceil()
-        .max(lo + 1.0);
-    let x = |step: f64| m + (f64::from(w) - 2.0 * m) * step / last;
-    let y = |mm: f64| f64::from(h) - m - (f64::from(h) - 2.0 * m) * (mm.log10() - lo) / (hi - lo);
-    let axis = Rgb([0, 0, 0]);
-    for k in (lo as i32)..=(hi as i32) {
-        // Decade grid lines.
-        let yy = y(10f64.powi(k));
-        crate::draw::polyline(
-            &mut img,
-            &[
-                egomocap_geometry::Pixel::new(m, yy),
-                egomocap_geometry::Pixel::new(f64::from(w) - m, yy),
-            ],
-            Rgb([220, 220, 220]),
-        );
-    }
-    crate::draw::polyline(
-        &mut img,
-        &[
-            egomocap_geometry::Pixel::new(m, m),
-            egomocap_geometry::Pixel::new(m, f64::from(h) - m),
-            egomocap_geometry::Pixel::new(f64::from(w) - m, f64::from(h) - m),
-        ],
-        axis,
-    );
-    let raw: Vec<egomocap_geometry::Pixel> = train
-        .iter()
-        .map(|&(s, l)| egomocap_geometry::Pixel::new(x(s), y(l.max(floor))))
-        .collect();
-    crate::draw::polyline(&mut img, &raw, Rgb([190, 190, 190]));
+/// steps, with labelled axes and a legend.
+pub fn loss_curve(
+    train: &[(f64, f64)],
+    val: &[(f64, f64)],
+    floor: f64,
+    text: CurveText,
+) -> RgbImage {
+    use crate::plot::{Chart, Mark, Scale, Series};
     let win = (train.len() / 50).max(1);
-    let smooth: Vec<egomocap_geometry::Pixel> = train
+    let smooth: Vec<(f64, f64)> = train
         .windows(win)
         .map(|ws| {
-            let s = ws[ws.len() - 1].0;
             let l = ws.iter().map(|p| p.1).sum::<f64>() / ws.len() as f64;
-            egomocap_geometry::Pixel::new(x(s), y(l.max(floor)))
+            (ws[ws.len() - 1].0, l)
         })
         .collect();
-    crate::draw::polyline(&mut img, &smooth, Rgb([30, 90, 200]));
-    for &(s, v) in val {
-        crate::draw::dot(
-            &mut img,
-            egomocap_geometry::Pixel::new(x(s), y(v.max(floor))),
-            4,
-            Rgb([230, 120, 20]),
-        );
+    let mean_label = format!("running mean of {win}");
+    Chart {
+        title: text.title,
+        x_label: "step",
+        y_label: text.y,
+        y_scale: Scale::Log,
+        log_floor: floor,
+        series: vec![
+            Series {
+                label: text.train,
+                points: train.to_vec(),
+                colour: Rgb([190, 190, 190]),
+                mark: Mark::Line,
+            },
+            Series {
+                label: &mean_label,
+                points: smooth,
+                colour: Rgb([30, 90, 200]),
+                mark: Mark::Line,
+            },
+            Series {
+                label: if val.is_empty() { "" } else { text.val },
+                points: val.to_vec(),
+                colour: Rgb([230, 120, 20]),
+                mark: Mark::Dots,
+            },
+        ],
     }
-    img
+    .render()
 }
 
 #[cfg(test)]
