@@ -322,8 +322,9 @@ pub enum TrainCommand {
         #[arg(long, value_name = "W.safetensors")]
         out: PathBuf,
     },
-    /// Draws the loss curve of a body or hand-pose model trained in stages: each run's log
-    /// continues the previous one's steps (a run started with `--init` from the one before).
+    /// Draws the loss curve of any run (body, hand-pose, hand-detector, prior), or of a model
+    /// trained in stages: each run's log continues the previous one's steps (a run started
+    /// with `--init` from the one before).
     Curve {
         /// The run folders, in training order.
         #[arg(required = true)]

@@ -20,7 +20,7 @@ use egomocap_nets::hands::detector_train::{
 use egomocap_nets::hands::HandDetectorConfig;
 use egomocap_nets::train::TrainEnd;
 
-use super::train::{check_schedule, mm_loss_curve, save_curve, step_bar, Bar, CurveText};
+use super::train::{check_schedule, mm_loss_curve, save_curve, step_bar, Bar, LogKind};
 use crate::args::{
     DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs, TrainHandDetectorArgs, TrainHandPoseArgs,
 };
@@ -186,13 +186,7 @@ pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> 
         .filter_map(|e| e.val_keypoint_px.map(|v| (e.step as f64, v)))
         .collect();
     let png = run.join("loss.png");
-    let text = CurveText {
-        title: "hand detector training",
-        y: "keypoint error, px at 1280×1024 (log scale)",
-        train: "training error, per step",
-        val: "validation error",
-    };
-    save_curve(&png, &train, &val, text)?;
+    save_curve(&png, &train, &val, LogKind::Detector.text())?;
     Ok(png)
 }
 

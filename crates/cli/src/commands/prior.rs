@@ -170,13 +170,7 @@ pub fn prior_loss_curve(run: &Path, out: &Path) -> Result<PathBuf> {
         .filter_map(|e| e.val_loss.map(|l| (e.step as f64, l)))
         .collect();
     let png = out.join("loss.png");
-    let text = super::train::CurveText {
-        title: "motion prior training",
-        y: "loss, normalised units (log scale)",
-        train: "training loss, per step",
-        val: "validation loss",
-    };
-    super::train::loss_curve(&train, &val, 1e-3, text)
+    super::train::loss_curve(&train, &val, 1e-3, super::train::LogKind::Prior.text())
         .save(&png)
         .with_context(|| format!("writing {}", png.display()))?;
     Ok(png)

@@ -46,21 +46,31 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
             Ok(())
         }
         TrainCommand::Curve { runs, out } => {
-            let (train, val) = staged_log(&runs)?;
-            let title = format!("training in {} stages", runs.len());
-            save_curve(
-                &out,
+            let (kind, train, val) = staged_log(&runs)?;
+            let text = kind.text();
+            let network = match kind {
+                LogKind::Millimetres => mm_network(&runs[0]),
+                _ => text.title,
+            };
+            let title = match runs.len() {
+                1 => network.to_string(),
+                n => format!("{network} in {n} stages"),
+            };
+            let floor = if kind == LogKind::Prior { 1e-3 } else { 1.0 };
+            loss_curve(
                 &train,
                 &val,
+                floor,
                 CurveText {
                     title: &title,
-                    ..CurveText::MM
+                    ..text
                 },
-            )?;
+            )
+            .save(&out)
+            .with_context(|| format!("writing {}", out.display()))?;
             eprintln!(
-                "wrote {} ({} stages, {} steps)",
+                "wrote {} ({title}, {} steps)",
                 out.display(),
-                runs.len(),
                 train.last().map_or(0.0, |p| p.0)
             );
             Ok(())
@@ -165,28 +175,113 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
 /// Points `(step, value)` of a loss curve.
 pub type Curve = Vec<(f64, f64)>;
 
-/// The training losses and validation MPJPEs `(step, mm)` of runs trained one after the
-/// other: each run's steps are shifted to follow the last step of the run before.
-pub fn staged_log(runs: &[std::path::PathBuf]) -> Result<(Curve, Curve)> {
+/// What a run's log measures: it decides the curve's axis and names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogKind {
+    /// Body or hand-pose network: millimetres.
+    Millimetres,
+    /// Hand detector: keypoint pixels.
+    Detector,
+    /// Motion prior: normalised loss.
+    Prior,
+}
+
+impl LogKind {
+    /// Title, axis and series names of its curve.
+    pub fn text(self) -> CurveText<'static> {
+        match self {
+            LogKind::Millimetres => CurveText::MM,
+            LogKind::Detector => CurveText {
+                title: "hand detector training",
+                y: "keypoint error, px at 1280×1024 (log scale)",
+                train: "training error, per step",
+                val: "validation error",
+            },
+            LogKind::Prior => CurveText {
+                title: "motion prior training",
+                y: "loss, normalised units (log scale)",
+                train: "training loss, per step",
+                val: "validation loss",
+            },
+        }
+    }
+}
+
+/// Which network a millimetre log trained, from its run's `config.json` (a hand-pose
+/// configuration has a crop size, the body network's an input).
+fn mm_network(run: &std::path::Path) -> &'static str {
+    let config = std::fs::read_to_string(run.join("config.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    match config {
+        Some(c) if c.get("crop").is_some() => "hand-pose network training",
+        Some(c) if c.get("input").is_some() => "body network training",
+        _ => CurveText::MM.title,
+    }
+}
+
+/// One log's points: step, training value, validation value.
+type LogPoints = Vec<(u64, Option<f64>, Option<f64>)>;
+
+/// A run's log as curve points, and what it measures (the first kind whose training values
+/// it has); `None` when it has no training values of any kind.
+fn log_points(run: &std::path::Path) -> Result<Option<(LogKind, LogPoints)>> {
+    let has_train = |p: &LogPoints| p.iter().any(|e| e.1.is_some());
+    let mm: LogPoints = read_log(run)?
+        .iter()
+        .map(|e| (e.step, e.loss_mm, e.val_mpjpe_mm))
+        .collect();
+    if has_train(&mm) {
+        return Ok(Some((LogKind::Millimetres, mm)));
+    }
+    if let Ok(log) = egomocap_nets::hands::detector_train::read_detector_log(run) {
+        let px: LogPoints = log
+            .iter()
+            .map(|e| (e.step, e.keypoint_px, e.val_keypoint_px))
+            .collect();
+        if has_train(&px) {
+            return Ok(Some((LogKind::Detector, px)));
+        }
+    }
+    if let Ok(log) = egomocap_nets::prior::train::read_prior_log(run) {
+        let loss: LogPoints = log.iter().map(|e| (e.step, e.loss, e.val_loss)).collect();
+        if has_train(&loss) {
+            return Ok(Some((LogKind::Prior, loss)));
+        }
+    }
+    Ok(None)
+}
+
+/// The training and validation values `(step, value)` of runs of one kind trained one after
+/// the other: each run's steps are shifted to follow the last step of the run before.
+pub fn staged_log(runs: &[std::path::PathBuf]) -> Result<(LogKind, Curve, Curve)> {
     let (mut train, mut val) = (Vec::new(), Vec::new());
     let mut offset = 0u64;
+    let mut kind: Option<LogKind> = None;
     for run in runs {
-        let log = read_log(run)?;
-        let before = train.len();
-        for e in &log {
-            let step = (offset + e.step) as f64;
-            train.extend(e.loss_mm.map(|l| (step, l)));
-            val.extend(e.val_mpjpe_mm.map(|l| (step, l)));
-        }
-        if train.len() == before {
+        let log = run.join("log.jsonl");
+        let Some((k, points)) = log_points(run)? else {
             return Err(bad_input!(
-                "{}: the log has no millimetre training losses (body and hand-pose runs only)",
-                run.join("log.jsonl").display()
+                "{}: the log has no training losses (not a body, hand-pose, hand-detector or prior run)",
+                log.display()
+            ));
+        };
+        if let Some(first) = kind.filter(|first| *first != k) {
+            return Err(bad_input!(
+                "{}: a {k:?} log after a {first:?} one; stages must be runs of one network",
+                log.display()
             ));
         }
-        offset += log.iter().map(|e| e.step).max().unwrap_or(0);
+        kind = Some(k);
+        for &(step, t, v) in &points {
+            let at = (offset + step) as f64;
+            train.extend(t.map(|l| (at, l)));
+            val.extend(v.map(|l| (at, l)));
+        }
+        offset += points.iter().map(|e| e.0).max().unwrap_or(0);
     }
-    Ok((train, val))
+    let kind = kind.ok_or_else(|| bad_input!("no run given"))?;
+    Ok((kind, train, val))
 }
 
 /// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
@@ -325,7 +420,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn staged_logs_follow_each_other_and_a_log_without_millimetres_is_refused() {
+    fn staged_logs_follow_each_other_by_kind_and_a_log_without_losses_is_refused() {
         let dir = tempfile::tempdir().unwrap();
         let (a, b, c) = (
             dir.path().join("a"),
@@ -346,12 +441,25 @@ mod tests {
             std::fs::create_dir_all(run).unwrap();
             std::fs::write(run.join("log.jsonl"), text).unwrap();
         }
-        let (train, val) = staged_log(&[a.clone(), b]).unwrap();
+        let (kind, train, val) = staged_log(&[a.clone(), b]).unwrap();
+        assert_eq!(kind, LogKind::Millimetres);
         assert_eq!(train, vec![(1.0, 300.0), (2.0, 250.0), (3.0, 200.0)]);
         assert_eq!(val, vec![(2.0, 260.0), (3.0, 210.0)]);
+        // A detector log is drawn in pixels, but not as a stage of a body run.
+        let (kind, train, _) = staged_log(std::slice::from_ref(&c)).unwrap();
+        assert_eq!((kind, train), (LogKind::Detector, vec![(1.0, 16.0)]));
         let e = staged_log(&[a, c]).unwrap_err().to_string();
         assert!(
-            e.contains("c/log.jsonl") && e.contains("no millimetre"),
+            e.contains("c/log.jsonl") && e.contains("one network"),
+            "{e}"
+        );
+        // A log without any training value is refused by name.
+        let d = dir.path().join("d");
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("log.jsonl"), "{\"step\":1,\"elapsed_s\":1.0}\n").unwrap();
+        let e = staged_log(&[d]).unwrap_err().to_string();
+        assert!(
+            e.contains("d/log.jsonl") && e.contains("no training losses"),
             "{e}"
         );
     }
