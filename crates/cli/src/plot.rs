@@ -288,6 +288,35 @@ impl Chart<'_> {
     }
 }
 
+/// `img` under a dark strip with one line of white text per entry of `lines` (a contact
+/// sheet's legend).
+pub fn with_caption(img: &RgbImage, lines: &[&str]) -> RgbImage {
+    let line_h = 24u32;
+    let strip = line_h * lines.len() as u32 + 10;
+    let mut out = RgbImage::from_pixel(img.width(), img.height() + strip, Rgb([20, 20, 20]));
+    image::imageops::replace(&mut out, img, 0, i64::from(strip));
+    for (i, l) in lines.iter().enumerate() {
+        let y = 6.0 + f64::from(line_h) * i as f64;
+        text(&mut out, 10.0, y, LABEL_PX, l, Rgb([245, 245, 245]));
+    }
+    out
+}
+
+/// Writes `s` at (`x`, `y`) (top left, pixels) in white on a dark box, readable on any image.
+pub fn label(img: &mut RgbImage, x: i32, y: i32, s: &str) {
+    let (w, h) = text_size(PxScale::from(TICK_PX), &font(), s);
+    let rect = Rect::at(x, y).of_size(w + 8, h + 8);
+    draw_filled_rect_mut(img, rect, Rgb([20, 20, 20]));
+    text(
+        img,
+        f64::from(x + 4),
+        f64::from(y + 2),
+        TICK_PX,
+        s,
+        Rgb([245, 245, 245]),
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -374,6 +403,20 @@ mod tests {
             ) > 50
         );
         assert!(ink_in(&img, LEFT as u32..WIDTH - 30, HEIGHT - 50..HEIGHT - 30) > 50);
+    }
+
+    #[test]
+    fn a_caption_adds_a_strip_of_text_above_the_image() {
+        let img = RgbImage::from_pixel(300, 100, Rgb([0, 200, 0]));
+        let out = with_caption(&img, &["green: true", "red: predicted"]);
+        assert_eq!(out.dimensions(), (300, 100 + 2 * 24 + 10));
+        // The image is moved down unchanged; the strip holds light text.
+        assert_eq!(*out.get_pixel(150, 58 + 50), Rgb([0, 200, 0]));
+        let light = (0..58)
+            .flat_map(|y| (0..300).map(move |x| (x, y)))
+            .filter(|&(x, y)| out.get_pixel(x, y).0.iter().all(|&c| c > 200))
+            .count();
+        assert!(light > 50, "{light} text pixels");
     }
 
     #[test]

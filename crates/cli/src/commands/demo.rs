@@ -189,6 +189,15 @@ fn body_network(out: &std::path::Path) -> Result<()> {
                     draw::polyline(&mut tile, &pts, colour);
                 }
             }
+            let mm = p
+                .joints
+                .iter()
+                .zip(gt)
+                .map(|(a, b)| (a - b).norm())
+                .sum::<f64>()
+                / 15.0
+                * 1000.0;
+            crate::plot::label(&mut tile, 6, 6, &format!("frame {f}: {mm:.0} mm"));
             tiles.push(tile);
             pred.push(p.joints.to_vec());
             truth.push(gt.clone());
@@ -197,7 +206,21 @@ fn body_network(out: &std::path::Path) -> Result<()> {
     }
     let m = SequenceMetrics::evaluate(&pred, &truth, SkeletonKind::Body)?;
     let path = out.join("body_prediction.png");
-    io::write_png(&path, &draw::contact_sheet(&tiles, 4, Rgb([20, 20, 20])))?;
+    let caption = [
+        format!(
+            "the shipped body network ({}) on {} synthetic frames: green true, red predicted",
+            model.config.name,
+            tiles.len()
+        ),
+        format!(
+            "MPJPE {:.1} mm, PA-MPJPE {:.1} mm; per frame: its MPJPE (mm)",
+            m.mpjpe * 1000.0,
+            m.pa_mpjpe * 1000.0
+        ),
+    ];
+    let sheet = draw::contact_sheet(&tiles, 4, Rgb([20, 20, 20]));
+    let lines: Vec<&str> = caption.iter().map(String::as_str).collect();
+    io::write_png(&path, &crate::plot::with_caption(&sheet, &lines))?;
     println!(
         "{:<40} the shipped body network ({}) on {} synthetic frames: red predicted, green true",
         path.display(),
@@ -314,7 +337,13 @@ fn hands(
     }
     let n = (2 * picks.len()) as f64;
     let path = out.join("hands_prediction.png");
-    io::write_png(&path, &draw::contact_sheet(&tiles, 2, Rgb([20, 20, 20])))?;
+    let sheet = draw::contact_sheet(&tiles, 2, Rgb([20, 20, 20]));
+    let caption = [
+        "the shipped hands stage: green true, orange predicted at the true wrist,",
+        "red predicted at the body network's wrist, yellow the crop boxes;",
+        "right of each frame its two crops (left hand above)",
+    ];
+    io::write_png(&path, &crate::plot::with_caption(&sheet, &caption))?;
     println!(
         "{:<40} the shipped hands stage on {} synthetic frames: green true, orange predicted at the true wrist, red at the body network's wrist, yellow the crop boxes; right, the crops (left hand first)",
         path.display(),
