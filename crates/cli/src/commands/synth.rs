@@ -321,9 +321,19 @@ fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
             &HAND_CHAINS,
             Rgb([255, 120, 60]),
         );
+        let name = seq
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into());
+        crate::plot::label(&mut img, 4, 4, &format!("{name} frame {f}"));
         tiles.push(img);
     }
-    io::write_png(out, &draw::contact_sheet(&tiles, 4, Rgb([25, 25, 25])))?;
+    let sheet = draw::contact_sheet(&tiles, 4, Rgb([25, 25, 25]));
+    let caption = [
+        format!("{}: {} random frames", dir.display(), tiles.len()),
+        "labels: yellow body, cyan left hand, orange right hand; grey dots hidden joints".into(),
+    ];
+    let lines: Vec<&str> = caption.iter().map(String::as_str).collect();
+    io::write_png(out, &crate::plot::with_caption(&sheet, &lines))?;
     eprintln!(
         "wrote {out:?}: {} frames; dots: visible joints in colour, hidden ones grey",
         tiles.len()
