@@ -255,5 +255,27 @@ mod tests {
             .to_string();
         assert!(err.contains(&full.path().display().to_string()), "{err}");
         assert!(Dataset::open_all::<&Path>(&[]).is_err());
+
+        // Hand crops count only when every folder has them at one size.
+        let crops = tempfile::tempdir().unwrap();
+        let s_crops = SynthSettings {
+            sequences: 1,
+            frames: 1,
+            hand_crops: Some(crate::hand_crops::HandCropSettings {
+                size: 32,
+                jitter: 0.0,
+            }),
+            ..s.clone()
+        };
+        write_or_check_meta(crops.path(), &s_crops).unwrap();
+        let (imgs, labels, info) = generate_sequence(&s_crops, &src, &[], &ray_table(&s_crops), 0);
+        write_sequence(crops.path(), 0, &imgs, &labels, &info).unwrap();
+        let with = |dirs: &[&Path]| Dataset::open_all(dirs).unwrap().meta.settings.hand_crops;
+        assert_eq!(
+            with(&[crops.path(), crops.path()]).map(|c| c.size),
+            Some(32)
+        );
+        assert_eq!(with(&[crops.path(), dir.path()]), None);
+        assert_eq!(with(&[dir.path(), crops.path()]), None);
     }
 }
