@@ -13,8 +13,10 @@ use crate::draw::{dot, polyline};
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSansMono.ttf");
 
-fn font() -> FontRef<'static> {
-    FontRef::try_from_slice(FONT).expect("the embedded font parses")
+/// The embedded font, parsed once (every tick value and label draws with it).
+fn font() -> &'static FontRef<'static> {
+    static PARSED: std::sync::OnceLock<FontRef<'static>> = std::sync::OnceLock::new();
+    PARSED.get_or_init(|| FontRef::try_from_slice(FONT).expect("the embedded font parses"))
 }
 
 /// How values map to an axis.
@@ -127,13 +129,13 @@ fn text(img: &mut RgbImage, x: f64, y: f64, px: f32, s: &str, colour: Rgb<u8>) {
         x as i32,
         y as i32,
         PxScale::from(px),
-        &font(),
+        font(),
         s,
     );
 }
 
 fn text_width(px: f32, s: &str) -> f64 {
-    f64::from(text_size(PxScale::from(px), &font(), s).0)
+    f64::from(text_size(PxScale::from(px), font(), s).0)
 }
 
 impl Chart<'_> {
@@ -304,7 +306,7 @@ pub fn with_caption(img: &RgbImage, lines: &[&str]) -> RgbImage {
 
 /// Writes `s` at (`x`, `y`) (top left, pixels) in white on a dark box, readable on any image.
 pub fn label(img: &mut RgbImage, x: i32, y: i32, s: &str) {
-    let (w, h) = text_size(PxScale::from(TICK_PX), &font(), s);
+    let (w, h) = text_size(PxScale::from(TICK_PX), font(), s);
     let rect = Rect::at(x, y).of_size(w + 8, h + 8);
     draw_filled_rect_mut(img, rect, Rgb([20, 20, 20]));
     text(

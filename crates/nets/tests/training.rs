@@ -99,30 +99,15 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         stop_at: None,
         at: Cell::new(0),
     };
-    let end = train(
-        &config,
-        &settings,
-        std::slice::from_ref(&data),
-        &val,
-        &whole,
-        &q,
-    )
-    .unwrap();
+    let train_on = std::slice::from_ref(&data);
+    let end = train(&config, &settings, train_on, &val, &whole, &q).unwrap();
     assert_eq!(end, TrainEnd::Finished(whole.join("model.safetensors")));
     let again = tmp.path().join("again");
     let q = Quiet {
         stop_at: None,
         at: Cell::new(0),
     };
-    train(
-        &config,
-        &settings,
-        std::slice::from_ref(&data),
-        &val,
-        &again,
-        &q,
-    )
-    .unwrap();
+    train(&config, &settings, train_on, &val, &again, &q).unwrap();
     assert!(
         std::fs::read(whole.join("model.safetensors")).unwrap()
             == std::fs::read(again.join("model.safetensors")).unwrap(),
@@ -134,30 +119,14 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         at: Cell::new(0),
     };
     assert_eq!(
-        train(
-            &config,
-            &settings,
-            std::slice::from_ref(&data),
-            &val,
-            &parts,
-            &q
-        )
-        .unwrap(),
+        train(&config, &settings, train_on, &val, &parts, &q).unwrap(),
         TrainEnd::Stopped(2)
     );
     let q = Quiet {
         stop_at: None,
         at: Cell::new(0),
     };
-    train(
-        &config,
-        &settings,
-        std::slice::from_ref(&data),
-        &val,
-        &parts,
-        &q,
-    )
-    .unwrap();
+    train(&config, &settings, train_on, &val, &parts, &q).unwrap();
     assert!(
         std::fs::read(whole.join("model.safetensors")).unwrap()
             == std::fs::read(parts.join("model.safetensors")).unwrap(),
@@ -179,7 +148,7 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
     assert!(train(
         &other.unwrap(),
         &s2,
-        std::slice::from_ref(&data),
+        train_on,
         &val,
         &parts,
         &Quiet {
