@@ -215,6 +215,25 @@ pub struct TrainHandDetectorArgs {
     pub init: Option<PathBuf>,
 }
 
+#[derive(Debug, Args)]
+pub struct CalibrateDetectorArgs {
+    #[command(flatten)]
+    pub detector: DetectorWeightsArgs,
+    /// Held-out synthetic datasets (`egomocap synth`): neither the detector's training nor its
+    /// evaluation frames; several folders count as one set.
+    #[arg(long, value_name = "DIR", num_args = 1.., required = true)]
+    pub data: Vec<PathBuf>,
+    /// Use every N-th frame.
+    #[arg(long, default_value_t = 1)]
+    pub every: usize,
+    /// Frames per forward pass.
+    #[arg(long, default_value_t = 16)]
+    pub batch: usize,
+    /// Where to write the calibrated configuration (JSON).
+    #[arg(long, value_name = "config.json")]
+    pub out: PathBuf,
+}
+
 /// Which body network to run.
 #[derive(Debug, Clone, Args)]
 pub struct BodyWeightsArgs {
@@ -314,6 +333,10 @@ pub enum TrainCommand {
     /// The hand detector: 2D keypoints of both hands and their in-view flags from the 256²
     /// fisheye input.
     HandDetector(TrainHandDetectorArgs),
+    /// Fits the hand detector's in-view calibration (a logistic map of each hand's in-view
+    /// logit, Platt scaling) on frames it was not trained on, and writes the detector's
+    /// configuration with it; put that beside the weights as config.json.
+    CalibrateDetector(CalibrateDetectorArgs),
     /// Writes a run's latest checkpoint as safetensors weights (a run stopped early); for a
     /// prior run, `--out` is a model folder (prior.json + model.safetensors).
     Export {

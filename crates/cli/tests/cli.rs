@@ -944,6 +944,55 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert_eq!(d["all"]["hands"].as_u64(), Some(24));
     let acc = d["all"]["in_view_accuracy"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&acc), "{acc}");
+    let brier = d["all"]["in_view_brier"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&brier), "{brier}");
+    // The in-view calibration, fitted on these frames (each hand is in view in some and
+    // hidden in others), goes into a configuration beside a copy of the weights, which eval
+    // then reports as calibrated.
+    for hand in ["left", "right"] {
+        let n = d[hand]["in_view"].as_u64().unwrap();
+        assert!(n > 0 && n < 12, "{hand}: {n} of 12 in view");
+    }
+    let cal = dir.path().join("det-cal");
+    std::fs::create_dir_all(&cal).unwrap();
+    std::fs::copy(det.join("model.safetensors"), cal.join("model.safetensors")).unwrap();
+    let o = egomocap(
+        &[
+            "train",
+            "calibrate-detector",
+            "--detector-weights",
+            p(&det),
+            "--data",
+            p(&data),
+            "--out",
+            p(&cal.join("config.json")),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("decision logit"), "{}", stderr(&o));
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cal.join("config.json")).unwrap()).unwrap();
+    for k in ["scale", "bias"] {
+        let v = c["in_view_calibration"][k][1].as_f64().unwrap();
+        assert!(v.is_finite(), "{k} = {v}");
+    }
+    let o = egomocap(
+        &[
+            "eval",
+            "hands",
+            "--detector-weights",
+            p(&cal),
+            "--data",
+            p(&data),
+            "--part",
+            "detector",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("in-view probabilities calibrated on"), "{out}");
     // The whole stage: errors in millimetres for the hands in view.
     let st = &all["stage"]["all"];
     for k in ["mpjpe_mm", "pa_mpjpe_mm", "absolute_mpjpe_mm"] {

@@ -147,7 +147,12 @@ impl HandStage {
             &self.detector.device,
         );
         let out = self.detector.net.forward(x);
-        let p = out.in_view().into_data().try_to_vec::<f32>().expect("f32");
+        let logits = out
+            .in_view_logits
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32");
+        let p = self.detector.config.in_view_probabilities(&logits);
         let kp = out.keypoints.into_data().try_to_vec::<f32>().expect("f32");
         let spread = out.spread.into_data().try_to_vec::<f32>().expect("f32");
         let to_calibrated = self.preprocess.input_transform();

@@ -3,7 +3,8 @@
 
 use anyhow::{Context, Result};
 use egomocap_nets::hands::crops::{load_input_crops, load_samples, Keep};
-use egomocap_nets::hands::detector_train::evaluate_detector;
+use egomocap_nets::hands::detector_train::{evaluate_detector, in_view_samples};
+use egomocap_nets::hands::in_view_calibration::InViewCalibration;
 use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
 use egomocap_nets::hands::train::{
     evaluate_pose, train_hand_pose, HandPoseEvaluation, HandTrainSettings,
@@ -22,9 +23,11 @@ use egomocap_nets::train::TrainEnd;
 
 use super::train::{check_schedule, mm_loss_curve, save_curve, step_bar, Bar, LogKind};
 use crate::args::{
-    DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs, TrainHandDetectorArgs, TrainHandPoseArgs,
+    CalibrateDetectorArgs, DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs,
+    TrainHandDetectorArgs, TrainHandPoseArgs,
 };
 use crate::bad_input;
+use crate::io::write_atomic;
 
 fn open(dir: &std::path::Path, what: &str) -> Result<Dataset> {
     Dataset::open(dir).map_err(|e| bad_input!("{what} {}: {e}", dir.display()))
@@ -123,7 +126,11 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
 }
 
 pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
-    let config = HandDetectorConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    let mut config = HandDetectorConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    // A calibration belongs to the weights it was fitted for, not to the architecture.
+    if config.in_view_calibration.take().is_some() {
+        eprintln!("the preset's in-view calibration is dropped: fit one for the new weights with `egomocap train calibrate-detector`");
+    }
     check_schedule(
         args.steps,
         args.batch,
@@ -170,6 +177,60 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
     };
     let png = detector_loss_curve(&args.out)?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
+    Ok(())
+}
+
+pub fn calibrate_detector(args: &CalibrateDetectorArgs) -> Result<()> {
+    let mut det = detector_model(&args.detector)?;
+    let ds = open_training(&args.data)?;
+    if ds.is_empty() {
+        return Err(bad_input!("--data: the datasets have no frames"));
+    }
+    let frames: Vec<usize> = (0..ds.len()).step_by(args.every.max(1)).collect();
+    let samples = in_view_samples(&det.net, &ds, &frames, args.batch, &det.device)
+        .map_err(|e| bad_input!("{e}"))?;
+    let folders: Vec<String> = args.data.iter().map(|d| d.display().to_string()).collect();
+    let fitted_on = format!(
+        "{} ({} frames, {} hands)",
+        folders.join(" + "),
+        frames.len(),
+        2 * frames.len()
+    );
+    let fitted = InViewCalibration::fit([&samples[0], &samples[1]], fitted_on)
+        .map_err(|e| bad_input!("--data: {e}"))?;
+    let before = det.config.in_view_calibration.take();
+    if before.is_some() {
+        eprintln!("the detector's earlier calibration is replaced (the fit uses the raw logits)");
+    }
+    eprintln!(
+        "hand    scale    bias   decision logit   in-view correct: plain σ → calibrated   Brier"
+    );
+    for (h, name) in ["left", "right"].iter().enumerate() {
+        let score = |c: &InViewCalibration| {
+            let (mut right, mut brier) = (0usize, 0.0f64);
+            for &(z, label) in &samples[h] {
+                let p = c.probability(h, z);
+                right += usize::from((p > 0.5) == label);
+                brier += (f64::from(p) - f64::from(u8::from(label))).powi(2);
+            }
+            let n = samples[h].len().max(1) as f64;
+            (100.0 * right as f64 / n, brier / n)
+        };
+        let (a0, b0) = score(&InViewCalibration::identity());
+        let (a1, b1) = score(&fitted);
+        eprintln!(
+            "{name:<6} {:>6.3} {:>7.3} {:>16.3}   {a0:>16.1} % → {a1:.1} %   {b0:.4} → {b1:.4}",
+            fitted.scale[h],
+            fitted.bias[h],
+            fitted.decision_logit(h)
+        );
+    }
+    det.config.in_view_calibration = Some(fitted);
+    let text = serde_json::to_string_pretty(&det.config)?;
+    write_atomic(&args.out, |tmp| {
+        std::fs::write(tmp, &text).with_context(|| format!("writing {tmp:?}"))
+    })?;
+    eprintln!("wrote {}", args.out.display());
     Ok(())
 }
 
@@ -255,8 +316,15 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
     if part("detector") {
         let det = detector_model(&args.detector)?;
         let clock = std::time::Instant::now();
-        let e = evaluate_detector(&det.net, &ds, &frames, args.body.batch, &det.device)
-            .map_err(|e| bad_input!("{e}"))?;
+        let e = evaluate_detector(
+            &det.net,
+            det.config.in_view_calibration.as_ref(),
+            &ds,
+            &frames,
+            args.body.batch,
+            &det.device,
+        )
+        .map_err(|e| bad_input!("{e}"))?;
         let secs = clock.elapsed().as_secs_f64();
         out.insert("detector".into(), serde_json::to_value(&e)?);
         text += &format!(
@@ -277,6 +345,16 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
             );
         }
         text += "(pixels of the 1280×1024 calibrated image)\n";
+        text += &match &det.config.in_view_calibration {
+            Some(c) => format!(
+                "in-view probabilities calibrated on {}; Brier score {:.4}\n",
+                c.fitted_on, e.all.in_view_brier
+            ),
+            None => format!(
+                "in-view probabilities: the plain sigmoid (no calibration); Brier score {:.4}\n",
+                e.all.in_view_brier
+            ),
+        };
         text += "in-view flag by visible joints (both hands; in view = 7 or more):";
         for b in &e.all.by_visible_joints {
             text += &format!(

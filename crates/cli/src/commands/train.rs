@@ -15,6 +15,7 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
         TrainCommand::Prior(args) => super::prior::train(&args),
         TrainCommand::HandPose(args) => super::hands::train(&args),
         TrainCommand::HandDetector(args) => super::hands::train_detector(&args),
+        TrainCommand::CalibrateDetector(args) => super::hands::calibrate_detector(&args),
         TrainCommand::Export { run, out } if run.join("prior.json").exists() => {
             // A prior run: its latest checkpoint as a model folder (prior.json + weights).
             let model =

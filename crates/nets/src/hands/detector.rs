@@ -26,6 +26,7 @@ use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
+use super::in_view_calibration::InViewCalibration;
 use super::pose_net::{ConvBn, Stage, HAND_JOINTS};
 use crate::config::INPUT_SIDE;
 
@@ -54,6 +55,10 @@ pub struct HandDetectorConfig {
     /// What the in-view head looks at.
     #[serde(default)]
     pub in_view_head: InViewHead,
+    /// The in-view logits' calibration, fitted on held-out frames after training
+    /// (`egomocap train calibrate-detector`); absent = the plain sigmoid.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub in_view_calibration: Option<InViewCalibration>,
 }
 
 /// The in-view head's input.
@@ -116,6 +121,20 @@ impl HandDetectorConfig {
             .expect("checked")
     }
 
+    /// Probabilities that each hand is in view from the raw in-view logits `(B, 2)` (row
+    /// major: left, right per image), through the calibration when there is one.
+    pub fn in_view_probabilities(&self, logits: &[f32]) -> Vec<f32> {
+        let c = self
+            .in_view_calibration
+            .clone()
+            .unwrap_or_else(InViewCalibration::identity);
+        logits
+            .iter()
+            .enumerate()
+            .map(|(k, &z)| c.probability(k % 2, z))
+            .collect()
+    }
+
     /// Whether the sizes fit together.
     pub fn check(&self) -> Result<(), String> {
         if self.stages.is_empty() || self.stages.len() > 6 {
@@ -126,6 +145,15 @@ impl HandDetectorConfig {
         }
         if [self.stem, self.head].contains(&0) || self.stages.contains(&0) {
             return Err("every width must be ≥ 1".into());
+        }
+        if let Some(c) = &self.in_view_calibration {
+            let ok = |v: &[f64; 2]| v.iter().all(|x| x.is_finite());
+            if !ok(&c.scale) || !ok(&c.bias) || c.scale.contains(&0.0) {
+                return Err(format!(
+                    "in_view_calibration: scale {:?} and bias {:?} must be finite, scale non-zero",
+                    c.scale, c.bias
+                ));
+            }
         }
         let sides = self.stage_sides();
         if !sides.contains(&self.heatmap_side) {
@@ -183,7 +211,8 @@ pub struct HandDetectorOut {
 }
 
 impl HandDetectorOut {
-    /// Probabilities that each hand is in view, `(B, 2)`.
+    /// Probabilities that each hand is in view, `(B, 2)`, uncalibrated (the plain sigmoid of
+    /// the logits; `HandDetectorConfig::in_view_probabilities` applies the calibration).
     pub fn in_view(&self) -> Tensor<2> {
         sigmoid(self.in_view_logits.clone())
     }
@@ -467,6 +496,34 @@ mod tests {
             serde_json::from_str(r#"{"stem":4,"stages":[8,8],"head":8,"heatmap_side":32}"#)
                 .unwrap();
         assert_eq!(old.in_view_head, InViewHead::Global);
+        assert_eq!(old.in_view_calibration, None);
+    }
+
+    #[test]
+    fn a_calibration_in_the_configuration_maps_each_hands_logits_and_round_trips() {
+        let mut c = HandDetectorConfig::preset("tiny").unwrap();
+        // Without one: the plain sigmoid.
+        let p = c.in_view_probabilities(&[0.0, 2.0]);
+        assert!(
+            (p[0] - 0.5).abs() < 1e-6 && (p[1] - 0.880_797).abs() < 1e-5,
+            "{p:?}"
+        );
+        c.in_view_calibration = Some(InViewCalibration {
+            scale: [2.0, 0.5],
+            bias: [-1.0, 0.5],
+            fitted_on: "test".into(),
+        });
+        // Left σ(2·1 − 1) = σ(1), right σ(0.5·1 + 0.5) = σ(1); the second image likewise.
+        let p = c.in_view_probabilities(&[1.0, 1.0, 0.5, -1.0]);
+        let s1 = 1.0 / (1.0 + (-1.0f32).exp());
+        for (got, want) in p.iter().zip([s1, s1, 0.5, 0.5]) {
+            assert!((got - want).abs() < 1e-6, "{p:?}");
+        }
+        let text = serde_json::to_string(&c).unwrap();
+        let back: HandDetectorConfig = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, c);
+        c.in_view_calibration.as_mut().unwrap().scale[1] = 0.0;
+        assert!(c.check().unwrap_err().contains("in_view_calibration"));
     }
 
     #[test]

@@ -26,6 +26,7 @@ use burn::tensor::activation::log_softmax;
 use super::detector::{
     cell_centres, HandDetectorConfig, HandDetectorNet, HandDetectorOut, DETECTOR_KEYPOINTS,
 };
+use super::in_view_calibration::InViewCalibration;
 use super::pose_net::HAND_JOINTS;
 use crate::config::{InputConfig, INPUT_SIDE};
 use crate::data::{augment_stream, prefetch_steps, read_render, step_frames, DataError, Tokeniser};
@@ -407,7 +408,7 @@ pub fn train_hand_detector(
             elapsed_s: clock.elapsed().as_secs_f64(),
         })?;
         if done % settings.validate_every == 0 || done == settings.steps {
-            let e = evaluate_detector(&net.valid(), val, &val_frames, batch.max(1), &base)
+            let e = evaluate_detector(&net.valid(), None, val, &val_frames, batch.max(1), &base)
                 .map_err(TrainError::Data)?;
             progress.message(&format!(
                 "step {done}: validation keypoint error {:.1} px, in view {:.1} % correct",
@@ -479,6 +480,9 @@ pub struct DetectorScores {
     pub missed: usize,
     /// Hands out of view flagged in view.
     pub false_alarms: usize,
+    /// Mean squared difference of the in-view probability and the label (Brier score: 0 is
+    /// perfect, 0.25 a constant ½): how well the probabilities are calibrated and sharp.
+    pub in_view_brier: f64,
     /// The in-view flag's accuracy by how many of the hand's 21 joints are visible (the label
     /// is "in view" from [`VISIBLE_BUCKETS`]' fourth bucket on): where the errors lie.
     pub by_visible_joints: Vec<VisibleBucket>,
@@ -518,6 +522,7 @@ struct Tally {
     correct: usize,
     missed: usize,
     false_alarms: usize,
+    brier_sum: f64,
     /// Per visible-joint bucket: hands, flagged in view, correct.
     buckets: [[usize; 3]; 6],
 }
@@ -537,6 +542,7 @@ impl Tally {
         self.correct += usize::from(said == label);
         self.missed += usize::from(label && !said);
         self.false_alarms += usize::from(!label && said);
+        self.brier_sum += (f64::from(p) - f64::from(u8::from(label))).powi(2);
         if label {
             self.in_view += 1;
             self.px_sum += mean_px;
@@ -553,6 +559,7 @@ impl Tally {
             correct: a.correct + b.correct,
             missed: a.missed + b.missed,
             false_alarms: a.false_alarms + b.false_alarms,
+            brier_sum: a.brier_sum + b.brier_sum,
             buckets: std::array::from_fn(|k| {
                 std::array::from_fn(|c| a.buckets[k][c] + b.buckets[k][c])
             }),
@@ -584,6 +591,7 @@ impl Tally {
             in_view_accuracy: self.correct as f64 / self.hands.max(1) as f64,
             missed: self.missed,
             false_alarms: self.false_alarms,
+            in_view_brier: self.brier_sum / self.hands.max(1) as f64,
             by_visible_joints: VISIBLE_BUCKETS
                 .iter()
                 .zip(&self.buckets)
@@ -602,23 +610,64 @@ impl Tally {
     }
 }
 
-/// Runs the detector on `frames` of `ds` and scores it against the dataset's labels.
-pub fn evaluate_detector(
+/// One forward pass's raw results for a chunk of frames.
+struct ChunkOut {
+    batch: DetectorBatch,
+    /// Raw in-view logits, `(B, 2)` row major.
+    logits: Vec<f32>,
+    /// Keypoints in input pixels, `(B, 42, 2)` row major.
+    keypoints: Vec<f32>,
+}
+
+/// Runs the detector over `frames` of `ds` in chunks of `batch`, handing each chunk's results
+/// with its frame indices to `each`.
+fn run_over(
     net: &HandDetectorNet,
     ds: &Dataset,
     frames: &[usize],
     batch: usize,
     device: &Device,
-) -> Result<DetectorEvaluation, DataError> {
+    mut each: impl FnMut(&[usize], ChunkOut) -> Result<(), DataError>,
+) -> Result<(), DataError> {
     let norm = input_normaliser();
-    let scale = calibrated_per_input();
-    let mut tallies = [Tally::default(), Tally::default()];
     for chunk in frames.chunks(batch.max(1)) {
         let b = load_detector_batch(ds, &norm, chunk, None)?;
         let (x, _, _, _) = tensors(&b, device);
         let out = net.forward(x);
-        let p = out.in_view().into_data().try_to_vec::<f32>().expect("f32");
-        let kp = out.keypoints.into_data().try_to_vec::<f32>().expect("f32");
+        let logits = out
+            .in_view_logits
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32");
+        let keypoints = out.keypoints.into_data().try_to_vec::<f32>().expect("f32");
+        each(
+            chunk,
+            ChunkOut {
+                batch: b,
+                logits,
+                keypoints,
+            },
+        )?;
+    }
+    Ok(())
+}
+
+/// Runs the detector on `frames` of `ds` and scores it against the dataset's labels, its
+/// in-view probabilities through `calibration` (the plain sigmoid when `None`).
+pub fn evaluate_detector(
+    net: &HandDetectorNet,
+    calibration: Option<&InViewCalibration>,
+    ds: &Dataset,
+    frames: &[usize],
+    batch: usize,
+    device: &Device,
+) -> Result<DetectorEvaluation, DataError> {
+    let identity = InViewCalibration::identity();
+    let calibration = calibration.unwrap_or(&identity);
+    let scale = calibrated_per_input();
+    let mut tallies = [Tally::default(), Tally::default()];
+    run_over(net, ds, frames, batch, device, |chunk, out| {
+        let (b, kp) = (&out.batch, &out.keypoints);
         for i in 0..b.size {
             let visible = visible_joints(ds, chunk[i])?;
             for (h, tally) in tallies.iter_mut().enumerate() {
@@ -633,18 +682,40 @@ pub fn evaluate_detector(
                 tally.add(
                     label,
                     visible[h],
-                    p[2 * i + h],
+                    calibration.probability(h, out.logits[2 * i + h]),
                     sum / HAND_JOINTS as f64 * scale,
                 );
             }
         }
-    }
+        Ok(())
+    })?;
     Ok(DetectorEvaluation {
         frames: frames.len(),
         left: tallies[0].scores(),
         right: tallies[1].scores(),
         all: Tally::merge(&tallies[0], &tallies[1]).scores(),
     })
+}
+
+/// The raw in-view logits of `frames` of `ds` with their labels, per hand (left, right): the
+/// samples [`InViewCalibration::fit`] takes.
+pub fn in_view_samples(
+    net: &HandDetectorNet,
+    ds: &Dataset,
+    frames: &[usize],
+    batch: usize,
+    device: &Device,
+) -> Result<[Vec<(f32, bool)>; 2], DataError> {
+    let mut samples = [Vec::new(), Vec::new()];
+    run_over(net, ds, frames, batch, device, |_, out| {
+        for i in 0..out.batch.size {
+            for (h, s) in samples.iter_mut().enumerate() {
+                s.push((out.logits[2 * i + h], out.batch.in_view[2 * i + h] > 0.5));
+            }
+        }
+        Ok(())
+    })?;
+    Ok(samples)
 }
 
 #[cfg(test)]

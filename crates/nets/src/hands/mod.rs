@@ -5,6 +5,7 @@
 pub mod crops;
 pub mod detector;
 pub mod detector_train;
+pub mod in_view_calibration;
 pub mod model;
 pub mod pose_net;
 pub mod train;
