@@ -668,8 +668,8 @@ pub fn evaluate_detector(
     let mut tallies = [Tally::default(), Tally::default()];
     run_over(net, ds, frames, batch, device, |chunk, out| {
         let (b, kp) = (&out.batch, &out.keypoints);
-        for i in 0..b.size {
-            let visible = visible_joints(ds, chunk[i])?;
+        for (i, &frame) in chunk.iter().enumerate() {
+            let visible = visible_joints(ds, frame)?;
             for (h, tally) in tallies.iter_mut().enumerate() {
                 let label = b.in_view[2 * i + h] > 0.5;
                 let mut sum = 0.0;
