@@ -198,26 +198,16 @@ pub fn calibrate_detector(args: &CalibrateDetectorArgs) -> Result<()> {
     );
     let fitted = InViewCalibration::fit([&samples[0], &samples[1]], fitted_on)
         .map_err(|e| bad_input!("--data: {e}"))?;
-    let before = det.config.in_view_calibration.take();
-    if before.is_some() {
+    if det.config.in_view_calibration.take().is_some() {
         eprintln!("the detector's earlier calibration is replaced (the fit uses the raw logits)");
     }
     eprintln!(
         "hand    scale    bias   decision logit   in-view correct: plain σ → calibrated   Brier"
     );
     for (h, name) in ["left", "right"].iter().enumerate() {
-        let score = |c: &InViewCalibration| {
-            let (mut right, mut brier) = (0usize, 0.0f64);
-            for &(z, label) in &samples[h] {
-                let p = c.probability(h, z);
-                right += usize::from((p > 0.5) == label);
-                brier += (f64::from(p) - f64::from(u8::from(label))).powi(2);
-            }
-            let n = samples[h].len().max(1) as f64;
-            (100.0 * right as f64 / n, brier / n)
-        };
-        let (a0, b0) = score(&InViewCalibration::identity());
-        let (a1, b1) = score(&fitted);
+        let (a0, b0) = InViewCalibration::identity().score(h, &samples[h]);
+        let (a1, b1) = fitted.score(h, &samples[h]);
+        let (a0, a1) = (100.0 * a0, 100.0 * a1);
         eprintln!(
             "{name:<6} {:>6.3} {:>7.3} {:>16.3}   {a0:>16.1} % → {a1:.1} %   {b0:.4} → {b1:.4}",
             fitted.scale[h],

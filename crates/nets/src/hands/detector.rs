@@ -124,10 +124,8 @@ impl HandDetectorConfig {
     /// Probabilities that each hand is in view from the raw in-view logits `(B, 2)` (row
     /// major: left, right per image), through the calibration when there is one.
     pub fn in_view_probabilities(&self, logits: &[f32]) -> Vec<f32> {
-        let c = self
-            .in_view_calibration
-            .clone()
-            .unwrap_or_else(InViewCalibration::identity);
+        let identity = InViewCalibration::identity();
+        let c = self.in_view_calibration.as_ref().unwrap_or(&identity);
         logits
             .iter()
             .enumerate()

@@ -44,6 +44,19 @@ impl InViewCalibration {
         -self.bias[hand] / self.scale[hand]
     }
 
+    /// The share of `samples` (raw logit, label) of `hand` whose flag (probability > ½) matches
+    /// the label, and their Brier score (mean squared probability − label).
+    pub fn score(&self, hand: usize, samples: &[(f32, bool)]) -> (f64, f64) {
+        let (mut right, mut brier) = (0usize, 0.0f64);
+        for &(z, label) in samples {
+            let p = f64::from(self.probability(hand, z));
+            right += usize::from((p > 0.5) == label);
+            brier += (p - f64::from(u8::from(label))).powi(2);
+        }
+        let n = samples.len().max(1) as f64;
+        (right as f64 / n, brier / n)
+    }
+
     /// Fits each hand's map to `(raw logit, label in view)` pairs: `samples[0]` left hands,
     /// `samples[1]` right hands. An error names the hand without both kinds of label.
     pub fn fit(samples: [&[(f32, bool)]; 2], fitted_on: String) -> Result<Self, String> {
@@ -224,6 +237,16 @@ mod tests {
             let d = c.decision_logit(h);
             assert!((1.2..=1.8).contains(&d), "hand {h}: decision at {d}");
         }
+    }
+
+    #[test]
+    fn the_score_counts_matching_flags_and_the_brier_score() {
+        // σ(2) ≈ 0.8808 for a hand in view (right), σ(−2) ≈ 0.1192 for one in view (wrong).
+        let (acc, brier) = InViewCalibration::identity().score(0, &[(2.0, true), (-2.0, true)]);
+        let s = 1.0 / (1.0 + (-2.0f64).exp());
+        assert!((acc - 0.5).abs() < 1e-12, "{acc}");
+        let want = ((s - 1.0).powi(2) + (1.0 - s - 1.0).powi(2)) / 2.0;
+        assert!((brier - want).abs() < 1e-6, "{brier} vs {want}");
     }
 
     #[test]
