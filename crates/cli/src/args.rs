@@ -210,9 +210,14 @@ pub struct TrainHandDetectorArgs {
     #[arg(long, default_value_t = 0.5)]
     pub heatmap_loss: f64,
     /// Start from a trained detector's weights (.safetensors, same backbone); its in-view head
-    /// starts afresh (so a preset with another `in_view_head` can be trained on top).
+    /// starts afresh (so a preset with another `in_view_head` can be trained on top) unless
+    /// `--init-in-view` is given.
     #[arg(long, value_name = "W.safetensors")]
     pub init: Option<PathBuf>,
+    /// With `--init`: take the in-view head from those weights too (same `in_view_head` kind),
+    /// for a further stage of the same detector on new data.
+    #[arg(long, requires = "init")]
+    pub init_in_view: bool,
 }
 
 #[derive(Debug, Args)]

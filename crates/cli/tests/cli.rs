@@ -533,6 +533,10 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!(v["mpjpe_mm"].as_f64().unwrap() > 0.0 && v["frames"] == 3);
     assert!(v.get("uncertainty").is_some());
+    // One sequence, one motion: its group holds every frame.
+    assert_eq!(v["by_motion"].as_array().unwrap().len(), 1, "{v}");
+    assert_eq!(v["by_motion"][0]["frames"], 3);
+    assert_eq!(v["by_motion"][0]["mpjpe_mm"], v["mpjpe_mm"]);
     // A folder with a broken image: exit code 2, the file named, nothing written.
     let imgs = dir.path().join("imgs");
     std::fs::create_dir_all(&imgs).unwrap();

@@ -239,6 +239,19 @@ pub struct BodyEvaluation {
     /// Spearman correlation between each joint's error and −HM (the reference value negated so
     /// that both say "larger = less trustworthy").
     pub spearman_reference: Option<f64>,
+    /// The same metrics per motion source (the sequences' `info.json` "motion"; `unknown`
+    /// where a sequence names none), sorted by name: which motions the network generalises to.
+    pub by_motion: Vec<MotionScore>,
+}
+
+/// Body metrics over the frames of one motion source.
+#[derive(Debug, Clone)]
+pub struct MotionScore {
+    /// A mocap file's name (`131_02.bvh`) or `procedural:<action>`.
+    pub motion: String,
+    /// Sequences of this motion among the evaluated frames.
+    pub sequences: usize,
+    pub metrics: SequenceMetrics,
 }
 
 /// Compares predictions with a dataset's labels.
@@ -250,8 +263,19 @@ pub fn evaluate(
     let mut pred = Vec::new();
     let mut gt = Vec::new();
     let (mut err, mut unc, mut hm) = (Vec::new(), Vec::new(), Vec::new());
+    // motion -> (sequences seen, indices into pred / gt)
+    let mut groups: std::collections::BTreeMap<
+        String,
+        (std::collections::BTreeSet<usize>, Vec<usize>),
+    > = Default::default();
     for (&g, p) in frames.iter().zip(preds) {
         let (_, j) = frame_sample(ds, g)?;
+        let seq = ds.frame(g).map_or(0, |r| r.sequence);
+        let group = groups
+            .entry(ds.motion(seq).unwrap_or("unknown").to_string())
+            .or_default();
+        group.0.insert(seq);
+        group.1.push(pred.len());
         let truth: Vec<Joint> = (0..JOINTS)
             .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
             .collect();
@@ -265,11 +289,27 @@ pub fn evaluate(
     }
     let metrics = SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
         .map_err(|e| DataError::Dataset(format!("evaluation: {e}")))?;
+    let by_motion = groups
+        .into_iter()
+        .map(|(motion, (seqs, rows))| {
+            let pick =
+                |all: &[Vec<Joint>]| rows.iter().map(|&i| all[i].clone()).collect::<Vec<_>>();
+            let metrics =
+                SequenceMetrics::evaluate(&pick(&pred), &pick(&gt), SkeletonKind::Body)
+                    .map_err(|e| DataError::Dataset(format!("evaluation of {motion}: {e}")))?;
+            Ok(MotionScore {
+                motion,
+                sequences: seqs.len(),
+                metrics,
+            })
+        })
+        .collect::<Result<Vec<_>, DataError>>()?;
     let finite = hm.iter().all(|v| v.is_finite());
     Ok(BodyEvaluation {
         metrics,
         spearman_spread: spearman(&err, &unc),
         spearman_reference: if finite { spearman(&err, &hm) } else { None },
+        by_motion,
     })
 }
 
@@ -277,6 +317,69 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use egomocap_geometry::{FisheyeCamera, Pixel};
+
+    #[test]
+    fn evaluation_groups_the_frames_by_motion_source() {
+        use egomocap_synth::dataset::*;
+        let dir = tempfile::tempdir().unwrap();
+        let settings = SynthSettings::procedural_only(3, 2, 5, 1, false);
+        write_or_check_meta(dir.path(), &settings).unwrap();
+        let rays = ray_table(&settings);
+        for i in 0..3 {
+            let (imgs, labels, mut info) = generate_sequence(&settings, &[], &[], &rays, i);
+            info["motion"] = serde_json::json!(if i == 1 { "b.bvh" } else { "a.bvh" });
+            write_sequence(dir.path(), i, &imgs, &labels, &info).unwrap();
+        }
+        let ds = Dataset::open(dir.path()).unwrap();
+        let frames: Vec<usize> = (0..ds.len()).collect();
+        // Every joint off by 10 mm along x in motion a's frames and by 40 mm in b's.
+        let preds: Vec<Prediction> = frames
+            .iter()
+            .map(|&g| {
+                let (_, j) = frame_sample(&ds, g).unwrap();
+                let dx = if ds.frame(g).unwrap().sequence == 1 {
+                    0.04
+                } else {
+                    0.01
+                };
+                Prediction {
+                    joints: std::array::from_fn(|k| {
+                        Joint::new(
+                            f64::from(j[3 * k]) + dx,
+                            j[3 * k + 1].into(),
+                            j[3 * k + 2].into(),
+                        )
+                    }),
+                    uv: [[0.0; 2]; JOINTS],
+                    uncertainty: [0.5; JOINTS],
+                    hm: [0.5; JOINTS],
+                }
+            })
+            .collect();
+        let ev = evaluate(&ds, &frames, &preds).unwrap();
+        // 4 frames at 10 mm, 2 at 40 mm.
+        assert!(
+            (ev.metrics.mpjpe - 0.02).abs() < 1e-6,
+            "{}",
+            ev.metrics.mpjpe
+        );
+        let got: Vec<(&str, usize, usize, f64)> = ev
+            .by_motion
+            .iter()
+            .map(|m| {
+                (
+                    m.motion.as_str(),
+                    m.sequences,
+                    m.metrics.frames,
+                    m.metrics.mpjpe,
+                )
+            })
+            .collect();
+        assert_eq!(got.len(), 2);
+        assert_eq!((got[0].0, got[0].1, got[0].2), ("a.bvh", 2, 4));
+        assert_eq!((got[1].0, got[1].1, got[1].2), ("b.bvh", 1, 2));
+        assert!((got[0].3 - 0.01).abs() < 1e-6 && (got[1].3 - 0.04).abs() < 1e-6);
+    }
 
     fn untrained() -> BodyModel {
         let config = BodyNetConfig::preset("tiny").unwrap();

@@ -375,6 +375,7 @@ fn hand_detector_training_resumes_exactly() {
         augment: true,
         heatmap_weight: 0.5,
         init_weights: None,
+        init_in_view: false,
         train_frames: ds.len(),
     };
     let quiet = |stop_at| Quiet {

@@ -12,6 +12,8 @@ pub struct Dataset {
     pub root: PathBuf,
     pub meta: Meta,
     sequences: Vec<(PathBuf, SequenceLabels)>,
+    /// Each sequence's motion source (`info.json` "motion"), when it says one.
+    motions: Vec<Option<String>>,
     /// Cumulative frame counts: frame `g` lives in the sequence whose range contains it.
     starts: Vec<usize>,
 }
@@ -25,12 +27,39 @@ pub struct FrameRef {
     pub frame: usize,
 }
 
+/// The "motion" of a sequence's `info.json`; `None` when the file does not exist. A file that
+/// is not JSON, or whose "motion" is not a string, is an error naming it.
+fn read_motion(path: &Path) -> Result<Option<String>, DatasetError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => {
+            return Err(DatasetError::Io {
+                path: path.to_path_buf(),
+                source,
+            })
+        }
+    };
+    let invalid = |message: String| DatasetError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    };
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| invalid(format!("not JSON: {e}")))?;
+    match v.get("motion") {
+        None => Ok(None),
+        Some(serde_json::Value::String(m)) => Ok(Some(m.clone())),
+        Some(other) => Err(invalid(format!("\"motion\" is {other}, not a string"))),
+    }
+}
+
 impl Dataset {
     /// Opens `root` (its `meta.json` and every finished sequence).
     pub fn open(root: impl AsRef<Path>) -> Result<Self, DatasetError> {
         let root = root.as_ref().to_path_buf();
         let meta = read_meta(&root)?;
         let mut sequences = Vec::new();
+        let mut motions = Vec::new();
         let mut starts = vec![0];
         for i in 0..meta.settings.sequences {
             let dir = root.join(sequence_name(i));
@@ -40,6 +69,7 @@ impl Dataset {
             }
             let labels = SequenceLabels::read(&labels_path)?;
             starts.push(starts.last().copied().unwrap_or(0) + labels.frames());
+            motions.push(read_motion(&dir.join("info.json"))?);
             sequences.push((dir, labels));
         }
         if sequences.is_empty() {
@@ -52,6 +82,7 @@ impl Dataset {
             root,
             meta,
             sequences,
+            motions,
             starts,
         })
     }
@@ -87,6 +118,7 @@ impl Dataset {
             all.starts
                 .extend(other.starts[1..].iter().map(|s| s + offset));
             all.sequences.extend(other.sequences);
+            all.motions.extend(other.motions);
         }
         Ok(all)
     }
@@ -140,6 +172,12 @@ impl Dataset {
             .join(format!("{:06}.jpg", f.frame))
     }
 
+    /// The motion source of sequence `s` as its `info.json` names it: a mocap file's name
+    /// (`131_02.bvh`) or `procedural:<action>`; `None` when the sequence has no `info.json`.
+    pub fn motion(&self, s: usize) -> Option<&str> {
+        self.motions[s].as_deref()
+    }
+
     /// The labels of a frame's sequence (index rows with `f.frame`).
     pub fn labels(&self, sequence: usize) -> &SequenceLabels {
         &self.sequences[sequence].1
@@ -168,6 +206,22 @@ mod tests {
         RenderSize, SynthSettings,
     };
     use crate::test_data::deepmimic;
+
+    #[test]
+    fn a_sequence_motion_is_read_from_its_info_and_a_bad_info_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("info.json");
+        assert_eq!(read_motion(&p).unwrap(), None);
+        std::fs::write(&p, r#"{"motion": "procedural:wave", "sequence": 3}"#).unwrap();
+        assert_eq!(read_motion(&p).unwrap().as_deref(), Some("procedural:wave"));
+        std::fs::write(&p, r#"{"sequence": 3}"#).unwrap();
+        assert_eq!(read_motion(&p).unwrap(), None);
+        for bad in [r#"{"motion": 7}"#, "{not json"] {
+            std::fs::write(&p, bad).unwrap();
+            let err = read_motion(&p).unwrap_err().to_string();
+            assert!(err.contains("info.json"), "{err}");
+        }
+    }
 
     #[test]
     fn frames_and_windows_index_across_sequences() {
@@ -221,6 +275,9 @@ mod tests {
         assert_eq!(ds.windows(5, 2).len(), 2);
         assert!(ds.windows(6, 1).is_empty());
         assert!(Dataset::open(dir.path().join("nothing")).is_err());
+        // Each sequence's motion source comes from its info.json.
+        assert_eq!(ds.motion(0), Some("jog"));
+        assert_eq!(ds.motion(1), Some("jog"));
 
         // Two datasets as one: the second's sequences follow the first's.
         let both = Dataset::open_all(&[dir.path(), dir.path()]).unwrap();

@@ -123,10 +123,24 @@ pub fn eval(args: &EvalBodyArgs) -> Result<()> {
         "spearman_reference_hm": ev.spearman_reference,
         "note": "Spearman correlation between each joint's error and its uncertainty (the reference value negated); higher is better",
     });
+    let mm = super::eval::mm;
     if args.json {
         let mut v = super::eval::to_json(&ev.metrics, SkeletonKind::Body);
         v["uncertainty"] = unc;
         v["model"] = json!(model.config.name);
+        v["by_motion"] = ev
+            .by_motion
+            .iter()
+            .map(|m| {
+                json!({
+                    "motion": m.motion,
+                    "sequences": m.sequences,
+                    "frames": m.metrics.frames,
+                    "mpjpe_mm": mm(m.metrics.mpjpe),
+                    "pa_mpjpe_mm": mm(m.metrics.pa_mpjpe),
+                })
+            })
+            .collect();
         println!("{}", serde_json::to_string(&v)?);
     } else {
         print!("{}", super::eval::table(&ev.metrics, SkeletonKind::Body));
@@ -136,6 +150,20 @@ pub fn eval(args: &EvalBodyArgs) -> Result<()> {
             f(ev.spearman_spread),
             f(ev.spearman_reference)
         );
+        println!(
+            "\n  {:<32}{:>6}{:>8}{:>9}{:>10}",
+            "motion", "seqs", "frames", "MPJPE", "PA-MPJPE"
+        );
+        for m in &ev.by_motion {
+            println!(
+                "  {:<32}{:>6}{:>8}{:>9.1}{:>10.1}",
+                m.motion,
+                m.sequences,
+                m.metrics.frames,
+                mm(m.metrics.mpjpe),
+                mm(m.metrics.pa_mpjpe)
+            );
+        }
     }
     Ok(())
 }

@@ -43,7 +43,7 @@ fn names(kind: SkeletonKind) -> &'static [&'static str] {
     }
 }
 
-fn mm(v: f64) -> f64 {
+pub(crate) fn mm(v: f64) -> f64 {
     v * 1000.0
 }
 

@@ -155,6 +155,7 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
         augment: !args.no_augment,
         heatmap_weight: args.heatmap_loss,
         init_weights: args.init.clone(),
+        init_in_view: args.init_in_view,
         train_frames: ds.len(),
     };
     let bar = step_bar(args.steps);

@@ -62,6 +62,10 @@ pub struct DetectorTrainSettings {
     /// kind of in-view head can be trained on top of a trained detector.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_weights: Option<std::path::PathBuf>,
+    /// With `init_weights`: also take the in-view head from them (same head kind required),
+    /// so that a further stage on new data keeps the trained in-view classifier.
+    #[serde(default)]
+    pub init_in_view: bool,
     /// Training frames (for the record: a resumed run must see the same data).
     pub train_frames: usize,
 }
@@ -335,11 +339,19 @@ pub fn train_hand_detector(
     device.seed(settings.seed);
     let mut net = HandDetectorNet::new(config, &device);
     if let (false, Some(w)) = (ckpt.join("state.json").exists(), &settings.init_weights) {
-        net = load_backbone(net, w)?;
-        progress.message(&format!(
-            "starting from {} (the in-view head starts afresh)",
-            w.display()
-        ));
+        if settings.init_in_view {
+            net = load_whole(net, w)?;
+            progress.message(&format!(
+                "starting from {} (in-view head included)",
+                w.display()
+            ));
+        } else {
+            net = load_backbone(net, w)?;
+            progress.message(&format!(
+                "starting from {} (the in-view head starts afresh)",
+                w.display()
+            ));
+        }
     }
     let optim = AdamConfig::new().with_epsilon(1e-8).init();
     let (mut net, mut optim, start, mut log) = crate::checkpoint::open_run(
@@ -460,6 +472,26 @@ pub fn load_backbone(
         .allow_partial(true);
     net.load_from(&mut store)
         .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", weights.display())))?;
+    Ok(net)
+}
+
+/// Loads every tensor of a detector's safetensors `weights` into `net`, in-view head
+/// included; fails (naming the file) when a tensor is missing or has another shape, e.g. a
+/// detector with another kind of in-view head.
+pub fn load_whole(mut net: HandDetectorNet, weights: &Path) -> Result<HandDetectorNet, TrainError> {
+    let mut store = SafetensorsStore::from_file(weights).allow_partial(false);
+    let result = net
+        .load_from(&mut store)
+        .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", weights.display())))?;
+    if !result.missing.is_empty() || !result.unused.is_empty() {
+        let missing: Vec<&str> = result.missing.iter().map(|(p, _)| p.as_str()).collect();
+        return Err(TrainError::Invalid(format!(
+            "--init {}: the file lacks [{}] and has unused [{}] (a detector with another in-view head?)",
+            weights.display(),
+            missing.join(", "),
+            result.unused.join(", ")
+        )));
+    }
     Ok(net)
 }
 
@@ -838,28 +870,43 @@ mod tests {
     }
 
     #[test]
-    fn a_backbone_loads_into_a_detector_with_another_in_view_head() {
+    fn a_backbone_loads_under_another_in_view_head_and_a_whole_detector_under_its_own() {
         use super::super::detector::InViewHead;
         let dir = tempfile::tempdir().unwrap();
-        let dev = Device::flex();
-        let global = HandDetectorConfig::preset("tiny").unwrap();
-        let trained = HandDetectorNet::new(&global, &dev);
-        let w = dir.path().join("model.safetensors");
-        save_weights(&trained, &w).unwrap();
-        let mut pooled = global.clone();
-        pooled.in_view_head = InViewHead::HandPooled;
-        let fresh = HandDetectorNet::new(&pooled, &dev);
-        let loaded = load_backbone(fresh, &w).unwrap();
-        // Same keypoints as the trained detector: the backbone and heatmap head came over.
+        let dev = &Device::flex();
+        let global = &HandDetectorConfig::preset("tiny").unwrap();
+        let trained = HandDetectorNet::new(global, dev);
+        let w = &dir.path().join("model.safetensors");
+        save_weights(&trained, w).unwrap();
         let x = Tensor::<4>::random(
             [1, 3, 256, 256],
             burn::tensor::Distribution::Normal(0.0, 1.0),
-            &dev,
+            dev,
         );
+        let mut pooled = global.clone();
+        pooled.in_view_head = InViewHead::HandPooled;
+        let fresh = HandDetectorNet::new(&pooled, dev);
+        let loaded = load_backbone(fresh, w).unwrap();
+        // Same keypoints as the trained detector: the backbone and heatmap head came over.
         assert_eq!(
             loaded.forward(x.clone()).keypoints.into_data(),
-            trained.forward(x).keypoints.into_data()
+            trained.forward(x.clone()).keypoints.into_data()
         );
+        // The whole detector loads only into one with the same kind of in-view head.
+        let loaded = load_whole(HandDetectorNet::new(global, dev), w).unwrap();
+        let (a, b) = (loaded.forward(x.clone()), trained.forward(x.clone()));
+        assert_eq!(a.in_view_logits.into_data(), b.in_view_logits.into_data());
+        // The backbone alone leaves a fresh (differently seeded) in-view head.
+        dev.seed(99);
+        let partial = load_backbone(HandDetectorNet::new(global, dev), w).unwrap();
+        assert_ne!(
+            partial.forward(x.clone()).in_view_logits.into_data(),
+            trained.forward(x.clone()).in_view_logits.into_data()
+        );
+        let mut maps = global.clone();
+        maps.in_view_head = InViewHead::JointMaps;
+        let err = load_whole(HandDetectorNet::new(&maps, dev), w).unwrap_err();
+        assert!(err.to_string().contains("model.safetensors"), "{err}");
     }
 
     #[test]
