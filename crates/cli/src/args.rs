@@ -675,6 +675,12 @@ pub struct SynthGenerateArgs {
     /// look around, type at a desk, read) instead of a mocap clip.
     #[arg(long, default_value_t = 0.35)]
     pub procedural: f64,
+    /// Share of sequences (0-1) whose wearer looks elsewhere than the clip's actor: a random
+    /// head pitch (-15° to 55° further down) and yaw (±35°) with a slow wander, so the camera
+    /// sees the body from more directions than the mocap clips' gaze gives. Drawn apart from
+    /// everything else: 0 (the default) gives the same frames as before the option.
+    #[arg(long, default_value_t = 0.0)]
+    pub head_look: f64,
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,

@@ -32,6 +32,7 @@ use crate::procedural::{self, PropNeed, ACTIONS};
 use crate::render::raycast::RayTable;
 use crate::render::room::Fixture;
 use crate::render::room::Room;
+use crate::rig::HeadLook;
 use crate::Subject;
 
 /// Dataset format version written to `meta.json`.
@@ -82,6 +83,16 @@ pub struct SynthSettings {
     /// with their geometry in `labels.npz` (see [`CropLabels`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand_crops: Option<HandCropSettings>,
+    /// Share of sequences (0–1) whose wearer looks elsewhere than the clip's actor
+    /// ([`crate::rig::HeadLook`]: a random head pitch and yaw with a slow wander). Drawn from a
+    /// stream of its own, so the rest of every sequence (subject, room, mount...) is the same
+    /// as without it; 0 leaves the dataset byte-identical to one made before the option.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub head_look: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl SynthSettings {
@@ -107,6 +118,7 @@ impl SynthSettings {
             procedural: 1.0,
             effects,
             hand_crops: None,
+            head_look: 0.0,
         }
     }
 }
@@ -624,14 +636,14 @@ pub fn generate_sequence(
 ) -> (Vec<FrameImages>, SequenceLabels, serde_json::Value) {
     let mut rng = sequence_rng(settings.seed, index);
     let SampledMotion {
-        track: _,
+        track,
         needs,
         name: motion_name,
         start,
         speed,
         mirrored,
-        setup,
-        frames: seq,
+        mut setup,
+        frames: mut seq,
     } = sample_motion(
         &mut rng,
         sources,
@@ -641,6 +653,14 @@ pub fn generate_sequence(
         settings.fps,
         settings.procedural,
     );
+    if settings.head_look > 0.0 {
+        // Its own stream: the subject, room and everything else stay as without it.
+        let mut look_rng = sequence_rng(settings.seed ^ 0x1001_c000_0000_0000, index);
+        if look_rng.gen_bool(settings.head_look.clamp(0.0, 1.0)) {
+            setup.look = Some(HeadLook::sample(&mut look_rng, seq.len(), settings.fps));
+            seq = ego_sequence(&track, &setup);
+        }
+    }
     let frames = seq.len();
     let look = Appearance::sample(&mut rng);
     let fixtures = place_fixtures(&needs, &seq, &setup.subject);
@@ -743,7 +763,7 @@ pub fn generate_sequence(
             }
         }
     }
-    let info = serde_json::json!({
+    let mut info = serde_json::json!({
         "sequence": index,
         "motion": motion_name,
         "room": format!("{:?}", room.style).to_lowercase(),
@@ -760,6 +780,10 @@ pub fn generate_sequence(
         "subject_girth": setup.subject.girth,
         "mount": { "forward_m": setup.mount.forward, "up_m": setup.mount.up, "pitch_deg": setup.mount.pitch_deg, "yaw_deg": setup.mount.yaw_deg, "roll_deg": setup.mount.roll_deg },
     });
+    if let Some(look) = &setup.look {
+        let (pitch, yaw) = look.mean_deg();
+        info["head_look"] = serde_json::json!({ "mean_pitch_deg": pitch, "mean_yaw_deg": yaw });
+    }
     (images, labels, info)
 }
 
@@ -924,6 +948,7 @@ mod tests {
             procedural: 0.5,
             effects: true,
             hand_crops: None,
+            head_look: 0.0,
         }
     }
 
@@ -938,6 +963,65 @@ mod tests {
                 track: deepmimic("jog"),
             },
         ]
+    }
+
+    #[test]
+    fn head_looks_turn_only_the_camera() {
+        let plain = SynthSettings {
+            procedural: 0.0,
+            frames: 5,
+            samples: 1,
+            effects: false,
+            ..settings()
+        };
+        let looking = SynthSettings {
+            head_look: 1.0,
+            ..plain.clone()
+        };
+        // Old datasets' meta.json stays byte-identical: no key when the option is off.
+        assert!(!serde_json::to_string(&plain).unwrap().contains("head_look"));
+        let rays = ray_table(&plain);
+        let src = sources();
+        for i in 0..2 {
+            let (_, la, ia) = generate_sequence(&plain, &src, &[], &rays, i);
+            let (_, lb, mut ib) = generate_sequence(&looking, &src, &[], &rays, i);
+            let look = ib
+                .as_object_mut()
+                .unwrap()
+                .remove("head_look")
+                .expect("recorded");
+            assert_eq!(ia, ib, "sequence {i}: only the look may differ");
+            assert!(look["mean_pitch_deg"].as_f64().unwrap().abs() <= 55.0 + 12.0);
+            let mut turned = 0.0f64;
+            for f in 0..la.frames() {
+                let cam = |l: &SequenceLabels| {
+                    nalgebra::Matrix4::from_fn(|r, c| f64::from(l.cam_to_world[[f, r, c]]))
+                };
+                let (ca, cb) = (cam(&la), cam(&lb));
+                // The same body in the world, seen from a turned camera.
+                for j in 0..15 {
+                    let world = |c: &nalgebra::Matrix4<f64>, l: &SequenceLabels| {
+                        let p = nalgebra::Vector4::new(
+                            f64::from(l.body[[f, j, 0]]),
+                            f64::from(l.body[[f, j, 1]]),
+                            f64::from(l.body[[f, j, 2]]),
+                            1.0,
+                        );
+                        c * p
+                    };
+                    let d = (world(&ca, &la) - world(&cb, &lb)).norm();
+                    assert!(d < 1e-4, "sequence {i} frame {f} joint {j}: {d} m");
+                }
+                let axis = |c: &nalgebra::Matrix4<f64>| {
+                    nalgebra::Vector3::new(c[(0, 2)], c[(1, 2)], c[(2, 2)])
+                };
+                turned = turned.max(axis(&ca).angle(&axis(&cb)).to_degrees());
+            }
+            assert!(
+                turned > 1.0,
+                "sequence {i}: the camera did not turn ({turned}°)"
+            );
+        }
     }
 
     #[test]

@@ -8,7 +8,7 @@ use rand::Rng;
 
 use crate::hand::{self, HandClip, HandPose, Side};
 use crate::retarget::{retarget, BodyPose};
-use crate::rig::{Mount, Shake};
+use crate::rig::{HeadLook, Mount, Shake};
 use crate::Subject;
 
 /// One frame of whole-body labels.
@@ -51,6 +51,8 @@ pub struct SequenceSetup {
     pub hands: [FingerMotion; 2],
     /// Sequence frame rate.
     pub fps: f64,
+    /// Where the wearer looks beyond the clip's head motion (`None`: the clip's gaze).
+    pub look: Option<HeadLook>,
 }
 
 impl SequenceSetup {
@@ -84,6 +86,7 @@ impl SequenceSetup {
             shake,
             hands,
             fps,
+            look: None,
         }
     }
 }
@@ -105,7 +108,10 @@ pub fn ego_sequence(track: &BodyTrack, setup: &SequenceSetup) -> Vec<EgoFrame> {
     poses
         .into_iter()
         .enumerate()
-        .map(|(f, world)| {
+        .map(|(f, mut world)| {
+            if let Some(look) = &setup.look {
+                look.apply(f, &mut world);
+            }
             let cam = setup.shake.apply(f, &setup.mount.camera_to_world(&world));
             let to_cam = cam.inverse();
             let world_hands = [(Side::Left, 0, 6), (Side::Right, 1, 3)].map(|(side, i, wrist)| {
@@ -171,6 +177,7 @@ mod tests {
                 FingerMotion::Procedural(vec![]),
             ],
             fps: track.fps,
+            look: None,
         };
         let frames = ego_sequence(&track, &setup);
         let n = frames.len() as f64;

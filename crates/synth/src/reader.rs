@@ -239,6 +239,7 @@ mod tests {
             procedural: 0.0,
             effects: false,
             hand_crops: None,
+            head_look: 0.0,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

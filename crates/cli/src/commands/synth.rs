@@ -155,6 +155,12 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             args.procedural
         ));
     }
+    if !(0.0..=1.0).contains(&args.head_look) {
+        return Err(bad_input!(
+            "--head-look {} must be a share between 0 and 1",
+            args.head_look
+        ));
+    }
     if !(args.fps.is_finite() && args.fps > 0.0) {
         return Err(bad_input!("--fps {} must be positive", args.fps));
     }
@@ -181,6 +187,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         depth: args.depth,
         segmentation: args.segmentation,
         procedural: args.procedural,
+        head_look: args.head_look,
         effects: !args.no_effects,
         hand_crops: args.hand_crops.map(|size| HandCropSettings {
             size: size as usize,
