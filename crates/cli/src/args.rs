@@ -681,6 +681,12 @@ pub struct SynthGenerateArgs {
     /// everything else: 0 (the default) gives the same frames as before the option.
     #[arg(long, default_value_t = 0.0)]
     pub head_look: f64,
+    /// Share of the mocap sequences (0-1) whose limbs are jittered: each shoulder and hip
+    /// turned (up to 35°) and each elbow and knee bent further (up to 40°), slowly wandering,
+    /// for poses the clips do not have. Drawn apart from everything else; 0 (the default)
+    /// gives the same frames as before the option.
+    #[arg(long, default_value_t = 0.0)]
+    pub limb_jitter: f64,
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,

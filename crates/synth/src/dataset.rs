@@ -27,6 +27,7 @@ use crate::effects::CameraEffects;
 use crate::frame::{frame_scene, render_frame, visibility};
 use crate::hand::HandClip;
 use crate::hand_crops::{joints_in_crop, render_crop, HandCropSettings, RenderedCrop};
+use crate::limb_jitter::LimbJitter;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, SequenceSetup};
 use crate::procedural::{self, PropNeed, ACTIONS};
 use crate::render::raycast::RayTable;
@@ -89,6 +90,12 @@ pub struct SynthSettings {
     /// as without it; 0 leaves the dataset byte-identical to one made before the option.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub head_look: f64,
+    /// Share of the mocap sequences (0–1) whose limbs are jittered
+    /// ([`crate::limb_jitter::LimbJitter`]: shoulders and hips turned, elbows and knees bent
+    /// further, slowly wandering) for poses the clips do not have. Its own stream, as
+    /// `head_look`; procedural actions are left as they are (their props must stay in reach).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub limb_jitter: f64,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -119,6 +126,7 @@ impl SynthSettings {
             effects,
             hand_crops: None,
             head_look: 0.0,
+            limb_jitter: 0.0,
         }
     }
 }
@@ -653,13 +661,27 @@ pub fn generate_sequence(
         settings.fps,
         settings.procedural,
     );
+    // Both draw from streams of their own: the subject, room and everything else stay as
+    // without them.
+    let mut track = track;
+    let mut changed = false;
+    let mut jittered = false;
+    if settings.limb_jitter > 0.0 && !motion_name.starts_with("procedural:") {
+        let mut limb_rng = sequence_rng(settings.seed ^ 0x0001_1b00_0000_0000, index);
+        if limb_rng.gen_bool(settings.limb_jitter.clamp(0.0, 1.0)) {
+            track = LimbJitter::sample(&mut limb_rng).apply(&track);
+            (changed, jittered) = (true, true);
+        }
+    }
     if settings.head_look > 0.0 {
-        // Its own stream: the subject, room and everything else stay as without it.
         let mut look_rng = sequence_rng(settings.seed ^ 0x1001_c000_0000_0000, index);
         if look_rng.gen_bool(settings.head_look.clamp(0.0, 1.0)) {
             setup.look = Some(HeadLook::sample(&mut look_rng, seq.len(), settings.fps));
-            seq = ego_sequence(&track, &setup);
+            changed = true;
         }
+    }
+    if changed {
+        seq = ego_sequence(&track, &setup);
     }
     let frames = seq.len();
     let look = Appearance::sample(&mut rng);
@@ -780,6 +802,9 @@ pub fn generate_sequence(
         "subject_girth": setup.subject.girth,
         "mount": { "forward_m": setup.mount.forward, "up_m": setup.mount.up, "pitch_deg": setup.mount.pitch_deg, "yaw_deg": setup.mount.yaw_deg, "roll_deg": setup.mount.roll_deg },
     });
+    if jittered {
+        info["limb_jitter"] = serde_json::json!(true);
+    }
     if let Some(look) = &setup.look {
         let (pitch, yaw) = look.mean_deg();
         info["head_look"] = serde_json::json!({ "mean_pitch_deg": pitch, "mean_yaw_deg": yaw });
@@ -949,6 +974,7 @@ mod tests {
             effects: true,
             hand_crops: None,
             head_look: 0.0,
+            limb_jitter: 0.0,
         }
     }
 
@@ -965,15 +991,80 @@ mod tests {
         ]
     }
 
-    #[test]
-    fn head_looks_turn_only_the_camera() {
-        let plain = SynthSettings {
+    /// Five frames of mocap clips, one ray per pixel, no effects.
+    fn mocap_only() -> SynthSettings {
+        SynthSettings {
             procedural: 0.0,
             frames: 5,
             samples: 1,
             effects: false,
             ..settings()
+        }
+    }
+
+    #[test]
+    fn limb_jitter_moves_only_the_limbs_of_mocap_sequences() {
+        let plain = mocap_only();
+        let jittered = SynthSettings {
+            limb_jitter: 1.0,
+            ..plain.clone()
         };
+        assert!(!serde_json::to_string(&plain)
+            .unwrap()
+            .contains("limb_jitter"));
+        let rays = ray_table(&plain);
+        let src = sources();
+        for i in 0..2 {
+            let (_, la, ia) = generate_sequence(&plain, &src, &[], &rays, i);
+            let (_, lb, mut ib) = generate_sequence(&jittered, &src, &[], &rays, i);
+            assert_eq!(
+                ib.as_object_mut().unwrap().remove("limb_jitter"),
+                Some(true.into())
+            );
+            assert_eq!(ia, ib, "sequence {i}: only the limbs may differ");
+            let mut moved = 0.0f32;
+            for f in 0..la.frames() {
+                for j in 0..15 {
+                    let d: f32 = (0..3)
+                        .map(|c| (la.body[[f, j, c]] - lb.body[[f, j, c]]).powi(2))
+                        .sum::<f32>()
+                        .sqrt();
+                    if [0, 1, 4, 7, 11].contains(&j) {
+                        // The camera hangs on the head: the torso stays put in its frame.
+                        assert!(d < 1e-5, "sequence {i} frame {f} joint {j}: {d} m");
+                    } else {
+                        moved = moved.max(d);
+                    }
+                }
+            }
+            assert!(
+                moved > 0.02,
+                "sequence {i}: the limbs did not move ({moved} m)"
+            );
+        }
+        // Procedural actions keep their poses.
+        let procedural = SynthSettings {
+            procedural: 1.0,
+            ..jittered.clone()
+        };
+        let (_, lp, ip) = generate_sequence(&procedural, &src, &[], &rays, 0);
+        let (_, lq, _) = generate_sequence(
+            &SynthSettings {
+                limb_jitter: 0.0,
+                ..procedural.clone()
+            },
+            &src,
+            &[],
+            &rays,
+            0,
+        );
+        assert!(ip.get("limb_jitter").is_none());
+        assert_eq!(lp, lq);
+    }
+
+    #[test]
+    fn head_looks_turn_only_the_camera() {
+        let plain = mocap_only();
         let looking = SynthSettings {
             head_look: 1.0,
             ..plain.clone()

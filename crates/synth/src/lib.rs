@@ -9,6 +9,7 @@ pub mod effects;
 pub mod frame;
 pub mod hand;
 pub mod hand_crops;
+pub mod limb_jitter;
 pub mod motion;
 pub mod procedural;
 pub mod reader;

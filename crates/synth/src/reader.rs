@@ -240,6 +240,7 @@ mod tests {
             effects: false,
             hand_crops: None,
             head_look: 0.0,
+            limb_jitter: 0.0,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

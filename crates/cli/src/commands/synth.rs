@@ -155,11 +155,13 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             args.procedural
         ));
     }
-    if !(0.0..=1.0).contains(&args.head_look) {
-        return Err(bad_input!(
-            "--head-look {} must be a share between 0 and 1",
-            args.head_look
-        ));
+    for (name, v) in [
+        ("--head-look", args.head_look),
+        ("--limb-jitter", args.limb_jitter),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(bad_input!("{name} {v} must be a share between 0 and 1"));
+        }
     }
     if !(args.fps.is_finite() && args.fps > 0.0) {
         return Err(bad_input!("--fps {} must be positive", args.fps));
@@ -188,6 +190,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         segmentation: args.segmentation,
         procedural: args.procedural,
         head_look: args.head_look,
+        limb_jitter: args.limb_jitter,
         effects: !args.no_effects,
         hand_crops: args.hand_crops.map(|size| HandCropSettings {
             size: size as usize,
