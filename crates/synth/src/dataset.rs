@@ -644,7 +644,7 @@ pub fn generate_sequence(
 ) -> (Vec<FrameImages>, SequenceLabels, serde_json::Value) {
     let mut rng = sequence_rng(settings.seed, index);
     let SampledMotion {
-        track,
+        mut track,
         needs,
         name: motion_name,
         start,
@@ -663,7 +663,6 @@ pub fn generate_sequence(
     );
     // Both draw from streams of their own: the subject, room and everything else stay as
     // without them.
-    let mut track = track;
     let mut changed = false;
     let mut jittered = false;
     if settings.limb_jitter > 0.0 && !motion_name.starts_with("procedural:") {
