@@ -64,11 +64,7 @@ impl Mount {
 
     /// Camera-to-world transform for a body pose (world Y up).
     pub fn camera_to_world(&self, pose: &BodyPose) -> Isometry3<f64> {
-        let f = pose.head_forward.try_normalize(1e-12).unwrap_or(Joint::z());
-        let u = (pose.head_up - f * pose.head_up.dot(&f))
-            .try_normalize(1e-12)
-            .unwrap_or(Joint::y());
-        let right = f.cross(&u);
+        let (f, u, right) = head_axes(pose);
         let origin = pose.head + f * self.forward + u * self.up + right * self.right;
         let th = self.pitch_deg.to_radians();
         let z = f * th.cos() - u * th.sin();
@@ -87,6 +83,16 @@ impl Mount {
             UnitQuaternion::from_rotation_matrix(&(base * turn)),
         )
     }
+}
+
+/// The head's orthonormal axes (forward, up, right = forward × up), world frame: `up` made
+/// orthogonal to `forward`, with +z and +y as fallbacks for degenerate poses.
+fn head_axes(pose: &BodyPose) -> (Joint, Joint, Joint) {
+    let f = pose.head_forward.try_normalize(1e-12).unwrap_or(Joint::z());
+    let u = (pose.head_up - f * pose.head_up.dot(&f))
+        .try_normalize(1e-12)
+        .unwrap_or(Joint::y());
+    (f, u, f.cross(&u))
 }
 
 /// A small per-frame shake: a smooth random walk of up to `deg` degrees and `metres`.
@@ -199,11 +205,7 @@ impl HeadLook {
         let Some(&(pitch, yaw)) = self.angles.get(f) else {
             return;
         };
-        let fw = pose.head_forward.try_normalize(1e-12).unwrap_or(Joint::z());
-        let up = (pose.head_up - fw * pose.head_up.dot(&fw))
-            .try_normalize(1e-12)
-            .unwrap_or(Joint::y());
-        let right = fw.cross(&up);
+        let (fw, up, right) = head_axes(pose);
         let (sy, cy) = yaw.to_radians().sin_cos();
         let fw = fw * cy + right * sy;
         let (sp, cp) = pitch.to_radians().sin_cos();
