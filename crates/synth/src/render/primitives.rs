@@ -99,10 +99,11 @@ impl Shape {
                 rotation,
                 radii,
             } => {
-                // In the ellipsoid's frame, scaled to a unit sphere.
-                let inv = rotation.inverse();
-                let o = (inv * (origin - centre)).component_div(radii);
-                let d = (inv * dir).component_div(radii);
+                // In the ellipsoid's frame, scaled to a unit sphere (Rᵀ v without forming Rᵀ).
+                let o = rotation
+                    .inverse_transform_vector(&(origin - centre))
+                    .component_div(radii);
+                let d = rotation.inverse_transform_vector(dir).component_div(radii);
                 let (a, b, c) = (d.dot(&d), o.dot(&d), o.dot(&o) - 1.0);
                 let t = nearest_root(a, b, c)?;
                 let local = o + d * t;
@@ -114,9 +115,8 @@ impl Shape {
                 rotation,
                 half,
             } => {
-                let inv = rotation.inverse();
-                let o = inv * (origin - centre);
-                let d = inv * dir;
+                let o = rotation.inverse_transform_vector(&(origin - centre));
+                let d = rotation.inverse_transform_vector(dir);
                 let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
                 let (mut axis0, mut axis1) = (0, 0);
                 for k in 0..3 {

@@ -213,12 +213,23 @@ fn in_cone(centre: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
 }
 
 /// A shape a tile's rays may hit: the lower bound of its hit distance, its index, and its
-/// bounding sphere (centre, squared radius; `None` for unbounded shapes).
+/// bounding sphere (`None` for unbounded shapes).
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     near: f64,
     index: usize,
-    sphere: Option<(Joint, f64)>,
+    sphere: Option<Bound>,
+}
+
+/// A candidate's bounding sphere with the terms every ray's test reuses.
+#[derive(Debug, Clone, Copy)]
+struct Bound {
+    centre: Joint,
+    /// |centre|², metres².
+    centre2: f64,
+    radius: f64,
+    /// radius², metres².
+    radius2: f64,
 }
 
 /// The nearest hit of a camera ray among `candidates`, sorted by their lower bounds. A ray
@@ -232,10 +243,14 @@ fn nearest_hit(scene: &Scene, dir: &Joint, candidates: &[Candidate]) -> Option<(
         if c.near > best_t {
             break;
         }
-        if let Some((centre, r2)) = c.sphere {
-            let along = centre.dot(dir);
-            let miss2 = centre.norm_squared() - along * along;
-            if miss2 > r2 || along + r2.sqrt() < 0.0 || along - (r2 - miss2).sqrt() > best_t {
+        if let Some(b) = c.sphere {
+            // `radius` is exactly √radius² (a square root of a rounded square is the number).
+            let along = b.centre.dot(dir);
+            let miss2 = b.centre2 - along * along;
+            if miss2 > b.radius2
+                || along + b.radius < 0.0
+                || along - (b.radius2 - miss2).sqrt() > best_t
+            {
                 continue;
             }
         }
@@ -365,7 +380,12 @@ fn cone_candidates(
             Some((c, r)) => in_cone(c, *r, &cone.axis, cone.cos_half).then(|| Candidate {
                 near: c.norm() - r,
                 index,
-                sphere: Some((*c, r * r)),
+                sphere: Some(Bound {
+                    centre: *c,
+                    centre2: c.norm_squared(),
+                    radius: *r,
+                    radius2: r * r,
+                }),
             }),
         })
         .collect();
