@@ -190,7 +190,73 @@ fn sphere(origin: &Joint, dir: &Joint, centre: &Joint, radius: f64) -> Option<Hi
     })
 }
 
+/// Ray–capsule intersection. Most rays that reach this test start outside the capsule's
+/// infinite cylinder (camera rays, and shadow rays from other surfaces); for them the
+/// cylinder's quadratic is formed from dot products with the unnormalised axis (no square
+/// root or division until a hit is certain), and only the one end cap on the side where the
+/// ray enters the cylinder can be the first hit; likewise for rays from inside the cylinder
+/// beyond one end. Rays from inside the capsule, along its axis or entering the cylinder
+/// behind their origin take [`capsule_general`].
 fn capsule(origin: &Joint, dir: &Joint, a: &Joint, b: &Joint, radius: f64) -> Option<Hit> {
+    let ba = b - a;
+    let oa = origin - a;
+    let baba = ba.norm_squared();
+    let bard = ba.dot(dir);
+    let baoa = ba.dot(&oa);
+    let rdoa = dir.dot(&oa);
+    let oaoa = oa.norm_squared();
+    let r2 = radius * radius;
+    // baba × (the cylinder quadratic in t): qa t² + 2 qb t + qc with the perpendicular parts.
+    let qa = baba * dir.norm_squared() - bard * bard;
+    let qb = baba * rdoa - baoa * bard;
+    let qc = baba * (oaoa - r2) - baoa * baoa;
+    if baba <= 1e-18 || qa <= 1e-18 * baba {
+        return capsule_general(origin, dir, a, b, radius);
+    }
+    if qc <= 0.0 {
+        // Inside the infinite cylinder beyond one end and outside that end's sphere (shadow
+        // rays from one limb along another): every point of the capsule lies inside the
+        // cylinder, which the ray only leaves, and the slab between the ends inside it lies
+        // inside the capsule, so the first hit can only be on the near end's sphere.
+        if baoa < 0.0 && oaoa > r2 {
+            return sphere(origin, dir, a, radius);
+        }
+        if baoa > baba && (origin - b).norm_squared() > r2 {
+            return sphere(origin, dir, b, radius);
+        }
+        return capsule_general(origin, dir, a, b, radius);
+    }
+    let h = qb * qb - qa * qc;
+    if h < 0.0 {
+        // The capsule lies inside its infinite cylinder, which the ray misses.
+        return None;
+    }
+    let t = (-qb - h.sqrt()) / qa;
+    if t <= 0.0 {
+        // From outside the cylinder both roots have one sign: it lies behind the ray.
+        return None;
+    }
+    if t <= T_MIN {
+        return capsule_general(origin, dir, a, b, radius);
+    }
+    // Axial position of the entry point, in units of |ba|².
+    let y = baoa + t * bard;
+    if (0.0..=baba).contains(&y) {
+        let p = origin + dir * t;
+        return Some(Hit {
+            t,
+            normal: (p - (a + ba * (y / baba))) / radius,
+        });
+    }
+    // Entering the cylinder beyond one end, the ray can meet the capsule first only in that
+    // end's sphere: to reach the other end inside the cylinder it passes the segment's slab,
+    // which lies inside the capsule.
+    sphere(origin, dir, if y < 0.0 { a } else { b }, radius)
+}
+
+/// Ray–capsule intersection for any ray (also from inside the capsule or its cylinder): the
+/// cylinder's side within the segment and both end spheres, the nearest hit beyond [`T_MIN`].
+fn capsule_general(origin: &Joint, dir: &Joint, a: &Joint, b: &Joint, radius: f64) -> Option<Hit> {
     let axis = b - a;
     let len2 = axis.norm_squared();
     let mut best: Option<Hit> = None;
@@ -277,6 +343,33 @@ mod tests {
         ]
     }
 
+    /// The fast capsule test and the general one find the same hit (or none).
+    fn same_capsule_hit(
+        origin: &Joint,
+        dir: &Joint,
+        a: &Joint,
+        b: &Joint,
+        r: f64,
+    ) -> Result<(), TestCaseError> {
+        match (
+            capsule(origin, dir, a, b, r),
+            capsule_general(origin, dir, a, b, r),
+        ) {
+            (None, None) => {}
+            (Some(f), Some(g)) => {
+                prop_assert!((f.t - g.t).abs() < 1e-9, "t {} against {}", f.t, g.t);
+                prop_assert!(
+                    (f.normal - g.normal).norm() < 1e-6,
+                    "{:?} against {:?}",
+                    f.normal,
+                    g.normal
+                );
+            }
+            (f, g) => prop_assert!(false, "fast {:?}, general {:?}", f, g),
+        }
+        Ok(())
+    }
+
     proptest! {
         /// The hit lies on the surface: just before it the ray is outside, just after inside; and
         /// a ray that misses never enters the shape (checked by sampling along it).
@@ -300,6 +393,42 @@ mod tests {
                     }
                 }
             }
+        }
+
+        /// The fast capsule test against the general one, for rays from anywhere (inside the
+        /// capsule, inside its cylinder, outside) in any direction.
+        #[test]
+        fn capsule_fast_path_agrees_with_the_general_test(
+            o in prop::array::uniform3(-0.6f64..0.6),
+            d in prop::array::uniform3(-1.0f64..1.0),
+            r in 0.01f64..0.2,
+        ) {
+            let dir = Joint::from(d);
+            prop_assume!(dir.norm() > 1e-3);
+            let dir = dir.normalize();
+            let origin = Joint::from(o);
+            let (a, b) = (Joint::new(-0.2, 0.1, 0.05), Joint::new(0.25, -0.15, 0.3));
+            same_capsule_hit(&origin, &dir, &a, &b, r)?;
+        }
+
+        /// The same from origins near the axis line: inside the capsule, inside its cylinder
+        /// beyond either end, or just outside the cylinder.
+        #[test]
+        fn capsule_fast_path_agrees_from_near_the_axis(
+            along in -1.5f64..2.5,
+            off in 0.0f64..1.3,
+            spin in 0.0f64..std::f64::consts::TAU,
+            d in prop::array::uniform3(-1.0f64..1.0),
+        ) {
+            let dir = Joint::from(d);
+            prop_assume!(dir.norm() > 1e-3);
+            let dir = dir.normalize();
+            let (a, b, r) = (Joint::new(-0.2, 0.1, 0.05), Joint::new(0.25, -0.15, 0.3), 0.08);
+            let u = (b - a).normalize();
+            let p1 = u.cross(&Joint::z()).normalize();
+            let p2 = u.cross(&p1);
+            let origin = a + (b - a) * along + (p1 * spin.cos() + p2 * spin.sin()) * (off * r);
+            same_capsule_hit(&origin, &dir, &a, &b, r)?;
         }
 
         #[test]

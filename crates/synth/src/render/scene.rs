@@ -172,7 +172,7 @@ pub fn transform_shape(shape: &Shape, to_cam: &Isometry3<f64>) -> Shape {
 }
 
 /// Shadow casters binned on a grid in the plane orthogonal to the light, so a shadow ray only
-/// tests the casters whose bounding spheres it can meet.
+/// tests the casters whose bounding spheres (capsules: whose stadium-shaped shadows) it can meet.
 #[derive(Debug, Clone)]
 pub struct ShadowGrid {
     light: Joint,
@@ -222,13 +222,21 @@ impl ShadowGrid {
                 Some((c, r)) => {
                     reach[i] = c.dot(&light) + r;
                     spheres[i] = (c, r * r);
-                    discs.push((i, [c.dot(&e1), c.dot(&e2)], r));
+                    // A capsule's shadow is a stadium, much narrower than its bounding disc
+                    // for a limb: binned by it, a cell holds the capsule only near its axis.
+                    let stadium = match &o.shape {
+                        Shape::Capsule { a, b, radius } => {
+                            Some(([a.dot(&e1), a.dot(&e2)], [b.dot(&e1), b.dot(&e2)], *radius))
+                        }
+                        _ => None,
+                    };
+                    discs.push((i, [c.dot(&e1), c.dot(&e2)], r, stadium));
                 }
                 None => unbounded.push(i),
             }
         }
         let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-        for (_, p, r) in &discs {
+        for (_, p, r, _) in &discs {
             for k in 0..2 {
                 lo[k] = lo[k].min(p[k] - r);
                 hi[k] = hi[k].max(p[k] + r);
@@ -241,12 +249,37 @@ impl ShadowGrid {
             let b = (((p[k] + r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
             a..=b
         };
+        // Whether cell (x, y) can hold a shadow ray through a caster's stadium: its centre
+        // within the radius plus half the cell's diagonal of the projected axis.
+        let half_diagonal = cell * std::f64::consts::FRAC_1_SQRT_2;
+        let covers = |stadium: &Option<([f64; 2], [f64; 2], f64)>, x: usize, y: usize| {
+            let Some((a, b, r)) = stadium else {
+                return true;
+            };
+            let q = [
+                lo[0] + (x as f64 + 0.5) * cell,
+                lo[1] + (y as f64 + 0.5) * cell,
+            ];
+            let ab = [b[0] - a[0], b[1] - a[1]];
+            let aq = [q[0] - a[0], q[1] - a[1]];
+            let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+            let s = if len2 > 0.0 {
+                ((aq[0] * ab[0] + aq[1] * ab[1]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let (dx, dy) = (aq[0] - ab[0] * s, aq[1] - ab[1] * s);
+            let reach = r + half_diagonal;
+            dx * dx + dy * dy <= reach * reach
+        };
         // Counting pass, prefix sums, then the fill in the same order as the discs.
         let mut starts = vec![0u32; size * size + 1];
-        for (_, p, r) in &discs {
+        for (_, p, r, stadium) in &discs {
             for y in cell_range(p, *r, 1) {
                 for x in cell_range(p, *r, 0) {
-                    starts[y * size + x + 1] += 1;
+                    if covers(stadium, x, y) {
+                        starts[y * size + x + 1] += 1;
+                    }
                 }
             }
         }
@@ -255,9 +288,12 @@ impl ShadowGrid {
         }
         let mut fill: Vec<u32> = starts[..size * size].to_vec();
         let mut items = vec![0u32; starts[size * size] as usize];
-        for (i, p, r) in &discs {
+        for (i, p, r, stadium) in &discs {
             for y in cell_range(p, *r, 1) {
                 for x in cell_range(p, *r, 0) {
+                    if !covers(stadium, x, y) {
+                        continue;
+                    }
                     let slot = &mut fill[y * size + x];
                     items[*slot as usize] = *i as u32;
                     *slot += 1;
