@@ -56,6 +56,9 @@ pub struct RayTable {
     pub samples: usize,
     /// The ray through each pixel's centre; `None` outside the calibrated field of view.
     centre: Vec<Option<Joint>>,
+    /// Whether each pixel's centre ray exists (a byte per pixel: camera effects ask for every
+    /// pixel of every frame, and `centre` holds 32 bytes per pixel).
+    seen: Vec<bool>,
     /// `sub[pixel][sample]`, the k×k sub-pixel rays (empty when k = 1).
     sub: Vec<Vec<Option<Joint>>>,
     tiles: Vec<Tile>,
@@ -160,6 +163,7 @@ impl RayTable {
             width: w,
             height: h,
             samples: s,
+            seen: centre.iter().map(Option::is_some).collect(),
             centre,
             sub,
             tiles,
@@ -172,7 +176,7 @@ impl RayTable {
 impl RayTable {
     /// Whether pixel `p` (row-major index) lies inside the calibrated field of view.
     pub fn inside(&self, p: usize) -> bool {
-        self.centre.get(p).is_some_and(|r| r.is_some())
+        self.seen.get(p).copied().unwrap_or(false)
     }
 
     /// The ray through pixel `p`'s centre (row-major index); `None` outside the field of view.
@@ -614,7 +618,8 @@ pub(crate) fn srgb_byte(v: f32) -> u8 {
             .map(|i| (srgb(i as f32 / (SRGB_STEPS - 1) as f32) * 255.0).round() as u8)
             .collect()
     });
-    let i = (v.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as usize;
+    // Through i32: one truncating conversion (an f32 → usize cast takes a sign fix-up).
+    let i = (v.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as i32 as usize;
     table[i.min(SRGB_STEPS - 1)]
 }
 

@@ -105,6 +105,15 @@ impl Scene {
     pub fn trace(&self, origin: &Joint, dir: &Joint) -> Option<(Hit, usize)> {
         let mut best: Option<(Hit, usize)> = None;
         for (i, obj) in self.objects.iter().enumerate() {
+            if let Some((c, r)) = obj.shape.bounds() {
+                // A ray that misses the bounding sphere misses the shape (the test costs a
+                // few multiplications; labels trace 57 rays per frame through every object).
+                let oc = c - origin;
+                let along = oc.dot(dir);
+                if along < -r || (oc - dir * along).norm_squared() > r * r {
+                    continue;
+                }
+            }
             if let Some(h) = obj.shape.intersect(origin, dir) {
                 if best.is_none_or(|(b, _)| h.t < b.t) {
                     best = Some((h, i));
