@@ -58,6 +58,28 @@ impl Shape {
         }
     }
 
+    /// Half the width of the shape's projection onto the unit direction `e` (its support
+    /// function; every bounded shape here is symmetric about its [`Shape::bounds`] centre),
+    /// metres; `None` for unbounded planes. Never more than the bounding radius, and much less
+    /// for flat boxes, long capsules and flat ellipsoids seen edge-on.
+    pub fn extent_along(&self, e: &Joint) -> Option<f64> {
+        match self {
+            Shape::Sphere { radius, .. } => Some(*radius),
+            Shape::Capsule { a, b, radius } => Some((b - a).dot(e).abs() / 2.0 + radius),
+            Shape::Ellipsoid {
+                rotation, radii, ..
+            } => {
+                let l = rotation.inverse_transform_vector(e);
+                Some(l.component_mul(radii).norm())
+            }
+            Shape::Cuboid { rotation, half, .. } => {
+                let l = rotation.inverse_transform_vector(e);
+                Some(l.abs().dot(half))
+            }
+            Shape::Plane { .. } => None,
+        }
+    }
+
     /// Whether a point lies inside the solid (on its surface counts as inside).
     pub fn contains(&self, p: &Joint) -> bool {
         match self {
@@ -368,6 +390,76 @@ mod tests {
             (f, g) => prop_assert!(false, "fast {:?}, general {:?}", f, g),
         }
         Ok(())
+    }
+
+    /// Points of each bounded shape's surface (a dense sample), for checks of its extents.
+    fn surface_samples(shape: &Shape) -> Vec<Joint> {
+        let mut out = Vec::new();
+        for i in 0..=40 {
+            for j in 0..80 {
+                let (th, ph) = (
+                    std::f64::consts::PI * i as f64 / 40.0,
+                    std::f64::consts::TAU * j as f64 / 80.0,
+                );
+                let u = Joint::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                match shape {
+                    Shape::Sphere { centre, radius } => out.push(centre + u * *radius),
+                    Shape::Capsule { a, b, radius } => {
+                        out.push(a + u * *radius);
+                        out.push(b + u * *radius);
+                    }
+                    Shape::Ellipsoid {
+                        centre,
+                        rotation,
+                        radii,
+                    } => out.push(centre + rotation * u.component_mul(radii)),
+                    Shape::Cuboid {
+                        centre,
+                        rotation,
+                        half,
+                    } => {
+                        // The corners and points on the faces.
+                        let corner = Joint::new(
+                            if j % 2 == 0 { 1.0 } else { -1.0 },
+                            if j % 4 < 2 { 1.0 } else { -1.0 },
+                            if j % 8 < 4 { 1.0 } else { -1.0 },
+                        );
+                        out.push(centre + rotation * corner.component_mul(half));
+                        let face = u / u.abs().max();
+                        out.push(centre + rotation * face.component_mul(half));
+                    }
+                    Shape::Plane { .. } => {}
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn extents_are_the_widest_projection_of_the_surface() {
+        let dirs = [
+            Joint::x(),
+            Joint::new(0.3, -0.8, 0.5).normalize(),
+            Joint::new(-0.9, 0.1, 0.4).normalize(),
+        ];
+        for shape in shapes() {
+            let Some((c, r)) = shape.bounds() else {
+                assert!(shape.extent_along(&Joint::x()).is_none());
+                continue;
+            };
+            let points = surface_samples(&shape);
+            for e in &dirs {
+                let ext = shape.extent_along(e).unwrap();
+                let widest = points
+                    .iter()
+                    .map(|p| (p - c).dot(e).abs())
+                    .fold(0.0f64, f64::max);
+                assert!(ext <= r + 1e-12, "{shape:?}: beyond the bounding radius");
+                assert!(widest <= ext + 1e-9, "{shape:?}: a point projects beyond");
+                // The sample is dense: its widest point comes within 1 % of the extent.
+                assert!(widest >= 0.99 * ext, "{shape:?}: {widest} of {ext}");
+            }
+        }
     }
 
     proptest! {

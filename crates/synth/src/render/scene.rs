@@ -239,23 +239,26 @@ impl ShadowGrid {
                         }
                         _ => None,
                     };
-                    discs.push((i, [c.dot(&e1), c.dot(&e2)], r, stadium));
+                    // The shadow's rectangle on the grid: the shape's own extents along the
+                    // grid's axes (a table top's is far narrower than its bounding disc).
+                    let half = [e1, e2].map(|e| o.shape.extent_along(&e).unwrap_or(r));
+                    discs.push((i, [c.dot(&e1), c.dot(&e2)], half, stadium));
                 }
                 None => unbounded.push(i),
             }
         }
         let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-        for (_, p, r, _) in &discs {
+        for (_, p, half, _) in &discs {
             for k in 0..2 {
-                lo[k] = lo[k].min(p[k] - r);
-                hi[k] = hi[k].max(p[k] + r);
+                lo[k] = lo[k].min(p[k] - half[k]);
+                hi[k] = hi[k].max(p[k] + half[k]);
             }
         }
         let size = Self::SIZE;
         let cell = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / size as f64).max(1e-6);
-        let cell_range = |p: &[f64; 2], r: f64, k: usize| {
-            let a = (((p[k] - r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
-            let b = (((p[k] + r - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
+        let cell_range = |p: &[f64; 2], half: &[f64; 2], k: usize| {
+            let a = (((p[k] - half[k] - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
+            let b = (((p[k] + half[k] - lo[k]) / cell).floor().max(0.0) as usize).min(size - 1);
             a..=b
         };
         // Whether cell (x, y) can hold a shadow ray through a caster's stadium: its centre
@@ -283,9 +286,9 @@ impl ShadowGrid {
         };
         // Counting pass, prefix sums, then the fill in the same order as the discs.
         let mut starts = vec![0u32; size * size + 1];
-        for (_, p, r, stadium) in &discs {
-            for y in cell_range(p, *r, 1) {
-                for x in cell_range(p, *r, 0) {
+        for (_, p, half, stadium) in &discs {
+            for y in cell_range(p, half, 1) {
+                for x in cell_range(p, half, 0) {
                     if covers(stadium, x, y) {
                         starts[y * size + x + 1] += 1;
                     }
@@ -297,9 +300,9 @@ impl ShadowGrid {
         }
         let mut fill: Vec<u32> = starts[..size * size].to_vec();
         let mut items = vec![0u32; starts[size * size] as usize];
-        for (i, p, r, stadium) in &discs {
-            for y in cell_range(p, *r, 1) {
-                for x in cell_range(p, *r, 0) {
+        for (i, p, half, stadium) in &discs {
+            for y in cell_range(p, half, 1) {
+                for x in cell_range(p, half, 0) {
                     if !covers(stadium, x, y) {
                         continue;
                     }
@@ -376,10 +379,38 @@ mod tests {
                 rng.gen_range(-1.0..1.0),
                 rng.gen_range(0.5..2.5),
             );
-            let shape = if rng.gen_bool(0.5) {
+            let turn = nalgebra::Rotation3::from_euler_angles(
+                rng.gen_range(-3.0..3.0),
+                rng.gen_range(-3.0..3.0),
+                rng.gen_range(-3.0..3.0),
+            );
+            let kind = rng.gen_range(0..4);
+            let shape = if kind == 0 {
                 Shape::Sphere {
                     centre: c,
                     radius: rng.gen_range(0.02..0.2),
+                }
+            } else if kind == 1 {
+                // Flat boxes (table tops, shelves) and long thin ellipsoids: their shadows are
+                // much narrower than their bounding discs.
+                Shape::Cuboid {
+                    centre: c,
+                    rotation: turn,
+                    half: Joint::new(
+                        rng.gen_range(0.05..0.4),
+                        rng.gen_range(0.01..0.05),
+                        rng.gen_range(0.05..0.3),
+                    ),
+                }
+            } else if kind == 2 {
+                Shape::Ellipsoid {
+                    centre: c,
+                    rotation: turn,
+                    radii: Joint::new(
+                        rng.gen_range(0.05..0.3),
+                        rng.gen_range(0.01..0.05),
+                        rng.gen_range(0.02..0.1),
+                    ),
                 }
             } else {
                 Shape::Capsule {
