@@ -80,6 +80,49 @@ impl Shape {
         }
     }
 
+    /// A capsule containing the shape (segment ends and radius, metres): tighter than
+    /// [`Shape::bounds`] for long shapes — a limb, a table leg, a shelf board. The segment runs
+    /// along the shape's longest axis; its radius covers the cross-section. `None` for planes.
+    pub fn bounding_capsule(&self) -> Option<(Joint, Joint, f64)> {
+        // Along the longest of three axes `(direction, half-length)`; the other two give the
+        // radius, `cross(h2, h3)`.
+        let along = |centre: &Joint,
+                     axes: [(Joint, f64); 3],
+                     cross: fn(f64, f64) -> f64|
+         -> (Joint, Joint, f64) {
+            let k = (0..3)
+                .max_by(|&i, &j| axes[i].1.total_cmp(&axes[j].1))
+                .unwrap_or(0);
+            let (u, h) = axes[k];
+            let (a, b) = (axes[(k + 1) % 3].1, axes[(k + 2) % 3].1);
+            (centre - u * h, centre + u * h, cross(a, b))
+        };
+        match self {
+            Shape::Sphere { centre, radius } => Some((*centre, *centre, *radius)),
+            Shape::Capsule { a, b, radius } => Some((*a, *b, *radius)),
+            Shape::Ellipsoid {
+                centre,
+                rotation,
+                radii,
+            } => {
+                let m = rotation.matrix();
+                let axes = [0, 1, 2].map(|i| (m.column(i).into_owned(), radii[i]));
+                // x₂² + x₃² ≤ max(r₂, r₃)² inside the ellipsoid, and |x₁| ≤ r₁.
+                Some(along(centre, axes, f64::max))
+            }
+            Shape::Cuboid {
+                centre,
+                rotation,
+                half,
+            } => {
+                let m = rotation.matrix();
+                let axes = [0, 1, 2].map(|i| (m.column(i).into_owned(), half[i]));
+                Some(along(centre, axes, f64::hypot))
+            }
+            Shape::Plane { .. } => None,
+        }
+    }
+
     /// Whether a point lies inside the solid (on its surface counts as inside).
     pub fn contains(&self, p: &Joint) -> bool {
         match self {
@@ -458,6 +501,36 @@ mod tests {
                 assert!(widest <= ext + 1e-9, "{shape:?}: a point projects beyond");
                 // The sample is dense: its widest point comes within 1 % of the extent.
                 assert!(widest >= 0.99 * ext, "{shape:?}: {widest} of {ext}");
+            }
+        }
+    }
+
+    /// Distance from `p` to the segment a–b.
+    fn to_segment(p: &Joint, a: &Joint, b: &Joint) -> f64 {
+        let ab = b - a;
+        let s = if ab.norm_squared() > 0.0 {
+            ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p - (a + ab * s)).norm()
+    }
+
+    proptest! {
+        /// Points inside each shape (rejection-sampled in its bounding sphere) lie inside its
+        /// bounding capsule.
+        #[test]
+        fn bounding_capsules_contain_the_shape(q in prop::array::uniform3(-1.0f64..1.0)) {
+            for shape in shapes() {
+                let (Some((c, r)), Some((a, b, rad))) = (shape.bounds(), shape.bounding_capsule())
+                else {
+                    continue;
+                };
+                prop_assert!(rad <= r + 1e-12);
+                let p = c + Joint::from(q) * r;
+                if shape.contains(&p) {
+                    prop_assert!(to_segment(&p, &a, &b) <= rad + 1e-9, "{:?} at {:?}", shape, p);
+                }
             }
         }
     }

@@ -216,6 +216,42 @@ fn in_cone(centre: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
     cos_half <= -cos_s || centre.dot(axis) / d >= cos_half * cos_s - sin_half * sin_s
 }
 
+/// Whether a capsule (segment a–b, `radius`) can meet a cone of rays from the origin: the
+/// smallest angle between the axis and a direction to the segment, less the capsule's angular
+/// radius seen from the segment's nearest point, is at most the cone's half-angle. Conservative
+/// (a capsule point's direction is within that angular radius of a segment point's), and far
+/// tighter than a bounding sphere for a long, thin shape.
+fn capsule_in_cone(a: &Joint, b: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let s = if len2 > 0.0 {
+        (-a.dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let nearest = (a + ab * s).norm();
+    if nearest <= radius {
+        return true;
+    }
+    let limit = cos_half.clamp(-1.0, 1.0).acos() + (radius / nearest).asin();
+    if limit >= std::f64::consts::PI {
+        return true;
+    }
+    let angle = |u: &Joint| u.dot(axis).clamp(-1.0, 1.0).acos();
+    let (pa, pb) = (a.normalize(), b.normalize());
+    let mut smallest = angle(&pa).min(angle(&pb));
+    // Inside the arc from â to b̂, the direction closest to the axis is the axis projected
+    // onto the arc's plane, when that lies between the ends.
+    if let Some(n) = pa.cross(&pb).try_normalize(1e-12) {
+        if let Some(c) = (axis - n * axis.dot(&n)).try_normalize(1e-12) {
+            if pa.cross(&c).dot(&n) >= 0.0 && c.cross(&pb).dot(&n) >= 0.0 {
+                smallest = smallest.min(angle(&c));
+            }
+        }
+    }
+    smallest <= limit
+}
+
 /// A shape a tile's rays may hit: the lower bound of its hit distance, its index, and its
 /// bounding sphere (`None` for unbounded shapes).
 #[derive(Debug, Clone, Copy)]
@@ -371,9 +407,21 @@ fn plane_near(shape: &super::primitives::Shape, tile: Cone) -> Option<f64> {
 fn cone_candidates(
     scene: &Scene,
     bounds: &[Option<(Joint, f64)>],
+    capsules: &[Option<(Joint, Joint, f64)>],
     cone: Cone,
     from: impl Iterator<Item = usize>,
 ) -> Vec<Candidate> {
+    let seen = |index: usize, c: &Joint, r: f64| {
+        in_cone(c, r, &cone.axis, cone.cos_half)
+            && match capsules[index] {
+                // Only where the capsule is clearly tighter than the sphere (its test has
+                // inverse trigonometry).
+                Some((a, b, rad)) if rad < 0.7 * r => {
+                    capsule_in_cone(&a, &b, rad, &cone.axis, cone.cos_half)
+                }
+                _ => true,
+            }
+    };
     let mut c: Vec<Candidate> = from
         .filter_map(|index| match &bounds[index] {
             None => plane_near(&scene.objects[index].shape, cone).map(|near| Candidate {
@@ -381,7 +429,7 @@ fn cone_candidates(
                 index,
                 sphere: None,
             }),
-            Some((c, r)) => in_cone(c, *r, &cone.axis, cone.cos_half).then(|| Candidate {
+            Some((c, r)) => seen(index, c, *r).then(|| Candidate {
                 near: c.norm() - r,
                 index,
                 sphere: Some(Bound {
@@ -418,12 +466,17 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     let shadows = ShadowGrid::new(scene);
     let bounds: Vec<Option<(Joint, f64)>> =
         scene.objects.iter().map(|o| o.shape.bounds()).collect();
+    let capsules: Vec<Option<(Joint, Joint, f64)>> = scene
+        .objects
+        .iter()
+        .map(|o| o.shape.bounding_capsule())
+        .collect();
     // Two levels of culling: groups of tiles against the whole scene, tiles against their
     // group's list.
     let group_candidates: Vec<Vec<Candidate>> = table
         .groups
         .par_iter()
-        .map(|g| cone_candidates(scene, &bounds, *g, 0..scene.objects.len()))
+        .map(|g| cone_candidates(scene, &bounds, &capsules, *g, 0..scene.objects.len()))
         .collect();
     let candidates: Vec<Vec<Candidate>> = table
         .tiles
@@ -434,7 +487,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                 cos_half: t.cos_half,
             };
             let from = group_candidates[t.group].iter().map(|c| c.index);
-            cone_candidates(scene, &bounds, cone, from)
+            cone_candidates(scene, &bounds, &capsules, cone, from)
         })
         .collect();
     let mut out = Rendered {
@@ -714,6 +767,67 @@ mod tests {
             );
             assert_eq!(fast.part, full.part);
         }
+    }
+
+    /// The capsule–cone test never drops a capsule that a ray of the cone meets (rays sampled
+    /// across the cone, hits by the exact intersection), and it drops thin shapes the
+    /// bounding-sphere test keeps.
+    #[test]
+    fn capsule_cone_test_is_conservative_and_tight() {
+        use crate::render::primitives::Shape;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        use rand::Rng;
+        let mut kept = 0;
+        for _ in 0..400 {
+            let axis =
+                Joint::new(rng.gen_range(-0.5..0.5), rng.gen_range(-0.5..0.5), 1.0).normalize();
+            let half: f64 = rng.gen_range(0.005..0.15);
+            let a = Joint::new(
+                rng.gen_range(-0.6..0.6),
+                rng.gen_range(-0.6..0.6),
+                rng.gen_range(0.3..2.0),
+            );
+            let b = a + Joint::new(
+                rng.gen_range(-0.5..0.5),
+                rng.gen_range(-0.5..0.5),
+                rng.gen_range(-0.5..0.5),
+            );
+            let radius = rng.gen_range(0.01..0.08);
+            let shape = Shape::Capsule { a, b, radius };
+            let inside = capsule_in_cone(&a, &b, radius, &axis, half.cos());
+            kept += usize::from(inside);
+            // Rays across the cone: the axis turned by up to the half-angle.
+            let side = axis.cross(&Joint::x()).normalize();
+            let up = axis.cross(&side);
+            for i in 0..24 {
+                for k in 1..=6 {
+                    let (phi, ang) = (
+                        std::f64::consts::TAU * i as f64 / 24.0,
+                        half * k as f64 / 6.0,
+                    );
+                    let dir = (axis * ang.cos() + (side * phi.cos() + up * phi.sin()) * ang.sin())
+                        .normalize();
+                    if shape.intersect(&Joint::zeros(), &dir).is_some() {
+                        assert!(inside, "{a:?} {b:?} {radius}: a ray of the cone hits it");
+                    }
+                }
+            }
+        }
+        assert!(
+            kept > 10 && kept < 390,
+            "{kept} of 400 kept: the test sees both cases"
+        );
+        // A table leg beside a narrow cone: its bounding sphere reaches into the cone.
+        let (a, b) = (Joint::new(0.3, -0.4, 1.0), Joint::new(0.3, 0.4, 1.0));
+        let axis = Joint::z();
+        let cos_half = 0.1f64.cos();
+        assert!(in_cone(&((a + b) / 2.0), 0.42, &axis, cos_half));
+        assert!(!capsule_in_cone(&a, &b, 0.02, &axis, cos_half));
+        // A bar across the cone: only its middle comes near the axis (both ends are ~0.46 rad
+        // away, the middle 0.05).
+        let (a, b) = (Joint::new(-0.5, 0.05, 1.0), Joint::new(0.5, 0.05, 1.0));
+        assert!(capsule_in_cone(&a, &b, 0.01, &axis, 0.055f64.cos()));
+        assert!(!capsule_in_cone(&a, &b, 0.01, &axis, 0.03f64.cos()));
     }
 
     #[test]
