@@ -84,40 +84,34 @@ impl Shape {
     /// [`Shape::bounds`] for long shapes — a limb, a table leg, a shelf board. The segment runs
     /// along the shape's longest axis; its radius covers the cross-section. `None` for planes.
     pub fn bounding_capsule(&self) -> Option<(Joint, Joint, f64)> {
-        // Along the longest of three axes `(direction, half-length)`; the other two give the
-        // radius, `cross(h2, h3)`.
-        let along = |centre: &Joint,
-                     axes: [(Joint, f64); 3],
-                     cross: fn(f64, f64) -> f64|
-         -> (Joint, Joint, f64) {
-            let k = (0..3)
-                .max_by(|&i, &j| axes[i].1.total_cmp(&axes[j].1))
-                .unwrap_or(0);
-            let (u, h) = axes[k];
-            let (a, b) = (axes[(k + 1) % 3].1, axes[(k + 2) % 3].1);
-            (centre - u * h, centre + u * h, cross(a, b))
-        };
         match self {
             Shape::Sphere { centre, radius } => Some((*centre, *centre, *radius)),
             Shape::Capsule { a, b, radius } => Some((*a, *b, *radius)),
             Shape::Ellipsoid {
                 centre,
                 rotation,
-                radii,
-            } => {
-                let m = rotation.matrix();
-                let axes = [0, 1, 2].map(|i| (m.column(i).into_owned(), radii[i]));
-                // x₂² + x₃² ≤ max(r₂, r₃)² inside the ellipsoid, and |x₁| ≤ r₁.
-                Some(along(centre, axes, f64::max))
+                radii: size,
             }
-            Shape::Cuboid {
+            | Shape::Cuboid {
                 centre,
                 rotation,
-                half,
+                half: size,
             } => {
+                // The segment along the longest axis; the other two give the radius: inside
+                // an ellipsoid x₂² + x₃² ≤ max(r₂, r₃)², inside a box the half-diagonal of the
+                // cross-section.
                 let m = rotation.matrix();
-                let axes = [0, 1, 2].map(|i| (m.column(i).into_owned(), half[i]));
-                Some(along(centre, axes, f64::hypot))
+                let k = (0..3)
+                    .max_by(|&i, &j| size[i].total_cmp(&size[j]))
+                    .unwrap_or(0);
+                let u = m.column(k).into_owned() * size[k];
+                let (a, b) = (size[(k + 1) % 3], size[(k + 2) % 3]);
+                let radius = if matches!(self, Shape::Cuboid { .. }) {
+                    a.hypot(b)
+                } else {
+                    a.max(b)
+                };
+                Some((centre - u, centre + u, radius))
             }
             Shape::Plane { .. } => None,
         }
