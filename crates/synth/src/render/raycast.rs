@@ -233,23 +233,29 @@ fn capsule_in_cone(a: &Joint, b: &Joint, radius: f64, axis: &Joint, cos_half: f6
     if nearest <= radius {
         return true;
     }
-    let limit = cos_half.clamp(-1.0, 1.0).acos() + (radius / nearest).asin();
-    if limit >= std::f64::consts::PI {
+    // The limit angle, half-angle + asin(radius / nearest), through its cosine (no inverse
+    // trigonometry): at or beyond π every direction passes.
+    let cos_half = cos_half.clamp(-1.0, 1.0);
+    let sin_half = (1.0 - cos_half * cos_half).sqrt();
+    let sin_grow = radius / nearest;
+    let cos_grow = (1.0 - sin_grow * sin_grow).sqrt();
+    if cos_half <= -cos_grow {
         return true;
     }
-    let angle = |u: &Joint| u.dot(axis).clamp(-1.0, 1.0).acos();
+    let cos_limit = cos_half * cos_grow - sin_half * sin_grow;
+    // The direction to the segment closest to the axis, as the largest cosine.
     let (pa, pb) = (a.normalize(), b.normalize());
-    let mut smallest = angle(&pa).min(angle(&pb));
-    // Inside the arc from â to b̂, the direction closest to the axis is the axis projected
-    // onto the arc's plane, when that lies between the ends.
+    let mut closest = pa.dot(axis).max(pb.dot(axis));
+    // Inside the arc from â to b̂ it is the axis projected onto the arc's plane, when that
+    // lies between the ends.
     if let Some(n) = pa.cross(&pb).try_normalize(1e-12) {
         if let Some(c) = (axis - n * axis.dot(&n)).try_normalize(1e-12) {
             if pa.cross(&c).dot(&n) >= 0.0 && c.cross(&pb).dot(&n) >= 0.0 {
-                smallest = smallest.min(angle(&c));
+                closest = closest.max(c.dot(axis));
             }
         }
     }
-    smallest <= limit
+    closest >= cos_limit
 }
 
 /// A shape a tile's rays may hit: the lower bound of its hit distance, its index, and its
@@ -379,7 +385,7 @@ fn lit_sample(
     };
     let amount = scene.ambient + (1.0 - scene.ambient) * lit;
     Sample {
-        colour: albedo.map(|a| a * amount),
+        colour: [albedo[0] * amount, albedo[1] * amount, albedo[2] * amount],
         object: i,
         t: hit.t,
         light,
@@ -523,7 +529,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                         Some(s) => {
                             id[q] = s.object as u32;
                             light[q] = s.light;
-                            rgb[3 * q..3 * q + 3].copy_from_slice(&s.colour.map(srgb_byte));
+                            rgb[3 * q..3 * q + 3].copy_from_slice(&srgb3(s.colour));
                             part[q] = scene.objects[s.object].part as u8;
                             depth[q] = s.t as f32;
                         }
@@ -630,7 +636,11 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                     }
                     let inv = 1.0 / rays.len().max(1) as f32;
                     let q = p - base;
-                    rgb[3 * q..3 * q + 3].copy_from_slice(&acc.map(|v| srgb_byte(v * inv)));
+                    rgb[3 * q..3 * q + 3].copy_from_slice(&srgb3([
+                        acc[0] * inv,
+                        acc[1] * inv,
+                        acc[2] * inv,
+                    ]));
                     count += 1;
                 }
             }
@@ -674,6 +684,13 @@ pub(crate) fn srgb_byte(v: f32) -> u8 {
     // Through i32: one truncating conversion (an f32 → usize cast takes a sign fix-up).
     let i = (v.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as i32 as usize;
     table[i.min(SRGB_STEPS - 1)]
+}
+
+/// [`srgb_byte`] of a colour's three channels (written out: `[f32; 3]::map` was not inlined
+/// and took 3 % of the generator's time).
+#[inline(always)]
+fn srgb3(c: [f32; 3]) -> [u8; 3] {
+    [srgb_byte(c[0]), srgb_byte(c[1]), srgb_byte(c[2])]
 }
 
 /// Linear → sRGB transfer.
