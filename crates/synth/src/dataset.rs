@@ -20,6 +20,7 @@ use egomocap_skeleton::Joint;
 use ndarray::{Array2, Array3, ArrayD};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::appearance::Appearance;
@@ -831,9 +832,17 @@ pub fn write_sequence(
     }
     let img_dir = tmp.join("images");
     std::fs::create_dir_all(&img_dir).map_err(io_err(&img_dir))?;
-    for (f, img) in images.iter().enumerate() {
-        let p = img_dir.join(format!("{f:06}.jpg"));
-        std::fs::write(&p, encode_jpeg(&img.rgb, &p)?).map_err(io_err(&p))?;
+    // Encoding in parallel: the last sequences of a run would otherwise encode alone on one
+    // core (JPEG is about 15 % of the generator's work).
+    let frame_path = |f: usize| img_dir.join(format!("{f:06}.jpg"));
+    let jpegs: Vec<Vec<u8>> = images
+        .par_iter()
+        .enumerate()
+        .map(|(f, img)| encode_jpeg(&img.rgb, &frame_path(f)))
+        .collect::<Result<_, _>>()?;
+    for (f, (img, jpeg)) in images.iter().zip(&jpegs).enumerate() {
+        let p = frame_path(f);
+        std::fs::write(&p, jpeg).map_err(io_err(&p))?;
         let png = |folder: &str,
                    save: &dyn Fn(&Path) -> image::ImageResult<()>|
          -> Result<(), DatasetError> {
