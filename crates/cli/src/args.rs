@@ -687,6 +687,13 @@ pub struct SynthGenerateArgs {
     /// gives the same frames as before the option.
     #[arg(long, default_value_t = 0.0)]
     pub limb_jitter: f64,
+    /// Share of the procedural hands (0-1) whose fingers are jittered: each finger curled
+    /// further or less (up to 60°, its joints together), each joint bent (up to 16°) and the
+    /// finger spread (up to 14°), slowly wandering, for finger poses beyond the six grips.
+    /// Drawn apart from everything else; 0 (the default) gives the same frames as before the
+    /// option. Recorded (Leap) hands are left as they are.
+    #[arg(long, default_value_t = 0.0)]
+    pub finger_jitter: f64,
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,

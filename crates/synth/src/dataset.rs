@@ -25,11 +25,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::appearance::Appearance;
 use crate::effects::CameraEffects;
+use crate::finger_jitter::FingerJitter;
 use crate::frame::{frame_scene, render_frame, visibility};
 use crate::hand::HandClip;
 use crate::hand_crops::{joints_in_crop, render_crop, HandCropSettings, RenderedCrop};
 use crate::limb_jitter::LimbJitter;
-use crate::motion::{ego_sequence, floor_area, EgoFrame, SequenceSetup};
+use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion, SequenceSetup};
 use crate::procedural::{self, PropNeed, ACTIONS};
 use crate::render::raycast::RayTable;
 use crate::render::room::Fixture;
@@ -97,6 +98,12 @@ pub struct SynthSettings {
     /// `head_look`; procedural actions are left as they are (their props must stay in reach).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub limb_jitter: f64,
+    /// Share of the procedural hands (0–1, each hand drawn apart) whose fingers are jittered
+    /// ([`crate::finger_jitter::FingerJitter`]: each finger curled further or less, its joints
+    /// bent and the finger spread, slowly wandering) for finger poses beyond the six grips.
+    /// Its own stream, as `head_look`; recorded (Leap) hands are left as they are.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub finger_jitter: f64,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -128,6 +135,7 @@ impl SynthSettings {
             hand_crops: None,
             head_look: 0.0,
             limb_jitter: 0.0,
+            finger_jitter: 0.0,
         }
     }
 }
@@ -680,6 +688,18 @@ pub fn generate_sequence(
             changed = true;
         }
     }
+    let mut finger_jittered = [false; 2];
+    if settings.finger_jitter > 0.0 {
+        let mut finger_rng = sequence_rng(settings.seed ^ 0x00f1_9e00_0000_0000, index);
+        for (hand, jittered) in setup.hands.iter_mut().zip(&mut finger_jittered) {
+            if let FingerMotion::Procedural(poses) = hand {
+                if finger_rng.gen_bool(settings.finger_jitter.clamp(0.0, 1.0)) {
+                    *poses = FingerJitter::sample(&mut finger_rng).apply(poses, settings.fps);
+                    (*jittered, changed) = (true, true);
+                }
+            }
+        }
+    }
     if changed {
         seq = ego_sequence(&track, &setup);
     }
@@ -804,6 +824,9 @@ pub fn generate_sequence(
     });
     if jittered {
         info["limb_jitter"] = serde_json::json!(true);
+    }
+    if finger_jittered.iter().any(|&j| j) {
+        info["finger_jitter"] = serde_json::json!(finger_jittered);
     }
     if let Some(look) = &setup.look {
         let (pitch, yaw) = look.mean_deg();
@@ -983,6 +1006,7 @@ mod tests {
             hand_crops: None,
             head_look: 0.0,
             limb_jitter: 0.0,
+            finger_jitter: 0.0,
         }
     }
 
@@ -1010,6 +1034,26 @@ mod tests {
         }
     }
 
+    /// Sequence `i` made with `plain` and with `variant` (`plain` with one option on): both
+    /// label sets and the value `variant`'s `info.json` gives `key`, the rest of its info
+    /// equal to `plain`'s. `plain`'s meta.json has no `key`, so datasets made before the
+    /// option stay byte-identical.
+    fn with_option(
+        plain: &SynthSettings,
+        variant: &SynthSettings,
+        key: &str,
+        i: usize,
+    ) -> (SequenceLabels, SequenceLabels, Option<serde_json::Value>) {
+        assert!(!serde_json::to_string(plain).unwrap().contains(key));
+        let rays = ray_table(plain);
+        let src = sources();
+        let (_, la, ia) = generate_sequence(plain, &src, &[], &rays, i);
+        let (_, lb, mut ib) = generate_sequence(variant, &src, &[], &rays, i);
+        let mark = ib.as_object_mut().unwrap().remove(key);
+        assert_eq!(ia, ib, "sequence {i}: {key} may change only the poses");
+        (la, lb, mark)
+    }
+
     #[test]
     fn limb_jitter_moves_only_the_limbs_of_mocap_sequences() {
         let plain = mocap_only();
@@ -1017,19 +1061,11 @@ mod tests {
             limb_jitter: 1.0,
             ..plain.clone()
         };
-        assert!(!serde_json::to_string(&plain)
-            .unwrap()
-            .contains("limb_jitter"));
-        let rays = ray_table(&plain);
         let src = sources();
+        let rays = ray_table(&plain);
         for i in 0..2 {
-            let (_, la, ia) = generate_sequence(&plain, &src, &[], &rays, i);
-            let (_, lb, mut ib) = generate_sequence(&jittered, &src, &[], &rays, i);
-            assert_eq!(
-                ib.as_object_mut().unwrap().remove("limb_jitter"),
-                Some(true.into())
-            );
-            assert_eq!(ia, ib, "sequence {i}: only the limbs may differ");
+            let (la, lb, mark) = with_option(&plain, &jittered, "limb_jitter", i);
+            assert_eq!(mark, Some(true.into()));
             let mut moved = 0.0f32;
             for f in 0..la.frames() {
                 for j in 0..15 {
@@ -1059,6 +1095,7 @@ mod tests {
         let (_, lq, _) = generate_sequence(
             &SynthSettings {
                 limb_jitter: 0.0,
+                finger_jitter: 0.0,
                 ..procedural.clone()
             },
             &src,
@@ -1068,6 +1105,57 @@ mod tests {
         );
         assert!(ip.get("limb_jitter").is_none());
         assert_eq!(lp, lq);
+    }
+
+    #[test]
+    fn finger_jitter_moves_only_the_fingers_of_procedural_hands() {
+        let plain = mocap_only();
+        let jittered = SynthSettings {
+            finger_jitter: 1.0,
+            ..plain.clone()
+        };
+        let (la, lb, mark) = with_option(&plain, &jittered, "finger_jitter", 0);
+        // No hand takes: both hands are procedural, both jittered.
+        assert_eq!(mark, Some(serde_json::json!([true, true])));
+        assert_eq!(la.body, lb.body);
+        let dist = |h: &Array3<f32>, f: usize, a: usize, b: usize| {
+            (0..3)
+                .map(|c| (h[[f, a, c]] - h[[f, b, c]]).powi(2))
+                .sum::<f32>()
+                .sqrt()
+        };
+        let mut moved = 0.0f32;
+        for (ha, hb) in [
+            (&la.left_hand, &lb.left_hand),
+            (&la.right_hand, &lb.right_hand),
+        ] {
+            for f in 0..la.frames() {
+                for c in 0..3 {
+                    assert_eq!(ha[[f, 0, c]], hb[[f, 0, c]], "frame {f}: the wrist moved");
+                }
+                for finger in 0..5 {
+                    let chain = [
+                        0,
+                        1 + 4 * finger,
+                        2 + 4 * finger,
+                        3 + 4 * finger,
+                        4 + 4 * finger,
+                    ];
+                    for w in chain.windows(2) {
+                        let (da, db) = (dist(ha, f, w[0], w[1]), dist(hb, f, w[0], w[1]));
+                        assert!((da - db).abs() < 1e-5, "frame {f}: bone {w:?} {da} → {db}");
+                    }
+                    for &j in &chain[1..] {
+                        let d: f32 = (0..3)
+                            .map(|c| (ha[[f, j, c]] - hb[[f, j, c]]).powi(2))
+                            .sum::<f32>()
+                            .sqrt();
+                        moved = moved.max(d);
+                    }
+                }
+            }
+        }
+        assert!(moved > 0.01, "the fingers did not move ({moved} m)");
     }
 
     #[test]

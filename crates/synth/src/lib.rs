@@ -6,6 +6,7 @@
 pub mod appearance;
 pub mod dataset;
 pub mod effects;
+pub mod finger_jitter;
 pub mod frame;
 pub mod hand;
 pub mod hand_crops;

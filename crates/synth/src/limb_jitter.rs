@@ -60,7 +60,7 @@ const LIMBS: [Limb; 4] = [
 
 /// A slow wander: offset + amplitude · sin(ω t + φ), degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Wander {
+pub(crate) struct Wander {
     offset: f64,
     amplitude: f64,
     omega: f64,
@@ -68,7 +68,11 @@ struct Wander {
 }
 
 impl Wander {
-    fn sample<R: Rng>(rng: &mut R, offset: std::ops::RangeInclusive<f64>, amplitude: f64) -> Self {
+    pub(crate) fn sample<R: Rng>(
+        rng: &mut R,
+        offset: std::ops::RangeInclusive<f64>,
+        amplitude: f64,
+    ) -> Self {
         Wander {
             offset: rng.gen_range(offset),
             amplitude: rng.gen_range(0.0..=amplitude),
@@ -77,7 +81,7 @@ impl Wander {
         }
     }
 
-    fn at(&self, t: f64) -> f64 {
+    pub(crate) fn at(&self, t: f64) -> f64 {
         self.offset + self.amplitude * (self.omega * t + self.phase).sin()
     }
 }

@@ -241,6 +241,7 @@ mod tests {
             hand_crops: None,
             head_look: 0.0,
             limb_jitter: 0.0,
+            finger_jitter: 0.0,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

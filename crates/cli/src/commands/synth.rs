@@ -158,6 +158,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     for (name, v) in [
         ("--head-look", args.head_look),
         ("--limb-jitter", args.limb_jitter),
+        ("--finger-jitter", args.finger_jitter),
     ] {
         if !(0.0..=1.0).contains(&v) {
             return Err(bad_input!("{name} {v} must be a share between 0 and 1"));
@@ -191,6 +192,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         procedural: args.procedural,
         head_look: args.head_look,
         limb_jitter: args.limb_jitter,
+        finger_jitter: args.finger_jitter,
         effects: !args.no_effects,
         hand_crops: args.hand_crops.map(|size| HandCropSettings {
             size: size as usize,
