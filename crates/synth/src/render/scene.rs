@@ -181,7 +181,9 @@ pub fn transform_shape(shape: &Shape, to_cam: &Isometry3<f64>) -> Shape {
 }
 
 /// Shadow casters binned on a grid in the plane orthogonal to the light, so a shadow ray only
-/// tests the casters whose bounding spheres (capsules: whose stadium-shaped shadows) it can meet.
+/// tests the casters whose shadows it can be in: each caster fills the cells of its shadow's
+/// rectangle on the grid (capsules: of their stadium-shaped shadow), and a ray then meets its
+/// bounding sphere before the exact test.
 #[derive(Debug, Clone)]
 pub struct ShadowGrid {
     light: Joint,
