@@ -420,8 +420,8 @@ fn cone_candidates(
     let seen = |index: usize, c: &Joint, r: f64| {
         in_cone(c, r, &cone.axis, cone.cos_half)
             && match capsules[index] {
-                // Only where the capsule is clearly tighter than the sphere (its test has
-                // inverse trigonometry).
+                // Only where the capsule is clearly tighter than the sphere (its test costs
+                // a few square roots and cross products more).
                 Some((a, b, rad)) if rad < 0.7 * r => {
                     capsule_in_cone(&a, &b, rad, &cone.axis, cone.cos_half)
                 }
