@@ -121,11 +121,7 @@ impl Shape {
     pub fn contains(&self, p: &Joint) -> bool {
         match self {
             Shape::Sphere { centre, radius } => (p - centre).norm() <= *radius,
-            Shape::Capsule { a, b, radius } => {
-                let ab = b - a;
-                let s = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-                (p - (a + ab * s)).norm() <= *radius
-            }
+            Shape::Capsule { a, b, radius } => (p - closest_on_segment(p, a, b)).norm() <= *radius,
             Shape::Ellipsoid {
                 centre,
                 rotation,
@@ -219,6 +215,17 @@ impl Shape {
                 (t > T_MIN).then_some(Hit { t, normal: *normal })
             }
         }
+    }
+}
+
+/// The point of the segment a–b nearest to `p` (`a` when the segment has no length).
+pub(crate) fn closest_on_segment(p: &Joint, a: &Joint, b: &Joint) -> Joint {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    if len2 > 0.0 {
+        a + ab * ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        *a
     }
 }
 
@@ -499,17 +506,6 @@ mod tests {
         }
     }
 
-    /// Distance from `p` to the segment a–b.
-    fn to_segment(p: &Joint, a: &Joint, b: &Joint) -> f64 {
-        let ab = b - a;
-        let s = if ab.norm_squared() > 0.0 {
-            ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (p - (a + ab * s)).norm()
-    }
-
     proptest! {
         /// Points inside each shape (rejection-sampled in its bounding sphere) lie inside its
         /// bounding capsule.
@@ -523,7 +519,7 @@ mod tests {
                 prop_assert!(rad <= r + 1e-12);
                 let p = c + Joint::from(q) * r;
                 if shape.contains(&p) {
-                    prop_assert!(to_segment(&p, &a, &b) <= rad + 1e-9, "{:?} at {:?}", shape, p);
+                    prop_assert!((p - closest_on_segment(&p, &a, &b)).norm() <= rad + 1e-9, "{:?} at {:?}", shape, p);
                 }
             }
         }

@@ -12,7 +12,7 @@ use egomocap_geometry::FisheyeCamera;
 use egomocap_skeleton::Joint;
 use rayon::prelude::*;
 
-use super::primitives::Hit;
+use super::primitives::{closest_on_segment, Hit};
 use super::scene::{Scene, ShadowGrid};
 use crate::appearance::Pattern;
 
@@ -208,12 +208,17 @@ fn in_cone(centre: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
     if d <= radius {
         return true;
     }
+    widened_cos(cos_half, radius / d).is_none_or(|limit| centre.dot(axis) / d >= limit)
+}
+
+/// The cosine of a cone's half-angle widened by an angular radius given by its sine,
+/// cos(half + asin(sin_grow)), without inverse trigonometry; `None` when the sum reaches π and
+/// every direction is inside (below π the cosine decreases monotonically).
+fn widened_cos(cos_half: f64, sin_grow: f64) -> Option<f64> {
     let cos_half = cos_half.clamp(-1.0, 1.0);
     let sin_half = (1.0 - cos_half * cos_half).sqrt();
-    let sin_s = radius / d;
-    let cos_s = (1.0 - sin_s * sin_s).sqrt();
-    // half + s ≥ π: every direction is inside; below π the cosine decreases monotonically.
-    cos_half <= -cos_s || centre.dot(axis) / d >= cos_half * cos_s - sin_half * sin_s
+    let cos_grow = (1.0 - sin_grow * sin_grow).sqrt();
+    (cos_half > -cos_grow).then_some(cos_half * cos_grow - sin_half * sin_grow)
 }
 
 /// Whether a capsule (segment a–b, `radius`) can meet a cone of rays from the origin: the
@@ -222,27 +227,13 @@ fn in_cone(centre: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
 /// (a capsule point's direction is within that angular radius of a segment point's), and far
 /// tighter than a bounding sphere for a long, thin shape.
 fn capsule_in_cone(a: &Joint, b: &Joint, radius: f64, axis: &Joint, cos_half: f64) -> bool {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    let s = if len2 > 0.0 {
-        (-a.dot(&ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let nearest = (a + ab * s).norm();
+    let nearest = closest_on_segment(&Joint::zeros(), a, b).norm();
     if nearest <= radius {
         return true;
     }
-    // The limit angle, half-angle + asin(radius / nearest), through its cosine (no inverse
-    // trigonometry): at or beyond π every direction passes.
-    let cos_half = cos_half.clamp(-1.0, 1.0);
-    let sin_half = (1.0 - cos_half * cos_half).sqrt();
-    let sin_grow = radius / nearest;
-    let cos_grow = (1.0 - sin_grow * sin_grow).sqrt();
-    if cos_half <= -cos_grow {
+    let Some(cos_limit) = widened_cos(cos_half, radius / nearest) else {
         return true;
-    }
-    let cos_limit = cos_half * cos_grow - sin_half * sin_grow;
+    };
     // The direction to the segment closest to the axis, as the largest cosine.
     let (pa, pb) = (a.normalize(), b.normalize());
     let mut closest = pa.dot(axis).max(pb.dot(axis));
