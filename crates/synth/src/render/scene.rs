@@ -182,8 +182,8 @@ pub fn transform_shape(shape: &Shape, to_cam: &Isometry3<f64>) -> Shape {
 
 /// Shadow casters binned on a grid in the plane orthogonal to the light, so a shadow ray only
 /// tests the casters whose shadows it can be in: each caster fills the cells of its shadow's
-/// rectangle on the grid (capsules: of their stadium-shaped shadow), and a ray then meets its
-/// bounding sphere before the exact test.
+/// rectangle on the grid that its bounding capsule's stadium-shaped shadow also reaches, and a
+/// ray then meets its bounding sphere before the exact test.
 #[derive(Debug, Clone)]
 pub struct ShadowGrid {
     light: Joint,
@@ -233,14 +233,12 @@ impl ShadowGrid {
                 Some((c, r)) => {
                     reach[i] = c.dot(&light) + r;
                     spheres[i] = (c, r * r);
-                    // A capsule's shadow is a stadium, much narrower than its bounding disc
-                    // for a limb: binned by it, a cell holds the capsule only near its axis.
-                    let stadium = match &o.shape {
-                        Shape::Capsule { a, b, radius } => {
-                            Some(([a.dot(&e1), a.dot(&e2)], [b.dot(&e1), b.dot(&e2)], *radius))
-                        }
-                        _ => None,
-                    };
+                    // The shadow of the shape's bounding capsule is a stadium, much narrower
+                    // than the bounding disc for a limb, a table leg or a board: binned by it
+                    // too, a cell holds the shape only near its long axis.
+                    let stadium = o.shape.bounding_capsule().map(|(a, b, radius)| {
+                        ([a.dot(&e1), a.dot(&e2)], [b.dot(&e1), b.dot(&e2)], radius)
+                    });
                     // The shadow's rectangle on the grid: the shape's own extents along the
                     // grid's axes (a table top's is far narrower than its bounding disc).
                     let half = [e1, e2].map(|e| o.shape.extent_along(&e).unwrap_or(r));
