@@ -5,7 +5,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::render::raycast::srgb_byte;
+use crate::render::raycast::{srgb_byte, srgb_lookup, srgb_table};
 
 /// One camera's effect settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -72,12 +72,9 @@ impl CameraEffects {
             // (Irwin–Hall, σ = 147.8 levels of a byte), scaled to the wanted σ. Drawing normal
             // variates one by one took a quarter of the generator's time.
             let bits: u64 = rng.gen();
-            let sum = |b: u64| -> f32 {
-                ((b & 0xff) + ((b >> 8) & 0xff) + ((b >> 16) & 0xff) + ((b >> 24) & 0xff)) as f32
-                    - 510.0
-            };
+            let [low, high] = byte_sums(bits);
             let k = self.noise_levels / IRWIN_HALL_4_SD;
-            [sum(bits) * k, sum(bits >> 32) * k]
+            [(low as f32 - 510.0) * k, (high as f32 - 510.0) * k]
         };
         let mut pending: Option<f32> = None;
         let mut next_noise = |rng: &mut R| match pending.take() {
@@ -95,13 +92,14 @@ impl CameraEffects {
                 .map(|(i, &v)| linear[usize::from(v)] * gains[i % 3])
                 .collect();
             let img = blur(&img, width, height, self.blur_px);
+            let srgb = srgb_table();
             for p in 0..n {
                 if !inside(p) {
                     rgb[3 * p..3 * p + 3].fill(0);
                     continue;
                 }
                 for c in 0..3 {
-                    let v = f32::from(srgb_byte(img[3 * p + c])) + next_noise(rng);
+                    let v = f32::from(srgb_lookup(srgb, img[3 * p + c])) + next_noise(rng);
                     rgb[3 * p + c] = round_byte(v);
                 }
             }
@@ -128,6 +126,17 @@ impl CameraEffects {
 /// only for values within one float step below a half, which the sum rounds up.
 fn round_byte(v: f32) -> u8 {
     (v.clamp(0.0, 255.0) + 0.5) as u8
+}
+
+/// The sums of the four low and the four high bytes of `bits`, added in parallel lanes of one
+/// word (each lane's sum stays below its lane's limit: 2 × 255 in 16 bits, 4 × 255 in 32), the
+/// same integers as adding the bytes one by one in a third of the instructions.
+fn byte_sums(bits: u64) -> [u32; 2] {
+    const BYTES: u64 = 0x00ff_00ff_00ff_00ff;
+    const PAIRS: u64 = 0x0000_ffff_0000_ffff;
+    let pairs = (bits & BYTES) + ((bits >> 8) & BYTES);
+    let quads = (pairs & PAIRS) + ((pairs >> 16) & PAIRS);
+    [quads as u32, (quads >> 32) as u32]
 }
 
 /// Standard deviation of the sum of four independent uniform bytes: √(4 (256² − 1) / 12).
@@ -163,6 +172,23 @@ mod tests {
 
     fn grey(w: usize, h: usize, v: u8) -> Vec<u8> {
         vec![v; 3 * w * h]
+    }
+
+    #[test]
+    fn byte_sums_add_each_half_of_the_word_byte_by_byte() {
+        let by_bytes = |b: u64| -> u32 { (0..4).map(|k| ((b >> (8 * k)) & 0xff) as u32).sum() };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut words: Vec<u64> = (0..10_000).map(|_| rng.gen()).collect();
+        words.extend([
+            0,
+            u64::MAX,
+            0xff00_ff00_ff00_ff00,
+            0x00ff_00ff_00ff_00ff,
+            0x8000_0001,
+        ]);
+        for b in words {
+            assert_eq!(byte_sums(b), [by_bytes(b), by_bytes(b >> 32)], "{b:#018x}");
+        }
     }
 
     #[test]

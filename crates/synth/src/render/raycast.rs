@@ -461,6 +461,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     let (w, h) = (table.width, table.height);
     let n = w * h;
     let shadows = ShadowGrid::new(scene);
+    let srgb_table = srgb_table();
     let bounds: Vec<Option<(Joint, f64)>> =
         scene.objects.iter().map(|o| o.shape.bounds()).collect();
     let capsules: Vec<Option<(Joint, Joint, f64)>> = scene
@@ -520,7 +521,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                         Some(s) => {
                             id[q] = s.object as u32;
                             light[q] = s.light;
-                            rgb[3 * q..3 * q + 3].copy_from_slice(&srgb3(s.colour));
+                            rgb[3 * q..3 * q + 3].copy_from_slice(&srgb3(srgb_table, s.colour));
                             part[q] = scene.objects[s.object].part as u8;
                             depth[q] = s.t as f32;
                         }
@@ -536,42 +537,67 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     // and look different), bit 1 = they show different objects. `right[p]` links p and p + 1,
     // `down[p]` p and p + w.
     let centre_rgb = &out.rgb;
-    let link = |p: usize, q: usize| -> u8 {
-        let colour_edge = u8::from(
-            centre_rgb[3 * q..3 * q + 3]
-                .iter()
-                .zip(&centre_rgb[3 * p..3 * p + 3])
-                .any(|(a, b)| a.abs_diff(*b) > EDGE_LEVELS),
-        );
-        if id[q] == id[p] {
-            colour_edge
-        } else if seamless(scene, id[p], id[q]) {
-            2 | colour_edge
-        } else {
-            3
-        }
-    };
-    let right: Vec<u8> = (0..n)
-        .into_par_iter()
-        .map(|p| if p % w + 1 < w { link(p, p + 1) } else { 0 })
-        .collect();
-    let down: Vec<u8> = (0..n)
-        .into_par_iter()
-        .map(|p| if p + w < n { link(p, p + w) } else { 0 })
-        .collect();
-    // The links of pixel p to its 4-neighbours, OR-ed (an edge that only meets a pixel
+    // Band by band and row by row, no division per pixel: a row's right links compare it with
+    // itself shifted by a pixel, a band's down links compare it with itself a row further.
+    let mut right = vec![0u8; n];
+    right
+        .par_chunks_mut(band_len)
+        .enumerate()
+        .for_each(|(b, band)| {
+            let mut scratch = Vec::new();
+            for (r, row) in band.chunks_mut(w).enumerate() {
+                let s = b * band_len + r * w;
+                links_between(
+                    scene,
+                    [
+                        &centre_rgb[3 * s..3 * (s + w - 1)],
+                        &centre_rgb[3 * (s + 1)..3 * (s + w)],
+                    ],
+                    [&id[s..s + w - 1], &id[s + 1..s + w]],
+                    &mut row[..w - 1],
+                    &mut scratch,
+                );
+            }
+        });
+    let mut down = vec![0u8; n];
+    down[..n - w]
+        .par_chunks_mut(band_len)
+        .enumerate()
+        .for_each(|(b, band)| {
+            let (s, len) = (b * band_len, band.len());
+            links_between(
+                scene,
+                [
+                    &centre_rgb[3 * s..3 * (s + len)],
+                    &centre_rgb[3 * (s + w)..3 * (s + w + len)],
+                ],
+                [&id[s..s + len], &id[s + w..s + w + len]],
+                band,
+                &mut Vec::new(),
+            );
+        });
+    // The links of each pixel to its 4-neighbours, OR-ed (an edge that only meets a pixel
     // diagonally also meets one of its 4-neighbours, so the cross finds it).
-    let links = |p: usize| {
-        let (x, y) = (p % w, p / w);
-        let mut l = right[p] | down[p];
-        if x > 0 {
-            l |= right[p - 1];
-        }
-        if y > 0 {
-            l |= down[p - w];
-        }
-        l
-    };
+    let mut cross = vec![0u8; n];
+    cross
+        .par_chunks_mut(band_len)
+        .enumerate()
+        .for_each(|(b, band)| {
+            for (r, row) in band.chunks_mut(w).enumerate() {
+                let s = b * band_len + r * w;
+                for ((c, r), d) in row.iter_mut().zip(&right[s..s + w]).zip(&down[s..s + w]) {
+                    *c = r | d;
+                }
+                for (c, r) in row[1..].iter_mut().zip(&right[s..s + w - 1]) {
+                    *c |= r;
+                }
+                if s >= w {
+                    for (c, d) in row.iter_mut().zip(&down[s - w..s]) {
+                        *c |= d;
+                    }
+                }
+            }
+        });
     let neighbours = |p: usize| {
         let (x, y) = (p % w, p / w);
         [
@@ -591,7 +617,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
             let mut count = 0;
             for t in tiles.clone() {
                 for &p in &table.tiles[t].pixels {
-                    let l = links(p);
+                    let l = cross[p];
                     if refine == Refine::Edges && l & 1 == 0 {
                         continue;
                     }
@@ -627,11 +653,10 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                     }
                     let inv = 1.0 / rays.len().max(1) as f32;
                     let q = p - base;
-                    rgb[3 * q..3 * q + 3].copy_from_slice(&srgb3([
-                        acc[0] * inv,
-                        acc[1] * inv,
-                        acc[2] * inv,
-                    ]));
+                    rgb[3 * q..3 * q + 3].copy_from_slice(&srgb3(
+                        srgb_table,
+                        [acc[0] * inv, acc[1] * inv, acc[2] * inv],
+                    ));
                     count += 1;
                 }
             }
@@ -641,6 +666,40 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     out.rgb = rgb;
     out.supersampled = refined as f32 / n.max(1) as f32;
     out
+}
+
+/// The links between the centre rays of pixels `a[i]` and `b[i]` of two equally long runs of
+/// pixels (`rgb`: their sRGB bytes, `id`: their objects), into `out`: bit 0 = an edge (their
+/// colours differ by more than [`EDGE_LEVELS`] in a channel, or they show different objects
+/// that look different), bit 1 = they show different objects. The colour test runs over the
+/// runs' bytes first (`scratch`), a loop the compiler vectorises.
+fn links_between(
+    scene: &Scene,
+    rgb: [&[u8]; 2],
+    id: [&[u32]; 2],
+    out: &mut [u8],
+    scratch: &mut Vec<u8>,
+) {
+    let m = out.len();
+    let (rgb_a, rgb_b) = (&rgb[0][..3 * m], &rgb[1][..3 * m]);
+    scratch.clear();
+    scratch.extend(
+        rgb_a
+            .iter()
+            .zip(rgb_b)
+            .map(|(a, b)| u8::from(a.abs_diff(*b) > EDGE_LEVELS)),
+    );
+    let objects = id[0][..m].iter().zip(&id[1][..m]);
+    for ((l, e), (a, b)) in out.iter_mut().zip(scratch.chunks_exact(3)).zip(objects) {
+        let colour_edge = e[0] | e[1] | e[2];
+        *l = if a == b {
+            colour_edge
+        } else if seamless(scene, *a, *b) {
+            2 | colour_edge
+        } else {
+            3
+        };
+    }
 }
 
 /// Whether two objects' surfaces meet without a visible edge: the same plain colour (the
@@ -661,17 +720,26 @@ fn seamless(scene: &Scene, a: u32, b: u32) -> bool {
 }
 
 /// Entries of the linear → sRGB lookup table (linear steps of 1/4095).
-const SRGB_STEPS: usize = 4096;
+pub(crate) const SRGB_STEPS: usize = 4096;
 
 /// Linear [0, 1] → 8-bit sRGB through a table (the transfer curve per pixel was 12 % of the
 /// render time). The table's step is finer than one output level everywhere above 0.01.
 pub(crate) fn srgb_byte(v: f32) -> u8 {
-    static TABLE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
-    let table = TABLE.get_or_init(|| {
-        (0..SRGB_STEPS)
-            .map(|i| (srgb(i as f32 / (SRGB_STEPS - 1) as f32) * 255.0).round() as u8)
-            .collect()
-    });
+    srgb_lookup(srgb_table(), v)
+}
+
+/// The table of [`srgb_byte`], built once; loops over pixels fetch it once (its first-use
+/// check per lookup was 0.7 % of the generator's instructions).
+pub(crate) fn srgb_table() -> &'static [u8; SRGB_STEPS] {
+    static TABLE: std::sync::OnceLock<[u8; SRGB_STEPS]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        std::array::from_fn(|i| (srgb(i as f32 / (SRGB_STEPS - 1) as f32) * 255.0).round() as u8)
+    })
+}
+
+/// [`srgb_byte`] through a table already fetched.
+#[inline(always)]
+pub(crate) fn srgb_lookup(table: &[u8; SRGB_STEPS], v: f32) -> u8 {
     // Through i32: one truncating conversion (an f32 → usize cast takes a sign fix-up).
     let i = (v.clamp(0.0, 1.0) * (SRGB_STEPS - 1) as f32 + 0.5) as i32 as usize;
     table[i.min(SRGB_STEPS - 1)]
@@ -680,8 +748,12 @@ pub(crate) fn srgb_byte(v: f32) -> u8 {
 /// [`srgb_byte`] of a colour's three channels (written out: `[f32; 3]::map` was not inlined
 /// and took 3 % of the generator's time).
 #[inline(always)]
-fn srgb3(c: [f32; 3]) -> [u8; 3] {
-    [srgb_byte(c[0]), srgb_byte(c[1]), srgb_byte(c[2])]
+fn srgb3(table: &[u8; SRGB_STEPS], c: [f32; 3]) -> [u8; 3] {
+    [
+        srgb_lookup(table, c[0]),
+        srgb_lookup(table, c[1]),
+        srgb_lookup(table, c[2]),
+    ]
 }
 
 /// Linear → sRGB transfer.
