@@ -585,15 +585,19 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
         .for_each(|(b, band)| {
             for (r, row) in band.chunks_mut(w).enumerate() {
                 let s = b * band_len + r * w;
-                for ((c, r), d) in row.iter_mut().zip(&right[s..s + w]).zip(&down[s..s + w]) {
-                    *c = r | d;
+                // Its own right and down links, its left neighbour's right link, and the down
+                // link of the pixel above.
+                for ((c, own_right), own_down) in
+                    row.iter_mut().zip(&right[s..s + w]).zip(&down[s..s + w])
+                {
+                    *c = own_right | own_down;
                 }
-                for (c, r) in row[1..].iter_mut().zip(&right[s..s + w - 1]) {
-                    *c |= r;
+                for (c, left_right) in row[1..].iter_mut().zip(&right[s..s + w - 1]) {
+                    *c |= left_right;
                 }
                 if s >= w {
-                    for (c, d) in row.iter_mut().zip(&down[s - w..s]) {
-                        *c |= d;
+                    for (c, above_down) in row.iter_mut().zip(&down[s - w..s]) {
+                        *c |= above_down;
                     }
                 }
             }
