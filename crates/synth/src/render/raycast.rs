@@ -672,11 +672,12 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     out
 }
 
-/// The links between the centre rays of pixels `a[i]` and `b[i]` of two equally long runs of
-/// pixels (`rgb`: their sRGB bytes, `id`: their objects), into `out`: bit 0 = an edge (their
-/// colours differ by more than [`EDGE_LEVELS`] in a channel, or they show different objects
-/// that look different), bit 1 = they show different objects. The colour test runs over the
-/// runs' bytes first (`scratch`), a loop the compiler vectorises.
+/// The links between the i-th centre rays of two runs of pixels A and B, for every i below
+/// `out.len()`: `rgb[0]` / `id[0]` hold A's sRGB bytes and objects, `rgb[1]` / `id[1]` B's.
+/// Bit 0 of `out[i]` = an edge (a channel differs by more than [`EDGE_LEVELS`], or the two
+/// show different objects that look different), bit 1 = they show different objects. The
+/// colour test runs over the runs' bytes first (into `scratch`), a loop the compiler
+/// vectorises.
 fn links_between(
     scene: &Scene,
     rgb: [&[u8]; 2],
