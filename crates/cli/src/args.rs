@@ -251,6 +251,10 @@ pub struct BodyWeightsArgs {
     /// Frames per forward pass.
     #[arg(long, default_value_t = 16)]
     pub batch: usize,
+    /// Test-time flip averaging: also predict each frame's mirror image (the world mirrored
+    /// left–right, exact for the camera's principal point) and average the two; twice the time.
+    #[arg(long)]
+    pub flip_test: bool,
 }
 
 #[derive(Debug, Args)]
@@ -266,6 +270,10 @@ pub struct EvalBodyArgs {
     /// Print JSON (the keys of `egomocap eval --json`, plus "uncertainty").
     #[arg(long)]
     pub json: bool,
+    /// Also write a contact sheet (PNG) of each motion's median-error and worst frame:
+    /// predicted (red) and true (green) skeletons on the network input, with their MPJPE.
+    #[arg(long, value_name = "PNG")]
+    pub sheet: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]

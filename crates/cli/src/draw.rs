@@ -63,8 +63,14 @@ pub fn zoom(img: &RgbImage, factor: u32) -> RgbImage {
 
 /// Tiles of one size laid out in a near-square grid with `gap` pixels between and around them.
 pub fn contact_sheet(tiles: &[RgbImage], gap: u32, background: Rgb<u8>) -> RgbImage {
-    let (tw, th) = tiles.first().map_or((1, 1), |t| t.dimensions());
     let cols = (tiles.len() as f64).sqrt().ceil().max(1.0) as u32;
+    grid(tiles, cols, gap, background)
+}
+
+/// Tiles of one size laid out row by row in `cols` columns, `gap` pixels between and around them.
+pub fn grid(tiles: &[RgbImage], cols: u32, gap: u32, background: Rgb<u8>) -> RgbImage {
+    let (tw, th) = tiles.first().map_or((1, 1), |t| t.dimensions());
+    let cols = cols.max(1);
     let rows = (tiles.len() as u32).div_ceil(cols).max(1);
     let mut out =
         RgbImage::from_pixel(cols * (tw + gap) + gap, rows * (th + gap) + gap, background);
@@ -76,4 +82,45 @@ pub fn contact_sheet(tiles: &[RgbImage], gap: u32, background: Rgb<u8>) -> RgbIm
         image::imageops::replace(&mut out, t, i64::from(x), i64::from(y));
     }
     out
+}
+
+/// Draws a skeleton's `chains` (joint indices, e.g. `BODY_CHAINS`) onto `tile`, a `zoom`×
+/// enlargement of the image `camera` describes: each joint (camera frame, metres) is
+/// projected and dotted, and joints the camera cannot project break their chain there.
+pub fn skeleton<C: egomocap_geometry::FisheyeCamera>(
+    tile: &mut RgbImage,
+    camera: &C,
+    zoom: u32,
+    joints: &[egomocap_skeleton::Joint],
+    chains: &[&[usize]],
+    colour: Rgb<u8>,
+) {
+    let z = f64::from(zoom);
+    // Pixel centres: image pixel x covers tile pixels [z·x, z·x + z).
+    let px: Vec<Option<Pixel>> = joints
+        .iter()
+        .map(|j| {
+            camera
+                .project(*j)
+                .ok()
+                .map(|p| Pixel::new((p.x + 0.5) * z - 0.5, (p.y + 0.5) * z - 0.5))
+        })
+        .collect();
+    for p in px.iter().flatten() {
+        dot(tile, *p, 2, colour);
+    }
+    for chain in chains {
+        for seg in chain.windows(2) {
+            if let (Some(a), Some(b)) = (px[seg[0]], px[seg[1]]) {
+                // Two pixels wide, so that the lines survive a viewer's downscaling.
+                for d in [
+                    Pixel::new(0.0, 0.0),
+                    Pixel::new(1.0, 0.0),
+                    Pixel::new(0.0, 1.0),
+                ] {
+                    polyline(tile, &[a + d, b + d], colour);
+                }
+            }
+        }
+    }
 }

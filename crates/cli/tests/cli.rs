@@ -537,6 +537,37 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert_eq!(v["by_motion"].as_array().unwrap().len(), 1, "{v}");
     assert_eq!(v["by_motion"][0]["frames"], 3);
     assert_eq!(v["by_motion"][0]["mpjpe_mm"], v["mpjpe_mm"]);
+    // Flip averaging scores the same frames differently; the sheet holds the one motion's
+    // median and worst frame side by side (two 512² tiles).
+    let sheet = dir.path().join("sheet.png");
+    let o = egomocap(
+        &[
+            "eval",
+            "body",
+            "--data",
+            p(&ds),
+            "--json",
+            "--flip-test",
+            "--sheet",
+            p(&sheet),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(f["frames"], 3);
+    assert_ne!(f["mpjpe_mm"], v["mpjpe_mm"]);
+    let png = image::open(&sheet).unwrap();
+    assert!(
+        png.width() > 2 * 512 && png.width() < 3 * 512,
+        "{}",
+        png.width()
+    );
+    assert!(
+        png.height() > 512 && png.height() < 2 * 512,
+        "{}",
+        png.height()
+    );
     // A folder with a broken image: exit code 2, the file named, nothing written.
     let imgs = dir.path().join("imgs");
     std::fs::create_dir_all(&imgs).unwrap();

@@ -87,6 +87,36 @@ impl PatchGridSpec {
 }
 
 impl PatchGrid {
+    /// The grid that shows the scene mirrored left–right (x → −x in the camera frame): every
+    /// sample keeps its index, and reads the pixel that sees its ray mirrored. Tokens sampled
+    /// with it are what the camera would see of the mirror image of the world, exactly and for
+    /// any principal point, whereas flipping the image is only right for a camera whose
+    /// principal point is on the image's vertical centre line (the 01_12 camera's is 25 px
+    /// off). For test-time flip averaging. The frames stay the original grid's, so mirroring
+    /// the result again gives the same grid, not the original.
+    pub fn mirrored<C: FisheyeCamera + ?Sized>(
+        &self,
+        camera: &C,
+    ) -> Result<PatchGrid, CameraError> {
+        // From the tangent frames' rays, not by unprojecting the pixels: OCamCalib's two
+        // polynomials are separate fits, so pixel → ray → pixel is up to 2 px off at the rim.
+        let offsets =
+            crate::tangent::linspace_symmetric(self.spec.half_extent, self.spec.patch_size);
+        let mut pixels = Vec::with_capacity(self.pixels.len());
+        for frame in &self.frames {
+            for &s_down in &offsets {
+                for &s_right in &offsets {
+                    let p = frame.point(s_right, s_down);
+                    pixels.push(camera.project(crate::Point3::new(-p.x, p.y, p.z))?);
+                }
+            }
+        }
+        Ok(PatchGrid {
+            pixels,
+            ..self.clone()
+        })
+    }
+
     /// The pixels of patch `n` (row-major, M×M).
     pub fn patch(&self, n: usize) -> &[Pixel] {
         let mm = self.spec.patch_size * self.spec.patch_size;

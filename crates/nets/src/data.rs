@@ -39,6 +39,20 @@ pub struct Tokeniser {
 impl Tokeniser {
     /// The tokeniser of `input` for `camera` (the 256² crop of its 1280×1024 image).
     pub fn new(input: &InputConfig, camera: &OcamCalib) -> Result<Self, DataError> {
+        Self::build(input, camera, false)
+    }
+
+    /// The tokeniser that shows FisheyeViT the mirror image of the world (x → −x in the camera
+    /// frame; `PatchGrid::mirrored`), for test-time flip averaging; `None` for the plain-ViT
+    /// input, whose regular patches of the distorted image have no exact mirror.
+    pub fn mirrored(input: &InputConfig, camera: &OcamCalib) -> Result<Option<Self>, DataError> {
+        match input {
+            InputConfig::Fisheye { .. } => Self::build(input, camera, true).map(Some),
+            InputConfig::Plain { .. } => Ok(None),
+        }
+    }
+
+    fn build(input: &InputConfig, camera: &OcamCalib, mirror: bool) -> Result<Self, DataError> {
         let plan = match *input {
             InputConfig::Fisheye {
                 patches,
@@ -51,6 +65,7 @@ impl Tokeniser {
                     half_extent,
                 }
                 .build(camera)
+                .and_then(|g| if mirror { g.mirrored(camera) } else { Ok(g) })
                 .map_err(|e| DataError::Dataset(format!("patch grid: {e}")))?;
                 let points = grid.input_indices(INPUT_SIDE as u32);
                 Some(BilinearPlan::new(&points, INPUT_SIDE, INPUT_SIDE))
@@ -406,6 +421,56 @@ mod tests {
             "{} vs {}",
             t[136 * 768],
             p.x
+        );
+    }
+
+    #[test]
+    fn mirrored_tokens_of_a_symmetric_camera_are_the_tokens_of_the_flipped_input() {
+        use egomocap_geometry::Pixel;
+        // The 01_12 lens with its principal point on the line u = 640 that the patch centres
+        // and the input crop are symmetric about: there the mirror image of the world is the
+        // input flipped left–right, which the plain tokeniser then reads.
+        let c = OcamCalib::builtin_01_12();
+        let cam = c
+            .with_principal_point(Pixel::new(640.0, c.principal_point().y))
+            .unwrap();
+        let spec = InputConfig::Fisheye {
+            patches: 16,
+            patch_size: 16,
+            half_extent: 0.2,
+        };
+        let plain = Tokeniser::new(&spec, &cam).unwrap();
+        let mirrored = Tokeniser::mirrored(&spec, &cam).unwrap().unwrap();
+        let plane = INPUT_SIDE * INPUT_SIDE;
+        let mut state = 12345u64;
+        let planar: Vec<f32> = (0..3 * plane)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 40) as f32 / (1u64 << 24) as f32
+            })
+            .collect();
+        let flipped: Vec<f32> = (0..3 * plane)
+            .map(|i| {
+                let (c, y, x) = (i / plane, (i % plane) / INPUT_SIDE, i % INPUT_SIDE);
+                planar[c * plane + y * INPUT_SIDE + (INPUT_SIDE - 1 - x)]
+            })
+            .collect();
+        let (a, b) = (mirrored.tokens(&planar), plain.tokens(&flipped));
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-4, "worst {worst}");
+        // And the mirror is not the identity.
+        let same = plain.tokens(&planar);
+        assert!(a.iter().zip(&same).any(|(p, q)| (p - q).abs() > 0.1));
+        assert!(
+            Tokeniser::mirrored(&InputConfig::Plain { patches: 16 }, &cam)
+                .unwrap()
+                .is_none()
         );
     }
 

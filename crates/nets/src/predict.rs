@@ -34,6 +34,9 @@ pub struct BodyModel {
     pub config: BodyNetConfig,
     net: BodyNet,
     tok: Tokeniser,
+    /// Set by [`BodyModel::with_flip_test`]: the mirror-image tokeniser.
+    flip: Option<Tokeniser>,
+    camera: OcamCalib,
     rays: OcamRays,
     device: Device,
 }
@@ -86,7 +89,9 @@ impl BodyModel {
             config,
             net,
             tok,
+            flip: None,
             rays: OcamRays::new(&camera),
+            camera,
             device,
         })
     }
@@ -99,18 +104,62 @@ impl BodyModel {
     pub fn with_camera(mut self, camera: &OcamCalib) -> Result<Self, TrainError> {
         check_network_camera(camera).map_err(TrainError::Invalid)?;
         self.tok = Tokeniser::new(&self.config.input, camera)?;
+        if self.flip.is_some() {
+            self.flip = Tokeniser::mirrored(&self.config.input, camera)?;
+        }
         self.rays = OcamRays::new(camera);
+        self.camera = camera.clone();
         Ok(self)
     }
 
-    /// Predicts 256² network-input images (RGB), all in one batch.
+    /// Test-time flip averaging: every frame is also predicted as its mirror image (the
+    /// tangent patches of the world mirrored left–right, `PatchGrid::mirrored`, exact for any
+    /// principal point), that pose mirrored back with left and right swapped, and the two
+    /// averaged — joints, uncertainties and HM; the pixels are the average joints' projections.
+    /// Twice the compute. Errors for the plain-ViT input, which has no exact mirror.
+    pub fn with_flip_test(mut self, on: bool) -> Result<Self, TrainError> {
+        self.flip = if on {
+            Some(
+                Tokeniser::mirrored(&self.config.input, &self.camera)?.ok_or_else(|| {
+                    TrainError::Invalid(format!(
+                        "preset {}: flip averaging needs the fisheye (tangent-patch) input",
+                        self.config.name
+                    ))
+                })?,
+            )
+        } else {
+            None
+        };
+        Ok(self)
+    }
+
+    /// Whether [`BodyModel::with_flip_test`] is on.
+    pub fn flip_test(&self) -> bool {
+        self.flip.is_some()
+    }
+
+    /// Predicts 256² network-input images (RGB), all in one batch (with flip averaging, the
+    /// mirror images in a second one).
     pub fn predict_images(&self, images: &[image::RgbImage]) -> Vec<Prediction> {
+        let plain = self.predict_tokens(&self.tok, images);
+        let Some(flip) = &self.flip else {
+            return plain;
+        };
+        let mirrored = self.predict_tokens(flip, images);
+        plain
+            .iter()
+            .zip(&mirrored)
+            .map(|(p, m)| average_with_mirror(p, m, &self.camera))
+            .collect()
+    }
+
+    fn predict_tokens(&self, tok: &Tokeniser, images: &[image::RgbImage]) -> Vec<Prediction> {
         if images.is_empty() {
             return Vec::new();
         }
         let tokens: Vec<f32> = images
             .par_iter()
-            .flat_map_iter(|img| self.tok.tokens(&self.tok.normalise(img, None)))
+            .flat_map_iter(|img| tok.tokens(&tok.normalise(img, None)))
             .collect();
         let b = images.len();
         let k = self.tok.token_len();
@@ -165,6 +214,30 @@ impl BodyModel {
             }
         }
         preds
+    }
+}
+
+/// The average of a frame's prediction `p` and the prediction `m` of its mirror image, mapped
+/// back: joint i of the mirrored world is joint `BODY_MIRROR[i]` with x negated. Pixels are
+/// the average joints' projections through `camera` (NaN where it has none or `p` has none).
+pub fn average_with_mirror(p: &Prediction, m: &Prediction, camera: &OcamCalib) -> Prediction {
+    use egomocap_geometry::FisheyeCamera;
+    use egomocap_skeleton::joints::BODY_MIRROR;
+    let joints: [Joint; JOINTS] = std::array::from_fn(|i| {
+        let q = m.joints[BODY_MIRROR[i]];
+        (p.joints[i] + Joint::new(-q.x, q.y, q.z)) / 2.0
+    });
+    let uv = std::array::from_fn(|i| match camera.project(joints[i]) {
+        Ok(u) if p.uv[i][0].is_finite() => [u.x as f32, u.y as f32],
+        _ => [f32::NAN; 2],
+    });
+    Prediction {
+        joints,
+        uv,
+        uncertainty: std::array::from_fn(|i| {
+            (p.uncertainty[i] + m.uncertainty[BODY_MIRROR[i]]) / 2.0
+        }),
+        hm: std::array::from_fn(|i| (p.hm[i] + m.hm[BODY_MIRROR[i]]) / 2.0),
     }
 }
 
@@ -317,6 +390,48 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use egomocap_geometry::{FisheyeCamera, Pixel};
+
+    #[test]
+    fn flip_averaging_maps_the_mirror_prediction_back_with_left_and_right_swapped() {
+        use egomocap_skeleton::joints::BODY_MIRROR;
+        let cam = OcamCalib::builtin_01_12();
+        // An asymmetric pose: joint i at (0.03 i − 0.2, 0.1 + 0.05 i, 0.6 + 0.02 i).
+        let joints: [Joint; JOINTS] = std::array::from_fn(|i| {
+            let i = i as f64;
+            Joint::new(0.03 * i - 0.2, 0.1 + 0.05 * i, 0.6 + 0.02 * i)
+        });
+        let p = Prediction {
+            joints,
+            uv: [[0.0; 2]; JOINTS],
+            uncertainty: std::array::from_fn(|i| i as f32 / 20.0),
+            hm: std::array::from_fn(|i| i as f32),
+        };
+        // What a perfect network predicts for the mirror image of the same world, but 4 cm
+        // further right in its own frame (so 4 cm further left once mirrored back).
+        let mut m = p.clone();
+        for i in 0..JOINTS {
+            let q = joints[i];
+            m.joints[BODY_MIRROR[i]] = Joint::new(-q.x + 0.04, q.y, q.z);
+            m.uncertainty[BODY_MIRROR[i]] = p.uncertainty[i] + 0.1;
+            m.hm[BODY_MIRROR[i]] = p.hm[i];
+        }
+        let a = average_with_mirror(&p, &m, &cam);
+        for (i, &joint) in joints.iter().enumerate() {
+            let want = joint - Joint::new(0.02, 0.0, 0.0);
+            assert!((a.joints[i] - want).norm() < 1e-12, "joint {i}");
+            assert!((a.uncertainty[i] - (p.uncertainty[i] + 0.05)).abs() < 1e-6);
+            assert_eq!(a.hm[i], p.hm[i]);
+            let u = egomocap_geometry::FisheyeCamera::project(&cam, want).unwrap();
+            assert!((f64::from(a.uv[i][0]) - u.x).abs() < 1e-3);
+            assert!((f64::from(a.uv[i][1]) - u.y).abs() < 1e-3);
+        }
+        // No pixels in, none out (the MLP head).
+        let nan = Prediction {
+            uv: [[f32::NAN; 2]; JOINTS],
+            ..p.clone()
+        };
+        assert!(average_with_mirror(&nan, &m, &cam).uv[0][0].is_nan());
+    }
 
     #[test]
     fn evaluation_groups_the_frames_by_motion_source() {

@@ -23,7 +23,7 @@ pub fn load_model(args: &BodyWeightsArgs) -> Result<BodyModel> {
     if args.batch == 0 {
         return Err(bad_input!("--batch must be at least 1"));
     }
-    match (&args.weights, &args.config) {
+    let model = match (&args.weights, &args.config) {
         (Some(w), Some(c)) => {
             for p in [w, c] {
                 if !p.exists() {
@@ -33,7 +33,10 @@ pub fn load_model(args: &BodyWeightsArgs) -> Result<BodyModel> {
             BodyModel::from_files(c, w).map_err(|e| bad_input!("{e}"))
         }
         _ => Ok(BodyModel::shipped()?),
-    }
+    }?;
+    model
+        .with_flip_test(args.flip_test)
+        .map_err(|e| bad_input!("--flip-test: {e}"))
 }
 
 /// The camera the frames of `input` come from, and how it was chosen: `--calib`, else the
@@ -123,6 +126,10 @@ pub fn eval(args: &EvalBodyArgs) -> Result<()> {
         "spearman_reference_hm": ev.spearman_reference,
         "note": "Spearman correlation between each joint's error and its uncertainty (the reference value negated); higher is better",
     });
+    if let Some(path) = &args.sheet {
+        write_sheet(path, &args.data, &ds, &frames, &preds)?;
+        eprintln!("{}: each motion's median and worst frame", path.display());
+    }
     let mm = super::eval::mm;
     if args.json {
         let mut v = super::eval::to_json(&ev.metrics, SkeletonKind::Body);
@@ -423,4 +430,87 @@ pub fn add_hands(poses: &mut Poses, hands: &[[HandPrediction; 2]]) {
     poses.right_hand_uncertainty = Some(unc);
     poses.right_hand_in_view = Some(seen);
     poses.right_hand_uv = Some(uv);
+}
+
+/// Writes `path`: for each motion source, its median-error and its worst frame (two motions
+/// per row), the network input enlarged 2× with the true (green) and predicted (red)
+/// skeletons, labelled with the motion, the frame and its MPJPE.
+fn write_sheet(
+    path: &Path,
+    data: &Path,
+    ds: &Dataset,
+    frames: &[usize],
+    preds: &[Prediction],
+) -> Result<()> {
+    use egomocap_geometry::preprocess::Preprocess;
+    use egomocap_geometry::{FisheyeCamera, Resampled};
+    use egomocap_nets::data::{frame_sample, read_network_input};
+    use egomocap_skeleton::joints::BODY_CHAINS;
+    use image::Rgb;
+    let (cam, _) = frames_camera(None, data)?;
+    let pre = Preprocess::for_image_size(cam.image_size()).ok_or_else(|| {
+        bad_input!(
+            "{}: the dataset's camera is taller than wide; no network input",
+            data.display()
+        )
+    })?;
+    let input_cam = Resampled::new(cam, pre.input_transform()).map_err(|e| bad_input!("{e}"))?;
+    let truth = |g: usize| -> Result<(PathBuf, Vec<Joint>)> {
+        let (image, j) = frame_sample(ds, g).map_err(|e| bad_input!("{e}"))?;
+        let joints = (0..15)
+            .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
+            .collect();
+        Ok((image, joints))
+    };
+    // motion -> (frame MPJPE in metres, index into `frames`)
+    let mut groups: std::collections::BTreeMap<String, Vec<(f64, usize)>> = Default::default();
+    for (i, (&g, p)) in frames.iter().zip(preds).enumerate() {
+        let (_, gt) = truth(g)?;
+        let e = egomocap_skeleton::metrics::joint_errors(&p.joints, &gt)
+            .iter()
+            .sum::<f64>()
+            / 15.0;
+        let seq = ds.frame(g).map_or(0, |r| r.sequence);
+        let motion = ds.motion(seq).unwrap_or("unknown").to_string();
+        groups.entry(motion).or_default().push((e, i));
+    }
+    let mut tiles = Vec::new();
+    for (motion, mut rows) in groups {
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let picks = [
+            ("median", rows[rows.len() / 2]),
+            ("worst", rows[rows.len() - 1]),
+        ];
+        for (what, (e, i)) in picks {
+            let (image, gt) = truth(frames[i])?;
+            let input = read_network_input(&image).map_err(|e| bad_input!("{e}"))?;
+            let mut tile = crate::draw::zoom(&input, 2);
+            for (pose, colour) in [
+                (&gt[..], Rgb([40, 230, 60])),
+                (&preds[i].joints[..], Rgb([240, 40, 40])),
+            ] {
+                crate::draw::skeleton(&mut tile, &input_cam, 2, pose, &BODY_CHAINS, colour);
+            }
+            let name = image
+                .strip_prefix(data)
+                .unwrap_or(&image)
+                .display()
+                .to_string();
+            crate::plot::label(
+                &mut tile,
+                6,
+                6,
+                &format!("{motion}, {what}: {:.0} mm", e * 1e3),
+            );
+            crate::plot::label(&mut tile, 6, 480, &name);
+            tiles.push(tile);
+        }
+    }
+    let sheet = crate::draw::grid(&tiles, tiles.len().min(4) as u32, 4, Rgb([20, 20, 20]));
+    let caption = format!(
+        "{}: each motion's median-error and worst frame of {} evaluated; green true, red predicted",
+        data.display(),
+        frames.len()
+    );
+    crate::io::write_png(path, &crate::plot::with_caption(&sheet, &[&caption]))
 }

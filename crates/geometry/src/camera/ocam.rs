@@ -182,6 +182,20 @@ impl OcamCalib {
         self.centre
     }
 
+    /// The same lens with its principal point moved to `centre` (full-resolution pixels), e.g.
+    /// onto the image's centre line to make a camera that is mirror-symmetric. Errors if
+    /// `centre` is not finite.
+    pub fn with_principal_point(&self, centre: Pixel) -> Result<Self, CalibrationError> {
+        Self::new(
+            format!("{} (principal point moved)", self.name),
+            self.size,
+            centre,
+            self.c2w.clone(),
+            self.w2c.clone(),
+            Some(self.valid_radius),
+        )
+    }
+
     /// Coefficients of the image→ray polynomial, ascending powers of ρ.
     pub fn c2w(&self) -> &[f64] {
         &self.c2w

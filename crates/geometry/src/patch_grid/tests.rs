@@ -297,3 +297,56 @@ fn straight_edges_come_out_straight_in_every_patch() {
         "fisheye boxes bend by only {raw_worst:.4} samples"
     );
 }
+
+/// The 01_12 lens with its principal point moved onto the vertical line the patch centres are
+/// symmetric about (u = 640).
+fn symmetric_camera() -> crate::OcamCalib {
+    let cam = cam_01_12();
+    cam.with_principal_point(Pixel::new(640.0, cam.principal_point().y))
+        .unwrap()
+}
+
+#[test]
+fn mirrored_grid_of_a_symmetric_camera_reads_the_mirror_patch_reversed() {
+    // For a camera symmetric about u = 640, the mirror image of the world is the image flipped
+    // about that line: patch (i, j) of the mirrored grid must read patch (N−1−i, j) of the
+    // plain grid, sample columns reversed. This holds only if the tangent frames, their right
+    // vectors and the sample offsets are all symmetric, which `mirrored` does not use.
+    let cam = symmetric_camera();
+    let spec = PatchGridSpec::default();
+    let grid = spec.build(&cam).unwrap();
+    let mirrored = grid.mirrored(&cam).unwrap();
+    let (n, m) = (spec.patches, spec.patch_size);
+    let mut worst = 0.0f64;
+    for j in 0..n {
+        for i in 0..n {
+            for r in 0..m {
+                for k in 0..m {
+                    let got = mirrored.pixels[((j * n + i) * m + r) * m + k];
+                    let want = grid.pixels[((j * n + (n - 1 - i)) * m + r) * m + (m - 1 - k)];
+                    worst = worst.max((got - want).norm());
+                }
+            }
+        }
+    }
+    assert!(worst < 1e-6, "worst difference {worst} px");
+}
+
+#[test]
+fn mirrored_grid_of_the_01_12_camera_reflects_about_its_principal_point() {
+    // The OCamCalib model is radial about the principal point, so mirroring a ray (x → −x)
+    // moves its pixel to u' = 2·cx − u at the same v: about the principal point (cx = 614.67),
+    // not the image centre line an image flip reflects about (u = 639.5), 50 px apart.
+    let cam = cam_01_12();
+    let grid = PatchGridSpec::default().build(&cam).unwrap();
+    let mirrored = grid.mirrored(&cam).unwrap();
+    let cx = cam.principal_point().x;
+    assert!((cx - 614.67).abs() < 0.01);
+    let worst = grid
+        .pixels
+        .iter()
+        .zip(&mirrored.pixels)
+        .map(|(p, q)| (q.x - (2.0 * cx - p.x)).abs().max((q.y - p.y).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "worst {worst} px");
+}
