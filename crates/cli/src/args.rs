@@ -72,6 +72,10 @@ pub struct DetectorWeightsArgs {
     /// model.safetensors / checkpoint/model.bpk; default: the detector shipped in the binary.
     #[arg(long, value_name = "DIR|W.safetensors")]
     pub detector_weights: Option<PathBuf>,
+    /// Test-time flip averaging of the hand detector: also detect each frame's mirror image
+    /// (reflected about the principal point's column) and average; twice the detector's time.
+    #[arg(long)]
+    pub detector_flip_test: bool,
 }
 
 #[derive(Debug, Args)]

@@ -1113,6 +1113,9 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             "--out",
             p(&dir.path().join("full.npz")),
             "--json",
+            // Both flip averagings run on the full-frame path too.
+            "--flip-test",
+            "--detector-flip-test",
         ],
         "",
     );

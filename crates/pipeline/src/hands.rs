@@ -10,6 +10,7 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::preprocess::Preprocess;
+use egomocap_geometry::sampling::{rgb_samples_to_image, BilinearPlan};
 use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel, HAND_BOX_ENLARGE};
 use egomocap_nets::config::INPUT_SIDE;
 use egomocap_nets::hands::crops::{mirror_columns, normalise};
@@ -67,6 +68,25 @@ pub struct HandPrediction {
     pub uncertainty: [f32; HAND_JOINTS],
 }
 
+/// The average of a frame's detection `d` and the detection `m` of its mirror image (reflected
+/// about the column `cx`, calibrated pixels): the mirror's left hand is the frame's right, its
+/// keypoints reflected back (`u ↦ 2·cx − u`).
+fn average_with_mirror(d: &Detection, m: &Detection, cx: f64) -> Detection {
+    let other = |h: usize| 1 - h;
+    Detection {
+        keypoints: std::array::from_fn(|h| {
+            std::array::from_fn(|j| {
+                let (a, b) = (d.keypoints[h][j], m.keypoints[other(h)][j]);
+                Pixel::new((a.x + 2.0 * cx - b.x) / 2.0, (a.y + b.y) / 2.0)
+            })
+        }),
+        spread_px: std::array::from_fn(|h| {
+            std::array::from_fn(|j| (d.spread_px[h][j] + m.spread_px[other(h)][j]) / 2.0)
+        }),
+        in_view: std::array::from_fn(|h| (d.in_view[h] + m.in_view[other(h)]) / 2.0),
+    }
+}
+
 /// The geometry of one crop.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CropFrame {
@@ -83,9 +103,12 @@ pub struct HandStage {
     pub pose: HandPoseModel,
     camera: OcamCalib,
     preprocess: Preprocess,
+    /// Set by [`HandStage::with_flip_test`]: how to sample each input's mirror image.
+    flip: Option<BilinearPlan>,
 }
 
 /// The detector's output for one frame.
+#[derive(Debug, Clone, PartialEq)]
 struct Detection {
     keypoints: [[Pixel; HAND_JOINTS]; 2],
     spread_px: [[f32; HAND_JOINTS]; 2],
@@ -100,6 +123,7 @@ impl HandStage {
             pose,
             camera: OcamCalib::builtin_01_12(),
             preprocess: Preprocess::default(),
+            flip: None,
         }
     }
 
@@ -109,7 +133,39 @@ impl HandStage {
     pub fn with_camera(mut self, camera: OcamCalib) -> Result<Self, String> {
         egomocap_nets::predict::check_network_camera(&camera)?;
         self.camera = camera;
+        if self.flip.is_some() {
+            self.flip = Some(self.mirror_plan());
+        }
         Ok(self)
+    }
+
+    /// Test-time flip averaging of the detector: each input is also detected as its mirror
+    /// image — reflected about the vertical line through the principal point, which for the
+    /// radially symmetric OCamCalib lens is exactly the image of the world mirrored (x → −x),
+    /// unlike a flip about the image's centre line (25 px away for the 01_12 camera) — its
+    /// left and right hands swapped and reflected back, and the keypoints, their spreads and
+    /// the in-view probabilities averaged with the plain detection's. Twice the detector's
+    /// compute; the hand-pose network runs once.
+    pub fn with_flip_test(mut self, on: bool) -> Self {
+        self.flip = on.then(|| self.mirror_plan());
+        self
+    }
+
+    /// Input pixel (x, y) of the mirror image reads (2·x₀ − x, y), x₀ the principal point's
+    /// input column; the disc mask is applied again by the normaliser.
+    fn mirror_plan(&self) -> BilinearPlan {
+        let x0 = self.mirror_axis_input();
+        let side = INPUT_SIDE;
+        let points: Vec<Pixel> = (0..side * side)
+            .map(|i| Pixel::new(2.0 * x0 - (i % side) as f64, (i / side) as f64))
+            .collect();
+        BilinearPlan::new(&points, side, side)
+    }
+
+    /// The principal point's column in input pixels.
+    fn mirror_axis_input(&self) -> f64 {
+        let t = self.preprocess.input_transform();
+        t.forward(self.camera.principal_point()).x
     }
 
     /// The camera the stage cuts crops for.
@@ -136,6 +192,24 @@ impl HandStage {
     }
 
     fn detect(&self, inputs: &[RgbImage]) -> Vec<Detection> {
+        let plain = self.detect_once(inputs);
+        let Some(plan) = &self.flip else {
+            return plain;
+        };
+        let side = INPUT_SIDE as u32;
+        let mirrored: Vec<RgbImage> = inputs
+            .par_iter()
+            .map(|img| rgb_samples_to_image(&plan.sample_rgb(img), side, side))
+            .collect();
+        let cx = self.camera.principal_point().x;
+        plain
+            .iter()
+            .zip(&self.detect_once(&mirrored))
+            .map(|(d, m)| average_with_mirror(d, m, cx))
+            .collect()
+    }
+
+    fn detect_once(&self, inputs: &[RgbImage]) -> Vec<Detection> {
         let norm = input_normaliser();
         let planar: Vec<f32> = inputs
             .par_iter()
@@ -367,6 +441,65 @@ mod tests {
         let r = 0.25;
         let want = (3.0 * 2.0 * r * r / 3.0f64).sqrt();
         assert!((flat_spread(3, r) - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_mirror_image_reflects_the_input_about_the_principal_point() {
+        // The 01_12 principal point u = 614.67 is input column (614.67 − 128 + 0.5)/4 − 0.5
+        // = 121.29, so input column x of the mirror reads column 242.58 − x.
+        let stage = tiny_stage().with_flip_test(true);
+        let ramp = RgbImage::from_fn(256, 256, |x, _| image::Rgb([(x.min(127) * 2) as u8, 7, 0]));
+        let plan = stage.flip.as_ref().unwrap();
+        let m = rgb_samples_to_image(&plan.sample_rgb(&ramp), 256, 256);
+        for x in [130u32, 160, 200, 240] {
+            let want = (242.5845 - f64::from(x)) * 2.0;
+            let got = f64::from(m.get_pixel(x, 100).0[0]);
+            assert!((got - want).abs() <= 0.6, "column {x}: {got} vs {want}");
+            assert_eq!(m.get_pixel(x, 100).0[1], 7);
+        }
+        // Columns whose mirror lies left of the image read nothing.
+        assert_eq!(m.get_pixel(250, 100).0, [0, 0, 0]);
+    }
+
+    #[test]
+    fn flip_averaging_swaps_the_mirrors_hands_and_reflects_their_keypoints() {
+        let cx = 614.67;
+        let d = Detection {
+            keypoints: std::array::from_fn(|h| {
+                std::array::from_fn(|j| {
+                    Pixel::new(300.0 + 400.0 * h as f64 + j as f64, 500.0 + j as f64)
+                })
+            }),
+            spread_px: std::array::from_fn(|h| std::array::from_fn(|j| (h * 100 + j) as f32)),
+            in_view: [0.2, 0.9],
+        };
+        // The mirror world's detection of the same hands, 6 px further right in its image (so
+        // 6 px further left once reflected back), spreads 2 px larger.
+        let m = Detection {
+            keypoints: std::array::from_fn(|h| {
+                std::array::from_fn(|j| {
+                    let k = d.keypoints[1 - h][j];
+                    Pixel::new(2.0 * cx - k.x + 6.0, k.y)
+                })
+            }),
+            spread_px: std::array::from_fn(|h| {
+                std::array::from_fn(|j| d.spread_px[1 - h][j] + 2.0)
+            }),
+            in_view: [0.7, 0.4],
+        };
+        let a = average_with_mirror(&d, &m, cx);
+        for h in 0..2 {
+            for j in 0..HAND_JOINTS {
+                let want = d.keypoints[h][j] - Pixel::new(3.0, 0.0);
+                assert!(
+                    (a.keypoints[h][j] - want).norm() < 1e-9,
+                    "hand {h} joint {j}"
+                );
+                assert_eq!(a.spread_px[h][j], d.spread_px[h][j] + 1.0);
+            }
+        }
+        // Left: (0.2 + the mirror's right 0.4) / 2; right: (0.9 + 0.7) / 2.
+        assert!((a.in_view[0] - 0.3).abs() < 1e-6 && (a.in_view[1] - 0.8).abs() < 1e-6);
     }
 
     #[test]

@@ -252,7 +252,8 @@ pub fn detector_model(args: &DetectorWeightsArgs) -> Result<HandDetectorModel> {
 
 /// The hands stage: detector and hand-pose network.
 pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Result<HandStage> {
-    Ok(HandStage::new(detector_model(detector)?, hand_model(pose)?))
+    Ok(HandStage::new(detector_model(detector)?, hand_model(pose)?)
+        .with_flip_test(detector.detector_flip_test))
 }
 
 /// The hand-pose model of `--hand-weights`, else the shipped one.
