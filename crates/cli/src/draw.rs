@@ -86,7 +86,8 @@ pub fn grid(tiles: &[RgbImage], cols: u32, gap: u32, background: Rgb<u8>) -> Rgb
 
 /// Draws a skeleton's `chains` (joint indices, e.g. `BODY_CHAINS`) onto `tile`, a `zoom`×
 /// enlargement of the image `camera` describes: each joint (camera frame, metres) is
-/// projected and dotted, and joints the camera cannot project break their chain there.
+/// projected, and joints the camera cannot project break their chain there. `bold`: lines two
+/// pixels wide and a dot on each joint (a body); else one pixel, no dots (a hand's small bones).
 pub fn skeleton<C: egomocap_geometry::FisheyeCamera>(
     tile: &mut RgbImage,
     camera: &C,
@@ -94,6 +95,7 @@ pub fn skeleton<C: egomocap_geometry::FisheyeCamera>(
     joints: &[egomocap_skeleton::Joint],
     chains: &[&[usize]],
     colour: Rgb<u8>,
+    bold: bool,
 ) {
     let z = f64::from(zoom);
     // Pixel centres: image pixel x covers tile pixels [z·x, z·x + z).
@@ -106,19 +108,24 @@ pub fn skeleton<C: egomocap_geometry::FisheyeCamera>(
                 .map(|p| Pixel::new((p.x + 0.5) * z - 0.5, (p.y + 0.5) * z - 0.5))
         })
         .collect();
-    for p in px.iter().flatten() {
-        dot(tile, *p, 2, colour);
-    }
+    let offsets: &[Pixel] = if bold {
+        for p in px.iter().flatten() {
+            dot(tile, *p, 2, colour);
+        }
+        // Two pixels wide, so that the lines survive a viewer's downscaling.
+        &[
+            Pixel::new(0.0, 0.0),
+            Pixel::new(1.0, 0.0),
+            Pixel::new(0.0, 1.0),
+        ]
+    } else {
+        &[Pixel::new(0.0, 0.0)]
+    };
     for chain in chains {
         for seg in chain.windows(2) {
             if let (Some(a), Some(b)) = (px[seg[0]], px[seg[1]]) {
-                // Two pixels wide, so that the lines survive a viewer's downscaling.
-                for d in [
-                    Pixel::new(0.0, 0.0),
-                    Pixel::new(1.0, 0.0),
-                    Pixel::new(0.0, 1.0),
-                ] {
-                    polyline(tile, &[a + d, b + d], colour);
+                for d in offsets {
+                    polyline(tile, &[a + *d, b + *d], colour);
                 }
             }
         }

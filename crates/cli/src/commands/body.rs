@@ -489,7 +489,7 @@ fn write_sheet(
                 (&gt[..], Rgb([40, 230, 60])),
                 (&preds[i].joints[..], Rgb([240, 40, 40])),
             ] {
-                crate::draw::skeleton(&mut tile, &input_cam, 2, pose, &BODY_CHAINS, colour);
+                crate::draw::skeleton(&mut tile, &input_cam, 2, pose, &BODY_CHAINS, colour, true);
             }
             let name = image
                 .strip_prefix(data)

@@ -121,7 +121,7 @@ fn body_network(out: &std::path::Path) -> Result<()> {
     };
     let settings = SynthSettings::procedural_only(3, 60, 2024, 2, true);
     let rays = ray_table(&settings);
-    let cam = egomocap_geometry::OcamCalib::builtin_01_12();
+    let input_cam = network_input_camera()?;
     let (mut tiles, mut pred, mut truth) = (Vec::new(), Vec::new(), Vec::new());
     // Frames with both hands in view, for the hands below.
     let mut hand_frames: Vec<HandFrame> = Vec::new();
@@ -174,20 +174,8 @@ fn body_network(out: &std::path::Path) -> Result<()> {
                 (&gt[..], Rgb([40, 230, 60])),
                 (&p.joints[..], Rgb([240, 40, 40])),
             ] {
-                let px: Vec<Option<egomocap_geometry::Pixel>> = pose
-                    .iter()
-                    .map(|j| {
-                        cam.project(*j).ok().map(|u| {
-                            // Full-resolution pixel → this 2× zoomed 256² crop.
-                            egomocap_geometry::Pixel::new((u.x - 129.5) / 2.0, (u.y - 1.5) / 2.0)
-                        })
-                    })
-                    .collect();
-                for chain in egomocap_skeleton::joints::BODY_CHAINS {
-                    let pts: Vec<egomocap_geometry::Pixel> =
-                        chain.iter().filter_map(|&j| px[j]).collect();
-                    draw::polyline(&mut tile, &pts, colour);
-                }
+                let chains = &egomocap_skeleton::joints::BODY_CHAINS;
+                draw::skeleton(&mut tile, &input_cam, 2, pose, chains, colour, true);
             }
             let mm = p
                 .joints
@@ -245,6 +233,15 @@ fn body_network(out: &std::path::Path) -> Result<()> {
     refinement(out, &sequences)
 }
 
+/// The built-in 01_12 camera as the 256² network input sees it (§1.5's crop and resize).
+fn network_input_camera() -> Result<egomocap_geometry::Resampled<egomocap_geometry::OcamCalib>> {
+    let pre = egomocap_geometry::preprocess::Preprocess::default();
+    Ok(egomocap_geometry::Resampled::new(
+        egomocap_geometry::OcamCalib::builtin_01_12(),
+        pre.input_transform(),
+    )?)
+}
+
 /// A demo frame with both hands in view: the 256² image and the true hands (camera frame).
 struct HandFrame {
     image: image::RgbImage,
@@ -283,9 +280,11 @@ fn hands(
         .collect();
     let preds = stage.run(&inputs, CropSource::Input, &wrists)?;
     let cam = egomocap_geometry::OcamCalib::builtin_01_12();
+    let input_cam = network_input_camera()?;
     // Calibrated pixel → the 2× zoomed 256² input.
     let to_tile = |u: egomocap_geometry::Pixel| {
-        egomocap_geometry::Pixel::new((u.x - 129.5) / 2.0, (u.y - 1.5) / 2.0)
+        let x = input_cam.transform.forward(u);
+        egomocap_geometry::Pixel::new((x.x + 0.5) * 2.0 - 0.5, (x.y + 0.5) * 2.0 - 0.5)
     };
     let (mut tiles, mut root, mut pa, mut abs, mut seen) = (Vec::new(), 0.0, 0.0, 0.0, 0);
     for (f, hands) in picks.iter().zip(&preds) {
@@ -302,15 +301,8 @@ fn hands(
                 (&at_true, Rgb([255, 150, 30])),
                 (&hand.joints, Rgb([240, 40, 40])),
             ] {
-                let px: Vec<Option<egomocap_geometry::Pixel>> = pose
-                    .iter()
-                    .map(|j| cam.project(*j).ok().map(to_tile))
-                    .collect();
-                for chain in egomocap_skeleton::joints::HAND_CHAINS {
-                    let pts: Vec<egomocap_geometry::Pixel> =
-                        chain.iter().filter_map(|&j| px[j]).collect();
-                    draw::polyline(&mut tile, &pts, colour);
-                }
+                let chains = &egomocap_skeleton::joints::HAND_CHAINS;
+                draw::skeleton(&mut tile, &input_cam, 2, pose, chains, colour, false);
             }
             if let Some(c) = &hand.crop {
                 let (b, r) = (c.hand_box.centre, c.hand_box.size / 2.0);
