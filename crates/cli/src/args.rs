@@ -706,6 +706,12 @@ pub struct SynthGenerateArgs {
     /// option. Recorded (Leap) hands are left as they are.
     #[arg(long, default_value_t = 0.0)]
     pub finger_jitter: f64,
+    /// Share of the procedural sequences (0-1) that move the legs instead: marching or running
+    /// on the spot (knees up in turn, arms swinging) and kicks (front, side, back). 0 (the
+    /// default) gives the same frames as before the option; above 0 the subjects and rooms
+    /// are drawn differently too.
+    #[arg(long, default_value_t = 0.0)]
+    pub leg_actions: f64,
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,

@@ -31,7 +31,7 @@ use crate::hand::HandClip;
 use crate::hand_crops::{joints_in_crop, render_crop, HandCropSettings, RenderedCrop};
 use crate::limb_jitter::LimbJitter;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion, SequenceSetup};
-use crate::procedural::{self, PropNeed, ACTIONS};
+use crate::procedural::{self, PropNeed, ACTIONS, LEG_ACTIONS};
 use crate::render::raycast::RayTable;
 use crate::render::room::Fixture;
 use crate::render::room::Room;
@@ -104,6 +104,32 @@ pub struct SynthSettings {
     /// Its own stream, as `head_look`; recorded (Leap) hands are left as they are.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub finger_jitter: f64,
+    /// Share of the procedural sequences (0–1) that move the legs
+    /// ([`crate::procedural::LEG_ACTIONS`]: marching or running on the spot, kicks) instead of
+    /// one of the eight [`ACTIONS`]. Drawn from the sequence's own stream when above 0, so
+    /// such a dataset's subjects and rooms differ from one without; 0 (the default) gives the
+    /// same frames as before the option.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub leg_actions: f64,
+}
+
+/// Which motions [`sample_motion`] draws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionMix {
+    /// Share of sequences (0–1) that perform a procedural action instead of a mocap clip.
+    pub procedural: f64,
+    /// Share of the procedural ones (0–1) drawn from [`crate::procedural::LEG_ACTIONS`].
+    pub leg_actions: f64,
+}
+
+impl MotionMix {
+    /// `procedural` sequences of the eight [`ACTIONS`], none of the leg actions.
+    pub fn actions(procedural: f64) -> Self {
+        MotionMix {
+            procedural,
+            leg_actions: 0.0,
+        }
+    }
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -136,6 +162,15 @@ impl SynthSettings {
             head_look: 0.0,
             limb_jitter: 0.0,
             finger_jitter: 0.0,
+            leg_actions: 0.0,
+        }
+    }
+
+    /// The motions its sequences draw.
+    pub fn motion_mix(&self) -> MotionMix {
+        MotionMix {
+            procedural: self.procedural,
+            leg_actions: self.leg_actions,
         }
     }
 }
@@ -581,12 +616,15 @@ pub fn sample_motion<R: Rng>(
     index: usize,
     frames: usize,
     fps: f64,
-    procedural: f64,
+    mix: MotionMix,
 ) -> SampledMotion {
+    let procedural = mix.procedural;
     let use_procedural =
         sources.is_empty() || (procedural > 0.0 && rng.gen_bool(procedural.clamp(0.0, 1.0)));
     let (window, needs, name, start, speed, mirrored) = if use_procedural {
-        let action = ACTIONS[rng.gen_range(0..ACTIONS.len())];
+        let legs = mix.leg_actions > 0.0 && rng.gen_bool(mix.leg_actions.clamp(0.0, 1.0));
+        let pool: &[procedural::Action] = if legs { &LEG_ACTIONS } else { &ACTIONS };
+        let action = pool[rng.gen_range(0..pool.len())];
         let m = procedural::generate(rng, action, frames, fps);
         let mirrored = rng.gen_bool(0.5);
         let track = if mirrored { mirror(&m.track) } else { m.track };
@@ -668,7 +706,7 @@ pub fn generate_sequence(
         index,
         settings.frames,
         settings.fps,
-        settings.procedural,
+        settings.motion_mix(),
     );
     // Both draw from streams of their own: the subject, room and everything else stay as
     // without them.
@@ -1007,6 +1045,7 @@ mod tests {
             head_look: 0.0,
             limb_jitter: 0.0,
             finger_jitter: 0.0,
+            leg_actions: 0.0,
         }
     }
 
@@ -1105,6 +1144,44 @@ mod tests {
         );
         assert!(ip.get("limb_jitter").is_none());
         assert_eq!(lp, lq);
+    }
+
+    #[test]
+    fn leg_actions_replace_the_procedural_actions_by_their_share() {
+        let base = SynthSettings::procedural_only(12, 2, 7, 1, false);
+        let names = |s: &SynthSettings| -> Vec<String> {
+            (0..s.sequences)
+                .map(|i| {
+                    let mut rng = sequence_rng(s.seed, i);
+                    sample_motion(&mut rng, &[], &[], i, s.frames, s.fps, s.motion_mix()).name
+                })
+                .collect()
+        };
+        let legs = |n: &String| n == "procedural:march" || n == "procedural:kick";
+        let plain = names(&base);
+        assert!(plain
+            .iter()
+            .all(|n| n.starts_with("procedural:") && !legs(n)));
+        let all = names(&SynthSettings {
+            leg_actions: 1.0,
+            ..base.clone()
+        });
+        assert!(all.iter().all(legs), "{all:?}");
+        assert!(
+            all.iter().any(|n| n.ends_with("march")) && all.iter().any(|n| n.ends_with("kick"))
+        );
+        let half = names(&SynthSettings {
+            leg_actions: 0.5,
+            ..base.clone()
+        });
+        let k = half.iter().filter(|n| legs(n)).count();
+        assert!(
+            (2..=10).contains(&k),
+            "{k} of 12 leg actions at a share of 0.5"
+        );
+        // The setting is written to meta.json only when used.
+        let json = serde_json::to_value(&base).unwrap();
+        assert!(json.get("leg_actions").is_none());
     }
 
     #[test]

@@ -33,6 +33,10 @@ pub enum Action {
     Type,
     /// Holding something at chest height and reading it.
     Read,
+    /// Marching or running on the spot: knees lifted in turn, arms swinging against them.
+    March,
+    /// Kicks forward, sideways or back with one leg, arms out for balance.
+    Kick,
 }
 
 /// Every action, for sampling.
@@ -59,9 +63,16 @@ impl Action {
             Action::LookAround => "look_around",
             Action::Type => "type",
             Action::Read => "read",
+            Action::March => "march",
+            Action::Kick => "kick",
         }
     }
 }
+
+/// Actions that move the legs, which the mocap clips' walks, runs and kicks need more of;
+/// sampled only when asked for (`SynthSettings::leg_actions`), so that the datasets of
+/// [`ACTIONS`] stay as they were.
+pub const LEG_ACTIONS: [Action; 2] = [Action::March, Action::Kick];
 
 /// A prop the motion needs in the room, to be placed from the retargeted poses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -101,6 +112,8 @@ struct Key {
     feet_forward: f64,
     /// Half the distance between the ankles, metres.
     stance: f64,
+    /// Ankles (left, right) moved from their standing place, body frame, metres.
+    foot: [Joint; 2],
 }
 
 /// Side sign in the body frame: the left hand is at −right.
@@ -118,6 +131,7 @@ impl Key {
             palm: SIDE.map(|s| Joint::new(-s, 0.0, 0.2)),
             feet_forward: 0.0,
             stance: 0.1,
+            foot: [Joint::zeros(); 2],
         }
     }
 
@@ -137,6 +151,7 @@ impl Key {
             palm: [v(&self.palm[0], &o.palm[0]), v(&self.palm[1], &o.palm[1])],
             feet_forward: l(self.feet_forward, o.feet_forward),
             stance: l(self.stance, o.stance),
+            foot: [v(&self.foot[0], &o.foot[0]), v(&self.foot[1], &o.foot[1])],
         }
     }
 }
@@ -354,6 +369,59 @@ fn timeline<R: Rng>(rng: &mut R, action: Action, duration: f64) -> (Timeline, bo
                 tl.go(k, rng.gen_range(0.25..0.6), rng.gen_range(0.0..0.5));
             }
         }
+        Action::March => {
+            // Knee up to hip height at a run's cadence or a march's, arms against the legs.
+            let half_period = 0.5 / rng.gen_range(1.0..2.0);
+            let lift = rng.gen_range(0.15..0.45);
+            let swing = rng.gen_range(0.08..0.22);
+            let mut lead = rng.gen_range(0..2);
+            tl.go(rest, rng.gen_range(0.1..0.4), 0.0);
+            while tl.end() < duration {
+                let mut k = rest;
+                k.lean = rng.gen_range(0.0..0.2);
+                k.head_pitch = rng.gen_range(0.0..0.6);
+                k.foot[lead] = Joint::new(0.0, lift, rng.gen_range(0.1..0.3));
+                let other = 1 - lead;
+                k.foot[other] = Joint::new(0.0, 0.0, rng.gen_range(-0.15..0.0));
+                // The arm of the lifted leg's side swings back, the other forward, elbows bent.
+                k.wrist[lead] = Joint::new(SIDE[lead] * 0.12, -0.3, -swing);
+                k.wrist[other] = Joint::new(SIDE[other] * 0.05, -0.2, swing + 0.15);
+                tl.go(k, half_period, 0.0);
+                lead = other;
+            }
+        }
+        Action::Kick => {
+            tl.go(rest, rng.gen_range(0.1..0.5), 0.0);
+            while tl.end() < duration {
+                let leg = rng.gen_range(0..2);
+                let s = SIDE[leg];
+                let mut chamber = rest;
+                chamber.foot[leg] = Joint::new(0.0, rng.gen_range(0.25..0.45), 0.15);
+                let mut kick = rest;
+                kick.foot[leg] = match rng.gen_range(0..3) {
+                    // Front kick, side kick, back kick.
+                    0 => Joint::new(0.0, rng.gen_range(0.3..0.75), rng.gen_range(0.4..0.7)),
+                    1 => Joint::new(s * rng.gen_range(0.35..0.6), rng.gen_range(0.25..0.6), 0.1),
+                    _ => Joint::new(0.0, rng.gen_range(0.15..0.4), -rng.gen_range(0.3..0.5)),
+                };
+                // Arms go out for balance while the knee comes up, and stay out.
+                for (h, sh) in SIDE.iter().enumerate() {
+                    chamber.wrist[h] = pick(rng, (0.15, 0.35), (-0.4, -0.05), (0.0, 0.25));
+                    chamber.wrist[h].x *= sh;
+                    kick.wrist[h] = chamber.wrist[h];
+                }
+                kick.lean = -rng.gen_range(0.0..0.25);
+                kick.head_pitch = rng.gen_range(0.1..0.7);
+                tl.go(chamber, rng.gen_range(0.35..0.6), 0.0);
+                tl.go(kick, rng.gen_range(0.3..0.5), rng.gen_range(0.0..0.3));
+                tl.go(chamber, rng.gen_range(0.3..0.5), 0.0);
+                tl.go(
+                    idle(rng, &rest),
+                    rng.gen_range(0.4..0.7),
+                    rng.gen_range(0.1..0.8),
+                );
+            }
+        }
         Action::LookAround => {
             while tl.end() < duration {
                 let mut k = idle(rng, &rest);
@@ -425,15 +493,28 @@ fn pose(b: &Subject, k: &Key) -> (Vec<Joint>, Joint, Joint, Joint, [Joint; 2], [
     }
     for (h, (hip, knee, ankle, toe)) in [(11, 12, 13, 14), (7, 8, 9, 10)].into_iter().enumerate() {
         let s = SIDE[h];
-        let at = right * (s * k.stance) + fwd * k.feet_forward + up * b.ankle_height;
+        let mut at = right * (s * k.stance) + fwd * k.feet_forward + up * b.ankle_height;
+        // Only when moved, so that the actions without leg keys keep their exact numbers.
+        let moved = k.foot[h] != Joint::zeros();
+        if moved {
+            at += frame(&k.foot[h]);
+        }
         let (kn, an) = two_bone(j[hip], at, b.thigh, b.shin, fwd + right * (s * 0.15));
         j[knee] = kn;
         j[ankle] = an;
         let toe_h = 0.012 * b.height;
+        let ahead = (fwd + right * (s * 0.12)).normalize();
         let rise = (an.y - toe_h).max(0.0);
         let reach = (b.foot * b.foot - rise * rise).max(0.0).sqrt();
-        j[toe] = Joint::new(an.x, toe_h.min(an.y), an.z)
-            + (fwd + right * (s * 0.12)).normalize() * reach;
+        let planted = Joint::new(an.x, toe_h.min(an.y), an.z) + ahead * reach;
+        // A planted foot reaches the floor; a lifted one points ahead and a little down.
+        let lifted = ((an.y - b.ankle_height) / 0.1).clamp(0.0, 1.0);
+        j[toe] = if moved && lifted > 0.0 {
+            let pointed = an + (ahead - up * 0.4).normalize() * b.foot;
+            planted + (pointed - planted) * lifted
+        } else {
+            planted
+        };
     }
     // Head: the neck bends forward by part of the pitch; the face turns and pitches fully.
     let head = neck
@@ -524,7 +605,8 @@ mod tests {
     #[test]
     fn every_action_keeps_bones_and_feet_plausible_and_repeats_per_seed() {
         let b = body();
-        for action in ACTIONS {
+        for action in ACTIONS.into_iter().chain(LEG_ACTIONS) {
+            let legs = LEG_ACTIONS.contains(&action);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
             let m = generate(&mut rng, action, 150, 30.0);
             assert_eq!(m.track.body.len(), 150);
@@ -540,21 +622,34 @@ mod tests {
                         "{action:?} frame {f} bone {c}"
                     );
                 }
-                // Feet stay on (not under) the floor; wrists above it.
+                // Feet stay on (not under) the floor, off it only in the leg actions; wrists
+                // above it.
+                let highest = if legs { 0.9 } else { 0.12 };
                 for a in [9, 13] {
                     assert!(
-                        j[a].y > 0.0 && j[a].y < 0.12,
+                        j[a].y > 0.0 && j[a].y < highest,
                         "{action:?} frame {f}: ankle at {}",
                         j[a].y
                     );
                 }
                 assert!(j[3].y > 0.0 && j[6].y > 0.0, "{action:?} frame {f}");
+                // Toes stay a foot's length from their ankle, on or above the floor.
+                for (t, a) in [(10, 9), (14, 13)] {
+                    assert!(
+                        ((j[t] - j[a]).norm() - b.foot).abs() < 0.02 && j[t].y >= 0.0,
+                        "{action:?} frame {f}: toe {t}"
+                    );
+                }
                 assert!(j.iter().all(|p| p.iter().all(|v| v.is_finite())));
             }
             // Consecutive frames move smoothly (no jumps above 4 m/s at 30 fps).
             for w in m.track.body.windows(2) {
                 for (j, (a, b)) in w[0].iter().zip(&w[1]).enumerate() {
-                    assert!((b - a).norm() < 4.0 / 30.0, "{action:?} joint {j}");
+                    assert!(
+                        (b - a).norm() < 4.0 / 30.0,
+                        "{action:?} joint {j}: {} m/s",
+                        (b - a).norm() * 30.0
+                    );
                 }
             }
             let mut again = rand_chacha::ChaCha8Rng::seed_from_u64(4);
@@ -595,5 +690,33 @@ mod tests {
             .map(|j| j[3].y.min(j[6].y))
             .fold(9.0, f64::min);
         assert!(lowest < 0.4, "hands go down towards the floor: {lowest}");
+    }
+
+    #[test]
+    fn leg_actions_lift_the_knees_and_kick_while_the_other_foot_stands() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let hip_y = |j: &[Joint; 15]| (j[7].y + j[11].y) / 2.0;
+        let march = generate(&mut rng, Action::March, 150, 30.0);
+        // Each knee comes within 0.3 m of hip height at some frame, each in turn.
+        for knee in [8, 12] {
+            let best = march
+                .track
+                .body
+                .iter()
+                .map(|j| hip_y(j) - j[knee].y)
+                .fold(9.0, f64::min);
+            assert!(best < 0.3, "knee {knee} stays {best} m below the hips");
+        }
+        let kick = generate(&mut rng, Action::Kick, 150, 30.0);
+        let mut kicked = false;
+        for j in &kick.track.body {
+            let (low, high) = (j[9].y.min(j[13].y), j[9].y.max(j[13].y));
+            // One foot always stands.
+            assert!(low < 0.12, "both feet off the floor: {low}");
+            kicked |= high > 0.35;
+        }
+        assert!(kicked, "no foot rose above 0.35 m");
+        // The ordinary actions never draw these.
+        assert!(LEG_ACTIONS.iter().all(|a| !ACTIONS.contains(a)));
     }
 }

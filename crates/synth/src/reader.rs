@@ -242,6 +242,7 @@ mod tests {
             head_look: 0.0,
             limb_jitter: 0.0,
             finger_jitter: 0.0,
+            leg_actions: 0.0,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

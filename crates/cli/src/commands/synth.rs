@@ -159,6 +159,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         ("--head-look", args.head_look),
         ("--limb-jitter", args.limb_jitter),
         ("--finger-jitter", args.finger_jitter),
+        ("--leg-actions", args.leg_actions),
     ] {
         if !(0.0..=1.0).contains(&v) {
             return Err(bad_input!("{name} {v} must be a share between 0 and 1"));
@@ -193,6 +194,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         head_look: args.head_look,
         limb_jitter: args.limb_jitter,
         finger_jitter: args.finger_jitter,
+        leg_actions: args.leg_actions,
         effects: !args.no_effects,
         hand_crops: args.hand_crops.map(|size| HandCropSettings {
             size: size as usize,

@@ -4,7 +4,7 @@
 //! mount jitter and shake, mirroring, speed 0.8–1.25, recorded or procedural fingers), and
 //! windows cut from them.
 
-use egomocap_synth::dataset::{sample_motion, MotionSource};
+use egomocap_synth::dataset::{sample_motion, MotionMix, MotionSource};
 use egomocap_synth::hand::HandClip;
 use egomocap_synth::motion::EgoFrame;
 use rand::{Rng, SeedableRng};
@@ -59,7 +59,15 @@ impl Corpus {
             .map(|i| {
                 let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
                 rng.set_stream(i as u64 + 1);
-                let m = sample_motion(&mut rng, sources, hands, i, s.frames, s.fps, s.procedural);
+                let m = sample_motion(
+                    &mut rng,
+                    sources,
+                    hands,
+                    i,
+                    s.frames,
+                    s.fps,
+                    MotionMix::actions(s.procedural),
+                );
                 (m.frames.iter().map(whole_body).collect(), m.name)
             })
             .collect();
