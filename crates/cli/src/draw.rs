@@ -84,6 +84,13 @@ pub fn grid(tiles: &[RgbImage], cols: u32, gap: u32, background: Rgb<u8>) -> Rgb
     out
 }
 
+/// Where pixel `p` of an image lands in its `zoom`× enlargement ([`zoom`]): image pixel x
+/// covers tile pixels [z·x, z·x + z), so centres map to centres.
+pub fn zoomed(p: Pixel, zoom: u32) -> Pixel {
+    let z = f64::from(zoom);
+    Pixel::new((p.x + 0.5) * z - 0.5, (p.y + 0.5) * z - 0.5)
+}
+
 /// Draws a skeleton's `chains` (joint indices, e.g. `BODY_CHAINS`) onto `tile`, a `zoom`×
 /// enlargement of the image `camera` describes: each joint (camera frame, metres) is
 /// projected, and joints the camera cannot project break their chain there. `bold`: lines two
@@ -97,16 +104,9 @@ pub fn skeleton<C: egomocap_geometry::FisheyeCamera>(
     colour: Rgb<u8>,
     bold: bool,
 ) {
-    let z = f64::from(zoom);
-    // Pixel centres: image pixel x covers tile pixels [z·x, z·x + z).
     let px: Vec<Option<Pixel>> = joints
         .iter()
-        .map(|j| {
-            camera
-                .project(*j)
-                .ok()
-                .map(|p| Pixel::new((p.x + 0.5) * z - 0.5, (p.y + 0.5) * z - 0.5))
-        })
+        .map(|j| camera.project(*j).ok().map(|p| zoomed(p, zoom)))
         .collect();
     let offsets: &[Pixel] = if bold {
         for p in px.iter().flatten() {

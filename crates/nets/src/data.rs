@@ -11,6 +11,7 @@ use std::sync::mpsc::{sync_channel, Receiver};
 use egomocap_geometry::preprocess::{IMAGENET_MEAN, IMAGENET_STD};
 use egomocap_geometry::sampling::BilinearPlan;
 use egomocap_geometry::{OcamCalib, PatchGridSpec};
+use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -270,6 +271,15 @@ pub fn frame_uv(ds: &Dataset, g: usize) -> Result<[f32; 30], DataError> {
     Ok(std::array::from_fn(|q| {
         labels.body_uv[[r.frame, q / 2, q % 2]]
     }))
+}
+
+/// Frame `g` of a dataset: its image and its 15 labelled body joints (camera frame, metres).
+pub fn frame_joints(ds: &Dataset, g: usize) -> Result<(PathBuf, Vec<Joint>), DataError> {
+    let (image, j) = frame_sample(ds, g)?;
+    let joints = (0..JOINTS)
+        .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
+        .collect();
+    Ok((image, joints))
 }
 
 /// Frame `g` of a dataset: its image and its 15 body joints.

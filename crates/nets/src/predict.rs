@@ -12,7 +12,7 @@ use ndarray::{Array2, Array3};
 use rayon::prelude::*;
 
 use crate::config::{BodyNetConfig, HeadConfig, JOINTS};
-use crate::data::{frame_sample, read_network_input, DataError, Tokeniser};
+use crate::data::{frame_joints, frame_sample, read_network_input, DataError, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
 use crate::posefile::Poses;
@@ -342,16 +342,13 @@ pub fn evaluate(
         (std::collections::BTreeSet<usize>, Vec<usize>),
     > = Default::default();
     for (&g, p) in frames.iter().zip(preds) {
-        let (_, j) = frame_sample(ds, g)?;
+        let (_, truth) = frame_joints(ds, g)?;
         let seq = ds.frame(g).map_or(0, |r| r.sequence);
         let group = groups
             .entry(ds.motion(seq).unwrap_or("unknown").to_string())
             .or_default();
         group.0.insert(seq);
         group.1.push(pred.len());
-        let truth: Vec<Joint> = (0..JOINTS)
-            .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
-            .collect();
         for (k, e) in joint_errors(&p.joints, &truth).into_iter().enumerate() {
             err.push(e);
             unc.push(f64::from(p.uncertainty[k]));

@@ -444,7 +444,7 @@ fn write_sheet(
 ) -> Result<()> {
     use egomocap_geometry::preprocess::Preprocess;
     use egomocap_geometry::{FisheyeCamera, Resampled};
-    use egomocap_nets::data::{frame_sample, read_network_input};
+    use egomocap_nets::data::{frame_joints, read_network_input};
     use egomocap_skeleton::joints::BODY_CHAINS;
     use image::Rgb;
     let (cam, _) = frames_camera(None, data)?;
@@ -455,13 +455,7 @@ fn write_sheet(
         )
     })?;
     let input_cam = Resampled::new(cam, pre.input_transform()).map_err(|e| bad_input!("{e}"))?;
-    let truth = |g: usize| -> Result<(PathBuf, Vec<Joint>)> {
-        let (image, j) = frame_sample(ds, g).map_err(|e| bad_input!("{e}"))?;
-        let joints = (0..15)
-            .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
-            .collect();
-        Ok((image, joints))
-    };
+    let truth = |g: usize| frame_joints(ds, g).map_err(|e| bad_input!("{e}"));
     // motion -> (frame MPJPE in metres, index into `frames`)
     let mut groups: std::collections::BTreeMap<String, Vec<(f64, usize)>> = Default::default();
     for (i, (&g, p)) in frames.iter().zip(preds).enumerate() {

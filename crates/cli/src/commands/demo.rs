@@ -282,10 +282,7 @@ fn hands(
     let cam = egomocap_geometry::OcamCalib::builtin_01_12();
     let input_cam = network_input_camera()?;
     // Calibrated pixel → the 2× zoomed 256² input.
-    let to_tile = |u: egomocap_geometry::Pixel| {
-        let x = input_cam.transform.forward(u);
-        egomocap_geometry::Pixel::new((x.x + 0.5) * 2.0 - 0.5, (x.y + 0.5) * 2.0 - 0.5)
-    };
+    let to_tile = |u: egomocap_geometry::Pixel| draw::zoomed(input_cam.transform.forward(u), 2);
     let (mut tiles, mut root, mut pa, mut abs, mut seen) = (Vec::new(), 0.0, 0.0, 0.0, 0);
     for (f, hands) in picks.iter().zip(&preds) {
         let mut tile = draw::zoom(&f.image, 2);
