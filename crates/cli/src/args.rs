@@ -76,6 +76,11 @@ pub struct DetectorWeightsArgs {
     /// (reflected about the principal point's column) and average; twice the detector's time.
     #[arg(long)]
     pub detector_flip_test: bool,
+    /// Side of each hand's crop box over the larger side of the detected keypoints' bounding
+    /// box (the original: 1.3). The detector's keypoints of a hand it sees poorly huddle
+    /// together, so its boxes come out small (docs/hands.md).
+    #[arg(long, default_value_t = 1.3, value_name = "FACTOR")]
+    pub box_enlarge: f64,
 }
 
 #[derive(Debug, Args)]
@@ -161,9 +166,16 @@ pub struct TrainHandPoseArgs {
     /// --crop-jitter, as `predict whole-body` cuts them from the network input).
     #[arg(long, default_value = "rendered", value_parser = ["rendered", "input"])]
     pub crops: String,
-    /// Box jitter of `--crops input` (share of the box side).
+    /// Box jitter of `--crops input` (share of the box side): uniform, up to this shift per
+    /// axis and scale within 1 ± this; with --crop-scale-sd the standard deviation of a
+    /// Gaussian shift instead.
     #[arg(long, default_value_t = 0.1)]
     pub crop_jitter: f64,
+    /// Gaussian box errors for `--crops input`, shaped like the detector's (docs/hands.md):
+    /// the side scaled by exp(N(0, S²)), the centre shifted by N(0, crop-jitter²) box sides
+    /// per axis.
+    #[arg(long, value_name = "S")]
+    pub crop_scale_sd: Option<f64>,
     /// Start from these weights (same preset), e.g. the shipped model's.
     #[arg(long, value_name = "W.safetensors")]
     pub init: Option<PathBuf>,

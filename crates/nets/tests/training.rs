@@ -319,6 +319,7 @@ fn hand_pose_training_resumes_exactly() {
         turn_degrees: 30.0,
         train_crops: samples.len(),
         input_crops_jitter: None,
+        input_crops_scale_sd: None,
         init_weights: None,
     };
     let tmp = tempfile::tempdir().unwrap();

@@ -105,6 +105,8 @@ pub struct HandStage {
     preprocess: Preprocess,
     /// Set by [`HandStage::with_flip_test`]: how to sample each input's mirror image.
     flip: Option<BilinearPlan>,
+    /// Side of a hand's crop box over the larger side of its keypoints' bounding box.
+    box_enlarge: f64,
 }
 
 /// The detector's output for one frame.
@@ -124,6 +126,7 @@ impl HandStage {
             camera: OcamCalib::builtin_01_12(),
             preprocess: Preprocess::default(),
             flip: None,
+            box_enlarge: HAND_BOX_ENLARGE,
         }
     }
 
@@ -149,6 +152,20 @@ impl HandStage {
     pub fn with_flip_test(mut self, on: bool) -> Self {
         self.flip = on.then(|| self.mirror_plan());
         self
+    }
+
+    /// The crop box of detected keypoints: `factor` × the larger side of their bounding box
+    /// (the original's 1.3, [`HAND_BOX_ENLARGE`], by default). The detector's keypoints of a
+    /// hand it sees poorly huddle together (docs/hands.md), so its boxes come out smaller than
+    /// the true keypoints' box; a larger factor makes up for it. Oracle keypoints keep 1.3.
+    pub fn with_box_enlarge(mut self, factor: f64) -> Result<Self, String> {
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(format!(
+                "box enlargement {factor}: must be a positive number"
+            ));
+        }
+        self.box_enlarge = factor;
+        Ok(self)
     }
 
     /// Input pixel (x, y) of the mirror image reads (2·x₀ − x, y), x₀ the principal point's
@@ -341,8 +358,12 @@ impl HandStage {
             .into_par_iter()
             .map(|q| {
                 let (i, h) = (q / 2, q % 2);
-                let hand_box =
-                    HandBox::from_keypoints(&detections[i].keypoints[h], HAND_BOX_ENLARGE)?;
+                let enlarge = if oracle.is_some() {
+                    HAND_BOX_ENLARGE
+                } else {
+                    self.box_enlarge
+                };
+                let hand_box = HandBox::from_keypoints(&detections[i].keypoints[h], enlarge)?;
                 let crop = HandCrop::new(&self.camera, &hand_box, side).ok()?;
                 let mut px = match source {
                     CropSource::Input => self.crop_pixels(&crop, &inputs[i], true),
@@ -571,5 +592,50 @@ mod tests {
             .run(&inputs, CropSource::Input, &wrists[..1])
             .unwrap_err();
         assert!(e.to_string().contains("2 frames but 1"), "{e}");
+    }
+
+    #[test]
+    fn the_box_enlargement_scales_detected_boxes_and_leaves_oracle_ones() {
+        let inputs = vec![RgbImage::from_pixel(256, 256, image::Rgb([90, 120, 150]))];
+        let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
+        let boxes = |stage: &HandStage, oracle: Option<&[[[Pixel; HAND_JOINTS]; 2]]>| {
+            let out = match oracle {
+                None => stage.run(&inputs, CropSource::Input, &wrists),
+                Some(k) => stage.run_with_keypoints(&inputs, CropSource::Input, &wrists, k),
+            };
+            out.unwrap()[0]
+                .clone()
+                .map(|h| h.crop.expect("a box").hand_box)
+        };
+        let stage = tiny_stage();
+        let plain = boxes(&stage, None);
+        let wide_stage = stage.with_box_enlarge(2.6).unwrap();
+        let wide = boxes(&wide_stage, None);
+        for (p, w) in plain.iter().zip(&wide) {
+            // Same keypoints, same centre; the side grows by 2.6 / 1.3.
+            assert!((w.centre - p.centre).norm() < 1e-9);
+            assert!(
+                (w.size / p.size - 2.0).abs() < 1e-9,
+                "{} vs {}",
+                w.size,
+                p.size
+            );
+        }
+        // Oracle keypoints are the true ones: their box keeps the original's 1.3.
+        let kp: [[Pixel; HAND_JOINTS]; 2] = std::array::from_fn(|h| {
+            std::array::from_fn(|j| {
+                Pixel::new(400.0 + 300.0 * h as f64 + j as f64, 500.0 + 2.0 * j as f64)
+            })
+        });
+        let oracle = boxes(&wide_stage, Some(&[kp]));
+        assert!(
+            (oracle[0].size - 1.3 * 40.0).abs() < 1e-9,
+            "{}",
+            oracle[0].size
+        );
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let e = tiny_stage().with_box_enlarge(bad).err().expect("refused");
+            assert!(e.contains("positive"), "{e}");
+        }
     }
 }

@@ -74,6 +74,49 @@ pub fn jittered_box<R: Rng>(keypoints: &[Pixel], jitter: f64, rng: &mut R) -> Op
     })
 }
 
+/// How a training crop's box strays from the true keypoints' box (enlarged 1.3), the way a
+/// detector's box does.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum BoxJitter {
+    /// Uniform: the centre moves by up to `share` box sides per axis, the side is scaled
+    /// within 1 ± `share` ([`jittered_box`]; the generator's rendered crops).
+    Uniform { share: f64 },
+    /// Gaussian, the shape of the detector's measured box errors (docs/hands.md): the centre
+    /// moves by N(0, `centre_sd`²) box sides per axis, the side is scaled by exp(N(0,
+    /// `log_scale_sd`²)); both draws are clamped to 3 standard deviations.
+    Gaussian { centre_sd: f64, log_scale_sd: f64 },
+}
+
+impl BoxJitter {
+    /// The jittered box of `keypoints` (full-resolution pixels); `None` without finite ones.
+    pub fn apply<R: Rng>(&self, keypoints: &[Pixel], rng: &mut R) -> Option<HandBox> {
+        match *self {
+            BoxJitter::Uniform { share } => jittered_box(keypoints, share, rng),
+            BoxJitter::Gaussian {
+                centre_sd,
+                log_scale_sd,
+            } => {
+                let b = HandBox::from_keypoints(keypoints, HAND_BOX_ENLARGE)?;
+                let mut normal = |sd: f64| (standard_normal(rng) * sd).clamp(-3.0 * sd, 3.0 * sd);
+                let shift = Pixel::new(normal(centre_sd), normal(centre_sd)) * b.size;
+                let scale = normal(log_scale_sd).exp();
+                Some(HandBox {
+                    centre: b.centre + shift,
+                    size: b.size * scale,
+                })
+            }
+        }
+    }
+}
+
+/// One N(0, 1) draw (Box–Muller: two uniforms, the cosine branch).
+fn standard_normal<R: Rng>(rng: &mut R) -> f64 {
+    let u1: f64 = 1.0 - rng.gen::<f64>(); // (0, 1]: ln is finite
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
 /// The crop's frame, half-extent and rays: pixel `(x, y)` of a `size²` crop looks along
 /// `c + s(x)·right + s(y)·down` with `s(m) = (m/(size−1) − 0.5)·2h`, exactly the grid of
 /// [`egomocap_geometry::HandCrop`]; rays the camera cannot see are empty (black).
@@ -192,6 +235,45 @@ mod tests {
         assert!(moved > 150);
         assert_eq!(jittered_box(&kp, 0.0, &mut rng), Some(exact));
         assert_eq!(jittered_box(&[], 0.1, &mut rng), None);
+    }
+
+    #[test]
+    fn gaussian_box_errors_have_the_asked_spread_and_stay_within_three_sd() {
+        let kp: Vec<Pixel> = vec![Pixel::new(300.0, 400.0), Pixel::new(400.0, 480.0)];
+        let exact = HandBox::from_keypoints(&kp, HAND_BOX_ENLARGE).unwrap();
+        let jitter = BoxJitter::Gaussian {
+            centre_sd: 0.15,
+            log_scale_sd: 0.35,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let n = 20_000;
+        let (mut sx, mut sxx, mut sl, mut sll) = (0.0, 0.0, 0.0, 0.0);
+        for _ in 0..n {
+            let b = jitter.apply(&kp, &mut rng).unwrap();
+            let dx = (b.centre.x - exact.centre.x) / exact.size;
+            let l = (b.size / exact.size).ln();
+            assert!(
+                dx.abs() <= 0.45 + 1e-12 && l.abs() <= 1.05 + 1e-12,
+                "{dx} {l}"
+            );
+            sx += dx;
+            sxx += dx * dx;
+            sl += l;
+            sll += l * l;
+        }
+        let nf = n as f64;
+        // A standard deviation estimated from 20,000 draws is within ~1 % of the truth; the
+        // 3σ clamp removes 0.27 % of the mass and shrinks it by ~1.5 %.
+        let sd_x = (sxx / nf - (sx / nf).powi(2)).sqrt();
+        let sd_l = (sll / nf - (sl / nf).powi(2)).sqrt();
+        assert!((sd_x - 0.15).abs() < 0.006, "{sd_x}");
+        assert!((sd_l - 0.35).abs() < 0.014, "{sd_l}");
+        assert!((sx / nf).abs() < 0.005 && (sl / nf).abs() < 0.01);
+        let uniform = BoxJitter::Uniform { share: 0.1 };
+        let mut a = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut b = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        assert_eq!(uniform.apply(&kp, &mut a), jittered_box(&kp, 0.1, &mut b));
+        assert_eq!(jitter.apply(&[], &mut a), None);
     }
 
     #[test]

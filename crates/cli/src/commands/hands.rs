@@ -13,6 +13,7 @@ use egomocap_nets::hands::HandPoseConfig;
 use egomocap_pipeline::evaluate::evaluate_stage;
 use egomocap_pipeline::hands::HandStage;
 use egomocap_skeleton::joints::HAND_NAMES;
+use egomocap_synth::hand_crops::BoxJitter;
 use egomocap_synth::reader::Dataset;
 
 use egomocap_nets::hands::detector_train::{
@@ -64,11 +65,25 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
             args.crop_jitter
         ));
     }
+    let jitter = match args.crop_scale_sd {
+        None => BoxJitter::Uniform {
+            share: args.crop_jitter,
+        },
+        Some(sd) if (0.0..=1.0).contains(&sd) => BoxJitter::Gaussian {
+            centre_sd: args.crop_jitter,
+            log_scale_sd: sd,
+        },
+        Some(sd) => return Err(bad_input!("--crop-scale-sd {sd} must be in [0, 1]")),
+    };
+    if args.crop_scale_sd.is_some() && !from_input {
+        return Err(bad_input!(
+            "--crop-scale-sd jitters the crops cut from the renders: add --crops input"
+        ));
+    }
     let (train, val) = if from_input {
         eprintln!("cutting hand crops from the 256² renders ...");
         let cut = |d: &Dataset, every: usize, seed: u64| {
-            load_input_crops(d, every, config.crop, args.crop_jitter, seed)
-                .map_err(|e| bad_input!("{e}"))
+            load_input_crops(d, every, config.crop, jitter, seed).map_err(|e| bad_input!("{e}"))
         };
         (
             cut(&ds, args.every, args.seed)?,
@@ -100,6 +115,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         turn_degrees: args.turn,
         train_crops: train.len(),
         input_crops_jitter: from_input.then_some(args.crop_jitter),
+        input_crops_scale_sd: args.crop_scale_sd,
         init_weights: args.init.clone(),
     };
     let bar = step_bar(args.steps);
@@ -252,8 +268,10 @@ pub fn detector_model(args: &DetectorWeightsArgs) -> Result<HandDetectorModel> {
 
 /// The hands stage: detector and hand-pose network.
 pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Result<HandStage> {
-    Ok(HandStage::new(detector_model(detector)?, hand_model(pose)?)
-        .with_flip_test(detector.detector_flip_test))
+    HandStage::new(detector_model(detector)?, hand_model(pose)?)
+        .with_flip_test(detector.detector_flip_test)
+        .with_box_enlarge(detector.box_enlarge)
+        .map_err(|e| bad_input!("--box-enlarge: {e}"))
 }
 
 /// The hand-pose model of `--hand-weights`, else the shipped one.

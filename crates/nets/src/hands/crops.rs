@@ -4,7 +4,7 @@
 use egomocap_geometry::preprocess::{Preprocess, IMAGENET_MEAN, IMAGENET_STD};
 use egomocap_geometry::{HandCrop, OcamCalib, Pixel};
 use egomocap_skeleton::Joint;
-use egomocap_synth::hand_crops::{in_view, jittered_box, joints_in_crop};
+use egomocap_synth::hand_crops::{in_view, joints_in_crop, BoxJitter};
 use egomocap_synth::reader::{Dataset, FrameRef};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -132,15 +132,14 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
 /// Crops cut from every `every`-th frame's 256² render the way the whole-body pipeline cuts
 /// them — the tangent-plane crop of the hand's box, sampled bilinearly from the network input
 /// (`HandCrop::sample`) — for the hands in view. The box is that of the true 2D keypoints,
-/// jittered like a detector's (`egomocap_synth::hand_crops::jittered_box`, seeded per frame and
-/// hand from `seed`); labels are the true joints in the crop frame. Left hands mirrored, as
+/// jittered like a detector's by `jitter` (seeded per frame and hand from `seed`); labels are the true joints in the crop frame. Left hands mirrored, as
 /// [`load_samples`]. This is the data of the pipeline, where the rendered crops of
 /// [`load_samples`] are sharper than a crop resampled from a 256² image.
 pub fn load_input_crops(
     ds: &Dataset,
     every: usize,
     side: usize,
-    jitter: f64,
+    jitter: BoxJitter,
     seed: u64,
 ) -> Result<Vec<HandSample>, DataError> {
     let camera = OcamCalib::builtin_01_12();
@@ -185,7 +184,7 @@ pub fn load_input_crops(
                     .collect();
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 rng.set_stream(2 * g as u64 + s as u64);
-                let Some(hand_box) = jittered_box(&keypoints, jitter, &mut rng) else {
+                let Some(hand_box) = jitter.apply(&keypoints, &mut rng) else {
                     continue;
                 };
                 let Ok(crop) = HandCrop::new(&camera, &hand_box, side) else {
@@ -310,7 +309,7 @@ mod tests {
         write_sequence(dir.path(), 0, &imgs, &labels, &info).unwrap();
         let ds = Dataset::open(dir.path()).unwrap();
         let rendered = load_samples(&ds, Keep::InView, 1).unwrap();
-        let cut = load_input_crops(&ds, 1, 32, 0.0, 0).unwrap();
+        let cut = load_input_crops(&ds, 1, 32, BoxJitter::Uniform { share: 0.0 }, 0).unwrap();
         assert!(!cut.is_empty(), "the procedural clip shows hands");
         assert_eq!(rendered.len(), cut.len());
         let mut diff = 0f64;

@@ -51,6 +51,10 @@ pub struct HandTrainSettings {
     /// (`crops::load_input_crops`), as the pipeline cuts them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input_crops_jitter: Option<f64>,
+    /// With `input_crops_jitter`: `Some(sd)` = Gaussian box errors (centre sd = the jitter, log
+    /// scale sd = `sd`, `egomocap_synth::hand_crops::BoxJitter::Gaussian`), `None` = uniform.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_crops_scale_sd: Option<f64>,
     /// Start from these weights (same configuration) instead of random ones: a new schedule
     /// on top of an earlier model (fine-tuning).
     #[serde(default, skip_serializing_if = "Option::is_none")]
