@@ -77,10 +77,11 @@ pub struct DetectorWeightsArgs {
     #[arg(long)]
     pub detector_flip_test: bool,
     /// Side of each hand's crop box over the larger side of the detected keypoints' bounding
-    /// box (the original: 1.3). The detector's keypoints of a hand it sees poorly huddle
-    /// together, so its boxes come out small (docs/hands.md).
-    #[arg(long, default_value_t = 1.3, value_name = "FACTOR")]
-    pub box_enlarge: f64,
+    /// box; default: the detector's own `box_enlarge` (the shipped one: 1.7), else the
+    /// original's 1.3. The detector's keypoints of a hand it sees poorly huddle together, so
+    /// its boxes come out small (docs/hands.md).
+    #[arg(long, value_name = "FACTOR")]
+    pub box_enlarge: Option<f64>,
 }
 
 #[derive(Debug, Args)]

@@ -120,13 +120,14 @@ struct Detection {
 impl HandStage {
     /// The stage for the built-in 01_12 camera and the reference preprocessing.
     pub fn new(detector: HandDetectorModel, pose: HandPoseModel) -> Self {
+        let box_enlarge = detector.config.box_enlarge.unwrap_or(HAND_BOX_ENLARGE);
         HandStage {
             detector,
             pose,
             camera: OcamCalib::builtin_01_12(),
             preprocess: Preprocess::default(),
             flip: None,
-            box_enlarge: HAND_BOX_ENLARGE,
+            box_enlarge,
         }
     }
 
@@ -155,7 +156,7 @@ impl HandStage {
     }
 
     /// The crop box of detected keypoints: `factor` × the larger side of their bounding box
-    /// (the original's 1.3, [`HAND_BOX_ENLARGE`], by default). The detector's keypoints of a
+    /// (by default the detector's `box_enlarge`, else the original's 1.3, [`HAND_BOX_ENLARGE`]). The detector's keypoints of a
     /// hand it sees poorly huddle together (docs/hands.md), so its boxes come out smaller than
     /// the true keypoints' box; a larger factor makes up for it. Oracle keypoints keep 1.3.
     pub fn with_box_enlarge(mut self, factor: f64) -> Result<Self, String> {
@@ -183,6 +184,11 @@ impl HandStage {
     fn mirror_axis_input(&self) -> f64 {
         let t = self.preprocess.input_transform();
         t.forward(self.camera.principal_point()).x
+    }
+
+    /// Crop box side over the larger side of the detected keypoints' bounding box.
+    pub fn box_enlarge(&self) -> f64 {
+        self.box_enlarge
     }
 
     /// The camera the stage cuts crops for.
@@ -608,6 +614,7 @@ mod tests {
                 .map(|h| h.crop.expect("a box").hand_box)
         };
         let stage = tiny_stage();
+        assert_eq!(stage.box_enlarge(), HAND_BOX_ENLARGE);
         let plain = boxes(&stage, None);
         let wide_stage = stage.with_box_enlarge(2.6).unwrap();
         let wide = boxes(&wide_stage, None);

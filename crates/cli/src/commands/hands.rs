@@ -147,6 +147,9 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
     if config.in_view_calibration.take().is_some() {
         eprintln!("the preset's in-view calibration is dropped: fit one for the new weights with `egomocap train calibrate-detector`");
     }
+    if config.box_enlarge.take().is_some() {
+        eprintln!("the preset's box_enlarge is dropped: choose one for the new weights on held-out frames (`eval hands --part stage --box-enlarge F`)");
+    }
     check_schedule(
         args.steps,
         args.batch,
@@ -268,10 +271,14 @@ pub fn detector_model(args: &DetectorWeightsArgs) -> Result<HandDetectorModel> {
 
 /// The hands stage: detector and hand-pose network.
 pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Result<HandStage> {
-    HandStage::new(detector_model(detector)?, hand_model(pose)?)
-        .with_flip_test(detector.detector_flip_test)
-        .with_box_enlarge(detector.box_enlarge)
-        .map_err(|e| bad_input!("--box-enlarge: {e}"))
+    let stage = HandStage::new(detector_model(detector)?, hand_model(pose)?)
+        .with_flip_test(detector.detector_flip_test);
+    match detector.box_enlarge {
+        Some(f) => stage
+            .with_box_enlarge(f)
+            .map_err(|e| bad_input!("--box-enlarge: {e}")),
+        None => Ok(stage),
+    }
 }
 
 /// The hand-pose model of `--hand-weights`, else the shipped one.
@@ -396,9 +403,15 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         let mut v = serde_json::to_value(&e)?;
         v["seconds"] = serde_json::json!(secs);
         v["oracle_keypoints"] = serde_json::json!(args.oracle_keypoints);
+        let enlarge = if args.oracle_keypoints {
+            egomocap_geometry::HAND_BOX_ENLARGE
+        } else {
+            stage.box_enlarge()
+        };
+        v["box_enlarge"] = serde_json::json!(enlarge);
         out.insert("stage".into(), v);
         text += &format!(
-            "whole hands stage (body network, {}, crops from the 256² input, hand pose) on {} frames, {secs:.0} s\n",
+            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the 256² input, hand pose) on {} frames, {secs:.0} s\n",
             if args.oracle_keypoints { "true 2D keypoints" } else { "detector" },
             e.frames
         );

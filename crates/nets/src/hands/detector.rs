@@ -59,6 +59,12 @@ pub struct HandDetectorConfig {
     /// (`egomocap train calibrate-detector`); absent = the plain sigmoid.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub in_view_calibration: Option<InViewCalibration>,
+    /// Side of a hand's crop box over the larger side of these weights' keypoints' bounding
+    /// box, chosen on held-out frames after training (docs/hands.md: a detector's keypoints
+    /// huddle together where it sees a hand poorly, so its boxes come out small); absent = the
+    /// original's 1.3 (`egomocap_geometry::HAND_BOX_ENLARGE`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub box_enlarge: Option<f64>,
 }
 
 /// The in-view head's input.
@@ -151,6 +157,11 @@ impl HandDetectorConfig {
                     "in_view_calibration: scale {:?} and bias {:?} must be finite, scale non-zero",
                     c.scale, c.bias
                 ));
+            }
+        }
+        if let Some(e) = self.box_enlarge {
+            if !(e.is_finite() && e > 0.0) {
+                return Err(format!("box_enlarge {e} must be a positive number"));
             }
         }
         let sides = self.stage_sides();
@@ -495,6 +506,24 @@ mod tests {
                 .unwrap();
         assert_eq!(old.in_view_head, InViewHead::Global);
         assert_eq!(old.in_view_calibration, None);
+        assert_eq!(old.box_enlarge, None);
+    }
+
+    #[test]
+    fn a_box_enlargement_in_the_configuration_is_checked_and_round_trips() {
+        let mut c = HandDetectorConfig::preset("tiny").unwrap();
+        c.box_enlarge = Some(1.7);
+        c.check().unwrap();
+        let text = serde_json::to_string(&c).unwrap();
+        assert!(text.contains("\"box_enlarge\":1.7"), "{text}");
+        assert_eq!(
+            serde_json::from_str::<HandDetectorConfig>(&text).unwrap(),
+            c
+        );
+        for bad in [0.0, -1.3, f64::INFINITY] {
+            c.box_enlarge = Some(bad);
+            assert!(c.check().unwrap_err().contains("box_enlarge"), "{bad}");
+        }
     }
 
     #[test]

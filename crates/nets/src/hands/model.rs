@@ -240,7 +240,18 @@ mod tests {
     #[test]
     fn the_shipped_models_are_the_small_presets_or_their_absence_says_so() {
         match HandDetectorModel::shipped() {
-            Ok(m) => assert_eq!(m.config, HandDetectorConfig::preset("small").unwrap()),
+            Ok(m) => {
+                // The weights carry the box enlargement chosen for them (docs/hands.md): the
+                // detector's boxes come out small, so it exceeds the original's 1.3.
+                let mut small = HandDetectorConfig::preset("small").unwrap();
+                small.box_enlarge = m.config.box_enlarge;
+                assert_eq!(m.config, small);
+                let e = m
+                    .config
+                    .box_enlarge
+                    .expect("the shipped detector's box_enlarge");
+                assert!(e > egomocap_geometry::HAND_BOX_ENLARGE, "{e}");
+            }
             Err(e) => assert!(e.to_string().contains("--detector-weights"), "{e}"),
         }
         match HandPoseModel::shipped() {
