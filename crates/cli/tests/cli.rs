@@ -910,6 +910,10 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             "1",
             "--crops",
             "input",
+            "--crop-jitter",
+            "0.15",
+            "--crop-scale-sd",
+            "0.4",
             "--init",
             p(&run.join("model.safetensors")),
         ],
@@ -918,6 +922,24 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(tuned.join("model.safetensors").exists());
     assert!(stderr(&o).contains("cutting hand crops"), "{}", stderr(&o));
+    // Gaussian box errors only make sense for crops cut from the renders.
+    let o = egomocap(
+        &[
+            "train",
+            "hand-pose",
+            "--data",
+            p(&data),
+            "--val",
+            p(&data),
+            "--out",
+            p(&dir.path().join("never")),
+            "--crop-scale-sd",
+            "0.4",
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--crops input"), "{}", stderr(&o));
     // A detector small enough for a test: trains, and resumes from its checkpoint.
     let det = dir.path().join("det");
     let train_det = |steps: &str| {
@@ -1028,12 +1050,31 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("in-view probabilities calibrated on"), "{out}");
-    // The whole stage: errors in millimetres for the hands in view.
+    // The whole stage: errors in millimetres for the hands in view; a detector without its
+    // own box enlargement cuts the original's 1.3 boxes.
     let st = &all["stage"]["all"];
     for k in ["mpjpe_mm", "pa_mpjpe_mm", "absolute_mpjpe_mm"] {
         let x = st[k].as_f64().unwrap();
         assert!(x.is_finite() && x > 0.0 && x < 2000.0, "{k} = {x}");
     }
+    assert_eq!(all["stage"]["box_enlarge"].as_f64(), Some(1.3));
+    let o = egomocap(
+        &[
+            "eval",
+            "hands",
+            "--detector-weights",
+            p(&det),
+            "--data",
+            p(&data),
+            "--part",
+            "stage",
+            "--box-enlarge",
+            "0",
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--box-enlarge"), "{}", stderr(&o));
     // Body and hands of every frame as a pose file, which the refiner reads with its hands.
     let poses = dir.path().join("whole.npz");
     let o = egomocap(
