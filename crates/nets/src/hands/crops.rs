@@ -132,9 +132,10 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
 /// Crops cut from every `every`-th frame's 256² render the way the whole-body pipeline cuts
 /// them — the tangent-plane crop of the hand's box, sampled bilinearly from the network input
 /// (`HandCrop::sample`) — for the hands in view. The box is that of the true 2D keypoints,
-/// jittered like a detector's by `jitter` (seeded per frame and hand from `seed`); labels are the true joints in the crop frame. Left hands mirrored, as
-/// [`load_samples`]. This is the data of the pipeline, where the rendered crops of
-/// [`load_samples`] are sharper than a crop resampled from a 256² image.
+/// jittered like a detector's by `jitter` (seeded per frame and hand from `seed`); labels are
+/// the true joints in the crop frame. Left hands mirrored, as [`load_samples`]. This is the
+/// data of the pipeline, where the rendered crops of [`load_samples`] are sharper than a crop
+/// resampled from a 256² image.
 pub fn load_input_crops(
     ds: &Dataset,
     every: usize,
