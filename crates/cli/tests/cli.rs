@@ -846,35 +846,42 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     )
     .unwrap();
     let run = dir.path().join("run");
+    // `train hand-pose` on the test set with the tiny preset, small batches and one warm-up step.
+    let train_pose = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "hand-pose",
+            "--data",
+            p(&data),
+            "--val",
+            p(&data),
+            "--preset",
+            p(&cfg),
+            "--out",
+            p(out),
+            "--batch",
+            "4",
+            "--val-crops",
+            "8",
+            "--warmup",
+            "1",
+        ];
+        args.extend_from_slice(extra);
+        egomocap(&args, "")
+    };
     let train = |steps: &str| {
-        egomocap(
+        train_pose(
+            &run,
             &[
-                "train",
-                "hand-pose",
-                "--data",
-                p(&data),
-                "--val",
-                p(&data),
-                "--preset",
-                p(&cfg),
-                "--out",
-                p(&run),
                 "--steps",
                 steps,
-                "--batch",
-                "4",
                 "--validate-every",
                 "2",
                 "--checkpoint-every",
                 "2",
-                "--val-crops",
-                "8",
-                "--warmup",
-                "1",
                 "--turn",
                 "30",
             ],
-            "",
         )
     };
     let o = train("3");
@@ -888,26 +895,12 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert!(stderr(&o).contains("other settings"), "{}", stderr(&o));
     // Fine-tuning on crops cut from the 256² renders, starting from that run's weights.
     let tuned = dir.path().join("tuned");
-    let o = egomocap(
+    let init = run.join("model.safetensors");
+    let o = train_pose(
+        &tuned,
         &[
-            "train",
-            "hand-pose",
-            "--data",
-            p(&data),
-            "--val",
-            p(&data),
-            "--preset",
-            p(&cfg),
-            "--out",
-            p(&tuned),
             "--steps",
             "2",
-            "--batch",
-            "4",
-            "--val-crops",
-            "8",
-            "--warmup",
-            "1",
             "--crops",
             "input",
             "--crop-jitter",
@@ -915,29 +908,14 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             "--crop-scale-sd",
             "0.4",
             "--init",
-            p(&run.join("model.safetensors")),
+            p(&init),
         ],
-        "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(tuned.join("model.safetensors").exists());
     assert!(stderr(&o).contains("cutting hand crops"), "{}", stderr(&o));
     // Gaussian box errors only make sense for crops cut from the renders.
-    let o = egomocap(
-        &[
-            "train",
-            "hand-pose",
-            "--data",
-            p(&data),
-            "--val",
-            p(&data),
-            "--out",
-            p(&dir.path().join("never")),
-            "--crop-scale-sd",
-            "0.4",
-        ],
-        "",
-    );
+    let o = train_pose(&dir.path().join("never"), &["--crop-scale-sd", "0.4"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--crops input"), "{}", stderr(&o));
     // A detector small enough for a test: trains, and resumes from its checkpoint.
