@@ -64,6 +64,11 @@ pub struct HandWeightsArgs {
     /// model.safetensors / checkpoint/model.bpk; default: the model shipped in the binary.
     #[arg(long, value_name = "DIR|W.safetensors")]
     pub hand_weights: Option<PathBuf>,
+    /// Test-time turn averaging in the hands stage: each hand crop is also cut turned by
+    /// ± this many degrees about its central ray and the three hand poses are averaged
+    /// (three times the hand-pose network's time); 0 = off.
+    #[arg(long, value_name = "DEGREES", default_value_t = 0.0)]
+    pub hand_turn_test: f64,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -272,6 +277,11 @@ pub struct BodyWeightsArgs {
     /// left–right, exact for the camera's principal point) and average the two; twice the time.
     #[arg(long)]
     pub flip_test: bool,
+    /// Test-time roll averaging: also predict each frame as seen by the camera rolled by
+    /// ± this many degrees about its optical axis and average the views (with --flip-test
+    /// too: four views); three times the time; 0 = off.
+    #[arg(long, value_name = "DEGREES", default_value_t = 0.0)]
+    pub roll_test: f64,
 }
 
 #[derive(Debug, Args)]

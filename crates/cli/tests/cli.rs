@@ -557,6 +557,10 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     let f: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(f["frames"], 3);
     assert_ne!(f["mpjpe_mm"], v["mpjpe_mm"]);
+    assert_eq!(
+        (f["flip_test"].as_bool(), v["flip_test"].as_bool()),
+        (Some(true), Some(false))
+    );
     let png = image::open(&sheet).unwrap();
     assert!(
         png.width() > 2 * 512 && png.width() < 3 * 512,
@@ -568,6 +572,27 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
         "{}",
         png.height()
     );
+    // Roll averaging: other scores again; an angle past 45° is refused by name.
+    let o = egomocap(
+        &[
+            "eval",
+            "body",
+            "--data",
+            p(&ds),
+            "--json",
+            "--roll-test",
+            "5",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(r["roll_test_degrees"].as_f64(), Some(5.0));
+    assert_ne!(r["mpjpe_mm"], v["mpjpe_mm"]);
+    assert_ne!(r["mpjpe_mm"], f["mpjpe_mm"]);
+    let o = egomocap(&["eval", "body", "--data", p(&ds), "--roll-test", "60"], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--roll-test"), "{}", stderr(&o));
     // A folder with a broken image: exit code 2, the file named, nothing written.
     let imgs = dir.path().join("imgs");
     std::fs::create_dir_all(&imgs).unwrap();
@@ -1036,23 +1061,27 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
         assert!(x.is_finite() && x > 0.0 && x < 2000.0, "{k} = {x}");
     }
     assert_eq!(all["stage"]["box_enlarge"].as_f64(), Some(1.3));
-    let o = egomocap(
-        &[
-            "eval",
-            "hands",
-            "--detector-weights",
-            p(&det),
-            "--data",
-            p(&data),
-            "--part",
-            "stage",
-            "--box-enlarge",
-            "0",
-        ],
-        "",
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("--box-enlarge"), "{}", stderr(&o));
+    assert_eq!(all["stage"]["hand_turn_test_degrees"].as_f64(), Some(0.0));
+    // Out-of-range stage settings are refused by name.
+    for (flag, value) in [("--box-enlarge", "0"), ("--hand-turn-test", "100")] {
+        let o = egomocap(
+            &[
+                "eval",
+                "hands",
+                "--detector-weights",
+                p(&det),
+                "--data",
+                p(&data),
+                "--part",
+                "stage",
+                flag,
+                value,
+            ],
+            "",
+        );
+        assert_eq!(o.status.code(), Some(2), "{flag}: {}", stderr(&o));
+        assert!(stderr(&o).contains(flag), "{}", stderr(&o));
+    }
     // Body and hands of every frame as a pose file, which the refiner reads with its hands.
     let poses = dir.path().join("whole.npz");
     let o = egomocap(

@@ -2,7 +2,8 @@
 
 use crate::camera::{CameraError, FisheyeCamera};
 use crate::tangent::TangentFrame;
-use crate::Pixel;
+use crate::{Pixel, Point3};
+use nalgebra::Matrix3;
 
 /// Shape of the patch grid. The defaults are the demo's: 16×16 patches of 16×16 samples, l = 0.2.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,6 +99,23 @@ impl PatchGrid {
         &self,
         camera: &C,
     ) -> Result<PatchGrid, CameraError> {
+        self.viewed_through(
+            camera,
+            &Matrix3::from_diagonal(&Point3::new(-1.0, 1.0, 1.0)),
+        )
+    }
+
+    /// The grid of a virtual camera with the same lens whose rays are `view` times this
+    /// camera's (`view` orthogonal, camera frame): every sample keeps its index and reads the
+    /// pixel that sees `view · ray`. A joint the network finds at `q` in the virtual camera's
+    /// frame is at `view · q` in this one. [`PatchGrid::mirrored`] is the reflection x → −x;
+    /// a rotation about the optical axis (z) shows the scene as a camera rolled by that angle
+    /// would, exactly for any principal point. The frames stay the original grid's.
+    pub fn viewed_through<C: FisheyeCamera + ?Sized>(
+        &self,
+        camera: &C,
+        view: &Matrix3<f64>,
+    ) -> Result<PatchGrid, CameraError> {
         // From the tangent frames' rays, not by unprojecting the pixels: OCamCalib's two
         // polynomials are separate fits, so pixel → ray → pixel is up to 2 px off at the rim.
         let offsets =
@@ -106,8 +124,7 @@ impl PatchGrid {
         for frame in &self.frames {
             for &s_down in &offsets {
                 for &s_right in &offsets {
-                    let p = frame.point(s_right, s_down);
-                    pixels.push(camera.project(crate::Point3::new(-p.x, p.y, p.z))?);
+                    pixels.push(camera.project(view * frame.point(s_right, s_down))?);
                 }
             }
         }
@@ -115,6 +132,13 @@ impl PatchGrid {
             pixels,
             ..self.clone()
         })
+    }
+
+    /// The rotation by `angle` radians about the optical axis (z), for
+    /// [`PatchGrid::viewed_through`]: x towards y (image right towards image down).
+    pub fn roll(angle: f64) -> Matrix3<f64> {
+        let (s, c) = angle.sin_cos();
+        Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
     }
 
     /// The pixels of patch `n` (row-major, M×M).

@@ -28,6 +28,14 @@ pub enum DataError {
     Dataset(String),
 }
 
+/// Which view of the scene a tokeniser's patches sample.
+#[derive(Debug, Clone, Copy)]
+enum View {
+    Plain,
+    Mirror,
+    Rays(nalgebra::Matrix3<f64>),
+}
+
 /// Image → tokens for one input configuration.
 #[derive(Debug, Clone)]
 pub struct Tokeniser {
@@ -40,7 +48,7 @@ pub struct Tokeniser {
 impl Tokeniser {
     /// The tokeniser of `input` for `camera` (the 256² crop of its 1280×1024 image).
     pub fn new(input: &InputConfig, camera: &OcamCalib) -> Result<Self, DataError> {
-        Self::build(input, camera, false)
+        Self::build(input, camera, View::Plain)
     }
 
     /// The tokeniser that shows FisheyeViT the mirror image of the world (x → −x in the camera
@@ -48,12 +56,26 @@ impl Tokeniser {
     /// input, whose regular patches of the distorted image have no exact mirror.
     pub fn mirrored(input: &InputConfig, camera: &OcamCalib) -> Result<Option<Self>, DataError> {
         match input {
-            InputConfig::Fisheye { .. } => Self::build(input, camera, true).map(Some),
+            InputConfig::Fisheye { .. } => Self::build(input, camera, View::Mirror).map(Some),
             InputConfig::Plain { .. } => Ok(None),
         }
     }
 
-    fn build(input: &InputConfig, camera: &OcamCalib, mirror: bool) -> Result<Self, DataError> {
+    /// The tokeniser that shows FisheyeViT what a virtual camera with the same lens and rays
+    /// `view · ray` sees (`PatchGrid::viewed_through`; `PatchGrid::roll` for a camera rolled
+    /// about its optical axis), for test-time view averaging; `None` for the plain-ViT input.
+    pub fn viewed_through(
+        input: &InputConfig,
+        camera: &OcamCalib,
+        view: &nalgebra::Matrix3<f64>,
+    ) -> Result<Option<Self>, DataError> {
+        match input {
+            InputConfig::Fisheye { .. } => Self::build(input, camera, View::Rays(*view)).map(Some),
+            InputConfig::Plain { .. } => Ok(None),
+        }
+    }
+
+    fn build(input: &InputConfig, camera: &OcamCalib, view: View) -> Result<Self, DataError> {
         let plan = match *input {
             InputConfig::Fisheye {
                 patches,
@@ -66,7 +88,11 @@ impl Tokeniser {
                     half_extent,
                 }
                 .build(camera)
-                .and_then(|g| if mirror { g.mirrored(camera) } else { Ok(g) })
+                .and_then(|g| match view {
+                    View::Plain => Ok(g),
+                    View::Mirror => g.mirrored(camera),
+                    View::Rays(r) => g.viewed_through(camera, &r),
+                })
                 .map_err(|e| DataError::Dataset(format!("patch grid: {e}")))?;
                 let points = grid.input_indices(INPUT_SIDE as u32);
                 Some(BilinearPlan::new(&points, INPUT_SIDE, INPUT_SIDE))

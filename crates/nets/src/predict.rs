@@ -34,8 +34,13 @@ pub struct BodyModel {
     pub config: BodyNetConfig,
     net: BodyNet,
     tok: Tokeniser,
-    /// Set by [`BodyModel::with_flip_test`]: the mirror-image tokeniser.
-    flip: Option<Tokeniser>,
+    /// Set by [`BodyModel::with_flip_test`].
+    flip: bool,
+    /// Set by [`BodyModel::with_roll_test`], radians (0 = off).
+    roll: f64,
+    /// The views averaged besides the plain one: each virtual camera's rays in this camera's
+    /// frame (`V`, orthogonal; a reflection for mirror views) and its tokeniser.
+    views: Vec<(nalgebra::Matrix3<f64>, Tokeniser)>,
     camera: OcamCalib,
     rays: OcamRays,
     device: Device,
@@ -89,7 +94,9 @@ impl BodyModel {
             config,
             net,
             tok,
-            flip: None,
+            flip: false,
+            roll: 0.0,
+            views: Vec::new(),
             rays: OcamRays::new(&camera),
             camera,
             device,
@@ -104,11 +111,9 @@ impl BodyModel {
     pub fn with_camera(mut self, camera: &OcamCalib) -> Result<Self, TrainError> {
         check_network_camera(camera).map_err(TrainError::Invalid)?;
         self.tok = Tokeniser::new(&self.config.input, camera)?;
-        if self.flip.is_some() {
-            self.flip = Tokeniser::mirrored(&self.config.input, camera)?;
-        }
-        self.rays = OcamRays::new(camera);
         self.camera = camera.clone();
+        self.rays = OcamRays::new(camera);
+        self.views = self.averaged_views()?;
         Ok(self)
     }
 
@@ -118,38 +123,95 @@ impl BodyModel {
     /// averaged — joints, uncertainties and HM; the pixels are the average joints' projections.
     /// Twice the compute. Errors for the plain-ViT input, which has no exact mirror.
     pub fn with_flip_test(mut self, on: bool) -> Result<Self, TrainError> {
-        self.flip = if on {
-            Some(
-                Tokeniser::mirrored(&self.config.input, &self.camera)?.ok_or_else(|| {
-                    TrainError::Invalid(format!(
-                        "preset {}: flip averaging needs the fisheye (tangent-patch) input",
-                        self.config.name
-                    ))
-                })?,
-            )
-        } else {
-            None
-        };
+        self.flip = on;
+        self.views = self.averaged_views()?;
         Ok(self)
+    }
+
+    /// Test-time roll averaging: every frame is also predicted as seen by the camera rolled by
+    /// ±`degrees` about its optical axis (FisheyeViT's tokens sampled through
+    /// `PatchGrid::viewed_through` with `PatchGrid::roll`: exact for any principal point),
+    /// those poses turned back, and the views averaged as with [`BodyModel::with_flip_test`].
+    /// With both on, every roll is also mirrored: six views (plain, mirror, each roll and its
+    /// mirror), equal weights. Three times the compute (six with the flip); 0 turns it off.
+    /// Errors for the plain-ViT input and for angles outside 0..=45°.
+    pub fn with_roll_test(mut self, degrees: f64) -> Result<Self, TrainError> {
+        if !(degrees.is_finite() && (0.0..=45.0).contains(&degrees)) {
+            return Err(TrainError::Invalid(format!(
+                "roll test of {degrees}°: must be between 0 and 45"
+            )));
+        }
+        self.roll = degrees.to_radians();
+        self.views = self.averaged_views()?;
+        Ok(self)
+    }
+
+    /// The extra views that the flip and roll settings ask for, for the current camera.
+    fn averaged_views(&self) -> Result<Vec<(nalgebra::Matrix3<f64>, Tokeniser)>, TrainError> {
+        use egomocap_geometry::PatchGrid;
+        let mirrors: &[bool] = if self.flip { &[false, true] } else { &[false] };
+        let rolls: Vec<f64> = if self.roll > 0.0 {
+            vec![0.0, self.roll, -self.roll]
+        } else {
+            vec![0.0]
+        };
+        let mirror = nalgebra::Matrix3::from_diagonal(&Joint::new(-1.0, 1.0, 1.0));
+        let mut out = Vec::new();
+        for &m in mirrors {
+            for &r in &rolls {
+                if !m && r == 0.0 {
+                    continue;
+                }
+                let roll = PatchGrid::roll(r);
+                let view = if m { mirror * roll } else { roll };
+                let tok = Tokeniser::viewed_through(&self.config.input, &self.camera, &view)?
+                    .ok_or_else(|| {
+                        TrainError::Invalid(format!(
+                            "preset {}: flip and roll averaging need the fisheye (tangent-patch) \
+                             input",
+                            self.config.name
+                        ))
+                    })?;
+                out.push((view, tok));
+            }
+        }
+        Ok(out)
+    }
+
+    /// The roll of [`BodyModel::with_roll_test`], degrees (0 = off).
+    pub fn roll_test(&self) -> f64 {
+        self.roll.to_degrees()
     }
 
     /// Whether [`BodyModel::with_flip_test`] is on.
     pub fn flip_test(&self) -> bool {
-        self.flip.is_some()
+        self.flip
     }
 
-    /// Predicts 256² network-input images (RGB), all in one batch (with flip averaging, the
-    /// mirror images in a second one).
+    /// Predicts 256² network-input images (RGB), all in one batch (with flip or roll
+    /// averaging, each other view in a batch of its own).
     pub fn predict_images(&self, images: &[image::RgbImage]) -> Vec<Prediction> {
         let plain = self.predict_tokens(&self.tok, images);
-        let Some(flip) = &self.flip else {
+        if self.views.is_empty() {
             return plain;
-        };
-        let mirrored = self.predict_tokens(flip, images);
+        }
+        let views: Vec<Vec<Prediction>> = self
+            .views
+            .iter()
+            .map(|(v, tok)| {
+                let seen = self.predict_tokens(tok, images);
+                seen.iter().map(|p| turned_back(p, v)).collect()
+            })
+            .collect();
         plain
             .iter()
-            .zip(&mirrored)
-            .map(|(p, m)| average_with_mirror(p, m, &self.camera))
+            .enumerate()
+            .map(|(i, p)| {
+                let all: Vec<&Prediction> = std::iter::once(p)
+                    .chain(views.iter().map(|v| &v[i]))
+                    .collect();
+                average_views(&all, &self.camera)
+            })
             .collect()
     }
 
@@ -221,23 +283,56 @@ impl BodyModel {
 /// back: joint i of the mirrored world is joint `BODY_MIRROR[i]` with x negated. Pixels are
 /// the average joints' projections through `camera` (NaN where it has none or `p` has none).
 pub fn average_with_mirror(p: &Prediction, m: &Prediction, camera: &OcamCalib) -> Prediction {
-    use egomocap_geometry::FisheyeCamera;
+    average_views(&[p, &mirrored_back(m)], camera)
+}
+
+/// The prediction of the mirror image in this camera's terms: joint i is the mirror's joint
+/// `BODY_MIRROR[i]` with x negated (pixels NaN: [`average_views`] re-projects).
+fn mirrored_back(m: &Prediction) -> Prediction {
+    turned_back(
+        m,
+        &nalgebra::Matrix3::from_diagonal(&Joint::new(-1.0, 1.0, 1.0)),
+    )
+}
+
+/// The prediction of a virtual camera with rays `view · ray` in this camera's terms: joints
+/// `view · q`, and where `view` is a reflection (det < 0) the mirror world's left and right
+/// swapped back (`BODY_MIRROR`); pixels NaN ([`average_views`] re-projects).
+fn turned_back(p: &Prediction, view: &nalgebra::Matrix3<f64>) -> Prediction {
     use egomocap_skeleton::joints::BODY_MIRROR;
-    let joints: [Joint; JOINTS] = std::array::from_fn(|i| {
-        let q = m.joints[BODY_MIRROR[i]];
-        (p.joints[i] + Joint::new(-q.x, q.y, q.z)) / 2.0
-    });
+    let from = |i: usize| {
+        if view.determinant() < 0.0 {
+            BODY_MIRROR[i]
+        } else {
+            i
+        }
+    };
+    Prediction {
+        joints: std::array::from_fn(|i| view * p.joints[from(i)]),
+        uv: [[f32::NAN; 2]; JOINTS],
+        uncertainty: std::array::from_fn(|i| p.uncertainty[from(i)]),
+        hm: std::array::from_fn(|i| p.hm[from(i)]),
+    }
+}
+
+/// The equal-weight average of one frame's views, all in this camera's terms, the first the
+/// plain one: joints, uncertainties and HM averaged, pixels the average joints' projections
+/// through `camera` (NaN where it has none or the plain view has none: the MLP head).
+fn average_views(views: &[&Prediction], camera: &OcamCalib) -> Prediction {
+    use egomocap_geometry::FisheyeCamera;
+    let n = views.len() as f64;
+    let joints: [Joint; JOINTS] =
+        std::array::from_fn(|i| views.iter().map(|v| v.joints[i]).sum::<Joint>() / n);
     let uv = std::array::from_fn(|i| match camera.project(joints[i]) {
-        Ok(u) if p.uv[i][0].is_finite() => [u.x as f32, u.y as f32],
+        Ok(u) if views[0].uv[i][0].is_finite() => [u.x as f32, u.y as f32],
         _ => [f32::NAN; 2],
     });
+    let mean = |f: &dyn Fn(&Prediction) -> f32| views.iter().map(|v| f(v)).sum::<f32>() / n as f32;
     Prediction {
         joints,
         uv,
-        uncertainty: std::array::from_fn(|i| {
-            (p.uncertainty[i] + m.uncertainty[BODY_MIRROR[i]]) / 2.0
-        }),
-        hm: std::array::from_fn(|i| (p.hm[i] + m.hm[BODY_MIRROR[i]]) / 2.0),
+        uncertainty: std::array::from_fn(|i| mean(&|v| v.uncertainty[i])),
+        hm: std::array::from_fn(|i| mean(&|v| v.hm[i])),
     }
 }
 
@@ -388,21 +483,26 @@ mod tests {
     use super::*;
     use egomocap_geometry::{FisheyeCamera, Pixel};
 
+    /// An asymmetric pose: joint i at (0.03 i − 0.2, 0.1 + 0.05 i, 0.6 + 0.02 i), with
+    /// uncertainty i / 20 and HM i.
+    fn asymmetric_prediction() -> Prediction {
+        Prediction {
+            joints: std::array::from_fn(|i| {
+                let i = i as f64;
+                Joint::new(0.03 * i - 0.2, 0.1 + 0.05 * i, 0.6 + 0.02 * i)
+            }),
+            uv: [[0.0; 2]; JOINTS],
+            uncertainty: std::array::from_fn(|i| i as f32 / 20.0),
+            hm: std::array::from_fn(|i| i as f32),
+        }
+    }
+
     #[test]
     fn flip_averaging_maps_the_mirror_prediction_back_with_left_and_right_swapped() {
         use egomocap_skeleton::joints::BODY_MIRROR;
         let cam = OcamCalib::builtin_01_12();
-        // An asymmetric pose: joint i at (0.03 i − 0.2, 0.1 + 0.05 i, 0.6 + 0.02 i).
-        let joints: [Joint; JOINTS] = std::array::from_fn(|i| {
-            let i = i as f64;
-            Joint::new(0.03 * i - 0.2, 0.1 + 0.05 * i, 0.6 + 0.02 * i)
-        });
-        let p = Prediction {
-            joints,
-            uv: [[0.0; 2]; JOINTS],
-            uncertainty: std::array::from_fn(|i| i as f32 / 20.0),
-            hm: std::array::from_fn(|i| i as f32),
-        };
+        let p = asymmetric_prediction();
+        let joints = p.joints;
         // What a perfect network predicts for the mirror image of the same world, but 4 cm
         // further right in its own frame (so 4 cm further left once mirrored back).
         let mut m = p.clone();
@@ -428,6 +528,99 @@ mod tests {
             ..p.clone()
         };
         assert!(average_with_mirror(&nan, &m, &cam).uv[0][0].is_nan());
+    }
+
+    #[test]
+    fn roll_averaging_turns_each_view_back_before_averaging() {
+        let cam = OcamCalib::builtin_01_12();
+        let p = asymmetric_prediction();
+        let joints = p.joints;
+        // A camera rolled by a sees the joints turned by −a about z (written out by hand);
+        // a perfect network's rolled views, turned back, are the plain pose again.
+        let view = |a: f64, err: f64| {
+            let (s, c) = a.sin_cos();
+            Prediction {
+                joints: joints
+                    .map(|q| Joint::new(c * q.x + s * q.y + err, -s * q.x + c * q.y, q.z)),
+                uncertainty: p.uncertainty.map(|u| u + 0.3),
+                ..p.clone()
+            }
+        };
+        let a = 10f64.to_radians();
+        let plus = turned_back(&view(a, 0.0), &egomocap_geometry::PatchGrid::roll(a));
+        let minus = turned_back(&view(-a, 0.0), &egomocap_geometry::PatchGrid::roll(-a));
+        for (i, joint) in joints.iter().enumerate() {
+            assert!((plus.joints[i] - joint).norm() < 1e-12, "joint {i}");
+            assert!((minus.joints[i] - joint).norm() < 1e-12, "joint {i}");
+            assert!(plus.uv[i][0].is_nan());
+        }
+        let avg = average_views(&[&p, &plus, &minus], &cam);
+        for (i, joint) in joints.iter().enumerate() {
+            assert!((avg.joints[i] - joint).norm() < 1e-12);
+            assert!((avg.uncertainty[i] - (p.uncertainty[i] + 0.2)).abs() < 1e-6);
+            let u = cam.project(*joint).unwrap();
+            assert!((f64::from(avg.uv[i][0]) - u.x).abs() < 1e-3);
+        }
+        // A mirrored and rolled camera (V = mirror · roll) sees joint i as its joint
+        // BODY_MIRROR[i] at Vᵀ·q; turned back, the pose is the plain one again.
+        use egomocap_skeleton::joints::BODY_MIRROR;
+        let v = nalgebra::Matrix3::from_diagonal(&Joint::new(-1.0, 1.0, 1.0))
+            * egomocap_geometry::PatchGrid::roll(a);
+        let mut seen = p.clone();
+        for (i, joint) in joints.iter().enumerate() {
+            seen.joints[BODY_MIRROR[i]] = v.transpose() * joint;
+            seen.uncertainty[BODY_MIRROR[i]] = p.uncertainty[i];
+        }
+        let back = turned_back(&seen, &v);
+        for (i, joint) in joints.iter().enumerate() {
+            assert!(
+                (back.joints[i] - joint).norm() < 1e-12,
+                "mirrored joint {i}"
+            );
+            assert_eq!(back.uncertainty[i], p.uncertainty[i]);
+        }
+        // A view 3 cm off along its own x comes back 3 cm off along the turned x axis.
+        let off = turned_back(&view(a, 0.03), &egomocap_geometry::PatchGrid::roll(a));
+        let d = off.joints[0] - joints[0];
+        assert!((d - Joint::new(0.03 * a.cos(), 0.03 * a.sin(), 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn roll_test_adds_two_views_and_refuses_bad_angles() {
+        let img = test_image();
+        let plain = untrained().predict_images(std::slice::from_ref(&img));
+        let off = untrained().with_roll_test(0.0).unwrap();
+        assert_eq!(off.roll_test(), 0.0);
+        assert_eq!(off.predict_images(std::slice::from_ref(&img)), plain);
+        let on = untrained().with_roll_test(12.0).unwrap();
+        assert!((on.roll_test() - 12.0).abs() < 1e-9);
+        let rolled = on.predict_images(std::slice::from_ref(&img));
+        assert_ne!(rolled[0].joints, plain[0].joints);
+        assert!(rolled[0]
+            .joints
+            .iter()
+            .all(|j| j.iter().all(|v| v.is_finite())));
+        assert_eq!(on.views.len(), 2);
+        let both = untrained()
+            .with_flip_test(true)
+            .unwrap()
+            .with_roll_test(12.0)
+            .unwrap();
+        assert_eq!(both.views.len(), 5, "mirror, two rolls and their mirrors");
+        assert!(
+            both.views
+                .iter()
+                .filter(|(v, _)| v.determinant() < 0.0)
+                .count()
+                == 3
+        );
+        // Another camera keeps the roll.
+        let moved = on.with_camera(&shifted((1280, 1024))).unwrap();
+        assert!((moved.roll_test() - 12.0).abs() < 1e-9);
+        for bad in [-1.0, 46.0, f64::NAN] {
+            let e = untrained().with_roll_test(bad).err().expect("refused");
+            assert!(e.to_string().contains("between 0 and 45"), "{e}");
+        }
     }
 
     #[test]

@@ -11,6 +11,7 @@
 use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::preprocess::Preprocess;
 use egomocap_geometry::sampling::{rgb_samples_to_image, BilinearPlan};
+use egomocap_geometry::tangent::TangentFrame;
 use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel, HAND_BOX_ENLARGE};
 use egomocap_nets::config::INPUT_SIDE;
 use egomocap_nets::hands::crops::{mirror_columns, normalise};
@@ -107,6 +108,8 @@ pub struct HandStage {
     flip: Option<BilinearPlan>,
     /// Side of a hand's crop box over the larger side of its keypoints' bounding box.
     box_enlarge: f64,
+    /// Set by [`HandStage::with_turn_test`]: extra turns of each crop about its ray, radians.
+    turns: Vec<f64>,
 }
 
 /// The detector's output for one frame.
@@ -128,6 +131,7 @@ impl HandStage {
             preprocess: Preprocess::default(),
             flip: None,
             box_enlarge,
+            turns: Vec::new(),
         }
     }
 
@@ -167,6 +171,25 @@ impl HandStage {
         }
         self.box_enlarge = factor;
         Ok(self)
+    }
+
+    /// Test-time turn averaging of the hand-pose network: each crop is also cut with its
+    /// tangent frame turned by ±`degrees` about its central ray — exactly the view of a camera
+    /// rolled about that ray, so each turned crop's joints come back through its own frame —
+    /// and the three predictions are averaged in the camera frame, as are their spreads. Three
+    /// times the hand-pose network's compute; 0 turns it off.
+    pub fn with_turn_test(mut self, degrees: f64) -> Result<Self, String> {
+        if !(degrees.is_finite() && (0.0..=90.0).contains(&degrees)) {
+            return Err(format!("turn {degrees}°: must be between 0 and 90"));
+        }
+        let a = degrees.to_radians();
+        self.turns = if a > 0.0 { vec![a, -a] } else { Vec::new() };
+        Ok(self)
+    }
+
+    /// The turn of [`HandStage::with_turn_test`], degrees (0 = off).
+    pub fn turn_test(&self) -> f64 {
+        self.turns.first().map_or(0.0, |a| a.to_degrees())
     }
 
     /// Input pixel (x, y) of the mirror image reads (2·x₀ − x, y), x₀ the principal point's
@@ -359,8 +382,10 @@ impl HandStage {
                 .collect(),
         };
         let side = self.pose.config.crop;
-        // Per (frame, hand): the crop (or none) and its normalised pixels.
-        let crops: Vec<Option<(HandBox, HandCrop, Vec<f32>)>> = (0..inputs.len() * 2)
+        // Per (frame, hand): the box and its crops — the plain one first, then one per turn —
+        // with their normalised pixels; none when the keypoints gave no usable box.
+        type Cut = (HandCrop, Vec<f32>);
+        let crops: Vec<Option<(HandBox, Vec<Cut>)>> = (0..inputs.len() * 2)
             .into_par_iter()
             .map(|q| {
                 let (i, h) = (q / 2, q % 2);
@@ -370,42 +395,66 @@ impl HandStage {
                     self.box_enlarge
                 };
                 let hand_box = HandBox::from_keypoints(&detections[i].keypoints[h], enlarge)?;
-                let crop = HandCrop::new(&self.camera, &hand_box, side).ok()?;
-                let mut px = match source {
-                    CropSource::Input => self.crop_pixels(&crop, &inputs[i], true),
-                    CropSource::Calibrated(c) => self.crop_pixels(&crop, &c[i], false),
-                };
-                if h == LEFT {
-                    px = mirror_columns(&px, side);
-                }
-                Some((hand_box, crop, normalise(&px, None)))
+                let plain = HandCrop::new(&self.camera, &hand_box, side).ok()?;
+                // A turned crop that leaves the camera's model is skipped, not the hand.
+                let turned = self
+                    .turns
+                    .iter()
+                    .filter_map(|&a| turned(&plain, a, &self.camera));
+                let cuts: Vec<HandCrop> = std::iter::once(plain.clone()).chain(turned).collect();
+                let cuts = cuts
+                    .into_iter()
+                    .map(|crop| {
+                        let mut px = match source {
+                            CropSource::Input => self.crop_pixels(&crop, &inputs[i], true),
+                            CropSource::Calibrated(c) => self.crop_pixels(&crop, &c[i], false),
+                        };
+                        if h == LEFT {
+                            px = mirror_columns(&px, side);
+                        }
+                        let x = normalise(&px, None);
+                        (crop, x)
+                    })
+                    .collect();
+                Some((hand_box, cuts))
             })
             .collect();
-        let with_crop: Vec<usize> = (0..crops.len()).filter(|&q| crops[q].is_some()).collect();
+        // (frame·2 + hand, cut) of every crop the network sees.
+        let jobs: Vec<(usize, usize)> = (0..crops.len())
+            .flat_map(|q| {
+                let n = crops[q].as_ref().map_or(0, |(_, c)| c.len());
+                (0..n).map(move |k| (q, k))
+            })
+            .collect();
         let mut local = vec![[Joint::zeros(); HAND_JOINTS]; crops.len()];
         let mut spread = vec![[f32::INFINITY; HAND_JOINTS]; crops.len()];
-        if !with_crop.is_empty() {
-            let x: Vec<f32> = with_crop
+        if !jobs.is_empty() {
+            let cut = |q: usize, k: usize| &crops[q].as_ref().expect("listed").1[k];
+            let x: Vec<f32> = jobs
                 .iter()
-                .flat_map(|&q| crops[q].as_ref().expect("filtered").2.iter().copied())
+                .flat_map(|&(q, k)| cut(q, k).1.iter().copied())
                 .collect();
             let x = Tensor::<4>::from_data(
-                TensorData::new(x, [with_crop.len(), 3, side, side]),
+                TensorData::new(x, [jobs.len(), 3, side, side]),
                 &self.pose.device,
             );
             let out = self.pose.net.forward(x);
             let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
             let s = out.spread.into_data().try_to_vec::<f32>().expect("f32");
-            for (n, &q) in with_crop.iter().enumerate() {
-                let crop = &crops[q].as_ref().expect("filtered").1;
-                let r = crop.frame.rotation();
+            for (n, &(q, k)) in jobs.iter().enumerate() {
+                let views = crops[q].as_ref().expect("listed").1.len() as f64;
+                if k == 0 {
+                    local[q] = [Joint::zeros(); HAND_JOINTS];
+                    spread[q] = [0.0; HAND_JOINTS];
+                }
+                let r = cut(q, k).0.frame.rotation();
                 let mirror = if q % 2 == LEFT { -1.0 } else { 1.0 };
                 for j in 0..HAND_JOINTS {
                     let v = &joints[(n * HAND_JOINTS + j) * 3..];
                     let in_crop =
                         Joint::new(mirror * f64::from(v[0]), f64::from(v[1]), f64::from(v[2]));
-                    local[q][j] = r * in_crop;
-                    spread[q][j] = s[n * HAND_JOINTS + j];
+                    local[q][j] += r * in_crop / views;
+                    spread[q][j] += s[n * HAND_JOINTS + j] / views as f32;
                 }
             }
         }
@@ -421,11 +470,14 @@ impl HandStage {
                         keypoints: d.keypoints[h],
                         keypoint_spread_px: d.spread_px[h],
                         in_view: d.in_view[h],
-                        crop: crops[q].as_ref().map(|(b, c, _)| CropFrame {
-                            hand_box: *b,
-                            rotation: c.frame.rotation(),
-                            half_extent: c.half_extent,
-                        }),
+                        crop: crops[q]
+                            .as_ref()
+                            .map(|(b, cuts)| (b, &cuts[0].0))
+                            .map(|(b, c)| CropFrame {
+                                hand_box: *b,
+                                rotation: c.frame.rotation(),
+                                half_extent: c.half_extent,
+                            }),
                         local: local[q],
                         joints: local[q].map(|l| wrist + l),
                         uncertainty: std::array::from_fn(|j| {
@@ -441,6 +493,26 @@ impl HandStage {
             })
             .collect())
     }
+}
+
+/// `crop` with its tangent frame turned by `angle` radians about its central ray (same box,
+/// extent and size); `None` where a turned crop pixel does not project.
+fn turned(crop: &HandCrop, angle: f64, camera: &OcamCalib) -> Option<HandCrop> {
+    let (sin, cos) = angle.sin_cos();
+    let f = &crop.frame;
+    let frame = TangentFrame {
+        right: f.right * cos + f.down * sin,
+        down: f.down * cos - f.right * sin,
+        ray: f.ray,
+    };
+    let pixels = frame
+        .grid(camera, crop.half_extent, crop.size, crop.size)
+        .ok()?;
+    Some(HandCrop {
+        frame,
+        pixels,
+        ..crop.clone()
+    })
 }
 
 /// Spread of an untrained (flat) hand-pose softmax: three axes of `bins` centres over
@@ -643,6 +715,89 @@ mod tests {
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             let e = tiny_stage().with_box_enlarge(bad).err().expect("refused");
             assert!(e.contains("positive"), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_turned_crop_is_the_plain_one_rolled_about_its_ray() {
+        let stage = tiny_stage();
+        let hand_box = HandBox {
+            centre: Pixel::new(500.0, 700.0),
+            size: 180.0,
+        };
+        let n = 9;
+        let plain = HandCrop::new(&stage.camera, &hand_box, n).unwrap();
+        let t = turned(&plain, 90f64.to_radians(), &stage.camera).unwrap();
+        let r = t.frame.rotation();
+        assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-12);
+        assert!((r.determinant() - plain.frame.rotation().determinant()).abs() < 1e-12);
+        assert_eq!(t.frame.ray, plain.frame.ray);
+        // Rolled by 90°, right' = down and down' = −right: the turned crop's row r, column k
+        // is the plain crop's row k, column n − 1 − r (the offsets are symmetric).
+        for row in 0..n {
+            for k in 0..n {
+                let a = t.pixels[row * n + k];
+                let b = plain.pixels[k * n + (n - 1 - row)];
+                assert!((a - b).norm() < 1e-6, "({row}, {k}): {a:?} vs {b:?}");
+            }
+        }
+        // A small turn keeps the centre pixel and moves the corners by about angle × radius.
+        let small = turned(&plain, 5f64.to_radians(), &stage.camera).unwrap();
+        let c = n * n / 2;
+        assert!((small.pixels[c] - plain.pixels[c]).norm() < 1e-9);
+        let moved = (small.pixels[0] - plain.pixels[0]).norm();
+        let radius = (plain.pixels[0] - plain.pixels[c]).norm();
+        let want = 5f64.to_radians() * radius;
+        assert!((moved / want - 1.0).abs() < 0.15, "{moved} vs {want}");
+    }
+
+    #[test]
+    fn turn_averaging_of_identical_crops_averages_their_frames() {
+        // A uniform image gives the same pixels in every cut of a crop well inside the disc,
+        // so the network says the same crop-frame joints c for all three, and the average of
+        // R₀c, R₊c and R₋c for turns of ±90° is (right·cₓ + down·c_y)/3 + ray·c_z.
+        let inputs = vec![RgbImage::from_pixel(256, 256, image::Rgb([90, 120, 150]))];
+        let wrists = [[Joint::new(-0.1, 0.3, 0.4), Joint::new(0.1, 0.3, 0.4)]];
+        let kp: [[Pixel; HAND_JOINTS]; 2] = std::array::from_fn(|h| {
+            std::array::from_fn(|j| {
+                Pixel::new(560.0 + 120.0 * h as f64 + j as f64, 600.0 + 2.0 * j as f64)
+            })
+        });
+        let run = |stage: &HandStage| {
+            stage
+                .run_with_keypoints(&inputs, CropSource::Input, &wrists, &[kp])
+                .unwrap()
+                .remove(0)
+        };
+        // One stage throughout: every untrained stage has weights of its own.
+        let stage = tiny_stage();
+        let plain = run(&stage);
+        let stage = stage.with_turn_test(0.0).unwrap();
+        let off = run(&stage);
+        let stage = stage.with_turn_test(90.0).unwrap();
+        assert_eq!(stage.turn_test(), 90.0);
+        let avg = run(&stage);
+        for h in 0..2 {
+            assert_eq!(off[h].local, plain[h].local, "turn 0 is the plain stage");
+            let crop = plain[h].crop.as_ref().unwrap();
+            let ray = crop.rotation.column(2).into_owned();
+            assert_eq!(avg[h].crop.as_ref().unwrap().rotation, crop.rotation);
+            for j in 0..HAND_JOINTS {
+                let l = plain[h].local[j];
+                let along = ray * ray.dot(&l);
+                let want = (l - along) / 3.0 + along;
+                assert!(
+                    (avg[h].local[j] - want).norm() < 1e-6,
+                    "hand {h} joint {j}: {:?} vs {want:?}",
+                    avg[h].local[j]
+                );
+                assert!((avg[h].joints[j] - wrists[0][h] - avg[h].local[j]).norm() < 1e-9);
+                assert!((avg[h].uncertainty[j] - plain[h].uncertainty[j]).abs() < 1e-5);
+            }
+        }
+        for bad in [-1.0, 91.0, f64::NAN] {
+            let e = tiny_stage().with_turn_test(bad).err().expect("refused");
+            assert!(e.contains("between 0 and 90"), "{e}");
         }
     }
 }

@@ -36,7 +36,9 @@ pub fn load_model(args: &BodyWeightsArgs) -> Result<BodyModel> {
     }?;
     model
         .with_flip_test(args.flip_test)
-        .map_err(|e| bad_input!("--flip-test: {e}"))
+        .map_err(|e| bad_input!("--flip-test: {e}"))?
+        .with_roll_test(args.roll_test)
+        .map_err(|e| bad_input!("--roll-test: {e}"))
 }
 
 /// The camera the frames of `input` come from, and how it was chosen: `--calib`, else the
@@ -135,6 +137,8 @@ pub fn eval(args: &EvalBodyArgs) -> Result<()> {
         let mut v = super::eval::to_json(&ev.metrics, SkeletonKind::Body);
         v["uncertainty"] = unc;
         v["model"] = json!(model.config.name);
+        v["flip_test"] = json!(model.flip_test());
+        v["roll_test_degrees"] = json!(model.roll_test());
         v["by_motion"] = ev
             .by_motion
             .iter()

@@ -272,7 +272,9 @@ pub fn detector_model(args: &DetectorWeightsArgs) -> Result<HandDetectorModel> {
 /// The hands stage: detector and hand-pose network.
 pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Result<HandStage> {
     let stage = HandStage::new(detector_model(detector)?, hand_model(pose)?)
-        .with_flip_test(detector.detector_flip_test);
+        .with_flip_test(detector.detector_flip_test)
+        .with_turn_test(pose.hand_turn_test)
+        .map_err(|e| bad_input!("--hand-turn-test: {e}"))?;
     match detector.box_enlarge {
         Some(f) => stage
             .with_box_enlarge(f)
@@ -409,10 +411,15 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
             stage.box_enlarge()
         };
         v["box_enlarge"] = serde_json::json!(enlarge);
+        v["hand_turn_test_degrees"] = serde_json::json!(stage.turn_test());
         out.insert("stage".into(), v);
         text += &format!(
-            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the 256² input, hand pose) on {} frames, {secs:.0} s\n",
+            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the 256² input, hand pose{}) on {} frames, {secs:.0} s\n",
             if args.oracle_keypoints { "true 2D keypoints" } else { "detector" },
+            match stage.turn_test() {
+                t if t > 0.0 => format!(" averaged over turns of 0 and ±{t}°"),
+                _ => String::new(),
+            },
             e.frames
         );
         text += "hand     in view   MPJPE root-aligned mm (20 joints / §6's 21)   PA-MPJPE mm   absolute MPJPE mm (at the body's wrists)\n";

@@ -350,3 +350,37 @@ fn mirrored_grid_of_the_01_12_camera_reflects_about_its_principal_point() {
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "worst {worst} px");
 }
+
+#[test]
+fn rolled_grid_of_the_01_12_camera_turns_the_pixels_about_the_principal_point() {
+    // Rolling the rays by a about z turns each ray's image-plane direction by a, and the
+    // radial lens keeps its distance from the principal point: every sample's pixel turns by a
+    // about the principal point (x towards y, which is image right towards image down).
+    let cam = cam_01_12();
+    let grid = PatchGridSpec::default().build(&cam).unwrap();
+    let a = 7f64.to_radians();
+    let rolled = grid.viewed_through(&cam, &PatchGrid::roll(a)).unwrap();
+    let c = cam.principal_point();
+    let (s, co) = a.sin_cos();
+    let worst = grid
+        .pixels
+        .iter()
+        .zip(&rolled.pixels)
+        .map(|(p, q)| {
+            let d = p - c;
+            (q - (c + Pixel::new(co * d.x - s * d.y, s * d.x + co * d.y))).norm()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "worst {worst} px");
+    // No roll is the plain grid; a roll and its opposite are different grids.
+    let none = grid.viewed_through(&cam, &PatchGrid::roll(0.0)).unwrap();
+    let off = none
+        .pixels
+        .iter()
+        .zip(&grid.pixels)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max);
+    assert!(off < 1e-9, "{off} px");
+    let back = grid.viewed_through(&cam, &PatchGrid::roll(-a)).unwrap();
+    assert!((back.pixels[0] - rolled.pixels[0]).norm() > 1.0);
+}
