@@ -278,8 +278,8 @@ pub struct BodyWeightsArgs {
     #[arg(long)]
     pub flip_test: bool,
     /// Test-time roll averaging: also predict each frame as seen by the camera rolled by
-    /// ± this many degrees about its optical axis and average the views (with --flip-test
-    /// too: four views); three times the time; 0 = off.
+    /// ± this many degrees about its optical axis and average the views; three times the
+    /// time (with --flip-test every roll is mirrored too: six views); 0 = off.
     #[arg(long, value_name = "DEGREES", default_value_t = 0.0)]
     pub roll_test: f64,
 }
