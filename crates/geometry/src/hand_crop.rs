@@ -82,6 +82,29 @@ impl HandCrop {
 }
 
 impl HandCrop {
+    /// The same crop with its tangent frame turned by `angle` radians about its central ray
+    /// (right towards down; same extent and size): what a camera rolled about that ray sees.
+    /// Errors where a turned crop pixel does not project.
+    pub fn turned<C: FisheyeCamera + ?Sized>(
+        &self,
+        camera: &C,
+        angle: f64,
+    ) -> Result<HandCrop, CameraError> {
+        let (sin, cos) = angle.sin_cos();
+        let f = &self.frame;
+        let frame = TangentFrame {
+            right: f.right * cos + f.down * sin,
+            down: f.down * cos - f.right * sin,
+            ray: f.ray,
+        };
+        let pixels = frame.grid(camera, self.half_extent, self.size, self.size)?;
+        Ok(HandCrop {
+            frame,
+            pixels,
+            ..self.clone()
+        })
+    }
+
     /// The crop's RGB8 pixels (`size² · 3`, row-major), sampled bilinearly from `image`: the
     /// calibrated image itself (`derived = None`), or an image derived from it by a crop and
     /// resize (`Some(transform)`, e.g. the 256² network input of
@@ -170,5 +193,43 @@ mod tests {
             size: 1900.0,
         };
         assert!(HandCrop::new(&cam, &b, 16).is_err());
+    }
+
+    #[test]
+    fn a_turned_crop_is_the_plain_one_rolled_about_its_ray() {
+        let cam = cam_01_12();
+        let hand_box = HandBox {
+            centre: Pixel::new(500.0, 700.0),
+            size: 180.0,
+        };
+        let n = 9;
+        let plain = HandCrop::new(&cam, &hand_box, n).unwrap();
+        let t = plain.turned(&cam, 90f64.to_radians()).unwrap();
+        let r = t.frame.rotation();
+        assert!(
+            (r.transpose() * r - nalgebra::Matrix3::identity())
+                .abs()
+                .max()
+                < 1e-12
+        );
+        assert!((r.determinant() - plain.frame.rotation().determinant()).abs() < 1e-12);
+        assert_eq!(t.frame.ray, plain.frame.ray);
+        // Rolled by 90°, right' = down and down' = −right: the turned crop's row r, column k
+        // is the plain crop's row k, column n − 1 − r (the offsets are symmetric).
+        for row in 0..n {
+            for k in 0..n {
+                let a = t.pixels[row * n + k];
+                let b = plain.pixels[k * n + (n - 1 - row)];
+                assert!((a - b).norm() < 1e-6, "({row}, {k}): {a:?} vs {b:?}");
+            }
+        }
+        // A small turn keeps the centre pixel and moves the corners by about angle × radius.
+        let small = plain.turned(&cam, 5f64.to_radians()).unwrap();
+        let c = n * n / 2;
+        assert!((small.pixels[c] - plain.pixels[c]).norm() < 1e-9);
+        let moved = (small.pixels[0] - plain.pixels[0]).norm();
+        let radius = (plain.pixels[0] - plain.pixels[c]).norm();
+        let want = 5f64.to_radians() * radius;
+        assert!((moved / want - 1.0).abs() < 0.15, "{moved} vs {want}");
     }
 }

@@ -99,10 +99,7 @@ impl PatchGrid {
         &self,
         camera: &C,
     ) -> Result<PatchGrid, CameraError> {
-        self.viewed_through(
-            camera,
-            &Matrix3::from_diagonal(&Point3::new(-1.0, 1.0, 1.0)),
-        )
+        self.viewed_through(camera, &PatchGrid::mirror())
     }
 
     /// The grid of a virtual camera with the same lens whose rays are `view` times this
@@ -132,6 +129,12 @@ impl PatchGrid {
             pixels,
             ..self.clone()
         })
+    }
+
+    /// The reflection x → −x (the world mirrored left–right), for
+    /// [`PatchGrid::viewed_through`].
+    pub fn mirror() -> Matrix3<f64> {
+        Matrix3::from_diagonal(&Point3::new(-1.0, 1.0, 1.0))
     }
 
     /// The rotation by `angle` radians about the optical axis (z), for

@@ -28,14 +28,6 @@ pub enum DataError {
     Dataset(String),
 }
 
-/// Which view of the scene a tokeniser's patches sample.
-#[derive(Debug, Clone, Copy)]
-enum View {
-    Plain,
-    Mirror,
-    Rays(nalgebra::Matrix3<f64>),
-}
-
 /// Image → tokens for one input configuration.
 #[derive(Debug, Clone)]
 pub struct Tokeniser {
@@ -48,17 +40,14 @@ pub struct Tokeniser {
 impl Tokeniser {
     /// The tokeniser of `input` for `camera` (the 256² crop of its 1280×1024 image).
     pub fn new(input: &InputConfig, camera: &OcamCalib) -> Result<Self, DataError> {
-        Self::build(input, camera, View::Plain)
+        Self::build(input, camera, None)
     }
 
     /// The tokeniser that shows FisheyeViT the mirror image of the world (x → −x in the camera
     /// frame; `PatchGrid::mirrored`), for test-time flip averaging; `None` for the plain-ViT
     /// input, whose regular patches of the distorted image have no exact mirror.
     pub fn mirrored(input: &InputConfig, camera: &OcamCalib) -> Result<Option<Self>, DataError> {
-        match input {
-            InputConfig::Fisheye { .. } => Self::build(input, camera, View::Mirror).map(Some),
-            InputConfig::Plain { .. } => Ok(None),
-        }
+        Self::viewed_through(input, camera, &egomocap_geometry::PatchGrid::mirror())
     }
 
     /// The tokeniser that shows FisheyeViT what a virtual camera with the same lens and rays
@@ -70,12 +59,17 @@ impl Tokeniser {
         view: &nalgebra::Matrix3<f64>,
     ) -> Result<Option<Self>, DataError> {
         match input {
-            InputConfig::Fisheye { .. } => Self::build(input, camera, View::Rays(*view)).map(Some),
+            InputConfig::Fisheye { .. } => Self::build(input, camera, Some(view)).map(Some),
             InputConfig::Plain { .. } => Ok(None),
         }
     }
 
-    fn build(input: &InputConfig, camera: &OcamCalib, view: View) -> Result<Self, DataError> {
+    /// `view`: the virtual camera's rays in this camera's frame (`None`: the camera itself).
+    fn build(
+        input: &InputConfig,
+        camera: &OcamCalib,
+        view: Option<&nalgebra::Matrix3<f64>>,
+    ) -> Result<Self, DataError> {
         let plan = match *input {
             InputConfig::Fisheye {
                 patches,
@@ -89,9 +83,8 @@ impl Tokeniser {
                 }
                 .build(camera)
                 .and_then(|g| match view {
-                    View::Plain => Ok(g),
-                    View::Mirror => g.mirrored(camera),
-                    View::Rays(r) => g.viewed_through(camera, &r),
+                    None => Ok(g),
+                    Some(v) => g.viewed_through(camera, v),
                 })
                 .map_err(|e| DataError::Dataset(format!("patch grid: {e}")))?;
                 let points = grid.input_indices(INPUT_SIDE as u32);

@@ -155,7 +155,7 @@ impl BodyModel {
         } else {
             vec![0.0]
         };
-        let mirror = nalgebra::Matrix3::from_diagonal(&Joint::new(-1.0, 1.0, 1.0));
+        let mirror = PatchGrid::mirror();
         let mut out = Vec::new();
         for &m in mirrors {
             for &r in &rolls {
@@ -279,34 +279,13 @@ impl BodyModel {
     }
 }
 
-/// The average of a frame's prediction `p` and the prediction `m` of its mirror image, mapped
-/// back: joint i of the mirrored world is joint `BODY_MIRROR[i]` with x negated. Pixels are
-/// the average joints' projections through `camera` (NaN where it has none or `p` has none).
-pub fn average_with_mirror(p: &Prediction, m: &Prediction, camera: &OcamCalib) -> Prediction {
-    average_views(&[p, &mirrored_back(m)], camera)
-}
-
-/// The prediction of the mirror image in this camera's terms: joint i is the mirror's joint
-/// `BODY_MIRROR[i]` with x negated (pixels NaN: [`average_views`] re-projects).
-fn mirrored_back(m: &Prediction) -> Prediction {
-    turned_back(
-        m,
-        &nalgebra::Matrix3::from_diagonal(&Joint::new(-1.0, 1.0, 1.0)),
-    )
-}
-
 /// The prediction of a virtual camera with rays `view · ray` in this camera's terms: joints
 /// `view · q`, and where `view` is a reflection (det < 0) the mirror world's left and right
 /// swapped back (`BODY_MIRROR`); pixels NaN ([`average_views`] re-projects).
 fn turned_back(p: &Prediction, view: &nalgebra::Matrix3<f64>) -> Prediction {
     use egomocap_skeleton::joints::BODY_MIRROR;
-    let from = |i: usize| {
-        if view.determinant() < 0.0 {
-            BODY_MIRROR[i]
-        } else {
-            i
-        }
-    };
+    let reflection = view.determinant() < 0.0;
+    let from = |i: usize| if reflection { BODY_MIRROR[i] } else { i };
     Prediction {
         joints: std::array::from_fn(|i| view * p.joints[from(i)]),
         uv: [[f32::NAN; 2]; JOINTS],
@@ -512,7 +491,8 @@ mod tests {
             m.uncertainty[BODY_MIRROR[i]] = p.uncertainty[i] + 0.1;
             m.hm[BODY_MIRROR[i]] = p.hm[i];
         }
-        let a = average_with_mirror(&p, &m, &cam);
+        let mirror = |m: &Prediction| turned_back(m, &egomocap_geometry::PatchGrid::mirror());
+        let a = average_views(&[&p, &mirror(&m)], &cam);
         for (i, &joint) in joints.iter().enumerate() {
             let want = joint - Joint::new(0.02, 0.0, 0.0);
             assert!((a.joints[i] - want).norm() < 1e-12, "joint {i}");
@@ -527,7 +507,7 @@ mod tests {
             uv: [[f32::NAN; 2]; JOINTS],
             ..p.clone()
         };
-        assert!(average_with_mirror(&nan, &m, &cam).uv[0][0].is_nan());
+        assert!(average_views(&[&nan, &mirror(&m)], &cam).uv[0][0].is_nan());
     }
 
     #[test]
@@ -564,8 +544,7 @@ mod tests {
         // A mirrored and rolled camera (V = mirror · roll) sees joint i as its joint
         // BODY_MIRROR[i] at Vᵀ·q; turned back, the pose is the plain one again.
         use egomocap_skeleton::joints::BODY_MIRROR;
-        let v = nalgebra::Matrix3::from_diagonal(&Joint::new(-1.0, 1.0, 1.0))
-            * egomocap_geometry::PatchGrid::roll(a);
+        let v = egomocap_geometry::PatchGrid::mirror() * egomocap_geometry::PatchGrid::roll(a);
         let mut seen = p.clone();
         for (i, joint) in joints.iter().enumerate() {
             seen.joints[BODY_MIRROR[i]] = v.transpose() * joint;

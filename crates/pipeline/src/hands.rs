@@ -11,7 +11,6 @@
 use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::preprocess::Preprocess;
 use egomocap_geometry::sampling::{rgb_samples_to_image, BilinearPlan};
-use egomocap_geometry::tangent::TangentFrame;
 use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel, HAND_BOX_ENLARGE};
 use egomocap_nets::config::INPUT_SIDE;
 use egomocap_nets::hands::crops::{mirror_columns, normalise};
@@ -400,7 +399,7 @@ impl HandStage {
                 let turned = self
                     .turns
                     .iter()
-                    .filter_map(|&a| turned(&plain, a, &self.camera));
+                    .filter_map(|&a| plain.turned(&self.camera, a).ok());
                 let cuts: Vec<HandCrop> = std::iter::once(plain.clone()).chain(turned).collect();
                 let cuts = cuts
                     .into_iter()
@@ -493,26 +492,6 @@ impl HandStage {
             })
             .collect())
     }
-}
-
-/// `crop` with its tangent frame turned by `angle` radians about its central ray (same box,
-/// extent and size); `None` where a turned crop pixel does not project.
-fn turned(crop: &HandCrop, angle: f64, camera: &OcamCalib) -> Option<HandCrop> {
-    let (sin, cos) = angle.sin_cos();
-    let f = &crop.frame;
-    let frame = TangentFrame {
-        right: f.right * cos + f.down * sin,
-        down: f.down * cos - f.right * sin,
-        ray: f.ray,
-    };
-    let pixels = frame
-        .grid(camera, crop.half_extent, crop.size, crop.size)
-        .ok()?;
-    Some(HandCrop {
-        frame,
-        pixels,
-        ..crop.clone()
-    })
 }
 
 /// Spread of an untrained (flat) hand-pose softmax: three axes of `bins` centres over
@@ -716,39 +695,6 @@ mod tests {
             let e = tiny_stage().with_box_enlarge(bad).err().expect("refused");
             assert!(e.contains("positive"), "{e}");
         }
-    }
-
-    #[test]
-    fn a_turned_crop_is_the_plain_one_rolled_about_its_ray() {
-        let stage = tiny_stage();
-        let hand_box = HandBox {
-            centre: Pixel::new(500.0, 700.0),
-            size: 180.0,
-        };
-        let n = 9;
-        let plain = HandCrop::new(&stage.camera, &hand_box, n).unwrap();
-        let t = turned(&plain, 90f64.to_radians(), &stage.camera).unwrap();
-        let r = t.frame.rotation();
-        assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-12);
-        assert!((r.determinant() - plain.frame.rotation().determinant()).abs() < 1e-12);
-        assert_eq!(t.frame.ray, plain.frame.ray);
-        // Rolled by 90°, right' = down and down' = −right: the turned crop's row r, column k
-        // is the plain crop's row k, column n − 1 − r (the offsets are symmetric).
-        for row in 0..n {
-            for k in 0..n {
-                let a = t.pixels[row * n + k];
-                let b = plain.pixels[k * n + (n - 1 - row)];
-                assert!((a - b).norm() < 1e-6, "({row}, {k}): {a:?} vs {b:?}");
-            }
-        }
-        // A small turn keeps the centre pixel and moves the corners by about angle × radius.
-        let small = turned(&plain, 5f64.to_radians(), &stage.camera).unwrap();
-        let c = n * n / 2;
-        assert!((small.pixels[c] - plain.pixels[c]).norm() < 1e-9);
-        let moved = (small.pixels[0] - plain.pixels[0]).norm();
-        let radius = (plain.pixels[0] - plain.pixels[c]).norm();
-        let want = 5f64.to_radians() * radius;
-        assert!((moved / want - 1.0).abs() < 0.15, "{moved} vs {want}");
     }
 
     #[test]
