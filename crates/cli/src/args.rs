@@ -449,6 +449,11 @@ pub struct TrainBodyArgs {
     /// Start from these weights (same preset) instead of random ones, e.g. the shipped model.
     #[arg(long, value_name = "W.safetensors")]
     pub init: Option<PathBuf>,
+    /// Grow a trained network deeper: the `--init` weights may have fewer ViT blocks than the
+    /// preset (all else the same); the blocks they lack start as identities (zero output
+    /// projections), so training starts from exactly their predictions.
+    #[arg(long, requires = "init")]
+    pub init_deeper: bool,
 }
 
 /// Which motion file and how to read it.

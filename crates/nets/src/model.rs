@@ -98,6 +98,20 @@ impl BodyNet {
     }
 
     /// Tokens `(B, N², 3·M²)` → joints.
+    /// Number of transformer blocks of the backbone.
+    pub fn depth(&self) -> usize {
+        self.vit.depth()
+    }
+
+    /// This network with backbone blocks `from..` made identities (see
+    /// [`Vit::with_identity_blocks_from`]): how a trained network is grown deeper.
+    pub fn with_identity_blocks_from(self, from: usize) -> Self {
+        BodyNet {
+            vit: self.vit.with_identity_blocks_from(from),
+            ..self
+        }
+    }
+
     pub fn forward(&self, tokens: Tensor<3>, rays: &OcamRays) -> BodyOut {
         let features = self.vit.forward(tokens);
         match (&self.heatmap, &self.mlp) {

@@ -82,6 +82,11 @@ pub struct TrainSettings {
     /// ones: a new schedule on top of an earlier run (fine-tuning).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_weights: Option<PathBuf>,
+    /// With `init_weights`: those weights may come from a network with fewer backbone blocks
+    /// (otherwise the same configuration); the blocks they lack start as identities, so the
+    /// grown network starts from exactly the smaller one's predictions ([`load_grown`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub init_deeper: bool,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -245,6 +250,56 @@ pub fn load_into<M: Module + ModuleSnapshot>(mut net: M, path: &Path) -> Result<
     Ok(net)
 }
 
+/// Loads the safetensors weights at `path`, written for a network with the same configuration
+/// as `net` except fewer backbone blocks, into `net`; `net`'s blocks past the file's become
+/// identities ([`BodyNet::with_identity_blocks_from`]). Returns the grown network and the
+/// number of blocks that came from the file. Any other difference (a missing tensor outside
+/// the last blocks, a tensor `net` lacks, a shape) is an error naming the tensor.
+pub fn load_grown(mut net: BodyNet, path: &Path) -> Result<(BodyNet, usize), TrainError> {
+    let fail = |m: String| TrainError::Invalid(format!("--init {}: {m}", path.display()));
+    let mut store = SafetensorsStore::from_file(path).allow_partial(true);
+    let result = net.load_from(&mut store).map_err(|e| fail(e.to_string()))?;
+    if let Some(e) = result.errors.first() {
+        return Err(fail(format!("{e:?}")));
+    }
+    if let Some(u) = result.unused.first() {
+        return Err(fail(format!(
+            "has {u}, which a network of this configuration lacks (more blocks than the preset?)"
+        )));
+    }
+    let block_of = |name: &str| -> Option<usize> {
+        name.strip_prefix("vit.blocks.")?
+            .split('.')
+            .next()?
+            .parse()
+            .ok()
+    };
+    let mut loaded = net.depth();
+    for (name, _) in &result.missing {
+        match block_of(name) {
+            Some(i) => loaded = loaded.min(i),
+            None => {
+                return Err(fail(format!(
+                    "lacks {name}, which is not in a backbone block"
+                )))
+            }
+        }
+    }
+    if let Some(name) = result
+        .applied
+        .iter()
+        .find(|n| block_of(n).is_some_and(|i| i >= loaded))
+    {
+        return Err(fail(format!(
+            "has {name} but not all of block {loaded}: only whole last blocks may be missing"
+        )));
+    }
+    if loaded == 0 {
+        return Err(fail("has no backbone block".into()));
+    }
+    Ok((net.with_identity_blocks_from(loaded), loaded))
+}
+
 /// Writes the latest checkpoint of `run` as safetensors weights (for a run stopped before its
 /// last step); returns the step it was taken at.
 pub fn export_checkpoint(run: &Path, out: &Path) -> Result<u64, TrainError> {
@@ -396,10 +451,20 @@ pub fn train(
         progress.message(&format!("resuming at step {start}"));
     } else {
         if let Some(w) = &settings.init_weights {
-            let mut store = SafetensorsStore::from_file(w);
-            net.load_from(&mut store)
-                .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
-            progress.message(&format!("starting from {}", w.display()));
+            if settings.init_deeper {
+                let loaded;
+                (net, loaded) = load_grown(net, w)?;
+                progress.message(&format!(
+                    "starting from {} ({loaded} trained blocks, {} new as identities)",
+                    w.display(),
+                    net.depth() - loaded
+                ));
+            } else {
+                let mut store = SafetensorsStore::from_file(w);
+                net.load_from(&mut store)
+                    .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
+                progress.message(&format!("starting from {}", w.display()));
+            }
         }
         let cfg_path = run.join("config.json");
         std::fs::write(
@@ -556,5 +621,95 @@ mod tests {
         // No joint inside: no loss at all.
         let outside = [5000.0f32, 640.0, 5000.0, 640.0];
         assert!(heatmap_loss(logits(), &outside, &joints, 2.0).is_none());
+    }
+
+    fn tiny_with_depth(depth: usize) -> BodyNetConfig {
+        let mut c = BodyNetConfig::preset("tiny").unwrap();
+        c.depth = depth;
+        c
+    }
+
+    fn joints_of(net: &BodyNet, config: &BodyNetConfig) -> Vec<f32> {
+        let n = config.input.patches();
+        let len = config.input.token_len(INPUT_SIDE);
+        let values: Vec<f32> = (0..n * n * len)
+            .map(|i| ((i * 37 % 101) as f32 / 101.0 - 0.5) * 2.0)
+            .collect();
+        let tokens =
+            Tensor::<3>::from_data(TensorData::new(values, [1, n * n, len]), &Device::flex());
+        net.forward(tokens, &crate::model::default_rays())
+            .joints
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+    }
+
+    #[test]
+    fn a_grown_network_predicts_what_the_shallow_one_did() {
+        // The shipped six-block model, grown to eight blocks.
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/body-small");
+        let shallow_config = BodyNetConfig::from_json(
+            &std::fs::read_to_string(shipped.join("config.json")).unwrap(),
+            "config.json",
+        )
+        .unwrap();
+        let weights = shipped.join("model.safetensors");
+        let device = Device::flex();
+        let shallow = load_weights(&shallow_config, &weights, &device).unwrap();
+        let mut deep_config = shallow_config.clone();
+        deep_config.depth = shallow_config.depth + 2;
+        let (deep, loaded) = load_grown(BodyNet::new(&deep_config, &device), &weights).unwrap();
+        assert_eq!(
+            (loaded, deep.depth()),
+            (shallow_config.depth, deep_config.depth)
+        );
+        let (a, b) = (
+            joints_of(&shallow, &shallow_config),
+            joints_of(&deep, &deep_config),
+        );
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-5, "the grown network moved a joint by {worst} m");
+        // With the two new blocks left at their random initialisation instead, the predictions
+        // move: the identities are what keeps them.
+        let mut random = BodyNet::new(&deep_config, &device);
+        random
+            .load_from(&mut SafetensorsStore::from_file(&weights).allow_partial(true))
+            .unwrap();
+        let c = joints_of(&random, &deep_config);
+        let moved = a
+            .iter()
+            .zip(&c)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        assert!(
+            moved > 1e-3,
+            "random blocks moved the joints by {moved} m only"
+        );
+        // The same depth loads every block.
+        let (_, same) = load_grown(BodyNet::new(&shallow_config, &device), &weights).unwrap();
+        assert_eq!(same, shallow_config.depth);
+    }
+
+    #[test]
+    fn growing_refuses_weights_that_differ_in_more_than_depth() {
+        let tmp = tempfile::tempdir().unwrap();
+        let device = Device::flex();
+        let path = tmp.path().join("deep.safetensors");
+        save_weights(&BodyNet::new(&tiny_with_depth(3), &device), &path).unwrap();
+        // Deeper weights into a shallower network: block 2 is not in the network.
+        let e = load_grown(BodyNet::new(&tiny_with_depth(2), &device), &path).unwrap_err();
+        assert!(e.to_string().contains("vit.blocks.2"), "{e}");
+        // Another width: the shapes differ.
+        let mut wide = tiny_with_depth(4);
+        wide.width = 32;
+        assert!(load_grown(BodyNet::new(&wide, &device), &path).is_err());
+        // A file that is not there.
+        let missing = tmp.path().join("none.safetensors");
+        let e = load_grown(BodyNet::new(&tiny_with_depth(4), &device), &missing).unwrap_err();
+        assert!(e.to_string().contains("none.safetensors"), "{e}");
     }
 }

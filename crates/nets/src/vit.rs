@@ -84,6 +84,25 @@ impl Block {
         branch * mask.div_scalar(keep)
     }
 
+    /// This block with both residual branches' output projections (attention `proj`, MLP
+    /// `fc2`) set to zero, weights and biases: it maps every input to itself, while the
+    /// gradients of those projections are not zero, so training can grow it into a real block.
+    fn into_identity(mut self) -> Self {
+        let zero = |l: Linear| {
+            let w = l.weight.val();
+            let device = w.device();
+            Linear {
+                weight: Param::from_tensor(Tensor::zeros(w.shape(), &device)),
+                bias: l
+                    .bias
+                    .map(|b| Param::from_tensor(Tensor::zeros(b.val().shape(), &device))),
+            }
+        };
+        self.proj = zero(self.proj);
+        self.fc2 = zero(self.fc2);
+        self
+    }
+
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         let x = x.clone() + self.drop(self.attention(self.norm1.forward(x)));
         let m = self
@@ -137,6 +156,23 @@ impl Vit {
                 .collect(),
             norm: layer_norm(width, device),
         }
+    }
+
+    /// Number of transformer blocks.
+    pub fn depth(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// This backbone with blocks `from..` turned into identities ([`Block::into_identity`]):
+    /// a backbone of `from` trained blocks made deeper computes exactly what it did before.
+    pub fn with_identity_blocks_from(mut self, from: usize) -> Self {
+        self.blocks = self
+            .blocks
+            .into_iter()
+            .enumerate()
+            .map(|(i, b)| if i >= from { b.into_identity() } else { b })
+            .collect();
+        self
     }
 
     /// `(B, T, 3·M²)` → `(B, T, C)`.

@@ -93,6 +93,7 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         uv_loss_weight: 1.0,
         heatmap_loss_weight: 0.05,
         init_weights: None,
+        init_deeper: false,
     };
     let whole = tmp.path().join("whole");
     let q = Quiet {
@@ -138,6 +139,24 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
     let log = read_log(&parts).unwrap();
     assert_eq!(log.iter().filter(|e| e.loss_mm.is_some()).count(), 6);
     assert_eq!(log.iter().filter(|e| e.val_mpjpe_mm.is_some()).count(), 2);
+    // A deeper network starts from these weights only when told to grow them.
+    let mut deeper = config.clone();
+    deeper.depth += 1;
+    let grow = TrainSettings {
+        steps: 1,
+        validate_every: 1,
+        init_weights: Some(whole.join("model.safetensors")),
+        ..settings.clone()
+    };
+    let refused = train(&deeper, &grow, train_on, &val, &tmp.path().join("no"), &q);
+    assert!(refused.is_err(), "a deeper network took shallower weights silently");
+    let grow = TrainSettings {
+        init_deeper: true,
+        ..grow
+    };
+    let grown = tmp.path().join("grown");
+    let end = train(&deeper, &grow, train_on, &val, &grown, &q).unwrap();
+    assert_eq!(end, TrainEnd::Finished(grown.join("model.safetensors")));
     // Another preset on the same run folder is refused.
     let other = BodyNetConfig::preset("tiny").map(|mut c| {
         c.width = 8;

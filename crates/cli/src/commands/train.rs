@@ -149,6 +149,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         uv_loss_weight: args.uv_loss,
         heatmap_loss_weight: args.heatmap_loss,
         init_weights: args.init.clone(),
+        init_deeper: args.init_deeper,
     };
     let bar = step_bar(args.steps);
     let end = train(
