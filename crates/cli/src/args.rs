@@ -406,7 +406,7 @@ pub struct TrainBodyArgs {
     /// Validation dataset.
     #[arg(long, value_name = "DIR")]
     pub val: PathBuf,
-    /// Preset (paper, small, plain-vit, mlp-head, tiny) or a JSON configuration file.
+    /// Preset (paper, small, small-deep, plain-vit, mlp-head, tiny) or a JSON configuration file.
     #[arg(long, default_value = "small")]
     pub preset: String,
     /// Run folder: config, log, checkpoints, final weights, loss curve.

@@ -13,7 +13,7 @@ fn bench(c: &mut Criterion) {
     let rays = default_rays();
     let mut group = c.benchmark_group("body_net_forward");
     group.sample_size(10);
-    for name in ["small", "paper"] {
+    for name in ["small", "small-deep", "paper"] {
         let config = BodyNetConfig::preset(name).expect("built-in preset");
         let net = BodyNet::new(&config, &device);
         let t = config.input.patches().pow(2);

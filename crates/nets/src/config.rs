@@ -86,7 +86,7 @@ pub const JOINTS: usize = 15;
 /// Why a preset or configuration is unusable.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("unknown preset {0:?}; presets: paper, small, plain-vit, mlp-head, tiny (or a path to a JSON file)")]
+    #[error("unknown preset {0:?}; presets: paper, small, small-deep, plain-vit, mlp-head, tiny (or a path to a JSON file)")]
     UnknownPreset(String),
     #[error("{path}: {message}")]
     Invalid { path: String, message: String },
@@ -98,6 +98,7 @@ impl BodyNetConfig {
         let text = match name {
             "paper" => include_str!("../presets/paper.json"),
             "small" => include_str!("../presets/small.json"),
+            "small-deep" => include_str!("../presets/small-deep.json"),
             "plain-vit" => include_str!("../presets/plain-vit.json"),
             "mlp-head" => include_str!("../presets/mlp-head.json"),
             "tiny" => include_str!("../presets/tiny.json"),
@@ -260,9 +261,23 @@ mod tests {
         let head = 2.0 * (256.0 * 768.0 * 1024.0 * 16.0 + 1024.0 * 1024.0 * 960.0 * 16.0);
         assert!((p.gflops() - (backbone + head) / 1e9).abs() < 1e-9);
         assert!((p.gflops() - 84.86).abs() < 0.01, "{}", p.gflops());
-        for name in ["small", "plain-vit", "mlp-head", "tiny"] {
+        for name in ["small", "small-deep", "plain-vit", "mlp-head", "tiny"] {
             BodyNetConfig::preset(name).unwrap();
         }
+        // `small-deep` is `small` with ten blocks: what `--init-deeper` grows a `small` into.
+        let (small, deep) = (
+            BodyNetConfig::preset("small").unwrap(),
+            BodyNetConfig::preset("small-deep").unwrap(),
+        );
+        assert_eq!((small.depth, deep.depth), (6, 10));
+        assert_eq!(
+            BodyNetConfig {
+                name: small.name.clone(),
+                depth: small.depth,
+                ..deep.clone()
+            },
+            small
+        );
         assert_eq!(
             BodyNetConfig::preset("plain-vit")
                 .unwrap()

@@ -162,7 +162,7 @@ mod tests {
     #[test]
     fn every_preset_maps_its_tokens_to_fifteen_joints() {
         let device = Device::flex();
-        for name in ["tiny", "small", "plain-vit", "mlp-head"] {
+        for name in ["tiny", "small", "small-deep", "plain-vit", "mlp-head"] {
             let config = BodyNetConfig::preset(name).unwrap();
             let net = BodyNet::new(&config, &device);
             let t = config.input.patches().pow(2);

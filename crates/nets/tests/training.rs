@@ -149,7 +149,10 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         ..settings.clone()
     };
     let refused = train(&deeper, &grow, train_on, &val, &tmp.path().join("no"), &q);
-    assert!(refused.is_err(), "a deeper network took shallower weights silently");
+    assert!(
+        refused.is_err(),
+        "a deeper network took shallower weights silently"
+    );
     let grow = TrainSettings {
         init_deeper: true,
         ..grow
