@@ -629,30 +629,36 @@ mod tests {
         c
     }
 
+    /// The network's joints for one fixed input (through [`predict_tokens`]).
     fn joints_of(net: &BodyNet, config: &BodyNetConfig) -> Vec<f32> {
         let n = config.input.patches();
         let len = config.input.token_len(INPUT_SIDE);
-        let values: Vec<f32> = (0..n * n * len)
+        let tokens: Vec<f32> = (0..n * n * len)
             .map(|i| ((i * 37 % 101) as f32 / 101.0 - 0.5) * 2.0)
             .collect();
-        let tokens =
-            Tensor::<3>::from_data(TensorData::new(values, [1, n * n, len]), &Device::flex());
-        net.forward(tokens, &crate::model::default_rays())
-            .joints
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap()
+        predict_tokens(
+            net,
+            &tokens,
+            1,
+            len,
+            &crate::model::default_rays(),
+            &Device::flex(),
+        )
+    }
+
+    fn largest_difference(a: &[f32], b: &[f32]) -> f32 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max)
     }
 
     #[test]
     fn a_grown_network_predicts_what_the_shallow_one_did() {
         // The shipped six-block model, grown to eight blocks.
         let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/body-small");
-        let shallow_config = BodyNetConfig::from_json(
-            &std::fs::read_to_string(shipped.join("config.json")).unwrap(),
-            "config.json",
-        )
-        .unwrap();
+        let shallow_config =
+            BodyNetConfig::load(shipped.join("config.json").to_str().unwrap()).unwrap();
         let weights = shipped.join("model.safetensors");
         let device = Device::flex();
         let shallow = load_weights(&shallow_config, &weights, &device).unwrap();
@@ -667,11 +673,7 @@ mod tests {
             joints_of(&shallow, &shallow_config),
             joints_of(&deep, &deep_config),
         );
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f32::max);
+        let worst = largest_difference(&a, &b);
         assert!(worst < 1e-5, "the grown network moved a joint by {worst} m");
         // With the two new blocks left at their random initialisation instead, the predictions
         // move: the identities are what keeps them.
@@ -680,11 +682,7 @@ mod tests {
             .load_from(&mut SafetensorsStore::from_file(&weights).allow_partial(true))
             .unwrap();
         let c = joints_of(&random, &deep_config);
-        let moved = a
-            .iter()
-            .zip(&c)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f32::max);
+        let moved = largest_difference(&a, &c);
         assert!(
             moved > 1e-3,
             "random blocks moved the joints by {moved} m only"
