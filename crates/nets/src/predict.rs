@@ -665,11 +665,18 @@ mod tests {
         assert!((got[0].3 - 0.01).abs() < 1e-6 && (got[1].3 - 0.04).abs() < 1e-6);
     }
 
+    /// One untrained network for every test: the device's random generator is shared with the
+    /// tests running beside, so seeding it again per call would not give the same weights.
     fn untrained() -> BodyModel {
+        static NET: std::sync::OnceLock<BodyNet> = std::sync::OnceLock::new();
         let config = BodyNetConfig::preset("tiny").unwrap();
         let device = Device::flex();
-        device.seed(3);
-        let net = BodyNet::new(&config, &device);
+        let net = NET
+            .get_or_init(|| {
+                device.seed(3);
+                BodyNet::new(&config, &device)
+            })
+            .clone();
         BodyModel::with_net(config, net, device).unwrap()
     }
 
