@@ -385,6 +385,15 @@ pub enum TrainCommand {
         #[arg(long, value_name = "W.safetensors")]
         out: PathBuf,
     },
+    /// Averages weights element-wise (safetensors of one network, e.g. checkpoints a run kept
+    /// with `--keep-checkpoints`): stochastic weight averaging of a run's last steps.
+    Average {
+        /// The weights files (two or more, same tensor names and shapes, float32).
+        #[arg(required = true, num_args = 2..)]
+        weights: Vec<PathBuf>,
+        #[arg(long, value_name = "W.safetensors")]
+        out: PathBuf,
+    },
     /// Draws the loss curve of any run (body, hand-pose, hand-detector, prior), or of a model
     /// trained in stages: each run's log continues the previous one's steps (a run started
     /// with `--init` from the one before).
@@ -454,6 +463,10 @@ pub struct TrainBodyArgs {
     /// projections), so training starts from exactly their predictions.
     #[arg(long, requires = "init")]
     pub init_deeper: bool,
+    /// Also keep each checkpoint's weights as RUN/checkpoints/step-NNNNNN.safetensors (for
+    /// `egomocap train average`).
+    #[arg(long)]
+    pub keep_checkpoints: bool,
 }
 
 /// Which motion file and how to read it.

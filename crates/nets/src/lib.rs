@@ -2,6 +2,7 @@
 //! FisheyeViT with the pixel-aligned 3D heatmap head (reference-method §2–3), its ablations,
 //! per-joint uncertainty, training and evaluation.
 
+pub mod average;
 pub mod checkpoint;
 pub mod config;
 pub mod data;

@@ -87,6 +87,11 @@ pub struct TrainSettings {
     /// grown network starts from exactly the smaller one's predictions ([`load_grown`]).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub init_deeper: bool,
+    /// Also keep each checkpoint's weights as `RUN/checkpoints/step-NNNNNN.safetensors` (the
+    /// resumable checkpoint itself is replaced each time), e.g. to average the last ones
+    /// ([`crate::average`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub keep_checkpoints: bool,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -563,6 +568,11 @@ pub fn train(
         let stop = progress.should_stop() && done < settings.steps;
         if done % settings.checkpoint_every == 0 || done == settings.steps || stop {
             save_checkpoint(&net, &optim, config, settings, done, &ckpt)?;
+            if settings.keep_checkpoints {
+                let dir = run.join("checkpoints");
+                std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+                save_weights(&net.valid(), &kept_checkpoint(run, done))?;
+            }
         }
         if stop {
             return Ok(TrainEnd::Stopped(done));
@@ -571,6 +581,12 @@ pub fn train(
     let final_path = run.join("model.safetensors");
     save_weights(&net.valid(), &final_path)?;
     Ok(TrainEnd::Finished(final_path))
+}
+
+/// Where `--keep-checkpoints` keeps the weights of the checkpoint after step `step`.
+pub fn kept_checkpoint(run: &Path, step: u64) -> PathBuf {
+    run.join("checkpoints")
+        .join(format!("step-{step:06}.safetensors"))
 }
 
 fn save_checkpoint(

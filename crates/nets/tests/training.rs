@@ -15,7 +15,8 @@ use egomocap_nets::prior::data::CorpusSettings;
 use egomocap_nets::prior::train::{read_prior_log, train_prior, PriorTrainEnd, PriorTrainSettings};
 use egomocap_nets::prior::{PriorConfig, PriorModel};
 use egomocap_nets::train::{
-    load_weights, predict_tokens, read_log, train, Progress, TrainEnd, TrainSettings,
+    kept_checkpoint, load_weights, predict_tokens, read_log, train, Progress, TrainEnd,
+    TrainSettings,
 };
 use egomocap_nets::BodyNetConfig;
 
@@ -94,6 +95,7 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         heatmap_loss_weight: 0.05,
         init_weights: None,
         init_deeper: false,
+        keep_checkpoints: false,
     };
     let whole = tmp.path().join("whole");
     let q = Quiet {
@@ -160,6 +162,30 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
     let grown = tmp.path().join("grown");
     let end = train(&deeper, &grow, train_on, &val, &grown, &q).unwrap();
     assert_eq!(end, TrainEnd::Finished(grown.join("model.safetensors")));
+    // --keep-checkpoints keeps every checkpoint's weights; the last is the final file.
+    let keep = TrainSettings {
+        steps: 4,
+        checkpoint_every: 2,
+        validate_every: 4,
+        keep_checkpoints: true,
+        ..settings.clone()
+    };
+    let kept = tmp.path().join("kept");
+    train(&config, &keep, train_on, &val, &kept, &q).unwrap();
+    let mut names: Vec<String> = std::fs::read_dir(kept.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["step-000002.safetensors", "step-000004.safetensors"]
+    );
+    assert!(
+        std::fs::read(kept_checkpoint(&kept, 4)).unwrap()
+            == std::fs::read(kept.join("model.safetensors")).unwrap(),
+        "the last kept checkpoint is not the final weights"
+    );
     // Another preset on the same run folder is refused.
     let other = BodyNetConfig::preset("tiny").map(|mut c| {
         c.width = 8;

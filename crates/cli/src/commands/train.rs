@@ -46,6 +46,16 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
             eprintln!("wrote {}", out.display());
             Ok(())
         }
+        TrainCommand::Average { weights, out } => {
+            let tensors = egomocap_nets::average::average_weights(&weights, &out)
+                .map_err(|e| bad_input!("{e}"))?;
+            eprintln!(
+                "wrote {} (mean of {} files, {tensors} tensors)",
+                out.display(),
+                weights.len()
+            );
+            Ok(())
+        }
         TrainCommand::Curve { runs, out } => {
             let (kind, train, val) = staged_log(&runs)?;
             let text = kind.text();
@@ -150,6 +160,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         heatmap_loss_weight: args.heatmap_loss,
         init_weights: args.init.clone(),
         init_deeper: args.init_deeper,
+        keep_checkpoints: args.keep_checkpoints,
     };
     let bar = step_bar(args.steps);
     let end = train(
