@@ -1,5 +1,5 @@
 //! Embeds the shipped models when `models/` holds them: the body network
-//! (`models/body-small/`, cfg `shipped_model`), the motion prior (`models/prior-small/`,
+//! (`models/body-small-deep/`, cfg `shipped_model`), the motion prior (`models/prior-small/`,
 //! cfg `shipped_prior`), the hand-pose network (`models/hand-pose-small/`, cfg
 //! `shipped_hand_pose`) and the hand detector (`models/hand-detector-small/`, cfg
 //! `shipped_hand_detector`).
@@ -8,7 +8,7 @@ fn main() {
     println!("cargo:rerun-if-changed={}", models.display());
     for (folder, files, cfg) in [
         (
-            "body-small",
+            "body-small-deep",
             ["model.safetensors", "config.json"],
             "shipped_model",
         ),

@@ -19,12 +19,12 @@ use crate::posefile::Poses;
 use crate::train::{load_weights, load_weights_bytes, TrainError};
 use crate::uncertainty::{flat_spread, reference_hm, spearman};
 
-/// The shipped model: `models/body-small/` (configuration and safetensors weights), embedded
+/// The shipped model: `models/body-small-deep/` (configuration and safetensors weights), embedded
 /// when the build finds it.
 #[cfg(shipped_model)]
 const SHIPPED: Option<(&str, &[u8])> = Some((
-    include_str!("../../../models/body-small/config.json"),
-    include_bytes!("../../../models/body-small/model.safetensors"),
+    include_str!("../../../models/body-small-deep/config.json"),
+    include_bytes!("../../../models/body-small-deep/model.safetensors"),
 ));
 #[cfg(not(shipped_model))]
 const SHIPPED: Option<(&str, &[u8])> = None;
@@ -64,10 +64,10 @@ impl BodyModel {
     pub fn shipped() -> Result<Self, TrainError> {
         let (config, weights) = SHIPPED.ok_or_else(|| {
             TrainError::Invalid(
-                "this build has no shipped body model (models/body-small/); pass --weights and --config".into(),
+                "this build has no shipped body model (models/body-small-deep/); pass --weights and --config".into(),
             )
         })?;
-        let config = BodyNetConfig::from_json(config, "models/body-small/config.json")
+        let config = BodyNetConfig::from_json(config, "models/body-small-deep/config.json")
             .map_err(|e| TrainError::Invalid(e.to_string()))?;
         let device = Device::flex();
         let net = load_weights_bytes(&config, weights, &device)?;
