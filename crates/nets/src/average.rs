@@ -4,9 +4,8 @@
 //! optimiser wanders in than any one of them.
 //!
 //! Works on the files alone, so it serves every network egomocap trains (body, hands, prior).
-//! BatchNorm's running statistics are averaged like every other tensor: for weights this
-//! close, the mean of the statistics is what the averaged network would measure (checked by
-//! evaluating, see docs/body-network.md).
+//! BatchNorm's running statistics are averaged like every other tensor rather than measured
+//! again on data: an approximation that holds for checkpoints close together.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -31,12 +30,11 @@ pub enum AverageError {
 /// kept, with `averaged_from` = the number of files. Returns the number of tensors written.
 pub fn average_weights(inputs: &[PathBuf], out: &Path) -> Result<usize, AverageError> {
     let first = inputs.first().ok_or(AverageError::Empty)?;
-    let read = |p: &Path| {
-        std::fs::read(p).map_err(|e| AverageError::Io {
-            path: p.to_path_buf(),
-            message: e.to_string(),
-        })
+    let io = |p: &Path, e: std::io::Error| AverageError::Io {
+        path: p.to_path_buf(),
+        message: e.to_string(),
     };
+    let read = |p: &Path| std::fs::read(p).map_err(|e| io(p, e));
     let format = |p: &Path, e: safetensors::SafeTensorError| AverageError::Format {
         path: p.to_path_buf(),
         message: e.to_string(),
@@ -111,10 +109,6 @@ pub fn average_weights(inputs: &[PathBuf], out: &Path) -> Result<usize, AverageE
             message: e.to_string(),
         })?;
     let tmp = out.with_extension("safetensors.tmp");
-    let io = |p: &Path, e: std::io::Error| AverageError::Io {
-        path: p.to_path_buf(),
-        message: e.to_string(),
-    };
     std::fs::write(&tmp, serialized).map_err(|e| io(&tmp, e))?;
     std::fs::rename(&tmp, out).map_err(|e| io(out, e))?;
     Ok(means.len())

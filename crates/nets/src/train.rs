@@ -567,11 +567,12 @@ pub fn train(
         }
         let stop = progress.should_stop() && done < settings.steps;
         if done % settings.checkpoint_every == 0 || done == settings.steps || stop {
-            save_checkpoint(&net, &optim, config, settings, done, &ckpt)?;
+            let valid = net.valid();
+            save_checkpoint(&valid, &optim, config, settings, done, &ckpt)?;
             if settings.keep_checkpoints {
                 let dir = run.join("checkpoints");
                 std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-                save_weights(&net.valid(), &kept_checkpoint(run, done))?;
+                save_weights(&valid, &kept_checkpoint(run, done))?;
             }
         }
         if stop {
@@ -589,8 +590,9 @@ pub fn kept_checkpoint(run: &Path, step: u64) -> PathBuf {
         .join(format!("step-{step:06}.safetensors"))
 }
 
+/// `valid` is the training network's `valid()` copy (see [`crate::checkpoint::save`]).
 fn save_checkpoint(
-    net: &BodyNet,
+    valid: &BodyNet,
     optim: &burn::optim::ModuleOptimizer,
     config: &BodyNetConfig,
     settings: &TrainSettings,
@@ -602,7 +604,7 @@ fn save_checkpoint(
         config: config.clone(),
         settings: settings.clone(),
     };
-    crate::checkpoint::save(&net.valid(), optim, &state, ckpt).map_err(TrainError::Invalid)
+    crate::checkpoint::save(valid, optim, &state, ckpt).map_err(TrainError::Invalid)
 }
 
 #[cfg(test)]
