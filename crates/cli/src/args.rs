@@ -467,6 +467,10 @@ pub struct TrainBodyArgs {
     /// `egomocap train average`).
     #[arg(long)]
     pub keep_checkpoints: bool,
+    /// Mirror augmentation: about half the frames are shown as their mirror image through the
+    /// mirrored patch grid, labels mirrored and left and right swapped (fisheye presets only).
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 /// Which motion file and how to read it.

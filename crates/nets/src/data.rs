@@ -316,13 +316,72 @@ pub fn frame_sample(ds: &Dataset, g: usize) -> Result<(PathBuf, [f32; 45]), Data
     Ok((ds.image_path(r), j))
 }
 
+/// Mirror augmentation: a training frame shown as its mirror image (x → −x in the camera
+/// frame) through the mirrored patch grid, with labels to match — each joint mirrored and left
+/// and right swapped (`BODY_MIRROR`), its pixels the mirrored joint's projection. Exact for the
+/// fisheye input only: the mirror world is sampled through the same lens, so no image is
+/// flipped and the calibration's asymmetry (its centre is not the image centre) stays right.
+#[derive(Debug, Clone)]
+pub struct MirrorAugment {
+    tok: Tokeniser,
+    camera: OcamCalib,
+}
+
+impl MirrorAugment {
+    /// The mirror augmentation of `input` for `camera`; `None` for the plain-ViT input.
+    pub fn new(input: &InputConfig, camera: &OcamCalib) -> Result<Option<Self>, DataError> {
+        Ok(
+            Tokeniser::mirrored(input, camera)?.map(|tok| MirrorAugment {
+                tok,
+                camera: camera.clone(),
+            }),
+        )
+    }
+
+    /// The labels of the mirror world: joints `(15 × 3)` metres and pixels `(15 × 2)`. Errors
+    /// when a mirrored joint has no projection (it then lies outside the lens's field of view).
+    pub fn labels(&self, joints: &[f32; 45]) -> Result<([f32; 45], [f32; 30]), String> {
+        use egomocap_geometry::FisheyeCamera;
+        use egomocap_skeleton::joints::BODY_MIRROR;
+        let mut j = [0.0f32; 45];
+        let mut uv = [0.0f32; 30];
+        for (i, &from) in BODY_MIRROR.iter().enumerate() {
+            let q = [
+                -joints[3 * from],
+                joints[3 * from + 1],
+                joints[3 * from + 2],
+            ];
+            j[3 * i..3 * i + 3].copy_from_slice(&q);
+            let p = self
+                .camera
+                .project(Joint::new(q[0].into(), q[1].into(), q[2].into()))
+                .map_err(|e| format!("mirrored joint {i}: {e}"))?;
+            uv[2 * i] = p.x as f32;
+            uv[2 * i + 1] = p.y as f32;
+        }
+        Ok((j, uv))
+    }
+}
+
+/// Whether item `i` of a batch whose augmentation is seeded with `(seed, first stream)` is
+/// mirrored: a fair coin from a generator of its own, so that turning mirroring on leaves the
+/// photometric draws as they were.
+pub fn mirror_coin((seed, pos): (u64, u64), i: usize) -> bool {
+    let mut r = ChaCha8Rng::seed_from_u64(seed ^ 0x0031_7707);
+    r.set_stream(pos + i as u64);
+    r.gen_bool(0.5)
+}
+
 /// Loads the given frames into a batch (in parallel); `augment_seed` seeds each frame's
-/// augmentation from (seed, position in the stream) when training.
+/// photometric augmentation from (seed, position in the stream) when training; with `mirror`
+/// (and its seed, the same pair) about half the frames are their mirror image
+/// ([`MirrorAugment`], [`mirror_coin`]).
 pub fn load_batch(
     ds: &Dataset,
     tok: &Tokeniser,
     frames: &[usize],
     augment_seed: Option<(u64, u64)>,
+    mirror: Option<(&MirrorAugment, (u64, u64))>,
 ) -> Result<Batch, DataError> {
     let items: Vec<(Vec<f32>, [f32; 45], [f32; 30])> = frames
         .par_iter()
@@ -332,7 +391,15 @@ pub fn load_batch(
             let rgb = read_render(&path)?;
             let mut rng = augment_stream(augment_seed, i);
             let planar = tok.normalise(&rgb, rng.as_mut());
-            Ok((tok.tokens(&planar), joints, frame_uv(ds, g)?))
+            match mirror.filter(|&(_, seed)| mirror_coin(seed, i)) {
+                Some((m, _)) => {
+                    let (j, uv) = m.labels(&joints).map_err(|e| {
+                        DataError::Dataset(format!("frame {g} ({}): {e}", path.display()))
+                    })?;
+                    Ok((m.tok.tokens(&planar), j, uv))
+                }
+                None => Ok((tok.tokens(&planar), joints, frame_uv(ds, g)?)),
+            }
         })
         .collect::<Result<_, DataError>>()?;
     let mut batch = Batch {
@@ -381,11 +448,19 @@ pub fn prefetch(
     batch: usize,
     steps: std::ops::Range<u64>,
     augment: bool,
+    mirror: Option<MirrorAugment>,
 ) -> Receiver<Result<Batch, DataError>> {
     prefetch_steps(steps, move |step| {
         let frames = step_frames(seed, ds.len(), batch, step);
-        let aug = augment.then_some((seed ^ 0x5eed, step * batch as u64));
-        load_batch(&ds, &tok, &frames, aug)
+        let stream = (seed ^ 0x5eed, step * batch as u64);
+        let photometric = augment.then_some(stream);
+        load_batch(
+            &ds,
+            &tok,
+            &frames,
+            photometric,
+            mirror.as_ref().map(|m| (m, stream)),
+        )
     })
 }
 
@@ -531,5 +606,69 @@ mod tests {
         assert_ne!(a[centre], plain[centre]);
         // The corner is outside the disc: black, i.e. −mean/std.
         assert!((a[0] + IMAGENET_MEAN[0] / IMAGENET_STD[0]).abs() < 1e-6);
+    }
+
+    #[test]
+    fn mirrored_labels_are_the_mirror_body_with_sides_swapped_and_pixels_reflected() {
+        use egomocap_geometry::FisheyeCamera;
+        use egomocap_skeleton::joints::BODY_MIRROR;
+        let cam = OcamCalib::builtin_01_12();
+        let spec = InputConfig::Fisheye {
+            patches: 16,
+            patch_size: 16,
+            half_extent: 0.2,
+        };
+        let m = MirrorAugment::new(&spec, &cam).unwrap().unwrap();
+        // A body below and in front of the camera, each joint somewhere else.
+        let joints: [f32; 45] = std::array::from_fn(|q| {
+            let k = (q / 3) as f32;
+            match q % 3 {
+                0 => 0.05 * k - 0.3,
+                1 => 0.2 + 0.07 * k,
+                _ => 0.3 + 0.02 * k,
+            }
+        });
+        let (j, uv) = m.labels(&joints).unwrap();
+        let cx = cam.principal_point().x;
+        for i in 0..JOINTS {
+            let from = BODY_MIRROR[i];
+            assert_eq!(j[3 * i], -joints[3 * from]);
+            assert_eq!(j[3 * i + 1], joints[3 * from + 1]);
+            assert_eq!(j[3 * i + 2], joints[3 * from + 2]);
+            // The lens is radially symmetric about its centre, so the mirror world's pixel is
+            // the original's reflected about the vertical line through the centre.
+            let p = cam
+                .project(Joint::new(
+                    joints[3 * from].into(),
+                    joints[3 * from + 1].into(),
+                    joints[3 * from + 2].into(),
+                ))
+                .unwrap();
+            assert!(
+                (f64::from(uv[2 * i]) - (2.0 * cx - p.x)).abs() < 1e-3,
+                "joint {i}"
+            );
+            assert!((f64::from(uv[2 * i + 1]) - p.y).abs() < 1e-3, "joint {i}");
+        }
+        // Mirroring twice gives the body back.
+        assert_eq!(m.labels(&j).unwrap().0, joints);
+        // The plain-ViT input has no exact mirror.
+        assert!(
+            MirrorAugment::new(&InputConfig::Plain { patches: 16 }, &cam)
+                .unwrap()
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn about_half_the_frames_are_mirrored_the_same_way_every_time() {
+        let n = (0..2000).filter(|&i| mirror_coin((7, 40), i)).count();
+        assert!((900..1100).contains(&n), "{n} of 2000");
+        let a: Vec<bool> = (0..64).map(|i| mirror_coin((7, 40), i)).collect();
+        let b: Vec<bool> = (0..64).map(|i| mirror_coin((7, 40), i)).collect();
+        assert_eq!(a, b);
+        // Another seed, other coins.
+        let c: Vec<bool> = (0..64).map(|i| mirror_coin((8, 40), i)).collect();
+        assert_ne!(a, c);
     }
 }

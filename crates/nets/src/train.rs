@@ -30,7 +30,7 @@ use egomocap_synth::reader::Dataset;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{BodyNetConfig, HeadConfig, INPUT_SIDE, JOINTS};
-use crate::data::{load_batch, prefetch, Tokeniser};
+use crate::data::{load_batch, prefetch, MirrorAugment, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
 
@@ -92,6 +92,11 @@ pub struct TrainSettings {
     /// ([`crate::average`]).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub keep_checkpoints: bool,
+    /// Mirror augmentation: about half the training frames are shown as their mirror image,
+    /// labels mirrored and left and right swapped ([`crate::data::MirrorAugment`]); fisheye
+    /// input only.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirror: bool,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -346,7 +351,7 @@ pub fn validate(
     let mut pred = Vec::new();
     let mut gt = Vec::new();
     for chunk in frames.chunks(batch.max(1)) {
-        let b = load_batch(ds, tok, chunk, None)?;
+        let b = load_batch(ds, tok, chunk, None, None)?;
         let out = predict_tokens(net, &b.tokens, b.size, tok.token_len(), rays, device);
         for i in 0..b.size {
             pred.push(joints_of(&out, i));
@@ -428,6 +433,15 @@ pub fn train(
     let camera = OcamCalib::builtin_01_12();
     let rays = OcamRays::new(&camera);
     let tok = Tokeniser::new(&config.input, &camera)?;
+    let mirror = match settings.mirror {
+        false => None,
+        true => Some(MirrorAugment::new(&config.input, &camera)?.ok_or_else(|| {
+            TrainError::Invalid(format!(
+                "preset {}: mirror augmentation needs the fisheye (tangent-patch) input",
+                config.name
+            ))
+        })?),
+    };
     let ds = Arc::new(
         Dataset::open_all(data).map_err(|e| TrainError::Invalid(format!("training data: {e}")))?,
     );
@@ -499,6 +513,7 @@ pub fn train(
         settings.batch,
         start..settings.steps,
         settings.augment,
+        mirror,
     );
     let clock = std::time::Instant::now();
     for step in start..settings.steps {

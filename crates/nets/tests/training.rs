@@ -96,6 +96,7 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         init_weights: None,
         init_deeper: false,
         keep_checkpoints: false,
+        mirror: true,
     };
     let whole = tmp.path().join("whole");
     let q = Quiet {
@@ -464,4 +465,71 @@ fn hand_detector_training_resumes_exactly() {
         .unwrap()
         .to_string();
     assert!(e.contains("other settings"), "{e}");
+}
+
+#[test]
+fn mirror_augmentation_mirrors_the_coin_s_frames_and_leaves_the_others() {
+    use egomocap_nets::data::{load_batch, mirror_coin, MirrorAugment, Tokeniser};
+    use egomocap_synth::reader::Dataset;
+    let tmp = tempfile::tempdir().unwrap();
+    tiny_dataset(tmp.path(), 3);
+    let ds = Dataset::open(tmp.path()).unwrap();
+    let config = BodyNetConfig::preset("tiny").unwrap();
+    let cam = OcamCalib::builtin_01_12();
+    let tok = Tokeniser::new(&config.input, &cam).unwrap();
+    let mirror = MirrorAugment::new(&config.input, &cam).unwrap().unwrap();
+    let frames: Vec<usize> = (0..ds.len()).collect();
+    // A stream in which the coin shows both sides among these six frames.
+    let stream = (0..100u64)
+        .map(|s| (s, 0))
+        .find(|&st| {
+            let n = (0..frames.len()).filter(|&i| mirror_coin(st, i)).count();
+            n > 0 && n < frames.len()
+        })
+        .unwrap();
+    let plain = load_batch(&ds, &tok, &frames, Some(stream), None).unwrap();
+    let mixed = load_batch(&ds, &tok, &frames, Some(stream), Some((&mirror, stream))).unwrap();
+    let k = tok.token_len() * config.input.patches().pow(2);
+    for i in 0..frames.len() {
+        let joints: [f32; 45] = plain.joints[45 * i..45 * (i + 1)].try_into().unwrap();
+        let (tokens, got) = (
+            &mixed.tokens[k * i..k * (i + 1)],
+            &mixed.joints[45 * i..45 * (i + 1)],
+        );
+        if mirror_coin(stream, i) {
+            let (j, uv) = mirror.labels(&joints).unwrap();
+            assert_eq!(got, &j[..], "frame {i}");
+            assert_eq!(&mixed.uv[30 * i..30 * (i + 1)], &uv[..], "frame {i}");
+            assert_ne!(tokens, &plain.tokens[k * i..k * (i + 1)], "frame {i}");
+        } else {
+            assert_eq!(got, &joints[..], "frame {i}");
+            assert_eq!(
+                &mixed.uv[30 * i..30 * (i + 1)],
+                &plain.uv[30 * i..30 * (i + 1)]
+            );
+            // The same photometric draw either way.
+            assert_eq!(tokens, &plain.tokens[k * i..k * (i + 1)], "frame {i}");
+        }
+    }
+    // The labelled pixels of the unmirrored frames are their joints' projections, which is
+    // what the mirrored frames' pixels are made from.
+    use egomocap_geometry::FisheyeCamera;
+    for i in 0..frames.len() {
+        for q in 0..15 {
+            let j = &plain.joints[45 * i + 3 * q..45 * i + 3 * q + 3];
+            let p = cam
+                .project(egomocap_skeleton::Joint::new(
+                    j[0].into(),
+                    j[1].into(),
+                    j[2].into(),
+                ))
+                .unwrap();
+            let uv = &plain.uv[30 * i + 2 * q..30 * i + 2 * q + 2];
+            assert!(
+                (p.x - f64::from(uv[0])).abs() < 0.05,
+                "frame {i} joint {q}: {p:?} vs {uv:?}"
+            );
+            assert!((p.y - f64::from(uv[1])).abs() < 0.05, "frame {i} joint {q}");
+        }
+    }
 }

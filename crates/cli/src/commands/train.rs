@@ -161,6 +161,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         init_weights: args.init.clone(),
         init_deeper: args.init_deeper,
         keep_checkpoints: args.keep_checkpoints,
+        mirror: args.mirror,
     };
     let bar = step_bar(args.steps);
     let end = train(
