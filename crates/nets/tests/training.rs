@@ -533,3 +533,43 @@ fn mirror_augmentation_mirrors_the_coin_s_frames_and_leaves_the_others() {
         }
     }
 }
+
+#[test]
+fn mirror_augmentation_of_the_plain_vit_is_refused_by_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = BodyNetConfig::preset("plain-vit").unwrap();
+    let settings = TrainSettings {
+        steps: 1,
+        batch: 1,
+        lr: 1e-4,
+        warmup_steps: 0,
+        final_lr_share: 0.1,
+        seed: 0,
+        checkpoint_every: 1,
+        validate_every: 1,
+        validation_frames: 1,
+        augment: false,
+        uv_loss_weight: 0.0,
+        heatmap_loss_weight: 0.0,
+        init_weights: None,
+        init_deeper: false,
+        keep_checkpoints: false,
+        mirror: true,
+    };
+    let q = Quiet {
+        stop_at: None,
+        at: Cell::new(0),
+    };
+    let data = [tmp.path().join("none")];
+    let err = train(
+        &config,
+        &settings,
+        &data,
+        tmp.path(),
+        &tmp.path().join("run"),
+        &q,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("plain-vit") && err.contains("mirror"), "{err}");
+}
