@@ -342,19 +342,23 @@ impl MirrorAugment {
     /// when a mirrored joint has no projection (it then lies outside the lens's field of view).
     pub fn labels(&self, joints: &[f32; 45]) -> Result<([f32; 45], [f32; 30]), String> {
         use egomocap_geometry::FisheyeCamera;
-        use egomocap_skeleton::joints::BODY_MIRROR;
+        let pose: [Joint; JOINTS] = std::array::from_fn(|k| {
+            Joint::new(
+                joints[3 * k].into(),
+                joints[3 * k + 1].into(),
+                joints[3 * k + 2].into(),
+            )
+        });
+        let mirrored = egomocap_skeleton::joints::mirror_body(&pose);
         let mut j = [0.0f32; 45];
         let mut uv = [0.0f32; 30];
-        for (i, &from) in BODY_MIRROR.iter().enumerate() {
-            let q = [
-                -joints[3 * from],
-                joints[3 * from + 1],
-                joints[3 * from + 2],
-            ];
-            j[3 * i..3 * i + 3].copy_from_slice(&q);
+        for (i, q) in mirrored.iter().enumerate() {
+            for c in 0..3 {
+                j[3 * i + c] = q[c] as f32;
+            }
             let p = self
                 .camera
-                .project(Joint::new(q[0].into(), q[1].into(), q[2].into()))
+                .project(*q)
                 .map_err(|e| format!("mirrored joint {i}: {e}"))?;
             uv[2 * i] = p.x as f32;
             uv[2 * i + 1] = p.y as f32;
@@ -487,6 +491,15 @@ pub fn prefetch_steps<T: Send + 'static>(
 mod tests {
     use super::*;
 
+    /// The paper's input: 16×16 tangent patches of 16×16 samples, l = 0.2.
+    fn paper_input() -> InputConfig {
+        InputConfig::Fisheye {
+            patches: 16,
+            patch_size: 16,
+            half_extent: 0.2,
+        }
+    }
+
     #[test]
     fn plain_tokens_are_the_image_cut_in_squares() {
         let tok = Tokeniser::new(
@@ -505,11 +518,7 @@ mod tests {
 
     #[test]
     fn fisheye_tokens_sample_the_tangent_patches() {
-        let spec = InputConfig::Fisheye {
-            patches: 16,
-            patch_size: 16,
-            half_extent: 0.2,
-        };
+        let spec = paper_input();
         let cam = OcamCalib::builtin_01_12();
         let tok = Tokeniser::new(&spec, &cam).unwrap();
         // A linear ramp in x samples to the grid's own x positions (bilinear is exact on it).
@@ -538,11 +547,7 @@ mod tests {
         let cam = c
             .with_principal_point(Pixel::new(640.0, c.principal_point().y))
             .unwrap();
-        let spec = InputConfig::Fisheye {
-            patches: 16,
-            patch_size: 16,
-            half_extent: 0.2,
-        };
+        let spec = paper_input();
         let plain = Tokeniser::new(&spec, &cam).unwrap();
         let mirrored = Tokeniser::mirrored(&spec, &cam).unwrap().unwrap();
         let plane = INPUT_SIDE * INPUT_SIDE;
@@ -613,11 +618,7 @@ mod tests {
         use egomocap_geometry::FisheyeCamera;
         use egomocap_skeleton::joints::BODY_MIRROR;
         let cam = OcamCalib::builtin_01_12();
-        let spec = InputConfig::Fisheye {
-            patches: 16,
-            patch_size: 16,
-            half_extent: 0.2,
-        };
+        let spec = paper_input();
         let m = MirrorAugment::new(&spec, &cam).unwrap().unwrap();
         // A body below and in front of the camera, each joint somewhere else.
         let joints: [f32; 45] = std::array::from_fn(|q| {

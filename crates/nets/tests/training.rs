@@ -72,15 +72,9 @@ fn tiny_dataset(dir: &Path, seed: u64) {
     }
 }
 
-#[test]
-fn an_interrupted_run_resumes_to_the_same_weights() {
-    let _one = one_training_at_a_time();
-    let tmp = tempfile::tempdir().unwrap();
-    let (data, val) = (tmp.path().join("train"), tmp.path().join("val"));
-    tiny_dataset(&data, 1);
-    tiny_dataset(&val, 2);
-    let config = BodyNetConfig::preset("tiny").unwrap();
-    let settings = TrainSettings {
+/// A 6-step body training of the tiny preset with every augmentation on.
+fn tiny_settings() -> TrainSettings {
+    TrainSettings {
         steps: 6,
         batch: 2,
         lr: 3e-3,
@@ -97,7 +91,18 @@ fn an_interrupted_run_resumes_to_the_same_weights() {
         init_deeper: false,
         keep_checkpoints: false,
         mirror: true,
-    };
+    }
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_the_same_weights() {
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, val) = (tmp.path().join("train"), tmp.path().join("val"));
+    tiny_dataset(&data, 1);
+    tiny_dataset(&val, 2);
+    let config = BodyNetConfig::preset("tiny").unwrap();
+    let settings = tiny_settings();
     let whole = tmp.path().join("whole");
     let q = Quiet {
         stop_at: None,
@@ -539,22 +544,8 @@ fn mirror_augmentation_of_the_plain_vit_is_refused_by_name() {
     let tmp = tempfile::tempdir().unwrap();
     let config = BodyNetConfig::preset("plain-vit").unwrap();
     let settings = TrainSettings {
-        steps: 1,
-        batch: 1,
-        lr: 1e-4,
-        warmup_steps: 0,
-        final_lr_share: 0.1,
-        seed: 0,
-        checkpoint_every: 1,
-        validate_every: 1,
-        validation_frames: 1,
-        augment: false,
-        uv_loss_weight: 0.0,
-        heatmap_loss_weight: 0.0,
-        init_weights: None,
-        init_deeper: false,
-        keep_checkpoints: false,
         mirror: true,
+        ..tiny_settings()
     };
     let q = Quiet {
         stop_at: None,

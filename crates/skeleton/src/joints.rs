@@ -42,6 +42,16 @@ pub const BODY_CHAINS: [&[usize]; 5] = [
 /// Body-15 left↔right swap: `BODY_MIRROR[i]` is the joint that `i` becomes in a mirrored body.
 pub const BODY_MIRROR: [usize; BODY_JOINTS] = [0, 4, 5, 6, 1, 2, 3, 11, 12, 13, 14, 7, 8, 9, 10];
 
+/// A body-15 pose mirrored left ↔ right in its own frame: x negated (the plane x = 0 is the
+/// mirror; in the camera frame, the image's vertical centre line) and left and right joints
+/// swapped ([`BODY_MIRROR`]), so that the result is again a body in mo2cap2 order.
+pub fn mirror_body(pose: &[crate::Joint; BODY_JOINTS]) -> [crate::Joint; BODY_JOINTS] {
+    std::array::from_fn(|i| {
+        let p = pose[BODY_MIRROR[i]];
+        crate::Joint::new(-p.x, p.y, p.z)
+    })
+}
+
 /// Index of the right wrist in body-15 (where the right hand attaches).
 pub const RIGHT_WRIST: usize = 3;
 /// Index of the left wrist in body-15 (where the left hand attaches).
@@ -246,6 +256,20 @@ mod tests {
             assert_eq!(BODY_NAMES[j], swapped, "joint {i}");
             assert_eq!(BODY_MIRROR[j], i, "mirror is an involution");
         }
+    }
+
+    #[test]
+    fn a_mirrored_body_has_its_right_shoulder_where_the_left_one_was_reflected() {
+        let pose: [crate::Joint; BODY_JOINTS] = std::array::from_fn(|i| {
+            crate::Joint::new(i as f64 + 0.5, 10.0 + i as f64, -(i as f64))
+        });
+        let m = mirror_body(&pose);
+        // Joint 1 is the right shoulder, 4 the left one.
+        assert_eq!(m[1], crate::Joint::new(-4.5, 14.0, -4.0));
+        assert_eq!(m[4], crate::Joint::new(-1.5, 11.0, -1.0));
+        // The neck stays, reflected.
+        assert_eq!(m[0], crate::Joint::new(-0.5, 10.0, 0.0));
+        assert_eq!(mirror_body(&m), pose);
     }
 
     #[test]

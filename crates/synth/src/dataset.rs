@@ -270,12 +270,11 @@ pub fn resample(track: &BodyTrack, fps: f64, speed: f64) -> BodyTrack {
 /// The track mirrored left ↔ right (world x negated, left and right joints swapped).
 pub fn mirror(track: &BodyTrack) -> BodyTrack {
     let m = |p: &Joint| Joint::new(-p.x, p.y, p.z);
-    let swap = egomocap_skeleton::joints::BODY_MIRROR;
     BodyTrack {
         body: track
             .body
             .iter()
-            .map(|f| std::array::from_fn(|j| m(&f[swap[j]])))
+            .map(egomocap_skeleton::joints::mirror_body)
             .collect(),
         head: track.head.iter().map(m).collect(),
         head_forward: track.head_forward.iter().map(m).collect(),
