@@ -69,6 +69,13 @@ pub struct HandWeightsArgs {
     /// (three times the hand-pose network's time); 0 = off.
     #[arg(long, value_name = "DEGREES", default_value_t = 0.0)]
     pub hand_turn_test: f64,
+    /// A second hand-pose pass: each hand of the first pass, attached at the body's wrist, is
+    /// projected into the image; the bounding square of its joints × FACTOR, blended with the
+    /// detector's box (centres averaged, sides' geometric mean), is cut again and the hand
+    /// pose run on it (twice the hand-pose network's time); 0 = one pass, as the original
+    /// (docs/hands.md).
+    #[arg(long, value_name = "FACTOR", default_value_t = egomocap_pipeline::hands::DEFAULT_HAND_RECROP)]
+    pub hand_recrop: f64,
 }
 
 #[derive(Debug, Clone, Args)]

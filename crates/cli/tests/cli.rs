@@ -982,8 +982,9 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     let log = std::fs::read_to_string(det.join("log.jsonl")).unwrap();
     assert_eq!(log.matches("\"keypoint_px\"").count(), 3, "{log}");
     assert!(log.contains("val_in_view_accuracy"), "{log}");
-    let o = egomocap(
-        &[
+    // `eval hands` of the trained networks on the tiny dataset, with more arguments.
+    let eval_hands = |more: &[&str]| {
+        let mut a = vec![
             "eval",
             "hands",
             "--hand-weights",
@@ -992,10 +993,11 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             p(&det),
             "--data",
             p(&data),
-            "--json",
-        ],
-        "",
-    );
+        ];
+        a.extend_from_slice(more);
+        egomocap(&a, "")
+    };
+    let o = eval_hands(&["--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let all: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     // The detector: every (frame, hand) scored, accuracy a share.
@@ -1062,8 +1064,17 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     }
     assert_eq!(all["stage"]["box_enlarge"].as_f64(), Some(1.3));
     assert_eq!(all["stage"]["hand_turn_test_degrees"].as_f64(), Some(0.0));
+    assert_eq!(
+        all["stage"]["hand_recrop"].as_f64(),
+        Some(1.5),
+        "two passes by default"
+    );
     // Out-of-range stage settings are refused by name.
-    for (flag, value) in [("--box-enlarge", "0"), ("--hand-turn-test", "100")] {
+    for (flag, value) in [
+        ("--box-enlarge", "0"),
+        ("--hand-turn-test", "100"),
+        ("--hand-recrop", "nan"),
+    ] {
         let o = egomocap(
             &[
                 "eval",
@@ -1082,6 +1093,13 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
         assert_eq!(o.status.code(), Some(2), "{flag}: {}", stderr(&o));
         assert!(stderr(&o).contains(flag), "{}", stderr(&o));
     }
+    // One pass, as the original.
+    let o = eval_hands(&["--part", "stage", "--hand-recrop", "0", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let re: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(re["stage"]["hand_recrop"].is_null(), "{}", re["stage"]);
+    let x = re["stage"]["all"]["mpjpe_mm"].as_f64().unwrap();
+    assert!(x.is_finite() && x > 0.0 && x < 2000.0, "{x}");
     // Body and hands of every frame as a pose file, which the refiner reads with its hands.
     let poses = dir.path().join("whole.npz");
     let o = egomocap(

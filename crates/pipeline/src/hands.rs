@@ -28,6 +28,11 @@ use rayon::prelude::*;
 /// Body joints the hands attach to (mo2cap2 order, §4.6): `[left wrist, right wrist]`.
 pub const WRISTS: [usize; 2] = [6, 3];
 
+/// The enlargement of the projected hands' boxes in the second hand-pose pass
+/// ([`HandStage::with_recrop`]) that the command line uses by default: chosen on the tuning
+/// set among 1.3, 1.5, 1.7 and 2.0 (docs/hands.md).
+pub const DEFAULT_HAND_RECROP: f64 = 1.5;
+
 /// Index of the left hand in every `[_; 2]` of this module; the right is 1.
 pub const LEFT: usize = 0;
 
@@ -109,6 +114,9 @@ pub struct HandStage {
     box_enlarge: f64,
     /// Set by [`HandStage::with_turn_test`]: extra turns of each crop about its ray, radians.
     turns: Vec<f64>,
+    /// Set by [`HandStage::with_recrop`]: the enlargement of the second pass's boxes, cut
+    /// around the first pass's hands projected into the image; `None`: one pass.
+    recrop: Option<f64>,
 }
 
 /// The detector's output for one frame.
@@ -131,6 +139,7 @@ impl HandStage {
             flip: None,
             box_enlarge,
             turns: Vec::new(),
+            recrop: None,
         }
     }
 
@@ -184,6 +193,42 @@ impl HandStage {
         let a = degrees.to_radians();
         self.turns = if a > 0.0 { vec![a, -a] } else { Vec::new() };
         Ok(self)
+    }
+
+    /// A second pass of the hand-pose network: the first pass's hand — its wrist-relative
+    /// joints attached at the body's wrist — is projected into the image, the bounding square
+    /// of those 21 pixels × `factor` is blended with the detector's box ([`blend_boxes`]),
+    /// and the network runs again on that crop. The detector's keypoints of a hand it sees
+    /// poorly huddle (docs/hands.md), while the projected hand has a whole hand's size at the
+    /// body's wrist distance but carries the body's wrist error; the two boxes' errors are
+    /// partly independent. Twice the hand-pose network's compute; oracle keypoints keep one
+    /// pass. `None` turns it off.
+    pub fn with_recrop(mut self, factor: Option<f64>) -> Result<Self, String> {
+        if let Some(f) = factor {
+            if !(f.is_finite() && f > 0.0) {
+                return Err(format!(
+                    "re-crop enlargement {f}: must be a positive number"
+                ));
+            }
+        }
+        self.recrop = factor;
+        Ok(self)
+    }
+
+    /// The enlargement of [`HandStage::with_recrop`]'s second pass (`None`: one pass).
+    pub fn recrop(&self) -> Option<f64> {
+        self.recrop
+    }
+
+    /// The box of a hand's joints (camera frame, metres) projected into the image, `factor`
+    /// × their bounding square; joints outside the lens model are left out.
+    fn projected_box(&self, joints: &[Joint; HAND_JOINTS], factor: f64) -> Option<HandBox> {
+        use egomocap_geometry::FisheyeCamera;
+        let px: Vec<Pixel> = joints
+            .iter()
+            .filter_map(|j| self.camera.project(*j).ok())
+            .collect();
+        HandBox::from_keypoints(&px, factor)
     }
 
     /// The turn of [`HandStage::with_turn_test`], degrees (0 = off).
@@ -380,6 +425,47 @@ impl HandStage {
                 })
                 .collect(),
         };
+        let enlarge = if oracle.is_some() {
+            HAND_BOX_ENLARGE
+        } else {
+            self.box_enlarge
+        };
+        let boxes: Vec<Option<HandBox>> = (0..inputs.len() * 2)
+            .map(|q| HandBox::from_keypoints(&detections[q / 2].keypoints[q % 2], enlarge))
+            .collect();
+        let first = self.predict(inputs, source, wrists, &detections, &boxes);
+        let Some(factor) = self.recrop.filter(|_| oracle.is_none()) else {
+            return Ok(first);
+        };
+        // A hand whose projection gives no box keeps its first crop.
+        let boxes: Vec<Option<HandBox>> = first
+            .iter()
+            .flatten()
+            .zip(&boxes)
+            .map(|(p, detected)| {
+                let projected = p
+                    .crop
+                    .as_ref()
+                    .and_then(|_| self.projected_box(&p.joints, factor));
+                match (projected, detected) {
+                    (Some(a), Some(b)) => Some(blend_boxes(&a, b)),
+                    _ => *detected,
+                }
+            })
+            .collect();
+        Ok(self.predict(inputs, source, wrists, &detections, &boxes))
+    }
+
+    /// The crops of `boxes[2·frame + hand]` (none where `None`), the hand-pose network on them
+    /// and the hands in the camera frame at the body's wrists.
+    fn predict(
+        &self,
+        inputs: &[RgbImage],
+        source: CropSource,
+        wrists: &[[Joint; 2]],
+        detections: &[Detection],
+        boxes: &[Option<HandBox>],
+    ) -> Vec<[HandPrediction; 2]> {
         let side = self.pose.config.crop;
         // Per (frame, hand): the box and its crops — the plain one first, then one per turn —
         // with their normalised pixels; none when the keypoints gave no usable box.
@@ -388,12 +474,7 @@ impl HandStage {
             .into_par_iter()
             .map(|q| {
                 let (i, h) = (q / 2, q % 2);
-                let enlarge = if oracle.is_some() {
-                    HAND_BOX_ENLARGE
-                } else {
-                    self.box_enlarge
-                };
-                let hand_box = HandBox::from_keypoints(&detections[i].keypoints[h], enlarge)?;
+                let hand_box = boxes[q]?;
                 let plain = HandCrop::new(&self.camera, &hand_box, side).ok()?;
                 // A turned crop that leaves the camera's model is skipped, not the hand.
                 let turned = self
@@ -458,7 +539,7 @@ impl HandStage {
             }
         }
         let flat = flat_spread(self.pose.config.bins, self.pose.config.range_m);
-        Ok((0..inputs.len())
+        (0..inputs.len())
             .map(|i| {
                 std::array::from_fn(|h| {
                     let q = 2 * i + h;
@@ -490,7 +571,16 @@ impl HandStage {
                     }
                 })
             })
-            .collect())
+            .collect()
+    }
+}
+
+/// The box halfway between two boxes: centres averaged, side the geometric mean of the sides
+/// (a box's size error is a ratio, so halfway in scale).
+pub fn blend_boxes(a: &HandBox, b: &HandBox) -> HandBox {
+    HandBox {
+        centre: (a.centre + b.centre) / 2.0,
+        size: (a.size * b.size).sqrt(),
     }
 }
 
@@ -693,6 +783,83 @@ mod tests {
         );
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             let e = tiny_stage().with_box_enlarge(bad).err().expect("refused");
+            assert!(e.contains("positive"), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_recrop_cuts_the_second_box_between_the_detected_and_the_projected_hand() {
+        use egomocap_geometry::FisheyeCamera;
+        let inputs = vec![RgbImage::from_fn(256, 256, |x, y| {
+            image::Rgb([
+                (x * 7 % 251) as u8,
+                (y * 13 % 241) as u8,
+                ((x + y) % 199) as u8,
+            ])
+        })];
+        let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
+        // One stage throughout: each untrained stage draws its own weights.
+        let stage = tiny_stage();
+        let one = stage.run(&inputs, CropSource::Input, &wrists).unwrap();
+        let kp: [[Pixel; HAND_JOINTS]; 2] = std::array::from_fn(|h| {
+            std::array::from_fn(|j| {
+                Pixel::new(400.0 + 300.0 * h as f64 + j as f64, 500.0 + 2.0 * j as f64)
+            })
+        });
+        let oracle_one = stage
+            .run_with_keypoints(&inputs, CropSource::Input, &wrists, &[kp])
+            .unwrap();
+        let factor = 1.4;
+        let stage = stage.with_recrop(Some(factor)).unwrap();
+        assert_eq!(stage.recrop(), Some(factor));
+        let two = stage.run(&inputs, CropSource::Input, &wrists).unwrap();
+        let camera = OcamCalib::builtin_01_12();
+        for h in 0..2 {
+            let (p, q) = (&one[0][h], &two[0][h]);
+            // The bounding square of the first pass's joints in the image, computed here.
+            let px: Vec<Pixel> = p
+                .joints
+                .iter()
+                .map(|j| camera.project(*j).unwrap())
+                .collect();
+            let lo = |f: fn(&Pixel) -> f64| px.iter().map(f).fold(f64::INFINITY, f64::min);
+            let hi = |f: fn(&Pixel) -> f64| px.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+            let (x0, x1, y0, y1) = (lo(|p| p.x), hi(|p| p.x), lo(|p| p.y), hi(|p| p.y));
+            assert!(
+                x1 - x0 > 1.0 && y1 - y0 > 1.0,
+                "the untrained hand spans pixels"
+            );
+            // The detector's box of the first pass, from its reported keypoints.
+            let d = p.crop.as_ref().expect("a first crop").hand_box;
+            let kx = p.keypoints.iter().map(|k| k.x);
+            let ky = p.keypoints.iter().map(|k| k.y);
+            let (kx0, kx1) = (
+                kx.clone().fold(f64::INFINITY, f64::min),
+                kx.fold(f64::NEG_INFINITY, f64::max),
+            );
+            let (ky0, ky1) = (
+                ky.clone().fold(f64::INFINITY, f64::min),
+                ky.fold(f64::NEG_INFINITY, f64::max),
+            );
+            assert!((d.size - HAND_BOX_ENLARGE * (kx1 - kx0).max(ky1 - ky0)).abs() < 1e-9);
+            // The second box: centres averaged, sides' geometric mean.
+            let b = q.crop.as_ref().expect("a second crop").hand_box;
+            let c = Pixel::new((x0 + x1 + kx0 + kx1) / 4.0, (y0 + y1 + ky0 + ky1) / 4.0);
+            assert!((b.centre - c).norm() < 1e-9, "{b:?} vs {c:?}");
+            let side = (factor * (x1 - x0).max(y1 - y0) * d.size).sqrt();
+            assert!((b.size - side).abs() < 1e-9, "{} vs {side}", b.size);
+            // The detector's outputs are reported as they were; the hand comes from the new crop.
+            assert_eq!(q.keypoints, p.keypoints);
+            assert_eq!(q.in_view, p.in_view);
+            assert_ne!(q.local, p.local);
+        }
+        // Oracle keypoints keep one pass.
+        let oracle_two = stage
+            .run_with_keypoints(&inputs, CropSource::Input, &wrists, &[kp])
+            .unwrap();
+        assert_eq!(oracle_one, oracle_two);
+        for bad in [0.0, -2.0, f64::NAN] {
+            let e = tiny_stage().with_recrop(Some(bad)).err().expect("refused");
             assert!(e.contains("positive"), "{e}");
         }
     }

@@ -260,7 +260,9 @@ fn hands(
     use egomocap_pipeline::hands::{CropSource, HandStage, WRISTS};
     use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
     let stage = match (HandDetectorModel::shipped(), HandPoseModel::shipped()) {
-        (Ok(d), Ok(p)) => HandStage::new(d, p),
+        (Ok(d), Ok(p)) => HandStage::new(d, p)
+            .with_recrop(Some(egomocap_pipeline::hands::DEFAULT_HAND_RECROP))
+            .map_err(|e| anyhow::anyhow!(e))?,
         (Err(e), _) | (_, Err(e)) => {
             println!("(skipping the hands: {e})");
             return Ok(());

@@ -274,7 +274,9 @@ pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Res
     let stage = HandStage::new(detector_model(detector)?, hand_model(pose)?)
         .with_flip_test(detector.detector_flip_test)
         .with_turn_test(pose.hand_turn_test)
-        .map_err(|e| bad_input!("--hand-turn-test: {e}"))?;
+        .map_err(|e| bad_input!("--hand-turn-test: {e}"))?
+        .with_recrop((pose.hand_recrop != 0.0).then_some(pose.hand_recrop))
+        .map_err(|e| bad_input!("--hand-recrop: {e}"))?;
     match detector.box_enlarge {
         Some(f) => stage
             .with_box_enlarge(f)
@@ -412,13 +414,21 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         };
         v["box_enlarge"] = serde_json::json!(enlarge);
         v["hand_turn_test_degrees"] = serde_json::json!(stage.turn_test());
+        let recrop = stage.recrop().filter(|_| !args.oracle_keypoints);
+        v["hand_recrop"] = serde_json::json!(recrop);
         out.insert("stage".into(), v);
         text += &format!(
-            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the 256² input, hand pose{}) on {} frames, {secs:.0} s\n",
+            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the 256² input, hand pose{}{}) on {} frames, {secs:.0} s\n",
             if args.oracle_keypoints { "true 2D keypoints" } else { "detector" },
             match stage.turn_test() {
                 t if t > 0.0 => format!(" averaged over turns of 0 and ±{t}°"),
                 _ => String::new(),
+            },
+            match recrop {
+                Some(f) => format!(
+                    ", then re-cut between the detected boxes and the projected hands × {f}"
+                ),
+                None => String::new(),
             },
             e.frames
         );
