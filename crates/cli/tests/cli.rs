@@ -1069,6 +1069,13 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
         Some(1.5),
         "two passes by default"
     );
+    // The crop boxes against the true keypoints' boxes, over the hands in view.
+    let b = &all["stage"]["crop_boxes"];
+    assert!(b["hands"].as_u64().unwrap() > 0, "{b}");
+    let r = b["size_ratio_median"].as_f64().unwrap();
+    assert!(r.is_finite() && r > 0.0, "{r}");
+    let c = b["close_share"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&c), "{c}");
     // Out-of-range stage settings are refused by name.
     for (flag, value) in [
         ("--box-enlarge", "0"),

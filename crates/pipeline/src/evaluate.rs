@@ -2,7 +2,7 @@
 //! network, attachment at the body network's wrists — against a synthetic dataset's labels,
 //! on the hands labelled in view (≥ 7 of 21 joints visible).
 
-use egomocap_geometry::Pixel;
+use egomocap_geometry::{HandBox, Pixel, HAND_BOX_ENLARGE};
 use egomocap_nets::data::{read_network_input, DataError};
 use egomocap_nets::predict::BodyModel;
 use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
@@ -44,6 +44,85 @@ pub struct StageEvaluation {
     /// Spearman rank correlation of each non-wrist joint's uncertainty with its root-aligned
     /// error.
     pub uncertainty_spearman: Option<f64>,
+    /// The crops' boxes against the §4.3 box of the true keypoints (× 1.3), over the hands in
+    /// view that got a crop; `None` when none did.
+    pub crop_boxes: Option<BoxScores>,
+}
+
+/// How the crop boxes of the hands in view compare with the §4.3 box of their true 2D
+/// keypoints (bounding square × [`HAND_BOX_ENLARGE`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BoxScores {
+    /// Hands compared.
+    pub hands: usize,
+    /// Median of the crop box's side over the true box's.
+    pub size_ratio_median: f64,
+    /// Robust standard deviation (1.4826 × the median absolute deviation) of the log of that
+    /// ratio.
+    pub log_size_ratio_sd: f64,
+    /// Robust standard deviation of the centre's offset per axis (x and y pooled), in true box
+    /// sides.
+    pub centre_offset_sd: f64,
+    /// Median distance of the centres, in true box sides.
+    pub centre_distance_median: f64,
+    /// Share of crop boxes whose side is within 20 % of the true one's and whose centre is
+    /// within 0.2 true sides of the true centre.
+    pub close_share: f64,
+}
+
+/// A hand's 21 true 2D keypoints in one frame of a label array (F, 21, 2), calibrated pixels.
+fn keypoints_at(uv: &ndarray::Array3<f32>, frame: usize) -> [Pixel; HAND_JOINTS] {
+    std::array::from_fn(|j| Pixel::new(f64::from(uv[[frame, j, 0]]), f64::from(uv[[frame, j, 1]])))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Robust standard deviation: 1.4826 × the median absolute deviation from the median.
+fn robust_sd(v: &[f64]) -> f64 {
+    let m = median(&mut v.to_vec());
+    let mut dev: Vec<f64> = v.iter().map(|x| (x - m).abs()).collect();
+    1.4826 * median(&mut dev)
+}
+
+/// Per hand: (log of the side ratio, centre offset x and y in true sides); see [`BoxScores`].
+fn box_scores(pairs: &[(HandBox, HandBox)]) -> Option<BoxScores> {
+    if pairs.is_empty() {
+        return None;
+    }
+    let log_ratio: Vec<f64> = pairs.iter().map(|(c, t)| (c.size / t.size).ln()).collect();
+    let offsets: Vec<f64> = pairs
+        .iter()
+        .flat_map(|(c, t)| {
+            let d = (c.centre - t.centre) / t.size;
+            [d.x, d.y]
+        })
+        .collect();
+    let mut dist: Vec<f64> = pairs
+        .iter()
+        .map(|(c, t)| (c.centre - t.centre).norm() / t.size)
+        .collect();
+    let close = pairs
+        .iter()
+        .filter(|(c, t)| {
+            (c.size / t.size - 1.0).abs() <= 0.2 && (c.centre - t.centre).norm() <= 0.2 * t.size
+        })
+        .count();
+    Some(BoxScores {
+        hands: pairs.len(),
+        size_ratio_median: median(&mut log_ratio.clone()).exp(),
+        log_size_ratio_sd: robust_sd(&log_ratio),
+        centre_offset_sd: robust_sd(&offsets),
+        centre_distance_median: median(&mut dist),
+        close_share: close as f64 / pairs.len() as f64,
+    })
 }
 
 #[derive(Default, Clone)]
@@ -87,6 +166,7 @@ pub fn evaluate_stage(
 ) -> Result<StageEvaluation, DataError> {
     let mut sums = [Sums::default(), Sums::default()];
     let (mut unc, mut err) = (Vec::new(), Vec::new());
+    let mut boxes = Vec::new();
     let mut done = 0;
     for chunk in frames.chunks(batch.max(1)) {
         let refs: Vec<_> = chunk
@@ -107,14 +187,7 @@ pub fn evaluate_stage(
                 .iter()
                 .map(|r| {
                     let l = ds.labels(r.sequence);
-                    [&l.left_hand_uv, &l.right_hand_uv].map(|uv| {
-                        std::array::from_fn(|j| {
-                            Pixel::new(
-                                f64::from(uv[[r.frame, j, 0]]),
-                                f64::from(uv[[r.frame, j, 1]]),
-                            )
-                        })
-                    })
+                    [&l.left_hand_uv, &l.right_hand_uv].map(|uv| keypoints_at(uv, r.frame))
                 })
                 .collect();
             stage.run_with_keypoints(&inputs, CropSource::Input, &wrists, &keypoints)
@@ -124,9 +197,17 @@ pub fn evaluate_stage(
         .map_err(|e| DataError::Dataset(e.to_string()))?;
         for (r, frame) in refs.iter().zip(&hands) {
             let labels = ds.labels(r.sequence);
-            for (h, (gt, vis)) in [
-                (&labels.left_hand, &labels.left_hand_visible),
-                (&labels.right_hand, &labels.right_hand_visible),
+            for (h, (gt, vis, uv)) in [
+                (
+                    &labels.left_hand,
+                    &labels.left_hand_visible,
+                    &labels.left_hand_uv,
+                ),
+                (
+                    &labels.right_hand,
+                    &labels.right_hand_visible,
+                    &labels.right_hand_uv,
+                ),
             ]
             .into_iter()
             .enumerate()
@@ -144,6 +225,14 @@ pub fn evaluate_stage(
                     })
                     .collect();
                 score(&frame[h], &truth, &mut sums[h], &mut unc, &mut err);
+                if let (Some(c), Some(t)) = (
+                    frame[h].crop.as_ref(),
+                    HandBox::from_keypoints(&keypoints_at(uv, r.frame), HAND_BOX_ENLARGE),
+                ) {
+                    if t.size > 0.0 {
+                        boxes.push((c.hand_box, t));
+                    }
+                }
             }
         }
         done += chunk.len();
@@ -160,6 +249,7 @@ pub fn evaluate_stage(
         right: sums[1].scores(),
         all: all.scores(),
         uncertainty_spearman: spearman(&unc, &err),
+        crop_boxes: box_scores(&boxes),
     })
 }
 
@@ -228,5 +318,33 @@ mod tests {
         assert!((r.mpjpe_reference_mm - 20.0 * 20.0 / 21.0).abs() < 1e-9);
         assert!(r.pa_mpjpe_mm < r.mpjpe_mm);
         assert_eq!(e.len(), 20);
+    }
+
+    #[test]
+    fn box_scores_measure_size_ratios_and_centre_offsets_in_true_sides() {
+        let b = |x: f64, y: f64, size: f64| HandBox {
+            centre: Pixel::new(x, y),
+            size,
+        };
+        // True boxes of side 100; crops: one exact, one half the size, one twice the size,
+        // one exact in size but 30 px to the right.
+        let pairs = [
+            (b(500.0, 400.0, 100.0), b(500.0, 400.0, 100.0)),
+            (b(500.0, 400.0, 50.0), b(500.0, 400.0, 100.0)),
+            (b(500.0, 400.0, 200.0), b(500.0, 400.0, 100.0)),
+            (b(530.0, 400.0, 100.0), b(500.0, 400.0, 100.0)),
+        ];
+        let s = box_scores(&pairs).unwrap();
+        assert_eq!(s.hands, 4);
+        // log ratios 0, −ln 2, ln 2, 0: median 0, ratio 1; deviations 0, ln 2, ln 2, 0: MAD ln 2 / 2.
+        assert!((s.size_ratio_median - 1.0).abs() < 1e-12);
+        assert!((s.log_size_ratio_sd - 1.4826 * 2f64.ln() / 2.0).abs() < 1e-12);
+        // Offsets (x, y) pooled: seven 0 and one 0.3: MAD 0.
+        assert_eq!(s.centre_offset_sd, 0.0);
+        // Distances 0, 0, 0, 0.3: median 0.
+        assert_eq!(s.centre_distance_median, 0.0);
+        // Close: the exact one only (0.3 sides is too far, half and double too different).
+        assert!((s.close_share - 0.25).abs() < 1e-12);
+        assert!(box_scores(&[]).is_none());
     }
 }

@@ -442,6 +442,17 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         if let Some(r) = e.uncertainty_spearman {
             text += &format!("hand uncertainty vs root-aligned error, Spearman: {r:.3}\n");
         }
+        if let Some(b) = e.crop_boxes {
+            text += &format!(
+                "crop boxes against the true keypoints' boxes (× 1.3), {} hands: side × {:.2} (median; log-ratio sd {:.2}), centre {:.2} sides off (median; sd per axis {:.2}); {:.1} % within 20 % in side and 0.2 sides in centre\n",
+                b.hands,
+                b.size_ratio_median,
+                b.log_size_ratio_sd,
+                b.centre_distance_median,
+                b.centre_offset_sd,
+                100.0 * b.close_share
+            );
+        }
     }
     if args.json {
         println!("{}", serde_json::Value::Object(out));
