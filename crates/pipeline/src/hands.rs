@@ -3,7 +3,9 @@
 //! bounding square enlarged 1.3, §4.3), the 3D hand-pose network on the crops (left crops
 //! mirrored, their x negated back, §4.5), the joints rotated by the crop frame
 //! `R = [right | down | ray]` into the camera frame and attached at the body's wrists (§4.6:
-//! left = body joint 6, right = 3).
+//! left = body joint 6, right = 3). Optionally ([`HandStage::with_recrop`]) a second pass cuts
+//! each hand again on a box between the detected one and the first pass's hand projected into
+//! the image.
 //!
 //! Crops are sampled from the calibrated-size image when the caller has it (the reference's
 //! `img_original`), else from the 256² network input itself, through the same crop rays.
