@@ -104,6 +104,19 @@ pub fn flat_spread(dims: [usize; 3]) -> f32 {
         .sqrt()
 }
 
+/// The median of a sample (the mean of the two middle values for an even count); NaN when it is
+/// empty.
+pub fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => v[n / 2],
+        _ => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
+}
+
 /// Spearman's rank correlation of two equally long samples (ties get their mean rank);
 /// `None` for fewer than 3 values or a constant sample.
 pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
@@ -140,6 +153,13 @@ pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_median_takes_the_middle_of_the_sorted_sample() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median(&[]).is_nan());
+    }
 
     #[test]
     fn the_kernel_is_scipys() {

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::hands::{CropSource, HandPrediction, HandStage, WRISTS};
 use egomocap_nets::hands::HAND_JOINTS;
-use egomocap_nets::uncertainty::spearman;
+use egomocap_nets::uncertainty::{median, spearman};
 
 /// Errors of one hand (or both) over the hands labelled in view, millimetres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -75,21 +75,11 @@ fn keypoints_at(uv: &ndarray::Array3<f32>, frame: usize) -> [Pixel; HAND_JOINTS]
     std::array::from_fn(|j| Pixel::new(f64::from(uv[[frame, j, 0]]), f64::from(uv[[frame, j, 1]])))
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
-}
-
 /// Robust standard deviation: 1.4826 × the median absolute deviation from the median.
 fn robust_sd(v: &[f64]) -> f64 {
-    let m = median(&mut v.to_vec());
-    let mut dev: Vec<f64> = v.iter().map(|x| (x - m).abs()).collect();
-    1.4826 * median(&mut dev)
+    let m = median(v);
+    let dev: Vec<f64> = v.iter().map(|x| (x - m).abs()).collect();
+    1.4826 * median(&dev)
 }
 
 /// Per hand: (log of the side ratio, centre offset x and y in true sides); see [`BoxScores`].
@@ -105,7 +95,7 @@ fn box_scores(pairs: &[(HandBox, HandBox)]) -> Option<BoxScores> {
             [d.x, d.y]
         })
         .collect();
-    let mut dist: Vec<f64> = pairs
+    let dist: Vec<f64> = pairs
         .iter()
         .map(|(c, t)| (c.centre - t.centre).norm() / t.size)
         .collect();
@@ -117,10 +107,10 @@ fn box_scores(pairs: &[(HandBox, HandBox)]) -> Option<BoxScores> {
         .count();
     Some(BoxScores {
         hands: pairs.len(),
-        size_ratio_median: median(&mut log_ratio.clone()).exp(),
+        size_ratio_median: median(&log_ratio).exp(),
         log_size_ratio_sd: robust_sd(&log_ratio),
         centre_offset_sd: robust_sd(&offsets),
-        centre_distance_median: median(&mut dist),
+        centre_distance_median: median(&dist),
         close_share: close as f64 / pairs.len() as f64,
     })
 }

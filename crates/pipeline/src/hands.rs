@@ -116,8 +116,8 @@ pub struct HandStage {
     box_enlarge: f64,
     /// Set by [`HandStage::with_turn_test`]: extra turns of each crop about its ray, radians.
     turns: Vec<f64>,
-    /// Set by [`HandStage::with_recrop`]: the enlargement of the second pass's boxes, cut
-    /// around the first pass's hands projected into the image; `None`: one pass.
+    /// Set by [`HandStage::with_recrop`]: the enlargement of the first pass's projected hands,
+    /// whose boxes are blended with the detector's for the second pass; `None`: one pass.
     recrop: Option<f64>,
 }
 

@@ -444,7 +444,8 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         }
         if let Some(b) = e.crop_boxes {
             text += &format!(
-                "crop boxes against the true keypoints' boxes (× 1.3), {} hands: side × {:.2} (median; log-ratio sd {:.2}), centre {:.2} sides off (median; sd per axis {:.2}); {:.1} % within 20 % in side and 0.2 sides in centre\n",
+                "crop boxes against the true keypoints' boxes (× {}), {} hands: side × {:.2} (median; log-ratio sd {:.2}), centre {:.2} sides off (median; sd per axis {:.2}); {:.1} % within 20 % in side and 0.2 sides in centre\n",
+                egomocap_geometry::HAND_BOX_ENLARGE,
                 b.hands,
                 b.size_ratio_median,
                 b.log_size_ratio_sd,

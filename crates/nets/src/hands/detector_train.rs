@@ -599,18 +599,7 @@ impl Tally {
     }
 
     fn scores(&self) -> DetectorScores {
-        let mut sorted = self.per_hand.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median = if sorted.is_empty() {
-            f64::NAN
-        } else {
-            let m = sorted.len() / 2;
-            if sorted.len() % 2 == 1 {
-                sorted[m]
-            } else {
-                (sorted[m - 1] + sorted[m]) / 2.0
-            }
-        };
+        let median = crate::uncertainty::median(&self.per_hand);
         DetectorScores {
             hands: self.hands,
             in_view: self.in_view,
