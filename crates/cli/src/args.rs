@@ -17,7 +17,9 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Renders a test world through the fisheye camera and writes what FisheyeViT sees.
+    /// The whole pipeline on a fresh machine, shipped models only: what FisheyeViT sees of a
+    /// checkered room, then a short synthetic sequence through the body network, the hands and
+    /// the motion prior, with overlay pictures and the metrics against the true joints.
     Demo(DemoArgs),
     /// Projects and unprojects points with a calibrated camera (JSON on stdin and stdout).
     #[command(subcommand)]
@@ -405,11 +407,16 @@ pub enum TrainCommand {
     /// trained in stages: each run's log continues the previous one's steps (a run started
     /// with `--init` from the one before).
     Curve {
-        /// The run folders, in training order.
+        /// The run folders, in training order (with --compare: the runs to compare).
         #[arg(required = true)]
         runs: Vec<PathBuf>,
         #[arg(long, value_name = "loss.png")]
         out: PathBuf,
+        /// Draw each run as its own curve, for an ablation: the running mean of its training
+        /// loss as a line and its validation values as dots, one colour per run, named by
+        /// its folder; the runs must be of one network.
+        #[arg(long)]
+        compare: bool,
     },
 }
 

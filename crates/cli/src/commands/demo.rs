@@ -1,5 +1,8 @@
-//! `egomocap demo`: renders a checkered room through the fisheye lens and writes what FisheyeViT
-//! sees — the undistorted patch mosaic — plus the patch grid drawn on the fisheye image.
+//! `egomocap demo`: the whole pipeline with the shipped models, nothing to download. First a
+//! checkered room through the fisheye lens and what FisheyeViT sees of it (the undistorted patch
+//! mosaic, the patch grid on the fisheye image); then a short procedural synthetic sequence
+//! through the body network, the hands stage and the motion prior, each drawn predicted against
+//! true and scored (MPJPE, PA-MPJPE, the refinement's change).
 
 use anyhow::Result;
 use egomocap_geometry::pattern::Scene;

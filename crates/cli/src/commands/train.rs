@@ -56,7 +56,22 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
             );
             Ok(())
         }
-        TrainCommand::Curve { runs, out } => {
+        TrainCommand::Curve {
+            runs,
+            out,
+            compare: true,
+        } => {
+            let (title, img) = compared_curves(&runs)?;
+            img.save(&out)
+                .with_context(|| format!("writing {}", out.display()))?;
+            eprintln!("wrote {} ({title})", out.display());
+            Ok(())
+        }
+        TrainCommand::Curve {
+            runs,
+            out,
+            compare: false,
+        } => {
             let (kind, train, val) = staged_log(&runs)?;
             let text = kind.text();
             let network = match kind {
@@ -269,9 +284,25 @@ fn log_points(run: &std::path::Path) -> Result<Option<(LogKind, LogPoints)>> {
 /// The training and validation values `(step, value)` of runs of one kind trained one after
 /// the other: each run's steps are shifted to follow the last step of the run before.
 pub fn staged_log(runs: &[std::path::PathBuf]) -> Result<(LogKind, Curve, Curve)> {
+    let (kind, logs) = logs_of_one_network(runs)?;
     let (mut train, mut val) = (Vec::new(), Vec::new());
     let mut offset = 0u64;
+    for points in &logs {
+        for &(step, t, v) in points {
+            let at = (offset + step) as f64;
+            train.extend(t.map(|l| (at, l)));
+            val.extend(v.map(|l| (at, l)));
+        }
+        offset += points.iter().map(|e| e.0).max().unwrap_or(0);
+    }
+    Ok((kind, train, val))
+}
+
+/// Every run's log points, and their kind: each log must have training values, and all of
+/// one kind (a log that differs is named).
+fn logs_of_one_network(runs: &[std::path::PathBuf]) -> Result<(LogKind, Vec<LogPoints>)> {
     let mut kind: Option<LogKind> = None;
+    let mut logs = Vec::with_capacity(runs.len());
     for run in runs {
         let log = run.join("log.jsonl");
         let Some((k, points)) = log_points(run)? else {
@@ -282,20 +313,112 @@ pub fn staged_log(runs: &[std::path::PathBuf]) -> Result<(LogKind, Curve, Curve)
         };
         if let Some(first) = kind.filter(|first| *first != k) {
             return Err(bad_input!(
-                "{}: a {k:?} log after a {first:?} one; stages must be runs of one network",
+                "{}: a {k:?} log among {first:?} ones; the runs must all be of one network",
                 log.display()
             ));
         }
         kind = Some(k);
-        for &(step, t, v) in &points {
-            let at = (offset + step) as f64;
-            train.extend(t.map(|l| (at, l)));
-            val.extend(v.map(|l| (at, l)));
-        }
-        offset += points.iter().map(|e| e.0).max().unwrap_or(0);
+        logs.push(points);
     }
     let kind = kind.ok_or_else(|| bad_input!("no run given"))?;
-    Ok((kind, train, val))
+    Ok((kind, logs))
+}
+
+/// Several runs of one kind of network as one picture, for an ablation: each run's running
+/// mean of its training loss (a line) and its validation values (dots) in a colour of its
+/// own, named by the run's folder. Returns the picture's title and the picture.
+pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)> {
+    use crate::plot::{Chart, Mark, Scale, Series};
+    const COLOURS: [Rgb<u8>; 6] = [
+        Rgb([30, 90, 200]),
+        Rgb([220, 90, 20]),
+        Rgb([40, 150, 60]),
+        Rgb([150, 60, 170]),
+        Rgb([120, 120, 120]),
+        Rgb([200, 40, 90]),
+    ];
+    if runs.len() > COLOURS.len() {
+        return Err(bad_input!(
+            "--compare draws at most {} runs, got {}",
+            COLOURS.len(),
+            runs.len()
+        ));
+    }
+    let (kind, logs) = logs_of_one_network(runs)?;
+    let mut drawn = Vec::new();
+    for (run, points) in runs.iter().zip(&logs) {
+        let train: Curve = points
+            .iter()
+            .filter_map(|&(s, t, _)| t.map(|l| (s as f64, l)))
+            .collect();
+        let val: Curve = points
+            .iter()
+            .filter_map(|&(s, _, v)| v.map(|l| (s as f64, l)))
+            .collect();
+        let win = (train.len() / 50).max(1);
+        let name = run.file_name().map_or_else(
+            || run.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        drawn.push((name, running_mean(&train, win), win, val));
+    }
+    let text = kind.text();
+    let network = match kind {
+        LogKind::Millimetres => mm_network(&runs[0]),
+        _ => text.title,
+    };
+    let title = format!("{network}: {} runs compared", runs.len());
+    let labels: Vec<(String, String)> = drawn
+        .iter()
+        .map(|(name, _, win, val)| {
+            let series = text.train.trim_end_matches(", per step");
+            let train = format!("{name}: {series}, running mean of {win} steps");
+            let val = if val.is_empty() {
+                String::new()
+            } else {
+                format!("{name}: {}", text.val)
+            };
+            (train, val)
+        })
+        .collect();
+    let mut series = Vec::new();
+    for (i, ((_, smooth, _, val), (train_label, val_label))) in
+        drawn.iter().zip(&labels).enumerate()
+    {
+        series.push(Series {
+            label: train_label,
+            points: smooth.clone(),
+            colour: COLOURS[i],
+            mark: Mark::Line,
+        });
+        series.push(Series {
+            label: val_label,
+            points: val.clone(),
+            colour: COLOURS[i],
+            mark: Mark::Dots,
+        });
+    }
+    let img = Chart {
+        title: &title,
+        x_label: "step",
+        y_label: text.y,
+        y_scale: Scale::Log,
+        log_floor: if kind == LogKind::Prior { 1e-3 } else { 1.0 },
+        series,
+    }
+    .render();
+    Ok((title, img))
+}
+
+/// The mean of each `win` consecutive values, placed at the window's last step.
+fn running_mean(points: &[(f64, f64)], win: usize) -> Curve {
+    points
+        .windows(win.max(1))
+        .map(|ws| {
+            let l = ws.iter().map(|p| p.1).sum::<f64>() / ws.len() as f64;
+            (ws[ws.len() - 1].0, l)
+        })
+        .collect()
 }
 
 /// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
@@ -391,13 +514,7 @@ pub fn loss_curve(
 ) -> RgbImage {
     use crate::plot::{Chart, Mark, Scale, Series};
     let win = (train.len() / 50).max(1);
-    let smooth: Vec<(f64, f64)> = train
-        .windows(win)
-        .map(|ws| {
-            let l = ws.iter().map(|p| p.1).sum::<f64>() / ws.len() as f64;
-            (ws[ws.len() - 1].0, l)
-        })
-        .collect();
+    let smooth = running_mean(train, win);
     let mean_label = format!("running mean of {win}");
     Chart {
         title: text.title,
@@ -432,6 +549,50 @@ pub fn loss_curve(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn compared_runs_get_a_colour_each_and_must_be_of_one_kind() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = |name: &str, text: String| {
+            let r = dir.path().join(name);
+            std::fs::create_dir_all(&r).unwrap();
+            std::fs::write(r.join("log.jsonl"), text).unwrap();
+            r
+        };
+        let body_log = |start: f64| {
+            let mut t: String = (1..=100)
+                .map(|s| {
+                    format!(
+                        "{{\"step\":{s},\"loss_mm\":{},\"elapsed_s\":1.0}}\n",
+                        start / s as f64
+                    )
+                })
+                .collect();
+            t.push_str("{\"step\":100,\"val_mpjpe_mm\":90.0,\"elapsed_s\":2.0}\n");
+            t
+        };
+        let (a, b) = (
+            run("fisheye", body_log(400.0)),
+            run("plain", body_log(300.0)),
+        );
+        let (title, img) = compared_curves(&[a.clone(), b]).unwrap();
+        assert!(title.contains("2 runs compared"), "{title}");
+        // Both runs are drawn, each in its own colour: the first two of the palette.
+        let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
+        assert!(has([30, 90, 200]) && has([220, 90, 20]));
+        assert!(!has([40, 150, 60]), "a third colour for two runs");
+        let c = run(
+            "detector",
+            "{\"step\":1,\"loss\":2.5,\"keypoint_px\":16.0,\"elapsed_s\":1.0}\n".into(),
+        );
+        let e = compared_curves(&[a.clone(), c]).unwrap_err().to_string();
+        assert!(
+            e.contains("detector/log.jsonl") && e.contains("one network"),
+            "{e}"
+        );
+        let e = compared_curves(&vec![a; 7]).unwrap_err().to_string();
+        assert!(e.contains("at most 6"), "{e}");
+    }
 
     #[test]
     fn staged_logs_follow_each_other_by_kind_and_a_log_without_losses_is_refused() {
