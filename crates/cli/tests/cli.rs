@@ -1262,3 +1262,51 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--hand-crops"), "{}", stderr(&o));
 }
+
+#[test]
+fn train_curve_compare_draws_runs_side_by_side_and_refuses_a_mixed_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, log: &str| {
+        let r = dir.path().join(name);
+        std::fs::create_dir_all(&r).unwrap();
+        std::fs::write(r.join("log.jsonl"), log).unwrap();
+        r
+    };
+    let body = "{\"step\":1,\"loss_mm\":300.0,\"elapsed_s\":1.0}\n\
+                {\"step\":2,\"loss_mm\":250.0,\"elapsed_s\":2.0}\n\
+                {\"step\":2,\"val_mpjpe_mm\":260.0,\"elapsed_s\":3.0}\n";
+    let (a, b) = (run("fisheye", body), run("plain", body));
+    let out = dir.path().join("ablation.png");
+    let o = egomocap(
+        &[
+            "train",
+            "curve",
+            "--compare",
+            p(&a),
+            p(&b),
+            "--out",
+            p(&out),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("2 runs compared"), "{}", stderr(&o));
+    let img = image::open(&out).unwrap();
+    assert!(img.width() > 400 && img.height() > 200);
+
+    let prior = run("prior", "{\"step\":1,\"loss\":0.5,\"elapsed_s\":1.0}\n");
+    let o = egomocap(
+        &[
+            "train",
+            "curve",
+            "--compare",
+            p(&a),
+            p(&prior),
+            "--out",
+            p(&out),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("prior/log.jsonl"), "{}", stderr(&o));
+}
