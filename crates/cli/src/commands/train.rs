@@ -345,7 +345,10 @@ pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)
         ));
     }
     let (kind, logs) = logs_of_one_network(runs)?;
-    let mut drawn = Vec::new();
+    let text = kind.text();
+    let train_name = text.train.trim_end_matches(", per step");
+    // Per run: its labels, the running mean of its training values, its validation values.
+    let mut drawn: Vec<(String, String, Curve, Curve)> = Vec::new();
     for (run, points) in runs.iter().zip(&logs) {
         let train: Curve = points
             .iter()
@@ -355,49 +358,44 @@ pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)
             .iter()
             .filter_map(|&(s, _, v)| v.map(|l| (s as f64, l)))
             .collect();
-        let win = (train.len() / 50).max(1);
         let name = run.file_name().map_or_else(
             || run.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
         );
-        drawn.push((name, running_mean(&train, win), win, val));
+        let (smooth, win) = running_mean(&train);
+        let train_label = format!("{name}: {train_name}, running mean of {win} steps");
+        let val_label = if val.is_empty() {
+            String::new()
+        } else {
+            format!("{name}: {}", text.val)
+        };
+        drawn.push((train_label, val_label, smooth, val));
     }
-    let text = kind.text();
     let network = match kind {
         LogKind::Millimetres => mm_network(&runs[0]),
         _ => text.title,
     };
     let title = format!("{network}: {} runs compared", runs.len());
-    let labels: Vec<(String, String)> = drawn
+    let series = drawn
         .iter()
-        .map(|(name, _, win, val)| {
-            let series = text.train.trim_end_matches(", per step");
-            let train = format!("{name}: {series}, running mean of {win} steps");
-            let val = if val.is_empty() {
-                String::new()
-            } else {
-                format!("{name}: {}", text.val)
-            };
-            (train, val)
+        .zip(COLOURS)
+        .flat_map(|((train_label, val_label, smooth, val), colour)| {
+            [
+                Series {
+                    label: train_label,
+                    points: smooth.clone(),
+                    colour,
+                    mark: Mark::Line,
+                },
+                Series {
+                    label: val_label,
+                    points: val.clone(),
+                    colour,
+                    mark: Mark::Dots,
+                },
+            ]
         })
         .collect();
-    let mut series = Vec::new();
-    for (i, ((_, smooth, _, val), (train_label, val_label))) in
-        drawn.iter().zip(&labels).enumerate()
-    {
-        series.push(Series {
-            label: train_label,
-            points: smooth.clone(),
-            colour: COLOURS[i],
-            mark: Mark::Line,
-        });
-        series.push(Series {
-            label: val_label,
-            points: val.clone(),
-            colour: COLOURS[i],
-            mark: Mark::Dots,
-        });
-    }
     let img = Chart {
         title: &title,
         x_label: "step",
@@ -410,15 +408,18 @@ pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)
     Ok((title, img))
 }
 
-/// The mean of each `win` consecutive values, placed at the window's last step.
-fn running_mean(points: &[(f64, f64)], win: usize) -> Curve {
-    points
-        .windows(win.max(1))
+/// The running mean of a curve over a window of a fiftieth of its points (at least one),
+/// each mean placed at its window's last step; returns the means and the window.
+fn running_mean(points: &[(f64, f64)]) -> (Curve, usize) {
+    let win = (points.len() / 50).max(1);
+    let means = points
+        .windows(win)
         .map(|ws| {
             let l = ws.iter().map(|p| p.1).sum::<f64>() / ws.len() as f64;
             (ws[ws.len() - 1].0, l)
         })
-        .collect()
+        .collect();
+    (means, win)
 }
 
 /// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
@@ -513,8 +514,7 @@ pub fn loss_curve(
     text: CurveText,
 ) -> RgbImage {
     use crate::plot::{Chart, Mark, Scale, Series};
-    let win = (train.len() / 50).max(1);
-    let smooth = running_mean(train, win);
+    let (smooth, win) = running_mean(train);
     let mean_label = format!("running mean of {win}");
     Chart {
         title: text.title,
@@ -551,7 +551,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn compared_runs_get_a_colour_each_and_must_be_of_one_kind() {
+    fn compared_runs_get_a_colour_each_and_must_be_of_one_network() {
         let dir = tempfile::tempdir().unwrap();
         let run = |name: &str, text: String| {
             let r = dir.path().join(name);
