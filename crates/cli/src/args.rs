@@ -138,7 +138,9 @@ pub struct TrainHandPoseArgs {
     /// Validation dataset (same crop size).
     #[arg(long, value_name = "DIR")]
     pub val: PathBuf,
-    /// Preset (small, paper) or a JSON configuration file.
+    /// Preset or a JSON configuration file: `small` (metric 1D heatmaps, the shipped network),
+    /// `small-aligned` (pixel-aligned: 2D heatmaps on the crop, depths and the hand's scale
+    /// from the MLP; docs/hands.md), `paper`, `tiny`, `tiny-aligned`.
     #[arg(long, default_value = "small")]
     pub preset: String,
     /// Run folder: config, log, checkpoints, final weights, loss curve.
@@ -194,6 +196,11 @@ pub struct TrainHandPoseArgs {
     /// Start from these weights (same preset), e.g. the shipped model's.
     #[arg(long, value_name = "W.safetensors")]
     pub init: Option<PathBuf>,
+    /// Start only the backbone (stem, stages, reduction, MLP hidden layer) from these weights,
+    /// e.g. a `small-aligned` network on top of the shipped `small` one; the output layer
+    /// and the pixel-aligned head start afresh.
+    #[arg(long, value_name = "W.safetensors", conflicts_with = "init")]
+    pub init_backbone: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

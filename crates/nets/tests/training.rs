@@ -331,6 +331,13 @@ fn the_loss_falls() {
 /// the same bytes, and a resumed log has each step once.
 #[test]
 fn hand_pose_training_resumes_exactly() {
+    // Both heads; the pixel-aligned one also trains its crop-keypoint term.
+    for preset in ["tiny", "tiny-aligned"] {
+        hand_pose_resume_matches(preset);
+    }
+}
+
+fn hand_pose_resume_matches(preset: &str) {
     use egomocap_nets::hands::crops::{HandSample, RIGHT};
     use egomocap_nets::hands::train::{train_hand_pose, HandTrainSettings};
     use egomocap_nets::hands::HandPoseConfig;
@@ -338,7 +345,7 @@ fn hand_pose_training_resumes_exactly() {
     use egomocap_synth::reader::FrameRef;
 
     let _one = one_training_at_a_time();
-    let config = HandPoseConfig::preset("tiny").unwrap();
+    let config = HandPoseConfig::preset(preset).unwrap();
     let samples: Vec<HandSample> = (0..12)
         .map(|i| HandSample {
             pixels: (0..32 * 32 * 3)
@@ -351,6 +358,8 @@ fn hand_pose_training_resumes_exactly() {
                     0.001 * ((k + i) % 90) as f32
                 }
             }),
+            wrist: [0.01 * i as f32, -0.02, 0.4],
+            half_extent: 0.3,
             side: RIGHT,
             in_view: true,
             frame: FrameRef {
@@ -375,6 +384,7 @@ fn hand_pose_training_resumes_exactly() {
         input_crops_jitter: None,
         input_crops_scale_sd: None,
         init_weights: None,
+        init_backbone: None,
     };
     let tmp = tempfile::tempdir().unwrap();
     let quiet = |stop_at| Quiet {

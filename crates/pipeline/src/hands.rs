@@ -520,7 +520,12 @@ impl HandStage {
                 TensorData::new(x, [jobs.len(), 3, side, side]),
                 &self.pose.device,
             );
-            let out = self.pose.net.forward(x);
+            let h: Vec<f32> = jobs
+                .iter()
+                .map(|&(q, k)| cut(q, k).0.half_extent as f32)
+                .collect();
+            let h = Tensor::<1>::from_data(TensorData::new(h, [jobs.len()]), &self.pose.device);
+            let out = self.pose.net.forward(x, h);
             let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
             let s = out.spread.into_data().try_to_vec::<f32>().expect("f32");
             for (n, &(q, k)) in jobs.iter().enumerate() {
@@ -540,7 +545,7 @@ impl HandStage {
                 }
             }
         }
-        let flat = flat_spread(self.pose.config.bins, self.pose.config.range_m);
+        let flat = self.pose.config.flat_spread();
         (0..inputs.len())
             .map(|i| {
                 std::array::from_fn(|h| {
@@ -586,14 +591,6 @@ pub fn blend_boxes(a: &HandBox, b: &HandBox) -> HandBox {
     }
 }
 
-/// Spread of an untrained (flat) hand-pose softmax: three axes of `bins` centres over
-/// ±`range_m`, each with the variance of a uniform distribution on those centres. The wrist's
-/// spread is 0 by construction.
-pub fn flat_spread(bins: usize, range_m: f64) -> f64 {
-    let n = bins as f64;
-    range_m * ((n + 1.0) / (3.0 * (n - 1.0))).sqrt() * 3f64.sqrt()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -603,14 +600,6 @@ mod tests {
             &HandDetectorConfig::preset("tiny").unwrap(),
             &HandPoseConfig::preset("tiny").unwrap(),
         )
-    }
-
-    #[test]
-    fn the_flat_spread_is_that_of_a_uniform_grid() {
-        // 3 bins at −r, 0, r: variance 2r²/3 per axis, three axes.
-        let r = 0.25;
-        let want = (3.0 * 2.0 * r * r / 3.0f64).sqrt();
-        assert!((flat_spread(3, r) - want).abs() < 1e-12);
     }
 
     #[test]

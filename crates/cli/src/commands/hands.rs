@@ -117,6 +117,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         input_crops_jitter: from_input.then_some(args.crop_jitter),
         input_crops_scale_sd: args.crop_scale_sd,
         init_weights: args.init.clone(),
+        init_backbone: args.init_backbone.clone(),
     };
     let bar = step_bar(args.steps);
     let end = train_hand_pose(

@@ -26,6 +26,13 @@ pub struct HandSample {
     /// Joints relative to the wrist in the crop frame, metres, `21 × 3`; a left hand's x is
     /// negated (the mirror of its columns).
     pub joints: [f32; HAND_JOINTS * 3],
+    /// The wrist in the crop frame (x right, y down, z along the crop's central ray; from the
+    /// camera's optical centre), metres; a left hand's x is negated. The crop shows the
+    /// tangent plane at unit distance, so a point q of the crop frame appears at crop
+    /// coordinates `(q_x, q_y) / (q_z · half_extent)` ∈ [−1, 1] from edge pixel to edge pixel.
+    pub wrist: [f32; 3],
+    /// The crop's half-extent h on the tangent plane at unit distance (`HandCrop::half_extent`).
+    pub half_extent: f32,
     /// [`LEFT`] or [`RIGHT`].
     pub side: usize,
     /// At least 7 of the 21 joints visible (`egomocap_synth::hand_crops::in_view`).
@@ -111,16 +118,31 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
                     joints[j * 3 + k] = c.joints[[f.frame, s, j, k]];
                 }
             }
+            let hand = if s == LEFT {
+                &labels.left_hand
+            } else {
+                &labels.right_hand
+            };
+            // Rᵀ p₀: R's columns are the crop axes in the camera frame.
+            let mut wrist = [0f32; 3];
+            for (k, w) in wrist.iter_mut().enumerate() {
+                *w = (0..3)
+                    .map(|i| c.rotation[[f.frame, s, i, k]] * hand[[f.frame, 0, i]])
+                    .sum();
+            }
             let mut pixels = img.into_raw();
             if s == LEFT {
                 pixels = mirror_columns(&pixels, side);
                 for j in 0..HAND_JOINTS {
                     joints[j * 3] = -joints[j * 3];
                 }
+                wrist[0] = -wrist[0];
             }
             Ok(HandSample {
                 pixels,
                 joints,
+                wrist,
+                half_extent: c.half_extent[[f.frame, s]],
                 side: s,
                 in_view: seen,
                 frame: f,
@@ -198,7 +220,9 @@ pub fn load_input_crops(
                         f64::from(xyz[[f.frame, j, 2]]),
                     )
                 });
-                let local = joints_in_crop(&crop.frame.rotation(), &hand);
+                let rotation = crop.frame.rotation();
+                let local = joints_in_crop(&rotation, &hand);
+                let w = rotation.transpose() * hand[0];
                 let mirror = if s == LEFT { -1.0 } else { 1.0 };
                 let mut joints = [0f32; HAND_JOINTS * 3];
                 for (j, p) in local.iter().enumerate() {
@@ -213,6 +237,8 @@ pub fn load_input_crops(
                 out.push(HandSample {
                     pixels,
                     joints,
+                    wrist: [(mirror * w.x) as f32, w.y as f32, w.z as f32],
+                    half_extent: crop.half_extent as f32,
                     side: s,
                     in_view: true,
                     frame: f,
@@ -257,7 +283,11 @@ pub fn turn_and_zoom(sample: &HandSample, side: usize, angle: f64, zoom: f64) ->
         }
     }
     let mut joints = sample.joints;
-    for j in joints.chunks_exact_mut(3) {
+    let mut wrist = sample.wrist;
+    for j in joints
+        .chunks_exact_mut(3)
+        .chain(std::iter::once(&mut wrist[..]))
+    {
         let (a, b) = (f64::from(j[0]), f64::from(j[1]));
         j[0] = (cos * a - sin * b) as f32;
         j[1] = (sin * a + cos * b) as f32;
@@ -265,6 +295,8 @@ pub fn turn_and_zoom(sample: &HandSample, side: usize, angle: f64, zoom: f64) ->
     HandSample {
         pixels,
         joints,
+        wrist,
+        half_extent: (f64::from(sample.half_extent) / zoom) as f32,
         ..sample.clone()
     }
 }
@@ -375,6 +407,8 @@ mod tests {
         let sample = HandSample {
             pixels,
             joints,
+            wrist: w.map(|v| v as f32),
+            half_extent: h as f32,
             side: RIGHT,
             in_view: true,
             frame: FrameRef {
@@ -389,6 +423,10 @@ mod tests {
             [c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]]
         };
         let tw = turn(w);
+        for (got, want) in out.wrist.iter().zip(tw) {
+            assert!((f64::from(*got) - want).abs() < 1e-6, "the wrist turns too");
+        }
+        assert!((f64::from(out.half_extent) - h / zoom).abs() < 1e-7);
         for (j, r) in rel.iter().enumerate() {
             let tr: Vec<f64> = (0..3).map(|k| f64::from(out.joints[j * 3 + k])).collect();
             let want = turn(*r);

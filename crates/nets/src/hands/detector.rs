@@ -21,13 +21,11 @@ use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::{relu, sigmoid, softmax};
-use burn::tensor::module::interpolate;
-use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use super::in_view_calibration::InViewCalibration;
-use super::pose_net::{ConvBn, Stage, HAND_JOINTS};
+use super::pose_net::{top_down, ConvBn, Stage, HAND_JOINTS};
 use crate::config::INPUT_SIDE;
 
 fn default_stem_stride() -> usize {
@@ -290,18 +288,7 @@ impl HandDetectorNet {
         }
         let [b, c, _, _] = x.dims();
         let pooled: Tensor<2> = x.mean_dim(2).mean_dim(3).reshape([b, c]);
-        let last = feats.len() - 1;
-        let mut y = self.lateral[0].forward(feats[last].clone());
-        for (k, lateral) in self.lateral.iter().enumerate().skip(1) {
-            let f = feats[last - k].clone();
-            let [_, _, h, w] = f.dims();
-            let up = interpolate(
-                y,
-                InterpolateOptions::new(InterpolateMode::Nearest).with_output_size([h, w]),
-            );
-            y = up + lateral.forward(f);
-        }
-        let y = relu(self.smooth.forward(relu(y)));
+        let y = relu(self.smooth.forward(relu(top_down(&feats, &self.lateral))));
         let logits = self.heatmaps.forward(y.clone());
         let (keypoints, spread) = soft_argmax_2d(logits.clone());
         let [_, ch, h, w] = y.dims();
@@ -355,17 +342,24 @@ impl HandDetectorNet {
 pub fn soft_argmax_2d(logits: Tensor<4>) -> (Tensor<3>, Tensor<2>) {
     let [b, k, h, w] = logits.dims();
     debug_assert_eq!(h, w, "square heatmaps");
-    let device = logits.device();
+    let (gx, gy) = cell_centres(w, &logits.device());
+    let (mean, var) = expect_on_grid(logits, gx, gy);
+    (mean, var.reshape([b, k]).add_scalar(1e-12).sqrt())
+}
+
+/// The softmax over each heatmap of `logits` `(B, K, H, W)` and its expectation of the cell
+/// positions `gx`, `gy` (each `(1, 1, H·W)`, row-major): the expected `(x, y)` `(B, K, 2)` and
+/// the variance of x plus that of y `(B, K)`.
+pub fn expect_on_grid(logits: Tensor<4>, gx: Tensor<3>, gy: Tensor<3>) -> (Tensor<3>, Tensor<2>) {
+    let [b, k, h, w] = logits.dims();
     let p = softmax(logits.reshape([b, k, h * w]), 2);
-    let (gx, gy) = cell_centres(w, &device);
     let mx: Tensor<3> = (p.clone() * gx.clone()).sum_dim(2);
     let my: Tensor<3> = (p.clone() * gy.clone()).sum_dim(2);
     let sx: Tensor<3> = (p.clone() * gx.clone() * gx).sum_dim(2);
     let sy: Tensor<3> = (p * gy.clone() * gy).sum_dim(2);
     let var = (sx - mx.clone() * mx.clone()).clamp_min(0.0)
         + (sy - my.clone() * my.clone()).clamp_min(0.0);
-    let spread = var.reshape([b, k]).add_scalar(1e-12).sqrt();
-    (Tensor::cat(vec![mx, my], 2), spread)
+    (Tensor::cat(vec![mx, my], 2), var.reshape([b, k]))
 }
 
 /// Input-pixel positions `(x, y)` of the cell centres of a `side × side` heatmap, each `(1, 1,

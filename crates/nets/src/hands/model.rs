@@ -175,14 +175,16 @@ mod tests {
     use crate::train::save_weights;
     use burn::tensor::{Distribution, Tensor};
 
-    fn tiny() -> HandPoseConfig {
-        HandPoseConfig::preset("tiny").unwrap()
-    }
-
     #[test]
     fn a_saved_run_loads_from_its_folder_or_its_weights_with_the_same_outputs() {
+        // Both heads: the pixel-aligned one adds optional submodules to the file.
+        for name in ["tiny", "tiny-aligned"] {
+            saved_run_round_trip(HandPoseConfig::preset(name).unwrap());
+        }
+    }
+
+    fn saved_run_round_trip(c: HandPoseConfig) {
         let dir = tempfile::tempdir().unwrap();
-        let c = tiny();
         let dev = Device::flex();
         let net = HandPoseNet::new(&c, &dev);
         std::fs::write(
@@ -193,11 +195,12 @@ mod tests {
         let w = dir.path().join("model.safetensors");
         save_weights(&net, &w).unwrap();
         let x = Tensor::<4>::random([2, 3, 32, 32], Distribution::Normal(0.0, 1.0), &dev);
-        let want = net.forward(x.clone()).joints.into_data();
+        let h = Tensor::<1>::from_data(burn::tensor::TensorData::new(vec![0.3f32, 0.2], [2]), &dev);
+        let want = net.forward(x.clone(), h.clone()).joints.into_data();
         for path in [dir.path().to_path_buf(), w] {
             let m = HandPoseModel::load(&path).unwrap();
             assert_eq!(m.config, c);
-            assert_eq!(m.net.forward(x.clone()).joints.into_data(), want);
+            assert_eq!(m.net.forward(x.clone(), h.clone()).joints.into_data(), want);
         }
         // A folder without weights: the error names the missing file.
         std::fs::remove_file(dir.path().join("model.safetensors")).unwrap();

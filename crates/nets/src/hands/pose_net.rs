@@ -19,7 +19,10 @@
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig2d};
+use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::activation::{relu, softmax};
+use burn::tensor::module::interpolate;
+use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +47,32 @@ pub struct HandPoseConfig {
     pub bins: usize,
     /// Each axis spans ±`range_m` metres around the wrist.
     pub range_m: f64,
+    /// The pixel-aligned head instead of the metric 1D heatmaps (presets `small-aligned`,
+    /// `tiny-aligned`); absent = metric heatmaps (`small`, the shipped network).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aligned: Option<AlignedHead>,
+}
+
+/// The pixel-aligned head: where each joint appears in the crop, from 2D heatmaps on the
+/// finest stage's map, plus how far it is, from the MLP — the body network's (u, v, distance)
+/// idea on the crop's tangent plane.
+///
+/// The MLP gives, as 1D heatmaps, each non-wrist joint's depth relative to the wrist along the
+/// crop's ray (`bins` bins over ±`range_m`) and the crop's metric half-width at the wrist's
+/// depth, `m = z₀ · h` (`bins` bins over [`extent_min_m`, `extent_max_m`]). `m` is what the crop
+/// shows — how many metres its half-width spans where the hand is — so the network reads it
+/// from the hand's apparent size alone, while the crop's half-extent h, known from its box,
+/// turns it back into the wrist's depth `z₀ = m / h`. A joint at crop coordinates s ∈ [−1, 1]²
+/// with depth `z = z₀ + dz` sits at `z · (h s, 1)`, so relative to the wrist
+/// `x = (m + h dz) s_x − m s₀ₓ`, likewise y, and `z = dz`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AlignedHead {
+    /// Channels of the feature-pyramid head (the detector's: 1×1 laterals, nearest upsampling
+    /// to the first stage's side, a 3×3 convolution, a 1×1 to 21 heatmaps).
+    pub channels: usize,
+    /// Range of the crop's metric half-width at the wrist, metres.
+    pub extent_min_m: f64,
+    pub extent_max_m: f64,
 }
 
 impl HandPoseConfig {
@@ -53,6 +82,8 @@ impl HandPoseConfig {
             "small" => include_str!("../../presets/hand-pose-small.json"),
             "paper" => include_str!("../../presets/hand-pose-paper.json"),
             "tiny" => include_str!("../../presets/hand-pose-tiny.json"),
+            "small-aligned" => include_str!("../../presets/hand-pose-small-aligned.json"),
+            "tiny-aligned" => include_str!("../../presets/hand-pose-tiny-aligned.json"),
             _ => return None,
         };
         Some(serde_json::from_str(text).expect("valid preset"))
@@ -62,10 +93,38 @@ impl HandPoseConfig {
     pub fn load(name_or_path: &str) -> Result<Self, String> {
         crate::config::preset_or_file(
             name_or_path,
-            "small, paper, tiny",
+            "small, small-aligned, paper, tiny, tiny-aligned",
             Self::preset,
             Self::check,
         )
+    }
+
+    /// Side of the 2D heatmaps of the pixel-aligned head: the first stage's output.
+    pub fn heatmap_side(&self) -> usize {
+        self.crop >> 2
+    }
+
+    /// Joint spread of an untrained network, whose softmaxes are flat: the scale against
+    /// which the pipeline reads a spread as an uncertainty in [0, 1]. Metric heatmaps: three
+    /// axes of `bins` centres over ±`range_m`, each with the variance of a uniform
+    /// distribution on those centres. Pixel-aligned: the crop coordinates' variance over the
+    /// heatmap's cell centres, at the middle of the half-width range, plus the depth axis'.
+    pub fn flat_spread(&self) -> f64 {
+        let n = self.bins as f64;
+        let axis = self.range_m * ((n + 1.0) / (3.0 * (n - 1.0))).sqrt();
+        match &self.aligned {
+            None => axis * 3f64.sqrt(),
+            Some(a) => {
+                let side = self.heatmap_side() as f64;
+                // `side` cell centres a = 2k/(crop − 1) apart (k = crop / side, see
+                // `soft_argmax_crop`): variance a²(side² − 1)/12 per axis, then scaled by the
+                // crop's metric half-width.
+                let gap = 2.0 * (self.crop as f64 / side) / (self.crop as f64 - 1.0);
+                let var_s = gap * gap * (side * side - 1.0) / 12.0;
+                let m = 0.5 * (a.extent_min_m + a.extent_max_m);
+                (2.0 * var_s * m * m + axis * axis).sqrt()
+            }
+        }
     }
 
     /// Side of the final feature map.
@@ -87,6 +146,20 @@ impl HandPoseConfig {
         }
         if [self.stem, self.reduce, self.hidden].contains(&0) || self.stages.contains(&0) {
             return Err("every width must be ≥ 1".into());
+        }
+        if let Some(a) = &self.aligned {
+            if a.channels == 0 {
+                return Err("aligned.channels must be ≥ 1".into());
+            }
+            if !(a.extent_min_m > 0.0
+                && a.extent_max_m > a.extent_min_m
+                && a.extent_max_m.is_finite())
+            {
+                return Err(format!(
+                    "aligned.extent_min_m {} and extent_max_m {} must be 0 < min < max",
+                    a.extent_min_m, a.extent_max_m
+                ));
+            }
         }
         Ok(())
     }
@@ -141,6 +214,17 @@ impl Stage {
     }
 }
 
+/// The pixel-aligned head's convolutions.
+#[derive(Module, Debug)]
+pub struct AlignedMaps {
+    /// 1×1 projections of the stages, coarsest first.
+    lateral: Vec<Conv2d>,
+    smooth: ConvBn,
+    heatmaps: Conv2d,
+    extent_min_m: f64,
+    extent_max_m: f64,
+}
+
 /// The network's weights.
 #[derive(Module, Debug)]
 pub struct HandPoseNet {
@@ -151,6 +235,7 @@ pub struct HandPoseNet {
     out: Linear,
     bins: usize,
     range_m: f64,
+    aligned: Option<AlignedMaps>,
 }
 
 /// A forward pass's results for B crops.
@@ -159,8 +244,12 @@ pub struct HandPoseOut {
     /// Joints relative to the wrist in the crop frame, metres, `(B, 21, 3)`; joint 0 is 0.
     pub joints: Tensor<3>,
     /// `sqrt(var x + var y + var z)` of each joint's three softmaxes, metres, `(B, 21)`;
-    /// 0 for the wrist.
+    /// 0 for the wrist. (Pixel-aligned head: the 2D heatmap's variance scaled by the crop's
+    /// metric half-width, plus the depth softmax's.)
     pub spread: Tensor<2>,
+    /// Pixel-aligned head only: where each joint appears in the crop, `(B, 21, 2)`, crop
+    /// coordinates in [−1, 1] (edge pixel centre to edge pixel centre; x right, y down).
+    pub crop_xy: Option<Tensor<3>>,
 }
 
 impl HandPoseNet {
@@ -177,50 +266,221 @@ impl HandPoseNet {
             })
             .collect();
         let side = config.final_side();
+        let aligned = config.aligned.as_ref().map(|a| AlignedMaps {
+            lateral: config
+                .stages
+                .iter()
+                .rev()
+                .map(|&c| Conv2dConfig::new([c, a.channels], [1, 1]).init(device))
+                .collect(),
+            smooth: ConvBn::new(a.channels, a.channels, 1, device),
+            heatmaps: Conv2dConfig::new([a.channels, HAND_JOINTS], [1, 1]).init(device),
+            extent_min_m: a.extent_min_m,
+            extent_max_m: a.extent_max_m,
+        });
+        let outputs = if aligned.is_some() {
+            (HAND_JOINTS - 1) * config.bins + config.bins
+        } else {
+            (HAND_JOINTS - 1) * 3 * config.bins
+        };
         HandPoseNet {
             stem: ConvBn::new(3, config.stem, 2, device),
             stages,
             reduce: Conv2dConfig::new([cin, config.reduce], [1, 1]).init(device),
             fc: LinearConfig::new(config.reduce * side * side, config.hidden).init(device),
-            out: LinearConfig::new(config.hidden, (HAND_JOINTS - 1) * 3 * config.bins).init(device),
+            out: LinearConfig::new(config.hidden, outputs).init(device),
             bins: config.bins,
             range_m: config.range_m,
+            aligned,
         }
     }
 
-    /// Crops `(B, 3, S, S)` (ImageNet-normalised, see `crops::normalise`) → joints.
-    pub fn forward(&self, x: Tensor<4>) -> HandPoseOut {
-        let b = x.dims()[0];
+    /// Crops `(B, 3, S, S)` (ImageNet-normalised, see `crops::normalise`) and their
+    /// half-extents h `(B)` (tangent plane at unit distance; read by the pixel-aligned head
+    /// only) → joints.
+    pub fn forward(&self, x: Tensor<4>, half_extent: Tensor<1>) -> HandPoseOut {
+        let [b, _, crop, _] = x.dims();
         let mut x = relu(self.stem.forward(x));
+        let mut feats = Vec::with_capacity(self.stages.len());
         for s in &self.stages {
             x = s.forward(x);
+            feats.push(x.clone());
         }
         let x = relu(self.reduce.forward(x));
         let [_, c, h, w] = x.dims();
         let flat: Tensor<2> = x.reshape([b, c * h * w]);
         let hidden = relu(self.fc.forward(flat));
         let n = self.bins;
-        let logits: Tensor<4> = self.out.forward(hidden).reshape([b, HAND_JOINTS - 1, 3, n]);
-        let p = softmax(logits, 3);
-        let device = p.device();
-        let centres: Vec<f32> = (0..n)
-            .map(|i| (self.range_m * (2.0 * i as f64 / (n - 1) as f64 - 1.0)) as f32)
-            .collect();
-        let grid: Tensor<4> =
-            Tensor::<1>::from_data(TensorData::new(centres, [n]), &device).reshape([1, 1, 1, n]);
-        let mean: Tensor<4> = (p.clone() * grid.clone()).sum_dim(3);
-        let second: Tensor<4> = (p * grid.clone() * grid).sum_dim(3);
-        let var = (second - mean.clone() * mean.clone()).clamp_min(0.0);
-        let spread: Tensor<2> = var
-            .sum_dim(2)
-            .reshape([b, HAND_JOINTS - 1])
-            .add_scalar(1e-12)
-            .sqrt();
-        let rest: Tensor<3> = mean.reshape([b, HAND_JOINTS - 1, 3]);
-        let joints = Tensor::cat(vec![Tensor::zeros([b, 1, 3], &device), rest], 1);
-        let spread = Tensor::cat(vec![Tensor::zeros([b, 1], &device), spread], 1);
-        HandPoseOut { joints, spread }
+        let device = hidden.device();
+        let out = self.out.forward(hidden);
+        let Some(maps) = &self.aligned else {
+            let logits: Tensor<4> = out.reshape([b, HAND_JOINTS - 1, 3, n]);
+            let (mean, var) = soft_argmax_1d(logits, self.bin_centres(-self.range_m, self.range_m));
+            let spread: Tensor<2> = var
+                .sum_dim(2)
+                .reshape([b, HAND_JOINTS - 1])
+                .add_scalar(1e-12)
+                .sqrt();
+            let rest: Tensor<3> = mean.reshape([b, HAND_JOINTS - 1, 3]);
+            let joints = Tensor::cat(vec![Tensor::zeros([b, 1, 3], &device), rest], 1);
+            let spread = Tensor::cat(vec![Tensor::zeros([b, 1], &device), spread], 1);
+            return HandPoseOut {
+                joints,
+                spread,
+                crop_xy: None,
+            };
+        };
+        // Depths relative to the wrist, and the crop's metric half-width at the wrist.
+        let depth_logits: Tensor<4> =
+            out.clone()
+                .narrow(1, 0, (HAND_JOINTS - 1) * n)
+                .reshape([b, HAND_JOINTS - 1, 1, n]);
+        let (dz, dz_var) =
+            soft_argmax_1d(depth_logits, self.bin_centres(-self.range_m, self.range_m));
+        let extent_logits: Tensor<4> = out
+            .narrow(1, (HAND_JOINTS - 1) * n, n)
+            .reshape([b, 1, 1, n]);
+        let (m, _) = soft_argmax_1d(
+            extent_logits,
+            self.bin_centres(maps.extent_min_m, maps.extent_max_m),
+        );
+        let dz: Tensor<2> = Tensor::cat(
+            vec![
+                Tensor::zeros([b, 1], &device),
+                dz.reshape([b, HAND_JOINTS - 1]),
+            ],
+            1,
+        );
+        let dz_var: Tensor<2> = Tensor::cat(
+            vec![
+                Tensor::zeros([b, 1], &device),
+                dz_var.reshape([b, HAND_JOINTS - 1]),
+            ],
+            1,
+        );
+        let m: Tensor<2> = m.reshape([b, 1]);
+        // Where the joints appear: a feature pyramid down to the first stage's side.
+        let y = relu(maps.smooth.forward(relu(top_down(&feats, &maps.lateral))));
+        let logits = maps.heatmaps.forward(y);
+        let (xy, xy_var) = soft_argmax_crop(logits, crop);
+        let joints = aligned_joints(xy.clone(), dz, m.clone(), half_extent.reshape([b, 1]));
+        let lateral_var: Tensor<2> = xy_var * m.clone() * m;
+        let spread = (lateral_var + dz_var).add_scalar(1e-12).sqrt();
+        let mask = Tensor::cat(
+            vec![
+                Tensor::zeros([1, 1], &device),
+                Tensor::ones([1, HAND_JOINTS - 1], &device),
+            ],
+            1,
+        );
+        HandPoseOut {
+            joints,
+            spread: spread * mask,
+            crop_xy: Some(xy),
+        }
     }
+
+    /// This network with its backbone — stem, stages, reduction and MLP hidden layer — read
+    /// from a hand-pose network's safetensors `weights` (either head); the output layer and
+    /// the pixel-aligned head stay as they are. Fails when a backbone tensor is missing or
+    /// has another shape.
+    pub fn with_backbone_from(mut self, weights: &std::path::Path) -> Result<Self, String> {
+        let mut store = SafetensorsStore::from_file(weights)
+            .with_regex(r"^(stem|stages|reduce|fc)\.")
+            .allow_partial(true);
+        let result = self.load_from(&mut store).map_err(|e| e.to_string())?;
+        if let Some(e) = result.errors.first() {
+            return Err(format!("{e:?}"));
+        }
+        let backbone = |p: &str| {
+            ["stem.", "stages.", "reduce.", "fc."]
+                .iter()
+                .any(|b| p.starts_with(b))
+        };
+        let missing: Vec<&str> = result
+            .missing
+            .iter()
+            .map(|(p, _)| p.as_str())
+            .filter(|p| backbone(p))
+            .collect();
+        if !missing.is_empty() || result.applied.is_empty() {
+            return Err(format!(
+                "lacks the backbone tensors [{}] (another backbone, or not a hand-pose network?)",
+                missing.join(", ")
+            ));
+        }
+        Ok(self)
+    }
+
+    /// `bins` centres from `lo` to `hi` inclusive, `(1, 1, 1, bins)`.
+    fn bin_centres(&self, lo: f64, hi: f64) -> Tensor<4> {
+        let n = self.bins;
+        let centres: Vec<f32> = (0..n)
+            .map(|i| (lo + (hi - lo) * i as f64 / (n - 1) as f64) as f32)
+            .collect();
+        let device = self.out.weight.val().device();
+        Tensor::<1>::from_data(TensorData::new(centres, [n]), &device).reshape([1, 1, 1, n])
+    }
+}
+
+/// The top-down path of a feature pyramid over the stages' outputs `feats` (finest first): the
+/// coarsest map through `lateral[0]`, then for each further lateral upsampled (nearest) to
+/// the next finer stage and added to that stage through its lateral. Ends at the side of
+/// stage `feats.len() − lateral.len()`.
+pub(crate) fn top_down(feats: &[Tensor<4>], lateral: &[Conv2d]) -> Tensor<4> {
+    let last = feats.len() - 1;
+    let mut y = lateral[0].forward(feats[last].clone());
+    for (k, conv) in lateral.iter().enumerate().skip(1) {
+        let f = feats[last - k].clone();
+        let [_, _, h, w] = f.dims();
+        let up = interpolate(
+            y,
+            InterpolateOptions::new(InterpolateMode::Nearest).with_output_size([h, w]),
+        );
+        y = up + conv.forward(f);
+    }
+    y
+}
+
+/// Expectation and variance of the softmax over the last axis of `logits` `(B, J, A, n)`
+/// against the bin centres `grid` `(1, 1, 1, n)`: each `(B, J, A, 1)`.
+fn soft_argmax_1d(logits: Tensor<4>, grid: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
+    let p = softmax(logits, 3);
+    let mean: Tensor<4> = (p.clone() * grid.clone()).sum_dim(3);
+    let second: Tensor<4> = (p * grid.clone() * grid).sum_dim(3);
+    let var = (second - mean.clone() * mean.clone()).clamp_min(0.0);
+    (mean, var)
+}
+
+/// Soft-argmax of square heatmaps `(B, J, side, side)` over a `crop`-pixel crop, in crop
+/// coordinates: cell i covers crop pixels `[k·i, k·i + k)` (k = crop / side), so its centre
+/// is pixel `k·i + (k − 1)/2`, which the crop's linspace layout (pixel 0 at −1, pixel
+/// crop − 1 at +1) puts at `2·pixel/(crop − 1) − 1`. Returns the expected `(x, y)` `(B, J, 2)`
+/// and the summed variance of both `(B, J)`.
+pub fn soft_argmax_crop(logits: Tensor<4>, crop: usize) -> (Tensor<3>, Tensor<2>) {
+    let side = logits.dims()[2];
+    let device = logits.device();
+    let k = (crop / side) as f64;
+    let centre =
+        |i: usize| (2.0 * (k * i as f64 + (k - 1.0) / 2.0) / (crop as f64 - 1.0) - 1.0) as f32;
+    let n = side * side;
+    let grid =
+        |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [n]), &device).reshape([1, 1, n]);
+    let gx = grid((0..n).map(|c| centre(c % side)).collect());
+    let gy = grid((0..n).map(|c| centre(c / side)).collect());
+    super::detector::expect_on_grid(logits, gx, gy)
+}
+
+/// The pixel-aligned head's geometry: joints at crop coordinates `xy` `(B, 21, 2)` with depths
+/// `dz` `(B, 21)` relative to the wrist (0 for joint 0), the crop's metric half-width at the
+/// wrist `m` `(B, 1)` and its half-extent `h` `(B, 1)` → joints relative to the wrist in the
+/// crop frame `(B, 21, 3)`: `x = (m + h dz) s_x − m s₀ₓ`, likewise y, `z = dz`.
+pub fn aligned_joints(xy: Tensor<3>, dz: Tensor<2>, m: Tensor<2>, h: Tensor<2>) -> Tensor<3> {
+    let [b, j, _] = xy.dims();
+    let scale: Tensor<3> = (m.clone() + h * dz.clone()).reshape([b, j, 1]);
+    let wrist: Tensor<3> = xy.clone().narrow(1, 0, 1) * m.reshape([b, 1, 1]);
+    let lateral = xy * scale - wrist;
+    Tensor::cat(vec![lateral, dz.reshape([b, j, 1])], 2)
 }
 
 /// Parameters and multiply-adds per crop of a configuration.
@@ -250,8 +510,25 @@ pub fn size(config: &HandPoseConfig) -> (usize, f64) {
     let (p, m) = conv(cin, config.reduce, 1, side);
     params += p;
     macs += m;
-    let fc = config.reduce * side * side * config.hidden
-        + config.hidden * (HAND_JOINTS - 1) * 3 * config.bins;
+    let outputs = match &config.aligned {
+        None => (HAND_JOINTS - 1) * 3 * config.bins,
+        Some(a) => {
+            // Laterals at each stage's side, the 3×3 and the 1×1 to heatmaps at the first's.
+            let first = config.heatmap_side();
+            for (k, &c) in config.stages.iter().enumerate() {
+                let (p, m) = conv(c, a.channels, 1, first >> k);
+                params += p;
+                macs += m;
+            }
+            for (cin, cout, k) in [(a.channels, a.channels, 3), (a.channels, HAND_JOINTS, 1)] {
+                let (p, m) = conv(cin, cout, k, first);
+                params += p;
+                macs += m;
+            }
+            HAND_JOINTS * config.bins
+        }
+    };
+    let fc = config.reduce * side * side * config.hidden + config.hidden * outputs;
     (params + fc, macs + fc as f64)
 }
 
@@ -269,7 +546,8 @@ mod tests {
             let net = HandPoseNet::new(&c, &dev);
             let x =
                 Tensor::<4>::random([1, 3, c.crop, c.crop], Distribution::Normal(0.0, 1.0), &dev);
-            let out = net.forward(x);
+            let h = Tensor::<1>::from_data(TensorData::new(vec![0.3f32], [1]), &dev);
+            let out = net.forward(x, h);
             assert_eq!(out.joints.dims(), [1, 21, 3]);
             assert_eq!(out.spread.dims(), [1, 21]);
             let j = out.joints.into_data().try_to_vec::<f32>().unwrap();
@@ -292,6 +570,64 @@ mod tests {
     }
 
     #[test]
+    fn aligned_presets_build_and_give_finite_wrist_relative_joints() {
+        for name in ["small-aligned", "tiny-aligned"] {
+            let c = HandPoseConfig::preset(name).unwrap();
+            c.check().unwrap();
+            let dev = Device::flex();
+            let net = HandPoseNet::new(&c, &dev);
+            let x =
+                Tensor::<4>::random([2, 3, c.crop, c.crop], Distribution::Normal(0.0, 1.0), &dev);
+            let h = Tensor::<1>::from_data(TensorData::new(vec![0.3f32, 0.2], [2]), &dev);
+            let out = net.forward(x, h);
+            assert_eq!(out.joints.dims(), [2, 21, 3]);
+            let j = out.joints.into_data().try_to_vec::<f32>().unwrap();
+            for b in 0..2 {
+                assert!(
+                    j[b * 63..b * 63 + 3].iter().all(|v| *v == 0.0),
+                    "wrist at origin"
+                );
+            }
+            // |x| ≤ (m + h·dz)·1 + m with m ≤ extent_max, |dz| ≤ range.
+            let a = c.aligned.as_ref().unwrap();
+            let bound = 2.0 * a.extent_max_m + 0.3 * c.range_m;
+            assert!(j
+                .iter()
+                .all(|v| v.is_finite() && f64::from(v.abs()) <= bound));
+            let xy = out
+                .crop_xy
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            assert!(xy.iter().all(|v| v.abs() <= 1.0));
+            let s = out.spread.into_data().try_to_vec::<f32>().unwrap();
+            let flat = c.flat_spread();
+            for b in 0..2 {
+                assert_eq!(s[b * 21], 0.0, "the wrist's spread");
+                for v in &s[b * 21 + 1..(b + 1) * 21] {
+                    assert!(
+                        (f64::from(*v) - flat).abs() < 0.3 * flat,
+                        "{name}: spread {v} vs flat {flat}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_aligned_size_formula_counts_the_modules_weights() {
+        let c = HandPoseConfig::preset("small-aligned").unwrap();
+        let net = HandPoseNet::new(&c, &Device::flex());
+        let a = c.aligned.as_ref().unwrap();
+        let (weights, _) = size(&c);
+        let bn: usize = 4 * (c.stem + 3 * c.stages.iter().sum::<usize>() + a.channels);
+        let biases =
+            c.reduce + c.hidden + HAND_JOINTS * c.bins + a.channels * c.stages.len() + HAND_JOINTS;
+        assert_eq!(net.num_params(), weights + bn + biases);
+    }
+
+    #[test]
     fn the_size_formula_counts_the_modules_weights() {
         let c = HandPoseConfig::preset("small").unwrap();
         let net = HandPoseNet::new(&c, &Device::flex());
@@ -302,6 +638,129 @@ mod tests {
         let biases = c.reduce + c.hidden + (HAND_JOINTS - 1) * 3 * c.bins;
         assert_eq!(net.num_params(), weights + bn + biases);
         assert_eq!(weights, 4_983_648);
+    }
+
+    #[test]
+    fn the_flat_spread_is_that_of_uniform_grids() {
+        // Metric heatmaps, 3 bins at −r, 0, r: variance 2r²/3 per axis, three axes.
+        let mut c = HandPoseConfig::preset("tiny").unwrap();
+        c.bins = 3;
+        let r = c.range_m;
+        assert!((c.flat_spread() - (3.0 * 2.0 * r * r / 3.0f64).sqrt()).abs() < 1e-12);
+        // Pixel-aligned on an 8-pixel crop: 2×2 heatmap cells of 4 pixels, centred on pixels
+        // 1.5 and 5.5, i.e. crop coordinates ±(1 − 2·1.5/7) = ±4/7: variance 16/49 per axis,
+        // two axes at the middle half-width m, plus one depth axis of 3 bins.
+        c.crop = 8;
+        c.aligned = Some(AlignedHead {
+            channels: 2,
+            extent_min_m: 0.1,
+            extent_max_m: 0.3,
+        });
+        let m = 0.2;
+        let want = (2.0 * 16.0 / 49.0 * m * m + 2.0 * r * r / 3.0f64).sqrt();
+        assert!(
+            (c.flat_spread() - want).abs() < 1e-12,
+            "{} vs {want}",
+            c.flat_spread()
+        );
+    }
+
+    #[test]
+    fn aligned_joints_recover_a_hand_from_its_projections_and_depths() {
+        // A hand placed in the crop frame, projected independently: crop coordinates
+        // (q_x, q_y)/(q_z h), depths relative to the wrist, m = z₀ h. The head's geometry
+        // must give back q − q₀.
+        let dev = Device::flex();
+        let h = 0.31f64;
+        let q: Vec<[f64; 3]> = vec![
+            [0.02, -0.01, 0.42],
+            [0.07, 0.03, 0.45],
+            [-0.05, 0.08, 0.38],
+            [0.11, -0.06, 0.51],
+        ];
+        let j = q.len();
+        let xy: Vec<f32> = q
+            .iter()
+            .flat_map(|p| [(p[0] / p[2] / h) as f32, (p[1] / p[2] / h) as f32])
+            .collect();
+        let dz: Vec<f32> = q.iter().map(|p| (p[2] - q[0][2]) as f32).collect();
+        let m = (q[0][2] * h) as f32;
+        let out = aligned_joints(
+            Tensor::<1>::from_data(TensorData::new(xy, [j * 2]), &dev).reshape([1, j, 2]),
+            Tensor::<1>::from_data(TensorData::new(dz, [j]), &dev).reshape([1, j]),
+            Tensor::<1>::from_data(TensorData::new(vec![m], [1]), &dev).reshape([1, 1]),
+            Tensor::<1>::from_data(TensorData::new(vec![h as f32], [1]), &dev).reshape([1, 1]),
+        );
+        let got = out.into_data().try_to_vec::<f32>().unwrap();
+        for (n, p) in q.iter().enumerate() {
+            for k in 0..3 {
+                let want = p[k] - q[0][k];
+                let v = f64::from(got[n * 3 + k]);
+                assert!((v - want).abs() < 1e-6, "joint {n} axis {k}: {v} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn aligned_heatmap_peaks_land_on_their_crop_coordinates() {
+        // A heatmap that is one sharp peak at cell (i, j) must give that cell's centre pixel
+        // k·i + (k − 1)/2 in crop coordinates 2·pixel/(crop − 1) − 1.
+        let dev = Device::flex();
+        let (crop, side) = (64, 16);
+        let mut logits = vec![0f32; 2 * side * side];
+        logits[3 * side + 5] = 60.0; // joint 0: row 3, column 5
+        logits[side * side + 15 * side] = 60.0; // joint 1: row 15, column 0
+        let t = Tensor::<1>::from_data(TensorData::new(logits, [2 * side * side]), &dev)
+            .reshape([1, 2, side, side]);
+        let (xy, var) = soft_argmax_crop(t, crop);
+        let xy = xy.into_data().try_to_vec::<f32>().unwrap();
+        let at = |cell: f64| 2.0 * (4.0 * cell + 1.5) / 63.0 - 1.0;
+        let want = [at(5.0), at(3.0), at(0.0), at(15.0)];
+        for (g, w) in xy.iter().zip(want) {
+            assert!((f64::from(*g) - w).abs() < 1e-5, "{xy:?} vs {want:?}");
+        }
+        assert!(var
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+            .iter()
+            .all(|v| *v < 1e-6));
+    }
+
+    #[test]
+    fn an_aligned_network_takes_a_metric_networks_backbone_and_keeps_its_own_head() {
+        let dev = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let metric = HandPoseNet::new(&HandPoseConfig::preset("tiny").unwrap(), &dev);
+        let w = dir.path().join("metric.safetensors");
+        crate::train::save_weights(&metric, &w).unwrap();
+        let aligned_config = HandPoseConfig::preset("tiny-aligned").unwrap();
+        let fresh = HandPoseNet::new(&aligned_config, &dev);
+        let heatmaps = |n: &HandPoseNet| {
+            let maps = n.aligned.as_ref().unwrap();
+            maps.heatmaps.weight.val().into_data()
+        };
+        let out_before = fresh.out.weight.val().into_data();
+        let heat_before = heatmaps(&fresh);
+        let loaded = fresh.with_backbone_from(&w).unwrap();
+        assert_eq!(
+            loaded.stem.conv.weight.val().into_data(),
+            metric.stem.conv.weight.val().into_data()
+        );
+        assert_eq!(
+            loaded.fc.weight.val().into_data(),
+            metric.fc.weight.val().into_data()
+        );
+        assert_eq!(loaded.out.weight.val().into_data(), out_before);
+        assert_eq!(heatmaps(&loaded), heat_before);
+        // Another backbone (wider stages): refused.
+        let mut other = HandPoseConfig::preset("tiny").unwrap();
+        other.stages = vec![16];
+        let w2 = dir.path().join("other.safetensors");
+        crate::train::save_weights(&HandPoseNet::new(&other, &dev), &w2).unwrap();
+        assert!(HandPoseNet::new(&aligned_config, &dev)
+            .with_backbone_from(&w2)
+            .is_err());
     }
 
     #[test]

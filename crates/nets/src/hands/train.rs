@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::crops::{normalise, turn_and_zoom, HandSample, LEFT};
-use super::pose_net::{HandPoseConfig, HandPoseNet, HAND_JOINTS};
+use super::pose_net::{HandPoseConfig, HandPoseNet, HandPoseOut, HAND_JOINTS};
 use crate::train::{
     mpjpe_loss, save_weights, warmup_cosine, LogEntry, Progress, TrainEnd, TrainError,
 };
@@ -59,6 +59,11 @@ pub struct HandTrainSettings {
     /// on top of an earlier model (fine-tuning).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_weights: Option<std::path::PathBuf>,
+    /// Start the backbone — stem, stages, reduction and MLP hidden layer — from these weights
+    /// (a network of either head with the same backbone), the output layer and any
+    /// pixel-aligned head afresh: a pixel-aligned network on top of a trained metric one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_backbone: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,7 +73,26 @@ struct State {
     settings: HandTrainSettings,
 }
 
-/// The crops `samples[idx]` as a `(B, 3, S, S)` input and `(B, 21, 3)` target.
+/// A batch of crops as the network and its losses take it.
+struct Batch {
+    /// `(B, 3, S, S)` normalised crops.
+    x: Tensor<4>,
+    /// `(B)` half-extents h.
+    half_extent: Tensor<1>,
+    /// `(B, 21, 3)` joints relative to the wrist, crop frame, metres.
+    y: Tensor<3>,
+    /// `(B, 21, 2)` where the joints appear in the crop, crop coordinates.
+    crop_xy: Tensor<3>,
+    /// `(B, 1, 1)` the crop's metric half-width at the wrist, `z₀ · h`, metres.
+    metric_half_width: Tensor<3>,
+}
+
+/// Weight of the pixel-aligned head's crop-keypoint term against the 3D MPJPE: the mean
+/// distance of the predicted and true crop coordinates, scaled to metres by the crop's true
+/// metric half-width, so both terms are metres of comparable size.
+pub const CROP_KEYPOINT_WEIGHT: f64 = 1.0;
+
+/// The crops `samples[idx]` as a batch.
 fn batch(
     samples: &[HandSample],
     idx: &[usize],
@@ -76,9 +100,12 @@ fn batch(
     mut augment: Option<&mut ChaCha8Rng>,
     turn_degrees: f64,
     device: &Device,
-) -> (Tensor<4>, Tensor<3>) {
+) -> Batch {
     let mut x = Vec::with_capacity(idx.len() * 3 * side * side);
     let mut y = Vec::with_capacity(idx.len() * HAND_JOINTS * 3);
+    let mut h = Vec::with_capacity(idx.len());
+    let mut xy = Vec::with_capacity(idx.len() * HAND_JOINTS * 2);
+    let mut m = Vec::with_capacity(idx.len());
     for &i in idx {
         let turned = match augment.as_deref_mut() {
             Some(rng) if turn_degrees > 0.0 => {
@@ -92,12 +119,39 @@ fn batch(
         let s = turned.as_ref().unwrap_or(&samples[i]);
         x.extend(normalise(&s.pixels, augment.as_deref_mut()));
         y.extend_from_slice(&s.joints);
+        let hs = f64::from(s.half_extent);
+        h.push(s.half_extent);
+        m.push((f64::from(s.wrist[2]) * hs) as f32);
+        for j in s.joints.chunks_exact(3) {
+            let q: Vec<f64> = (0..3).map(|k| f64::from(j[k] + s.wrist[k])).collect();
+            // A joint behind the camera's plane cannot appear; it keeps the crop's centre.
+            let z = q[2].max(1e-3);
+            xy.push((q[0] / z / hs) as f32);
+            xy.push((q[1] / z / hs) as f32);
+        }
     }
     let b = idx.len();
-    (
-        Tensor::from_data(TensorData::new(x, [b, 3, side, side]), device),
-        Tensor::from_data(TensorData::new(y, [b, HAND_JOINTS, 3]), device),
-    )
+    Batch {
+        x: Tensor::from_data(TensorData::new(x, [b, 3, side, side]), device),
+        half_extent: Tensor::from_data(TensorData::new(h, [b]), device),
+        y: Tensor::from_data(TensorData::new(y, [b, HAND_JOINTS, 3]), device),
+        crop_xy: Tensor::from_data(TensorData::new(xy, [b, HAND_JOINTS, 2]), device),
+        metric_half_width: Tensor::from_data(TensorData::new(m, [b, 1, 1]), device),
+    }
+}
+
+/// The training loss, metres: MPJPE of the wrist-relative joints, plus for the pixel-aligned
+/// head [`CROP_KEYPOINT_WEIGHT`] × the crop keypoints' mean distance in metres at the hand.
+fn pose_loss(out: HandPoseOut, batch: Batch) -> Tensor<1> {
+    let joints = mpjpe_loss(out.joints, batch.y);
+    match out.crop_xy {
+        None => joints,
+        Some(xy) => {
+            let d = (xy - batch.crop_xy) * batch.metric_half_width;
+            let dist = d.powf_scalar(2.0).sum_dim(2).add_scalar(1e-12).sqrt();
+            joints + dist.mean().mul_scalar(CROP_KEYPOINT_WEIGHT)
+        }
+    }
 }
 
 /// Trains (or resumes) a hand-pose run in `run`: `config.json`, `log.jsonl`, `checkpoint/`,
@@ -140,6 +194,15 @@ pub fn train_hand_pose(
             .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
         progress.message(&format!("starting from {}", w.display()));
     }
+    if let (true, Some(w)) = (fresh, &settings.init_backbone) {
+        net = net
+            .with_backbone_from(w)
+            .map_err(|e| TrainError::Invalid(format!("--init-backbone {}: {e}", w.display())))?;
+        progress.message(&format!(
+            "backbone from {} (output layer afresh)",
+            w.display()
+        ));
+    }
     let optim = AdamConfig::new().with_epsilon(1e-8).init();
     let (mut net, mut optim, start, mut log) = crate::checkpoint::open_run(
         run,
@@ -164,7 +227,7 @@ pub fn train_hand_pose(
         let idx: Vec<usize> = (0..settings.batch)
             .map(|_| rng.gen_range(0..train.len()))
             .collect();
-        let (x, y) = batch(
+        let b = batch(
             train,
             &idx,
             side,
@@ -173,8 +236,8 @@ pub fn train_hand_pose(
             &device,
         );
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
-        let out = net.forward(x);
-        let loss = mpjpe_loss(out.joints, y);
+        let out = net.forward(b.x.clone(), b.half_extent.clone());
+        let loss = pose_loss(out, b);
         let loss_mm = f64::from(loss.clone().into_scalar::<f32>()) * 1000.0;
         if !loss_mm.is_finite() {
             return Err(TrainError::Invalid(format!(
@@ -276,8 +339,8 @@ pub fn evaluate_pose(
     let (mut spreads, mut errors) = (Vec::new(), Vec::new());
     let idx: Vec<usize> = (0..samples.len()).collect();
     for chunk in idx.chunks(batch_size.max(1)) {
-        let (x, _) = batch(samples, chunk, side, None, 0.0, device);
-        let out = net.forward(x);
+        let b = batch(samples, chunk, side, None, 0.0, device);
+        let out = net.forward(b.x, b.half_extent);
         let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
         let spread = out.spread.into_data().try_to_vec::<f32>().expect("f32");
         for (k, &i) in chunk.iter().enumerate() {
