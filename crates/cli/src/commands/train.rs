@@ -409,7 +409,8 @@ pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)
 }
 
 /// The running mean of a curve over a window of a fiftieth of its points (at least one),
-/// each mean placed at its window's last step; returns the means and the window.
+/// each mean placed at its window's last step; returns the means and the steps a window
+/// spans (a log written every k-th step spans k times its points).
 fn running_mean(points: &[(f64, f64)]) -> (Curve, usize) {
     let win = (points.len() / 50).max(1);
     let means = points
@@ -419,7 +420,11 @@ fn running_mean(points: &[(f64, f64)]) -> (Curve, usize) {
             (ws[ws.len() - 1].0, l)
         })
         .collect();
-    (means, win)
+    let gap = match (points.first(), points.last()) {
+        (Some(a), Some(b)) if points.len() > 1 => (b.0 - a.0) / (points.len() - 1) as f64,
+        _ => 1.0,
+    };
+    (means, (win as f64 * gap).round().max(1.0) as usize)
 }
 
 /// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
@@ -515,7 +520,7 @@ pub fn loss_curve(
 ) -> RgbImage {
     use crate::plot::{Chart, Mark, Scale, Series};
     let (smooth, win) = running_mean(train);
-    let mean_label = format!("running mean of {win}");
+    let mean_label = format!("running mean of {win} steps");
     Chart {
         title: text.title,
         x_label: "step",
@@ -549,6 +554,19 @@ pub fn loss_curve(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_running_mean_reports_the_steps_its_window_spans() {
+        // 100 values logged every 10th step: windows of 2 values, 20 steps.
+        let every_tenth: Vec<(f64, f64)> = (1..=100).map(|i| (10.0 * i as f64, i as f64)).collect();
+        let (means, span) = running_mean(&every_tenth);
+        assert_eq!(span, 20);
+        assert_eq!(means.len(), 99);
+        assert_eq!(means[0], (20.0, 1.5));
+        // One value per step: the window is its own span.
+        let each: Vec<(f64, f64)> = (1..=500).map(|i| (i as f64, 1.0)).collect();
+        assert_eq!(running_mean(&each).1, 10);
+    }
 
     #[test]
     fn compared_runs_get_a_colour_each_and_must_be_of_one_network() {
