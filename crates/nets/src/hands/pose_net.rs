@@ -15,6 +15,11 @@
 //! Right hands only: a left crop is mirrored (columns reversed) and the x of its output
 //! negated, as the original (§4.5). The synthetic finger model is mirror-symmetric, so one
 //! network sees both hands' data.
+//!
+//! A second head, the pixel-aligned one ([`AlignedHead`], presets `small-aligned`,
+//! `tiny-aligned`), uses that the crop's pixels do have a fixed meaning — directions on the
+//! tangent plane — and predicts where each joint appears, its depth and the hand's scale
+//! instead (docs/hands.md, "The pixel-aligned head").
 
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
@@ -386,16 +391,16 @@ impl HandPoseNet {
     /// has another shape.
     pub fn with_backbone_from(mut self, weights: &std::path::Path) -> Result<Self, String> {
         let mut store = SafetensorsStore::from_file(weights)
-            .with_regex(r"^(stem|stages|reduce|fc)\.")
+            .with_regex(format!(r"^({})\.", BACKBONE.join("|")))
             .allow_partial(true);
         let result = self.load_from(&mut store).map_err(|e| e.to_string())?;
         if let Some(e) = result.errors.first() {
             return Err(format!("{e:?}"));
         }
         let backbone = |p: &str| {
-            ["stem.", "stages.", "reduce.", "fc."]
+            BACKBONE
                 .iter()
-                .any(|b| p.starts_with(b))
+                .any(|b| p.strip_prefix(b).is_some_and(|r| r.starts_with('.')))
         };
         let missing: Vec<&str> = result
             .missing
@@ -422,6 +427,9 @@ impl HandPoseNet {
         Tensor::<1>::from_data(TensorData::new(centres, [n]), &device).reshape([1, 1, 1, n])
     }
 }
+
+/// The backbone's top-level modules: what `--init-backbone` takes from another network.
+const BACKBONE: [&str; 4] = ["stem", "stages", "reduce", "fc"];
 
 /// The top-down path of a feature pyramid over the stages' outputs `feats` (finest first): the
 /// coarsest map through `lateral[0]`, then for each further lateral upsampled (nearest) to
