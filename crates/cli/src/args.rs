@@ -78,6 +78,11 @@ pub struct HandWeightsArgs {
     /// (docs/hands.md).
     #[arg(long, value_name = "FACTOR", default_value_t = egomocap_pipeline::hands::DEFAULT_HAND_RECROP)]
     pub hand_recrop: f64,
+    /// Where each hand's in-view probability comes from: the detector's flag on the whole
+    /// input, the hand-pose network's presence head on the hand's crop (where it has one),
+    /// or the mean of both (docs/hands.md).
+    #[arg(long, value_name = "SOURCE", default_value = "detector", value_parser = ["detector", "crop", "mean"])]
+    pub in_view: String,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -201,6 +206,11 @@ pub struct TrainHandPoseArgs {
     /// and the pixel-aligned head start afresh.
     #[arg(long, value_name = "W.safetensors", conflicts_with = "init")]
     pub init_backbone: Option<PathBuf>,
+    /// Add a presence head (docs/hands.md): train on the hidden hands' crops too, where the
+    /// head learns whether a crop shows the hand in view and each joint visible. With
+    /// `--init W` of a network without one, the head starts afresh and the rest from W.
+    #[arg(long)]
+    pub presence: bool,
 }
 
 #[derive(Debug, Args)]

@@ -939,6 +939,26 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(tuned.join("model.safetensors").exists());
     assert!(stderr(&o).contains("cutting hand crops"), "{}", stderr(&o));
+    // A presence head on top of that run: the hidden hands' crops too, the head afresh.
+    let present = dir.path().join("present");
+    let o = train_pose(
+        &present,
+        &[
+            "--steps",
+            "2",
+            "--crops",
+            "input",
+            "--presence",
+            "--init",
+            p(&init),
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("of hidden hands"), "{}", stderr(&o));
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(present.join("config.json")).unwrap())
+            .unwrap();
+    assert_eq!(c["presence"].as_bool(), Some(true), "{c}");
     // Gaussian box errors only make sense for crops cut from the renders.
     let o = train_pose(&dir.path().join("never"), &["--crop-scale-sd", "0.4"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -1076,6 +1096,37 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert!(r.is_finite() && r > 0.0, "{r}");
     let c = b["close_share"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&c), "{c}");
+    // Without a presence head the crop gives no in-view evidence; with one, `--in-view crop`
+    // reports the crop's flag, and every hand of the frames is counted.
+    assert!(all["stage"]["in_view"]["crop"].is_null());
+    let o = egomocap(
+        &[
+            "eval",
+            "hands",
+            "--hand-weights",
+            p(&present),
+            "--detector-weights",
+            p(&det),
+            "--data",
+            p(&data),
+            "--part",
+            "stage",
+            "--in-view",
+            "crop",
+            "--json",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let f = &v["stage"]["in_view"];
+    assert_eq!(f["hands"].as_u64(), Some(24), "{f}");
+    let crop = f["crop"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&crop), "{f}");
+    assert_eq!(f["reported"].as_f64(), Some(crop), "{f}");
+    let groups = f["by_visible_joints"].as_array().unwrap();
+    let counted: u64 = groups.iter().map(|g| g["hands"].as_u64().unwrap()).sum();
+    assert_eq!(counted, 24, "{f}");
     // Out-of-range stage settings are refused by name.
     for (flag, value) in [
         ("--box-enlarge", "0"),

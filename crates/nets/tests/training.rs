@@ -332,12 +332,13 @@ fn the_loss_falls() {
 #[test]
 fn hand_pose_training_resumes_exactly() {
     // Both heads; the pixel-aligned one also trains its crop-keypoint term.
-    for preset in ["tiny", "tiny-aligned"] {
-        hand_pose_resume_matches(preset);
+    // And a presence head, trained on hidden hands too.
+    for (preset, presence) in [("tiny", false), ("tiny-aligned", false), ("tiny", true)] {
+        hand_pose_resume_matches(preset, presence);
     }
 }
 
-fn hand_pose_resume_matches(preset: &str) {
+fn hand_pose_resume_matches(preset: &str, presence: bool) {
     use egomocap_nets::hands::crops::{HandSample, RIGHT};
     use egomocap_nets::hands::train::{train_hand_pose, HandTrainSettings};
     use egomocap_nets::hands::HandPoseConfig;
@@ -345,7 +346,8 @@ fn hand_pose_resume_matches(preset: &str) {
     use egomocap_synth::reader::FrameRef;
 
     let _one = one_training_at_a_time();
-    let config = HandPoseConfig::preset(preset).unwrap();
+    let mut config = HandPoseConfig::preset(preset).unwrap();
+    config.presence = presence;
     let samples: Vec<HandSample> = (0..12)
         .map(|i| HandSample {
             pixels: (0..32 * 32 * 3)
@@ -361,7 +363,9 @@ fn hand_pose_resume_matches(preset: &str) {
             wrist: [0.01 * i as f32, -0.02, 0.4],
             half_extent: 0.3,
             side: RIGHT,
-            in_view: true,
+            // A third of the hands hidden when the presence head trains.
+            in_view: !presence || i % 3 != 0,
+            visible: std::array::from_fn(|j| !presence || i % 3 != 0 || j < 3),
             frame: FrameRef {
                 sequence: 0,
                 frame: i,
@@ -385,6 +389,7 @@ fn hand_pose_resume_matches(preset: &str) {
         input_crops_scale_sd: None,
         init_weights: None,
         init_backbone: None,
+        hidden_hands: config.presence,
     };
     let tmp = tempfile::tempdir().unwrap();
     let quiet = |stop_at| Quiet {

@@ -12,7 +12,7 @@ use egomocap_synth::reader::Dataset;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::hands::{CropSource, HandPrediction, HandStage, WRISTS};
+use crate::hands::{CropSource, HandPrediction, HandStage, InViewSource, WRISTS};
 use egomocap_nets::hands::HAND_JOINTS;
 use egomocap_nets::uncertainty::{median, spearman};
 
@@ -47,6 +47,114 @@ pub struct StageEvaluation {
     /// The crops' boxes against the §4.3 box of the true keypoints (× 1.3), over the hands in
     /// view that got a crop; `None` when none did.
     pub crop_boxes: Option<BoxScores>,
+    /// The in-view flags over every hand of the frames, in view or not.
+    pub in_view: InViewScores,
+}
+
+/// Shares of all hands (in view and hidden) whose in-view probability is on the right side of
+/// 0.5 (label: ≥ 7 of 21 joints visible).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InViewScores {
+    pub hands: usize,
+    /// Of them, labelled in view.
+    pub labelled_in_view: usize,
+    /// The detector's flag.
+    pub detector: f64,
+    /// The crop's presence head, where the hand-pose network has one (the detector's flag for
+    /// hands without a crop, as `InViewSource::Crop`).
+    pub crop: Option<f64>,
+    /// The mean of both.
+    pub mean: Option<f64>,
+    /// The flag the stage reports (its `InViewSource`).
+    pub reported: f64,
+    /// The same by the hand's visible joints: 0, 1–3, 4–6, 7–10, 11–15, 16–21.
+    pub by_visible_joints: Vec<FlagBucket>,
+}
+
+/// Upper ends of the visible-joint groups of [`InViewScores::by_visible_joints`].
+const VISIBLE_GROUPS: [usize; 6] = [0, 3, 6, 10, 15, 21];
+
+/// The in-view flags of the hands with `min..=max` visible joints: shares flagged in view.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FlagBucket {
+    pub min_visible: usize,
+    pub max_visible: usize,
+    pub hands: usize,
+    pub detector_flagged: f64,
+    pub crop_flagged: Option<f64>,
+    pub reported_flagged: f64,
+}
+
+/// Counts of right in-view flags.
+#[derive(Default)]
+struct FlagCounts {
+    hands: usize,
+    labelled: usize,
+    detector: usize,
+    crop: usize,
+    mean: usize,
+    reported: usize,
+    has_crop_head: bool,
+    /// Per visible-joint group: hands, flagged in view by the detector, the crop, the report.
+    groups: [[usize; 4]; 6],
+}
+
+impl FlagCounts {
+    fn add(&mut self, p: &HandPrediction, visible_joints: usize) {
+        let labelled_in_view = visible_joints >= egomocap_synth::hand_crops::MIN_VISIBLE_JOINTS;
+        let right = |prob: f32| (prob > 0.5) == labelled_in_view;
+        let g = VISIBLE_GROUPS
+            .iter()
+            .position(|&top| visible_joints <= top)
+            .unwrap_or(VISIBLE_GROUPS.len() - 1);
+        let crop = InViewSource::Crop.combine(p.in_view_detector, p.in_view_crop);
+        for (k, flagged) in [true, p.in_view_detector > 0.5, crop > 0.5, p.in_view > 0.5]
+            .into_iter()
+            .enumerate()
+        {
+            self.groups[g][k] += usize::from(flagged);
+        }
+        self.hands += 1;
+        self.labelled += usize::from(labelled_in_view);
+        self.detector += usize::from(right(p.in_view_detector));
+        self.reported += usize::from(right(p.in_view));
+        self.has_crop_head |= p.in_view_crop.is_some();
+        for (count, source) in [
+            (&mut self.crop, InViewSource::Crop),
+            (&mut self.mean, InViewSource::Mean),
+        ] {
+            *count += usize::from(right(source.combine(p.in_view_detector, p.in_view_crop)));
+        }
+    }
+
+    fn scores(&self) -> InViewScores {
+        let share = |k: usize| k as f64 / self.hands.max(1) as f64;
+        let by_visible_joints = self
+            .groups
+            .iter()
+            .enumerate()
+            .map(|(g, c)| {
+                let of = |k: usize| c[k] as f64 / c[0].max(1) as f64;
+                FlagBucket {
+                    min_visible: if g == 0 { 0 } else { VISIBLE_GROUPS[g - 1] + 1 },
+                    max_visible: VISIBLE_GROUPS[g],
+                    hands: c[0],
+                    detector_flagged: of(1),
+                    crop_flagged: self.has_crop_head.then(|| of(2)),
+                    reported_flagged: of(3),
+                }
+            })
+            .collect();
+        InViewScores {
+            by_visible_joints,
+            hands: self.hands,
+            labelled_in_view: self.labelled,
+            detector: share(self.detector),
+            crop: self.has_crop_head.then(|| share(self.crop)),
+            mean: self.has_crop_head.then(|| share(self.mean)),
+            reported: share(self.reported),
+        }
+    }
 }
 
 /// How the crop boxes of the hands in view compare with the §4.3 box of their true 2D
@@ -157,6 +265,7 @@ pub fn evaluate_stage(
     let mut sums = [Sums::default(), Sums::default()];
     let (mut unc, mut err) = (Vec::new(), Vec::new());
     let mut boxes = Vec::new();
+    let mut flags = FlagCounts::default();
     let mut done = 0;
     for chunk in frames.chunks(batch.max(1)) {
         let refs: Vec<_> = chunk
@@ -202,7 +311,10 @@ pub fn evaluate_stage(
             .into_iter()
             .enumerate()
             {
-                if !in_view(&vis.row(r.frame).to_vec()) {
+                let row = vis.row(r.frame).to_vec();
+                let labelled = in_view(&row);
+                flags.add(&frame[h], row.iter().filter(|&&v| v > 0.5).count());
+                if !labelled {
                     continue;
                 }
                 let truth: Vec<Joint> = (0..HAND_JOINTS)
@@ -240,6 +352,7 @@ pub fn evaluate_stage(
         all: all.scores(),
         uncertainty_spearman: spearman(&unc, &err),
         crop_boxes: box_scores(&boxes),
+        in_view: flags.scores(),
     })
 }
 
@@ -272,6 +385,8 @@ mod tests {
             keypoints: [Pixel::zeros(); 21],
             keypoint_spread_px: [0.0; 21],
             in_view: 1.0,
+            in_view_detector: 1.0,
+            in_view_crop: None,
             crop: None,
             local,
             joints: local.map(|l| l + wrist),

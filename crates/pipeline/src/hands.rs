@@ -61,8 +61,13 @@ pub struct HandPrediction {
     pub keypoints: [Pixel; HAND_JOINTS],
     /// Their heatmap spread, calibrated pixels.
     pub keypoint_spread_px: [f32; HAND_JOINTS],
-    /// Probability that the hand is in view.
+    /// Probability that the hand is in view, from the evidence [`HandStage::with_in_view`]
+    /// chose.
     pub in_view: f32,
+    /// The detector's in-view probability.
+    pub in_view_detector: f32,
+    /// The hand-pose network's presence head on the crop, where it has one and the hand a crop.
+    pub in_view_crop: Option<f32>,
     /// The crop's box and frame (`None` when the keypoints gave no usable box).
     pub crop: Option<CropFrame>,
     /// Joints relative to the wrist in the camera frame's axes, metres (rotated, not attached).
@@ -73,6 +78,41 @@ pub struct HandPrediction {
     /// softmax, raised to `1 − in_view` when the detector doubts the hand is visible; 1 without
     /// a crop.
     pub uncertainty: [f32; HAND_JOINTS],
+}
+
+/// Where a hand's in-view probability comes from ([`HandStage::with_in_view`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InViewSource {
+    /// The detector's flag, from the whole 256² input.
+    Detector,
+    /// The hand-pose network's presence head, from the hand's crop (the detector's where the
+    /// network has no presence head or the hand no crop).
+    Crop,
+    /// The mean of both probabilities (the detector's alone where the crop gives none).
+    Mean,
+}
+
+impl InViewSource {
+    /// `detector`, `crop` or `mean`.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        match name {
+            "detector" => Ok(Self::Detector),
+            "crop" => Ok(Self::Crop),
+            "mean" => Ok(Self::Mean),
+            _ => Err(format!(
+                "in-view source {name:?}: choose detector, crop or mean"
+            )),
+        }
+    }
+
+    /// The in-view probability from the detector's and the crop's.
+    pub fn combine(self, detector: f32, crop: Option<f32>) -> f32 {
+        match (self, crop) {
+            (Self::Detector, _) | (_, None) => detector,
+            (Self::Crop, Some(c)) => c,
+            (Self::Mean, Some(c)) => 0.5 * (detector + c),
+        }
+    }
 }
 
 /// The average of a frame's detection `d` and the detection `m` of its mirror image (reflected
@@ -119,6 +159,8 @@ pub struct HandStage {
     /// Set by [`HandStage::with_recrop`]: the enlargement of the first pass's projected hands,
     /// whose boxes are blended with the detector's for the second pass; `None`: one pass.
     recrop: Option<f64>,
+    /// Set by [`HandStage::with_in_view`].
+    in_view_source: InViewSource,
 }
 
 /// The detector's output for one frame.
@@ -142,7 +184,19 @@ impl HandStage {
             box_enlarge,
             turns: Vec::new(),
             recrop: None,
+            in_view_source: InViewSource::Detector,
         }
+    }
+
+    /// Where the hands' in-view probabilities come from (default: the detector).
+    pub fn with_in_view(mut self, source: InViewSource) -> Self {
+        self.in_view_source = source;
+        self
+    }
+
+    /// See [`HandStage::with_in_view`].
+    pub fn in_view_source(&self) -> InViewSource {
+        self.in_view_source
     }
 
     /// The same networks for frames of another camera, calibrated at 1280×1024 (see
@@ -510,6 +564,7 @@ impl HandStage {
             .collect();
         let mut local = vec![[Joint::zeros(); HAND_JOINTS]; crops.len()];
         let mut spread = vec![[f32::INFINITY; HAND_JOINTS]; crops.len()];
+        let mut presence: Vec<Option<f32>> = vec![None; crops.len()];
         if !jobs.is_empty() {
             let cut = |q: usize, k: usize| &crops[q].as_ref().expect("listed").1[k];
             let x: Vec<f32> = jobs
@@ -528,11 +583,21 @@ impl HandStage {
             let out = self.pose.net.forward(x, h);
             let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
             let s = out.spread.into_data().try_to_vec::<f32>().expect("f32");
+            // The in-view logit of each crop (column 0 of the presence head's).
+            let seen: Option<Vec<f32>> = out.presence.map(|p| {
+                let cols = p.dims()[1];
+                let v = p.into_data().try_to_vec::<f32>().expect("f32");
+                v.chunks_exact(cols).map(|r| r[0]).collect()
+            });
             for (n, &(q, k)) in jobs.iter().enumerate() {
                 let views = crops[q].as_ref().expect("listed").1.len() as f64;
                 if k == 0 {
                     local[q] = [Joint::zeros(); HAND_JOINTS];
                     spread[q] = [0.0; HAND_JOINTS];
+                }
+                if let Some(seen) = &seen {
+                    let p = 1.0 / (1.0 + (-seen[n]).exp());
+                    *presence[q].get_or_insert(0.0) += p / views as f32;
                 }
                 let r = cut(q, k).0.frame.rotation();
                 let mirror = if q % 2 == LEFT { -1.0 } else { 1.0 };
@@ -552,11 +617,14 @@ impl HandStage {
                     let q = 2 * i + h;
                     let d = &detections[i];
                     let wrist = wrists[i][h];
-                    let doubt = 1.0 - d.in_view[h];
+                    let in_view = self.in_view_source.combine(d.in_view[h], presence[q]);
+                    let doubt = 1.0 - in_view;
                     HandPrediction {
                         keypoints: d.keypoints[h],
                         keypoint_spread_px: d.spread_px[h],
-                        in_view: d.in_view[h],
+                        in_view,
+                        in_view_detector: d.in_view[h],
+                        in_view_crop: presence[q],
                         crop: crops[q]
                             .as_ref()
                             .map(|(b, cuts)| (b, &cuts[0].0))
@@ -689,6 +757,43 @@ mod tests {
             .max()
             .unwrap();
         assert!(worst <= 2, "worst difference {worst}");
+    }
+
+    #[test]
+    fn the_in_view_flag_takes_the_chosen_evidence() {
+        use InViewSource::*;
+        assert_eq!(Detector.combine(0.2, Some(0.9)), 0.2);
+        assert_eq!(Crop.combine(0.2, Some(0.9)), 0.9);
+        assert!((Mean.combine(0.2, Some(0.9)) - 0.55).abs() < 1e-7);
+        // No crop evidence: the detector's, whatever the choice.
+        for s in [Detector, Crop, Mean] {
+            assert_eq!(s.combine(0.3, None), 0.3);
+        }
+        assert_eq!(InViewSource::parse("mean").unwrap(), Mean);
+        assert!(InViewSource::parse("both")
+            .unwrap_err()
+            .contains("detector, crop or mean"));
+        // A hand-pose network with a presence head gives each cropped hand its own
+        // probability, and the reported flag follows the choice.
+        let mut pose = HandPoseConfig::preset("tiny").unwrap();
+        pose.presence = true;
+        let inputs = vec![RgbImage::from_pixel(256, 256, image::Rgb([90, 120, 150]))];
+        let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
+        let detector = HandDetectorConfig::preset("tiny").unwrap();
+        for source in [Detector, Crop, Mean] {
+            let stage = HandStage::untrained(&detector, &pose).with_in_view(source);
+            let out = stage.run(&inputs, CropSource::Input, &wrists).unwrap();
+            for hand in &out[0] {
+                let c = hand.in_view_crop.expect("a presence head and a crop");
+                assert!((0.0..=1.0).contains(&c));
+                assert_eq!(hand.in_view, source.combine(hand.in_view_detector, Some(c)));
+            }
+        }
+        // Without one: none.
+        let out = tiny_stage()
+            .run(&inputs, CropSource::Input, &wrists)
+            .unwrap();
+        assert!(out[0].iter().all(|h| h.in_view_crop.is_none()));
     }
 
     #[test]

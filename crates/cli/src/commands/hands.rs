@@ -11,7 +11,7 @@ use egomocap_nets::hands::train::{
 };
 use egomocap_nets::hands::HandPoseConfig;
 use egomocap_pipeline::evaluate::evaluate_stage;
-use egomocap_pipeline::hands::HandStage;
+use egomocap_pipeline::hands::{HandStage, InViewSource};
 use egomocap_skeleton::joints::HAND_NAMES;
 use egomocap_synth::hand_crops::BoxJitter;
 use egomocap_synth::reader::Dataset;
@@ -40,7 +40,14 @@ fn open_training(dirs: &[std::path::PathBuf]) -> Result<Dataset> {
 }
 
 pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
-    let config = HandPoseConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    let mut config = HandPoseConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    config.presence |= args.presence;
+    // The presence head learns from hidden hands too; the pose loss skips them.
+    let keep = if config.presence {
+        Keep::All
+    } else {
+        Keep::InView
+    };
     check_schedule(
         args.steps,
         args.batch,
@@ -83,7 +90,8 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
     let (train, val) = if from_input {
         eprintln!("cutting hand crops from the 256² renders ...");
         let cut = |d: &Dataset, every: usize, seed: u64| {
-            load_input_crops(d, every, config.crop, jitter, seed).map_err(|e| bad_input!("{e}"))
+            load_input_crops(d, keep, every, config.crop, jitter, seed)
+                .map_err(|e| bad_input!("{e}"))
         };
         (
             cut(&ds, args.every, args.seed)?,
@@ -92,14 +100,25 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
     } else {
         eprintln!("reading hand crops ...");
         (
-            load_samples(&ds, Keep::InView, args.every).map_err(|e| bad_input!("{e}"))?,
-            load_samples(&vs, Keep::InView, 1).map_err(|e| bad_input!("{e}"))?,
+            load_samples(&ds, keep, args.every).map_err(|e| bad_input!("{e}"))?,
+            load_samples(&vs, keep, 1).map_err(|e| bad_input!("{e}"))?,
         )
     };
+    let seen =
+        |s: &[egomocap_nets::hands::crops::HandSample]| s.iter().filter(|c| c.in_view).count();
     eprintln!(
-        "{} training and {} validation crops of hands in view",
-        train.len(),
-        val.len()
+        "{} training and {} validation crops of hands in view{}",
+        seen(&train),
+        seen(&val),
+        if config.presence {
+            format!(
+                ", {} and {} of hidden hands",
+                train.len() - seen(&train),
+                val.len() - seen(&val)
+            )
+        } else {
+            String::new()
+        }
     );
     let settings = HandTrainSettings {
         steps: args.steps,
@@ -118,6 +137,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         input_crops_scale_sd: args.crop_scale_sd,
         init_weights: args.init.clone(),
         init_backbone: args.init_backbone.clone(),
+        hidden_hands: config.presence,
     };
     let bar = step_bar(args.steps);
     let end = train_hand_pose(
@@ -277,7 +297,10 @@ pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Res
         .with_turn_test(pose.hand_turn_test)
         .map_err(|e| bad_input!("--hand-turn-test: {e}"))?
         .with_recrop((pose.hand_recrop != 0.0).then_some(pose.hand_recrop))
-        .map_err(|e| bad_input!("--hand-recrop: {e}"))?;
+        .map_err(|e| bad_input!("--hand-recrop: {e}"))?
+        .with_in_view(
+            InViewSource::parse(&pose.in_view).map_err(|e| bad_input!("--in-view: {e}"))?,
+        );
     match detector.box_enlarge {
         Some(f) => stage
             .with_box_enlarge(f)
@@ -455,6 +478,29 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
                 100.0 * b.close_share
             );
         }
+        let f = &e.in_view;
+        let pct = |v: Option<f64>| v.map_or("—".into(), |v| format!("{:.1} %", 100.0 * v));
+        text += &format!(
+            "in-view flag right for {} of {} hands ({} labelled in view): detector {}, crop's presence head {}, mean of both {}\n",
+            pct(Some(f.reported)),
+            f.hands,
+            f.labelled_in_view,
+            pct(Some(f.detector)),
+            pct(f.crop),
+            pct(f.mean)
+        );
+        text += "flagged in view, by visible joints (label: ≥ 7):";
+        for b in &f.by_visible_joints {
+            text += &format!(
+                "  {}–{}: {} hands, detector {}, crop {};",
+                b.min_visible,
+                b.max_visible,
+                b.hands,
+                pct(Some(b.detector_flagged)),
+                pct(b.crop_flagged)
+            );
+        }
+        text += "\n";
     }
     if args.json {
         println!("{}", serde_json::Value::Object(out));

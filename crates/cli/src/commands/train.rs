@@ -147,7 +147,12 @@ impl Progress for Bar {
         }
     }
     fn message(&self, text: &str) {
-        self.0.println(text);
+        // A hidden bar (output not a terminal, e.g. a log file under nohup) drops println.
+        if self.0.is_hidden() {
+            eprintln!("{text}");
+        } else {
+            self.0.println(text);
+        }
     }
 }
 

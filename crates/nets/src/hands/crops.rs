@@ -37,6 +37,9 @@ pub struct HandSample {
     pub side: usize,
     /// At least 7 of the 21 joints visible (`egomocap_synth::hand_crops::in_view`).
     pub in_view: bool,
+    /// Each joint visible: inside the image circle and not hidden by the body (the
+    /// generator's per-joint visibility).
+    pub visible: [bool; HAND_JOINTS],
     /// The frame the crop belongs to.
     pub frame: FrameRef,
 }
@@ -76,8 +79,8 @@ pub fn mirror_columns(pixels: &[u8], side: usize) -> Vec<u8> {
 /// Errors name the unreadable file.
 pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSample>, DataError> {
     let side = crop_side(ds)?;
-    // (frame, side, in view) of every crop to read.
-    let jobs: Vec<(FrameRef, usize, bool)> = (0..ds.len())
+    // (frame, side, visible joints) of every crop to read.
+    let jobs: Vec<(FrameRef, usize, [bool; HAND_JOINTS])> = (0..ds.len())
         .step_by(every.max(1))
         .filter_map(|g| ds.frame(g))
         .flat_map(|f| [(f, LEFT), (f, RIGHT)])
@@ -92,12 +95,13 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
             } else {
                 &labels.right_hand_visible
             };
-            let seen = in_view(&vis.row(f.frame).to_vec());
-            (has_box && (keep == Keep::All || seen)).then_some((f, s, seen))
+            let row = vis.row(f.frame).to_vec();
+            let seen = in_view(&row);
+            (has_box && (keep == Keep::All || seen)).then(|| (f, s, visible_joints(&row)))
         })
         .collect();
     jobs.par_iter()
-        .map(|&(f, s, seen)| {
+        .map(|&(f, s, visible)| {
             let path = ds.hand_crop_path(f, s);
             let img = read_rgb(&path)?;
             if img.width() as usize != side || img.height() as usize != side {
@@ -144,22 +148,35 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
                 wrist,
                 half_extent: c.half_extent[[f.frame, s]],
                 side: s,
-                in_view: seen,
+                in_view: in_view_joints(&visible),
+                visible,
                 frame: f,
             })
         })
         .collect()
 }
 
+/// The generator's per-joint visibility row as flags.
+fn visible_joints(row: &[f32]) -> [bool; HAND_JOINTS] {
+    std::array::from_fn(|j| row.get(j).is_some_and(|v| *v > 0.5))
+}
+
+/// [`in_view`] of flags.
+fn in_view_joints(visible: &[bool; HAND_JOINTS]) -> bool {
+    in_view(&visible.map(|v| if v { 1.0 } else { 0.0 }))
+}
+
 /// Crops cut from every `every`-th frame's 256² render the way the whole-body pipeline cuts
 /// them — the tangent-plane crop of the hand's box, sampled bilinearly from the network input
-/// (`HandCrop::sample`) — for the hands in view. The box is that of the true 2D keypoints,
+/// (`HandCrop::sample`) — for the hands `keep` accepts (a hidden hand is cut where its true
+/// keypoints project, as the detector would place it from the arm). The box is that of the true 2D keypoints,
 /// jittered like a detector's by `jitter` (seeded per frame and hand from `seed`); labels are
 /// the true joints in the crop frame. Left hands mirrored, as [`load_samples`]. This is the
 /// data of the pipeline, where the rendered crops of [`load_samples`] are sharper than a crop
 /// resampled from a 256² image.
 pub fn load_input_crops(
     ds: &Dataset,
+    keep: Keep,
     every: usize,
     side: usize,
     jitter: BoxJitter,
@@ -187,15 +204,16 @@ pub fn load_input_crops(
                     &labels.right_hand_visible,
                 ),
             ];
-            let seen: Vec<usize> = (0..2)
-                .filter(|&s| in_view(&hands[s].2.row(f.frame).to_vec()))
+            let chosen: Vec<(usize, [bool; HAND_JOINTS])> = (0..2)
+                .map(|s| (s, visible_joints(&hands[s].2.row(f.frame).to_vec())))
+                .filter(|(_, v)| keep == Keep::All || in_view_joints(v))
                 .collect();
-            if seen.is_empty() {
+            if chosen.is_empty() {
                 return Ok(Vec::new());
             }
             let img = crate::data::read_render(&ds.image_path(f))?;
             let mut out = Vec::new();
-            for s in seen {
+            for (s, visible) in chosen {
                 let (xyz, uv, _) = hands[s];
                 let keypoints: Vec<Pixel> = (0..HAND_JOINTS)
                     .map(|j| {
@@ -205,6 +223,12 @@ pub fn load_input_crops(
                         )
                     })
                     .collect();
+                if keypoints
+                    .iter()
+                    .any(|k| !(k.x.is_finite() && k.y.is_finite()))
+                {
+                    continue;
+                }
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 rng.set_stream(2 * g as u64 + s as u64);
                 let Some(hand_box) = jitter.apply(&keypoints, &mut rng) else {
@@ -240,7 +264,8 @@ pub fn load_input_crops(
                     wrist: [(mirror * w.x) as f32, w.y as f32, w.z as f32],
                     half_extent: crop.half_extent as f32,
                     side: s,
-                    in_view: true,
+                    in_view: in_view_joints(&visible),
+                    visible,
                     frame: f,
                 });
             }
@@ -342,7 +367,15 @@ mod tests {
         write_sequence(dir.path(), 0, &imgs, &labels, &info).unwrap();
         let ds = Dataset::open(dir.path()).unwrap();
         let rendered = load_samples(&ds, Keep::InView, 1).unwrap();
-        let cut = load_input_crops(&ds, 1, 32, BoxJitter::Uniform { share: 0.0 }, 0).unwrap();
+        let cut = load_input_crops(
+            &ds,
+            Keep::InView,
+            1,
+            32,
+            BoxJitter::Uniform { share: 0.0 },
+            0,
+        )
+        .unwrap();
         assert!(!cut.is_empty(), "the procedural clip shows hands");
         assert_eq!(rendered.len(), cut.len());
         let mut diff = 0f64;
@@ -411,6 +444,7 @@ mod tests {
             half_extent: h as f32,
             side: RIGHT,
             in_view: true,
+            visible: [true; HAND_JOINTS],
             frame: FrameRef {
                 sequence: 0,
                 frame: 0,

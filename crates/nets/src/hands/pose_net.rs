@@ -20,6 +20,11 @@
 //! `tiny-aligned`), uses that the crop's pixels do have a fixed meaning — directions on the
 //! tangent plane — and predicts where each joint appears, its depth and the hand's scale
 //! instead (docs/hands.md, "The pixel-aligned head").
+//!
+//! Either head can carry a presence head (`"presence": true`, `train hand-pose --presence`):
+//! logits, from the MLP's hidden layer, for whether the crop shows the hand in view and each
+//! joint visible — evidence for the in-view flag from the hand's own pixels, where the
+//! detector sees the whole image (docs/hands.md, "The presence head").
 
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
@@ -56,6 +61,11 @@ pub struct HandPoseConfig {
     /// `tiny-aligned`); absent = metric heatmaps (`small`, the shipped network).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aligned: Option<AlignedHead>,
+    /// A presence head on the MLP's hidden layer: whether the crop shows the hand in view
+    /// (≥ 7 of its 21 joints visible, `egomocap_synth::hand_crops::in_view`) and whether each
+    /// joint is visible, as logits — the crop's own evidence for the detector's in-view flag.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub presence: bool,
 }
 
 /// The pixel-aligned head: where each joint appears in the crop, from 2D heatmaps on the
@@ -241,7 +251,17 @@ pub struct HandPoseNet {
     bins: usize,
     range_m: f64,
     aligned: Option<AlignedMaps>,
+    /// Hidden layer → [`PRESENCE_LOGITS`] logits (see [`HandPoseOut::presence`]).
+    presence: Option<Linear>,
 }
+
+/// Logits of the presence head: the hand in view, then each of the 21 joints visible.
+pub const PRESENCE_LOGITS: usize = 1 + HAND_JOINTS;
+
+/// Every module of the network: what `--init` reads.
+const ALL_MODULES: [&str; 7] = [
+    "stem", "stages", "reduce", "fc", "out", "aligned", "presence",
+];
 
 /// A forward pass's results for B crops.
 #[derive(Debug, Clone)]
@@ -255,6 +275,9 @@ pub struct HandPoseOut {
     /// Pixel-aligned head only: where each joint appears in the crop, `(B, 21, 2)`, crop
     /// coordinates in [−1, 1] (edge pixel centre to edge pixel centre; x right, y down).
     pub crop_xy: Option<Tensor<3>>,
+    /// Presence head only: `(B, 22)` logits — column 0 the hand in view (≥ 7 visible joints),
+    /// column 1 + j joint j visible (in the image circle and not hidden by the body).
+    pub presence: Option<Tensor<2>>,
 }
 
 impl HandPoseNet {
@@ -297,6 +320,9 @@ impl HandPoseNet {
             bins: config.bins,
             range_m: config.range_m,
             aligned,
+            presence: config
+                .presence
+                .then(|| LinearConfig::new(config.hidden, PRESENCE_LOGITS).init(device)),
         }
     }
 
@@ -317,6 +343,7 @@ impl HandPoseNet {
         let hidden = relu(self.fc.forward(flat));
         let n = self.bins;
         let device = hidden.device();
+        let presence = self.presence.as_ref().map(|p| p.forward(hidden.clone()));
         let out = self.out.forward(hidden);
         let Some(maps) = &self.aligned else {
             let logits: Tensor<4> = out.reshape([b, HAND_JOINTS - 1, 3, n]);
@@ -333,6 +360,7 @@ impl HandPoseNet {
                 joints,
                 spread,
                 crop_xy: None,
+                presence,
             };
         };
         // Depths relative to the wrist, and the crop's metric half-width at the wrist.
@@ -382,6 +410,7 @@ impl HandPoseNet {
             joints,
             spread: spread * mask,
             crop_xy: Some(xy),
+            presence,
         }
     }
 
@@ -389,16 +418,47 @@ impl HandPoseNet {
     /// from a hand-pose network's safetensors `weights` (either head); the output layer and
     /// the pixel-aligned head stay as they are. Fails when a backbone tensor is missing or
     /// has another shape.
-    pub fn with_backbone_from(mut self, weights: &std::path::Path) -> Result<Self, String> {
+    pub fn with_backbone_from(self, weights: &std::path::Path) -> Result<Self, String> {
+        self.with_modules_from(weights, &BACKBONE, &BACKBONE, |missing| {
+            format!(
+                "lacks the backbone tensors [{missing}] (another backbone, or not a hand-pose network?)"
+            )
+        })
+    }
+
+    /// This network with every tensor read from `weights`, a network of the same
+    /// configuration — except that a presence head the file lacks stays as it is (a presence
+    /// head trained on top of a network without one). Fails when any other tensor is missing
+    /// or has another shape.
+    pub fn with_weights_from(self, weights: &std::path::Path) -> Result<Self, String> {
+        let required: Vec<&str> = ALL_MODULES
+            .iter()
+            .copied()
+            .filter(|m| *m != "presence")
+            .collect();
+        self.with_modules_from(weights, &ALL_MODULES, &required, |missing| {
+            format!("lacks the tensors [{missing}] (another configuration?)")
+        })
+    }
+
+    /// Reads the tensors of the top-level `modules` from `weights`; a missing tensor of the
+    /// `required` ones is an error, which `lacks` words from their list.
+    fn with_modules_from(
+        mut self,
+        weights: &std::path::Path,
+        modules: &[&str],
+        required: &[&str],
+        lacks: impl Fn(&str) -> String,
+    ) -> Result<Self, String> {
         let mut store = SafetensorsStore::from_file(weights)
-            .with_regex(format!(r"^({})\.", BACKBONE.join("|")))
+            .with_regex(format!(r"^({})\.", modules.join("|")))
             .allow_partial(true);
         let result = self.load_from(&mut store).map_err(|e| e.to_string())?;
         if let Some(e) = result.errors.first() {
             return Err(format!("{e:?}"));
         }
-        let backbone = |p: &str| {
-            BACKBONE
+        let under = |p: &str| {
+            required
                 .iter()
                 .any(|b| p.strip_prefix(b).is_some_and(|r| r.starts_with('.')))
         };
@@ -406,13 +466,10 @@ impl HandPoseNet {
             .missing
             .iter()
             .map(|(p, _)| p.as_str())
-            .filter(|p| backbone(p))
+            .filter(|p| under(p))
             .collect();
         if !missing.is_empty() || result.applied.is_empty() {
-            return Err(format!(
-                "lacks the backbone tensors [{}] (another backbone, or not a hand-pose network?)",
-                missing.join(", ")
-            ));
+            return Err(lacks(&missing.join(", ")));
         }
         Ok(self)
     }
@@ -769,6 +826,40 @@ mod tests {
         assert!(HandPoseNet::new(&aligned_config, &dev)
             .with_backbone_from(&w2)
             .is_err());
+    }
+
+    #[test]
+    fn a_presence_head_starts_afresh_on_a_network_without_one() {
+        let dev = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let plain_config = HandPoseConfig::preset("tiny").unwrap();
+        let plain = HandPoseNet::new(&plain_config, &dev);
+        let w = dir.path().join("plain.safetensors");
+        crate::train::save_weights(&plain, &w).unwrap();
+        let mut config = plain_config.clone();
+        config.presence = true;
+        let fresh = HandPoseNet::new(&config, &dev);
+        let head = |n: &HandPoseNet| n.presence.as_ref().unwrap().weight.val().into_data();
+        let head_before = head(&fresh);
+        let loaded = fresh.with_weights_from(&w).unwrap();
+        assert_eq!(head(&loaded), head_before);
+        for (a, b) in [
+            (&loaded.out.weight, &plain.out.weight),
+            (&loaded.fc.weight, &plain.fc.weight),
+        ] {
+            assert_eq!(a.val().into_data(), b.val().into_data());
+        }
+        // Same joints as the file's network; the presence logits come on top.
+        let x = Tensor::<4>::ones([1, 3, 32, 32], &dev);
+        let h = Tensor::<1>::ones([1], &dev).mul_scalar(0.3);
+        let (a, b) = (loaded.forward(x.clone(), h.clone()), plain.forward(x, h));
+        assert_eq!(a.joints.into_data(), b.joints.into_data());
+        assert_eq!(a.presence.unwrap().dims(), [1, PRESENCE_LOGITS]);
+        assert!(b.presence.is_none());
+        // A file of another configuration is refused, naming what it lacks.
+        let aligned = HandPoseNet::new(&HandPoseConfig::preset("tiny-aligned").unwrap(), &dev);
+        let e = aligned.with_weights_from(&w).err().expect("refused");
+        assert!(e.contains("out") || e.contains("aligned"), "{e}");
     }
 
     #[test]

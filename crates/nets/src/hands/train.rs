@@ -15,10 +15,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::crops::{normalise, turn_and_zoom, HandSample, LEFT};
-use super::pose_net::{HandPoseConfig, HandPoseNet, HandPoseOut, HAND_JOINTS};
-use crate::train::{
-    mpjpe_loss, save_weights, warmup_cosine, LogEntry, Progress, TrainEnd, TrainError,
-};
+use super::pose_net::{HandPoseConfig, HandPoseNet, HandPoseOut, HAND_JOINTS, PRESENCE_LOGITS};
+use crate::train::{save_weights, warmup_cosine, LogEntry, Progress, TrainEnd, TrainError};
 use crate::uncertainty::spearman;
 
 /// Everything that decides a hand-pose run besides the architecture.
@@ -64,6 +62,10 @@ pub struct HandTrainSettings {
     /// pixel-aligned head afresh: a pixel-aligned network on top of a trained metric one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_backbone: Option<std::path::PathBuf>,
+    /// The crops include hidden hands (fewer than 7 visible joints): the presence head's
+    /// negatives, which the pose loss skips.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub hidden_hands: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -85,7 +87,18 @@ struct Batch {
     crop_xy: Tensor<3>,
     /// `(B, 1, 1)` the crop's metric half-width at the wrist, `z₀ · h`, metres.
     metric_half_width: Tensor<3>,
+    /// `(B, 1)` 1 for a hand in view, whose joints the pose loss scores; 0 for a hidden one.
+    in_view: Tensor<2>,
+    /// Hands in view in the batch.
+    in_view_count: usize,
+    /// `(B, 22)` the presence head's targets: in view, then each joint visible (0 or 1).
+    presence: Tensor<2>,
 }
+
+/// Weight of the presence head's mean binary cross-entropy (nats) against the pose loss
+/// (metres): a pose loss of ~0.03 m and a cross-entropy of ~0.1–0.7 nats, so the presence
+/// term does not swamp the joints.
+pub const PRESENCE_WEIGHT: f64 = 0.05;
 
 /// Weight of the pixel-aligned head's crop-keypoint term against the 3D MPJPE: the mean
 /// distance of the predicted and true crop coordinates, scaled to metres by the crop's true
@@ -106,6 +119,8 @@ fn batch(
     let mut h = Vec::with_capacity(idx.len());
     let mut xy = Vec::with_capacity(idx.len() * HAND_JOINTS * 2);
     let mut m = Vec::with_capacity(idx.len());
+    let mut seen = Vec::with_capacity(idx.len());
+    let mut presence = Vec::with_capacity(idx.len() * PRESENCE_LOGITS);
     for &i in idx {
         let turned = match augment.as_deref_mut() {
             Some(rng) if turn_degrees > 0.0 => {
@@ -117,6 +132,10 @@ fn batch(
             _ => None,
         };
         let s = turned.as_ref().unwrap_or(&samples[i]);
+        let flag = |v: bool| if v { 1f32 } else { 0.0 };
+        seen.push(flag(s.in_view));
+        presence.push(flag(s.in_view));
+        presence.extend(s.visible.map(flag));
         x.extend(normalise(&s.pixels, augment.as_deref_mut()));
         y.extend_from_slice(&s.joints);
         let hs = f64::from(s.half_extent);
@@ -137,21 +156,42 @@ fn batch(
         y: Tensor::from_data(TensorData::new(y, [b, HAND_JOINTS, 3]), device),
         crop_xy: Tensor::from_data(TensorData::new(xy, [b, HAND_JOINTS, 2]), device),
         metric_half_width: Tensor::from_data(TensorData::new(m, [b, 1, 1]), device),
+        in_view_count: seen.iter().filter(|v| **v > 0.5).count(),
+        in_view: Tensor::from_data(TensorData::new(seen, [b, 1]), device),
+        presence: Tensor::from_data(TensorData::new(presence, [b, PRESENCE_LOGITS]), device),
     }
 }
 
-/// The training loss, metres: MPJPE of the wrist-relative joints, plus for the pixel-aligned
-/// head [`CROP_KEYPOINT_WEIGHT`] × the crop keypoints' mean distance in metres at the hand.
+/// The training loss, metres, over the batch's hands in view: MPJPE of the wrist-relative
+/// joints, plus for the pixel-aligned head [`CROP_KEYPOINT_WEIGHT`] × the crop keypoints' mean
+/// distance in metres at the hand; plus for the presence head [`PRESENCE_WEIGHT`] × its mean
+/// binary cross-entropy over every hand, hidden ones included.
 fn pose_loss(out: HandPoseOut, batch: Batch) -> Tensor<1> {
-    let joints = mpjpe_loss(out.joints, batch.y);
-    match out.crop_xy {
-        None => joints,
-        Some(xy) => {
-            let d = (xy - batch.crop_xy) * batch.metric_half_width;
-            let dist = d.powf_scalar(2.0).sum_dim(2).add_scalar(1e-12).sqrt();
-            joints + dist.mean().mul_scalar(CROP_KEYPOINT_WEIGHT)
-        }
+    let [b, _, _] = out.joints.dims();
+    // Each hand's mean over its joints, then the mean over the hands in view.
+    let in_view_mean = |per_joint: Tensor<3>| -> Tensor<1> {
+        let per_hand: Tensor<2> = per_joint.mean_dim(1).reshape([b, 1]);
+        (per_hand * batch.in_view.clone())
+            .sum()
+            .div_scalar(batch.in_view_count.max(1) as f64)
+    };
+    let dist = |d: Tensor<3>| d.powf_scalar(2.0).sum_dim(2).add_scalar(1e-12).sqrt();
+    let mut loss = in_view_mean(dist(out.joints - batch.y));
+    if let Some(xy) = out.crop_xy {
+        let d = (xy - batch.crop_xy) * batch.metric_half_width;
+        loss = loss + in_view_mean(dist(d)).mul_scalar(CROP_KEYPOINT_WEIGHT);
     }
+    if let Some(logits) = out.presence {
+        loss = loss + binary_cross_entropy(logits, batch.presence).mul_scalar(PRESENCE_WEIGHT);
+    }
+    loss
+}
+
+/// Mean binary cross-entropy of `logits` against 0/1 `targets`, nats, in the stable form
+/// `max(x, 0) − x·t + ln(1 + e^(−|x|))`.
+fn binary_cross_entropy(logits: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
+    let soft = logits.clone().abs().neg().exp().add_scalar(1.0).log();
+    (logits.clone().clamp_min(0.0) - logits * targets + soft).mean()
 }
 
 /// Trains (or resumes) a hand-pose run in `run`: `config.json`, `log.jsonl`, `checkpoint/`,
@@ -190,8 +230,13 @@ pub fn train_hand_pose(
     let mut net = HandPoseNet::new(config, &device);
     let fresh = !ckpt.join("state.json").exists();
     if let (true, Some(w)) = (fresh, &settings.init_weights) {
-        net = crate::train::load_into(net, w)
-            .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
+        // A presence head may be new on top of the file's network.
+        net = if config.presence {
+            net.with_weights_from(w).map_err(TrainError::Invalid)
+        } else {
+            crate::train::load_into(net, w)
+        }
+        .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
         progress.message(&format!("starting from {}", w.display()));
     }
     if let (true, Some(w)) = (fresh, &settings.init_backbone) {
@@ -219,7 +264,13 @@ pub fn train_hand_pose(
     let mut write_log = |e: &LogEntry| log.write(e).map_err(TrainError::Invalid);
     let n_val = settings.validation_crops.clamp(1, val.len());
     let val_idx: Vec<usize> = (0..n_val).map(|i| i * val.len() / n_val).collect();
-    let val_set: Vec<HandSample> = val_idx.iter().map(|&i| val[i].clone()).collect();
+    let val_all: Vec<HandSample> = val_idx.iter().map(|&i| val[i].clone()).collect();
+    let val_set: Vec<HandSample> = val_all.iter().filter(|s| s.in_view).cloned().collect();
+    if val_set.is_empty() {
+        return Err(TrainError::Invalid(
+            "no validation crop of a hand in view".into(),
+        ));
+    }
     let clock = std::time::Instant::now();
     for step in start..settings.steps {
         let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
@@ -264,9 +315,18 @@ pub fn train_hand_pose(
             elapsed_s: clock.elapsed().as_secs_f64(),
         })?;
         if done % settings.validate_every == 0 || done == settings.steps {
-            let e = evaluate_pose(&net.valid(), &val_set, settings.batch.max(1), &base);
+            let valid = net.valid();
+            let e = evaluate_pose(&valid, &val_set, settings.batch.max(1), &base);
+            let presence = evaluate_presence(&valid, &val_all, settings.batch.max(1), &base)
+                .map_or(String::new(), |p| {
+                    format!(
+                        ", in view {:.1} % right, joints visible {:.1} %",
+                        100.0 * p.in_view_accuracy,
+                        100.0 * p.joint_accuracy
+                    )
+                });
             progress.message(&format!(
-                "step {done}: validation MPJPE {:.1} mm, PA-MPJPE {:.1} mm",
+                "step {done}: validation MPJPE {:.1} mm, PA-MPJPE {:.1} mm{presence}",
                 e.all.mpjpe_mm, e.all.pa_mpjpe_mm
             ));
             write_log(&LogEntry {
@@ -324,6 +384,62 @@ pub struct HandPoseEvaluation {
     pub uncertainty_spearman: Option<f64>,
     /// Mean error per joint (MANO order), millimetres.
     pub per_joint_mm: Vec<f64>,
+}
+
+/// How well the presence head reads the crops.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PresenceScores {
+    pub crops: usize,
+    /// Of them, hands in view (≥ 7 visible joints).
+    pub in_view: usize,
+    /// Share of crops whose in-view probability is on the right side of 0.5.
+    pub in_view_accuracy: f64,
+    /// Share of hands in view flagged in view.
+    pub in_view_recall: f64,
+    /// Share of hidden hands flagged hidden.
+    pub hidden_rejected: f64,
+    /// Share of joints whose visibility probability is on the right side of 0.5.
+    pub joint_accuracy: f64,
+}
+
+/// Runs the presence head of `net` on `samples` (hands in view and hidden ones) and scores
+/// it; `None` without a presence head or samples.
+pub fn evaluate_presence(
+    net: &HandPoseNet,
+    samples: &[HandSample],
+    batch_size: usize,
+    device: &Device,
+) -> Option<PresenceScores> {
+    let side = (samples.first()?.pixels.len() as f64 / 3.0).sqrt() as usize;
+    let idx: Vec<usize> = (0..samples.len()).collect();
+    let (mut right, mut joints_right, mut seen, mut recalled, mut rejected) = (0, 0, 0, 0, 0);
+    for chunk in idx.chunks(batch_size.max(1)) {
+        let b = batch(samples, chunk, side, None, 0.0, device);
+        let logits = net.forward(b.x, b.half_extent).presence?;
+        let l = logits.into_data().try_to_vec::<f32>().expect("f32");
+        for (k, &i) in chunk.iter().enumerate() {
+            let s = &samples[i];
+            let row = &l[k * PRESENCE_LOGITS..(k + 1) * PRESENCE_LOGITS];
+            let flagged = row[0] > 0.0;
+            right += usize::from(flagged == s.in_view);
+            seen += usize::from(s.in_view);
+            recalled += usize::from(s.in_view && flagged);
+            rejected += usize::from(!s.in_view && !flagged);
+            joints_right += (0..HAND_JOINTS)
+                .filter(|&j| (row[1 + j] > 0.0) == s.visible[j])
+                .count();
+        }
+    }
+    let n = samples.len();
+    let share = |a: usize, b: usize| if b > 0 { a as f64 / b as f64 } else { f64::NAN };
+    Some(PresenceScores {
+        crops: n,
+        in_view: seen,
+        in_view_accuracy: share(right, n),
+        in_view_recall: share(recalled, seen),
+        hidden_rejected: share(rejected, n - seen),
+        joint_accuracy: share(joints_right, n * HAND_JOINTS),
+    })
 }
 
 /// Runs `net` on `samples` and scores it.
@@ -388,5 +504,149 @@ pub fn evaluate_pose(
         ),
         uncertainty_spearman: spearman(&spreads, &errors),
         per_joint_mm: per_joint.iter().map(|v| v / n).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egomocap_synth::reader::FrameRef;
+
+    fn sample(i: usize, in_view: bool) -> HandSample {
+        HandSample {
+            pixels: (0..16 * 16 * 3)
+                .map(|k| ((k * 7 + i * 13) % 256) as u8)
+                .collect(),
+            joints: std::array::from_fn(|k| {
+                if k < 3 {
+                    0.0
+                } else {
+                    0.002 * ((k + i) % 40) as f32
+                }
+            }),
+            wrist: [0.01, 0.02, 0.4],
+            half_extent: 0.3,
+            side: super::super::crops::RIGHT,
+            in_view,
+            visible: std::array::from_fn(|j| in_view || j < 2),
+            frame: FrameRef {
+                sequence: 0,
+                frame: i,
+            },
+        }
+    }
+
+    #[test]
+    fn binary_cross_entropy_matches_its_definition() {
+        let dev = Device::flex();
+        let x = [-3.0f64, -0.5, 0.0, 2.0, 40.0, -40.0];
+        let t = [0.0f64, 1.0, 1.0, 0.0, 1.0, 0.0];
+        let want: f64 = x
+            .iter()
+            .zip(&t)
+            .map(|(&x, &t)| {
+                let p = 1.0 / (1.0 + (-x).exp());
+                // −[t ln p + (1 − t) ln(1 − p)], with the limits of ±40 written out.
+                if x > 30.0 {
+                    if t > 0.5 {
+                        (-x).exp()
+                    } else {
+                        x
+                    }
+                } else if x < -30.0 {
+                    if t > 0.5 {
+                        -x
+                    } else {
+                        x.exp()
+                    }
+                } else {
+                    -(t * p.ln() + (1.0 - t) * (1.0 - p).ln())
+                }
+            })
+            .sum::<f64>()
+            / x.len() as f64;
+        let to = |v: &[f64]| {
+            Tensor::<1>::from_data(
+                TensorData::new(v.iter().map(|&a| a as f32).collect(), [v.len()]),
+                &dev,
+            )
+            .reshape([2, 3])
+        };
+        let got = f64::from(binary_cross_entropy(to(&x), to(&t)).into_scalar::<f32>());
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+    }
+
+    #[test]
+    fn the_pose_loss_skips_hidden_hands_and_the_presence_term_sees_them() {
+        let dev = Device::flex();
+        let mut config = HandPoseConfig::preset("tiny").unwrap();
+        config.crop = 16;
+        let samples: Vec<HandSample> = (0..5).map(|i| sample(i, i % 2 == 0)).collect();
+        let plain = HandPoseNet::new(&config, &dev);
+        let loss = |net: &HandPoseNet, idx: &[usize]| {
+            let b = batch(&samples, idx, 16, None, 0.0, &dev);
+            f64::from(
+                pose_loss(net.forward(b.x.clone(), b.half_extent.clone()), b).into_scalar::<f32>(),
+            )
+        };
+        // Without a presence head: the loss of all five is the loss of the three in view.
+        let (all, seen) = (loss(&plain, &[0, 1, 2, 3, 4]), loss(&plain, &[0, 2, 4]));
+        assert!(
+            (all - seen).abs() < 1e-6 * seen.max(1e-3),
+            "{all} vs {seen}"
+        );
+        // ... and it is their MPJPE, computed here from the outputs.
+        let b = batch(&samples, &[0, 2, 4], 16, None, 0.0, &dev);
+        let out = plain.forward(b.x, b.half_extent);
+        let j = out.joints.into_data().try_to_vec::<f32>().unwrap();
+        let mut sum = 0.0;
+        for (k, &i) in [0usize, 2, 4].iter().enumerate() {
+            for n in 0..HAND_JOINTS {
+                let d: f64 = (0..3)
+                    .map(|a| {
+                        f64::from(j[k * 63 + n * 3 + a] - samples[i].joints[n * 3 + a]).powi(2)
+                    })
+                    .sum();
+                sum += d.sqrt();
+            }
+        }
+        let mpjpe = sum / (3 * HAND_JOINTS) as f64;
+        assert!((seen - mpjpe).abs() < 1e-5, "{seen} vs {mpjpe}");
+        // With one: the hidden hands now count, through the cross-entropy alone.
+        config.presence = true;
+        let net = HandPoseNet::new(&config, &dev);
+        let b = batch(&samples, &[1, 3], 16, None, 0.0, &dev);
+        let logits = net
+            .forward(b.x.clone(), b.half_extent.clone())
+            .presence
+            .unwrap();
+        assert_eq!(logits.dims(), [2, PRESENCE_LOGITS]);
+        let targets = b.presence.clone().into_data().try_to_vec::<f32>().unwrap();
+        // Hidden hands: not in view, only joints 0 and 1 visible.
+        assert_eq!(targets[0], 0.0);
+        assert_eq!(&targets[1..4], &[1.0, 1.0, 0.0]);
+        let bce = f64::from(binary_cross_entropy(logits, b.presence.clone()).into_scalar::<f32>());
+        let hidden_only = loss(&net, &[1, 3]);
+        assert!(
+            (hidden_only - PRESENCE_WEIGHT * bce).abs() < 1e-6,
+            "{hidden_only} vs {bce}"
+        );
+    }
+
+    #[test]
+    fn presence_scores_count_flags_on_either_side_of_one_half() {
+        let dev = Device::flex();
+        let mut config = HandPoseConfig::preset("tiny").unwrap();
+        config.crop = 16;
+        config.presence = true;
+        let net = HandPoseNet::new(&config, &dev);
+        let samples: Vec<HandSample> = (0..6).map(|i| sample(i, i < 4)).collect();
+        let s = evaluate_presence(&net, &samples, 4, &dev).unwrap();
+        assert_eq!((s.crops, s.in_view), (6, 4));
+        // Whatever the random head says, recall and rejection combine to the accuracy.
+        let want = (s.in_view_recall * 4.0 + s.hidden_rejected * 2.0) / 6.0;
+        assert!((s.in_view_accuracy - want).abs() < 1e-12);
+        config.presence = false;
+        assert!(evaluate_presence(&HandPoseNet::new(&config, &dev), &samples, 4, &dev).is_none());
     }
 }
