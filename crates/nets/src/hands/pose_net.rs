@@ -858,7 +858,7 @@ mod tests {
         assert!(b.presence.is_none());
         // A file of another configuration is refused, naming what it lacks.
         let aligned = HandPoseNet::new(&HandPoseConfig::preset("tiny-aligned").unwrap(), &dev);
-        let e = aligned.with_weights_from(&w).err().expect("refused");
+        let e = aligned.with_weights_from(&w).expect_err("refused");
         assert!(e.contains("out") || e.contains("aligned"), "{e}");
     }
 
