@@ -258,7 +258,12 @@ mod tests {
             Err(e) => assert!(e.to_string().contains("--detector-weights"), "{e}"),
         }
         match HandPoseModel::shipped() {
-            Ok(m) => assert_eq!(m.config, HandPoseConfig::preset("small").unwrap()),
+            Ok(m) => {
+                // The small preset with the presence head of its seventh stage.
+                let mut small = HandPoseConfig::preset("small").unwrap();
+                small.presence = true;
+                assert_eq!(m.config, small);
+            }
             Err(e) => assert!(e.to_string().contains("--hand-weights"), "{e}"),
         }
     }
