@@ -363,9 +363,10 @@ fn hand_pose_resume_matches(preset: &str, presence: bool) {
             wrist: [0.01 * i as f32, -0.02, 0.4],
             half_extent: 0.3,
             side: RIGHT,
-            // A third of the hands hidden when the presence head trains.
-            in_view: !presence || i % 3 != 0,
-            visible: std::array::from_fn(|j| !presence || i % 3 != 0 || j < 3),
+            // A quarter of the hands hidden when the presence head trains (one of the four
+            // validation crops, 0, 3, 6 and 9, among them).
+            in_view: !presence || i % 4 != 1,
+            visible: std::array::from_fn(|j| !presence || i % 4 != 1 || j < 3),
             frame: FrameRef {
                 sequence: 0,
                 frame: i,
