@@ -363,9 +363,8 @@ fn hand_pose_resume_matches(preset: &str, presence: bool) {
             wrist: [0.01 * i as f32, -0.02, 0.4],
             half_extent: 0.3,
             side: RIGHT,
-            // A quarter of the hands hidden when the presence head trains (one of the four
-            // validation crops, 0, 3, 6 and 9, among them).
-            in_view: !presence || i % 4 != 1,
+            // A quarter of the hands hidden (3 of 21 joints visible) when the presence head
+            // trains (one of the four validation crops, 0, 3, 6 and 9, among them).
             visible: std::array::from_fn(|j| !presence || i % 4 != 1 || j < 3),
             frame: FrameRef {
                 sequence: 0,

@@ -105,7 +105,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         )
     };
     let seen =
-        |s: &[egomocap_nets::hands::crops::HandSample]| s.iter().filter(|c| c.in_view).count();
+        |s: &[egomocap_nets::hands::crops::HandSample]| s.iter().filter(|c| c.in_view()).count();
     eprintln!(
         "{} training and {} validation crops of hands in view{}",
         seen(&train),

@@ -4,7 +4,7 @@
 use egomocap_geometry::preprocess::{Preprocess, IMAGENET_MEAN, IMAGENET_STD};
 use egomocap_geometry::{HandCrop, OcamCalib, Pixel};
 use egomocap_skeleton::Joint;
-use egomocap_synth::hand_crops::{in_view, joints_in_crop, BoxJitter};
+use egomocap_synth::hand_crops::{joints_in_crop, BoxJitter, MIN_VISIBLE_JOINTS};
 use egomocap_synth::reader::{Dataset, FrameRef};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -35,13 +35,19 @@ pub struct HandSample {
     pub half_extent: f32,
     /// [`LEFT`] or [`RIGHT`].
     pub side: usize,
-    /// At least 7 of the 21 joints visible (`egomocap_synth::hand_crops::in_view`).
-    pub in_view: bool,
     /// Each joint visible: inside the image circle and not hidden by the body (the
     /// generator's per-joint visibility).
     pub visible: [bool; HAND_JOINTS],
     /// The frame the crop belongs to.
     pub frame: FrameRef,
+}
+
+impl HandSample {
+    /// At least [`MIN_VISIBLE_JOINTS`] of the 21 joints visible: the label of a hand in view
+    /// (`egomocap_synth::hand_crops::in_view`).
+    pub fn in_view(&self) -> bool {
+        in_view_joints(&self.visible)
+    }
 }
 
 /// Which crops to keep.
@@ -95,9 +101,8 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
             } else {
                 &labels.right_hand_visible
             };
-            let row = vis.row(f.frame).to_vec();
-            let seen = in_view(&row);
-            (has_box && (keep == Keep::All || seen)).then(|| (f, s, visible_joints(&row)))
+            let visible = visible_joints(&vis.row(f.frame).to_vec());
+            (has_box && (keep == Keep::All || in_view_joints(&visible))).then_some((f, s, visible))
         })
         .collect();
     jobs.par_iter()
@@ -148,7 +153,6 @@ pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSa
                 wrist,
                 half_extent: c.half_extent[[f.frame, s]],
                 side: s,
-                in_view: in_view_joints(&visible),
                 visible,
                 frame: f,
             })
@@ -161,9 +165,9 @@ fn visible_joints(row: &[f32]) -> [bool; HAND_JOINTS] {
     std::array::from_fn(|j| row.get(j).is_some_and(|v| *v > 0.5))
 }
 
-/// [`in_view`] of flags.
+/// [`HandSample::in_view`] of flags.
 fn in_view_joints(visible: &[bool; HAND_JOINTS]) -> bool {
-    in_view(&visible.map(|v| if v { 1.0 } else { 0.0 }))
+    visible.iter().filter(|v| **v).count() >= MIN_VISIBLE_JOINTS
 }
 
 /// Crops cut from every `every`-th frame's 256² render the way the whole-body pipeline cuts
@@ -264,7 +268,6 @@ pub fn load_input_crops(
                     wrist: [(mirror * w.x) as f32, w.y as f32, w.z as f32],
                     half_extent: crop.half_extent as f32,
                     side: s,
-                    in_view: in_view_joints(&visible),
                     visible,
                     frame: f,
                 });
@@ -443,7 +446,6 @@ mod tests {
             wrist: w.map(|v| v as f32),
             half_extent: h as f32,
             side: RIGHT,
-            in_view: true,
             visible: [true; HAND_JOINTS],
             frame: FrameRef {
                 sequence: 0,

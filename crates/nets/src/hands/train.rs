@@ -15,6 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::crops::{normalise, turn_and_zoom, HandSample, LEFT};
+use super::detector_train::bce_with_logits;
 use super::pose_net::{HandPoseConfig, HandPoseNet, HandPoseOut, HAND_JOINTS, PRESENCE_LOGITS};
 use crate::train::{save_weights, warmup_cosine, LogEntry, Progress, TrainEnd, TrainError};
 use crate::uncertainty::spearman;
@@ -133,8 +134,8 @@ fn batch(
         };
         let s = turned.as_ref().unwrap_or(&samples[i]);
         let flag = |v: bool| if v { 1f32 } else { 0.0 };
-        seen.push(flag(s.in_view));
-        presence.push(flag(s.in_view));
+        seen.push(flag(s.in_view()));
+        presence.push(flag(s.in_view()));
         presence.extend(s.visible.map(flag));
         x.extend(normalise(&s.pixels, augment.as_deref_mut()));
         y.extend_from_slice(&s.joints);
@@ -182,16 +183,10 @@ fn pose_loss(out: HandPoseOut, batch: Batch) -> Tensor<1> {
         loss = loss + in_view_mean(dist(d)).mul_scalar(CROP_KEYPOINT_WEIGHT);
     }
     if let Some(logits) = out.presence {
-        loss = loss + binary_cross_entropy(logits, batch.presence).mul_scalar(PRESENCE_WEIGHT);
+        let bce = bce_with_logits(logits, batch.presence).mean();
+        loss = loss + bce.mul_scalar(PRESENCE_WEIGHT);
     }
     loss
-}
-
-/// Mean binary cross-entropy of `logits` against 0/1 `targets`, nats, in the stable form
-/// `max(x, 0) − x·t + ln(1 + e^(−|x|))`.
-fn binary_cross_entropy(logits: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
-    let soft = logits.clone().abs().neg().exp().add_scalar(1.0).log();
-    (logits.clone().clamp_min(0.0) - logits * targets + soft).mean()
 }
 
 /// Trains (or resumes) a hand-pose run in `run`: `config.json`, `log.jsonl`, `checkpoint/`,
@@ -265,7 +260,7 @@ pub fn train_hand_pose(
     let n_val = settings.validation_crops.clamp(1, val.len());
     let val_idx: Vec<usize> = (0..n_val).map(|i| i * val.len() / n_val).collect();
     let val_all: Vec<HandSample> = val_idx.iter().map(|&i| val[i].clone()).collect();
-    let val_set: Vec<HandSample> = val_all.iter().filter(|s| s.in_view).cloned().collect();
+    let val_set: Vec<HandSample> = val_all.iter().filter(|s| s.in_view()).cloned().collect();
     if val_set.is_empty() {
         return Err(TrainError::Invalid(
             "no validation crop of a hand in view".into(),
@@ -320,8 +315,10 @@ pub fn train_hand_pose(
             let presence = evaluate_presence(&valid, &val_all, settings.batch.max(1), &base)
                 .map_or(String::new(), |p| {
                     format!(
-                        ", in view {:.1} % right, joints visible {:.1} %",
+                        ", in view {:.1} % right ({:.1} % of those in view, {:.1} % of hidden ones), joints visible {:.1} %",
                         100.0 * p.in_view_accuracy,
+                        100.0 * p.in_view_recall,
+                        100.0 * p.hidden_rejected,
                         100.0 * p.joint_accuracy
                     )
                 });
@@ -421,10 +418,11 @@ pub fn evaluate_presence(
             let s = &samples[i];
             let row = &l[k * PRESENCE_LOGITS..(k + 1) * PRESENCE_LOGITS];
             let flagged = row[0] > 0.0;
-            right += usize::from(flagged == s.in_view);
-            seen += usize::from(s.in_view);
-            recalled += usize::from(s.in_view && flagged);
-            rejected += usize::from(!s.in_view && !flagged);
+            let label = s.in_view();
+            right += usize::from(flagged == label);
+            seen += usize::from(label);
+            recalled += usize::from(label && flagged);
+            rejected += usize::from(!label && !flagged);
             joints_right += (0..HAND_JOINTS)
                 .filter(|&j| (row[1 + j] > 0.0) == s.visible[j])
                 .count();
@@ -527,7 +525,6 @@ mod tests {
             wrist: [0.01, 0.02, 0.4],
             half_extent: 0.3,
             side: super::super::crops::RIGHT,
-            in_view,
             visible: std::array::from_fn(|j| in_view || j < 2),
             frame: FrameRef {
                 sequence: 0,
@@ -537,7 +534,7 @@ mod tests {
     }
 
     #[test]
-    fn binary_cross_entropy_matches_its_definition() {
+    fn the_presence_cross_entropy_matches_its_definition() {
         let dev = Device::flex();
         let x = [-3.0f64, -0.5, 0.0, 2.0, 40.0, -40.0];
         let t = [0.0f64, 1.0, 1.0, 0.0, 1.0, 0.0];
@@ -572,7 +569,7 @@ mod tests {
             )
             .reshape([2, 3])
         };
-        let got = f64::from(binary_cross_entropy(to(&x), to(&t)).into_scalar::<f32>());
+        let got = f64::from(bce_with_logits(to(&x), to(&t)).mean().into_scalar::<f32>());
         assert!((got - want).abs() < 1e-5, "{got} vs {want}");
     }
 
@@ -625,7 +622,11 @@ mod tests {
         // Hidden hands: not in view, only joints 0 and 1 visible.
         assert_eq!(targets[0], 0.0);
         assert_eq!(&targets[1..4], &[1.0, 1.0, 0.0]);
-        let bce = f64::from(binary_cross_entropy(logits, b.presence.clone()).into_scalar::<f32>());
+        let bce = f64::from(
+            bce_with_logits(logits, b.presence.clone())
+                .mean()
+                .into_scalar::<f32>(),
+        );
         let hidden_only = loss(&net, &[1, 3]);
         assert!(
             (hidden_only - PRESENCE_WEIGHT * bce).abs() < 1e-6,
