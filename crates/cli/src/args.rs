@@ -183,11 +183,22 @@ pub struct TrainHandPoseArgs {
     /// zoom it (0.9–1.1), with the labels: exact for tangent-plane crops (0 = off).
     #[arg(long, value_name = "DEGREES", default_value_t = 0.0)]
     pub turn: f64,
-    /// Where the crops come from: `rendered` (the generator's, needs `--hand-crops`) or
+    /// Where the crops come from: `rendered` (the generator's, needs `--hand-crops`),
     /// `input` (cut from the 256² renders around the true keypoints' box, jittered by
-    /// --crop-jitter, as `predict whole-body` cuts them from the network input).
-    #[arg(long, default_value = "rendered", value_parser = ["rendered", "input"])]
+    /// --crop-jitter, as `predict whole-body` cuts them from the network input), or
+    /// `detector` (cut from the 256² renders around the hand detector's keypoints, as the
+    /// pipeline's first pass places them, for training and validation crops alike; the
+    /// detections are kept in RUN/detections/ for a resumed run).
+    #[arg(long, default_value = "rendered", value_parser = ["rendered", "input", "detector"])]
     pub crops: String,
+    /// For `--crops detector`: a hand-detector run or model folder, or its weights file;
+    /// default: the detector shipped in the binary.
+    #[arg(long, value_name = "DIR|W.safetensors")]
+    pub detector_weights: Option<PathBuf>,
+    /// For `--crops detector`: each box's side over the larger side of the detected
+    /// keypoints' bounding box; default: the detector's own `box_enlarge`, else 1.3.
+    #[arg(long, value_name = "FACTOR")]
+    pub box_enlarge: Option<f64>,
     /// Box jitter of `--crops input` (share of the box side): uniform, up to this shift per
     /// axis and scale within 1 ± this; with --crop-scale-sd the standard deviation of a
     /// Gaussian shift instead.

@@ -1127,6 +1127,58 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     let groups = f["by_visible_joints"].as_array().unwrap();
     let counted: u64 = groups.iter().map(|g| g["hands"].as_u64().unwrap()).sum();
     assert_eq!(counted, 24, "{f}");
+    // Crops placed by that detector, for training and validation alike: its keypoints are
+    // kept in the run and read back when the same run starts again.
+    let placed = dir.path().join("placed");
+    let by_detector = || {
+        train_pose(
+            &placed,
+            &[
+                "--steps",
+                "2",
+                "--crops",
+                "detector",
+                "--detector-weights",
+                p(&det),
+                "--box-enlarge",
+                "1.7",
+                "--presence",
+                "--init",
+                p(&present.join("model.safetensors")),
+            ],
+        )
+    };
+    let o = by_detector();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("detecting the hands of 12 train frames"),
+        "{}",
+        stderr(&o)
+    );
+    let kept: ArrayD<f32> =
+        ndarray_npy::read_npy(placed.join("detections").join("train.npy")).unwrap();
+    assert_eq!(kept.shape(), &[12, 2, 21, 2]);
+    assert!(kept
+        .iter()
+        .all(|v| v.is_finite() && (-100.0..1400.0).contains(v)));
+    let o = by_detector();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("detections of 12 frames read from"),
+        "{}",
+        stderr(&o)
+    );
+    let state: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(placed.join("checkpoint").join("state.json")).unwrap(),
+    )
+    .unwrap();
+    let d = &state["settings"]["detector_crops"];
+    assert_eq!(d["box_enlarge"].as_f64(), Some(1.7), "{state}");
+    assert_eq!(d["detector"].as_str(), Some(p(&det)), "{state}");
+    // The detector's options belong to `--crops detector` only.
+    let o = train_pose(&dir.path().join("never"), &["--box-enlarge", "1.7"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--crops detector"), "{}", stderr(&o));
     // Out-of-range stage settings are refused by name.
     for (flag, value) in [
         ("--box-enlarge", "0"),

@@ -2,14 +2,16 @@
 //! crops of synthetic datasets.
 
 use anyhow::{Context, Result};
-use egomocap_nets::hands::crops::{load_input_crops, load_samples, Keep};
-use egomocap_nets::hands::detector_train::{evaluate_detector, in_view_samples};
+use egomocap_nets::hands::crops::{load_input_crops, load_samples, CropBoxes, Keep};
+use egomocap_nets::hands::detector_train::{
+    detected_keypoints, evaluate_detector, in_view_samples,
+};
 use egomocap_nets::hands::in_view_calibration::InViewCalibration;
 use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
 use egomocap_nets::hands::train::{
-    evaluate_pose, train_hand_pose, HandPoseEvaluation, HandTrainSettings,
+    evaluate_pose, train_hand_pose, DetectorCrops, HandPoseEvaluation, HandTrainSettings,
 };
-use egomocap_nets::hands::HandPoseConfig;
+use egomocap_nets::hands::{HandPoseConfig, HAND_JOINTS};
 use egomocap_pipeline::evaluate::evaluate_stage;
 use egomocap_pipeline::hands::{HandStage, InViewSource};
 use egomocap_skeleton::joints::HAND_NAMES;
@@ -87,11 +89,67 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
             "--crop-scale-sd jitters the crops cut from the renders: add --crops input"
         ));
     }
-    let (train, val) = if from_input {
+    let by_detector = args.crops == "detector";
+    if !by_detector && (args.detector_weights.is_some() || args.box_enlarge.is_some()) {
+        return Err(bad_input!(
+            "--detector-weights and --box-enlarge place the crops of --crops detector"
+        ));
+    }
+    let mut detector_crops = None;
+    let (train, val) = if by_detector {
+        let detector = match &args.detector_weights {
+            Some(w) => HandDetectorModel::load(w).map_err(|e| bad_input!("{e}"))?,
+            None => HandDetectorModel::shipped().map_err(|e| bad_input!("{e}"))?,
+        };
+        let enlarge = match args.box_enlarge {
+            Some(f) if f.is_finite() && (1.0..=4.0).contains(&f) => f,
+            Some(f) => return Err(bad_input!("--box-enlarge {f} must be in [1, 4]")),
+            None => detector
+                .config
+                .box_enlarge
+                .unwrap_or(egomocap_geometry::HAND_BOX_ENLARGE),
+        };
+        let source = DetectionSource {
+            detector: args
+                .detector_weights
+                .as_ref()
+                .map_or("shipped".into(), |w| w.display().to_string()),
+            every: args.every,
+        };
+        let cut = |d: &Dataset, every: usize, name: &str| -> Result<_> {
+            let keypoints = cached_detections(&detector, d, every, &args.out, name, &source)?;
+            load_input_crops(
+                d,
+                keep,
+                every,
+                config.crop,
+                CropBoxes::Detected {
+                    keypoints: &keypoints,
+                    enlarge,
+                },
+                0,
+            )
+            .map_err(|e| bad_input!("{e}"))
+        };
+        eprintln!("cutting hand crops around the detector's keypoints (boxes × {enlarge}) ...");
+        let crops = (cut(&ds, args.every, "train")?, cut(&vs, 1, "val")?);
+        detector_crops = Some(DetectorCrops {
+            detector: source.detector.clone(),
+            box_enlarge: enlarge,
+        });
+        crops
+    } else if from_input {
         eprintln!("cutting hand crops from the 256² renders ...");
         let cut = |d: &Dataset, every: usize, seed: u64| {
-            load_input_crops(d, keep, every, config.crop, jitter, seed)
-                .map_err(|e| bad_input!("{e}"))
+            load_input_crops(
+                d,
+                keep,
+                every,
+                config.crop,
+                CropBoxes::Jittered(jitter),
+                seed,
+            )
+            .map_err(|e| bad_input!("{e}"))
         };
         (
             cut(&ds, args.every, args.seed)?,
@@ -138,6 +196,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         init_weights: args.init.clone(),
         init_backbone: args.init_backbone.clone(),
         hidden_hands: config.presence,
+        detector_crops,
     };
     let bar = step_bar(args.steps);
     let end = train_hand_pose(
@@ -280,6 +339,86 @@ pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> 
     let png = run.join("loss.png");
     save_curve(&png, &train, &val, LogKind::Detector.text())?;
     Ok(png)
+}
+
+/// Which detector found the keypoints kept in a run's `detections/` folder.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct DetectionSource {
+    /// `--detector-weights` as given, or `shipped`.
+    detector: String,
+    /// `--every` of the training frames.
+    every: usize,
+}
+
+/// The detector's keypoints of every `every`-th frame of `ds` (calibrated pixels, as float32),
+/// read from `run/detections/NAME.npy` when an earlier start of the same run with the same
+/// `source` left them there, else computed (one progress bar) and kept there.
+fn cached_detections(
+    detector: &HandDetectorModel,
+    ds: &Dataset,
+    every: usize,
+    run: &std::path::Path,
+    name: &str,
+    source: &DetectionSource,
+) -> Result<Vec<[[egomocap_geometry::Pixel; HAND_JOINTS]; 2]>> {
+    use egomocap_geometry::Pixel;
+    use ndarray::{ArrayD, IxDyn};
+    let frames: Vec<usize> = (0..ds.len()).step_by(every.max(1)).collect();
+    let dir = run.join("detections");
+    let (npy, about) = (
+        dir.join(format!("{name}.npy")),
+        dir.join(format!("{name}.json")),
+    );
+    let shape = [frames.len(), 2, HAND_JOINTS, 2];
+    let kept = std::fs::read_to_string(&about)
+        .ok()
+        .and_then(|t| serde_json::from_str::<DetectionSource>(&t).ok())
+        .filter(|s| s == source)
+        .and_then(|_| ndarray_npy::read_npy::<_, ArrayD<f32>>(&npy).ok())
+        .filter(|a| a.shape() == shape);
+    let array = match kept {
+        Some(a) => {
+            eprintln!(
+                "detections of {} frames read from {}",
+                frames.len(),
+                npy.display()
+            );
+            a
+        }
+        None => {
+            eprintln!("detecting the hands of {} {name} frames ...", frames.len());
+            let bar = indicatif::ProgressBar::new(frames.len() as u64);
+            let found = detected_keypoints(&detector.net, ds, &frames, 16, &detector.device, |n| {
+                bar.inc(n as u64)
+            })
+            .map_err(|e| bad_input!("{e}"))?;
+            bar.finish_and_clear();
+            let flat: Vec<f32> = found
+                .iter()
+                .flat_map(|f| f.iter().flatten().flat_map(|p| [p.x as f32, p.y as f32]))
+                .collect();
+            let a = ArrayD::from_shape_vec(IxDyn(&shape), flat).expect("shape of the detections");
+            crate::io::write_npy(&npy, &a)?;
+            write_atomic(&about, |tmp| {
+                std::fs::write(tmp, serde_json::to_string_pretty(source)?)
+                    .map_err(anyhow::Error::from)
+            })?;
+            a
+        }
+    };
+    // Always from the float32 array, so a resumed run cuts the same crops as a fresh one.
+    Ok((0..frames.len())
+        .map(|i| {
+            std::array::from_fn(|h| {
+                std::array::from_fn(|j| {
+                    Pixel::new(
+                        f64::from(array[[i, h, j, 0]]),
+                        f64::from(array[[i, h, j, 1]]),
+                    )
+                })
+            })
+        })
+        .collect())
 }
 
 /// The detector of `--detector-weights`, else the shipped one.

@@ -2,7 +2,7 @@
 //! left hands mirrored to right ones, normalised like the body network's input.
 
 use egomocap_geometry::preprocess::{Preprocess, IMAGENET_MEAN, IMAGENET_STD};
-use egomocap_geometry::{HandCrop, OcamCalib, Pixel};
+use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel};
 use egomocap_skeleton::Joint;
 use egomocap_synth::hand_crops::{joints_in_crop, BoxJitter, MIN_VISIBLE_JOINTS};
 use egomocap_synth::reader::{Dataset, FrameRef};
@@ -170,20 +170,34 @@ fn in_view_joints(visible: &[bool; HAND_JOINTS]) -> bool {
     visible.iter().filter(|v| **v).count() >= MIN_VISIBLE_JOINTS
 }
 
+/// Where [`load_input_crops`] places each hand's box.
+#[derive(Debug, Clone, Copy)]
+pub enum CropBoxes<'a> {
+    /// The bounding square of the true 2D keypoints × 1.3, jittered like a detector's box
+    /// (seeded per frame and hand). A hidden hand is cut where its true keypoints project.
+    Jittered(BoxJitter),
+    /// The bounding square of given keypoints × `enlarge` — a detector's, as the whole-body
+    /// pipeline's first pass cuts its crops. `keypoints[i]` (`[left, right]`, calibrated
+    /// pixels) belongs to the i-th chosen frame: frames `0, every, 2·every, …` in order.
+    Detected {
+        keypoints: &'a [[[Pixel; HAND_JOINTS]; 2]],
+        enlarge: f64,
+    },
+}
+
 /// Crops cut from every `every`-th frame's 256² render the way the whole-body pipeline cuts
 /// them — the tangent-plane crop of the hand's box, sampled bilinearly from the network input
-/// (`HandCrop::sample`) — for the hands `keep` accepts (a hidden hand is cut where its true
-/// keypoints project, as the detector would place it from the arm). The box is that of the true 2D keypoints,
-/// jittered like a detector's by `jitter` (seeded per frame and hand from `seed`); labels are
-/// the true joints in the crop frame. Left hands mirrored, as [`load_samples`]. This is the
+/// (`HandCrop::sample`) — for the hands `keep` accepts, the boxes placed by `boxes`; labels
+/// are the true joints in the crop frame. Left hands mirrored, as [`load_samples`]. This is the
 /// data of the pipeline, where the rendered crops of [`load_samples`] are sharper than a crop
-/// resampled from a 256² image.
+/// resampled from a 256² image. An error when `boxes` gives another number of frames than
+/// `every` chooses.
 pub fn load_input_crops(
     ds: &Dataset,
     keep: Keep,
     every: usize,
     side: usize,
-    jitter: BoxJitter,
+    boxes: CropBoxes,
     seed: u64,
 ) -> Result<Vec<HandSample>, DataError> {
     let camera = OcamCalib::builtin_01_12();
@@ -192,9 +206,20 @@ pub fn load_input_crops(
         .step_by(every.max(1))
         .filter_map(|g| ds.frame(g).map(|f| (g, f)))
         .collect();
+    if let CropBoxes::Detected { keypoints, .. } = boxes {
+        if keypoints.len() != frames.len() {
+            return Err(DataError::Dataset(format!(
+                "{}: {} frames of detected keypoints for the {} frames chosen (every {every})",
+                ds.root.display(),
+                keypoints.len(),
+                frames.len()
+            )));
+        }
+    }
     let per_frame: Vec<Vec<HandSample>> = frames
         .par_iter()
-        .map(|&(g, f)| {
+        .enumerate()
+        .map(|(i, &(g, f))| {
             let labels = ds.labels(f.sequence);
             let hands = [
                 (
@@ -219,23 +244,31 @@ pub fn load_input_crops(
             let mut out = Vec::new();
             for (s, visible) in chosen {
                 let (xyz, uv, _) = hands[s];
-                let keypoints: Vec<Pixel> = (0..HAND_JOINTS)
-                    .map(|j| {
-                        Pixel::new(
-                            f64::from(uv[[f.frame, j, 0]]),
-                            f64::from(uv[[f.frame, j, 1]]),
-                        )
-                    })
-                    .collect();
-                if keypoints
-                    .iter()
-                    .any(|k| !(k.x.is_finite() && k.y.is_finite()))
-                {
-                    continue;
-                }
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream(2 * g as u64 + s as u64);
-                let Some(hand_box) = jitter.apply(&keypoints, &mut rng) else {
+                let hand_box = match boxes {
+                    CropBoxes::Jittered(jitter) => {
+                        let keypoints: Vec<Pixel> = (0..HAND_JOINTS)
+                            .map(|j| {
+                                Pixel::new(
+                                    f64::from(uv[[f.frame, j, 0]]),
+                                    f64::from(uv[[f.frame, j, 1]]),
+                                )
+                            })
+                            .collect();
+                        if keypoints
+                            .iter()
+                            .any(|k| !(k.x.is_finite() && k.y.is_finite()))
+                        {
+                            continue;
+                        }
+                        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                        rng.set_stream(2 * g as u64 + s as u64);
+                        jitter.apply(&keypoints, &mut rng)
+                    }
+                    CropBoxes::Detected { keypoints, enlarge } => {
+                        HandBox::from_keypoints(&keypoints[i][s], enlarge)
+                    }
+                };
+                let Some(hand_box) = hand_box else {
                     continue;
                 };
                 let Ok(crop) = HandCrop::new(&camera, &hand_box, side) else {
@@ -353,29 +386,35 @@ pub fn normalise(pixels: &[u8], augment: Option<&mut ChaCha8Rng>) -> Vec<f32> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn crops_cut_from_the_input_match_the_rendered_ones() {
-        // A dataset whose rendered crops use the exact keypoint box (no jitter): cutting the
-        // same box from the 256² render must give the generator's labels and nearly its pixels.
+    /// One procedural sequence of `frames` frames in `dir`, its rendered crops 32² cut on the
+    /// exact keypoint boxes (no jitter).
+    fn procedural_dataset(dir: &std::path::Path, frames: usize) -> Dataset {
         use egomocap_synth::dataset::*;
-        let dir = tempfile::tempdir().unwrap();
-        let mut settings = SynthSettings::procedural_only(1, 8, 11, 1, false);
+        let mut settings = SynthSettings::procedural_only(1, frames, 11, 1, false);
         settings.hand_crops = Some(egomocap_synth::hand_crops::HandCropSettings {
             size: 32,
             jitter: 0.0,
         });
-        write_or_check_meta(dir.path(), &settings).unwrap();
+        write_or_check_meta(dir, &settings).unwrap();
         let rays = ray_table(&settings);
         let (imgs, labels, info) = generate_sequence(&settings, &[], &[], &rays, 0);
-        write_sequence(dir.path(), 0, &imgs, &labels, &info).unwrap();
-        let ds = Dataset::open(dir.path()).unwrap();
+        write_sequence(dir, 0, &imgs, &labels, &info).unwrap();
+        Dataset::open(dir).unwrap()
+    }
+
+    #[test]
+    fn crops_cut_from_the_input_match_the_rendered_ones() {
+        // A dataset whose rendered crops use the exact keypoint box (no jitter): cutting the
+        // same box from the 256² render must give the generator's labels and nearly its pixels.
+        let dir = tempfile::tempdir().unwrap();
+        let ds = procedural_dataset(dir.path(), 8);
         let rendered = load_samples(&ds, Keep::InView, 1).unwrap();
         let cut = load_input_crops(
             &ds,
             Keep::InView,
             1,
             32,
-            BoxJitter::Uniform { share: 0.0 },
+            CropBoxes::Jittered(BoxJitter::Uniform { share: 0.0 }),
             0,
         )
         .unwrap();
@@ -399,6 +438,95 @@ mod tests {
         // crop would differ by far more.
         let mean = diff / cut.len() as f64;
         assert!(mean < 8.0, "mean difference {mean} levels");
+    }
+
+    #[test]
+    fn detected_keypoints_place_the_box_the_pipeline_cuts() {
+        // Given the true keypoints as "detections" with the reference's 1.3, the crops must be
+        // those of the unjittered true box; given keypoints shifted right by a quarter of the
+        // box, each crop's wrist label must move left in the crop frame (its x shrinks).
+        let dir = tempfile::tempdir().unwrap();
+        let ds = procedural_dataset(dir.path(), 6);
+        let every = 2;
+        let truth: Vec<[[Pixel; HAND_JOINTS]; 2]> = (0..ds.len())
+            .step_by(every)
+            .map(|g| {
+                let f = ds.frame(g).unwrap();
+                let l = ds.labels(f.sequence);
+                std::array::from_fn(|h| {
+                    let uv = if h == LEFT {
+                        &l.left_hand_uv
+                    } else {
+                        &l.right_hand_uv
+                    };
+                    std::array::from_fn(|j| {
+                        Pixel::new(
+                            f64::from(uv[[f.frame, j, 0]]),
+                            f64::from(uv[[f.frame, j, 1]]),
+                        )
+                    })
+                })
+            })
+            .collect();
+        let jittered = load_input_crops(
+            &ds,
+            Keep::InView,
+            every,
+            32,
+            CropBoxes::Jittered(BoxJitter::Uniform { share: 0.0 }),
+            7,
+        )
+        .unwrap();
+        let detected = |keypoints: &[[[Pixel; HAND_JOINTS]; 2]]| {
+            load_input_crops(
+                &ds,
+                Keep::InView,
+                every,
+                32,
+                CropBoxes::Detected {
+                    keypoints,
+                    enlarge: egomocap_geometry::HAND_BOX_ENLARGE,
+                },
+                7,
+            )
+            .unwrap()
+        };
+        let same = detected(&truth);
+        assert!(!same.is_empty(), "the procedural clip shows hands");
+        assert_eq!(same, jittered);
+        let shifted: Vec<[[Pixel; HAND_JOINTS]; 2]> = truth
+            .iter()
+            .map(|k| k.map(|hand| hand.map(|p| p + Pixel::new(12.0, 0.0))))
+            .collect();
+        let moved = detected(&shifted);
+        assert_eq!(moved.len(), same.len());
+        for (a, b) in same.iter().zip(&moved) {
+            // The crop frame turns with the box, so compare the wrist's direction: x / z.
+            let (xa, xb) = (a.wrist[0] / a.wrist[2], b.wrist[0] / b.wrist[2]);
+            let towards = if a.side == LEFT { 1.0 } else { -1.0 }; // left crops are mirrored
+            assert!(
+                towards * (xb - xa) > 0.0,
+                "{:?} side {}: wrist x/z {xa} -> {xb}",
+                a.frame,
+                a.side
+            );
+        }
+        let e = load_input_crops(
+            &ds,
+            Keep::InView,
+            every,
+            32,
+            CropBoxes::Detected {
+                keypoints: &truth[1..],
+                enlarge: 1.3,
+            },
+            7,
+        )
+        .expect_err("a count mismatch is refused");
+        assert!(
+            e.to_string().contains("frames of detected keypoints"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -673,6 +673,37 @@ fn run_over(
     Ok(())
 }
 
+/// The detector's 21 keypoints of each hand (`[left, right]`) in `frames` of `ds`, calibrated
+/// pixels of the 1280×1024 camera: where the whole-body pipeline's first pass centres the
+/// hands' crops. `done` hears how many frames each chunk finished.
+pub fn detected_keypoints(
+    net: &HandDetectorNet,
+    ds: &Dataset,
+    frames: &[usize],
+    batch: usize,
+    device: &Device,
+    mut done: impl FnMut(usize),
+) -> Result<Vec<[[Pixel; HAND_JOINTS]; 2]>, DataError> {
+    let to_input = Preprocess::default().input_transform();
+    let mut out = Vec::with_capacity(frames.len());
+    run_over(net, ds, frames, batch, device, |chunk, o| {
+        for i in 0..chunk.len() {
+            out.push(std::array::from_fn(|h| {
+                std::array::from_fn(|j| {
+                    let k = 2 * (i * DETECTOR_KEYPOINTS + h * HAND_JOINTS + j);
+                    to_input.inverse(Pixel::new(
+                        f64::from(o.keypoints[k]),
+                        f64::from(o.keypoints[k + 1]),
+                    ))
+                })
+            }));
+        }
+        done(chunk.len());
+        Ok(())
+    })?;
+    Ok(out)
+}
+
 /// Runs the detector on `frames` of `ds` and scores it against the dataset's labels, its
 /// in-view probabilities through `calibration` (the plain sigmoid when `None`).
 pub fn evaluate_detector(

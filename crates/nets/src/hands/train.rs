@@ -67,6 +67,18 @@ pub struct HandTrainSettings {
     /// negatives, which the pose loss skips.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub hidden_hands: bool,
+    /// Crops cut from the 256² renders around a hand detector's keypoints
+    /// (`crops::CropBoxes::Detected`): which detector (`shipped` or its path) and the boxes'
+    /// enlargement.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detector_crops: Option<DetectorCrops>,
+}
+
+/// The detector and box enlargement of [`HandTrainSettings::detector_crops`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectorCrops {
+    pub detector: String,
+    pub box_enlarge: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
