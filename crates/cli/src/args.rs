@@ -79,9 +79,9 @@ pub struct HandWeightsArgs {
     #[arg(long, value_name = "FACTOR", default_value_t = egomocap_pipeline::hands::DEFAULT_HAND_RECROP)]
     pub hand_recrop: f64,
     /// Where each hand's in-view probability comes from: the detector's flag on the whole
-    /// input, the hand-pose network's presence head on the hand's crop (where it has one),
-    /// or the mean of both (docs/hands.md).
-    #[arg(long, value_name = "SOURCE", default_value = "detector", value_parser = ["detector", "crop", "mean"])]
+    /// input, the hand-pose network's presence head on the hand's crop (the detector's flag
+    /// where the network has no such head), or the mean of both (docs/hands.md).
+    #[arg(long, value_name = "SOURCE", default_value = "crop", value_parser = ["detector", "crop", "mean"])]
     pub in_view: String,
 }
 

@@ -242,6 +242,7 @@ impl Chart<'_> {
         let tl = w / 2.0 - text_width(TITLE_PX, self.title) / 2.0;
         text(&mut img, tl, 10.0, TITLE_PX, self.title, Rgb([0, 0, 0]));
         // Data.
+        let mut drawn = Vec::new();
         for s in &self.series {
             let pts: Vec<Pixel> = s
                 .points
@@ -253,13 +254,15 @@ impl Chart<'_> {
                 Mark::Line => polyline(&mut img, &pts, s.colour),
                 Mark::Dots => pts.iter().for_each(|p| dot(&mut img, *p, 4, s.colour)),
             }
+            drawn.extend(pts);
         }
-        self.legend(&mut img, px1);
+        self.legend(&mut img, (px0, py0, px1, py1), &drawn);
         img
     }
 
-    /// Names and marks of the series, boxed in the top right corner of the plot.
-    fn legend(&self, img: &mut RgbImage, right: f64) {
+    /// Names and marks of the series, boxed in the corner of the plot `area` (x0, y0, x1, y1,
+    /// pixels) that hides the fewest of the `drawn` points.
+    fn legend(&self, img: &mut RgbImage, area: (f64, f64, f64, f64), drawn: &[Pixel]) {
         let named: Vec<&Series> = self.series.iter().filter(|s| !s.label.is_empty()).collect();
         if named.is_empty() {
             return;
@@ -270,7 +273,7 @@ impl Chart<'_> {
             .map(|s| text_width(TICK_PX, s.label))
             .fold(0.0, f64::max);
         let (bw, bh) = (wide + 50.0, line_h * named.len() as f64 + 10.0);
-        let (x0, y0) = (right - bw - 8.0, TOP + 8.0);
+        let (x0, y0) = legend_corner(drawn, area, bw, bh);
         let rect = Rect::at(x0 as i32, y0 as i32).of_size(bw as u32, bh as u32);
         draw_filled_rect_mut(img, rect, Rgb([255, 255, 255]));
         draw_hollow_rect_mut(img, rect, Rgb([190, 190, 190]));
@@ -288,6 +291,30 @@ impl Chart<'_> {
             text(img, x0 + 42.0, y - 8.0, TICK_PX, s.label, INK);
         }
     }
+}
+
+/// The top-left pixel of a `bw × bh` box in a corner of the plot `area` (x0, y0, x1, y1), 8
+/// pixels in from its edges: the corner whose box covers the fewest of `points`, in the order
+/// top right, top left, bottom right, bottom left on ties.
+fn legend_corner(points: &[Pixel], area: (f64, f64, f64, f64), bw: f64, bh: f64) -> (f64, f64) {
+    let (x0, y0, x1, y1) = area;
+    let corners = [
+        (x1 - bw - 8.0, y0 + 8.0),
+        (x0 + 8.0, y0 + 8.0),
+        (x1 - bw - 8.0, y1 - bh - 8.0),
+        (x0 + 8.0, y1 - bh - 8.0),
+    ];
+    let covered = |&(cx, cy): &(f64, f64)| {
+        points
+            .iter()
+            .filter(|p| (cx..=cx + bw).contains(&p.x) && (cy..=cy + bh).contains(&p.y))
+            .count()
+    };
+    corners
+        .iter()
+        .min_by_key(|c| covered(c))
+        .copied()
+        .unwrap_or(corners[0])
 }
 
 /// `img` under a dark strip with one line of white text per entry of `lines` (a contact
@@ -337,6 +364,20 @@ mod tests {
         assert_eq!(linear_ticks(1.0, 2150.0).2.last(), Some(&2500.0));
         // One value: a range around it.
         assert_eq!(linear_ticks(3.0, 3.0).0, 2.0);
+    }
+
+    #[test]
+    fn the_legend_goes_to_the_emptiest_corner() {
+        let area = (0.0, 0.0, 100.0, 100.0);
+        let (bw, bh) = (30.0, 20.0);
+        // No data: the top right, 8 pixels in.
+        assert_eq!(legend_corner(&[], area, bw, bh), (62.0, 8.0));
+        // Data along the top: a bottom corner, the right one first.
+        let top: Vec<Pixel> = (0..100).map(|x| Pixel::new(f64::from(x), 15.0)).collect();
+        assert_eq!(legend_corner(&top, area, bw, bh), (62.0, 72.0));
+        // Data in the top right and the bottom right: the top left.
+        let right: Vec<Pixel> = (0..100).map(|y| Pixel::new(80.0, f64::from(y))).collect();
+        assert_eq!(legend_corner(&right, area, bw, bh), (8.0, 8.0));
     }
 
     #[test]

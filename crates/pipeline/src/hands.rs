@@ -35,6 +35,11 @@ pub const WRISTS: [usize; 2] = [6, 3];
 /// set among 1.3, 1.5, 1.7 and 2.0 (docs/hands.md).
 pub const DEFAULT_HAND_RECROP: f64 = 1.5;
 
+/// Where the in-view probability comes from unless [`HandStage::with_in_view`] says otherwise:
+/// the hand-pose network's presence head on the crop (the detector's flag where the network
+/// has no such head), chosen on the tuning set among the three sources (docs/hands.md).
+pub const DEFAULT_IN_VIEW: InViewSource = InViewSource::Crop;
+
 /// Index of the left hand in every `[_; 2]` of this module; the right is 1.
 pub const LEFT: usize = 0;
 
@@ -184,11 +189,11 @@ impl HandStage {
             box_enlarge,
             turns: Vec::new(),
             recrop: None,
-            in_view_source: InViewSource::Detector,
+            in_view_source: DEFAULT_IN_VIEW,
         }
     }
 
-    /// Where the hands' in-view probabilities come from (default: the detector).
+    /// Where the hands' in-view probabilities come from (default: [`DEFAULT_IN_VIEW`]).
     pub fn with_in_view(mut self, source: InViewSource) -> Self {
         self.in_view_source = source;
         self
