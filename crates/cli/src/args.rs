@@ -81,7 +81,8 @@ pub struct HandWeightsArgs {
     /// Where each hand's in-view probability comes from: the detector's flag on the whole
     /// input, the hand-pose network's presence head on the hand's crop (the detector's flag
     /// where the network has no such head), or the mean of both (docs/hands.md).
-    #[arg(long, value_name = "SOURCE", default_value = "crop", value_parser = ["detector", "crop", "mean"])]
+    #[arg(long, value_name = "SOURCE", default_value = egomocap_pipeline::hands::DEFAULT_IN_VIEW.name(),
+          value_parser = egomocap_pipeline::hands::InViewSource::ALL.map(|s| s.name()))]
     pub in_view: String,
 }
 

@@ -1185,21 +1185,7 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
         ("--hand-turn-test", "100"),
         ("--hand-recrop", "nan"),
     ] {
-        let o = egomocap(
-            &[
-                "eval",
-                "hands",
-                "--detector-weights",
-                p(&det),
-                "--data",
-                p(&data),
-                "--part",
-                "stage",
-                flag,
-                value,
-            ],
-            "",
-        );
+        let o = eval_hands(&["--part", "stage", flag, value]);
         assert_eq!(o.status.code(), Some(2), "{flag}: {}", stderr(&o));
         assert!(stderr(&o).contains(flag), "{}", stderr(&o));
     }

@@ -18,6 +18,7 @@ use egomocap_nets::config::INPUT_SIDE;
 use egomocap_nets::hands::crops::{mirror_columns, normalise};
 use egomocap_nets::hands::detector::DETECTOR_KEYPOINTS;
 use egomocap_nets::hands::detector_train::input_normaliser;
+use egomocap_nets::hands::in_view_calibration::sigmoid;
 use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
 use egomocap_nets::hands::{
     HandDetectorConfig, HandDetectorNet, HandPoseConfig, HandPoseNet, HAND_JOINTS,
@@ -98,16 +99,24 @@ pub enum InViewSource {
 }
 
 impl InViewSource {
-    /// `detector`, `crop` or `mean`.
-    pub fn parse(name: &str) -> Result<Self, String> {
-        match name {
-            "detector" => Ok(Self::Detector),
-            "crop" => Ok(Self::Crop),
-            "mean" => Ok(Self::Mean),
-            _ => Err(format!(
-                "in-view source {name:?}: choose detector, crop or mean"
-            )),
+    /// Every source, in the order the command line lists them.
+    pub const ALL: [InViewSource; 3] = [Self::Detector, Self::Crop, Self::Mean];
+
+    /// The source's name on the command line: `detector`, `crop` or `mean`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Detector => "detector",
+            Self::Crop => "crop",
+            Self::Mean => "mean",
         }
+    }
+
+    /// The source named `name` ([`InViewSource::name`]).
+    pub fn parse(name: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| format!("in-view source {name:?}: choose detector, crop or mean"))
     }
 
     /// The in-view probability from the detector's and the crop's.
@@ -601,8 +610,8 @@ impl HandStage {
                     spread[q] = [0.0; HAND_JOINTS];
                 }
                 if let Some(seen) = &seen {
-                    let p = 1.0 / (1.0 + (-seen[n]).exp());
-                    *presence[q].get_or_insert(0.0) += p / views as f32;
+                    let p = sigmoid(f64::from(seen[n])) / views;
+                    *presence[q].get_or_insert(0.0) += p as f32;
                 }
                 let r = cut(q, k).0.frame.rotation();
                 let mirror = if q % 2 == LEFT { -1.0 } else { 1.0 };

@@ -2,7 +2,7 @@
 //! crops of synthetic datasets.
 
 use anyhow::{Context, Result};
-use egomocap_nets::hands::crops::{load_input_crops, load_samples, CropBoxes, Keep};
+use egomocap_nets::hands::crops::{chosen_frames, load_input_crops, load_samples, CropBoxes, Keep};
 use egomocap_nets::hands::detector_train::{
     detected_keypoints, evaluate_detector, in_view_samples,
 };
@@ -109,15 +109,16 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
                 .box_enlarge
                 .unwrap_or(egomocap_geometry::HAND_BOX_ENLARGE),
         };
-        let source = DetectionSource {
-            detector: args
-                .detector_weights
-                .as_ref()
-                .map_or("shipped".into(), |w| w.display().to_string()),
-            every: args.every,
-        };
+        let detector_name = args
+            .detector_weights
+            .as_ref()
+            .map_or("shipped".into(), |w| w.display().to_string());
         let cut = |d: &Dataset, every: usize, name: &str| -> Result<_> {
-            let keypoints = cached_detections(&detector, d, every, &args.out, name, &source)?;
+            let source = DetectionSource {
+                detector: detector_name.clone(),
+                every,
+            };
+            let keypoints = cached_detections(&detector, d, &args.out, name, &source)?;
             load_input_crops(
                 d,
                 keep,
@@ -134,7 +135,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         eprintln!("cutting hand crops around the detector's keypoints (boxes × {enlarge}) ...");
         let crops = (cut(&ds, args.every, "train")?, cut(&vs, 1, "val")?);
         detector_crops = Some(DetectorCrops {
-            detector: source.detector.clone(),
+            detector: detector_name.clone(),
             box_enlarge: enlarge,
         });
         crops
@@ -286,7 +287,7 @@ pub fn calibrate_detector(args: &CalibrateDetectorArgs) -> Result<()> {
     if ds.is_empty() {
         return Err(bad_input!("--data: the datasets have no frames"));
     }
-    let frames: Vec<usize> = (0..ds.len()).step_by(args.every.max(1)).collect();
+    let frames = chosen_frames(&ds, args.every);
     let samples = in_view_samples(&det.net, &ds, &frames, args.batch, &det.device)
         .map_err(|e| bad_input!("{e}"))?;
     let folders: Vec<String> = args.data.iter().map(|d| d.display().to_string()).collect();
@@ -341,29 +342,29 @@ pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> 
     Ok(png)
 }
 
-/// Which detector found the keypoints kept in a run's `detections/` folder.
+/// Which detector found the keypoints kept in a run's `detections/` folder, and on which
+/// frames.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 struct DetectionSource {
     /// `--detector-weights` as given, or `shipped`.
     detector: String,
-    /// `--every` of the training frames.
+    /// Every `every`-th frame of the dataset ([`chosen_frames`]).
     every: usize,
 }
 
-/// The detector's keypoints of every `every`-th frame of `ds` (calibrated pixels, as float32),
+/// The detector's keypoints of the frames `source` names (calibrated pixels, as float32),
 /// read from `run/detections/NAME.npy` when an earlier start of the same run with the same
 /// `source` left them there, else computed (one progress bar) and kept there.
 fn cached_detections(
     detector: &HandDetectorModel,
     ds: &Dataset,
-    every: usize,
     run: &std::path::Path,
     name: &str,
     source: &DetectionSource,
 ) -> Result<Vec<[[egomocap_geometry::Pixel; HAND_JOINTS]; 2]>> {
     use egomocap_geometry::Pixel;
     use ndarray::{ArrayD, IxDyn};
-    let frames: Vec<usize> = (0..ds.len()).step_by(every.max(1)).collect();
+    let frames = chosen_frames(ds, source.every);
     let dir = run.join("detections");
     let (npy, about) = (
         dir.join(format!("{name}.npy")),

@@ -81,13 +81,19 @@ pub fn mirror_columns(pixels: &[u8], side: usize) -> Vec<u8> {
     out
 }
 
+/// The global indices of every `every`-th frame of `ds` (0, every, 2·every, …): the frames the
+/// loaders below choose, in their order.
+pub fn chosen_frames(ds: &Dataset, every: usize) -> Vec<usize> {
+    (0..ds.len()).step_by(every.max(1)).collect()
+}
+
 /// Loads every `every`-th frame's crops (both hands) that `keep` accepts, in parallel.
 /// Errors name the unreadable file.
 pub fn load_samples(ds: &Dataset, keep: Keep, every: usize) -> Result<Vec<HandSample>, DataError> {
     let side = crop_side(ds)?;
     // (frame, side, visible joints) of every crop to read.
-    let jobs: Vec<(FrameRef, usize, [bool; HAND_JOINTS])> = (0..ds.len())
-        .step_by(every.max(1))
+    let jobs: Vec<(FrameRef, usize, [bool; HAND_JOINTS])> = chosen_frames(ds, every)
+        .into_iter()
         .filter_map(|g| ds.frame(g))
         .flat_map(|f| [(f, LEFT), (f, RIGHT)])
         .filter_map(|(f, s)| {
@@ -178,7 +184,7 @@ pub enum CropBoxes<'a> {
     Jittered(BoxJitter),
     /// The bounding square of given keypoints × `enlarge` — a detector's, as the whole-body
     /// pipeline's first pass cuts its crops. `keypoints[i]` (`[left, right]`, calibrated
-    /// pixels) belongs to the i-th chosen frame: frames `0, every, 2·every, …` in order.
+    /// pixels) belongs to the i-th of [`chosen_frames`].
     Detected {
         keypoints: &'a [[[Pixel; HAND_JOINTS]; 2]],
         enlarge: f64,
@@ -202,24 +208,26 @@ pub fn load_input_crops(
 ) -> Result<Vec<HandSample>, DataError> {
     let camera = OcamCalib::builtin_01_12();
     let to_input = Preprocess::default().input_transform();
-    let frames: Vec<(usize, FrameRef)> = (0..ds.len())
-        .step_by(every.max(1))
-        .filter_map(|g| ds.frame(g).map(|f| (g, f)))
-        .collect();
+    let chosen = chosen_frames(ds, every);
     if let CropBoxes::Detected { keypoints, .. } = boxes {
-        if keypoints.len() != frames.len() {
+        if keypoints.len() != chosen.len() {
             return Err(DataError::Dataset(format!(
                 "{}: {} frames of detected keypoints for the {} frames chosen (every {every})",
                 ds.root.display(),
                 keypoints.len(),
-                frames.len()
+                chosen.len()
             )));
         }
     }
+    // (position among the chosen frames, global index, frame).
+    let frames: Vec<(usize, usize, FrameRef)> = chosen
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &g)| ds.frame(g).map(|f| (i, g, f)))
+        .collect();
     let per_frame: Vec<Vec<HandSample>> = frames
         .par_iter()
-        .enumerate()
-        .map(|(i, &(g, f))| {
+        .map(|&(i, g, f)| {
             let labels = ds.labels(f.sequence);
             let hands = [
                 (

@@ -75,7 +75,8 @@ impl InViewCalibration {
     }
 }
 
-fn sigmoid(x: f64) -> f64 {
+/// The logistic function, without overflow for large |x|.
+pub fn sigmoid(x: f64) -> f64 {
     if x >= 0.0 {
         1.0 / (1.0 + (-x).exp())
     } else {

@@ -259,7 +259,7 @@ mod tests {
         }
         match HandPoseModel::shipped() {
             Ok(m) => {
-                // The small preset with the presence head of its seventh stage.
+                // The small preset with the presence head it gained in its seventh stage.
                 let mut small = HandPoseConfig::preset("small").unwrap();
                 small.presence = true;
                 assert_eq!(m.config, small);
