@@ -794,6 +794,14 @@ pub struct SynthGenerateArgs {
     /// option. Recorded (Leap) hands are left as they are.
     #[arg(long, default_value_t = 0.0)]
     pub finger_jitter: f64,
+    /// Share of the procedural hands (0-1) whose grips are random instead of the six named
+    /// ones: each finger extended, half-bent or curled on its own (hooked or flat at times),
+    /// the fingers spread from closed to splayed and the thumb anywhere in its range, for
+    /// finger poses such as a gun or a splayed hand. `--finger-jitter` applies on top. Drawn
+    /// apart from everything else; 0 (the default) gives the same frames as before the
+    /// option. Recorded (Leap) hands are left as they are.
+    #[arg(long, default_value_t = 0.0)]
+    pub random_grips: f64,
     /// Share of the procedural sequences (0-1) that move the legs instead: marching or running
     /// on the spot (knees up in turn, arms swinging) and kicks (front, side, back). 0 (the
     /// default) gives the same frames as before the option; above 0 the subjects and rooms

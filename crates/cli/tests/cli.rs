@@ -1082,6 +1082,13 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
         let x = st[k].as_f64().unwrap();
         assert!(x.is_finite() && x > 0.0 && x < 2000.0, "{k} = {x}");
     }
+    // The dataset's hands all move procedurally: one source, holding every hand in view.
+    let by_source = all["stage"]["by_hand_source"].as_array().unwrap();
+    assert_eq!(by_source.len(), 1, "{by_source:?}");
+    assert_eq!(by_source[0]["source"], "procedural");
+    assert_eq!(by_source[0]["hands"], st["hands"]);
+    let (a, b) = (by_source[0]["mpjpe_mm"].as_f64(), st["mpjpe_mm"].as_f64());
+    assert!((a.unwrap() - b.unwrap()).abs() < 1e-9, "{a:?} {b:?}");
     assert_eq!(all["stage"]["box_enlarge"].as_f64(), Some(1.3));
     assert_eq!(all["stage"]["hand_turn_test_degrees"].as_f64(), Some(0.0));
     assert_eq!(

@@ -49,6 +49,29 @@ pub struct StageEvaluation {
     pub crop_boxes: Option<BoxScores>,
     /// The in-view flags over every hand of the frames, in view or not.
     pub in_view: InViewScores,
+    /// The errors by the finger motion that drove the hand (the sequences' `info.json`
+    /// "hands": `procedural`, a recorded clip's file name, or `unknown`), sorted by name:
+    /// which hand poses the network generalises to.
+    pub by_hand_source: Vec<SourceScores>,
+}
+
+/// [`StageScores`] of the hands one finger-motion source drove, both sides pooled.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SourceScores {
+    /// `procedural`, a recorded clip's file name and format (`gun.csv (Leap Motion)`), or
+    /// `unknown`.
+    pub source: String,
+    #[serde(flatten)]
+    pub scores: StageScores,
+}
+
+/// A hand source as [`SourceScores`] names it: a recorded clip's path shortened to its file
+/// name.
+fn source_name(recorded: Option<&str>) -> String {
+    match recorded {
+        None => "unknown".into(),
+        Some(s) => s.rsplit('/').next().unwrap_or(s).to_string(),
+    }
 }
 
 /// Shares of all hands (in view and hidden) whose in-view probability is on the right side of
@@ -232,6 +255,13 @@ struct Sums {
 }
 
 impl Sums {
+    fn add(&mut self, other: &Sums) {
+        self.n += other.n;
+        self.root += other.root;
+        self.pa += other.pa;
+        self.abs += other.abs;
+    }
+
     fn scores(&self) -> StageScores {
         let m = |v: f64| {
             if self.n > 0 {
@@ -263,6 +293,7 @@ pub fn evaluate_stage(
     progress: &dyn Fn(usize),
 ) -> Result<StageEvaluation, DataError> {
     let mut sums = [Sums::default(), Sums::default()];
+    let mut by_source: std::collections::BTreeMap<String, Sums> = Default::default();
     let (mut unc, mut err) = (Vec::new(), Vec::new());
     let mut boxes = Vec::new();
     let mut flags = FlagCounts::default();
@@ -326,7 +357,13 @@ pub fn evaluate_stage(
                         )
                     })
                     .collect();
-                score(&frame[h], &truth, &mut sums[h], &mut unc, &mut err);
+                let mut one = Sums::default();
+                score(&frame[h], &truth, &mut one, &mut unc, &mut err);
+                sums[h].add(&one);
+                by_source
+                    .entry(source_name(ds.hand_source(r.sequence, h)))
+                    .or_default()
+                    .add(&one);
                 if let (Some(c), Some(t)) = (
                     frame[h].crop.as_ref(),
                     HandBox::from_keypoints(&keypoints_at(uv, r.frame), HAND_BOX_ENLARGE),
@@ -341,11 +378,15 @@ pub fn evaluate_stage(
         progress(done);
     }
     let mut all = sums[0].clone();
-    all.n += sums[1].n;
-    all.root += sums[1].root;
-    all.pa += sums[1].pa;
-    all.abs += sums[1].abs;
+    all.add(&sums[1]);
     Ok(StageEvaluation {
+        by_hand_source: by_source
+            .into_iter()
+            .map(|(source, s)| SourceScores {
+                source,
+                scores: s.scores(),
+            })
+            .collect(),
         frames: frames.len(),
         left: sums[0].scores(),
         right: sums[1].scores(),

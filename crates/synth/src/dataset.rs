@@ -32,6 +32,7 @@ use crate::hand_crops::{joints_in_crop, render_crop, HandCropSettings, RenderedC
 use crate::limb_jitter::LimbJitter;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion, SequenceSetup};
 use crate::procedural::{self, PropNeed, ACTIONS, LEG_ACTIONS};
+use crate::random_grips::random_grip_motion;
 use crate::render::raycast::RayTable;
 use crate::render::room::Fixture;
 use crate::render::room::Room;
@@ -104,6 +105,13 @@ pub struct SynthSettings {
     /// Its own stream, as `head_look`; recorded (Leap) hands are left as they are.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub finger_jitter: f64,
+    /// Share of the procedural hands (0–1, each hand drawn apart) whose grips are random
+    /// ([`crate::random_grips`]: each finger extended, bent or curled on its own, the spread
+    /// and the thumb anywhere in their range) instead of the six named ones; finger jitter
+    /// then applies on top. Its own stream, as `head_look`; recorded (Leap) hands are left as
+    /// they are.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub random_grips: f64,
     /// Share of the procedural sequences (0–1) that move the legs
     /// ([`crate::procedural::LEG_ACTIONS`]: marching or running on the spot, kicks) instead of
     /// one of the eight [`ACTIONS`]. Drawn from the sequence's own stream when above 0, so
@@ -162,6 +170,7 @@ impl SynthSettings {
             head_look: 0.0,
             limb_jitter: 0.0,
             finger_jitter: 0.0,
+            random_grips: 0.0,
             leg_actions: 0.0,
         }
     }
@@ -725,6 +734,18 @@ pub fn generate_sequence(
             changed = true;
         }
     }
+    let mut random_gripped = [false; 2];
+    if settings.random_grips > 0.0 {
+        let mut grip_rng = sequence_rng(settings.seed ^ 0x009a_1b00_0000_0000, index);
+        for (hand, random) in setup.hands.iter_mut().zip(&mut random_gripped) {
+            if let FingerMotion::Procedural(poses) = hand {
+                if grip_rng.gen_bool(settings.random_grips.clamp(0.0, 1.0)) {
+                    *poses = random_grip_motion(&mut grip_rng, poses.len(), settings.fps);
+                    (*random, changed) = (true, true);
+                }
+            }
+        }
+    }
     let mut finger_jittered = [false; 2];
     if settings.finger_jitter > 0.0 {
         let mut finger_rng = sequence_rng(settings.seed ^ 0x00f1_9e00_0000_0000, index);
@@ -861,6 +882,9 @@ pub fn generate_sequence(
     });
     if jittered {
         info["limb_jitter"] = serde_json::json!(true);
+    }
+    if random_gripped.iter().any(|&r| r) {
+        info["random_grips"] = serde_json::json!(random_gripped);
     }
     if finger_jittered.iter().any(|&j| j) {
         info["finger_jitter"] = serde_json::json!(finger_jittered);
@@ -1044,6 +1068,7 @@ mod tests {
             head_look: 0.0,
             limb_jitter: 0.0,
             finger_jitter: 0.0,
+            random_grips: 0.0,
             leg_actions: 0.0,
         }
     }
@@ -1134,6 +1159,7 @@ mod tests {
             &SynthSettings {
                 limb_jitter: 0.0,
                 finger_jitter: 0.0,
+                random_grips: 0.0,
                 ..procedural.clone()
             },
             &src,
@@ -1184,15 +1210,33 @@ mod tests {
     }
 
     #[test]
-    fn finger_jitter_moves_only_the_fingers_of_procedural_hands() {
+    fn finger_jitter_and_random_grips_move_only_the_fingers_of_procedural_hands() {
         let plain = mocap_only();
-        let jittered = SynthSettings {
-            finger_jitter: 1.0,
-            ..plain.clone()
-        };
-        let (la, lb, mark) = with_option(&plain, &jittered, "finger_jitter", 0);
-        // No hand takes: both hands are procedural, both jittered.
-        assert_eq!(mark, Some(serde_json::json!([true, true])));
+        for (key, variant) in [
+            (
+                "finger_jitter",
+                SynthSettings {
+                    finger_jitter: 1.0,
+                    ..plain.clone()
+                },
+            ),
+            (
+                "random_grips",
+                SynthSettings {
+                    random_grips: 1.0,
+                    ..plain.clone()
+                },
+            ),
+        ] {
+            fingers_moved_alone(&plain, &variant, key);
+        }
+    }
+
+    /// Checks that `key` changed only the fingers (wrists, bones and body kept) and moved them.
+    fn fingers_moved_alone(plain: &SynthSettings, variant: &SynthSettings, key: &str) {
+        let (la, lb, mark) = with_option(plain, variant, key, 0);
+        // No hand takes: both hands are procedural, both changed.
+        assert_eq!(mark, Some(serde_json::json!([true, true])), "{key}");
         assert_eq!(la.body, lb.body);
         let dist = |h: &Array3<f32>, f: usize, a: usize, b: usize| {
             (0..3)
@@ -1219,7 +1263,10 @@ mod tests {
                     ];
                     for w in chain.windows(2) {
                         let (da, db) = (dist(ha, f, w[0], w[1]), dist(hb, f, w[0], w[1]));
-                        assert!((da - db).abs() < 1e-5, "frame {f}: bone {w:?} {da} → {db}");
+                        assert!(
+                            (da - db).abs() < 1e-5,
+                            "{key} frame {f}: bone {w:?} {da} → {db}"
+                        );
                     }
                     for &j in &chain[1..] {
                         let d: f32 = (0..3)
@@ -1231,7 +1278,7 @@ mod tests {
                 }
             }
         }
-        assert!(moved > 0.01, "the fingers did not move ({moved} m)");
+        assert!(moved > 0.01, "{key}: the fingers did not move ({moved} m)");
     }
 
     #[test]

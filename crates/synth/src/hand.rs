@@ -202,14 +202,26 @@ impl NormalizeOr for Joint {
 /// Procedural finger motion: a chain of random grips held for 0.5–2.5 s, with 0.25–0.6 s
 /// smoothstep transitions whose start is staggered per finger by up to 0.12 s.
 pub fn procedural_motion<R: Rng>(rng: &mut R, frames: usize, fps: f64) -> Vec<HandPose> {
+    grip_chain(rng, frames, fps, |rng| {
+        GRIPS[rng.gen_range(0..GRIPS.len())].pose()
+    })
+}
+
+/// A chain of grips drawn by `draw`, with the timing of [`procedural_motion`].
+pub fn grip_chain<R: Rng>(
+    rng: &mut R,
+    frames: usize,
+    fps: f64,
+    mut draw: impl FnMut(&mut R) -> HandPose,
+) -> Vec<HandPose> {
     let mut out = Vec::with_capacity(frames);
-    let mut current = GRIPS[rng.gen_range(0..GRIPS.len())].pose();
+    let mut current = draw(rng);
     while out.len() < frames {
         let hold = (rng.gen_range(0.5..2.5) * fps) as usize;
         for _ in 0..hold.min(frames - out.len()) {
             out.push(current);
         }
-        let next = GRIPS[rng.gen_range(0..GRIPS.len())].pose();
+        let next = draw(rng);
         let dur = rng.gen_range(0.25..0.6) * fps;
         let delays: [f64; 5] = std::array::from_fn(|_| rng.gen_range(0.0..0.12) * fps);
         let span = (dur + 0.12 * fps).ceil() as usize;

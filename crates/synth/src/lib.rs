@@ -13,6 +13,7 @@ pub mod hand_crops;
 pub mod limb_jitter;
 pub mod motion;
 pub mod procedural;
+pub mod random_grips;
 pub mod reader;
 pub mod render;
 pub mod retarget;

@@ -12,8 +12,8 @@ pub struct Dataset {
     pub root: PathBuf,
     pub meta: Meta,
     sequences: Vec<(PathBuf, SequenceLabels)>,
-    /// Each sequence's motion source (`info.json` "motion"), when it says one.
-    motions: Vec<Option<String>>,
+    /// What each sequence's `info.json` says it was made from.
+    infos: Vec<SequenceInfo>,
     /// Cumulative frame counts: frame `g` lives in the sequence whose range contains it.
     starts: Vec<usize>,
 }
@@ -27,12 +27,23 @@ pub struct FrameRef {
     pub frame: usize,
 }
 
-/// The "motion" of a sequence's `info.json`; `None` when the file does not exist. A file that
-/// is not JSON, or whose "motion" is not a string, is an error naming it.
-fn read_motion(path: &Path) -> Result<Option<String>, DatasetError> {
+/// What a sequence was made from, as its `info.json` records it; empty where the file does not
+/// exist (datasets written before it) or does not say.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+struct SequenceInfo {
+    /// "motion": a mocap file's name or `procedural:<action>`.
+    motion: Option<String>,
+    /// "hands": the finger motion of the left and the right hand, `procedural` or a recorded
+    /// clip's source.
+    hands: Option<[String; 2]>,
+}
+
+/// Reads a sequence's `info.json`. A file that is not JSON, whose "motion" is not a string or
+/// whose "hands" is not two strings, is an error naming it.
+fn read_info(path: &Path) -> Result<SequenceInfo, DatasetError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(SequenceInfo::default()),
         Err(source) => {
             return Err(DatasetError::Io {
                 path: path.to_path_buf(),
@@ -46,11 +57,26 @@ fn read_motion(path: &Path) -> Result<Option<String>, DatasetError> {
     };
     let v: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| invalid(format!("not JSON: {e}")))?;
-    match v.get("motion") {
-        None => Ok(None),
-        Some(serde_json::Value::String(m)) => Ok(Some(m.clone())),
-        Some(other) => Err(invalid(format!("\"motion\" is {other}, not a string"))),
-    }
+    let motion = match v.get("motion") {
+        None => None,
+        Some(serde_json::Value::String(m)) => Some(m.clone()),
+        Some(other) => return Err(invalid(format!("\"motion\" is {other}, not a string"))),
+    };
+    let hands = match v.get("hands") {
+        None => None,
+        Some(h) => {
+            let pair = h.as_array().and_then(|a| match a.as_slice() {
+                [serde_json::Value::String(l), serde_json::Value::String(r)] => {
+                    Some([l.clone(), r.clone()])
+                }
+                _ => None,
+            });
+            Some(pair.ok_or_else(|| {
+                invalid(format!("\"hands\" is {h}, not two strings (left, right)"))
+            })?)
+        }
+    };
+    Ok(SequenceInfo { motion, hands })
 }
 
 impl Dataset {
@@ -59,7 +85,7 @@ impl Dataset {
         let root = root.as_ref().to_path_buf();
         let meta = read_meta(&root)?;
         let mut sequences = Vec::new();
-        let mut motions = Vec::new();
+        let mut infos = Vec::new();
         let mut starts = vec![0];
         for i in 0..meta.settings.sequences {
             let dir = root.join(sequence_name(i));
@@ -69,7 +95,7 @@ impl Dataset {
             }
             let labels = SequenceLabels::read(&labels_path)?;
             starts.push(starts.last().copied().unwrap_or(0) + labels.frames());
-            motions.push(read_motion(&dir.join("info.json"))?);
+            infos.push(read_info(&dir.join("info.json"))?);
             sequences.push((dir, labels));
         }
         if sequences.is_empty() {
@@ -82,7 +108,7 @@ impl Dataset {
             root,
             meta,
             sequences,
-            motions,
+            infos,
             starts,
         })
     }
@@ -118,7 +144,7 @@ impl Dataset {
             all.starts
                 .extend(other.starts[1..].iter().map(|s| s + offset));
             all.sequences.extend(other.sequences);
-            all.motions.extend(other.motions);
+            all.infos.extend(other.infos);
         }
         Ok(all)
     }
@@ -175,7 +201,14 @@ impl Dataset {
     /// The motion source of sequence `s` as its `info.json` names it: a mocap file's name
     /// (`131_02.bvh`) or `procedural:<action>`; `None` when the sequence has no `info.json`.
     pub fn motion(&self, s: usize) -> Option<&str> {
-        self.motions[s].as_deref()
+        self.infos[s].motion.as_deref()
+    }
+
+    /// The finger motion of sequence `s`'s left (`side` 0) or right (1) hand as its
+    /// `info.json` names it: `procedural` or a recorded clip's source
+    /// (`../shared/data/hands/leap/gun.csv (Leap Motion)`); `None` when it does not say.
+    pub fn hand_source(&self, s: usize, side: usize) -> Option<&str> {
+        self.infos[s].hands.as_ref().map(|h| h[side].as_str())
     }
 
     /// The labels of a frame's sequence (index rows with `f.frame`).
@@ -208,18 +241,32 @@ mod tests {
     use crate::test_data::deepmimic;
 
     #[test]
-    fn a_sequence_motion_is_read_from_its_info_and_a_bad_info_is_named() {
+    fn a_sequence_motion_and_hands_are_read_from_its_info_and_a_bad_info_is_named() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("info.json");
-        assert_eq!(read_motion(&p).unwrap(), None);
-        std::fs::write(&p, r#"{"motion": "procedural:wave", "sequence": 3}"#).unwrap();
-        assert_eq!(read_motion(&p).unwrap().as_deref(), Some("procedural:wave"));
+        assert_eq!(read_info(&p).unwrap(), SequenceInfo::default());
+        std::fs::write(
+            &p,
+            r#"{"motion": "procedural:wave", "sequence": 3, "hands": ["procedural", "gun.csv"]}"#,
+        )
+        .unwrap();
+        let info = read_info(&p).unwrap();
+        assert_eq!(info.motion.as_deref(), Some("procedural:wave"));
+        assert_eq!(
+            info.hands,
+            Some(["procedural".to_string(), "gun.csv".to_string()])
+        );
         std::fs::write(&p, r#"{"sequence": 3}"#).unwrap();
-        assert_eq!(read_motion(&p).unwrap(), None);
-        for bad in [r#"{"motion": 7}"#, "{not json"] {
+        assert_eq!(read_info(&p).unwrap(), SequenceInfo::default());
+        for bad in [
+            r#"{"motion": 7}"#,
+            "{not json",
+            r#"{"hands": ["procedural"]}"#,
+            r#"{"hands": ["procedural", 2]}"#,
+        ] {
             std::fs::write(&p, bad).unwrap();
-            let err = read_motion(&p).unwrap_err().to_string();
-            assert!(err.contains("info.json"), "{err}");
+            let err = read_info(&p).unwrap_err().to_string();
+            assert!(err.contains("info.json"), "{bad}: {err}");
         }
     }
 
@@ -242,6 +289,7 @@ mod tests {
             head_look: 0.0,
             limb_jitter: 0.0,
             finger_jitter: 0.0,
+            random_grips: 0.0,
             leg_actions: 0.0,
         };
         let src = vec![MotionSource {
@@ -258,6 +306,9 @@ mod tests {
         }
         let ds = Dataset::open(dir.path()).unwrap();
         assert_eq!(ds.sequences(), 2);
+        // No hand takes given: both hands of every sequence move procedurally.
+        assert_eq!(ds.hand_source(1, 0), Some("procedural"));
+        assert_eq!(ds.hand_source(1, 1), Some("procedural"));
         assert_eq!(ds.len(), 10);
         assert_eq!(
             ds.frame(0),

@@ -603,6 +603,21 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
                 h.hands, h.mpjpe_mm, h.mpjpe_reference_mm, h.pa_mpjpe_mm, h.absolute_mpjpe_mm,
             );
         }
+        if e.by_hand_source.len() > 1 {
+            text += "by finger motion (both hands):\n";
+            for s in &e.by_hand_source {
+                let h = &s.scores;
+                text += &format!(
+                    "  {:<34} {:>5} hands   {:>6.1} / {:<6.1}   {:>11.1}   {:>10.1}\n",
+                    s.source,
+                    h.hands,
+                    h.mpjpe_mm,
+                    h.mpjpe_reference_mm,
+                    h.pa_mpjpe_mm,
+                    h.absolute_mpjpe_mm
+                );
+            }
+        }
         if let Some(r) = e.uncertainty_spearman {
             text += &format!("hand uncertainty vs root-aligned error, Spearman: {r:.3}\n");
         }

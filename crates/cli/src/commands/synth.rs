@@ -159,6 +159,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         ("--head-look", args.head_look),
         ("--limb-jitter", args.limb_jitter),
         ("--finger-jitter", args.finger_jitter),
+        ("--random-grips", args.random_grips),
         ("--leg-actions", args.leg_actions),
     ] {
         if !(0.0..=1.0).contains(&v) {
@@ -194,6 +195,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         head_look: args.head_look,
         limb_jitter: args.limb_jitter,
         finger_jitter: args.finger_jitter,
+        random_grips: args.random_grips,
         leg_actions: args.leg_actions,
         effects: !args.no_effects,
         hand_crops: args.hand_crops.map(|size| HandCropSettings {
