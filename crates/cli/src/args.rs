@@ -726,6 +726,26 @@ pub struct SynthArgs {
     pub generate: SynthGenerateArgs,
 }
 
+/// Where the recorded hands' wrists go (`synth --leap-wrist`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LeapWristArg {
+    /// 0.88 × the middle finger behind the middle knuckle, towards the carpal points or the
+    /// palm point (a palm as long as the procedural hand's).
+    Metacarpal,
+    /// 2·palm − middle knuckle (or the carpal points' mean): the placement of the datasets
+    /// rendered before 2026-12-21, about 42 mm behind the knuckle; to reproduce them.
+    PalmDoubled,
+}
+
+impl From<LeapWristArg> for egomocap_skeleton::mocap::leap::LeapWrist {
+    fn from(a: LeapWristArg) -> Self {
+        match a {
+            LeapWristArg::Metacarpal => Self::Metacarpal,
+            LeapWristArg::PalmDoubled => Self::PalmDoubled,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SynthSize {
     /// The network's 256×256 input crop.
@@ -802,6 +822,9 @@ pub struct SynthGenerateArgs {
     /// option. Recorded (Leap) hands are left as they are.
     #[arg(long, default_value_t = 0.0)]
     pub random_grips: f64,
+    /// Where the recorded (Leap) hands' wrists go; the takes have none.
+    #[arg(long, value_enum, default_value = "metacarpal")]
+    pub leap_wrist: LeapWristArg,
     /// Share of the procedural sequences (0-1) that move the legs instead: marching or running
     /// on the spot (knees up in turn, arms swinging) and kicks (front, side, back). 0 (the
     /// default) gives the same frames as before the option; above 0 the subjects and rooms
@@ -854,6 +877,10 @@ pub struct MotionCorpusArgs {
     /// Leap hand takes or folders (default: ../shared/data/hands/leap when it exists).
     #[arg(long, value_name = "PATH", num_args = 1..)]
     pub hands: Vec<PathBuf>,
+    /// Where the Leap hands' wrists go (`palm-doubled`: as the shipped prior was trained,
+    /// before 2026-12-21).
+    #[arg(long, value_enum, default_value = "metacarpal")]
+    pub leap_wrist: LeapWristArg,
     /// File names of the clips kept out of training (the test motions; the synthetic
     /// validation set's clips).
     #[arg(

@@ -33,6 +33,12 @@ use crate::limb_jitter::LimbJitter;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion, SequenceSetup};
 use crate::procedural::{self, PropNeed, ACTIONS, LEG_ACTIONS};
 use crate::random_grips::random_grip_motion;
+pub use egomocap_skeleton::mocap::leap::LeapWrist;
+
+/// The Leap wrist placement of datasets whose `meta.json` predates [`SynthSettings::leap_wrist`].
+fn leap_wrist_before_the_key() -> LeapWrist {
+    LeapWrist::PalmDoubled
+}
 use crate::render::raycast::RayTable;
 use crate::render::room::Fixture;
 use crate::render::room::Room;
@@ -112,6 +118,11 @@ pub struct SynthSettings {
     /// they are.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub random_grips: f64,
+    /// Where the recorded (Leap) hands' wrists were put when their takes were read
+    /// (`egomocap_skeleton::mocap::leap::LeapWrist`). A `meta.json` without the key was written
+    /// before 2026-12-21, with the older placement.
+    #[serde(default = "leap_wrist_before_the_key")]
+    pub leap_wrist: LeapWrist,
     /// Share of the procedural sequences (0–1) that move the legs
     /// ([`crate::procedural::LEG_ACTIONS`]: marching or running on the spot, kicks) instead of
     /// one of the eight [`ACTIONS`]. Drawn from the sequence's own stream when above 0, so
@@ -171,6 +182,7 @@ impl SynthSettings {
             limb_jitter: 0.0,
             finger_jitter: 0.0,
             random_grips: 0.0,
+            leap_wrist: LeapWrist::Metacarpal,
             leg_actions: 0.0,
         }
     }
@@ -1069,6 +1081,7 @@ mod tests {
             limb_jitter: 0.0,
             finger_jitter: 0.0,
             random_grips: 0.0,
+            leap_wrist: LeapWrist::Metacarpal,
             leg_actions: 0.0,
         }
     }
@@ -1160,6 +1173,7 @@ mod tests {
                 limb_jitter: 0.0,
                 finger_jitter: 0.0,
                 random_grips: 0.0,
+                leap_wrist: LeapWrist::Metacarpal,
                 ..procedural.clone()
             },
             &src,
@@ -1279,6 +1293,16 @@ mod tests {
             }
         }
         assert!(moved > 0.01, "{key}: the fingers did not move ({moved} m)");
+    }
+
+    #[test]
+    fn a_meta_without_the_leap_wrist_says_the_older_placement() {
+        let s = mocap_only();
+        let mut json = serde_json::to_value(&s).unwrap();
+        assert_eq!(json["leap_wrist"], "metacarpal");
+        json.as_object_mut().unwrap().remove("leap_wrist");
+        let old: SynthSettings = serde_json::from_value(json).unwrap();
+        assert_eq!(old.leap_wrist, LeapWrist::PalmDoubled);
     }
 
     #[test]

@@ -235,7 +235,7 @@ impl Dataset {
 mod tests {
     use super::*;
     use crate::dataset::{
-        generate_sequence, ray_table, write_or_check_meta, write_sequence, MotionSource,
+        generate_sequence, ray_table, write_or_check_meta, write_sequence, LeapWrist, MotionSource,
         RenderSize, SynthSettings,
     };
     use crate::test_data::deepmimic;
@@ -290,6 +290,7 @@ mod tests {
             limb_jitter: 0.0,
             finger_jitter: 0.0,
             random_grips: 0.0,
+            leap_wrist: LeapWrist::Metacarpal,
             leg_actions: 0.0,
         };
         let src = vec![MotionSource {

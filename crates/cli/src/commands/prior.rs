@@ -57,7 +57,7 @@ fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
     } else {
         args.hands.clone()
     };
-    let hands = super::synth::load_hand_clips(&hand_paths)?;
+    let hands = super::synth::load_hand_clips(&hand_paths, args.leap_wrist.into())?;
     let (test, train): (Vec<_>, Vec<_>) = all
         .into_iter()
         .partition(|s| args.test_clips.iter().any(|t| t == &s.name));

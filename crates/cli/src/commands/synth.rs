@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use egomocap_skeleton::joints::{BODY_CHAINS, BODY_NAMES, HAND_CHAINS};
 use egomocap_skeleton::mocap::body15::extract;
-use egomocap_skeleton::mocap::leap::{LeapTake, Side as LeapSide};
+use egomocap_skeleton::mocap::leap::{LeapTake, LeapWrist, Side as LeapSide};
 use egomocap_skeleton::mocap::{load_motion, LoadOptions};
 use egomocap_synth::dataset::{
     generate_sequence, ray_table, read_meta, sequence_done, sequence_name, write_or_check_meta,
@@ -109,7 +109,9 @@ pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
 }
 
 /// Both hands of every Leap take under `paths` (sorted, so runs are repeatable).
-pub(crate) fn load_hand_clips(paths: &[PathBuf]) -> Result<Vec<HandClip>> {
+/// The hand clips of the Leap takes at `paths` (files, or folders of `.csv` files), each wrist
+/// placed as `wrist` says.
+pub(crate) fn load_hand_clips(paths: &[PathBuf], wrist: LeapWrist) -> Result<Vec<HandClip>> {
     let mut files = Vec::new();
     for p in paths {
         if p.is_dir() {
@@ -128,7 +130,7 @@ pub(crate) fn load_hand_clips(paths: &[PathBuf]) -> Result<Vec<HandClip>> {
     files.sort();
     let mut clips = Vec::new();
     for f in &files {
-        let take = LeapTake::from_path(f)?;
+        let take = LeapTake::from_path_with(f, wrist)?;
         clips.extend(
             [LeapSide::Left, LeapSide::Right]
                 .into_iter()
@@ -176,7 +178,8 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         ));
     }
     let sources = load_sources(&args.motions)?;
-    let hand_clips = load_hand_clips(&args.hands)?;
+    let leap_wrist = LeapWrist::from(args.leap_wrist);
+    let hand_clips = load_hand_clips(&args.hands, leap_wrist)?;
     let settings = SynthSettings {
         sequences: args.sequences,
         frames: args.frames,
@@ -196,6 +199,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         limb_jitter: args.limb_jitter,
         finger_jitter: args.finger_jitter,
         random_grips: args.random_grips,
+        leap_wrist,
         leg_actions: args.leg_actions,
         effects: !args.no_effects,
         hand_crops: args.hand_crops.map(|size| HandCropSettings {

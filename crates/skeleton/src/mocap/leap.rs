@@ -3,8 +3,12 @@
 //! One row per hand per frame: `frame, timestamp_us, hand_type (left|right), palm_x/y/z`, then for
 //! each finger (thumb, index, middle, ring, pinky) the points `carp, mcp, pip, dip, tip` as xyz in
 //! millimetres (Leap frame: y up, origin at the device). Mapping to the 21-joint MANO hand:
-//! - wrist: the mean of the `carp` points where the take has them, else `2·palm − middle_mcp`
-//!   (the palm centre lies about halfway between the wrist and the middle knuckle);
+//! - wrist ([`LeapWrist::Metacarpal`], the default): behind the middle knuckle, towards the mean
+//!   of the `carp` points where the take has them, else towards the palm point, at
+//!   [`WRIST_TO_KNUCKLE`] × the middle finger's length. (The older `2·palm − middle_mcp`,
+//!   [`LeapWrist::PalmDoubled`], assumed the palm point halfway between wrist and knuckle;
+//!   Leap's lies 20–22 mm from the knuckle in most takes, which put the wrist only about 42 mm
+//!   behind it.)
 //! - each finger: `mcp, pip, dip, tip` (for the thumb Leap's `mcp` is the CMC region, so the
 //!   thumb's four joints are CMC, MCP, IP, tip as MANO's thumb1..3 + tip).
 
@@ -42,15 +46,46 @@ pub struct LeapTake {
 
 const FINGERS: [&str; 5] = ["thumb", "index", "middle", "ring", "pinky"];
 
+/// Distance from the middle knuckle (MCP) back to the wrist, in lengths of the middle finger
+/// (MCP → tip): the middle metacarpal and the carpal row together. 0.88 is the procedural hand's
+/// proportion (egomocap-synth `hand`: knuckle at 0.45, finger 0.51 of the hand length), so that
+/// recorded and procedural hands share one palm; the take with carpal points
+/// (pinch-57fps.csv) has its metacarpal alone at 0.77.
+pub const WRIST_TO_KNUCKLE: f64 = 0.88;
+
+/// Where a take's wrist is put (the CSVs have none).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LeapWrist {
+    /// [`WRIST_TO_KNUCKLE`] × the middle finger behind the middle knuckle, towards the carpal
+    /// points (or the palm point where the take has none).
+    #[default]
+    Metacarpal,
+    /// The mean of the carpal points, else `2·palm − middle_mcp`: the placement of datasets
+    /// rendered before 2026-12-21, kept to reproduce them.
+    PalmDoubled,
+}
+
 impl LeapTake {
-    /// Reads a take.
+    /// Reads a take, the wrist placed as [`LeapWrist::Metacarpal`].
     pub fn from_path(path: impl AsRef<Path>) -> Result<Self, MocapError> {
-        let path = path.as_ref();
-        Self::parse(path, &read_text(path)?)
+        Self::from_path_with(path, LeapWrist::default())
     }
 
-    /// Parses CSV text; `path` only names the source in errors.
+    /// Reads a take with the given wrist placement.
+    pub fn from_path_with(path: impl AsRef<Path>, wrist: LeapWrist) -> Result<Self, MocapError> {
+        let path = path.as_ref();
+        Self::parse_with(path, &read_text(path)?, wrist)
+    }
+
+    /// Parses CSV text (wrist as [`LeapWrist::Metacarpal`]); `path` only names the source in
+    /// errors.
     pub fn parse(path: &Path, text: &str) -> Result<Self, MocapError> {
+        Self::parse_with(path, text, LeapWrist::default())
+    }
+
+    /// Parses CSV text with the given wrist placement.
+    pub fn parse_with(path: &Path, text: &str, wrist: LeapWrist) -> Result<Self, MocapError> {
         let mut lines = text.lines().enumerate();
         let (_, header) = lines
             .next()
@@ -131,10 +166,21 @@ impl LeapTake {
                     })?;
                 }
             }
-            joints[0] = if carps.is_empty() {
-                palm_p * 2.0 - joints[9]
-            } else {
-                carps.iter().sum::<Joint>() / carps.len() as f64
+            let carp_mean =
+                (!carps.is_empty()).then(|| carps.iter().sum::<Joint>() / carps.len() as f64);
+            joints[0] = match (wrist, carp_mean) {
+                (LeapWrist::PalmDoubled, Some(c)) => c,
+                (LeapWrist::PalmDoubled, None) => palm_p * 2.0 - joints[9],
+                (LeapWrist::Metacarpal, towards) => {
+                    let knuckle = joints[9];
+                    let back = (towards.unwrap_or(palm_p) - knuckle)
+                        .try_normalize(1e-9)
+                        .ok_or_else(|| {
+                            err("the palm (or carpal) point is at the middle knuckle: no direction for the wrist".into())
+                        })?;
+                    let finger: f64 = (10..13).map(|k| (joints[k] - joints[k - 1]).norm()).sum();
+                    knuckle + back * (WRIST_TO_KNUCKLE * finger)
+                }
             };
             hands.push(LeapHand {
                 frame,

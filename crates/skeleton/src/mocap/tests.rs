@@ -215,6 +215,65 @@ fn leap_takes_map_to_mano_hands_with_rigid_fingers() {
 }
 
 #[test]
+fn leap_wrists_sit_one_palm_behind_the_middle_knuckle() {
+    use super::leap::{LeapWrist, WRIST_TO_KNUCKLE};
+    let finger =
+        |j: &[crate::Joint; 21]| -> f64 { (10..13).map(|k| (j[k] - j[k - 1]).norm()).sum() };
+    // pinch.csv has no carpal points, pinch-57fps.csv has them.
+    for (file, carpal) in [("pinch.csv", false), ("pinch-57fps.csv", true)] {
+        let path = data(&format!("hands/leap/{file}"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let new = LeapTake::from_path(&path).unwrap();
+        let old = LeapTake::from_path_with(&path, LeapWrist::PalmDoubled).unwrap();
+        // Row 1 of the CSV, read independently: palm and middle knuckle (columns 3–5, 39–41),
+        // millimetres.
+        let row: Vec<f64> = text
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(|c| c.parse().unwrap_or(f64::NAN))
+            .collect();
+        let palm = crate::Joint::new(row[3], row[4], row[5]) * 0.001;
+        let knuckle = crate::Joint::new(row[39], row[40], row[41]) * 0.001;
+        let (j, o) = (&new.hands[0].joints, &old.hands[0].joints);
+        assert!((j[9] - knuckle).norm() < 1e-9, "{file}: column layout");
+        let d = (j[0] - j[9]).norm();
+        assert!(
+            (d - WRIST_TO_KNUCKLE * finger(j)).abs() < 1e-9,
+            "{file}: {d} m"
+        );
+        // A realistic palm: 70–90 mm behind the knuckle for these 88–93 mm fingers.
+        assert!((0.07..0.09).contains(&d), "{file}: {d} m");
+        // Along the line from the knuckle through the carpal points' mean (columns 6, 21, 36,
+        // 51, 66: each finger's `carp`, where given), else through the palm point.
+        let carps: Vec<crate::Joint> = [6, 21, 36, 51, 66]
+            .iter()
+            .map(|&c| crate::Joint::new(row[c], row[c + 1], row[c + 2]) * 0.001)
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .collect();
+        assert_eq!(carps.is_empty(), !carpal, "{file}");
+        let towards = if carpal {
+            carps.iter().sum::<crate::Joint>() / carps.len() as f64
+        } else {
+            palm
+        };
+        let along = (j[0] - j[9])
+            .normalize()
+            .dot(&(towards - knuckle).normalize());
+        assert!(along > 1.0 - 1e-9, "{file}: {along}");
+        // The older placement, kept for old datasets: the palm doubled (about 42 mm) or the
+        // carpal points' mean.
+        if !carpal {
+            assert!((o[0] - (palm * 2.0 - knuckle)).norm() < 1e-9);
+            assert!((0.035..0.05).contains(&(o[0] - o[9]).norm()));
+        }
+        // Only the wrist differs.
+        assert_eq!(j[1..], o[1..]);
+    }
+}
+
+#[test]
 fn every_shared_motion_file_reads_and_is_recognised() {
     let ch = Character::from_path(data("mocap/deepmimic/char_humanoid3d.txt")).unwrap();
     for entry in std::fs::read_dir(data("mocap/deepmimic")).unwrap() {
