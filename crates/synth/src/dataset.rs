@@ -27,7 +27,7 @@ use crate::appearance::Appearance;
 use crate::effects::CameraEffects;
 use crate::finger_jitter::FingerJitter;
 use crate::frame::{frame_scene, render_frame, visibility};
-use crate::hand::HandClip;
+use crate::hand::{HandClip, HandPose};
 use crate::hand_crops::{joints_in_crop, render_crop, HandCropSettings, RenderedCrop};
 use crate::limb_jitter::LimbJitter;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion, SequenceSetup};
@@ -315,6 +315,30 @@ pub fn mirror(track: &BodyTrack) -> BodyTrack {
 }
 
 /// The per-sequence random generator: depends on the seed and the sequence index only.
+/// Gives each procedural hand (left, right), with probability `share` drawn from `rng` (its
+/// own stream, untouched when `share` is 0), the poses `change` makes of its own; recorded
+/// hands are left as they are. Which hands changed.
+fn change_procedural_hands(
+    hands: &mut [FingerMotion; 2],
+    mut rng: ChaCha8Rng,
+    share: f64,
+    mut change: impl FnMut(&mut ChaCha8Rng, &[HandPose]) -> Vec<HandPose>,
+) -> [bool; 2] {
+    let mut changed = [false; 2];
+    if share <= 0.0 {
+        return changed;
+    }
+    for (hand, c) in hands.iter_mut().zip(&mut changed) {
+        if let FingerMotion::Procedural(poses) = hand {
+            if rng.gen_bool(share.clamp(0.0, 1.0)) {
+                *poses = change(&mut rng, poses);
+                *c = true;
+            }
+        }
+    }
+    changed
+}
+
 fn sequence_rng(seed: u64, index: usize) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(index as u64 + 1);
@@ -746,30 +770,20 @@ pub fn generate_sequence(
             changed = true;
         }
     }
-    let mut random_gripped = [false; 2];
-    if settings.random_grips > 0.0 {
-        let mut grip_rng = sequence_rng(settings.seed ^ 0x009a_1b00_0000_0000, index);
-        for (hand, random) in setup.hands.iter_mut().zip(&mut random_gripped) {
-            if let FingerMotion::Procedural(poses) = hand {
-                if grip_rng.gen_bool(settings.random_grips.clamp(0.0, 1.0)) {
-                    *poses = random_grip_motion(&mut grip_rng, poses.len(), settings.fps);
-                    (*random, changed) = (true, true);
-                }
-            }
-        }
-    }
-    let mut finger_jittered = [false; 2];
-    if settings.finger_jitter > 0.0 {
-        let mut finger_rng = sequence_rng(settings.seed ^ 0x00f1_9e00_0000_0000, index);
-        for (hand, jittered) in setup.hands.iter_mut().zip(&mut finger_jittered) {
-            if let FingerMotion::Procedural(poses) = hand {
-                if finger_rng.gen_bool(settings.finger_jitter.clamp(0.0, 1.0)) {
-                    *poses = FingerJitter::sample(&mut finger_rng).apply(poses, settings.fps);
-                    (*jittered, changed) = (true, true);
-                }
-            }
-        }
-    }
+    let fps = settings.fps;
+    let random_gripped = change_procedural_hands(
+        &mut setup.hands,
+        sequence_rng(settings.seed ^ 0x009a_1b00_0000_0000, index),
+        settings.random_grips,
+        |rng, poses| random_grip_motion(rng, poses.len(), fps),
+    );
+    let finger_jittered = change_procedural_hands(
+        &mut setup.hands,
+        sequence_rng(settings.seed ^ 0x00f1_9e00_0000_0000, index),
+        settings.finger_jitter,
+        |rng, poses| FingerJitter::sample(rng).apply(poses, fps),
+    );
+    changed |= random_gripped.iter().chain(&finger_jittered).any(|&c| c);
     if changed {
         seq = ego_sequence(&track, &setup);
     }

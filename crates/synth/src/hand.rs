@@ -367,9 +367,7 @@ impl HandClip {
         let fps = take.fps(side)?;
         let first = &rows.first()?.joints;
         let length = (first[9] - first[0]).norm()
-            + (10..13)
-                .map(|k| (first[k] - first[k - 1]).norm())
-                .sum::<f64>();
+            + egomocap_skeleton::mocap::leap::middle_finger_length(first);
         if length.is_nan() || length <= 1e-3 {
             return None;
         }

@@ -108,9 +108,8 @@ pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
         .collect()
 }
 
-/// Both hands of every Leap take under `paths` (sorted, so runs are repeatable).
-/// The hand clips of the Leap takes at `paths` (files, or folders of `.csv` files), each wrist
-/// placed as `wrist` says.
+/// Both hands of every Leap take under `paths` (files, or folders of `.csv` files; sorted, so
+/// runs are repeatable), each wrist placed as `wrist` says.
 pub(crate) fn load_hand_clips(paths: &[PathBuf], wrist: LeapWrist) -> Result<Vec<HandClip>> {
     let mut files = Vec::new();
     for p in paths {

@@ -53,6 +53,11 @@ const FINGERS: [&str; 5] = ["thumb", "index", "middle", "ring", "pinky"];
 /// (pinch-57fps.csv) has its metacarpal alone at 0.77.
 pub const WRIST_TO_KNUCKLE: f64 = 0.88;
 
+/// The middle finger's length, knuckle (MCP) → tip, of 21 MANO-order joints (metres).
+pub fn middle_finger_length(joints: &[Joint; HAND_JOINTS]) -> f64 {
+    (10..13).map(|k| (joints[k] - joints[k - 1]).norm()).sum()
+}
+
 /// Where a take's wrist is put (the CSVs have none).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -178,8 +183,7 @@ impl LeapTake {
                         .ok_or_else(|| {
                             err("the palm (or carpal) point is at the middle knuckle: no direction for the wrist".into())
                         })?;
-                    let finger: f64 = (10..13).map(|k| (joints[k] - joints[k - 1]).norm()).sum();
-                    knuckle + back * (WRIST_TO_KNUCKLE * finger)
+                    knuckle + back * (WRIST_TO_KNUCKLE * middle_finger_length(&joints))
                 }
             };
             hands.push(LeapHand {
