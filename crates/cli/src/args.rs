@@ -831,6 +831,12 @@ pub struct SynthGenerateArgs {
     /// are drawn differently too.
     #[arg(long, default_value_t = 0.0)]
     pub leg_actions: f64,
+    /// Share of the other procedural sequences (0-1) that bring one hand or both up to the
+    /// face instead (drinking, a phone held close, touching the glasses or the headset), so
+    /// that hands a few centimetres from the lens — large and strongly distorted in the
+    /// fisheye — are in the data. 0 (the default) gives the same frames as before the option.
+    #[arg(long, default_value_t = 0.0)]
+    pub face_actions: f64,
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,

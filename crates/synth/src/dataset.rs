@@ -31,7 +31,7 @@ use crate::hand::{HandClip, HandPose};
 use crate::hand_crops::{joints_in_crop, render_crop, HandCropSettings, RenderedCrop};
 use crate::limb_jitter::LimbJitter;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion, SequenceSetup};
-use crate::procedural::{self, PropNeed, ACTIONS, LEG_ACTIONS};
+use crate::procedural::{self, PropNeed, ACTIONS, FACE_ACTIONS, LEG_ACTIONS};
 use crate::random_grips::random_grip_motion;
 pub use egomocap_skeleton::mocap::leap::LeapWrist;
 
@@ -130,6 +130,12 @@ pub struct SynthSettings {
     /// same frames as before the option.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub leg_actions: f64,
+    /// Share of the procedural sequences without a leg action (0–1) that bring the hands up
+    /// to the face instead ([`crate::procedural::FACE_ACTIONS`]), close to the camera. Drawn
+    /// as `leg_actions` is, after it; 0 (the default) gives the same frames as before the
+    /// option.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub face_actions: f64,
 }
 
 /// Which motions [`sample_motion`] draws.
@@ -139,6 +145,9 @@ pub struct MotionMix {
     pub procedural: f64,
     /// Share of the procedural ones (0–1) drawn from [`crate::procedural::LEG_ACTIONS`].
     pub leg_actions: f64,
+    /// Share of the remaining procedural ones (0–1) drawn from
+    /// [`crate::procedural::FACE_ACTIONS`].
+    pub face_actions: f64,
 }
 
 impl MotionMix {
@@ -147,6 +156,7 @@ impl MotionMix {
         MotionMix {
             procedural,
             leg_actions: 0.0,
+            face_actions: 0.0,
         }
     }
 }
@@ -184,6 +194,7 @@ impl SynthSettings {
             random_grips: 0.0,
             leap_wrist: LeapWrist::Metacarpal,
             leg_actions: 0.0,
+            face_actions: 0.0,
         }
     }
 
@@ -192,6 +203,7 @@ impl SynthSettings {
         MotionMix {
             procedural: self.procedural,
             leg_actions: self.leg_actions,
+            face_actions: self.face_actions,
         }
     }
 }
@@ -667,19 +679,47 @@ pub fn sample_motion<R: Rng>(
         sources.is_empty() || (procedural > 0.0 && rng.gen_bool(procedural.clamp(0.0, 1.0)));
     let (window, needs, name, start, speed, mirrored) = if use_procedural {
         let legs = mix.leg_actions > 0.0 && rng.gen_bool(mix.leg_actions.clamp(0.0, 1.0));
-        let pool: &[procedural::Action] = if legs { &LEG_ACTIONS } else { &ACTIONS };
+        // Drawn only when asked for, so that sets without face actions keep their frames.
+        let face =
+            !legs && mix.face_actions > 0.0 && rng.gen_bool(mix.face_actions.clamp(0.0, 1.0));
+        let pool: &[procedural::Action] = if legs {
+            &LEG_ACTIONS
+        } else if face {
+            &FACE_ACTIONS
+        } else {
+            &ACTIONS
+        };
         let action = pool[rng.gen_range(0..pool.len())];
-        let m = procedural::generate(rng, action, frames, fps);
-        let mirrored = rng.gen_bool(0.5);
-        let track = if mirrored { mirror(&m.track) } else { m.track };
-        (
+        let draw = |rng: &mut R| {
+            let m = procedural::generate(rng, action, frames, fps);
+            let mirrored = rng.gen_bool(0.5);
+            let track = if mirrored { mirror(&m.track) } else { m.track };
+            let setup = SequenceSetup::sample(rng, track.body.len(), fps, hand_clips);
+            let seq = ego_sequence(&track, &setup);
+            (track, m.props, mirrored, setup, seq)
+        };
+        let (mut track, mut props, mut mirrored, mut setup, mut seq) = draw(rng);
+        if action == procedural::Action::Face {
+            // The action keeps its hands clear of the mean camera; a subject's size or a mount
+            // can still bring one into the lens, so such a draw is replaced (from the same
+            // stream, so the sequence still repeats with the seed).
+            for _ in 0..16 {
+                if nearest_hand_joint(&seq) >= LENS_CLEARANCE {
+                    break;
+                }
+                (track, props, mirrored, setup, seq) = draw(rng);
+            }
+        }
+        return SampledMotion {
             track,
-            m.props,
-            format!("procedural:{}", action.name()),
-            0,
-            1.0,
+            needs: props,
+            name: format!("procedural:{}", action.name()),
+            start: 0,
+            speed: 1.0,
             mirrored,
-        )
+            setup,
+            frames: seq,
+        };
     } else {
         let source = &sources[index % sources.len()];
         let speed = rng.gen_range(0.8..1.25);
@@ -724,6 +764,20 @@ pub fn sample_motion<R: Rng>(
     }
 }
 
+/// Closest (metres) a hand joint of a face action may come to the camera's optical centre:
+/// a real lens would be inside the hand.
+pub const LENS_CLEARANCE: f64 = 0.03;
+
+/// The smallest distance (metres) of any hand joint from the camera's optical centre over
+/// `frames` (camera frame).
+pub fn nearest_hand_joint(frames: &[EgoFrame]) -> f64 {
+    frames
+        .iter()
+        .flat_map(|f| f.left_hand.iter().chain(&f.right_hand))
+        .map(|p| p.norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Generates sequence `index` of a dataset: its frames' images (returned as RGB buffers) and
 /// labels. `rays` is [`ray_table`] of the same settings.
 pub fn generate_sequence(
@@ -765,7 +819,10 @@ pub fn generate_sequence(
     }
     if settings.head_look > 0.0 {
         let mut look_rng = sequence_rng(settings.seed ^ 0x1001_c000_0000_0000, index);
-        if look_rng.gen_bool(settings.head_look.clamp(0.0, 1.0)) {
+        // A face action's head is where the action put it: looking around would swing the
+        // camera into the hand held at the face.
+        let face = motion_name == format!("procedural:{}", procedural::Action::Face.name());
+        if look_rng.gen_bool(settings.head_look.clamp(0.0, 1.0)) && !face {
             setup.look = Some(HeadLook::sample(&mut look_rng, seq.len(), settings.fps));
             changed = true;
         }
@@ -1097,6 +1154,7 @@ mod tests {
             random_grips: 0.0,
             leap_wrist: LeapWrist::Metacarpal,
             leg_actions: 0.0,
+            face_actions: 0.0,
         }
     }
 
@@ -1238,6 +1296,52 @@ mod tests {
     }
 
     #[test]
+    fn face_actions_bring_the_hands_close_to_the_camera_but_not_into_it() {
+        let base = SynthSettings::procedural_only(12, 90, 3, 1, false);
+        // Per sequence: its motion's name and the nearest any hand joint comes to the
+        // camera's optical centre (camera frame, metres).
+        let nearest = |s: &SynthSettings| -> Vec<(String, f64)> {
+            (0..s.sequences)
+                .map(|i| {
+                    let mut rng = sequence_rng(s.seed, i);
+                    let m = sample_motion(&mut rng, &[], &[], i, s.frames, s.fps, s.motion_mix());
+                    let d = m
+                        .frames
+                        .iter()
+                        .flat_map(|f| f.left_hand.iter().chain(&f.right_hand))
+                        .map(|p| p.norm())
+                        .fold(f64::INFINITY, f64::min);
+                    (m.name, d)
+                })
+                .collect()
+        };
+        let face = nearest(&SynthSettings {
+            face_actions: 1.0,
+            ..base.clone()
+        });
+        assert!(face.iter().all(|(n, _)| n == "procedural:face"), "{face:?}");
+        let close = |v: &[(String, f64)]| v.iter().filter(|(_, d)| *d < 0.15).count();
+        assert!(close(&face) >= 8, "{face:?}");
+        assert!(face.iter().all(|(_, d)| *d > 0.025), "{face:?}");
+        let plain = nearest(&base);
+        assert!(close(&plain) <= 2, "{plain:?}");
+        // Leg actions take their share first; the face actions share the rest.
+        let both = nearest(&SynthSettings {
+            face_actions: 1.0,
+            leg_actions: 0.5,
+            ..base.clone()
+        });
+        assert!(both
+            .iter()
+            .all(|(n, _)| n.ends_with("face") || n.ends_with("march") || n.ends_with("kick")));
+        assert!(both.iter().any(|(n, _)| n.ends_with("face")));
+        assert!(serde_json::to_value(&base)
+            .unwrap()
+            .get("face_actions")
+            .is_none());
+    }
+
+    #[test]
     fn finger_jitter_and_random_grips_move_only_the_fingers_of_procedural_hands() {
         let plain = mocap_only();
         for (key, variant) in [
@@ -1317,6 +1421,35 @@ mod tests {
         json.as_object_mut().unwrap().remove("leap_wrist");
         let old: SynthSettings = serde_json::from_value(json).unwrap();
         assert_eq!(old.leap_wrist, LeapWrist::PalmDoubled);
+    }
+
+    #[test]
+    fn face_actions_keep_their_own_head_pose_and_the_lens_outside_the_hands() {
+        let s = SynthSettings {
+            face_actions: 1.0,
+            head_look: 1.0,
+            ..SynthSettings::procedural_only(2, 75, 5, 1, false)
+        };
+        let rays = ray_table(&s);
+        for i in 0..2 {
+            let (_, labels, info) = generate_sequence(&s, &[], &[], &rays, i);
+            assert_eq!(info["motion"], "procedural:face");
+            assert!(
+                info.get("head_look").is_none(),
+                "sequence {i} looked around"
+            );
+            let nearest = labels
+                .left_hand
+                .rows()
+                .into_iter()
+                .chain(labels.right_hand.rows())
+                .map(|p| p.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>().sqrt())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest > 0.025 && nearest < 0.3,
+                "sequence {i}: {nearest} m"
+            );
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Procedural whole-body motions that the mocap collection lacks and that keep the hands in
 //! view: reaching, waving, bending to the floor, squatting, sitting down on a prop, looking
-//! around, typing at a desk and reading. Each is a timeline of key poses blended with
+//! around, typing at a desk and reading; on request also marching, kicking and hands brought
+//! up to the face. Each is a timeline of key poses blended with
 //! smoothstep and turned into joints by two-bone inverse kinematics, on a standing average
 //! 1.7 m body; [`crate::retarget`] then gives it any subject's proportions like any mocap.
 //!
@@ -37,6 +38,10 @@ pub enum Action {
     March,
     /// Kicks forward, sideways or back with one leg, arms out for balance.
     Kick,
+    /// One hand or both brought up to the face or beside the head, close to the head-mounted
+    /// camera: drinking or eating, a phone looked at or held to the ear, touching the glasses,
+    /// the headset or the hair.
+    Face,
 }
 
 /// Every action, for sampling.
@@ -65,6 +70,7 @@ impl Action {
             Action::Read => "read",
             Action::March => "march",
             Action::Kick => "kick",
+            Action::Face => "face",
         }
     }
 }
@@ -73,6 +79,11 @@ impl Action {
 /// sampled only when asked for (`SynthSettings::leg_actions`), so that the datasets of
 /// [`ACTIONS`] stay as they were.
 pub const LEG_ACTIONS: [Action; 2] = [Action::March, Action::Kick];
+
+/// Actions that bring the hands within a few centimetres of the head-mounted camera, where the
+/// fisheye shows them large and strongly distorted and the mocap clips seldom put them; sampled
+/// only when asked for (`SynthSettings::face_actions`), like [`LEG_ACTIONS`].
+pub const FACE_ACTIONS: [Action; 1] = [Action::Face];
 
 /// A prop the motion needs in the room, to be placed from the retargeted poses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -422,6 +433,39 @@ fn timeline<R: Rng>(rng: &mut R, action: Action, duration: f64) -> (Timeline, bo
                 );
             }
         }
+        Action::Face => {
+            let b = body();
+            tl.go(idle(rng, &rest), rng.gen_range(0.1..0.5), 0.0);
+            while tl.end() < duration {
+                let from = tl.keys[tl.keys.len() - 1].1;
+                let Some(k) = (0..32)
+                    .map(|_| face_key(rng, &rest))
+                    .find(|k| clear_path(&b, &from, k))
+                else {
+                    tl.go(rest, rng.gen_range(0.9..1.5), rng.gen_range(0.0..0.5));
+                    continue;
+                };
+                tl.go(k, rng.gen_range(0.9..1.5), rng.gen_range(0.3..1.5));
+                // Small movements while the hand is there: sipping, scrolling, adjusting.
+                let mut at = k;
+                for _ in 0..rng.gen_range(0..4) {
+                    let mut m = at;
+                    for w in m.wrist.iter_mut() {
+                        *w += pick(rng, (-0.03, 0.03), (-0.03, 0.03), (-0.03, 0.03));
+                    }
+                    if clear_path(&b, &at, &m) {
+                        tl.go(m, rng.gen_range(0.25..0.6), rng.gen_range(0.0..0.4));
+                        at = m;
+                    }
+                }
+                if rng.gen_bool(0.25) {
+                    let r = idle(rng, &rest);
+                    if clear_path(&b, &at, &r) {
+                        tl.go(r, rng.gen_range(0.9..1.5), rng.gen_range(0.0..0.8));
+                    }
+                }
+            }
+        }
         Action::LookAround => {
             while tl.end() < duration {
                 let mut k = idle(rng, &rest);
@@ -439,6 +483,52 @@ fn timeline<R: Rng>(rng: &mut R, action: Action, duration: f64) -> (Timeline, bo
         }
     }
     (tl, seated)
+}
+
+/// One key pose of [`Action::Face`]: one hand or both (40 %) in front of the face or beside
+/// the head. The camera hangs about 0.2 m ahead of the skull base and 0.1 m above it
+/// (`crate::rig`), so either place is close to the lens.
+fn face_key<R: Rng>(rng: &mut R, rest: &Key) -> Key {
+    let mut k = *rest;
+    let both = rng.gen_bool(0.4);
+    let first = rng.gen_range(0..2);
+    for (h, &s) in SIDE.iter().enumerate() {
+        if !(both || h == first) {
+            continue;
+        }
+        if rng.gen_bool(0.5) {
+            // In front of the face (drinking, a phone looked at, the glasses): from the
+            // shoulder towards the midline, up to face height, ahead.
+            k.wrist[h] = pick(rng, (0.0, 0.24), (-0.05, 0.28), (0.12, 0.4));
+            k.wrist[h].x *= -s;
+            // Palm towards the face, the midline or the floor.
+            k.palm[h] = Joint::new(
+                -s * rng.gen_range(0.0..1.0),
+                rng.gen_range(-0.6..0.3),
+                -rng.gen_range(0.2..1.0),
+            );
+        } else {
+            // Beside the head (a phone call, the headset, the hair): above the shoulder, the
+            // forearm nearly upright, the palm towards the head.
+            k.wrist[h] = pick(rng, (-0.08, 0.05), (0.1, 0.3), (0.05, 0.25));
+            k.wrist[h].x *= s;
+            k.palm[h] = Joint::new(
+                -s * rng.gen_range(0.5..1.0),
+                rng.gen_range(-0.3..0.3),
+                rng.gen_range(-0.3..0.3),
+            );
+        }
+    }
+    k.head_pitch = rng.gen_range(-0.1..0.45);
+    k.head_yaw = rng.gen_range(-0.3..0.3);
+    k.lean = rng.gen_range(0.0..0.15);
+    k
+}
+
+/// Whether the move from key `a` to key `b` keeps both hands [`FACE_CLEARANCE`] from the
+/// camera, checked at eight points along the blend (the timeline eases along the same path).
+fn clear_path(body: &Subject, a: &Key, b: &Key) -> bool {
+    (1..=8).all(|i| face_clearance(body, &a.blend(b, f64::from(i) / 8.0)) >= FACE_CLEARANCE)
 }
 
 /// Two-bone inverse kinematics: the middle joint for a chain from `root` towards `target` with
@@ -533,6 +623,10 @@ fn pose(b: &Subject, k: &Key) -> (Vec<Joint>, Joint, Joint, Joint, [Joint; 2], [
     (j, head, head_forward, head_up, hand_axis, palm)
 }
 
+/// Closest a hand may come to the mean camera in a face action, metres: the mount varies by
+/// about 3 cm and the subject's size by about a tenth, and the lens must stay outside the hand.
+const FACE_CLEARANCE: f64 = 0.05;
+
 /// A random `action` lasting `frames` frames at `fps`.
 pub fn generate<R: Rng>(rng: &mut R, action: Action, frames: usize, fps: f64) -> ProceduralMotion {
     let duration = frames as f64 / fps;
@@ -580,6 +674,22 @@ pub fn generate<R: Rng>(rng: &mut R, action: Action, frames: usize, fps: f64) ->
     }
 }
 
+/// The distance (metres) from the mean mount's camera (`crate::rig::Mount::default`) to the
+/// nearer hand in pose `k`, each hand taken as the segment from its wrist along the forearm
+/// for the hand's length.
+fn face_clearance(b: &Subject, k: &Key) -> f64 {
+    let (j, head, fwd, up, axis, _) = pose(b, k);
+    let mount = crate::rig::Mount::default();
+    let camera = head + fwd * mount.forward + up * mount.up;
+    [(6, axis[0]), (3, axis[1])]
+        .into_iter()
+        .map(|(w, a)| {
+            let along = (camera - j[w]).dot(&a).clamp(0.0, b.hand_length);
+            (camera - (j[w] + a * along)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -605,7 +715,7 @@ mod tests {
     #[test]
     fn every_action_keeps_bones_and_feet_plausible_and_repeats_per_seed() {
         let b = body();
-        for action in ACTIONS.into_iter().chain(LEG_ACTIONS) {
+        for action in ACTIONS.into_iter().chain(LEG_ACTIONS).chain(FACE_ACTIONS) {
             let legs = LEG_ACTIONS.contains(&action);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
             let m = generate(&mut rng, action, 150, 30.0);
@@ -718,5 +828,6 @@ mod tests {
         assert!(kicked, "no foot rose above 0.35 m");
         // The ordinary actions never draw these.
         assert!(LEG_ACTIONS.iter().all(|a| !ACTIONS.contains(a)));
+        assert!(FACE_ACTIONS.iter().all(|a| !ACTIONS.contains(a)));
     }
 }

@@ -292,6 +292,7 @@ mod tests {
             random_grips: 0.0,
             leap_wrist: LeapWrist::Metacarpal,
             leg_actions: 0.0,
+            face_actions: 0.0,
         };
         let src = vec![MotionSource {
             name: "jog".into(),

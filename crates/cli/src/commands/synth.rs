@@ -162,6 +162,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         ("--finger-jitter", args.finger_jitter),
         ("--random-grips", args.random_grips),
         ("--leg-actions", args.leg_actions),
+        ("--face-actions", args.face_actions),
     ] {
         if !(0.0..=1.0).contains(&v) {
             return Err(bad_input!("{name} {v} must be a share between 0 and 1"));
@@ -200,6 +201,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         random_grips: args.random_grips,
         leap_wrist,
         leg_actions: args.leg_actions,
+        face_actions: args.face_actions,
         effects: !args.no_effects,
         hand_crops: args.hand_crops.map(|size| HandCropSettings {
             size: size as usize,
