@@ -1089,6 +1089,25 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert_eq!(by_source[0]["hands"], st["hands"]);
     let (a, b) = (by_source[0]["mpjpe_mm"].as_f64(), st["mpjpe_mm"].as_f64());
     assert!((a.unwrap() - b.unwrap()).abs() < 1e-9, "{a:?} {b:?}");
+    // The camera-distance groups hold every hand once, and the in-view ones' errors pool to
+    // the total.
+    let by_distance = all["stage"]["by_camera_distance"].as_array().unwrap();
+    assert_eq!(by_distance.len(), 3, "{by_distance:?}");
+    let count = |k: &str| -> u64 { by_distance.iter().map(|d| d[k].as_u64().unwrap()).sum() };
+    assert_eq!(count("hands"), st["hands"].as_u64().unwrap());
+    assert_eq!(
+        count("all_hands"),
+        all["stage"]["in_view"]["hands"].as_u64().unwrap()
+    );
+    let pooled: f64 = by_distance
+        .iter()
+        .filter(|d| d["hands"].as_u64().unwrap() > 0)
+        .map(|d| d["mpjpe_mm"].as_f64().unwrap() * d["hands"].as_f64().unwrap())
+        .sum::<f64>()
+        / st["hands"].as_f64().unwrap();
+    assert!((pooled - b.unwrap()).abs() < 1e-6, "{pooled} {b:?}");
+    assert_eq!(by_distance[0]["max_m"].as_f64(), Some(0.15));
+    assert!(by_distance[2]["max_m"].is_null());
     assert_eq!(all["stage"]["box_enlarge"].as_f64(), Some(1.3));
     assert_eq!(all["stage"]["hand_turn_test_degrees"].as_f64(), Some(0.0));
     assert_eq!(

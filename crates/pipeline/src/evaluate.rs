@@ -53,6 +53,40 @@ pub struct StageEvaluation {
     /// "hands": `procedural`, a recorded clip's file name, or `unknown`), sorted by name:
     /// which hand poses the network generalises to.
     pub by_hand_source: Vec<SourceScores>,
+    /// The errors and in-view flags by how close the hand comes to the camera (its nearest
+    /// true joint's distance from the optical centre): hands a few centimetres from the lens
+    /// are large, cut by the image circle and strongly distorted (docs/hands.md, "Hands at the
+    /// lens").
+    pub by_camera_distance: Vec<DistanceScores>,
+}
+
+/// Upper ends (metres, exclusive) of the camera-distance groups of
+/// [`StageEvaluation::by_camera_distance`]; the last group is open.
+pub const CAMERA_DISTANCE_GROUPS_M: [f64; 2] = [0.15, 0.3];
+
+/// The hands whose nearest true joint is `min_m` to `max_m` from the camera.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DistanceScores {
+    /// Metres, inclusive.
+    pub min_m: f64,
+    /// Metres, exclusive; `None` for the open last group.
+    pub max_m: Option<f64>,
+    /// Errors over the group's hands labelled in view.
+    #[serde(flatten)]
+    pub scores: StageScores,
+    /// All the group's hands, in view or not.
+    pub all_hands: usize,
+    /// Share of them whose reported in-view flag is right.
+    pub in_view_right: f64,
+}
+
+/// The group of [`CAMERA_DISTANCE_GROUPS_M`] a hand whose nearest joint is `d` metres from
+/// the camera falls in.
+fn distance_group(d: f64) -> usize {
+    CAMERA_DISTANCE_GROUPS_M
+        .iter()
+        .position(|&top| d < top)
+        .unwrap_or(CAMERA_DISTANCE_GROUPS_M.len())
 }
 
 /// [`StageScores`] of the hands one finger-motion source drove, both sides pooled.
@@ -294,6 +328,9 @@ pub fn evaluate_stage(
 ) -> Result<StageEvaluation, DataError> {
     let mut sums = [Sums::default(), Sums::default()];
     let mut by_source: std::collections::BTreeMap<String, Sums> = Default::default();
+    // Per camera-distance group: the in-view hands' sums, all hands, right flags.
+    let mut by_distance =
+        vec![(Sums::default(), 0usize, 0usize); CAMERA_DISTANCE_GROUPS_M.len() + 1];
     let (mut unc, mut err) = (Vec::new(), Vec::new());
     let mut boxes = Vec::new();
     let mut flags = FlagCounts::default();
@@ -345,9 +382,6 @@ pub fn evaluate_stage(
                 let row = vis.row(r.frame).to_vec();
                 let labelled = in_view(&row);
                 flags.add(&frame[h], row.iter().filter(|&&v| v > 0.5).count());
-                if !labelled {
-                    continue;
-                }
                 let truth: Vec<Joint> = (0..HAND_JOINTS)
                     .map(|j| {
                         Joint::new(
@@ -357,9 +391,17 @@ pub fn evaluate_stage(
                         )
                     })
                     .collect();
+                let nearest = truth.iter().map(|j| j.norm()).fold(f64::INFINITY, f64::min);
+                let group = &mut by_distance[distance_group(nearest)];
+                group.1 += 1;
+                group.2 += usize::from((frame[h].in_view > 0.5) == labelled);
+                if !labelled {
+                    continue;
+                }
                 let mut one = Sums::default();
                 score(&frame[h], &truth, &mut one, &mut unc, &mut err);
                 sums[h].add(&one);
+                by_distance[distance_group(nearest)].0.add(&one);
                 by_source
                     .entry(source_name(ds.hand_source(r.sequence, h)))
                     .or_default()
@@ -385,6 +427,21 @@ pub fn evaluate_stage(
             .map(|(source, s)| SourceScores {
                 source,
                 scores: s.scores(),
+            })
+            .collect(),
+        by_camera_distance: by_distance
+            .iter()
+            .enumerate()
+            .map(|(g, (sums, hands, right))| DistanceScores {
+                min_m: if g == 0 {
+                    0.0
+                } else {
+                    CAMERA_DISTANCE_GROUPS_M[g - 1]
+                },
+                max_m: CAMERA_DISTANCE_GROUPS_M.get(g).copied(),
+                scores: sums.scores(),
+                all_hands: *hands,
+                in_view_right: *right as f64 / (*hands).max(1) as f64,
             })
             .collect(),
         frames: frames.len(),
@@ -420,6 +477,16 @@ fn score(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn camera_distance_groups_split_at_15_and_30_cm() {
+        assert_eq!(distance_group(0.0), 0);
+        assert_eq!(distance_group(0.149), 0);
+        assert_eq!(distance_group(0.15), 1);
+        assert_eq!(distance_group(0.299), 1);
+        assert_eq!(distance_group(0.3), 2);
+        assert_eq!(distance_group(f64::INFINITY), 2);
+    }
 
     fn hand(local: [Joint; 21], wrist: Joint) -> HandPrediction {
         HandPrediction {

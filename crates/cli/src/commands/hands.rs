@@ -618,6 +618,24 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
                 );
             }
         }
+        text += "by distance of the nearest joint from the camera (both hands; in-view flag over all hands):\n";
+        for d in &e.by_camera_distance {
+            let h = &d.scores;
+            let range = match d.max_m {
+                Some(top) => format!("{:.0}–{:.0} cm", 100.0 * d.min_m, 100.0 * top),
+                None => format!("≥ {:.0} cm", 100.0 * d.min_m),
+            };
+            text += &format!(
+                "  {range:<34} {:>5} hands   {:>6.1} / {:<6.1}   {:>11.1}   {:>10.1}   in view right {:.1} % of {}\n",
+                h.hands,
+                h.mpjpe_mm,
+                h.mpjpe_reference_mm,
+                h.pa_mpjpe_mm,
+                h.absolute_mpjpe_mm,
+                100.0 * d.in_view_right,
+                d.all_hands
+            );
+        }
         if let Some(r) = e.uncertainty_spearman {
             text += &format!("hand uncertainty vs root-aligned error, Spearman: {r:.3}\n");
         }
