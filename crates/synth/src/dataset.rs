@@ -677,85 +677,105 @@ pub fn sample_motion<R: Rng>(
     let procedural = mix.procedural;
     let use_procedural =
         sources.is_empty() || (procedural > 0.0 && rng.gen_bool(procedural.clamp(0.0, 1.0)));
-    let (window, needs, name, start, speed, mirrored) = if use_procedural {
-        let legs = mix.leg_actions > 0.0 && rng.gen_bool(mix.leg_actions.clamp(0.0, 1.0));
-        // Drawn only when asked for, so that sets without face actions keep their frames.
-        let face =
-            !legs && mix.face_actions > 0.0 && rng.gen_bool(mix.face_actions.clamp(0.0, 1.0));
-        let pool: &[procedural::Action] = if legs {
-            &LEG_ACTIONS
-        } else if face {
-            &FACE_ACTIONS
-        } else {
-            &ACTIONS
-        };
-        let action = pool[rng.gen_range(0..pool.len())];
-        let draw = |rng: &mut R| {
-            let m = procedural::generate(rng, action, frames, fps);
-            let mirrored = rng.gen_bool(0.5);
-            let track = if mirrored { mirror(&m.track) } else { m.track };
-            let setup = SequenceSetup::sample(rng, track.body.len(), fps, hand_clips);
-            let seq = ego_sequence(&track, &setup);
-            (track, m.props, mirrored, setup, seq)
-        };
-        let (mut track, mut props, mut mirrored, mut setup, mut seq) = draw(rng);
-        if action == procedural::Action::Face {
-            // The action keeps its hands clear of the mean camera; a subject's size or a mount
-            // can still bring one into the lens, so such a draw is replaced (from the same
-            // stream, so the sequence still repeats with the seed).
-            for _ in 0..16 {
-                if nearest_hand_joint(&seq) >= LENS_CLEARANCE {
-                    break;
-                }
-                (track, props, mirrored, setup, seq) = draw(rng);
-            }
-        }
-        return SampledMotion {
-            track,
-            needs: props,
-            name: format!("procedural:{}", action.name()),
-            start: 0,
-            speed: 1.0,
-            mirrored,
-            setup,
-            frames: seq,
-        };
+    if use_procedural {
+        sample_procedural(rng, hand_clips, frames, fps, mix)
     } else {
-        let source = &sources[index % sources.len()];
-        let speed = rng.gen_range(0.8..1.25);
-        let mut track = resample(&source.track, fps, speed);
-        let mirrored = rng.gen_bool(0.5);
-        if mirrored {
-            track = mirror(&track);
-        }
-        let total = track.body.len();
-        let n = frames.min(total);
-        let start = rng.gen_range(0..=total - n);
-        let window = BodyTrack {
-            body: track.body[start..start + n].to_vec(),
-            head: track.head[start..start + n].to_vec(),
-            head_orientation: track.head_orientation[start..start + n].to_vec(),
-            head_forward: track.head_forward[start..start + n].to_vec(),
-            head_up: track.head_up[start..start + n].to_vec(),
-            palm_normal: track.palm_normal[start..start + n].to_vec(),
-            hand_axis: track.hand_axis[start..start + n].to_vec(),
-            ..track.clone()
-        };
-        (
-            window,
-            Vec::new(),
-            source.name.clone(),
-            start,
-            speed,
-            mirrored,
+        sample_mocap(
+            rng,
+            &sources[index % sources.len()],
+            hand_clips,
+            frames,
+            fps,
         )
+    }
+}
+
+/// [`sample_motion`]'s procedural action: drawn from the pool `mix` chooses, mirrored half of
+/// the time, then the subject, rig and finger motion.
+fn sample_procedural<R: Rng>(
+    rng: &mut R,
+    hand_clips: &[HandClip],
+    frames: usize,
+    fps: f64,
+    mix: MotionMix,
+) -> SampledMotion {
+    let legs = mix.leg_actions > 0.0 && rng.gen_bool(mix.leg_actions.clamp(0.0, 1.0));
+    // Drawn only when asked for, so that sets without face actions keep their frames.
+    let face = !legs && mix.face_actions > 0.0 && rng.gen_bool(mix.face_actions.clamp(0.0, 1.0));
+    let pool: &[procedural::Action] = if legs {
+        &LEG_ACTIONS
+    } else if face {
+        &FACE_ACTIONS
+    } else {
+        &ACTIONS
+    };
+    let action = pool[rng.gen_range(0..pool.len())];
+    let draw = |rng: &mut R| {
+        let m = procedural::generate(rng, action, frames, fps);
+        let mirrored = rng.gen_bool(0.5);
+        let track = if mirrored { mirror(&m.track) } else { m.track };
+        let setup = SequenceSetup::sample(rng, track.body.len(), fps, hand_clips);
+        let seq = ego_sequence(&track, &setup);
+        (track, m.props, mirrored, setup, seq)
+    };
+    let (mut track, mut props, mut mirrored, mut setup, mut seq) = draw(rng);
+    if action == procedural::Action::Face {
+        // The action keeps its hands clear of the mean camera; a subject's size or a mount can
+        // still bring one into the lens, so such a draw is replaced (from the same stream, so
+        // the sequence still repeats with the seed).
+        for _ in 0..16 {
+            if nearest_hand_joint(&seq) >= LENS_CLEARANCE {
+                break;
+            }
+            (track, props, mirrored, setup, seq) = draw(rng);
+        }
+    }
+    SampledMotion {
+        track,
+        needs: props,
+        name: format!("procedural:{}", action.name()),
+        start: 0,
+        speed: 1.0,
+        mirrored,
+        setup,
+        frames: seq,
+    }
+}
+
+/// [`sample_motion`]'s mocap clip: `source` at a random speed (0.8–1.25), mirrored half of the
+/// time, a random window of up to `frames` frames, then the subject, rig and finger motion.
+fn sample_mocap<R: Rng>(
+    rng: &mut R,
+    source: &MotionSource,
+    hand_clips: &[HandClip],
+    frames: usize,
+    fps: f64,
+) -> SampledMotion {
+    let speed = rng.gen_range(0.8..1.25);
+    let mut track = resample(&source.track, fps, speed);
+    let mirrored = rng.gen_bool(0.5);
+    if mirrored {
+        track = mirror(&track);
+    }
+    let total = track.body.len();
+    let n = frames.min(total);
+    let start = rng.gen_range(0..=total - n);
+    let window = BodyTrack {
+        body: track.body[start..start + n].to_vec(),
+        head: track.head[start..start + n].to_vec(),
+        head_orientation: track.head_orientation[start..start + n].to_vec(),
+        head_forward: track.head_forward[start..start + n].to_vec(),
+        head_up: track.head_up[start..start + n].to_vec(),
+        palm_normal: track.palm_normal[start..start + n].to_vec(),
+        hand_axis: track.hand_axis[start..start + n].to_vec(),
+        ..track.clone()
     };
     let setup = SequenceSetup::sample(rng, window.body.len(), fps, hand_clips);
     let seq = ego_sequence(&window, &setup);
     SampledMotion {
         track: window,
-        needs,
-        name,
+        needs: Vec::new(),
+        name: source.name.clone(),
         start,
         speed,
         mirrored,
