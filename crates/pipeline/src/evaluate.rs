@@ -392,16 +392,16 @@ pub fn evaluate_stage(
                     })
                     .collect();
                 let nearest = truth.iter().map(|j| j.norm()).fold(f64::INFINITY, f64::min);
-                let group = &mut by_distance[distance_group(nearest)];
-                group.1 += 1;
-                group.2 += usize::from((frame[h].in_view > 0.5) == labelled);
+                let group = distance_group(nearest);
+                by_distance[group].1 += 1;
+                by_distance[group].2 += usize::from((frame[h].in_view > 0.5) == labelled);
                 if !labelled {
                     continue;
                 }
                 let mut one = Sums::default();
                 score(&frame[h], &truth, &mut one, &mut unc, &mut err);
                 sums[h].add(&one);
-                by_distance[distance_group(nearest)].0.add(&one);
+                by_distance[group].0.add(&one);
                 by_source
                     .entry(source_name(ds.hand_source(r.sequence, h)))
                     .or_default()

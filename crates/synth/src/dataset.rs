@@ -33,17 +33,17 @@ use crate::limb_jitter::LimbJitter;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion, SequenceSetup};
 use crate::procedural::{self, PropNeed, ACTIONS, FACE_ACTIONS, LEG_ACTIONS};
 use crate::random_grips::random_grip_motion;
+use crate::render::raycast::RayTable;
+use crate::render::room::Fixture;
+use crate::render::room::Room;
+use crate::rig::HeadLook;
+use crate::Subject;
 pub use egomocap_skeleton::mocap::leap::LeapWrist;
 
 /// The Leap wrist placement of datasets whose `meta.json` predates [`SynthSettings::leap_wrist`].
 fn leap_wrist_before_the_key() -> LeapWrist {
     LeapWrist::PalmDoubled
 }
-use crate::render::raycast::RayTable;
-use crate::render::room::Fixture;
-use crate::render::room::Room;
-use crate::rig::HeadLook;
-use crate::Subject;
 
 /// Dataset format version written to `meta.json`.
 pub const FORMAT_VERSION: u32 = 1;
@@ -326,7 +326,6 @@ pub fn mirror(track: &BodyTrack) -> BodyTrack {
     }
 }
 
-/// The per-sequence random generator: depends on the seed and the sequence index only.
 /// Gives each procedural hand (left, right), with probability `share` drawn from `rng` (its
 /// own stream, untouched when `share` is 0), the poses `change` makes of its own; recorded
 /// hands are left as they are. Which hands changed.
@@ -351,6 +350,7 @@ fn change_procedural_hands(
     changed
 }
 
+/// The per-sequence random generator: depends on the seed and the sequence index only.
 fn sequence_rng(seed: u64, index: usize) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(index as u64 + 1);
@@ -1325,12 +1325,7 @@ mod tests {
                 .map(|i| {
                     let mut rng = sequence_rng(s.seed, i);
                     let m = sample_motion(&mut rng, &[], &[], i, s.frames, s.fps, s.motion_mix());
-                    let d = m
-                        .frames
-                        .iter()
-                        .flat_map(|f| f.left_hand.iter().chain(&f.right_hand))
-                        .map(|p| p.norm())
-                        .fold(f64::INFINITY, f64::min);
+                    let d = nearest_hand_joint(&m.frames);
                     (m.name, d)
                 })
                 .collect()

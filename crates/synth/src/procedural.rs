@@ -679,8 +679,7 @@ pub fn generate<R: Rng>(rng: &mut R, action: Action, frames: usize, fps: f64) ->
 /// for the hand's length.
 fn face_clearance(b: &Subject, k: &Key) -> f64 {
     let (j, head, fwd, up, axis, _) = pose(b, k);
-    let mount = crate::rig::Mount::default();
-    let camera = head + fwd * mount.forward + up * mount.up;
+    let camera = crate::rig::Mount::default().optical_centre(head, fwd, up);
     [(6, axis[0]), (3, axis[1])]
         .into_iter()
         .map(|(w, a)| {

@@ -62,10 +62,16 @@ impl Mount {
         }
     }
 
+    /// The camera's optical centre (world frame) for a skull base `head` with orthonormal
+    /// axes `forward` and `up`.
+    pub fn optical_centre(&self, head: Joint, forward: Joint, up: Joint) -> Joint {
+        head + forward * self.forward + up * self.up + forward.cross(&up) * self.right
+    }
+
     /// Camera-to-world transform for a body pose (world Y up).
     pub fn camera_to_world(&self, pose: &BodyPose) -> Isometry3<f64> {
-        let (f, u, right) = head_axes(pose);
-        let origin = pose.head + f * self.forward + u * self.up + right * self.right;
+        let (f, u, _) = head_axes(pose);
+        let origin = self.optical_centre(pose.head, f, u);
         let th = self.pitch_deg.to_radians();
         let z = f * th.cos() - u * th.sin();
         let y = -f * th.sin() - u * th.cos();
