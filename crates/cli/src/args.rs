@@ -223,6 +223,11 @@ pub struct TrainHandPoseArgs {
     /// `--init W` of a network without one, the head starts afresh and the rest from W.
     #[arg(long)]
     pub presence: bool,
+    /// For a network with a presence head: a hand in view counts as a positive of that head
+    /// only where its crop shows at least 7 of its visible joints (docs/hands.md); validation
+    /// keeps the image-level label.
+    #[arg(long)]
+    pub presence_in_crop: bool,
 }
 
 #[derive(Debug, Args)]

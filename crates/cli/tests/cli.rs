@@ -949,12 +949,17 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             "--crops",
             "input",
             "--presence",
+            "--presence-in-crop",
             "--init",
             p(&init),
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("of hidden hands"), "{}", stderr(&o));
+    // The crop-level target needs a presence head.
+    let o = train_pose(&dir.path().join("never"), &["--presence-in-crop"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("add --presence"), "{}", stderr(&o));
     let c: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(present.join("config.json")).unwrap())
             .unwrap();

@@ -390,6 +390,7 @@ fn hand_pose_resume_matches(preset: &str, presence: bool) {
         init_weights: None,
         init_backbone: None,
         hidden_hands: config.presence,
+        presence_in_crop: false,
         detector_crops: None,
     };
     let tmp = tempfile::tempdir().unwrap();

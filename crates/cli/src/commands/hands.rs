@@ -44,6 +44,11 @@ fn open_training(dirs: &[std::path::PathBuf]) -> Result<Dataset> {
 pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
     let mut config = HandPoseConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
     config.presence |= args.presence;
+    if args.presence_in_crop && !config.presence {
+        return Err(bad_input!(
+            "--presence-in-crop sets the presence head's target: add --presence or use a preset with one"
+        ));
+    }
     // The presence head learns from hidden hands too; the pose loss skips them.
     let keep = if config.presence {
         Keep::All
@@ -197,6 +202,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         init_weights: args.init.clone(),
         init_backbone: args.init_backbone.clone(),
         hidden_hands: config.presence,
+        presence_in_crop: args.presence_in_crop,
         detector_crops,
     };
     let bar = step_bar(args.steps);

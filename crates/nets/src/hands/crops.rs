@@ -48,6 +48,27 @@ impl HandSample {
     pub fn in_view(&self) -> bool {
         in_view_joints(&self.visible)
     }
+
+    /// Visible joints that the crop shows: their crop coordinates (see [`HandSample::wrist`])
+    /// inside [−1, 1]². A crop cut where a detector misplaced the box can miss a hand in view.
+    pub fn visible_joints_in_crop(&self) -> usize {
+        let h = f64::from(self.half_extent);
+        (0..HAND_JOINTS)
+            .filter(|&j| self.visible[j])
+            .filter(|&j| {
+                let q: [f64; 3] =
+                    std::array::from_fn(|k| f64::from(self.joints[j * 3 + k] + self.wrist[k]));
+                q[2] > 1e-3 && (q[0] / q[2] / h).abs() <= 1.0 && (q[1] / q[2] / h).abs() <= 1.0
+            })
+            .count()
+    }
+
+    /// In view ([`HandSample::in_view`]) and at least [`MIN_VISIBLE_JOINTS`] of its visible
+    /// joints inside the crop: what the crop itself can show (`train hand-pose
+    /// --presence-in-crop`).
+    pub fn shown_in_crop(&self) -> bool {
+        self.in_view() && self.visible_joints_in_crop() >= MIN_VISIBLE_JOINTS
+    }
 }
 
 /// Which crops to keep.
@@ -393,6 +414,48 @@ pub fn normalise(pixels: &[u8], augment: Option<&mut ChaCha8Rng>) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A hand of 21 visible joints, wrist 0.5 m down the crop's central ray, half-extent 0.2:
+    /// a joint at wrist-relative x appears at crop x = x / 0.5 / 0.2 = 10·x.
+    fn hand_with_joints_at(xs: &[f32]) -> HandSample {
+        HandSample {
+            pixels: vec![0; 3],
+            joints: std::array::from_fn(|k| if k % 3 == 0 { xs[k / 3] } else { 0.0 }),
+            wrist: [0.0, 0.0, 0.5],
+            half_extent: 0.2,
+            side: RIGHT,
+            visible: [true; HAND_JOINTS],
+            frame: FrameRef {
+                sequence: 0,
+                frame: 0,
+            },
+        }
+    }
+
+    #[test]
+    fn a_crop_shows_the_visible_joints_inside_its_square() {
+        // Seven joints at crop x = 0 or 0.95 (inside), fourteen at 1.05 or −1.5 (outside).
+        let mut xs = [0.105f32; HAND_JOINTS];
+        xs[..6].fill(0.0);
+        xs[6] = 0.095;
+        xs[7..12].fill(-0.15);
+        let mut hand = hand_with_joints_at(&xs);
+        assert_eq!(hand.visible_joints_in_crop(), 7);
+        assert!(hand.in_view() && hand.shown_in_crop());
+        // A hidden joint inside does not count, and six shown are too few.
+        hand.visible[6] = false;
+        assert_eq!(hand.visible_joints_in_crop(), 6);
+        assert!(hand.in_view() && !hand.shown_in_crop());
+        // The crop's rows count as its columns: the same hand moved down by 1.05 crop heights.
+        let mut low = hand_with_joints_at(&[0.0; HAND_JOINTS]);
+        low.wrist[1] = 0.105;
+        assert_eq!(low.visible_joints_in_crop(), 0);
+        // A hand with too few visible joints is not shown, wherever they are.
+        let mut hidden = hand_with_joints_at(&[0.0; HAND_JOINTS]);
+        hidden.visible = std::array::from_fn(|j| j < MIN_VISIBLE_JOINTS - 1);
+        assert_eq!(hidden.visible_joints_in_crop(), MIN_VISIBLE_JOINTS - 1);
+        assert!(!hidden.shown_in_crop());
+    }
 
     /// One procedural sequence of `frames` frames in `dir`, its rendered crops 32² cut on the
     /// exact keypoint boxes (no jitter).

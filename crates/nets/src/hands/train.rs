@@ -67,6 +67,12 @@ pub struct HandTrainSettings {
     /// negatives, which the pose loss skips.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub hidden_hands: bool,
+    /// The presence head's in-view target also asks that the crop show the hand
+    /// ([`HandSample::shown_in_crop`]): a hand in view whose crop misses it is a negative, so
+    /// the head does not learn to guess "in view" from crops without a hand. Validation keeps
+    /// the image-level label.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub presence_in_crop: bool,
     /// Crops cut from the 256² renders around a hand detector's keypoints
     /// (`crops::CropBoxes::Detected`): which detector (`shipped` or its path) and the boxes'
     /// enlargement.
@@ -125,6 +131,7 @@ fn batch(
     side: usize,
     mut augment: Option<&mut ChaCha8Rng>,
     turn_degrees: f64,
+    presence_in_crop: bool,
     device: &Device,
 ) -> Batch {
     let mut x = Vec::with_capacity(idx.len() * 3 * side * side);
@@ -147,7 +154,11 @@ fn batch(
         let s = turned.as_ref().unwrap_or(&samples[i]);
         let flag = |v: bool| if v { 1f32 } else { 0.0 };
         seen.push(flag(s.in_view()));
-        presence.push(flag(s.in_view()));
+        presence.push(flag(if presence_in_crop {
+            s.shown_in_crop()
+        } else {
+            s.in_view()
+        }));
         presence.extend(s.visible.map(flag));
         x.extend(normalise(&s.pixels, augment.as_deref_mut()));
         y.extend_from_slice(&s.joints);
@@ -291,6 +302,7 @@ pub fn train_hand_pose(
             side,
             settings.augment.then_some(&mut rng),
             settings.turn_degrees,
+            settings.presence_in_crop,
             &device,
         );
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
@@ -423,7 +435,7 @@ pub fn evaluate_presence(
     let idx: Vec<usize> = (0..samples.len()).collect();
     let (mut right, mut joints_right, mut seen, mut recalled, mut rejected) = (0, 0, 0, 0, 0);
     for chunk in idx.chunks(batch_size.max(1)) {
-        let b = batch(samples, chunk, side, None, 0.0, device);
+        let b = batch(samples, chunk, side, None, 0.0, false, device);
         let logits = net.forward(b.x, b.half_extent).presence?;
         let l = logits.into_data().try_to_vec::<f32>().expect("f32");
         for (k, &i) in chunk.iter().enumerate() {
@@ -465,7 +477,7 @@ pub fn evaluate_pose(
     let (mut spreads, mut errors) = (Vec::new(), Vec::new());
     let idx: Vec<usize> = (0..samples.len()).collect();
     for chunk in idx.chunks(batch_size.max(1)) {
-        let b = batch(samples, chunk, side, None, 0.0, device);
+        let b = batch(samples, chunk, side, None, 0.0, false, device);
         let out = net.forward(b.x, b.half_extent);
         let joints = out.joints.into_data().try_to_vec::<f32>().expect("f32");
         let spread = out.spread.into_data().try_to_vec::<f32>().expect("f32");
@@ -546,6 +558,26 @@ mod tests {
     }
 
     #[test]
+    fn the_in_crop_target_marks_a_missed_hand_in_view_as_absent() {
+        let dev = Device::flex();
+        // In view; joint x offsets up to 0.078 m at 0.4 m: crop x ≤ 0.66 with h = 0.3.
+        let shown = sample(0, true);
+        assert!(shown.shown_in_crop());
+        // The same hand with its wrist beside the crop: in view, but not in the crop.
+        let mut missed = sample(2, true);
+        missed.wrist[0] = 0.4;
+        assert!(missed.in_view() && !missed.shown_in_crop());
+        let samples = [shown, missed];
+        for (in_crop, want) in [(false, [1.0, 1.0]), (true, [1.0, 0.0])] {
+            let b = batch(&samples, &[0, 1], 16, None, 0.0, in_crop, &dev);
+            let t = b.presence.into_data().try_to_vec::<f32>().unwrap();
+            assert_eq!([t[0], t[PRESENCE_LOGITS]], want, "in crop: {in_crop}");
+            // The pose loss scores both hands either way.
+            assert_eq!(b.in_view_count, 2);
+        }
+    }
+
+    #[test]
     fn the_presence_cross_entropy_matches_its_definition() {
         let dev = Device::flex();
         let x = [-3.0f64, -0.5, 0.0, 2.0, 40.0, -40.0];
@@ -593,7 +625,7 @@ mod tests {
         let samples: Vec<HandSample> = (0..5).map(|i| sample(i, i % 2 == 0)).collect();
         let plain = HandPoseNet::new(&config, &dev);
         let loss = |net: &HandPoseNet, idx: &[usize]| {
-            let b = batch(&samples, idx, 16, None, 0.0, &dev);
+            let b = batch(&samples, idx, 16, None, 0.0, false, &dev);
             f64::from(
                 pose_loss(net.forward(b.x.clone(), b.half_extent.clone()), b).into_scalar::<f32>(),
             )
@@ -605,7 +637,7 @@ mod tests {
             "{all} vs {seen}"
         );
         // ... and it is their MPJPE, computed here from the outputs.
-        let b = batch(&samples, &[0, 2, 4], 16, None, 0.0, &dev);
+        let b = batch(&samples, &[0, 2, 4], 16, None, 0.0, false, &dev);
         let out = plain.forward(b.x, b.half_extent);
         let j = out.joints.into_data().try_to_vec::<f32>().unwrap();
         let mut sum = 0.0;
@@ -624,7 +656,7 @@ mod tests {
         // With one: the hidden hands now count, through the cross-entropy alone.
         config.presence = true;
         let net = HandPoseNet::new(&config, &dev);
-        let b = batch(&samples, &[1, 3], 16, None, 0.0, &dev);
+        let b = batch(&samples, &[1, 3], 16, None, 0.0, false, &dev);
         let logits = net
             .forward(b.x.clone(), b.half_extent.clone())
             .presence
