@@ -49,17 +49,25 @@ impl HandSample {
         in_view_joints(&self.visible)
     }
 
-    /// Visible joints that the crop shows: their crop coordinates (see [`HandSample::wrist`])
+    /// Joint `j` in the crop frame (from the optical centre, see [`HandSample::wrist`]), metres.
+    pub fn crop_point(&self, j: usize) -> [f64; 3] {
+        std::array::from_fn(|k| f64::from(self.joints[j * 3 + k] + self.wrist[k]))
+    }
+
+    /// Where joint `j` appears in the crop, crop coordinates (edge pixels at ±1). A joint
+    /// behind the camera's plane (depth under 1 mm) is divided by 1 mm instead.
+    pub fn crop_coordinates(&self, j: usize) -> [f64; 2] {
+        let (q, h) = (self.crop_point(j), f64::from(self.half_extent));
+        let z = q[2].max(1e-3);
+        [q[0] / z / h, q[1] / z / h]
+    }
+
+    /// Visible joints that the crop shows: in front of the camera, their crop coordinates
     /// inside [−1, 1]². A crop cut where a detector misplaced the box can miss a hand in view.
     pub fn visible_joints_in_crop(&self) -> usize {
-        let h = f64::from(self.half_extent);
         (0..HAND_JOINTS)
-            .filter(|&j| self.visible[j])
-            .filter(|&j| {
-                let q: [f64; 3] =
-                    std::array::from_fn(|k| f64::from(self.joints[j * 3 + k] + self.wrist[k]));
-                q[2] > 1e-3 && (q[0] / q[2] / h).abs() <= 1.0 && (q[1] / q[2] / h).abs() <= 1.0
-            })
+            .filter(|&j| self.visible[j] && self.crop_point(j)[2] > 1e-3)
+            .filter(|&j| self.crop_coordinates(j).iter().all(|c| c.abs() <= 1.0))
             .count()
     }
 

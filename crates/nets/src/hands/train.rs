@@ -165,13 +165,7 @@ fn batch(
         let hs = f64::from(s.half_extent);
         h.push(s.half_extent);
         m.push((f64::from(s.wrist[2]) * hs) as f32);
-        for j in s.joints.chunks_exact(3) {
-            let q: Vec<f64> = (0..3).map(|k| f64::from(j[k] + s.wrist[k])).collect();
-            // A joint behind the camera's plane cannot appear; it keeps the crop's centre.
-            let z = q[2].max(1e-3);
-            xy.push((q[0] / z / hs) as f32);
-            xy.push((q[1] / z / hs) as f32);
-        }
+        xy.extend((0..HAND_JOINTS).flat_map(|j| s.crop_coordinates(j).map(|c| c as f32)));
     }
     let b = idx.len();
     Batch {
