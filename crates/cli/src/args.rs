@@ -228,6 +228,10 @@ pub struct TrainHandPoseArgs {
     /// keeps the image-level label.
     #[arg(long)]
     pub presence_in_crop: bool,
+    /// Stop after this step of the schedule, its checkpoint saved (e.g. to share a long run
+    /// between sessions); the same command without it resumes the schedule to its end.
+    #[arg(long, value_name = "STEP", value_parser = clap::value_parser!(u64).range(1..))]
+    pub stop_after: Option<u64>,
 }
 
 #[derive(Debug, Args)]
@@ -283,6 +287,10 @@ pub struct TrainHandDetectorArgs {
     /// for a further stage of the same detector on new data.
     #[arg(long, requires = "init")]
     pub init_in_view: bool,
+    /// Stop after this step of the schedule, its checkpoint saved (e.g. to share a long run
+    /// between sessions); the same command without it resumes the schedule to its end.
+    #[arg(long, value_name = "STEP", value_parser = clap::value_parser!(u64).range(1..))]
+    pub stop_after: Option<u64>,
 }
 
 #[derive(Debug, Args)]
@@ -519,6 +527,11 @@ pub struct TrainBodyArgs {
     /// mirrored patch grid, labels mirrored and left and right swapped (fisheye presets only).
     #[arg(long)]
     pub mirror: bool,
+    /// Stop after this step of the schedule, its checkpoint saved (e.g. to export the weights
+    /// part-way with `train export`, or to share a long run between sessions); the same
+    /// command without it resumes the schedule.
+    #[arg(long, value_name = "STEP", value_parser = clap::value_parser!(u64).range(1..))]
+    pub stop_after: Option<u64>,
 }
 
 /// Which motion file and how to read it.
@@ -946,6 +959,26 @@ pub struct TrainPriorArgs {
     /// Held-out validation windows.
     #[arg(long, default_value_t = 64)]
     pub val_windows: usize,
+    /// Stop after this step of the schedule, its checkpoint saved (e.g. to share a long run
+    /// between sessions); the same command without it resumes the schedule to its end.
+    #[arg(long, value_name = "STEP", value_parser = clap::value_parser!(u64).range(1..))]
+    pub stop_after: Option<u64>,
+    /// Conditioned presets: grow from this unconditional prior (a model folder, or its
+    /// model.safetensors with prior.json beside it), which it starts as; its normalisation
+    /// is kept.
+    #[arg(long, value_name = "PRIOR")]
+    pub init: Option<PathBuf>,
+    /// Conditioned presets: share of training windows without an observation (the prior's
+    /// unconditional mode).
+    #[arg(long, default_value_t = 0.15)]
+    pub null_share: f64,
+    /// Conditioned presets: also learn from recorded estimates, a pose file and the dataset
+    /// whose labels are its truth (e.g. `predict whole-body` of a synthetic dataset).
+    #[arg(long, num_args = 2, value_names = ["POSES.npz", "DATASET"])]
+    pub recorded: Vec<PathBuf>,
+    /// Share of the observed training windows drawn from --recorded (the rest simulated).
+    #[arg(long, default_value_t = 0.5)]
+    pub recorded_share: f64,
 }
 
 /// The refinement methods.
@@ -1016,6 +1049,14 @@ pub struct RefineOptions {
     /// Windows per denoiser pass.
     #[arg(long, default_value_t = 8)]
     pub batch: usize,
+    /// Do not pull the samples towards the observation (Eq. 6–7); a conditioned prior still
+    /// reads it through its input.
+    #[arg(long)]
+    pub no_blend: bool,
+    /// Sample a conditioned prior without showing it the observation (its unconditional
+    /// mode); no effect on an unconditional prior.
+    #[arg(long)]
+    pub unobserved: bool,
 }
 
 #[derive(Debug, Args)]

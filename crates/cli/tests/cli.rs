@@ -479,22 +479,21 @@ fn synth_generates_resumes_previews_and_summarises() {
     assert!(v["body"][0]["visible"].as_f64().unwrap() >= 0.0);
 }
 
-#[test]
-fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
-    let dir = tempfile::tempdir().unwrap();
-    let ds = dir.path().join("ds");
+/// Renders a one-sequence dataset of the jog clip (one sample per pixel) into `ds`.
+fn jog_dataset(ds: &Path, frames: u32, seed: u64) {
     let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let (frames, seed) = (frames.to_string(), seed.to_string());
     let o = egomocap(
         &[
             "synth",
             "--out",
-            p(&ds),
+            p(ds),
             "--sequences",
             "1",
             "--frames",
-            "3",
+            &frames,
             "--seed",
-            "4",
+            &seed,
             "--samples",
             "1",
             "--motions",
@@ -503,6 +502,13 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    jog_dataset(&ds, 3, 4);
     let poses = dir.path().join("out/poses.npz");
     let o = egomocap(
         &[
@@ -702,6 +708,15 @@ fn train_prior_refine_and_eval_prior_work_together() {
         "2",
     ];
     args.extend(corpus);
+    // Stopped after step 2 of 3 (the option every training command shares), asked again
+    // (nothing to do), then resumed to the end.
+    let stopped = [args.clone(), vec!["--stop-after", "2"]].concat();
+    for said in ["stopped after step 2", "nothing to do"] {
+        let o = egomocap(&stopped, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stderr(&o).contains(said), "{}", stderr(&o));
+        assert!(!run.join("model.safetensors").exists());
+    }
     let o = egomocap(&args, "");
     assert!(o.status.success(), "{}", stderr(&o));
     for f in ["prior.json", "model.safetensors", "loss.png", "log.jsonl"] {
@@ -723,23 +738,25 @@ fn train_prior_refine_and_eval_prior_work_together() {
         npz.finish().unwrap();
     }
     let out = dir.path().join("refined.npz");
-    let o = egomocap(
-        &[
+    let refine_with = |weights: &Path, extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
             "refine",
             "--input",
             p(&poses),
             "--out",
             p(&out),
             "--weights",
-            p(&run),
+            p(weights),
             "--steps",
             "4",
             "--json",
-        ],
-        "",
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        ];
+        args.extend(extra);
+        let o = egomocap(&args, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(&stdout(&o)).unwrap()
+    };
+    let v = refine_with(&run, &[]);
     assert_eq!(v["frames"], 20);
     let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
     let refined: ndarray::Array3<f32> = npz.by_name("body").unwrap();
@@ -782,27 +799,31 @@ fn train_prior_refine_and_eval_prior_work_together() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("nope.npz"), "{}", stderr(&o));
     // Every method on the held-out clip, one table.
-    let mut args = vec![
-        "eval",
-        "prior",
-        "--weights",
-        p(&run),
-        "--sequences",
-        "2",
-        "--val-sequences",
-        "2",
-        "--frames",
-        "12",
-        "--steps",
-        "3",
-        "--fast-passes",
-        "2",
-        "--json",
-    ];
-    args.extend(corpus);
-    let o = egomocap(&args, "");
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let eval_prior = |weights: &Path, extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "eval",
+            "prior",
+            "--weights",
+            p(weights),
+            "--sequences",
+            "2",
+            "--val-sequences",
+            "2",
+            "--frames",
+            "12",
+            "--steps",
+            "3",
+            "--fast-passes",
+            "2",
+            "--json",
+        ];
+        args.extend(corpus);
+        args.extend(extra);
+        let o = egomocap(&args, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(&stdout(&o)).unwrap()
+    };
+    let v = eval_prior(&run, &[]);
     let methods = v["methods"].as_array().unwrap();
     // input, Gaussian, fixed u, diffusion, fast, the two mean-of-4 rows, the code mapping
     // (and the paper's scale 0.05 unless the tuned scale is 0.05).
@@ -816,6 +837,58 @@ fn train_prior_refine_and_eval_prior_work_together() {
     assert!(methods
         .iter()
         .all(|m| m["body_mpjpe_mm"].as_f64().unwrap() > 0.0));
+
+    // An observation-conditioned prior grown from this one: `--init` with an unconditional
+    // preset is refused; with a conditioned configuration it trains, refines without the
+    // blend, and `eval prior` adds its own rows.
+    let cond_config = dir.path().join("tiny-conditioned.json");
+    let mut c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("prior.json")).unwrap()).unwrap();
+    c["config"]["conditioned"] = serde_json::Value::Bool(true);
+    std::fs::write(&cond_config, c["config"].to_string()).unwrap();
+    let grown = dir.path().join("grown");
+    let mut args = vec![
+        "train",
+        "prior",
+        "--init",
+        p(&run),
+        "--out",
+        p(&grown),
+        "--sequences",
+        "4",
+        "--frames",
+        "12",
+        "--steps",
+        "2",
+        "--batch",
+        "2",
+        "--validate-every",
+        "2",
+        "--val-windows",
+        "2",
+    ];
+    args.extend(corpus);
+    let o = egomocap(&[args.clone(), vec!["--preset", "tiny"]].concat(), "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("not conditioned"), "{}", stderr(&o));
+    let o = egomocap(&[args, vec!["--preset", p(&cond_config)]].concat(), "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = refine_with(&grown, &["--no-blend"]);
+    assert_eq!(v["frames"], 20);
+    let v = eval_prior(&grown, &["--fast-only"]);
+    let names: Vec<&str> = v["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["method"].as_str().unwrap())
+        .collect();
+    for want in [
+        "observed from T, no blend, fast, mean of 4",
+        "observed from step 3, no blend, fast, mean of 4",
+        "unobserved (null condition), fast, mean of 4",
+    ] {
+        assert!(names.contains(&want), "{names:?}");
+    }
 }
 
 #[test]
@@ -1381,6 +1454,88 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--hand-crops"), "{}", stderr(&o));
+}
+
+#[test]
+fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    jog_dataset(&ds, 4, 5);
+    let run = dir.path().join("run");
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "body",
+            "--data",
+            p(&ds),
+            "--val",
+            p(&ds),
+            "--preset",
+            "tiny",
+            "--out",
+            p(&run),
+            "--steps",
+            "4",
+            "--batch",
+            "2",
+            "--warmup",
+            "1",
+            "--checkpoint-every",
+            "10",
+            "--validate-every",
+            "10",
+            "--val-frames",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        egomocap(&args, "")
+    };
+    let logged_steps = || {
+        std::fs::read_to_string(run.join("log.jsonl"))
+            .unwrap()
+            .lines()
+            .filter(|l| l.contains("loss_mm"))
+            .count()
+    };
+    // Stopping at or after the schedule's end is refused.
+    let o = train(&["--stop-after", "4"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--stop-after 4 must be below --steps 4"),
+        "{}",
+        stderr(&o)
+    );
+    // Step 2 is saved although it is no checkpoint step, and nothing is exported.
+    let o = train(&["--stop-after", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("stopped after step 2"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(logged_steps(), 2);
+    assert!(run.join("checkpoint/state.json").exists());
+    assert!(!run.join("model.safetensors").exists());
+    // Asked again, it does not train past the step.
+    let o = train(&["--stop-after", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing to do"), "{}", stderr(&o));
+    assert_eq!(logged_steps(), 2);
+    // The part-way weights can be exported.
+    let part = dir.path().join("part.safetensors");
+    let o = egomocap(&["train", "export", p(&run), "--out", p(&part)], "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("checkpoint of step 2"),
+        "{}",
+        stderr(&o)
+    );
+    // Without the flag the schedule resumes at step 3 and finishes.
+    let o = train(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("resuming at step 2"), "{}", stderr(&o));
+    assert_eq!(logged_steps(), 4);
+    assert!(run.join("model.safetensors").exists());
 }
 
 #[test]

@@ -161,6 +161,23 @@ pub fn open_run<M: Module, S: DeserializeOwned, C: Serialize>(
     ))
 }
 
+/// The step of the checkpoint in the run folder `run` (`None` when it has none yet): the
+/// `"step"` of its `checkpoint/state.json`, which every network's training writes.
+pub fn saved_step(run: &Path) -> Result<Option<u64>, String> {
+    let sp = run.join("checkpoint").join("state.json");
+    let text = match std::fs::read_to_string(&sp) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("{}: {e}", sp.display())),
+    };
+    let state: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", sp.display()))?;
+    state["step"]
+        .as_u64()
+        .map(Some)
+        .ok_or_else(|| format!("{}: no \"step\"", sp.display()))
+}
+
 /// Drops the lines of a run's JSON-lines log whose `"step"` is past `step`. A resumed run
 /// redoes the steps after its checkpoint, which would otherwise be logged twice. Lines without
 /// a step are kept. Rewritten atomically; a missing log is fine.

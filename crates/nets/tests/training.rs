@@ -7,12 +7,19 @@ use std::cell::Cell;
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
 
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::OcamCalib;
 use egomocap_nets::config::INPUT_SIDE;
 use egomocap_nets::heatmap::OcamRays;
 use egomocap_nets::prior::data::CorpusSettings;
-use egomocap_nets::prior::train::{read_prior_log, train_prior, PriorTrainEnd, PriorTrainSettings};
+use egomocap_nets::prior::data::{window_features, Corpus};
+use egomocap_nets::prior::model::conditioned_from;
+use egomocap_nets::prior::schedule::Schedule;
+use egomocap_nets::prior::simulate::{simulate, ErrorModel};
+use egomocap_nets::prior::train::{
+    push_observation_row, read_prior_log, train_prior, train_prior_with, ConditionTraining,
+    PriorTrainEnd, PriorTrainSettings, RecordedCorpus,
+};
 use egomocap_nets::prior::{PriorConfig, PriorModel};
 use egomocap_nets::train::{
     kept_checkpoint, load_weights, predict_tokens, read_log, train, Progress, TrainEnd,
@@ -240,6 +247,8 @@ fn settings() -> PriorTrainSettings {
         val_motions: vec![],
         hand_takes: vec![],
         val_hand_takes: vec![],
+        conditioning: None,
+        init: None,
     }
 }
 
@@ -299,6 +308,211 @@ fn resuming_gives_the_same_weights() {
         },
     );
     assert!(e.is_err());
+}
+
+fn tiny_conditioned() -> PriorConfig {
+    PriorConfig {
+        conditioned: true,
+        ..PriorConfig::preset("tiny").unwrap()
+    }
+}
+
+fn quiet(stop_at: Option<u64>) -> Quiet {
+    Quiet {
+        stop_at,
+        at: Cell::new(0),
+    }
+}
+
+/// A conditioned prior grown from an unconditional one starts as exactly that prior (its
+/// observation projection is zero), keeps its normalisation, trains and resumes exactly; one
+/// of other sizes is refused, naming the option.
+#[test]
+fn a_conditioned_prior_grows_from_an_unconditional_one() {
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = PriorConfig::preset("tiny").unwrap();
+    let base = tmp.path().join("base");
+    train_prior(&plain, &settings(), &[], &[], &[], &[], &base, &quiet(None)).unwrap();
+    let old = PriorModel::load(&base).unwrap();
+    let config = tiny_conditioned();
+    let device = Device::flex();
+    let (net, norm) = conditioned_from(&base, &config, &device).unwrap();
+    assert_eq!(norm, old.meta.normalisation);
+    assert!(net.is_conditioned() && !old.net.is_conditioned());
+    let (l, f, c) = (
+        config.window,
+        config.representation.dims(),
+        config.condition_dims(),
+    );
+    let wave = |n: usize, k: usize| -> Vec<f32> {
+        (0..n).map(|i| ((i * k) % 97) as f32 / 48.0 - 1.0).collect()
+    };
+    let t3 = |v: Vec<f32>, d: usize| Tensor::<3>::from_data(TensorData::new(v, [2, l, d]), &device);
+    let x = t3(wave(2 * l * f, 13), f);
+    let want = old.net.forward(x.clone(), &[5, 600]);
+    let got = net.forward_observed(x, &[5, 600], Some(t3(wave(2 * l * c, 31), c)));
+    let (a, b) = (
+        want.into_data().try_to_vec::<f32>().unwrap(),
+        got.into_data().try_to_vec::<f32>().unwrap(),
+    );
+    assert!(a.iter().zip(&b).all(|(p, q)| (p - q).abs() < 1e-6));
+    // Trained from it: 3 straight steps and 2 + 1 resumed give the same bytes.
+    let s = PriorTrainSettings {
+        steps: 3,
+        conditioning: Some(ConditionTraining::default()),
+        init: Some(base.display().to_string()),
+        ..settings()
+    };
+    let whole = tmp.path().join("whole");
+    train_prior(&config, &s, &[], &[], &[], &[], &whole, &quiet(None)).unwrap();
+    let parts = tmp.path().join("parts");
+    let end = train_prior(&config, &s, &[], &[], &[], &[], &parts, &quiet(Some(2))).unwrap();
+    assert_eq!(end, PriorTrainEnd::Stopped(2));
+    train_prior(&config, &s, &[], &[], &[], &[], &parts, &quiet(None)).unwrap();
+    assert_eq!(
+        std::fs::read(whole.join("model.safetensors")).unwrap(),
+        std::fs::read(parts.join("model.safetensors")).unwrap()
+    );
+    let grown = PriorModel::load(&whole).unwrap();
+    assert!(grown.net.is_conditioned());
+    assert_eq!(grown.meta.normalisation, old.meta.normalisation);
+    // Other sizes are refused.
+    let wide = PriorConfig {
+        width: 32,
+        ..tiny_conditioned()
+    };
+    let e = conditioned_from(&base, &wide, &device).err().unwrap();
+    assert!(e.to_string().contains("--init"), "{e}");
+    // So is growing an unconditional preset.
+    let e = train_prior(
+        &plain,
+        &s,
+        &[],
+        &[],
+        &[],
+        &[],
+        &tmp.path().join("x"),
+        &quiet(None),
+    );
+    assert!(e.is_err());
+    // Recorded estimates (here the bench's simulated ones, standing in for a network's):
+    // every observed window drawn from them; truth and estimates must match frame for frame.
+    let truth = Corpus::draw(&s.corpus, &[], &[]);
+    let observed: Vec<_> = truth
+        .sequences
+        .iter()
+        .enumerate()
+        .map(|(i, t)| simulate(t, &ErrorModel::default(), 3, i as u64))
+        .collect();
+    let mut recorded = RecordedCorpus { truth, observed };
+    let s = PriorTrainSettings {
+        conditioning: Some(ConditionTraining {
+            recorded_share: 1.0,
+            ..ConditionTraining::default()
+        }),
+        ..s
+    };
+    let run = |r: &RecordedCorpus, out: &str| {
+        train_prior_with(
+            &config,
+            &s,
+            &[],
+            &[],
+            &[],
+            &[],
+            Some(r),
+            &tmp.path().join(out),
+            &quiet(None),
+        )
+    };
+    run(&recorded, "recorded").unwrap();
+    assert!(PriorModel::load(&tmp.path().join("recorded")).is_ok());
+    recorded.observed[0].poses.pop();
+    let e = run(&recorded, "bad").err().unwrap();
+    assert!(e.to_string().contains("differ"), "{e}");
+}
+
+/// A conditioned prior trained briefly from scratch uses what it is shown: far into the
+/// diffusion (t = 900, where x_t is nearly pure noise) its x̂₀ is much closer to the truth with
+/// the simulated observation than with the null condition.
+#[test]
+fn the_conditioned_prior_uses_its_observation() {
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    // Wide enough to pass the 171 observed numbers through (the tiny preset is 16 wide).
+    let config = PriorConfig {
+        width: 192,
+        ..tiny_conditioned()
+    };
+    let base = settings();
+    // Enough motion that remembering the training sequences does not pay.
+    let corpus = CorpusSettings {
+        sequences: 40,
+        frames: 24,
+        ..base.corpus.clone()
+    };
+    let s = PriorTrainSettings {
+        steps: 200,
+        batch: 16,
+        lr: 1e-3,
+        warmup_steps: 10,
+        validate_every: 1000,
+        conditioning: Some(ConditionTraining {
+            null_share: 0.3,
+            error_scale: [1.0, 1.0],
+            ..ConditionTraining::default()
+        }),
+        val_corpus: CorpusSettings {
+            seed: 2,
+            ..corpus.clone()
+        },
+        corpus,
+        ..base
+    };
+    train_prior(&config, &s, &[], &[], &[], &[], tmp.path(), &quiet(None)).unwrap();
+    let m = PriorModel::load(tmp.path()).unwrap();
+    let corpus = Corpus::draw(&s.val_corpus, &[], &[]);
+    let (l, f, c) = (
+        config.window,
+        config.representation.dims(),
+        config.condition_dims(),
+    );
+    let schedule = Schedule::cosine(config.diffusion_steps);
+    let t = 900;
+    let (a, b) = (
+        schedule.alpha_bar[t].sqrt(),
+        (1.0 - schedule.alpha_bar[t]).sqrt(),
+    );
+    let (mut with, mut without) = (0.0, 0.0);
+    for (k, seq) in corpus.sequences.iter().enumerate() {
+        let truth = window_features(seq, 0, l, config.representation, &m.meta.normalisation);
+        let ob = simulate(&seq[..l], &ErrorModel::default(), 7, k as u64);
+        let mut rows = Vec::new();
+        for (p, u) in ob.poses.iter().zip(&ob.uncertainty) {
+            let mut v = config.representation.encode(p);
+            m.meta.normalisation.apply(&mut v);
+            push_observation_row(&mut rows, &v, u);
+        }
+        assert_eq!(rows.len(), l * c);
+        let xt: Vec<f32> = truth
+            .iter()
+            .enumerate()
+            .map(|(i, v)| a * v + b * (((i * 37 + k * 11) % 101) as f32 / 50.0 - 1.0))
+            .collect();
+        let x = Tensor::<3>::from_data(TensorData::new(xt, [1, l, f]), &m.device);
+        let obs = Tensor::<3>::from_data(TensorData::new(rows, [1, l, c]), &m.device);
+        for (o, acc) in [(Some(obs), &mut with), (None, &mut without)] {
+            let p = m.net.forward_observed(x.clone(), &[t], o);
+            let p = p.into_data().try_to_vec::<f32>().unwrap();
+            *acc += p
+                .iter()
+                .zip(&truth)
+                .map(|(p, q)| f64::from((p - q).powi(2)))
+                .sum::<f64>();
+        }
+    }
+    assert!(with < 0.6 * without, "with {with:.2}, without {without:.2}");
 }
 
 /// The loss falls on a tiny corpus (the network learns something).

@@ -24,7 +24,9 @@ use egomocap_nets::hands::detector_train::{
 use egomocap_nets::hands::HandDetectorConfig;
 use egomocap_nets::train::TrainEnd;
 
-use super::train::{check_schedule, mm_loss_curve, save_curve, step_bar, Bar, LogKind};
+use super::train::{
+    check_schedule, mm_loss_curve, save_curve, say_stopped, step_bar, Bar, LogKind, StopAfter,
+};
 use crate::args::{
     CalibrateDetectorArgs, DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs,
     TrainHandDetectorArgs, TrainHandPoseArgs,
@@ -206,20 +208,17 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         detector_crops,
     };
     let bar = step_bar(args.steps);
-    let end = train_hand_pose(
-        &config,
-        &settings,
-        &train,
-        &val,
-        &args.out,
-        &Bar::with_unit(bar.clone(), "mm"),
-    )
-    .with_context(|| format!("training {}", args.out.display()))?;
+    let shown = Bar::with_unit(bar.clone(), "mm");
+    let Some(progress) = StopAfter::new(&shown, args.stop_after, args.steps, &args.out)? else {
+        return Ok(());
+    };
+    let end = train_hand_pose(&config, &settings, &train, &val, &args.out, &progress)
+        .with_context(|| format!("training {}", args.out.display()))?;
     bar.finish();
     let weights = match end {
         TrainEnd::Finished(w) => w,
         TrainEnd::Stopped(step) => {
-            eprintln!("stopped after step {step}; run the same command to resume");
+            say_stopped(step);
             return Ok(());
         }
     };
@@ -265,20 +264,24 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
         train_frames: ds.len(),
     };
     let bar = step_bar(args.steps);
+    let shown = Bar::with_unit(bar.clone(), "px");
+    let Some(progress) = StopAfter::new(&shown, args.stop_after, args.steps, &args.out)? else {
+        return Ok(());
+    };
     let end = train_hand_detector(
         &config,
         &settings,
         std::sync::Arc::new(ds),
         &vs,
         &args.out,
-        &Bar::with_unit(bar.clone(), "px"),
+        &progress,
     )
     .with_context(|| format!("training {}", args.out.display()))?;
     bar.finish();
     let weights = match end {
         TrainEnd::Finished(w) => w,
         TrainEnd::Stopped(step) => {
-            eprintln!("stopped after step {step}; run the same command to resume");
+            say_stopped(step);
             return Ok(());
         }
     };

@@ -13,7 +13,10 @@ use egomocap_nets::prior::refine::{gaussian_smooth, refine};
 use egomocap_nets::prior::simulate::{
     error_autocorrelation, score, simulate, ErrorModel, MotionScores,
 };
-use egomocap_nets::prior::train::{read_prior_log, train_prior, PriorTrainEnd, PriorTrainSettings};
+use egomocap_nets::prior::train::{
+    read_prior_log, train_prior_with, ConditionTraining, PriorTrainEnd, PriorTrainSettings,
+    RecordedCorpus,
+};
 use egomocap_nets::prior::{
     Init, Mapping, Observation, PriorConfig, PriorModel, RefineSettings, Sampler,
 };
@@ -89,6 +92,21 @@ fn hand_names(h: &[HandClip]) -> Vec<String> {
 
 pub fn train(args: &TrainPriorArgs) -> Result<()> {
     let config = PriorConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
+    if args.init.is_some() && !config.conditioned {
+        return Err(bad_input!(
+            "--init grows a conditioned prior (--preset small-conditioned, or a configuration \
+             with \"conditioned\": true) from an unconditional one; preset {} is not conditioned",
+            args.preset
+        ));
+    }
+    for (name, v) in [
+        ("--null-share", args.null_share),
+        ("--recorded-share", args.recorded_share),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(bad_input!("{name} must be in [0, 1], not {v}"));
+        }
+    }
     super::train::check_schedule(
         args.steps,
         args.batch,
@@ -96,6 +114,32 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
         args.validate_every,
         args.lr,
     )?;
+    let recorded = match args.recorded.as_slice() {
+        [] => None,
+        [poses, data] => {
+            if !config.conditioned {
+                return Err(bad_input!(
+                    "--recorded trains a conditioned prior; preset {} is not conditioned",
+                    args.preset
+                ));
+            }
+            let (truth, observed, _) = paired_sequences(poses, data)?;
+            eprintln!(
+                "{} recorded sequences ({} frames) from {}",
+                truth.len(),
+                truth.iter().map(|t| t.len()).sum::<usize>(),
+                poses.display()
+            );
+            Some(RecordedCorpus {
+                truth: Corpus {
+                    names: vec![poses.display().to_string(); truth.len()],
+                    sequences: truth,
+                },
+                observed,
+            })
+        }
+        _ => unreachable!("clap takes two values"),
+    };
     let m = motions(&args.corpus)?;
     if m.test.is_empty() {
         return Err(bad_input!(
@@ -131,22 +175,44 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
         val_motions: names(&m.test),
         hand_takes: hand_names(&m.train_hands),
         val_hand_takes: hand_names(&m.test_hands),
+        conditioning: config.conditioned.then(|| ConditionTraining {
+            null_share: args.null_share,
+            recorded_share: if recorded.is_some() {
+                args.recorded_share
+            } else {
+                0.0
+            },
+            recorded: args
+                .recorded
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect(),
+            ..ConditionTraining::default()
+        }),
+        init: args.init.as_ref().map(|p| p.display().to_string()),
     };
     let bar = super::train::step_bar(args.steps);
-    let end = train_prior(
+    let shown = super::train::Bar::with_unit(bar.clone(), "");
+    let Some(progress) =
+        super::train::StopAfter::new(&shown, args.stop_after, args.steps, &args.out)?
+    else {
+        return Ok(());
+    };
+    let end = train_prior_with(
         &config,
         &settings,
         &m.train,
         &m.train_hands,
         &m.test,
         &m.test_hands,
+        recorded.as_ref(),
         &args.out,
-        &super::train::Bar::with_unit(bar.clone(), ""),
+        &progress,
     )
     .with_context(|| format!("training {}", args.out.display()))?;
     bar.finish();
     if let PriorTrainEnd::Stopped(step) = end {
-        eprintln!("stopped after step {step}; run the same command to resume");
+        super::train::say_stopped(step);
         return Ok(());
     }
     let png = prior_loss_curve(&args.out, &args.out)?;
@@ -203,6 +269,8 @@ fn settings(o: &RefineOptions, mapping: Mapping) -> RefineSettings {
         seed: o.seed,
         batch: o.batch.max(1),
         samples: o.samples.max(1),
+        blend: !o.no_blend,
+        observe: !o.unobserved,
     }
 }
 
@@ -277,6 +345,14 @@ enum Method {
     Input,
     Gaussian(f64),
     Prior(Mapping, Sampler),
+    /// A conditioned prior shown the observation through its input only (no blend), started
+    /// at `start` (from pure noise when that is T).
+    Observed {
+        start: usize,
+        sampler: Sampler,
+    },
+    /// A conditioned prior in its unconditional mode, blended as `Prior`.
+    Unobserved(Mapping, Sampler),
 }
 
 fn run_method(
@@ -294,6 +370,36 @@ fn run_method(
             &RefineSettings {
                 mapping,
                 sampler,
+                ..base.clone()
+            },
+        ),
+        Method::Observed { start, sampler } => {
+            let model = model.expect("the prior methods have a model");
+            let from_noise = start >= model.meta.config.diffusion_steps;
+            refine(
+                model,
+                ob,
+                &RefineSettings {
+                    start_step: start,
+                    init: if from_noise {
+                        Init::Noise
+                    } else {
+                        Init::Observation
+                    },
+                    sampler,
+                    blend: false,
+                    observe: true,
+                    ..base.clone()
+                },
+            )
+        }
+        Method::Unobserved(mapping, sampler) => refine(
+            model.expect("the prior methods have a model"),
+            ob,
+            &RefineSettings {
+                mapping,
+                sampler,
+                observe: false,
                 ..base.clone()
             },
         ),
@@ -432,9 +538,13 @@ fn simulated_bench(corpus: &Corpus, seed: u64) -> Bench {
     }
 }
 
-/// The body network's predictions of a dataset against its labels, split into two benches
-/// (even and odd sequences: tuning, testing).
-fn prediction_benches(pred: &Path, data: &Path) -> Result<(Bench, Bench)> {
+/// The estimates of a pose file against a dataset's labels, sequence by sequence (the pose
+/// file's sequences, docs/pose-file.md): the truth, the observations, and whether those have
+/// hands.
+fn paired_sequences(
+    pred: &Path,
+    data: &Path,
+) -> Result<(Vec<Vec<WholeBody>>, Vec<Observation>, bool)> {
     let poses = Poses::read(pred).map_err(|e| bad_input!("{e}"))?;
     let ds = Dataset::open(data).map_err(|e| bad_input!("{e}"))?;
     let mut index = HashMap::new();
@@ -444,20 +554,9 @@ fn prediction_benches(pred: &Path, data: &Path) -> Result<(Bench, Bench)> {
         let name = p.strip_prefix(data).unwrap_or(&p).display().to_string();
         index.insert(name, fr);
     }
-    let mut benches = [
-        Bench {
-            truth: vec![],
-            observed: vec![],
-            hands: false,
-        },
-        Bench {
-            truth: vec![],
-            observed: vec![],
-            hands: false,
-        },
-    ];
     let hands = poses.left_hand.is_some() && poses.right_hand.is_some();
-    for (i, r) in poses.sequences().into_iter().enumerate() {
+    let (mut truths, mut observed) = (vec![], vec![]);
+    for r in poses.sequences() {
         let mut truth = Vec::with_capacity(r.len());
         for f in r.clone() {
             let name = &poses.frames[f];
@@ -491,10 +590,32 @@ fn prediction_benches(pred: &Path, data: &Path) -> Result<(Bench, Bench)> {
             }
             truth.push(q);
         }
+        truths.push(truth);
+        observed.push(observation(&poses, r));
+    }
+    Ok((truths, observed, hands))
+}
+
+/// The body network's predictions of a dataset against its labels, split into two benches
+/// (even and odd sequences: tuning, testing).
+fn prediction_benches(pred: &Path, data: &Path) -> Result<(Bench, Bench)> {
+    let (truths, observed, hands) = paired_sequences(pred, data)?;
+    let mut benches = [
+        Bench {
+            truth: vec![],
+            observed: vec![],
+            hands,
+        },
+        Bench {
+            truth: vec![],
+            observed: vec![],
+            hands,
+        },
+    ];
+    for (i, (t, o)) in truths.into_iter().zip(observed).enumerate() {
         let b = &mut benches[1 - i % 2];
-        b.truth.push(truth);
-        b.observed.push(observation(&poses, r));
-        b.hands = hands;
+        b.truth.push(t);
+        b.observed.push(o);
     }
     let [tune, test] = benches;
     if test.truth.is_empty() || tune.truth.is_empty() {
@@ -536,8 +657,16 @@ fn run_bench(
 /// Passes of the denoiser per window.
 fn passes(method: Method, start: usize) -> Option<usize> {
     match method {
-        Method::Prior(_, Sampler::Ancestral) => Some(start),
-        Method::Prior(_, Sampler::Strided { passes, .. }) => Some(passes.min(start)),
+        Method::Prior(_, Sampler::Ancestral) | Method::Unobserved(_, Sampler::Ancestral) => {
+            Some(start)
+        }
+        Method::Prior(_, Sampler::Strided { passes, .. })
+        | Method::Unobserved(_, Sampler::Strided { passes, .. }) => Some(passes.min(start)),
+        Method::Observed {
+            start: own,
+            sampler: Sampler::Strided { passes, .. },
+        } => Some(passes.min(own)),
+        Method::Observed { start: own, .. } => Some(own),
         _ => None,
     }
 }
@@ -707,6 +836,36 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
                 k,
             ),
         );
+    }
+    if model.net.is_conditioned() {
+        // The conditioned prior's own ways: the observation through its input only, from
+        // pure noise and from the start step; and its unconditional mode, as the rows above.
+        let k = args.mean_of.max(1);
+        let big_t = config.diffusion_steps;
+        methods.push((
+            format!("observed from T, no blend, fast, mean of {k}"),
+            Method::Observed {
+                start: big_t,
+                sampler: fast,
+            },
+            k,
+        ));
+        methods.push((
+            format!(
+                "observed from step {}, no blend, fast, mean of {k}",
+                base.start_step
+            ),
+            Method::Observed {
+                start: base.start_step,
+                sampler: fast,
+            },
+            k,
+        ));
+        methods.push((
+            format!("unobserved (null condition), fast, mean of {k}"),
+            Method::Unobserved(mapping, fast),
+            k,
+        ));
     }
     let mut rows = Vec::new();
     for (name, m, k) in &methods {

@@ -110,7 +110,6 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
     }
 }
 
-/// A progress bar for training; `unit` follows the loss ("mm": one decimal, else four).
 /// Which hand network a run folder holds, read from its `config.json`.
 enum HandRun {
     Detector,
@@ -128,7 +127,68 @@ fn hand_run(run: &std::path::Path) -> Option<HandRun> {
     }
 }
 
+/// A progress bar for training; `unit` follows the loss ("mm": one decimal, else four).
 pub struct Bar(indicatif::ProgressBar, &'static str);
+
+/// `--stop-after` of a training command: asks the training to stop (checkpoint saved) once
+/// step `at` is done; reports through `inner`.
+pub struct StopAfter<'a> {
+    inner: &'a dyn Progress,
+    at: u64,
+    reached: std::cell::Cell<bool>,
+}
+
+impl<'a> StopAfter<'a> {
+    /// Checks `at` against the schedule's `steps` and the checkpoint of the run folder `run`:
+    /// `None` when that checkpoint is already at or past `at` (nothing to train; said on
+    /// stderr). Without `at` the training runs to its end.
+    pub fn new(
+        inner: &'a dyn Progress,
+        at: Option<u64>,
+        steps: u64,
+        run: &std::path::Path,
+    ) -> Result<Option<Self>> {
+        if let Some(at) = at {
+            if at >= steps {
+                return Err(bad_input!(
+                    "--stop-after {at} must be below --steps {steps}"
+                ));
+            }
+            let saved =
+                egomocap_nets::checkpoint::saved_step(run).map_err(|e| bad_input!("{e}"))?;
+            if let Some(step) = saved.filter(|&s| s >= at) {
+                eprintln!(
+                    "{}: its checkpoint is at step {step}, not before --stop-after {at}; nothing to do",
+                    run.display()
+                );
+                return Ok(None);
+            }
+        }
+        Ok(Some(StopAfter {
+            inner,
+            at: at.unwrap_or(u64::MAX),
+            reached: std::cell::Cell::new(false),
+        }))
+    }
+}
+
+/// Says that a training stopped before its schedule's end (`--stop-after`, Ctrl-C).
+pub fn say_stopped(step: u64) {
+    eprintln!("stopped after step {step}, its checkpoint saved; the same command resumes the schedule (without --stop-after: to its end)");
+}
+
+impl Progress for StopAfter<'_> {
+    fn step(&self, step: u64, total: u64, loss: f64) {
+        self.reached.set(step >= self.at);
+        self.inner.step(step, total, loss);
+    }
+    fn message(&self, text: &str) {
+        self.inner.message(text);
+    }
+    fn should_stop(&self) -> bool {
+        self.reached.get()
+    }
+}
 
 impl Bar {
     pub fn with_unit(bar: indicatif::ProgressBar, unit: &'static str) -> Self {
@@ -184,20 +244,23 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         mirror: args.mirror,
     };
     let bar = step_bar(args.steps);
+    let shown = Bar(bar.clone(), "mm");
+    let Some(progress) = StopAfter::new(&shown, args.stop_after, args.steps, &args.out)? else {
+        return Ok(());
+    };
     let end = train(
-        &config,
-        &settings,
-        &args.data,
-        &args.val,
-        &args.out,
-        &Bar(bar.clone(), "mm"),
+        &config, &settings, &args.data, &args.val, &args.out, &progress,
     )
     .with_context(|| format!("training {}", args.out.display()))?;
     bar.finish();
     let weights = match end {
         TrainEnd::Finished(w) => w,
         TrainEnd::Stopped(step) => {
-            eprintln!("stopped after step {step}; run the same command to resume");
+            eprintln!(
+                "stopped after step {step}, its checkpoint saved: `egomocap train export {} --out W.safetensors` \
+                 exports it; the same command resumes the schedule (without --stop-after: to its end)",
+                args.out.display()
+            );
             return Ok(());
         }
     };

@@ -66,6 +66,32 @@ pub struct HandPoseConfig {
     /// joint is visible, as logits — the crop's own evidence for the detector's in-view flag.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub presence: bool,
+    /// Residual blocks per stage (absent = 1, the shipped network). `--init` from a network
+    /// with fewer starts the blocks it lacks as identities ([`HandPoseNet::with_weights_from`]).
+    #[serde(default = "one_block", skip_serializing_if = "is_one_block")]
+    pub blocks: usize,
+    /// The outputs of the blocks beyond the first of each stage are multiplied by this (absent
+    /// = 1). Grown blocks start with γ = 0, and Adam moves γ by about the learning rate a step;
+    /// a gain g makes their output scale grow g times faster at the same learning rate, for
+    /// the growth within a fine-tuning schedule.
+    #[serde(default = "unit_gain", skip_serializing_if = "is_unit_gain")]
+    pub block_gain: f64,
+}
+
+fn unit_gain() -> f64 {
+    1.0
+}
+
+fn is_unit_gain(g: &f64) -> bool {
+    *g == 1.0
+}
+
+fn one_block() -> usize {
+    1
+}
+
+fn is_one_block(n: &usize) -> bool {
+    *n == 1
 }
 
 /// The pixel-aligned head: where each joint appears in the crop, from 2D heatmaps on the
@@ -159,8 +185,13 @@ impl HandPoseConfig {
         if self.bins < 2 || !(self.range_m.is_finite() && self.range_m > 0.0) {
             return Err("bins must be ≥ 2 and range_m positive".into());
         }
-        if [self.stem, self.reduce, self.hidden].contains(&0) || self.stages.contains(&0) {
-            return Err("every width must be ≥ 1".into());
+        if !(self.block_gain.is_finite() && self.block_gain > 0.0) {
+            return Err(format!("block_gain {} must be positive", self.block_gain));
+        }
+        if [self.stem, self.reduce, self.hidden, self.blocks].contains(&0)
+            || self.stages.contains(&0)
+        {
+            return Err("every width and blocks must be ≥ 1".into());
         }
         if let Some(a) = &self.aligned {
             if a.channels == 0 {
@@ -204,28 +235,83 @@ impl ConvBn {
     }
 }
 
-/// A downsampling convolution and one residual block.
+/// A downsampling convolution and one residual block, then `more` residual blocks
+/// (`HandPoseConfig::blocks` − 1; the first block keeps its own fields so that the weights of
+/// one-block networks keep their names).
 #[derive(Module, Debug)]
 pub(crate) struct Stage {
     down: ConvBn,
     a: ConvBn,
     b: ConvBn,
+    more: Vec<Residual>,
 }
 
 impl Stage {
-    /// `cin` channels at side s → `cout` channels at side s / 2.
+    /// `cin` channels at side s → `cout` channels at side s / 2, one residual block.
     pub(crate) fn new(cin: usize, cout: usize, device: &Device) -> Self {
+        Self::with_blocks(cin, cout, 1, 1.0, device)
+    }
+
+    /// As [`Stage::new`] with `blocks` ≥ 1 residual blocks, the added ones' outputs × `gain`.
+    pub(crate) fn with_blocks(
+        cin: usize,
+        cout: usize,
+        blocks: usize,
+        gain: f64,
+        device: &Device,
+    ) -> Self {
         Stage {
             down: ConvBn::new(cin, cout, 2, device),
             a: ConvBn::new(cout, cout, 1, device),
             b: ConvBn::new(cout, cout, 1, device),
+            more: (1..blocks)
+                .map(|_| Residual::new(cout, gain, device))
+                .collect(),
         }
     }
 
     pub(crate) fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let x = relu(self.down.forward(x));
-        let y = self.b.forward(relu(self.a.forward(x.clone())));
-        relu(y + x)
+        let x = residual(&self.a, &self.b, 1.0, x);
+        self.more
+            .iter()
+            .fold(x, |x, block| residual(&block.a, &block.b, block.gain, x))
+    }
+}
+
+/// `relu(gain · b(relu(a(x))) + x)`: a stage's residual blocks.
+fn residual(a: &ConvBn, b: &ConvBn, gain: f64, x: Tensor<4>) -> Tensor<4> {
+    let y = b.forward(relu(a.forward(x.clone())));
+    // The shipped one-block networks take no extra multiplication.
+    let y = if gain == 1.0 { y } else { y.mul_scalar(gain) };
+    relu(y + x)
+}
+
+/// A stage's added residual block of two 3×3 convolutions ([`residual`]).
+#[derive(Module, Debug)]
+pub(crate) struct Residual {
+    a: ConvBn,
+    b: ConvBn,
+    gain: f64,
+}
+
+impl Residual {
+    fn new(channels: usize, gain: f64, device: &Device) -> Self {
+        Residual {
+            a: ConvBn::new(channels, channels, 1, device),
+            b: ConvBn::new(channels, channels, 1, device),
+            gain,
+        }
+    }
+
+    /// The block made an identity: its last BatchNorm's γ and β zero, so it adds nothing and
+    /// its input — a ReLU's output, never negative — passes the final ReLU unchanged. The
+    /// gradients of γ are not zero, so the block learns from the first step.
+    fn into_identity(mut self) -> Self {
+        let norm = &mut self.b.norm;
+        norm.gamma = burn::module::Param::from_tensor(norm.gamma.val().zeros_like());
+        norm.beta = burn::module::Param::from_tensor(norm.beta.val().zeros_like());
+        self
     }
 }
 
@@ -288,7 +374,7 @@ impl HandPoseNet {
             .stages
             .iter()
             .map(|&c| {
-                let s = Stage::new(cin, c, device);
+                let s = Stage::with_blocks(cin, c, config.blocks, config.block_gain, device);
                 cin = c;
                 s
             })
@@ -419,37 +505,68 @@ impl HandPoseNet {
     /// the pixel-aligned head stay as they are. Fails when a backbone tensor is missing or
     /// has another shape.
     pub fn with_backbone_from(self, weights: &std::path::Path) -> Result<Self, String> {
-        self.with_modules_from(weights, &BACKBONE, &BACKBONE, |missing| {
-            format!(
-                "lacks the backbone tensors [{missing}] (another backbone, or not a hand-pose network?)"
-            )
-        })
+        let (net, loaded) = self.load_modules(weights, &BACKBONE)?;
+        let missing = loaded.missing_under(&BACKBONE);
+        if !missing.is_empty() || loaded.applied.is_empty() {
+            return Err(format!(
+                "lacks the backbone tensors [{}] (another backbone, or not a hand-pose network?)",
+                missing.join(", ")
+            ));
+        }
+        Ok(net)
     }
 
     /// This network with every tensor read from `weights`, a network of the same
     /// configuration — except that a presence head the file lacks stays as it is (a presence
-    /// head trained on top of a network without one). Fails when any other tensor is missing
-    /// or has another shape.
-    pub fn with_weights_from(self, weights: &std::path::Path) -> Result<Self, String> {
+    /// head trained on top of a network without one), and that residual blocks the file lacks
+    /// (a network with fewer [`HandPoseConfig::blocks`]) start as identities, so that the
+    /// grown network predicts what the file's did. Returns it with the count of those blocks.
+    /// Fails when any other tensor is missing or has another shape, or when a block is only
+    /// partly in the file.
+    pub fn with_weights_from(self, weights: &std::path::Path) -> Result<(Self, usize), String> {
+        let (mut net, loaded) = self.load_modules(weights, &ALL_MODULES)?;
         let required: Vec<&str> = ALL_MODULES
             .iter()
             .copied()
             .filter(|m| *m != "presence")
             .collect();
-        self.with_modules_from(weights, &ALL_MODULES, &required, |missing| {
-            format!("lacks the tensors [{missing}] (another configuration?)")
-        })
+        let missing: Vec<&str> = loaded
+            .missing_under(&required)
+            .into_iter()
+            .filter(|p| extra_block(p).is_none())
+            .collect();
+        if !missing.is_empty() || loaded.applied.is_empty() {
+            return Err(format!(
+                "lacks the tensors [{}] (another configuration?)",
+                missing.join(", ")
+            ));
+        }
+        let grown: std::collections::BTreeSet<(usize, usize)> = loaded
+            .missing
+            .iter()
+            .filter_map(|p| extra_block(p))
+            .collect();
+        if let Some(p) = loaded
+            .applied
+            .iter()
+            .find(|p| extra_block(p).is_some_and(|b| grown.contains(&b)))
+        {
+            return Err(format!("has {p} but not the rest of its residual block"));
+        }
+        for &(s, k) in &grown {
+            let block = net.stages[s].more.remove(k);
+            net.stages[s].more.insert(k, block.into_identity());
+        }
+        Ok((net, grown.len()))
     }
 
-    /// Reads the tensors of the top-level `modules` from `weights`; a missing tensor of the
-    /// `required` ones is an error, which `lacks` words from their list.
-    fn with_modules_from(
+    /// Reads the tensors of the top-level `modules` from `weights`, leaving the others as
+    /// they are; says which of the network's tensors were read and which the file lacks.
+    fn load_modules(
         mut self,
         weights: &std::path::Path,
         modules: &[&str],
-        required: &[&str],
-        lacks: impl Fn(&str) -> String,
-    ) -> Result<Self, String> {
+    ) -> Result<(Self, Loaded), String> {
         let mut store = SafetensorsStore::from_file(weights)
             .with_regex(format!(r"^({})\.", modules.join("|")))
             .allow_partial(true);
@@ -457,21 +574,11 @@ impl HandPoseNet {
         if let Some(e) = result.errors.first() {
             return Err(format!("{e:?}"));
         }
-        let under = |p: &str| {
-            required
-                .iter()
-                .any(|b| p.strip_prefix(b).is_some_and(|r| r.starts_with('.')))
+        let loaded = Loaded {
+            applied: result.applied,
+            missing: result.missing.into_iter().map(|(p, _)| p).collect(),
         };
-        let missing: Vec<&str> = result
-            .missing
-            .iter()
-            .map(|(p, _)| p.as_str())
-            .filter(|p| under(p))
-            .collect();
-        if !missing.is_empty() || result.applied.is_empty() {
-            return Err(lacks(&missing.join(", ")));
-        }
-        Ok(self)
+        Ok((self, loaded))
     }
 
     /// `bins` centres from `lo` to `hi` inclusive, `(1, 1, 1, bins)`.
@@ -483,6 +590,37 @@ impl HandPoseNet {
         let device = self.out.weight.val().device();
         Tensor::<1>::from_data(TensorData::new(centres, [n]), &device).reshape([1, 1, 1, n])
     }
+}
+
+/// What [`HandPoseNet::load_modules`] read: tensor paths read, and those the file lacked.
+struct Loaded {
+    applied: Vec<String>,
+    missing: Vec<String>,
+}
+
+impl Loaded {
+    /// The missing tensors under any of the top-level `modules`.
+    fn missing_under(&self, modules: &[&str]) -> Vec<&str> {
+        self.missing
+            .iter()
+            .map(String::as_str)
+            .filter(|p| {
+                modules
+                    .iter()
+                    .any(|m| p.strip_prefix(m).is_some_and(|r| r.starts_with('.')))
+            })
+            .collect()
+    }
+}
+
+/// `(stage, k)` when `path` is a tensor of the k-th extra residual block of a stage
+/// (`stages.S.more.K.…`).
+fn extra_block(path: &str) -> Option<(usize, usize)> {
+    let rest = path.strip_prefix("stages.")?;
+    let mut parts = rest.split('.');
+    let stage = parts.next()?.parse().ok()?;
+    (parts.next()? == "more").then_some(())?;
+    Some((stage, parts.next()?.parse().ok()?))
 }
 
 /// The backbone's top-level modules: what `--init-backbone` takes from another network.
@@ -565,7 +703,8 @@ pub fn size(config: &HandPoseConfig) -> (usize, f64) {
     macs += m;
     for &c in &config.stages {
         side /= 2;
-        for (a, b) in [(cin, c), (c, c), (c, c)] {
+        let blocks = std::iter::repeat_n([(c, c), (c, c)], config.blocks).flatten();
+        for (a, b) in std::iter::once((cin, c)).chain(blocks) {
             let (p, m) = conv(a, b, 3, side);
             params += p;
             macs += m;
@@ -841,7 +980,8 @@ mod tests {
         let fresh = HandPoseNet::new(&config, &dev);
         let head = |n: &HandPoseNet| n.presence.as_ref().unwrap().weight.val().into_data();
         let head_before = head(&fresh);
-        let loaded = fresh.with_weights_from(&w).unwrap();
+        let (loaded, grown) = fresh.with_weights_from(&w).unwrap();
+        assert_eq!(grown, 0);
         assert_eq!(head(&loaded), head_before);
         for (a, b) in [
             (&loaded.out.weight, &plain.out.weight),
@@ -860,6 +1000,91 @@ mod tests {
         let aligned = HandPoseNet::new(&HandPoseConfig::preset("tiny-aligned").unwrap(), &dev);
         let e = aligned.with_weights_from(&w).expect_err("refused");
         assert!(e.contains("out") || e.contains("aligned"), "{e}");
+    }
+
+    #[test]
+    fn a_deeper_network_grown_from_a_shallow_one_predicts_what_it_did() {
+        let dev = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let mut shallow_config = HandPoseConfig::preset("tiny").unwrap();
+        shallow_config.presence = true;
+        let shallow = HandPoseNet::new(&shallow_config, &dev);
+        let w = dir.path().join("shallow.safetensors");
+        crate::train::save_weights(&shallow, &w).unwrap();
+        let mut deep_config = shallow_config.clone();
+        deep_config.blocks = 3;
+        let text = serde_json::to_string(&deep_config).unwrap();
+        assert!(text.contains("\"blocks\":3"), "{text}");
+        assert!(!serde_json::to_string(&shallow_config)
+            .unwrap()
+            .contains("blocks"));
+        let x = Tensor::<4>::from_data(
+            TensorData::new(
+                (0..3 * 32 * 32)
+                    .map(|i| ((i * 37 % 101) as f32 / 101.0 - 0.5) * 2.0)
+                    .collect::<Vec<f32>>(),
+                [1, 3, 32, 32],
+            ),
+            &dev,
+        );
+        let h = Tensor::<1>::ones([1], &dev).mul_scalar(0.3);
+        let outputs = |n: &HandPoseNet| {
+            let o = n.forward(x.clone(), h.clone());
+            let mut v = o.joints.into_data().try_to_vec::<f32>().unwrap();
+            v.extend(o.presence.unwrap().into_data().try_to_vec::<f32>().unwrap());
+            v
+        };
+        let want = outputs(&shallow);
+        let largest = |v: &[f32]| {
+            v.iter()
+                .zip(&want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max)
+        };
+        // Left at their random start the new blocks change the stages' features (not always
+        // the outputs: a random network's fully connected ReLU can be dead for this input) …
+        let features = |n: &HandPoseNet| {
+            let mut f = relu(n.stem.forward(x.clone()));
+            for st in &n.stages {
+                f = st.forward(f);
+            }
+            f.into_data().try_to_vec::<f32>().unwrap()
+        };
+        let feature_change = |n: &HandPoseNet| {
+            features(n)
+                .iter()
+                .zip(&features(&shallow))
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max)
+        };
+        let fresh = HandPoseNet::new(&deep_config, &dev);
+        assert_eq!(fresh.stages[0].more.len(), 2);
+        let (random, _) = HandPoseNet::new(&deep_config, &dev)
+            .load_modules(&w, &ALL_MODULES)
+            .unwrap();
+        let moved = feature_change(&random);
+        assert!(moved > 1e-3, "{moved}");
+        // … as identities they do not: two per stage.
+        let (grown, n) = fresh.with_weights_from(&w).unwrap();
+        assert_eq!(n, 2 * deep_config.stages.len());
+        assert!(feature_change(&grown) < 1e-6);
+        assert!(
+            largest(&outputs(&grown)) < 1e-6,
+            "{}",
+            largest(&outputs(&grown))
+        );
+        // With a gain on the new blocks, too.
+        let mut gained_config = deep_config.clone();
+        gained_config.block_gain = 10.0;
+        let (gained, _) = HandPoseNet::new(&gained_config, &dev)
+            .with_weights_from(&w)
+            .unwrap();
+        assert!(largest(&outputs(&gained)) < 1e-6);
+        gained_config.block_gain = -1.0;
+        assert!(gained_config.check().unwrap_err().contains("block_gain"));
+        // The size formula counts the extra blocks' convolutions.
+        let extra: usize = deep_config.stages.iter().map(|c| 2 * 2 * c * c * 9).sum();
+        assert_eq!(size(&deep_config).0, size(&shallow_config).0 + extra);
     }
 
     #[test]

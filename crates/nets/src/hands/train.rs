@@ -242,14 +242,18 @@ pub fn train_hand_pose(
     let mut net = HandPoseNet::new(config, &device);
     let fresh = !ckpt.join("state.json").exists();
     if let (true, Some(w)) = (fresh, &settings.init_weights) {
-        // A presence head may be new on top of the file's network.
-        net = if config.presence {
+        // A presence head or residual blocks may be new on top of the file's network.
+        let grown;
+        (net, grown) = if config.presence || config.blocks > 1 {
             net.with_weights_from(w).map_err(TrainError::Invalid)
         } else {
-            crate::train::load_into(net, w)
+            crate::train::load_into(net, w).map(|net| (net, 0))
         }
         .map_err(|e| TrainError::Invalid(format!("--init {}: {e}", w.display())))?;
         progress.message(&format!("starting from {}", w.display()));
+        if grown > 0 {
+            progress.message(&format!("{grown} new residual blocks start as identities"));
+        }
     }
     if let (true, Some(w)) = (fresh, &settings.init_backbone) {
         net = net

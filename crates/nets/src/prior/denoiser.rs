@@ -5,7 +5,9 @@
 //! the full query and key inputs before their projections. It predicts x̂₀.
 
 use burn::module::{Module, Param};
-use burn::nn::{Dropout, DropoutConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::nn::{
+    Dropout, DropoutConfig, Initializer, LayerNorm, LayerNormConfig, Linear, LinearConfig,
+};
 use burn::tensor::activation::{gelu, mish, softmax};
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -40,6 +42,10 @@ pub struct PriorConfig {
     pub focus_share: f64,
     #[serde(default)]
     pub focus_steps: usize,
+    /// Whether the denoiser also reads the observation (per frame: normalised features and
+    /// per-joint uncertainty), egomocap's observation-conditioned prior.
+    #[serde(default)]
+    pub conditioned: bool,
 }
 
 /// The network's output.
@@ -79,11 +85,12 @@ impl Prediction {
 }
 
 impl PriorConfig {
-    /// A named preset (`paper`, `small`, `tiny`).
+    /// A named preset (`paper`, `small`, `small-conditioned`, `tiny`).
     pub fn preset(name: &str) -> Option<Self> {
         let text = match name {
             "paper" => include_str!("../../presets/prior-paper.json"),
             "small" => include_str!("../../presets/prior-small.json"),
+            "small-conditioned" => include_str!("../../presets/prior-small-conditioned.json"),
             "tiny" => include_str!("../../presets/prior-tiny.json"),
             _ => return None,
         };
@@ -94,7 +101,7 @@ impl PriorConfig {
     pub fn load(name_or_path: &str) -> Result<Self, String> {
         crate::config::preset_or_file(
             name_or_path,
-            "paper, small, tiny",
+            "paper, small, small-conditioned, tiny",
             Self::preset,
             Self::check,
         )
@@ -112,6 +119,13 @@ impl PriorConfig {
             ));
         }
         Ok(())
+    }
+
+    /// Numbers per frame of the observation a conditioned denoiser reads: the normalised
+    /// features, the uncertainty in [0, 1] of each of the 57 joints, and 1 (present; the null
+    /// condition is all zeros).
+    pub fn condition_dims(&self) -> usize {
+        self.representation.dims() + super::features::WHOLE + 1
     }
 
     /// Multiply-accumulates of one denoiser pass over a window, ×2 (FLOP).
@@ -307,6 +321,9 @@ pub struct Denoiser {
     memory_norm: LayerNorm,
     layers: Vec<DecoderLayer>,
     output: Linear,
+    /// The observation's projection into the input embedding (conditioned denoisers only; no
+    /// bias, so that the all-zero null condition adds nothing).
+    observation: Option<Linear>,
     width: usize,
 }
 
@@ -333,12 +350,35 @@ impl Denoiser {
                 .map(|_| DecoderLayer::new(c, device))
                 .collect(),
             output: linear(d, f, device),
+            observation: c.conditioned.then(|| {
+                LinearConfig::new(c.condition_dims(), d)
+                    .with_bias(false)
+                    .with_initializer(Initializer::Zeros)
+                    .init(device)
+            }),
             width: d,
         }
     }
 
-    /// x̂₀ of `x` `(B, L, F)` at diffusion steps `t` (one per window; L = the window).
+    /// Whether this denoiser reads observations.
+    pub fn is_conditioned(&self) -> bool {
+        self.observation.is_some()
+    }
+
+    /// The network's output for `x` `(B, L, F)` at diffusion steps `t` (one per window; L =
+    /// the window), unconditioned.
     pub fn forward(&self, x: Tensor<3>, t: &[usize]) -> Tensor<3> {
+        self.forward_observed(x, t, None)
+    }
+
+    /// The network's output given an observation `(B, L, condition_dims)` of each window
+    /// (ignored by an unconditional denoiser; `None`: the unconditional prior).
+    pub fn forward_observed(
+        &self,
+        x: Tensor<3>,
+        t: &[usize],
+        observation: Option<Tensor<3>>,
+    ) -> Tensor<3> {
         let [b, l, _] = x.dims();
         let d = self.width;
         let device = x.device();
@@ -349,6 +389,9 @@ impl Denoiser {
         let mem = self.memory_norm.forward(Tensor::cat(vec![cond, ttok], 1));
         let rot = Rotary::new(l + 2, d, &device);
         let mut h = self.input.forward(x);
+        if let (Some(proj), Some(o)) = (&self.observation, observation) {
+            h = h + proj.forward(o);
+        }
         for layer in &self.layers {
             h = layer.forward(h, mem.clone(), tvec.clone(), &rot);
         }

@@ -172,6 +172,63 @@ impl PriorModel {
     }
 }
 
+/// A conditioned denoiser for `config` grown from the unconditional prior `init` (a model
+/// folder, or a `.safetensors` file with `prior.json` beside it): every weight but the
+/// observation's projection comes from `init`, and that projection starts at zero, so the new
+/// denoiser begins as exactly the old prior. `init`'s configuration must be `config`'s without
+/// the conditioning. Returns the denoiser and `init`'s normalisation, which its weights expect.
+pub fn conditioned_from(
+    init: &Path,
+    config: &PriorConfig,
+    device: &Device,
+) -> Result<(Denoiser, super::features::Normalisation), PriorError> {
+    let (dir, weights) = if init.is_dir() {
+        (init.to_path_buf(), init.join("model.safetensors"))
+    } else {
+        (
+            init.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            init.to_path_buf(),
+        )
+    };
+    let meta_path = dir.join("prior.json");
+    let text = std::fs::read_to_string(&meta_path)
+        .map_err(|e| file_err(&meta_path)(format!("{e} (--init needs the prior's prior.json)")))?;
+    let meta: PriorMeta =
+        serde_json::from_str(&text).map_err(|e| file_err(&meta_path)(e.to_string()))?;
+    let unconditioned = PriorConfig {
+        conditioned: false,
+        ..config.clone()
+    };
+    if meta.config.conditioned || meta.config != unconditioned {
+        return Err(file_err(&meta_path)(format!(
+            "--init must be an unconditional prior of the same sizes as the preset without its \
+             conditioning; it has {:?}",
+            meta.config
+        )));
+    }
+    let mut net = Denoiser::new(config, device);
+    let mut store = SafetensorsStore::from_file(&weights).allow_partial(true);
+    let result = net
+        .load_from(&mut store)
+        .map_err(|e| file_err(&weights)(e.to_string()))?;
+    if let Some(e) = result.errors.first() {
+        return Err(file_err(&weights)(format!("{e:?}")));
+    }
+    if let Some((name, _)) = result
+        .missing
+        .iter()
+        .find(|(name, _)| !name.starts_with("observation."))
+    {
+        return Err(file_err(&weights)(format!("lacks the tensor {name}")));
+    }
+    if let Some(name) = result.unused.first() {
+        return Err(file_err(&weights)(format!(
+            "has {name}, which the denoiser lacks"
+        )));
+    }
+    Ok((net, meta.normalisation))
+}
+
 /// Writes `dir/prior.json` (through a temporary file renamed into place).
 pub fn save_meta(meta: &PriorMeta, dir: &Path) -> Result<(), PriorError> {
     std::fs::create_dir_all(dir).map_err(|e| file_err(dir)(e.to_string()))?;

@@ -13,8 +13,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::window_of;
-use super::features::{WholeBody, LEFT, RIGHT, WHOLE};
+use super::features::{Normalisation, Representation, WholeBody, LEFT, RIGHT, WHOLE};
 use super::model::PriorModel;
+use super::train::push_observation_row;
 
 /// How the denoising steps are taken.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -71,10 +72,22 @@ pub struct RefineSettings {
     /// the lower expected joint error, and averages out the per-frame sampling noise.
     #[serde(default = "one")]
     pub samples: usize,
+    /// Whether x̂₀ is pulled towards the observation at each step (Eq. 6–7). Off, only a
+    /// conditioned prior sees the observation, through its input.
+    #[serde(default = "yes")]
+    pub blend: bool,
+    /// Whether a conditioned prior is given the observation (off: it samples as the
+    /// unconditional prior it also is). Unconditional priors ignore it.
+    #[serde(default = "yes")]
+    pub observe: bool,
 }
 
 fn one() -> usize {
     1
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for RefineSettings {
@@ -88,6 +101,8 @@ impl Default for RefineSettings {
             seed: 0,
             batch: 8,
             samples: 1,
+            blend: true,
+            observe: true,
         }
     }
 }
@@ -196,11 +211,13 @@ fn window_u(model: &PriorModel, unc: &[[f32; WHOLE]], mapping: Mapping) -> Vec<f
 }
 
 /// Runs the sampler on a batch of windows: `obs` and `u` are `(B, L, F)` row-major
-/// (normalised features, per-dimension u); returns x̂₀ at t = 0, `(B, L, F)`.
+/// (normalised features, per-dimension u), `cond` the conditioned denoiser's observation
+/// rows `(B, L, condition_dims)`; returns x̂₀ at t = 0, `(B, L, F)`.
 fn sample_windows(
     model: &PriorModel,
     obs: Vec<f32>,
     u: Vec<f32>,
+    cond: Option<Vec<f32>>,
     rngs: &mut [ChaCha8Rng],
     s: &RefineSettings,
 ) -> Vec<f32> {
@@ -216,6 +233,8 @@ fn sample_windows(
         |rngs: &mut [ChaCha8Rng]| tensor(rngs.iter_mut().flat_map(|r| normals(r, l * f)).collect());
     let obs = tensor(obs);
     let u = tensor(u);
+    let cond =
+        cond.map(|v| Tensor::<3>::from_data(TensorData::new(v, [b, l, c.condition_dims()]), dev));
     let first = start - 1;
     let mut x = match s.init {
         Init::Noise => noise(rngs),
@@ -242,14 +261,20 @@ fn sample_windows(
         }
     };
     for (i, &t) in steps.iter().enumerate() {
-        let out = model.net.forward(x.clone(), &vec![t; b]);
+        let out = model
+            .net
+            .forward_observed(x.clone(), &vec![t; b], cond.clone());
         let x0 = c.prediction.x0(out, x.clone(), &vec![sch.alpha_bar[t]; b]);
-        let w = sigmoid(
-            u.clone()
-                .mul_scalar(-s.k * big_t)
-                .add_scalar(s.k * t as f64),
-        );
-        let x0 = x0.clone() + (obs.clone() - x0) * w;
+        let x0 = if s.blend {
+            let w = sigmoid(
+                u.clone()
+                    .mul_scalar(-s.k * big_t)
+                    .add_scalar(s.k * t as f64),
+            );
+            x0.clone() + (obs.clone() - x0) * w
+        } else {
+            x0
+        };
         x = match s.sampler {
             Sampler::Ancestral => {
                 let mean =
@@ -289,16 +314,17 @@ fn ddim_variance(a: f64, an: f64, eta: f64) -> f64 {
 /// `w + 1 + k · SAMPLE_STREAMS`.
 const SAMPLE_STREAMS: u64 = 1 << 32;
 
-/// Refines one sequence with the prior.
-pub fn refine(model: &PriorModel, ob: &Observation, s: &RefineSettings) -> Vec<WholeBody> {
-    let n = ob.poses.len();
-    if n == 0 {
-        return vec![];
-    }
-    let c = &model.meta.config;
-    let (l, f) = (c.window, c.representation.dims());
-    let repr = c.representation;
-    let norm = &model.meta.normalisation;
+/// Per frame of a sequence, normalised features and per-joint uncertainties.
+pub type ObservedFeatures = (Vec<Vec<f32>>, Vec<[f32; WHOLE]>);
+
+/// What the refiner (and a conditioned prior in training) sees of an observation: per frame
+/// the normalised features and the per-joint uncertainties. Without hand estimates the hands
+/// are the mean hand (relative features 0) at the body's wrists, with U = 1.
+pub fn observed_features(
+    ob: &Observation,
+    repr: Representation,
+    norm: &Normalisation,
+) -> ObservedFeatures {
     let (ls, rs) = repr.hand_starts();
     let mut unc = ob.uncertainty.clone();
     if ob.hands_missing {
@@ -308,7 +334,7 @@ pub fn refine(model: &PriorModel, ob: &Observation, s: &RefineSettings) -> Vec<W
             u[RIGHT] = u[3];
         }
     }
-    let feats: Vec<Vec<f32>> = ob
+    let feats = ob
         .poses
         .iter()
         .map(|p| {
@@ -322,6 +348,20 @@ pub fn refine(model: &PriorModel, ob: &Observation, s: &RefineSettings) -> Vec<W
             v
         })
         .collect();
+    (feats, unc)
+}
+
+/// Refines one sequence with the prior.
+pub fn refine(model: &PriorModel, ob: &Observation, s: &RefineSettings) -> Vec<WholeBody> {
+    let n = ob.poses.len();
+    if n == 0 {
+        return vec![];
+    }
+    let c = &model.meta.config;
+    let (l, f) = (c.window, c.representation.dims());
+    let repr = c.representation;
+    let norm = &model.meta.normalisation;
+    let (feats, unc) = observed_features(ob, repr, norm);
     let starts = window_starts(n, l);
     // One job per (window, sample); its noise stream depends on those two alone, so the result
     // does not depend on the batching, and sample 0 of window w uses stream w + 1 as before.
@@ -333,22 +373,28 @@ pub fn refine(model: &PriorModel, ob: &Observation, s: &RefineSettings) -> Vec<W
                 .map(move |(w, &st)| (st, w as u64 + 1 + k as u64 * SAMPLE_STREAMS))
         })
         .collect();
+    let conditioned = model.net.is_conditioned() && s.observe;
     let mut acc = vec![0f32; n * f];
     let mut wsum = vec![0f32; n];
     for chunk in jobs.chunks(s.batch.max(1)) {
         let mut obs = Vec::with_capacity(chunk.len() * l * f);
         let mut u = Vec::with_capacity(chunk.len() * l * f);
         let mut rngs = Vec::with_capacity(chunk.len());
+        let mut cond = conditioned.then(Vec::new);
         for &(st, stream) in chunk {
-            for fr in window_of(&feats, st, l) {
+            let unc_w = window_of(&unc, st, l);
+            for (fr, un) in window_of(&feats, st, l).into_iter().zip(&unc_w) {
+                if let Some(c) = cond.as_mut() {
+                    push_observation_row(c, &fr, un);
+                }
                 obs.extend(fr);
             }
-            u.extend(window_u(model, &window_of(&unc, st, l), s.mapping));
+            u.extend(window_u(model, &unc_w, s.mapping));
             let mut r = ChaCha8Rng::seed_from_u64(s.seed);
             r.set_stream(stream);
             rngs.push(r);
         }
-        let out = sample_windows(model, obs, u, &mut rngs, s);
+        let out = sample_windows(model, obs, u, cond, &mut rngs, s);
         for (k, &(st, _)) in chunk.iter().enumerate() {
             for i in 0..l {
                 let frame = st + i;

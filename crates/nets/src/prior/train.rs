@@ -15,11 +15,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{random_window, window_features, Corpus, CorpusSettings};
+use super::data::{random_window, window_features, window_of, Corpus, CorpusSettings};
 use super::denoiser::{Denoiser, Prediction, PriorConfig};
 use super::features::Normalisation;
 use super::model::{file_err, save_prior, PriorError, PriorMeta};
 use super::schedule::Schedule;
+use super::simulate::{simulate, ErrorModel};
 use crate::train::Progress;
 
 /// Everything that decides a training run besides the network's configuration.
@@ -44,6 +45,74 @@ pub struct PriorTrainSettings {
     pub val_motions: Vec<String>,
     pub hand_takes: Vec<String>,
     pub val_hand_takes: Vec<String>,
+    /// How the observations of a conditioned prior are made (conditioned presets only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conditioning: Option<ConditionTraining>,
+    /// The unconditional prior a conditioned one grows from (for the record; its weights and
+    /// normalisation are read when the run starts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
+}
+
+/// The observations a conditioned prior learns from: each training window's truth through
+/// the test bench's simulated single-frame estimator ([`ErrorModel`]), its error sizes scaled
+/// per window so that the prior sees better and worse estimators than the bench's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConditionTraining {
+    /// Share of windows trained without an observation, so that the unconditional prior
+    /// stays available.
+    pub null_share: f64,
+    /// Range of the per-window factor on the error model's sizes (drawn log-uniformly).
+    pub error_scale: [f64; 2],
+    /// Frames simulated before each window, so that its drifting errors are under way.
+    pub lead_in: usize,
+    pub errors: ErrorModel,
+    /// Share of the observed windows drawn from recorded estimates (a [`RecordedCorpus`])
+    /// instead of simulated ones, when the run is given some.
+    #[serde(default)]
+    pub recorded_share: f64,
+    /// What the recorded estimates are (for the record; a resumed run must be given them
+    /// again).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub recorded: Vec<String>,
+}
+
+/// Recorded single-frame estimates with their truth, sequence by sequence: e.g. the body
+/// network's predictions of a synthetic dataset against its labels. A conditioned prior
+/// trained on them learns the estimator's real errors, not only the simulated ones.
+#[derive(Debug, Clone)]
+pub struct RecordedCorpus {
+    /// The true motion; its windows are drawn as the simulated corpus's are.
+    pub truth: Corpus,
+    /// The estimates of the same frames.
+    pub observed: Vec<super::refine::Observation>,
+}
+
+/// A recorded corpus ready for training: per sequence the normalised observed features and
+/// uncertainties.
+struct PreparedRecorded<'a> {
+    truth: &'a Corpus,
+    observed: Vec<super::refine::ObservedFeatures>,
+}
+
+/// How a conditioned prior's training windows get their observations.
+#[derive(Clone, Copy)]
+struct Observing<'a> {
+    settings: &'a ConditionTraining,
+    recorded: Option<&'a PreparedRecorded<'a>>,
+}
+
+impl Default for ConditionTraining {
+    fn default() -> Self {
+        ConditionTraining {
+            null_share: 0.15,
+            error_scale: [0.5, 2.0],
+            lead_in: 32,
+            errors: ErrorModel::default(),
+            recorded_share: 0.0,
+            recorded: vec![],
+        }
+    }
 }
 
 /// One line of a prior run's `log.jsonl`.
@@ -84,11 +153,59 @@ pub fn learning_rate(s: &PriorTrainSettings, step: u64) -> f64 {
     crate::train::warmup_cosine(s.lr, s.warmup_steps, s.steps, s.final_lr_share, step)
 }
 
-/// A batch of noised windows: x_t, the network's target (x₀ or v) and t.
+/// A batch of noised windows: x_t, the network's target (x₀ or v) and t, and for a
+/// conditioned prior each window's observation (all zeros for the null condition).
 struct NoisedBatch {
     xt: Vec<f32>,
     target: Vec<f32>,
     t: Vec<usize>,
+    observation: Option<Vec<f32>>,
+}
+
+/// Appends a conditioned denoiser's input for one frame to `rows`: the observed pose's
+/// normalised features, each joint's uncertainty in [0, 1], and 1 (an observation is
+/// present; the null condition is all zeros, which the bias-free projection maps to nothing).
+pub fn push_observation_row(
+    rows: &mut Vec<f32>,
+    normalised: &[f32],
+    uncertainty: &[f32; super::features::WHOLE],
+) {
+    rows.extend_from_slice(normalised);
+    rows.extend(uncertainty.iter().map(|u| u.clamp(0.0, 1.0)));
+    rows.push(1.0);
+}
+
+/// Observation rows (`frames × condition_dims`) of per-frame normalised features and
+/// uncertainties.
+fn observation_rows(feats: &[Vec<f32>], unc: &[[f32; super::features::WHOLE]]) -> Vec<f32> {
+    let mut rows = Vec::new();
+    for (f, u) in feats.iter().zip(unc) {
+        push_observation_row(&mut rows, f, u);
+    }
+    rows
+}
+
+/// Simulated observation rows of the window `start..start + len` of `seq`.
+fn simulated_observation(
+    rng: &mut ChaCha8Rng,
+    seq: &[super::features::WholeBody],
+    start: usize,
+    config: &PriorConfig,
+    norm: &Normalisation,
+    c: &ConditionTraining,
+) -> Vec<f32> {
+    let l = config.window;
+    let lead = c.lead_in.min(start);
+    let truth = window_of(seq, start - lead, l + lead);
+    let (lo, hi) = (c.error_scale[0].max(1e-3), c.error_scale[1].max(1e-3));
+    let k = (lo.ln() + rng.gen::<f64>() * (hi.ln() - lo.ln())).exp();
+    let mut m = c.errors.clone();
+    m.body_sigma.iter_mut().for_each(|s| *s *= k);
+    m.hand_sigma *= k;
+    m.gross_size = [m.gross_size[0] * k, m.gross_size[1] * k];
+    let ob = simulate(&truth, &m, rng.gen(), 0);
+    let (feats, unc) = super::refine::observed_features(&ob, config.representation, norm);
+    observation_rows(&feats[lead..], &unc[lead..])
 }
 
 fn noised_batch(
@@ -98,14 +215,47 @@ fn noised_batch(
     norm: &Normalisation,
     schedule: &Schedule,
     batch: usize,
+    observing: Option<Observing>,
 ) -> NoisedBatch {
     let (l, f) = (config.window, config.representation.dims());
     let mut xt = Vec::with_capacity(batch * l * f);
     let mut target = Vec::with_capacity(batch * l * f);
     let mut t = Vec::with_capacity(batch);
+    let mut observation = observing.map(|_| Vec::new());
     for _ in 0..batch {
-        let (s, st) = random_window(rng, corpus, l);
-        let w = window_features(&corpus.sequences[s], st, l, config.representation, norm);
+        let mut source = corpus;
+        let mut window = None;
+        if let (Some(ob), Some(o)) = (observing, observation.as_mut()) {
+            let c = ob.settings;
+            let from_recorded = ob
+                .recorded
+                .filter(|_| rng.gen_bool(c.recorded_share.clamp(0.0, 1.0)))
+                .map(|r| {
+                    let (s, st) = random_window(rng, r.truth, l);
+                    let (feats, unc) = &r.observed[s];
+                    let rows = observation_rows(&window_of(feats, st, l), &window_of(unc, st, l));
+                    (r.truth, (s, st), rows)
+                });
+            let (src, (s, st), rows) = match from_recorded {
+                Some(x) => x,
+                None => {
+                    let (s, st) = random_window(rng, corpus, l);
+                    let rows =
+                        simulated_observation(rng, &corpus.sequences[s], st, config, norm, c);
+                    (corpus, (s, st), rows)
+                }
+            };
+            // The null condition for a share of the windows, whatever their source.
+            if rng.gen_bool(c.null_share.clamp(0.0, 1.0)) {
+                o.extend(std::iter::repeat_n(0.0, rows.len()));
+            } else {
+                o.extend(rows);
+            }
+            source = src;
+            window = Some((s, st));
+        }
+        let (s, st) = window.unwrap_or_else(|| random_window(rng, corpus, l));
+        let w = window_features(&source.sequences[s], st, l, config.representation, norm);
         let focus = config.focus_steps.clamp(1, config.diffusion_steps);
         let step = if config.focus_share > 0.0 && rng.gen_bool(config.focus_share.min(1.0)) {
             rng.gen_range(0..focus)
@@ -126,7 +276,12 @@ fn noised_batch(
         }
         t.push(step);
     }
-    NoisedBatch { xt, target, t }
+    NoisedBatch {
+        xt,
+        target,
+        t,
+        observation,
+    }
 }
 
 /// Per-dimension loss weights `(1, 1, F)`.
@@ -170,7 +325,54 @@ pub fn train_prior(
     run: &Path,
     progress: &dyn Progress,
 ) -> Result<PriorTrainEnd, PriorError> {
+    train_prior_with(
+        config,
+        settings,
+        sources,
+        hands,
+        val_sources,
+        val_hands,
+        None,
+        run,
+        progress,
+    )
+}
+
+/// [`train_prior`], a conditioned prior also learning from `recorded` estimates (a share
+/// `recorded_share` of its observed windows).
+#[allow(clippy::too_many_arguments)]
+pub fn train_prior_with(
+    config: &PriorConfig,
+    settings: &PriorTrainSettings,
+    sources: &[MotionSource],
+    hands: &[HandClip],
+    val_sources: &[MotionSource],
+    val_hands: &[HandClip],
+    recorded: Option<&RecordedCorpus>,
+    run: &Path,
+    progress: &dyn Progress,
+) -> Result<PriorTrainEnd, PriorError> {
     config.check().map_err(PriorError::Invalid)?;
+    if let Some(r) = recorded {
+        if !config.conditioned {
+            return Err(PriorError::Invalid(
+                "recorded estimates train a conditioned prior; the preset is not conditioned"
+                    .into(),
+            ));
+        }
+        let differs = |i: usize| {
+            let o = &r.observed[i];
+            r.truth.sequences[i].len() != o.poses.len() || o.poses.len() != o.uncertainty.len()
+        };
+        if r.truth.sequences.len() != r.observed.len()
+            || (0..r.observed.len()).any(differs)
+            || r.truth.frames() == 0
+        {
+            return Err(PriorError::Invalid(
+                "the recorded estimates and their truth differ in sequences or frames".into(),
+            ));
+        }
+    }
     std::fs::create_dir_all(run).map_err(|e| file_err(run)(e.to_string()))?;
     progress.message("drawing the motion corpus");
     let corpus = Corpus::draw(&settings.corpus, sources, hands);
@@ -184,17 +386,48 @@ pub fn train_prior(
         corpus.sequences.len(),
         val.frames()
     ));
-    let norm = corpus.normalisation(config.representation);
+    let conditioning = match (config.conditioned, &settings.conditioning) {
+        (true, c) => Some(c.clone().unwrap_or_default()),
+        (false, None) => None,
+        (false, Some(_)) => {
+            return Err(PriorError::Invalid(
+                "observation settings were given for an unconditional preset".into(),
+            ))
+        }
+    };
+    let base = Device::flex();
+    let device = base.clone().autodiff();
+    device.seed(settings.seed);
+    let (mut net, norm) =
+        match &settings.init {
+            Some(init) if config.conditioned => {
+                progress.message(&format!("growing the conditioned prior from {init}"));
+                super::model::conditioned_from(Path::new(init), config, &device)?
+            }
+            Some(_) => return Err(PriorError::Invalid(
+                "--init grows a conditioned prior from an unconditional one; the preset is not \
+                 conditioned"
+                    .into(),
+            )),
+            None => (
+                Denoiser::new(config, &device),
+                corpus.normalisation(config.representation),
+            ),
+        };
+    let prepared = recorded.map(|r| PreparedRecorded {
+        truth: &r.truth,
+        observed: r
+            .observed
+            .iter()
+            .map(|o| super::refine::observed_features(o, config.representation, &norm))
+            .collect(),
+    });
     let meta = PriorMeta {
         config: config.clone(),
         normalisation: norm.clone(),
         recommended: None,
     };
     let schedule = Schedule::cosine(config.diffusion_steps);
-    let base = Device::flex();
-    let device = base.clone().autodiff();
-    device.seed(settings.seed);
-    let mut net = Denoiser::new(config, &device);
     let mut optim = AdamConfig::new().init();
     let ckpt = run.join("checkpoint");
     let state_path = ckpt.join("state.json");
@@ -232,6 +465,10 @@ pub fn train_prior(
         &norm,
         &schedule,
         settings.validation_windows.max(1),
+        conditioning.as_ref().map(|settings| Observing {
+            settings,
+            recorded: None,
+        }),
     );
     let weights = loss_weights(config, &device);
     let (l, f) = (config.window, config.representation.dims());
@@ -239,12 +476,26 @@ pub fn train_prior(
     for step in start..settings.steps {
         let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
         rng.set_stream(step + 1);
-        let b = noised_batch(&mut rng, &corpus, config, &norm, &schedule, settings.batch);
+        let b = noised_batch(
+            &mut rng,
+            &corpus,
+            config,
+            &norm,
+            &schedule,
+            settings.batch,
+            conditioning.as_ref().map(|settings| Observing {
+                settings,
+                recorded: prepared.as_ref(),
+            }),
+        );
         device.seed(settings.seed.wrapping_mul(0x9e37_79b9).wrapping_add(step));
         let n = b.t.len();
         let xt = Tensor::<3>::from_data(TensorData::new(b.xt, [n, l, f]), &device);
         let x0 = Tensor::<3>::from_data(TensorData::new(b.target, [n, l, f]), &device);
-        let pred = net.forward(xt, &b.t);
+        let obs = b.observation.map(|o| {
+            Tensor::<3>::from_data(TensorData::new(o, [n, l, config.condition_dims()]), &device)
+        });
+        let pred = net.forward_observed(xt, &b.t, obs);
         let loss = weighted_mse(pred, x0, weights.clone());
         let value = f64::from(loss.clone().into_scalar::<f32>());
         if !value.is_finite() {
@@ -304,7 +555,14 @@ fn validation_loss(net: &Denoiser, b: &NoisedBatch, config: &PriorConfig, device
             TensorData::new(b.target[s * l * f..e * l * f].to_vec(), [e - s, l, f]),
             device,
         );
-        let pred = net.forward(xt, &b.t[s..e]);
+        let c = config.condition_dims();
+        let obs = b.observation.as_ref().map(|o| {
+            Tensor::<3>::from_data(
+                TensorData::new(o[s * l * c..e * l * c].to_vec(), [e - s, l, c]),
+                device,
+            )
+        });
+        let pred = net.forward_observed(xt, &b.t[s..e], obs);
         let loss = weighted_mse(pred, x0, weights.clone());
         total += f64::from(loss.into_scalar::<f32>()) * (e - s) as f64;
     }
