@@ -871,6 +871,12 @@ fn train_prior_refine_and_eval_prior_work_together() {
     let o = egomocap(&[args.clone(), vec!["--preset", "tiny"]].concat(), "");
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("not conditioned"), "{}", stderr(&o));
+    let missing = dir.path().join("no-such-prior");
+    let mut elsewhere = args.clone();
+    elsewhere[3] = p(&missing);
+    let o = egomocap(&[elsewhere, vec!["--preset", p(&cond_config)]].concat(), "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no-such-prior"), "{}", stderr(&o));
     let o = egomocap(&[args, vec!["--preset", p(&cond_config)]].concat(), "");
     assert!(o.status.success(), "{}", stderr(&o));
     let v = refine_with(&grown, &["--no-blend"]);

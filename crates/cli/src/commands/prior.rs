@@ -99,6 +99,12 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
             args.preset
         ));
     }
+    if let Some(init) = args.init.as_ref().filter(|p| !p.exists()) {
+        return Err(bad_input!(
+            "--init {}: no such prior (a model folder, or its model.safetensors)",
+            init.display()
+        ));
+    }
     for (name, v) in [
         ("--null-share", args.null_share),
         ("--recorded-share", args.recorded_share),

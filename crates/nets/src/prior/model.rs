@@ -182,6 +182,11 @@ pub fn conditioned_from(
     config: &PriorConfig,
     device: &Device,
 ) -> Result<(Denoiser, super::features::Normalisation), PriorError> {
+    if !init.exists() {
+        return Err(file_err(init)(
+            "no such prior (--init takes a model folder or its model.safetensors)".into(),
+        ));
+    }
     let (dir, weights) = if init.is_dir() {
         (init.to_path_buf(), init.join("model.safetensors"))
     } else {
