@@ -144,7 +144,12 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
                 observed,
             })
         }
-        _ => unreachable!("clap takes two values"),
+        more => {
+            return Err(bad_input!(
+                "--recorded takes one pose file and its dataset, given once; got {} paths",
+                more.len()
+            ))
+        }
     };
     let m = motions(&args.corpus)?;
     if m.test.is_empty() {
@@ -361,6 +366,35 @@ enum Method {
     Unobserved(Mapping, Sampler),
 }
 
+/// The refinement settings of a prior method (`None` for the input and Gaussian smoothing).
+fn prior_settings(method: Method, base: &RefineSettings, steps: usize) -> Option<RefineSettings> {
+    let (mapping, sampler) = match method {
+        Method::Input | Method::Gaussian(_) => return None,
+        Method::Prior(m, s) | Method::Unobserved(m, s) => (m, s),
+        Method::Observed { sampler, .. } => (base.mapping, sampler),
+    };
+    let mut s = RefineSettings {
+        mapping,
+        sampler,
+        ..base.clone()
+    };
+    match method {
+        Method::Observed { start, .. } => {
+            s.start_step = start;
+            s.init = if start >= steps {
+                Init::Noise
+            } else {
+                Init::Observation
+            };
+            s.blend = false;
+            s.observe = true;
+        }
+        Method::Unobserved(..) => s.observe = false,
+        _ => {}
+    }
+    Some(s)
+}
+
 fn run_method(
     model: Option<&PriorModel>,
     ob: &Observation,
@@ -370,45 +404,12 @@ fn run_method(
     match method {
         Method::Input => ob.poses.clone(),
         Method::Gaussian(s) => gaussian_smooth(&ob.poses, s),
-        Method::Prior(mapping, sampler) => refine(
-            model.expect("the prior methods have a model"),
-            ob,
-            &RefineSettings {
-                mapping,
-                sampler,
-                ..base.clone()
-            },
-        ),
-        Method::Observed { start, sampler } => {
+        _ => {
             let model = model.expect("the prior methods have a model");
-            let from_noise = start >= model.meta.config.diffusion_steps;
-            refine(
-                model,
-                ob,
-                &RefineSettings {
-                    start_step: start,
-                    init: if from_noise {
-                        Init::Noise
-                    } else {
-                        Init::Observation
-                    },
-                    sampler,
-                    blend: false,
-                    observe: true,
-                    ..base.clone()
-                },
-            )
+            let s = prior_settings(method, base, model.meta.config.diffusion_steps)
+                .expect("a prior method");
+            refine(model, ob, &s)
         }
-        Method::Unobserved(mapping, sampler) => refine(
-            model.expect("the prior methods have a model"),
-            ob,
-            &RefineSettings {
-                mapping,
-                sampler,
-                observe: false,
-                ..base.clone()
-            },
-        ),
     }
 }
 
@@ -661,20 +662,12 @@ fn run_bench(
 }
 
 /// Passes of the denoiser per window.
-fn passes(method: Method, start: usize) -> Option<usize> {
-    match method {
-        Method::Prior(_, Sampler::Ancestral) | Method::Unobserved(_, Sampler::Ancestral) => {
-            Some(start)
-        }
-        Method::Prior(_, Sampler::Strided { passes, .. })
-        | Method::Unobserved(_, Sampler::Strided { passes, .. }) => Some(passes.min(start)),
-        Method::Observed {
-            start: own,
-            sampler: Sampler::Strided { passes, .. },
-        } => Some(passes.min(own)),
-        Method::Observed { start: own, .. } => Some(own),
-        _ => None,
-    }
+fn passes(method: Method, base: &RefineSettings, steps: usize) -> Option<usize> {
+    let s = prior_settings(method, base, steps)?;
+    Some(match s.sampler {
+        Sampler::Ancestral => s.start_step,
+        Sampler::Strided { passes, .. } => passes.min(s.start_step),
+    })
 }
 
 pub fn eval(args: &EvalPriorArgs) -> Result<()> {
@@ -881,7 +874,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
             ..base.clone()
         };
         let (score, t) = run_bench(Some(&model), &test, *m, &s);
-        let p = passes(*m, base.start_step).map(|p| p * k);
+        let p = passes(*m, &base, config.diffusion_steps).map(|p| p * k);
         rows.push((name.clone(), p, score, t));
     }
     let frames: usize = test.truth.iter().map(|t| t.len()).sum();

@@ -119,35 +119,7 @@ impl PriorModel {
     /// `prior.json` beside it, or a training run still under way (`prior.json` and its latest
     /// `checkpoint/model.bpk`).
     pub fn load(path: &Path) -> Result<Self, PriorError> {
-        let (dir, weights) = if path.is_dir() {
-            let w = path.join("model.safetensors");
-            let ckpt = path.join("checkpoint").join("model.bpk");
-            (
-                path.to_path_buf(),
-                if !w.exists() && ckpt.exists() {
-                    ckpt
-                } else {
-                    w
-                },
-            )
-        } else {
-            (
-                path.parent().unwrap_or(Path::new(".")).to_path_buf(),
-                path.to_path_buf(),
-            )
-        };
-        let meta_path = dir.join("prior.json");
-        let text = std::fs::read_to_string(&meta_path).map_err(|e| {
-            file_err(&meta_path)(format!("{e} (a prior's weights need their prior.json)"))
-        })?;
-        let meta: PriorMeta =
-            serde_json::from_str(&text).map_err(|e| file_err(&meta_path)(e.to_string()))?;
-        meta.config.check().map_err(|e| file_err(&meta_path)(e))?;
-        if meta.normalisation.mean.len() != meta.config.representation.dims() {
-            return Err(file_err(&meta_path)(
-                "the normalisation does not fit the representation".into(),
-            ));
-        }
+        let (meta, weights) = read_prior_files(path)?;
         let device = Device::flex();
         let mut net = Denoiser::new(&meta.config, &device);
         if weights.extension().is_some_and(|e| e == "bpk") {
@@ -172,6 +144,42 @@ impl PriorModel {
     }
 }
 
+/// The `prior.json` and the weights' path of a model folder, a `.safetensors` file with
+/// `prior.json` beside it, or a training run still under way (its latest
+/// `checkpoint/model.bpk`); the metadata checked.
+fn read_prior_files(path: &Path) -> Result<(PriorMeta, std::path::PathBuf), PriorError> {
+    let (dir, weights) = if path.is_dir() {
+        let w = path.join("model.safetensors");
+        let ckpt = path.join("checkpoint").join("model.bpk");
+        (
+            path.to_path_buf(),
+            if !w.exists() && ckpt.exists() {
+                ckpt
+            } else {
+                w
+            },
+        )
+    } else {
+        (
+            path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            path.to_path_buf(),
+        )
+    };
+    let meta_path = dir.join("prior.json");
+    let text = std::fs::read_to_string(&meta_path).map_err(|e| {
+        file_err(&meta_path)(format!("{e} (a prior's weights need their prior.json)"))
+    })?;
+    let meta: PriorMeta =
+        serde_json::from_str(&text).map_err(|e| file_err(&meta_path)(e.to_string()))?;
+    meta.config.check().map_err(|e| file_err(&meta_path)(e))?;
+    if meta.normalisation.mean.len() != meta.config.representation.dims() {
+        return Err(file_err(&meta_path)(
+            "the normalisation does not fit the representation".into(),
+        ));
+    }
+    Ok((meta, weights))
+}
+
 /// A conditioned denoiser for `config` grown from the unconditional prior `init` (a model
 /// folder, or a `.safetensors` file with `prior.json` beside it): every weight but the
 /// observation's projection comes from `init`, and that projection starts at zero, so the new
@@ -187,25 +195,18 @@ pub fn conditioned_from(
             "no such prior (--init takes a model folder or its model.safetensors)".into(),
         ));
     }
-    let (dir, weights) = if init.is_dir() {
-        (init.to_path_buf(), init.join("model.safetensors"))
-    } else {
-        (
-            init.parent().unwrap_or(Path::new(".")).to_path_buf(),
-            init.to_path_buf(),
-        )
-    };
-    let meta_path = dir.join("prior.json");
-    let text = std::fs::read_to_string(&meta_path)
-        .map_err(|e| file_err(&meta_path)(format!("{e} (--init needs the prior's prior.json)")))?;
-    let meta: PriorMeta =
-        serde_json::from_str(&text).map_err(|e| file_err(&meta_path)(e.to_string()))?;
+    let (meta, weights) = read_prior_files(init)?;
+    if weights.extension().is_none_or(|e| e != "safetensors") {
+        return Err(file_err(&weights)(
+            "--init needs a finished prior's model.safetensors, not a run's checkpoint".into(),
+        ));
+    }
     let unconditioned = PriorConfig {
         conditioned: false,
         ..config.clone()
     };
-    if meta.config.conditioned || meta.config != unconditioned {
-        return Err(file_err(&meta_path)(format!(
+    if meta.config != unconditioned {
+        return Err(file_err(init)(format!(
             "--init must be an unconditional prior of the same sizes as the preset without its \
              conditioning; it has {:?}",
             meta.config

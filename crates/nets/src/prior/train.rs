@@ -227,23 +227,17 @@ fn noised_batch(
         let mut window = None;
         if let (Some(ob), Some(o)) = (observing, observation.as_mut()) {
             let c = ob.settings;
-            let from_recorded = ob
+            let recorded = ob
                 .recorded
-                .filter(|_| rng.gen_bool(c.recorded_share.clamp(0.0, 1.0)))
-                .map(|r| {
-                    let (s, st) = random_window(rng, r.truth, l);
+                .filter(|_| rng.gen_bool(c.recorded_share.clamp(0.0, 1.0)));
+            let src = recorded.map_or(corpus, |r| r.truth);
+            let (s, st) = random_window(rng, src, l);
+            let rows = match recorded {
+                Some(r) => {
                     let (feats, unc) = &r.observed[s];
-                    let rows = observation_rows(&window_of(feats, st, l), &window_of(unc, st, l));
-                    (r.truth, (s, st), rows)
-                });
-            let (src, (s, st), rows) = match from_recorded {
-                Some(x) => x,
-                None => {
-                    let (s, st) = random_window(rng, corpus, l);
-                    let rows =
-                        simulated_observation(rng, &corpus.sequences[s], st, config, norm, c);
-                    (corpus, (s, st), rows)
+                    observation_rows(&window_of(feats, st, l), &window_of(unc, st, l))
                 }
+                None => simulated_observation(rng, &corpus.sequences[s], st, config, norm, c),
             };
             // The null condition for a share of the windows, whatever their source.
             if rng.gen_bool(c.null_share.clamp(0.0, 1.0)) {
