@@ -837,6 +837,17 @@ fn train_prior_refine_and_eval_prior_work_together() {
     assert!(methods
         .iter()
         .all(|m| m["body_mpjpe_mm"].as_f64().unwrap() > 0.0));
+    // The input error's slow parts: the constant one is no larger than the error itself (the
+    // norm of a mean is at most the mean of the norms), and none is zero.
+    let input = methods[0]["body_mpjpe_mm"].as_f64().unwrap();
+    let slow = &v["input_slow_error_mm"];
+    for key in ["sigma_4_frames", "sigma_16_frames", "constant_per_sequence"] {
+        assert!(slow[key].as_f64().unwrap() > 0.0, "{key}: {slow}");
+    }
+    assert!(
+        slow["constant_per_sequence"].as_f64().unwrap() <= input + 1e-9,
+        "{slow}"
+    );
 
     // An observation-conditioned prior grown from this one: `--init` with an unconditional
     // preset is refused; with a conditioned configuration it trains, refines without the

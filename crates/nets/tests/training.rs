@@ -384,6 +384,15 @@ fn a_conditioned_prior_grows_from_an_unconditional_one() {
     };
     let e = conditioned_from(&base, &wide, &device).err().unwrap();
     assert!(e.to_string().contains("--init"), "{e}");
+    assert!(e.to_string().contains("differs in width"), "{e}");
+    // Training-only settings may differ (a fine-tune over all of t, say).
+    let refocused = PriorConfig {
+        focus_share: 0.77,
+        dropout: 0.33,
+        body_loss_weight: 1.5,
+        ..tiny_conditioned()
+    };
+    assert!(conditioned_from(&base, &refocused, &device).is_ok());
     // So is growing an unconditional preset.
     let e = train_prior(
         &plain,

@@ -11,7 +11,7 @@ use egomocap_nets::prior::data::{Corpus, CorpusSettings};
 use egomocap_nets::prior::features::{WholeBody, LEFT, RIGHT, WHOLE};
 use egomocap_nets::prior::refine::{gaussian_smooth, refine};
 use egomocap_nets::prior::simulate::{
-    error_autocorrelation, score, simulate, ErrorModel, MotionScores,
+    error_autocorrelation, score, simulate, slow_error, ErrorModel, MotionScores,
 };
 use egomocap_nets::prior::train::{
     read_prior_log, train_prior_with, ConditionTraining, PriorTrainEnd, PriorTrainSettings,
@@ -670,6 +670,9 @@ fn passes(method: Method, base: &RefineSettings, steps: usize) -> Option<usize> 
     })
 }
 
+/// The low-passes of `eval prior`'s slow-error line: σ = 4 and 16 frames, then the constant.
+const SLOW_ERROR_SIGMAS: [Option<f64>; 3] = [Some(4.0), Some(16.0), None];
+
 pub fn eval(args: &EvalPriorArgs) -> Result<()> {
     let model = load_prior(&args.refine)?;
     let config = model.meta.config.clone();
@@ -734,6 +737,13 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
     let observed: Vec<Vec<WholeBody>> = test.observed.iter().map(|o| o.poses.clone()).collect();
     let autocorrelation = error_autocorrelation(&observed, &test.truth);
     eprintln!("input error autocorrelation (lag 1 frame): {autocorrelation:.3}");
+    // How much of the input's error no smoothing over time can reach (an oracle on the truth).
+    let slow = SLOW_ERROR_SIGMAS.map(|sigma| slow_error(&observed, &test.truth, sigma) * 1000.0);
+    eprintln!(
+        "input body error left if its part faster than σ = 4 / 16 frames were removed exactly: \
+         {:.1} / {:.1} mm; its constant part per sequence: {:.1} mm",
+        slow[0], slow[1], slow[2]
+    );
     // Every row says its own sampler and sample count; `--passes` and `--samples` do not apply.
     let base = RefineSettings {
         samples: 1,
@@ -907,6 +917,11 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
                 "gflop_per_pass": config.flops() / 1e9,
                 "start_step": base.start_step,
                 "input_error_autocorrelation": autocorrelation,
+                "input_slow_error_mm": {
+                    "sigma_4_frames": slow[0],
+                    "sigma_16_frames": slow[1],
+                    "constant_per_sequence": slow[2],
+                },
                 "gaussian_sigma_frames": sigma,
                 "fixed_u": fixed_u,
                 "paper_scale": scale,

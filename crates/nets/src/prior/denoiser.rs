@@ -107,6 +107,36 @@ impl PriorConfig {
         )
     }
 
+    /// The settings in which `other` builds a different network than `self`: representation,
+    /// window, frame rate, sizes, diffusion steps, output and conditioning. The training-only
+    /// settings (dropout, body loss weight, step focus) do not count, so a prior can go on
+    /// training under other ones.
+    pub fn network_differences(&self, other: &PriorConfig) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        let mut differ = |different: bool, name: &'static str| {
+            if different {
+                out.push(name);
+            }
+        };
+        differ(
+            self.representation != other.representation,
+            "representation",
+        );
+        differ(self.window != other.window, "window");
+        differ(self.fps != other.fps, "fps");
+        differ(self.width != other.width, "width");
+        differ(self.layers != other.layers, "layers");
+        differ(self.heads != other.heads, "heads");
+        differ(self.ff != other.ff, "ff");
+        differ(
+            self.diffusion_steps != other.diffusion_steps,
+            "diffusion_steps",
+        );
+        differ(self.prediction != other.prediction, "prediction");
+        differ(self.conditioned != other.conditioned, "conditioned");
+        out
+    }
+
     /// Sizes that fit together.
     pub fn check(&self) -> Result<(), String> {
         if self.window == 0 || self.layers == 0 || self.diffusion_steps < 2 {
@@ -423,6 +453,30 @@ mod tests {
         assert_eq!(y.dims(), [2, c.window, f]);
         let v = y.into_data().try_to_vec::<f32>().unwrap();
         assert!(v.iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn network_differences_name_what_shapes_the_network_only() {
+        let a = PriorConfig::preset("small").unwrap();
+        let training_only = PriorConfig {
+            dropout: 0.3,
+            body_loss_weight: 1.0,
+            focus_share: 0.0,
+            focus_steps: 10,
+            ..a.clone()
+        };
+        assert!(a.network_differences(&training_only).is_empty());
+        let other = PriorConfig {
+            window: 32,
+            heads: 8,
+            conditioned: true,
+            ..training_only
+        };
+        assert_eq!(
+            a.network_differences(&other),
+            ["window", "heads", "conditioned"]
+        );
+        assert_eq!(other.network_differences(&a).len(), 3);
     }
 
     #[test]

@@ -184,7 +184,8 @@ fn read_prior_files(path: &Path) -> Result<(PriorMeta, std::path::PathBuf), Prio
 /// folder, or a `.safetensors` file with `prior.json` beside it): every weight but the
 /// observation's projection comes from `init`, and that projection starts at zero, so the new
 /// denoiser begins as exactly the old prior. `init`'s configuration must be `config`'s without
-/// the conditioning. Returns the denoiser and `init`'s normalisation, which its weights expect.
+/// the conditioning, but for the training-only settings (dropout, loss weight, step focus),
+/// which come from `config`. Returns the denoiser and `init`'s normalisation, which its weights expect.
 pub fn conditioned_from(
     init: &Path,
     config: &PriorConfig,
@@ -205,10 +206,12 @@ pub fn conditioned_from(
         conditioned: false,
         ..config.clone()
     };
-    if meta.config != unconditioned {
+    let differences = meta.config.network_differences(&unconditioned);
+    if !differences.is_empty() {
         return Err(file_err(init)(format!(
             "--init must be an unconditional prior of the same sizes as the preset without its \
-             conditioning; it has {:?}",
+             conditioning; it differs in {} (it has {:?})",
+            differences.join(", "),
             meta.config
         )));
     }

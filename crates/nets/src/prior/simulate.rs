@@ -292,6 +292,61 @@ pub fn error_autocorrelation(pred: &[Vec<WholeBody>], truth: &[Vec<WholeBody>]) 
     }
 }
 
+/// The body MPJPE, metres, that estimates would keep if a temporal filter removed exactly the
+/// part of their error faster than a Gaussian of `sigma` frames and nothing else: the mean
+/// body-joint norm of the error low-passed per sequence (edges renormalised, as
+/// [`gaussian_smooth`]). `None`: the error's mean over each sequence, its constant part. An
+/// oracle (it reads the truth): it says how much of an input's error is slow enough that
+/// smoothing over time cannot reach it, not what a prior that knows poses can win.
+///
+/// [`gaussian_smooth`]: super::refine::gaussian_smooth
+pub fn slow_error(pred: &[Vec<WholeBody>], truth: &[Vec<WholeBody>], sigma: Option<f64>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (ps, ts) in pred.iter().zip(truth) {
+        let error: Vec<WholeBody> = ps
+            .iter()
+            .zip(ts)
+            .map(|(p, t)| {
+                let mut e = [[0f32; 3]; WHOLE];
+                for ((e, p), t) in e.iter_mut().zip(p).zip(t) {
+                    for c in 0..3 {
+                        e[c] = p[c] - t[c];
+                    }
+                }
+                e
+            })
+            .collect();
+        if error.is_empty() {
+            continue;
+        }
+        let slow = match sigma {
+            Some(sigma) => super::refine::gaussian_smooth(&error, sigma),
+            None => {
+                let mut mean = [[0f64; 3]; WHOLE];
+                for e in &error {
+                    for (m, e) in mean.iter_mut().zip(e) {
+                        for c in 0..3 {
+                            m[c] += f64::from(e[c]) / error.len() as f64;
+                        }
+                    }
+                }
+                vec![mean.map(|m| m.map(|v| v as f32)); error.len()]
+            }
+        };
+        for e in &slow {
+            for j in &e[..LEFT] {
+                sum += j.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>().sqrt();
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
+}
+
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
@@ -398,6 +453,46 @@ mod tests {
             })
             .collect()];
         assert!(error_autocorrelation(&slow, &truth) > 0.95);
+    }
+
+    #[test]
+    fn slow_error_keeps_a_constant_error_and_drops_an_alternating_one() {
+        let truth = vec![vec![[[0.1f32, 0.2, 1.0]; WHOLE]; 40]];
+        // Every body joint 3 cm off along x and 4 cm along z on every frame: 5 cm.
+        let shifted: Vec<Vec<WholeBody>> = vec![truth[0]
+            .iter()
+            .map(|p| p.map(|j| [j[0] + 0.03, j[1], j[2] + 0.04]))
+            .collect()];
+        for sigma in [None, Some(1.0), Some(8.0)] {
+            assert!((slow_error(&shifted, &truth, sigma) - 0.05).abs() < 1e-6);
+        }
+        // ±2 cm flipping every frame: no constant part, and a low-pass of σ = 4 frames leaves
+        // almost nothing (the kernel's sums of e^{-d²/32} over even and odd d differ by
+        // ~1e-6 of their total away from the edges; the edges keep a little more).
+        let flipping: Vec<Vec<WholeBody>> = vec![truth[0]
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let s = if i % 2 == 0 { 0.02 } else { -0.02 };
+                p.map(|j| [j[0] + s, j[1], j[2]])
+            })
+            .collect()];
+        assert!(slow_error(&flipping, &truth, None) < 1e-7);
+        let low = slow_error(&flipping, &truth, Some(4.0));
+        assert!(low < 0.002, "{low}");
+        // No smoothing: the MPJPE itself.
+        let raw = slow_error(&flipping, &truth, Some(0.0));
+        assert!((raw - 0.02).abs() < 1e-6, "{raw}");
+        // Hand joints do not count.
+        let hands_off: Vec<Vec<WholeBody>> = vec![truth[0]
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                q[LEFT..].iter_mut().for_each(|j| j[0] += 1.0);
+                q
+            })
+            .collect()];
+        assert!(slow_error(&hands_off, &truth, None) < 1e-7);
     }
 
     #[test]
