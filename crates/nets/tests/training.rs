@@ -13,6 +13,7 @@ use egomocap_nets::config::INPUT_SIDE;
 use egomocap_nets::heatmap::OcamRays;
 use egomocap_nets::prior::data::CorpusSettings;
 use egomocap_nets::prior::data::{window_features, Corpus};
+use egomocap_nets::prior::denoiser::Prediction;
 use egomocap_nets::prior::model::conditioned_from;
 use egomocap_nets::prior::schedule::Schedule;
 use egomocap_nets::prior::simulate::{simulate, ErrorModel};
@@ -442,18 +443,13 @@ fn a_conditioned_prior_grows_from_an_unconditional_one() {
     assert!(e.to_string().contains("differ"), "{e}");
 }
 
-/// A conditioned prior trained briefly from scratch uses what it is shown: far into the
-/// diffusion (t = 900, where x_t is nearly pure noise) its x̂₀ is much closer to the truth with
-/// the simulated observation than with the null condition.
-#[test]
-fn the_conditioned_prior_uses_its_observation() {
-    let _one = one_training_at_a_time();
+/// Squared errors, summed over the validation windows' normalised features, of a conditioned
+/// prior trained briefly from scratch: its one-pass x̂₀ far into the diffusion (t = 900, where
+/// x_t is nearly pure noise) with the simulated observation, with the null condition, and the
+/// observation's own. The estimator's errors are the bench's scaled by `error_scale`, in
+/// training and here.
+fn observed_errors_at_900(config: &PriorConfig, error_scale: f64) -> (f64, f64, f64) {
     let tmp = tempfile::tempdir().unwrap();
-    // Wide enough to pass the 171 observed numbers through (the tiny preset is 16 wide).
-    let config = PriorConfig {
-        width: 192,
-        ..tiny_conditioned()
-    };
     let base = settings();
     // Enough motion that remembering the training sequences does not pay.
     let corpus = CorpusSettings {
@@ -469,7 +465,7 @@ fn the_conditioned_prior_uses_its_observation() {
         validate_every: 1000,
         conditioning: Some(ConditionTraining {
             null_share: 0.3,
-            error_scale: [1.0, 1.0],
+            error_scale: [error_scale, error_scale],
             ..ConditionTraining::default()
         }),
         val_corpus: CorpusSettings {
@@ -479,7 +475,11 @@ fn the_conditioned_prior_uses_its_observation() {
         corpus,
         ..base
     };
-    train_prior(&config, &s, &[], &[], &[], &[], tmp.path(), &quiet(None)).unwrap();
+    let mut errors = ErrorModel::default();
+    errors.body_sigma.iter_mut().for_each(|s| *s *= error_scale);
+    errors.hand_sigma *= error_scale;
+    errors.gross_size = errors.gross_size.map(|g| g * error_scale);
+    train_prior(config, &s, &[], &[], &[], &[], tmp.path(), &quiet(None)).unwrap();
     let m = PriorModel::load(tmp.path()).unwrap();
     let corpus = Corpus::draw(&s.val_corpus, &[], &[]);
     let (l, f, c) = (
@@ -489,39 +489,96 @@ fn the_conditioned_prior_uses_its_observation() {
     );
     let schedule = Schedule::cosine(config.diffusion_steps);
     let t = 900;
-    let (a, b) = (
-        schedule.alpha_bar[t].sqrt(),
-        (1.0 - schedule.alpha_bar[t]).sqrt(),
-    );
-    let (mut with, mut without) = (0.0, 0.0);
+    let ab = schedule.alpha_bar[t];
+    let (a, b) = (ab.sqrt(), (1.0 - ab).sqrt());
+    let sq = |p: &[f32], q: &[f32]| -> f64 {
+        p.iter()
+            .zip(q)
+            .map(|(p, q)| f64::from((p - q).powi(2)))
+            .sum()
+    };
+    let (mut with, mut without, mut observed) = (0.0, 0.0, 0.0);
     for (k, seq) in corpus.sequences.iter().enumerate() {
         let truth = window_features(seq, 0, l, config.representation, &m.meta.normalisation);
-        let ob = simulate(&seq[..l], &ErrorModel::default(), 7, k as u64);
-        let mut rows = Vec::new();
+        let ob = simulate(&seq[..l], &errors, 7, k as u64);
+        let (mut rows, mut feats) = (Vec::new(), Vec::new());
         for (p, u) in ob.poses.iter().zip(&ob.uncertainty) {
             let mut v = config.representation.encode(p);
             m.meta.normalisation.apply(&mut v);
             push_observation_row(&mut rows, &v, u);
+            feats.extend(v);
         }
         assert_eq!(rows.len(), l * c);
+        observed += sq(&feats, &truth);
         let xt: Vec<f32> = truth
             .iter()
             .enumerate()
             .map(|(i, v)| a * v + b * (((i * 37 + k * 11) % 101) as f32 / 50.0 - 1.0))
             .collect();
-        let x = Tensor::<3>::from_data(TensorData::new(xt, [1, l, f]), &m.device);
-        let obs = Tensor::<3>::from_data(TensorData::new(rows, [1, l, c]), &m.device);
+        let tensor = |v: Vec<f32>, d: usize| {
+            Tensor::<3>::from_data(TensorData::new(v, [1, l, d]), &m.device)
+        };
+        let x = tensor(xt, f);
+        let obs = tensor(rows, c);
         for (o, acc) in [(Some(obs), &mut with), (None, &mut without)] {
-            let p = m.net.forward_observed(x.clone(), &[t], o);
-            let p = p.into_data().try_to_vec::<f32>().unwrap();
-            *acc += p
-                .iter()
-                .zip(&truth)
-                .map(|(p, q)| f64::from((p - q).powi(2)))
-                .sum::<f64>();
+            let anchor = o.is_some() && config.anchored;
+            let out = m.net.forward_observed(x.clone(), &[t], o);
+            let x0 = if anchor {
+                config
+                    .prediction
+                    .x0_anchored(out, x.clone(), &[ab], tensor(feats.clone(), f))
+            } else {
+                config.prediction.x0(out, x.clone(), &[ab])
+            };
+            *acc += sq(&x0.into_data().try_to_vec::<f32>().unwrap(), &truth);
         }
     }
+    (with, without, observed)
+}
+
+/// A conditioned prior trained briefly from scratch uses what it is shown: far into the
+/// diffusion its x̂₀ is much closer to the truth with the simulated observation than with the
+/// null condition.
+#[test]
+fn the_conditioned_prior_uses_its_observation() {
+    let _one = one_training_at_a_time();
+    // Wide enough to pass the 171 observed numbers through (the tiny preset is 16 wide).
+    let config = PriorConfig {
+        width: 192,
+        ..tiny_conditioned()
+    };
+    let (with, without, _) = observed_errors_at_900(&config, 1.0);
     assert!(with < 0.6 * without, "with {with:.2}, without {without:.2}");
+}
+
+/// Anchored (x̂₀ read relative to the observation), the same v-predicting prior reads its
+/// observation better after the same training: far into the diffusion its x̂₀ is closer to
+/// the truth than the plain one's. The errors are the bench's × 0.3, small against this tiny
+/// corpus's motion as a network's are against real motion (at × 1 the observation here is
+/// further from the truth than the prior's mean, and trusting it does not pay). Measured
+/// (2026-12-21): observation 1,989, plain 10,869, anchored 4,492.
+#[test]
+fn an_anchored_prior_reads_its_observation_better() {
+    let _one = one_training_at_a_time();
+    let plain = PriorConfig {
+        width: 192,
+        prediction: Prediction::V,
+        ..tiny_conditioned()
+    };
+    let anchored = PriorConfig {
+        anchored: true,
+        ..plain.clone()
+    };
+    let (plain_with, plain_without, observed) = observed_errors_at_900(&plain, 0.3);
+    let (with, without, _) = observed_errors_at_900(&anchored, 0.3);
+    eprintln!(
+        "observation {observed:.1}; plain {plain_with:.1} / null {plain_without:.1}; \
+         anchored {with:.1} / null {without:.1}"
+    );
+    assert!(
+        with < 0.8 * plain_with,
+        "anchored {with:.2}, plain {plain_with:.2}"
+    );
 }
 
 /// The loss falls on a tiny corpus (the network learns something).

@@ -46,6 +46,13 @@ pub struct PriorConfig {
     /// per-joint uncertainty), egomocap's observation-conditioned prior.
     #[serde(default)]
     pub conditioned: bool,
+    /// Conditioned v-predicting priors only: the output is read relative to the observed
+    /// features `o` (zeros under the null condition), x̂₀ = √ᾱ x_t + (1 − ᾱ) o − √(1 − ᾱ) v̂,
+    /// so that a silent network returns the posterior mean of x₀ under a unit Gaussian
+    /// centred on the observation: the observation itself at t = T, x_t at t = 0
+    /// ([`Prediction::x0_anchored`]). Trained on v' = √ᾱ ε − √(1 − ᾱ)(x₀ − o).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub anchored: bool,
 }
 
 /// The network's output.
@@ -80,6 +87,40 @@ impl Prediction {
                 };
                 x_t * col(&|a| a.sqrt()) - out * col(&|a| (1.0 - a).sqrt())
             }
+        }
+    }
+
+    /// x̂₀ of an anchored prior ([`PriorConfig::anchored`], v-prediction): [`Prediction::x0`]
+    /// of `out − √(1 − ᾱ) anchor`, i.e. √ᾱ x_t + (1 − ᾱ) anchor − √(1 − ᾱ) out.
+    pub fn x0_anchored(
+        self,
+        out: Tensor<3>,
+        x_t: Tensor<3>,
+        alpha_bar: &[f32],
+        anchor: Tensor<3>,
+    ) -> Tensor<3> {
+        let device = out.device();
+        let b = alpha_bar.len();
+        let sd = Tensor::<3>::from_data(
+            TensorData::new(
+                alpha_bar
+                    .iter()
+                    .map(|a| (1.0 - a).sqrt())
+                    .collect::<Vec<f32>>(),
+                [b, 1, 1],
+            ),
+            &device,
+        );
+        self.x0(out - anchor * sd, x_t, alpha_bar)
+    }
+
+    /// The training target for one number of a window: clean value `x0`, noise `noise`,
+    /// √ᾱ = `a`, √(1 − ᾱ) = `b`, and the anchor (0 unless the prior is anchored and the
+    /// window observed).
+    pub fn target(self, x0: f32, noise: f32, a: f32, b: f32, anchor: f32) -> f32 {
+        match self {
+            Prediction::X0 => x0,
+            Prediction::V => a * noise - b * (x0 - anchor),
         }
     }
 }
@@ -134,6 +175,7 @@ impl PriorConfig {
         );
         differ(self.prediction != other.prediction, "prediction");
         differ(self.conditioned != other.conditioned, "conditioned");
+        differ(self.anchored != other.anchored, "anchored");
         out
     }
 
@@ -147,6 +189,9 @@ impl PriorConfig {
                 "width {} must be even and divisible by heads {}",
                 self.width, self.heads
             ));
+        }
+        if self.anchored && (!self.conditioned || self.prediction != Prediction::V) {
+            return Err("anchored needs a conditioned prior with \"prediction\": \"v\"".into());
         }
         Ok(())
     }
@@ -477,6 +522,64 @@ mod tests {
             ["window", "heads", "conditioned"]
         );
         assert_eq!(other.network_differences(&a).len(), 3);
+    }
+
+    /// The anchored read-out, against its closed forms: a silent network gives the posterior
+    /// mean of x₀ under N(anchor, I) given x_t = √ᾱ x₀ + √(1 − ᾱ) ε, namely
+    /// anchor + √ᾱ (x_t − √ᾱ anchor) / (ᾱ + 1 − ᾱ); and the training target recovers x₀ exactly.
+    #[test]
+    fn anchored_read_out_is_the_posterior_mean_and_inverts_its_target() {
+        let device = Device::flex();
+        let t = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [2, 1, 2]), &device);
+        let ab = [0.3f32, 0.9];
+        let (x0, noise, anchor) = (
+            [0.5f32, -1.0, 2.0, 0.25],
+            [0.3f32, -0.7, 1.1, 0.0],
+            [0.4f32, -0.8, 1.5, 1.0],
+        );
+        let mut xt = Vec::new();
+        let mut target = Vec::new();
+        for i in 0..4 {
+            let (a, b) = (ab[i / 2].sqrt(), (1.0 - ab[i / 2]).sqrt());
+            xt.push(a * x0[i] + b * noise[i]);
+            target.push(Prediction::V.target(x0[i], noise[i], a, b, anchor[i]));
+        }
+        let silent = Prediction::V
+            .x0_anchored(t(vec![0.0; 4]), t(xt.clone()), &ab, t(anchor.to_vec()))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        for i in 0..4 {
+            let a = ab[i / 2];
+            let posterior = anchor[i] + a.sqrt() * (xt[i] - a.sqrt() * anchor[i]);
+            assert!((silent[i] - posterior).abs() < 1e-6, "{i}: {silent:?}");
+        }
+        let back = Prediction::V
+            .x0_anchored(t(target), t(xt), &ab, t(anchor.to_vec()))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        for i in 0..4 {
+            assert!((back[i] - x0[i]).abs() < 1e-6, "{i}: {back:?}");
+        }
+        // With a zero anchor the target is plain v.
+        let (a, b) = (0.3f32.sqrt(), 0.7f32.sqrt());
+        assert_eq!(Prediction::V.target(0.5, 0.3, a, b, 0.0), a * 0.3 - b * 0.5);
+        // Anchoring needs a conditioned v-predicting prior.
+        let small = PriorConfig::preset("small").unwrap();
+        let anchored = |conditioned| PriorConfig {
+            anchored: true,
+            conditioned,
+            ..small.clone()
+        };
+        assert!(anchored(false).check().is_err());
+        assert!(anchored(true).check().is_ok());
+        assert!(PriorConfig {
+            prediction: Prediction::X0,
+            ..anchored(true)
+        }
+        .check()
+        .is_err());
     }
 
     #[test]

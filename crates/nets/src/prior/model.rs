@@ -204,6 +204,7 @@ pub fn conditioned_from(
     }
     let unconditioned = PriorConfig {
         conditioned: false,
+        anchored: false,
         ..config.clone()
     };
     let differences = meta.config.network_differences(&unconditioned);

@@ -264,7 +264,12 @@ fn sample_windows(
         let out = model
             .net
             .forward_observed(x.clone(), &vec![t; b], cond.clone());
-        let x0 = c.prediction.x0(out, x.clone(), &vec![sch.alpha_bar[t]; b]);
+        let ab = vec![sch.alpha_bar[t]; b];
+        let x0 = match (&cond, c.anchored) {
+            // The observed features are the anchor (`obs` holds them, normalised).
+            (Some(_), true) => c.prediction.x0_anchored(out, x.clone(), &ab, obs.clone()),
+            _ => c.prediction.x0(out, x.clone(), &ab),
+        };
         let x0 = if s.blend {
             let w = sigmoid(
                 u.clone()

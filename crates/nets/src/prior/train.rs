@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::{random_window, window_features, window_of, Corpus, CorpusSettings};
-use super::denoiser::{Denoiser, Prediction, PriorConfig};
+use super::denoiser::{Denoiser, PriorConfig};
 use super::features::Normalisation;
 use super::model::{file_err, save_prior, PriorError, PriorMeta};
 use super::schedule::Schedule;
@@ -225,6 +225,8 @@ fn noised_batch(
     for _ in 0..batch {
         let mut source = corpus;
         let mut window = None;
+        // The anchored prior's observed features for this window (empty: none).
+        let mut anchor: Vec<f32> = Vec::new();
         if let (Some(ob), Some(o)) = (observing, observation.as_mut()) {
             let c = ob.settings;
             let recorded = ob
@@ -243,6 +245,13 @@ fn noised_batch(
             if rng.gen_bool(c.null_share.clamp(0.0, 1.0)) {
                 o.extend(std::iter::repeat_n(0.0, rows.len()));
             } else {
+                if config.anchored {
+                    let per_frame = config.condition_dims();
+                    anchor = rows
+                        .chunks(per_frame)
+                        .flat_map(|r| r[..f].to_vec())
+                        .collect();
+                }
                 o.extend(rows);
             }
             source = src;
@@ -258,15 +267,13 @@ fn noised_batch(
         };
         let ab = schedule.alpha_bar[step];
         let (a, b) = (ab.sqrt(), (1.0 - ab).sqrt());
-        for v in &w {
+        for (i, v) in w.iter().enumerate() {
             let u1: f32 = rng.gen_range(f32::MIN_POSITIVE..1.0);
             let u2: f32 = rng.gen();
             let n = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
             xt.push(a * v + b * n);
-            target.push(match config.prediction {
-                Prediction::X0 => *v,
-                Prediction::V => a * n - b * v,
-            });
+            let o = anchor.get(i).copied().unwrap_or(0.0);
+            target.push(config.prediction.target(*v, n, a, b, o));
         }
         t.push(step);
     }
