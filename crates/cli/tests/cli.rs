@@ -906,6 +906,44 @@ fn train_prior_refine_and_eval_prior_work_together() {
     ] {
         assert!(names.contains(&want), "{names:?}");
     }
+
+    // An anchored one (v-predicting, so trained from nothing): it trains and refines from the
+    // observation and from noise, and its output is finite.
+    let anchored_config = dir.path().join("tiny-anchored.json");
+    c["config"]["anchored"] = serde_json::Value::Bool(true);
+    c["config"]["prediction"] = serde_json::Value::String("v".into());
+    std::fs::write(&anchored_config, c["config"].to_string()).unwrap();
+    let anchored = dir.path().join("anchored");
+    let mut args = vec![
+        "train",
+        "prior",
+        "--preset",
+        p(&anchored_config),
+        "--out",
+        p(&anchored),
+        "--sequences",
+        "4",
+        "--frames",
+        "12",
+        "--steps",
+        "2",
+        "--batch",
+        "2",
+        "--validate-every",
+        "2",
+        "--val-windows",
+        "2",
+    ];
+    args.extend(corpus);
+    let o = egomocap(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for extra in [&["--no-blend"][..], &["--no-blend", "--init", "noise"][..]] {
+        let v = refine_with(&anchored, extra);
+        assert_eq!(v["frames"], 20);
+        let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
+        let refined: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+        assert!(refined.iter().all(|x| x.is_finite()));
+    }
 }
 
 #[test]
