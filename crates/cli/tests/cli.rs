@@ -672,6 +672,31 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert!(stderr(&o).contains("640×512"), "{}", stderr(&o));
 }
 
+/// `train prior` arguments for a two-step run into `out`: `lead` (e.g. `--init` and its
+/// prior, at indices 2 and 3), tiny sizes, then the corpus options.
+fn short_prior_training<'a>(lead: &[&'a str], out: &'a str, corpus: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["train", "prior"];
+    args.extend(lead);
+    args.extend([
+        "--out",
+        out,
+        "--sequences",
+        "4",
+        "--frames",
+        "12",
+        "--steps",
+        "2",
+        "--batch",
+        "2",
+        "--validate-every",
+        "2",
+        "--val-windows",
+        "2",
+    ]);
+    args.extend(corpus);
+    args
+}
+
 #[test]
 fn train_prior_refine_and_eval_prior_work_together() {
     let dir = tempfile::tempdir().unwrap();
@@ -858,27 +883,7 @@ fn train_prior_refine_and_eval_prior_work_together() {
     c["config"]["conditioned"] = serde_json::Value::Bool(true);
     std::fs::write(&cond_config, c["config"].to_string()).unwrap();
     let grown = dir.path().join("grown");
-    let mut args = vec![
-        "train",
-        "prior",
-        "--init",
-        p(&run),
-        "--out",
-        p(&grown),
-        "--sequences",
-        "4",
-        "--frames",
-        "12",
-        "--steps",
-        "2",
-        "--batch",
-        "2",
-        "--validate-every",
-        "2",
-        "--val-windows",
-        "2",
-    ];
-    args.extend(corpus);
+    let args = short_prior_training(&["--init", p(&run)], p(&grown), &corpus);
     let o = egomocap(&[args.clone(), vec!["--preset", "tiny"]].concat(), "");
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("not conditioned"), "{}", stderr(&o));
@@ -914,27 +919,7 @@ fn train_prior_refine_and_eval_prior_work_together() {
     c["config"]["prediction"] = serde_json::Value::String("v".into());
     std::fs::write(&anchored_config, c["config"].to_string()).unwrap();
     let anchored = dir.path().join("anchored");
-    let mut args = vec![
-        "train",
-        "prior",
-        "--preset",
-        p(&anchored_config),
-        "--out",
-        p(&anchored),
-        "--sequences",
-        "4",
-        "--frames",
-        "12",
-        "--steps",
-        "2",
-        "--batch",
-        "2",
-        "--validate-every",
-        "2",
-        "--val-windows",
-        "2",
-    ];
-    args.extend(corpus);
+    let args = short_prior_training(&["--preset", p(&anchored_config)], p(&anchored), &corpus);
     let o = egomocap(&args, "");
     assert!(o.status.success(), "{}", stderr(&o));
     for extra in [&["--no-blend"][..], &["--no-blend", "--init", "noise"][..]] {
