@@ -75,17 +75,8 @@ impl Prediction {
             Prediction::X0 => out,
             Prediction::V => {
                 let device = out.device();
-                let b = alpha_bar.len();
-                let col = |f: &dyn Fn(f32) -> f32| {
-                    Tensor::<3>::from_data(
-                        TensorData::new(
-                            alpha_bar.iter().map(|a| f(*a)).collect::<Vec<f32>>(),
-                            [b, 1, 1],
-                        ),
-                        &device,
-                    )
-                };
-                x_t * col(&|a| a.sqrt()) - out * col(&|a| (1.0 - a).sqrt())
+                x_t * per_window(alpha_bar, |a| a.sqrt(), &device)
+                    - out * per_window(alpha_bar, |a| (1.0 - a).sqrt(), &device)
             }
         }
     }
@@ -99,18 +90,7 @@ impl Prediction {
         alpha_bar: &[f32],
         anchor: Tensor<3>,
     ) -> Tensor<3> {
-        let device = out.device();
-        let b = alpha_bar.len();
-        let sd = Tensor::<3>::from_data(
-            TensorData::new(
-                alpha_bar
-                    .iter()
-                    .map(|a| (1.0 - a).sqrt())
-                    .collect::<Vec<f32>>(),
-                [b, 1, 1],
-            ),
-            &device,
-        );
+        let sd = per_window(alpha_bar, |a| (1.0 - a).sqrt(), &out.device());
         self.x0(out - anchor * sd, x_t, alpha_bar)
     }
 
@@ -123,6 +103,12 @@ impl Prediction {
             Prediction::V => a * noise - b * (x0 - anchor),
         }
     }
+}
+
+/// `f(ᾱ)` of each window as a `(B, 1, 1)` tensor, to scale `(B, L, F)` ones.
+fn per_window(alpha_bar: &[f32], f: impl Fn(f32) -> f32, device: &Device) -> Tensor<3> {
+    let v: Vec<f32> = alpha_bar.iter().map(|&a| f(a)).collect();
+    Tensor::from_data(TensorData::new(v, [alpha_bar.len(), 1, 1]), device)
 }
 
 impl PriorConfig {

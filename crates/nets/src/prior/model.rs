@@ -185,7 +185,8 @@ fn read_prior_files(path: &Path) -> Result<(PriorMeta, std::path::PathBuf), Prio
 /// observation's projection comes from `init`, and that projection starts at zero, so the new
 /// denoiser begins as exactly the old prior. `init`'s configuration must be `config`'s without
 /// the conditioning, but for the training-only settings (dropout, loss weight, step focus),
-/// which come from `config`. Returns the denoiser and `init`'s normalisation, which its weights expect.
+/// which come from `config`. Returns the denoiser and `init`'s normalisation, which its
+/// weights expect.
 pub fn conditioned_from(
     init: &Path,
     config: &PriorConfig,

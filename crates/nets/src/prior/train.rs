@@ -249,7 +249,7 @@ fn noised_batch(
                     let per_frame = config.condition_dims();
                     anchor = rows
                         .chunks(per_frame)
-                        .flat_map(|r| r[..f].to_vec())
+                        .flat_map(|r| r[..f].iter().copied())
                         .collect();
                 }
                 o.extend(rows);
