@@ -19,12 +19,24 @@ R=$2
 B=${EGOMOCAP:-target/release/egomocap}
 D=${DATA:-/work/data}
 VAL=${VAL:-$D/egosynth-val}
-for set in egosynth-train egosynth-train-{b,c,d,e,f,g}; do
-  if [ ! -f "$D/$set/meta.json" ]; then
-    echo "$D/$set is missing: render it with the README's command (Datasets)" >&2
-    exit 2
-  fi
-done
+need() { # the training sets a stage reads (its --data values), checked when the stage comes,
+  # so that the early stages can run while the later sets are still being rendered
+  local reading=0 arg
+  for arg in "$@"; do
+    case $arg in
+      --data) reading=1 ;;
+      --*) reading=0 ;;
+      *) if [ $reading = 1 ] && [ ! -f "$arg/meta.json" ]; then
+        echo "$arg is missing: render it with scripts/body-small-data.sh $(basename "$arg")" >&2
+        exit 2
+      fi ;;
+    esac
+  done
+}
+if [ ! -f "$VAL/meta.json" ]; then
+  echo "$VAL is missing: render it with the README's validation command (Datasets)" >&2
+  exit 2
+fi
 mkdir -p "$R"
 C=(--val "$VAL" --preset "$PRESET" --batch 16 --uv-loss 1 --heatmap-loss 0.2 --val-frames 512
    --checkpoint-every 100)
@@ -33,6 +45,7 @@ stage() { # stage folder, then its own `train body` arguments
   local s=$1
   shift
   if [ -f "$R/$s/model.safetensors" ]; then return; fi
+  need "$@"
   echo "== stage $s $(date -u +%FT%TZ)"
   "$B" train body "${C[@]}" --out "$R/$s" "$@"
 }
