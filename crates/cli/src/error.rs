@@ -35,3 +35,49 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
             || e.is::<egomocap_skeleton::mocap::body15::UnknownSkeleton>()
     })
 }
+
+/// The error and its causes as one line, `outer: cause: …`, as `{:#}` writes it, except that a
+/// cause whose text the line already ends with is not written again: library errors such as
+/// `"{path}: {source}"` include their source in their own message.
+pub fn describe(err: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if line.ends_with(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    #[test]
+    fn a_cause_already_in_the_message_is_written_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let err = anyhow::Error::new(egomocap_synth::dataset::DatasetError::Io {
+            path: PathBuf::from("data/meta.json"),
+            source: io,
+        });
+        assert_eq!(
+            format!("{err:#}"),
+            "data/meta.json: no such file: no such file"
+        );
+        assert_eq!(describe(&err), "data/meta.json: no such file");
+    }
+
+    #[test]
+    fn context_and_causes_are_all_written() {
+        let err = anyhow::anyhow!("inner problem").context("reading frame 3");
+        assert_eq!(describe(&err), "reading frame 3: inner problem");
+        let err = anyhow::Error::new(BadInput("bad value".into())).context("args");
+        assert_eq!(describe(&err), "args: bad value");
+    }
+}

@@ -26,7 +26,7 @@ fn main() -> ExitCode {
     match commands::run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", error::describe(&err));
             if error::is_bad_input(&err) {
                 ExitCode::from(2)
             } else {

@@ -255,6 +255,19 @@ fn eval_rejects_bad_arrays_with_code_2() {
 }
 
 #[test]
+fn a_folder_that_is_no_dataset_is_named_and_its_cause_written_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("preview.png");
+    let o = egomocap(&["synth", "preview", p(dir.path()), "--out", p(&out)], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("meta.json"), "{e}");
+    // The io error's text once: the dataset error's own message already holds it.
+    assert_eq!(e.matches("(os error").count(), 1, "{e}");
+    assert!(!out.exists());
+}
+
+#[test]
 fn undistort_writes_the_mosaic_and_overlay() {
     let dir = tempfile::tempdir().unwrap();
     let demo = dir.path().join("demo");
@@ -823,6 +836,26 @@ fn train_prior_refine_and_eval_prior_work_together() {
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("nope.npz"), "{}", stderr(&o));
+    // Missing weights: named, not their absent prior.json.
+    let missing = dir.path().join("no-prior.safetensors");
+    let o = egomocap(
+        &[
+            "refine",
+            "--input",
+            p(&poses),
+            "--out",
+            p(&out),
+            "--weights",
+            p(&missing),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("{}: no such file or folder", missing.display())),
+        "{}",
+        stderr(&o)
+    );
     // Every method on the held-out clip, one table.
     let eval_prior = |weights: &Path, extra: &[&str]| -> serde_json::Value {
         let mut args = vec![

@@ -295,12 +295,8 @@ impl Poses {
                 ));
             }
             if c == 3 {
-                if let Some((i, _)) = a
-                    .outer_iter()
-                    .enumerate()
-                    .find(|(_, v)| v.iter().any(|x| !x.is_finite()))
-                {
-                    return Err(format!("`{name}` is not finite at frame {i}"));
+                if let Some(((i, k, _), v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+                    return Err(format!("`{name}` is {v} at frame {i}, joint {k}"));
                 }
             }
             Ok(())
@@ -439,7 +435,7 @@ mod tests {
         let mut p = sample();
         p.body[[1, 4, 2]] = f32::NAN;
         let e = p.write(&path).unwrap_err().to_string();
-        assert!(e.contains("`body` is not finite at frame 1"), "{e}");
+        assert!(e.contains("`body` is NaN at frame 1, joint 4"), "{e}");
         let mut p = sample();
         p.body_uncertainty[[2, 3]] = 1.5;
         let e = p.write(&path).unwrap_err().to_string();

@@ -148,6 +148,11 @@ impl PriorModel {
 /// `prior.json` beside it, or a training run still under way (its latest
 /// `checkpoint/model.bpk`); the metadata checked.
 fn read_prior_files(path: &Path) -> Result<(PriorMeta, std::path::PathBuf), PriorError> {
+    if !path.exists() {
+        return Err(file_err(path)(
+            "no such file or folder (a prior is a model folder or its model.safetensors)".into(),
+        ));
+    }
     let (dir, weights) = if path.is_dir() {
         let w = path.join("model.safetensors");
         let ckpt = path.join("checkpoint").join("model.bpk");
