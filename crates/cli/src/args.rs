@@ -1017,11 +1017,11 @@ pub struct RefineOptions {
     /// default: the prior shipped in the binary.
     #[arg(long, value_name = "DIR|W.safetensors")]
     pub weights: Option<PathBuf>,
-    /// First denoising step (the original: 100).
-    #[arg(long, default_value_t = 100)]
+    /// First denoising step (the original: 100), 1 to the prior's T.
+    #[arg(long, default_value_t = 100, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub steps: usize,
-    /// Denoiser passes per window with the fast strided (DDIM) sampler; 0 = every step (the
-    /// original). The default, 20 passes × 4 averaged samples, beat the original's 100 steps ×
+    /// Denoiser passes per window with the fast strided (DDIM) sampler, at most one per step
+    /// (more passes than --steps take every step); 0 = every step (the original). The default, 20 passes × 4 averaged samples, beat the original's 100 steps ×
     /// 1 sample on the held-out bench (docs/motion-prior.md).
     #[arg(long, default_value_t = 20)]
     pub passes: usize,
@@ -1031,7 +1031,7 @@ pub struct RefineOptions {
     pub eta: f64,
     /// Independent samples per window, averaged (1 = the original; K samples cost K times the
     /// denoiser passes).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub samples: usize,
     #[arg(long, value_enum, default_value_t = MappingArg::Paper)]
     pub mapping: MappingArg,
@@ -1047,7 +1047,7 @@ pub struct RefineOptions {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Windows per denoiser pass.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub batch: usize,
     /// Do not pull the samples towards the observation (Eq. 6–7); a conditioned prior still
     /// reads it through its input.

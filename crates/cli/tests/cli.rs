@@ -856,6 +856,25 @@ fn train_prior_refine_and_eval_prior_work_together() {
         "{}",
         stderr(&o)
     );
+    // A first step outside the prior's schedule, or none: refused, not clamped.
+    for (steps, says) in [("1001", "1..=1000"), ("0", "--steps")] {
+        let o = egomocap(
+            &[
+                "refine",
+                "--input",
+                p(&poses),
+                "--out",
+                p(&out),
+                "--weights",
+                p(&run),
+                "--steps",
+                steps,
+            ],
+            "",
+        );
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{}", stderr(&o));
+    }
     // Every method on the held-out clip, one table.
     let eval_prior = |weights: &Path, extra: &[&str]| -> serde_json::Value {
         let mut args = vec![

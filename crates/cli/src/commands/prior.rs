@@ -253,16 +253,25 @@ pub fn prior_loss_curve(run: &Path, out: &Path) -> Result<PathBuf> {
     Ok(png)
 }
 
+/// The prior asked for, with the first step checked against its schedule.
 fn load_prior(o: &RefineOptions) -> Result<PriorModel> {
-    match &o.weights {
-        Some(w) => PriorModel::load(w).map_err(|e| bad_input!("{e}")),
-        None => PriorModel::shipped().map_err(|e| bad_input!("{e}")),
+    let model = match &o.weights {
+        Some(w) => PriorModel::load(w).map_err(|e| bad_input!("{e}"))?,
+        None => PriorModel::shipped().map_err(|e| bad_input!("{e}"))?,
+    };
+    let big_t = model.meta.config.diffusion_steps;
+    if o.steps > big_t {
+        return Err(bad_input!(
+            "--steps {}: the prior's schedule has {big_t} steps; the first step lies in 1..={big_t}",
+            o.steps
+        ));
     }
+    Ok(model)
 }
 
 fn settings(o: &RefineOptions, mapping: Mapping) -> RefineSettings {
     RefineSettings {
-        start_step: o.steps.max(1),
+        start_step: o.steps,
         k: o.k,
         sampler: if o.passes == 0 {
             Sampler::Ancestral
@@ -278,8 +287,8 @@ fn settings(o: &RefineOptions, mapping: Mapping) -> RefineSettings {
         },
         mapping,
         seed: o.seed,
-        batch: o.batch.max(1),
-        samples: o.samples.max(1),
+        batch: o.batch,
+        samples: o.samples,
         blend: !o.no_blend,
         observe: !o.unobserved,
     }
