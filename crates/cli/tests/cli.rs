@@ -821,60 +821,24 @@ fn train_prior_refine_and_eval_prior_work_together() {
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    // A missing input: exit code 2, named.
-    let o = egomocap(
-        &[
-            "refine",
-            "--input",
-            "nope.npz",
-            "--out",
-            p(&out),
-            "--weights",
-            p(&run),
-        ],
-        "",
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("nope.npz"), "{}", stderr(&o));
-    // Missing weights: named, not their absent prior.json.
-    let missing = dir.path().join("no-prior.safetensors");
-    let o = egomocap(
-        &[
-            "refine",
-            "--input",
-            p(&poses),
-            "--out",
-            p(&out),
-            "--weights",
-            p(&missing),
-        ],
-        "",
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains(&format!("{}: no such file or folder", missing.display())),
-        "{}",
-        stderr(&o)
-    );
-    // A first step outside the prior's schedule, or none: refused, not clamped.
-    for (steps, says) in [("1001", "1..=1000"), ("0", "--steps")] {
-        let o = egomocap(
-            &[
-                "refine",
-                "--input",
-                p(&poses),
-                "--out",
-                p(&out),
-                "--weights",
-                p(&run),
-                "--steps",
-                steps,
-            ],
-            "",
-        );
+    // Bad input: exit code 2 and a message that says what is wrong.
+    let refused = |input: &Path, weights: &Path, extra: &[&str], says: &str| {
+        let mut args = vec!["refine", "--input", p(input), "--out", p(&out)];
+        args.extend(["--weights", p(weights)]);
+        args.extend(extra);
+        let o = egomocap(&args, "");
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(stderr(&o).contains(says), "{}", stderr(&o));
-    }
+    };
+    // A missing input, named.
+    refused(Path::new("nope.npz"), &run, &[], "nope.npz");
+    // Missing weights: named, not their absent prior.json.
+    let missing = dir.path().join("no-prior.safetensors");
+    let says = format!("{}: no such file or folder", missing.display());
+    refused(&poses, &missing, &[], &says);
+    // A first step outside the prior's schedule, or none: refused, not clamped.
+    refused(&poses, &run, &["--steps", "1001"], "1..=1000");
+    refused(&poses, &run, &["--steps", "0"], "--steps");
     // Every method on the held-out clip, one table.
     let eval_prior = |weights: &Path, extra: &[&str]| -> serde_json::Value {
         let mut args = vec![
