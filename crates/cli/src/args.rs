@@ -28,7 +28,9 @@ pub enum Command {
     PatchGrid(PatchGridArgs),
     /// Writes the mosaic of undistorted FisheyeViT patches of a fisheye image.
     Undistort(UndistortArgs),
-    /// Compares predicted and ground-truth joints: MPJPE, PA-MPJPE, BA-MPJPE in millimetres.
+    /// Scores poses against the truth in millimetres: two joint arrays (MPJPE, PA-MPJPE,
+    /// BA-MPJPE), or a network or the refinement on a synthetic dataset (`eval body`, `eval
+    /// hands`, `eval prior`).
     Eval(EvalArgs),
     /// Generates a synthetic egocentric dataset (or previews / summarises one).
     Synth(SynthArgs),
@@ -38,7 +40,8 @@ pub enum Command {
     /// Trains a network (resumes a run folder that has a checkpoint).
     #[command(subcommand)]
     Train(TrainCommand),
-    /// Runs a network on frames.
+    /// Runs the shipped (or given) networks on frames or a synthetic dataset and writes a pose
+    /// file: the body alone, or the body with both hands.
     #[command(subcommand)]
     Predict(PredictCommand),
     /// Refines a pose file over time with the motion prior (or a baseline).
