@@ -60,6 +60,24 @@ pub enum EvalCommand {
     /// rendered crops, the detector (keypoint pixels, in-view accuracy), and the whole stage
     /// (detected crops, hand pose, body wrists): root-aligned, PA and absolute MPJPE per hand.
     Hands(EvalHandsArgs),
+    /// Scores a pose file (what `predict` or `refine` wrote for a synthetic dataset) against
+    /// the dataset's labels: body MPJPE, PA-MPJPE, BA-MPJPE and acceleration error (before
+    /// and after refinement for a refined file), the hands labelled in view (root-aligned, PA,
+    /// absolute) and the in-view flags.
+    Poses(EvalPosesArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EvalPosesArgs {
+    /// The pose file (docs/pose-file.md), its frames named as `predict` names a dataset's.
+    #[arg(long, value_name = "P.npz")]
+    pub pred: PathBuf,
+    /// The synthetic dataset it was predicted from.
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// Print JSON {"frames", "sequences", "body": {"mpjpe_mm", ...}, "body_input", "hands"}.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Which hand-pose network to run.

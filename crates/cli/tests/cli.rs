@@ -556,6 +556,45 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert_eq!(v["by_motion"].as_array().unwrap().len(), 1, "{v}");
     assert_eq!(v["by_motion"][0]["frames"], 3);
     assert_eq!(v["by_motion"][0]["mpjpe_mm"], v["mpjpe_mm"]);
+    // The pose file scored against the dataset's labels by `eval poses` gives what `eval
+    // body` computed from the network's output directly.
+    let o = egomocap(
+        &[
+            "eval",
+            "poses",
+            "--pred",
+            p(&poses),
+            "--data",
+            p(&ds),
+            "--json",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(
+        (s["frames"].as_u64(), s["sequences"].as_u64()),
+        (Some(3), Some(1))
+    );
+    for key in ["mpjpe_mm", "pa_mpjpe_mm", "ba_mpjpe_mm"] {
+        let (a, b) = (s["body"][key].as_f64().unwrap(), v[key].as_f64().unwrap());
+        assert!((a - b).abs() < 0.01, "{key}: {a} vs {b}");
+    }
+    assert!(s["body"]["accel_error_mm"].as_f64().unwrap() > 0.0, "{s}");
+    assert!(s["hands"].is_null() && s["body_input"].is_null(), "{s}");
+    // Against another dataset its frames are named as missing.
+    let other = dir.path().join("other");
+    jog_dataset(&other, 2, 5);
+    let o = egomocap(
+        &["eval", "poses", "--pred", p(&poses), "--data", p(&other)],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("frame 2 (seq_00000/images/000002.jpg)"),
+        "{}",
+        stderr(&o)
+    );
     // Flip averaging scores the same frames differently; the sheet holds the one motion's
     // median and worst frame side by side (two 512² tiles).
     let sheet = dir.path().join("sheet.png");
@@ -1462,6 +1501,29 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&refined).unwrap()).unwrap();
     let rh: ndarray::Array3<f32> = npz.by_name("right_hand").unwrap();
     assert_eq!(rh.shape(), &[12, 21, 3]);
+    // Both files scored against the labels: the refined one's "before" row is the
+    // prediction's, and the hands and flags of all 24 hands are there.
+    let eval_poses = |file: &Path| -> serde_json::Value {
+        let args = [
+            "eval",
+            "poses",
+            "--pred",
+            p(file),
+            "--data",
+            p(&data),
+            "--json",
+        ];
+        let o = egomocap(&args, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(&stdout(&o)).unwrap()
+    };
+    let (before, after) = (eval_poses(&poses), eval_poses(&refined));
+    assert_eq!(after["body_input"], before["body"]);
+    assert_ne!(after["body"], before["body"]);
+    let flags = &after["hands"]["in_view"];
+    assert_eq!(flags["hands"], 24, "{after}");
+    let in_view = flags["labelled_in_view"].as_u64().unwrap();
+    assert_eq!(after["hands"]["all"]["hands"].as_u64(), Some(in_view));
     let v = &all["pose"];
     let crops = v["crops"].as_u64().unwrap();
     assert!(crops > 0);

@@ -5,5 +5,6 @@
 
 pub mod evaluate;
 pub mod hands;
+pub mod score;
 
 pub use hands::{CropSource, HandPrediction, HandStage, HandsError};

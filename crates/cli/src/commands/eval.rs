@@ -1,4 +1,5 @@
-//! `egomocap eval`: MPJPE, PA-MPJPE and BA-MPJPE of predicted against ground-truth joints.
+//! `egomocap eval`: MPJPE, PA-MPJPE and BA-MPJPE of predicted against ground-truth joints,
+//! and `egomocap eval poses`: a pose file against its synthetic dataset's labels.
 
 use anyhow::Result;
 use egomocap_skeleton::joints::{BODY_NAMES, HAND_NAMES};
@@ -6,7 +7,7 @@ use egomocap_skeleton::metrics::SkeletonKind;
 use egomocap_skeleton::SequenceMetrics;
 use serde_json::{json, Value};
 
-use crate::args::{EvalArgs, SkeletonArg};
+use crate::args::{EvalArgs, EvalPosesArgs, SkeletonArg};
 use crate::bad_input;
 use crate::io;
 
@@ -15,6 +16,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         Some(crate::args::EvalCommand::Body(body)) => return super::body::eval(body),
         Some(crate::args::EvalCommand::Prior(p)) => return super::prior::eval(p),
         Some(crate::args::EvalCommand::Hands(h)) => return super::hands::eval(h),
+        Some(crate::args::EvalCommand::Poses(p)) => return eval_poses(p),
         None => {}
     }
     let (Some(pred_path), Some(gt_path)) = (&args.pred, &args.gt) else {
@@ -114,4 +116,83 @@ pub fn table(m: &SequenceMetrics, kind: SkeletonKind) -> String {
         s.push('\n');
     }
     s
+}
+
+/// `egomocap eval poses`: a pose file against the labels of the dataset it was predicted from.
+fn eval_poses(args: &EvalPosesArgs) -> Result<()> {
+    use egomocap_pipeline::score::{labelled_frames, score};
+    let poses = egomocap_nets::posefile::Poses::read(&args.pred).map_err(|e| bad_input!("{e}"))?;
+    let ds = egomocap_synth::reader::Dataset::open(&args.data).map_err(|e| bad_input!("{e}"))?;
+    let truth = labelled_frames(&poses, &ds, &args.data)
+        .map_err(|e| bad_input!("{}: {e}", args.pred.display()))?;
+    let s = score(&poses, &truth).map_err(|e| bad_input!("{}: {e}", args.pred.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string(&s)?);
+        return Ok(());
+    }
+    print!("{}", poses_table(&s, &args.pred, &args.data));
+    Ok(())
+}
+
+/// `eval poses`' table, millimetres.
+fn poses_table(
+    s: &egomocap_pipeline::score::PoseScores,
+    pred: &std::path::Path,
+    data: &std::path::Path,
+) -> String {
+    use egomocap_pipeline::score::BodyScores;
+    let mut t = format!(
+        "{} against {}: {} frames in {} sequences; millimetres\n\n",
+        pred.display(),
+        data.display(),
+        s.frames,
+        s.sequences
+    );
+    let accel = |b: &BodyScores| b.accel_error_mm.map_or("—".into(), |a| format!("{a:.2}"));
+    t += &format!(
+        "  {:<22}{:>9}{:>10}{:>10}{:>14}\n",
+        "body", "MPJPE", "PA-MPJPE", "BA-MPJPE", "accel (/fr²)"
+    );
+    let mut rows = vec![("as written", &s.body)];
+    if let Some(b) = &s.body_input {
+        rows = vec![("before refinement", b), ("refined", &s.body)];
+    }
+    for (name, b) in rows {
+        t += &format!(
+            "  {:<22}{:>9.2}{:>10.2}{:>10.2}{:>14}\n",
+            name,
+            b.mpjpe_mm,
+            b.pa_mpjpe_mm,
+            b.ba_mpjpe_mm,
+            accel(b)
+        );
+    }
+    if let Some(h) = &s.hands {
+        t += &format!(
+            "\n  {:<22}{:>7}{:>14}{:>10}{:>10}\n",
+            "hands labelled in view", "hands", "root-aligned", "PA-MPJPE", "absolute"
+        );
+        for (name, x) in [("left", &h.left), ("right", &h.right), ("both", &h.all)] {
+            t += &format!(
+                "  {:<22}{:>7}{:>14.2}{:>10.2}{:>10.2}\n",
+                name, x.hands, x.mpjpe_mm, x.pa_mpjpe_mm, x.absolute_mpjpe_mm
+            );
+        }
+        if let Some(f) = &h.in_view {
+            t += &format!(
+                "\n  in-view flags right for {:.1} % of {} hands ({} labelled in view; {} hidden \
+                 flagged in view, {} in view flagged hidden)\n",
+                100.0 * f.right_share,
+                f.hands,
+                f.labelled_in_view,
+                f.false_alarms,
+                f.missed
+            );
+        }
+    }
+    t += &format!("\n  {:<16}{:>9}\n", "joint", "MPJPE");
+    for (name, e) in BODY_NAMES.iter().zip(&s.body.per_joint_mpjpe_mm) {
+        t += &format!("  {name:<16}{e:>9.2}\n");
+    }
+    t
 }

@@ -1,7 +1,6 @@
 //! `egomocap train prior`, `egomocap refine` and `egomocap eval prior`: the motion prior's
 //! training, the refinement of pose files, and the comparison of every refinement method.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -20,6 +19,7 @@ use egomocap_nets::prior::train::{
 use egomocap_nets::prior::{
     Init, Mapping, Observation, PriorConfig, PriorModel, RefineSettings, Sampler,
 };
+use egomocap_pipeline::score::{labelled_frames, LabelledFrame};
 use egomocap_synth::dataset::MotionSource;
 use egomocap_synth::hand::HandClip;
 use egomocap_synth::reader::Dataset;
@@ -563,50 +563,25 @@ fn paired_sequences(
 ) -> Result<(Vec<Vec<WholeBody>>, Vec<Observation>, bool)> {
     let poses = Poses::read(pred).map_err(|e| bad_input!("{e}"))?;
     let ds = Dataset::open(data).map_err(|e| bad_input!("{e}"))?;
-    let mut index = HashMap::new();
-    for g in 0..ds.len() {
-        let fr = ds.frame(g).expect("in range");
-        let p = ds.image_path(fr);
-        let name = p.strip_prefix(data).unwrap_or(&p).display().to_string();
-        index.insert(name, fr);
-    }
+    let labels =
+        labelled_frames(&poses, &ds, data).map_err(|e| bad_input!("{}: {e}", pred.display()))?;
+    let whole = |l: &LabelledFrame| -> WholeBody {
+        let mut q = [[0f32; 3]; WHOLE];
+        let at = |j: &egomocap_skeleton::Joint| [j.x as f32, j.y as f32, j.z as f32];
+        for (k, j) in l.body.iter().enumerate() {
+            q[k] = at(j);
+        }
+        for (first, hand) in [(LEFT, &l.hands[0]), (RIGHT, &l.hands[1])] {
+            for (k, j) in hand.iter().enumerate() {
+                q[first + k] = at(j);
+            }
+        }
+        q
+    };
     let hands = poses.left_hand.is_some() && poses.right_hand.is_some();
     let (mut truths, mut observed) = (vec![], vec![]);
     for r in poses.sequences() {
-        let mut truth = Vec::with_capacity(r.len());
-        for f in r.clone() {
-            let name = &poses.frames[f];
-            let fr = index.get(name).ok_or_else(|| {
-                bad_input!(
-                    "{}: frame {name} is not in {}",
-                    pred.display(),
-                    data.display()
-                )
-            })?;
-            let l = ds.labels(fr.sequence);
-            let mut q = [[0f32; 3]; WHOLE];
-            for (j, p) in q.iter_mut().take(15).enumerate() {
-                *p = [
-                    l.body[[fr.frame, j, 0]],
-                    l.body[[fr.frame, j, 1]],
-                    l.body[[fr.frame, j, 2]],
-                ];
-            }
-            for k in 0..21 {
-                q[LEFT + k] = [
-                    l.left_hand[[fr.frame, k, 0]],
-                    l.left_hand[[fr.frame, k, 1]],
-                    l.left_hand[[fr.frame, k, 2]],
-                ];
-                q[RIGHT + k] = [
-                    l.right_hand[[fr.frame, k, 0]],
-                    l.right_hand[[fr.frame, k, 1]],
-                    l.right_hand[[fr.frame, k, 2]],
-                ];
-            }
-            truth.push(q);
-        }
-        truths.push(truth);
+        truths.push(labels[r.clone()].iter().map(whole).collect());
         observed.push(observation(&poses, r));
     }
     Ok((truths, observed, hands))

@@ -1,0 +1,440 @@
+//! Scoring a pose file — what `egomocap predict` or `egomocap refine` wrote — against a
+//! synthetic dataset's labels: the body's MPJPE, PA-MPJPE, BA-MPJPE and acceleration error
+//! (and those of the body before refinement, when the file keeps it), the hands labelled in
+//! view as [`crate::evaluate`] scores the hands stage (root-aligned, PA, at the body's wrists),
+//! and the in-view flags. Millimetres throughout.
+
+use std::collections::HashMap;
+use std::ops::Range;
+use std::path::Path;
+
+use egomocap_nets::hands::HAND_JOINTS;
+use egomocap_nets::posefile::Poses;
+use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors, SequenceMetrics, SkeletonKind};
+use egomocap_skeleton::Joint;
+use egomocap_synth::hand_crops::MIN_VISIBLE_JOINTS;
+use egomocap_synth::reader::Dataset;
+use ndarray::{Array2, Array3};
+use serde::Serialize;
+
+use crate::evaluate::StageScores;
+
+/// The body's joints in the body-15 order.
+const BODY: usize = 15;
+
+/// One frame of a pose file paired with its labels, metres, camera frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelledFrame {
+    /// The frame's sequence in the dataset and its index there.
+    pub sequence: usize,
+    pub frame: usize,
+    pub body: [Joint; BODY],
+    /// Left, then right hand, MANO order.
+    pub hands: [[Joint; HAND_JOINTS]; 2],
+    /// Visible joints of each hand (inside the image circle and not hidden).
+    pub visible: [usize; 2],
+}
+
+/// Why a pose file could not be scored.
+#[derive(Debug, thiserror::Error)]
+pub enum ScoreError {
+    /// A frame of the pose file that the dataset does not hold.
+    #[error("frame {index} ({name}) is not in {dataset}")]
+    UnknownFrame {
+        index: usize,
+        name: String,
+        dataset: String,
+    },
+    #[error("nothing to score: the pose file has no frames")]
+    Empty,
+}
+
+/// The labels of every frame of `poses`, matched by name: a pose file names its frames by
+/// their image's path below the dataset's folder `root` (`seq_000/images/000012.jpg`), as
+/// `egomocap predict` writes them for a dataset.
+pub fn labelled_frames(
+    poses: &Poses,
+    ds: &Dataset,
+    root: &Path,
+) -> Result<Vec<LabelledFrame>, ScoreError> {
+    let mut index = HashMap::with_capacity(ds.len());
+    for g in 0..ds.len() {
+        let Some(fr) = ds.frame(g) else { break };
+        let p = ds.image_path(fr);
+        index.insert(p.strip_prefix(root).unwrap_or(&p).display().to_string(), fr);
+    }
+    let joint = |a: &Array3<f32>, f: usize, j: usize| -> Joint {
+        Joint::new(
+            a[[f, j, 0]].into(),
+            a[[f, j, 1]].into(),
+            a[[f, j, 2]].into(),
+        )
+    };
+    let visible = |v: &Array2<f32>, f: usize| (0..HAND_JOINTS).filter(|&j| v[[f, j]] > 0.5).count();
+    poses
+        .frames
+        .iter()
+        .enumerate()
+        .map(|(index_in_file, name)| {
+            let fr = index.get(name).ok_or_else(|| ScoreError::UnknownFrame {
+                index: index_in_file,
+                name: name.clone(),
+                dataset: root.display().to_string(),
+            })?;
+            let l = ds.labels(fr.sequence);
+            let f = fr.frame;
+            Ok(LabelledFrame {
+                sequence: fr.sequence,
+                frame: f,
+                body: std::array::from_fn(|j| joint(&l.body, f, j)),
+                hands: [
+                    std::array::from_fn(|j| joint(&l.left_hand, f, j)),
+                    std::array::from_fn(|j| joint(&l.right_hand, f, j)),
+                ],
+                visible: [
+                    visible(&l.left_hand_visible, f),
+                    visible(&l.right_hand_visible, f),
+                ],
+            })
+        })
+        .collect()
+}
+
+/// Body errors over every frame, millimetres.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BodyScores {
+    pub mpjpe_mm: f64,
+    pub pa_mpjpe_mm: f64,
+    pub ba_mpjpe_mm: f64,
+    /// ‖Δ²pred − Δ²true‖ per joint over the frames whose neighbours in the file are the
+    /// dataset's neighbouring frames, mm/frame²: the jitter that refinement removes. `None`
+    /// when no such three frames follow each other.
+    pub accel_error_mm: Option<f64>,
+    /// MPJPE per joint, body-15 order.
+    pub per_joint_mpjpe_mm: Vec<f64>,
+}
+
+/// The in-view flags (`*_hand_in_view` > 0.5) against the labels (≥ 7 of 21 joints visible),
+/// over every hand of the frames.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlagScores {
+    pub hands: usize,
+    pub labelled_in_view: usize,
+    /// Share of the hands whose flag is right.
+    pub right_share: f64,
+    /// Hidden hands flagged in view.
+    pub false_alarms: usize,
+    /// Hands in view flagged hidden.
+    pub missed: usize,
+}
+
+/// The hands labelled in view, as `egomocap eval hands --part stage` scores them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HandScores {
+    pub left: StageScores,
+    pub right: StageScores,
+    pub all: StageScores,
+    /// `None` when the file has no in-view flags.
+    pub in_view: Option<FlagScores>,
+}
+
+/// A pose file scored against its dataset.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PoseScores {
+    pub frames: usize,
+    pub sequences: usize,
+    pub body: BodyScores,
+    /// The body before refinement (a refined file's `body_input`), scored the same way.
+    pub body_input: Option<BodyScores>,
+    /// `None` when the file has no hands.
+    pub hands: Option<HandScores>,
+}
+
+/// Scores `poses` against `truth`, its frames' labels in the same order ([`labelled_frames`]).
+pub fn score(poses: &Poses, truth: &[LabelledFrame]) -> Result<PoseScores, ScoreError> {
+    assert_eq!(poses.frames(), truth.len(), "one label per frame");
+    if truth.is_empty() {
+        return Err(ScoreError::Empty);
+    }
+    let sequences = poses.sequences();
+    let body = body_scores(&poses.body, truth, &sequences);
+    let body_input = poses
+        .body_input
+        .as_ref()
+        .map(|b| body_scores(b, truth, &sequences));
+    let hands = match (&poses.left_hand, &poses.right_hand) {
+        (Some(l), Some(r)) => Some(hand_scores(poses, [l, r], truth)),
+        _ => None,
+    };
+    Ok(PoseScores {
+        frames: truth.len(),
+        sequences: sequences.len(),
+        body,
+        body_input,
+        hands,
+    })
+}
+
+fn joints_at(a: &Array3<f32>, f: usize) -> Vec<Joint> {
+    (0..a.shape()[1])
+        .map(|j| {
+            Joint::new(
+                a[[f, j, 0]].into(),
+                a[[f, j, 1]].into(),
+                a[[f, j, 2]].into(),
+            )
+        })
+        .collect()
+}
+
+/// Per body joint: `after − 2 at + before`, metres per frame².
+fn second_difference(before: &[Joint], at: &[Joint], after: &[Joint]) -> [Joint; BODY] {
+    std::array::from_fn(|j| after[j] - 2.0 * at[j] + before[j])
+}
+
+fn body_scores(body: &Array3<f32>, truth: &[LabelledFrame], seqs: &[Range<usize>]) -> BodyScores {
+    let pred: Vec<Vec<Joint>> = (0..truth.len()).map(|f| joints_at(body, f)).collect();
+    let gt: Vec<Vec<Joint>> = truth.iter().map(|t| t.body.to_vec()).collect();
+    // The pose file's joints are finite (checked when read) and so are the labels.
+    let m = SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
+        .expect("finite poses of one shape");
+    let (mut accel, mut n) = (0.0, 0usize);
+    for r in seqs {
+        for i in r.start + 1..r.end.saturating_sub(1) {
+            let (a, b, c) = (&truth[i - 1], &truth[i], &truth[i + 1]);
+            let follows = |x: &LabelledFrame, y: &LabelledFrame| {
+                x.sequence == y.sequence && x.frame + 1 == y.frame
+            };
+            if !(follows(a, b) && follows(b, c)) {
+                continue;
+            }
+            let predicted = second_difference(&pred[i - 1], &pred[i], &pred[i + 1]);
+            let true_ = second_difference(&a.body, &b.body, &c.body);
+            for (dp, dt) in predicted.iter().zip(&true_) {
+                accel += (dp - dt).norm();
+                n += 1;
+            }
+        }
+    }
+    BodyScores {
+        mpjpe_mm: m.mpjpe * 1000.0,
+        pa_mpjpe_mm: m.pa_mpjpe * 1000.0,
+        ba_mpjpe_mm: m.ba_mpjpe.expect("a body's BA-MPJPE") * 1000.0,
+        accel_error_mm: (n > 0).then(|| accel / n as f64 * 1000.0),
+        per_joint_mpjpe_mm: m.per_joint_mpjpe.iter().map(|e| e * 1000.0).collect(),
+    }
+}
+
+/// Sums of one side's per-hand errors, millimetres.
+#[derive(Default, Clone, Copy)]
+struct HandSums {
+    n: usize,
+    root: f64,
+    pa: f64,
+    abs: f64,
+}
+
+impl HandSums {
+    fn scores(self) -> StageScores {
+        let m = |v: f64| {
+            if self.n > 0 {
+                v / self.n as f64
+            } else {
+                f64::NAN
+            }
+        };
+        StageScores {
+            hands: self.n,
+            mpjpe_mm: m(self.root),
+            mpjpe_reference_mm: m(self.root) * 20.0 / 21.0,
+            pa_mpjpe_mm: m(self.pa),
+            absolute_mpjpe_mm: m(self.abs),
+        }
+    }
+}
+
+fn hand_scores(poses: &Poses, hands: [&Array3<f32>; 2], truth: &[LabelledFrame]) -> HandScores {
+    let flags = match (&poses.left_hand_in_view, &poses.right_hand_in_view) {
+        (Some(l), Some(r)) => Some([l, r]),
+        _ => None,
+    };
+    let mut sums = [HandSums::default(); 2];
+    let (mut right, mut alarms, mut missed, mut labelled) = (0usize, 0usize, 0usize, 0usize);
+    let mean_mm = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64 * 1000.0;
+    for (f, t) in truth.iter().enumerate() {
+        for side in 0..2 {
+            let in_view = t.visible[side] >= MIN_VISIBLE_JOINTS;
+            labelled += usize::from(in_view);
+            if let Some(flags) = flags {
+                let flagged = flags[side][f] > 0.5;
+                right += usize::from(flagged == in_view);
+                alarms += usize::from(flagged && !in_view);
+                missed += usize::from(!flagged && in_view);
+            }
+            if !in_view {
+                continue;
+            }
+            let pred = joints_at(hands[side], f);
+            let gt = &t.hands[side];
+            let local = |h: &[Joint]| -> Vec<Joint> { h.iter().map(|j| j - h[0]).collect() };
+            let (pl, gl) = (local(&pred), local(gt));
+            let s = &mut sums[side];
+            s.n += 1;
+            s.root += joint_errors(&pl, &gl)[1..].iter().sum::<f64>() / 20.0 * 1000.0;
+            s.pa += mean_mm(&pa_joint_errors(&pl, &gl));
+            s.abs += mean_mm(&joint_errors(&pred, gt));
+        }
+    }
+    let both = HandSums {
+        n: sums[0].n + sums[1].n,
+        root: sums[0].root + sums[1].root,
+        pa: sums[0].pa + sums[1].pa,
+        abs: sums[0].abs + sums[1].abs,
+    };
+    let hands_total = 2 * truth.len();
+    HandScores {
+        left: sums[0].scores(),
+        right: sums[1].scores(),
+        all: both.scores(),
+        in_view: flags.map(|_| FlagScores {
+            hands: hands_total,
+            labelled_in_view: labelled,
+            right_share: right as f64 / hands_total as f64,
+            false_alarms: alarms,
+            missed,
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array1;
+
+    /// Two sequences of `frames` frames each: a body and two hands moving along x, both
+    /// hands in view in every frame but the first's right one.
+    fn truth(frames: usize) -> Vec<LabelledFrame> {
+        (0..2 * frames)
+            .map(|g| {
+                let (s, f) = (g / frames, g % frames);
+                let x = 0.01 * (f * f) as f64; // accelerating: Δ² = 0.02 m/frame²
+                let body = std::array::from_fn(|j| Joint::new(x + 0.05 * j as f64, 0.3, 1.0));
+                let hand = |side: f64| -> [Joint; HAND_JOINTS] {
+                    std::array::from_fn(|j| {
+                        Joint::new(side * 0.2 + 0.01 * j as f64, 0.4 + 0.003 * j as f64, 0.5)
+                    })
+                };
+                LabelledFrame {
+                    sequence: s,
+                    frame: f,
+                    body,
+                    hands: [hand(-1.0), hand(1.0)],
+                    visible: [21, if g == 0 { 3 } else { 21 }],
+                }
+            })
+            .collect()
+    }
+
+    fn poses_of(t: &[LabelledFrame], body_shift: [f64; 3], hand_shift: [f64; 3]) -> Poses {
+        let frames: Vec<String> = t
+            .iter()
+            .map(|l| format!("seq_{:03}/images/{:06}.jpg", l.sequence, l.frame))
+            .collect();
+        let body = Array3::from_shape_fn((t.len(), 15, 3), |(f, j, c)| {
+            (t[f].body[j][c] + body_shift[c]) as f32
+        });
+        let mut p = Poses::body_only(body, Array2::from_elem((t.len(), 15), 0.2), frames);
+        let hand = |side: usize| {
+            Array3::from_shape_fn((t.len(), 21, 3), |(f, j, c)| {
+                (t[f].hands[side][j][c] + hand_shift[c]) as f32
+            })
+        };
+        p.left_hand = Some(hand(0));
+        p.right_hand = Some(hand(1));
+        p.left_hand_uncertainty = Some(Array2::from_elem((t.len(), 21), 0.1));
+        p.right_hand_uncertainty = Some(Array2::from_elem((t.len(), 21), 0.1));
+        p
+    }
+
+    #[test]
+    fn a_shifted_body_and_hands_score_their_shift_and_nothing_else() {
+        let t = truth(5);
+        // 3-4-12 mm: 13 mm long.
+        let p = poses_of(&t, [0.003, 0.004, 0.012], [0.0, 0.0, 0.02]);
+        let s = score(&p, &t).unwrap();
+        assert_eq!((s.frames, s.sequences), (10, 2));
+        assert!((s.body.mpjpe_mm - 13.0).abs() < 1e-3, "{:?}", s.body);
+        assert!(s.body.pa_mpjpe_mm < 1e-3 && s.body.ba_mpjpe_mm < 1e-3);
+        // A constant shift has no acceleration error.
+        assert!(s.body.accel_error_mm.unwrap() < 1e-3);
+        assert!(s.body_input.is_none());
+        let h = s.hands.unwrap();
+        // 10 left hands and 9 right ones in view.
+        assert_eq!((h.left.hands, h.right.hands, h.all.hands), (10, 9, 19));
+        assert!(h.all.mpjpe_mm < 1e-3 && h.all.pa_mpjpe_mm < 1e-3);
+        assert!((h.all.absolute_mpjpe_mm - 20.0).abs() < 1e-3);
+        assert!(h.in_view.is_none());
+    }
+
+    #[test]
+    fn jitter_shows_in_the_acceleration_error_and_the_input_is_scored_too() {
+        let t = truth(4);
+        let mut p = poses_of(&t, [0.0; 3], [0.0; 3]);
+        p.body_input = Some(p.body.clone());
+        // Frame 1 of the first sequence 10 mm off in x: the second difference centred on
+        // frame 1 (frames 0, 1, 2) is off by 2 × 10 mm, the one on frame 2 (1, 2, 3) by 10.
+        for j in 0..15 {
+            p.body[[1, j, 0]] += 0.01;
+        }
+        let s = score(&p, &t).unwrap();
+        // Stencils: 2 per 4-frame sequence, 4 in all, each over 15 joints.
+        let want = (20.0 + 10.0) / 4.0;
+        let accel = s.body.accel_error_mm.unwrap();
+        assert!((accel - want).abs() < 1e-3, "{accel} vs {want}");
+        assert!((s.body.mpjpe_mm - 10.0 / 8.0).abs() < 1e-3);
+        let input = s.body_input.unwrap();
+        assert!(input.mpjpe_mm < 1e-3 && input.accel_error_mm.unwrap() < 1e-3);
+    }
+
+    #[test]
+    fn frames_that_do_not_follow_each_other_are_left_out_of_the_acceleration() {
+        let mut t = truth(3);
+        // Every second frame of the dataset: no three neighbours.
+        for (i, l) in t.iter_mut().enumerate() {
+            l.frame = 2 * (i % 3);
+        }
+        let p = poses_of(&t, [0.0; 3], [0.0; 3]);
+        assert_eq!(score(&p, &t).unwrap().body.accel_error_mm, None);
+    }
+
+    #[test]
+    fn in_view_flags_are_counted_against_the_labels() {
+        let t = truth(2);
+        let mut p = poses_of(&t, [0.0; 3], [0.0; 3]);
+        // Left: all flagged in view (right); right: the hidden one flagged in view (a false
+        // alarm) and one in view flagged hidden (missed).
+        p.left_hand_in_view = Some(Array1::from_elem(4, 0.9));
+        p.right_hand_in_view = Some(Array1::from_vec(vec![0.8, 0.2, 0.7, 0.6]));
+        let f = score(&p, &t).unwrap().hands.unwrap().in_view.unwrap();
+        assert_eq!((f.hands, f.labelled_in_view), (8, 7));
+        assert_eq!((f.false_alarms, f.missed), (1, 1));
+        assert!((f.right_share - 6.0 / 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_wrong_finger_pose_counts_root_aligned_and_the_wrist_does_not() {
+        let t = truth(2);
+        let mut p = poses_of(&t, [0.0; 3], [0.0; 3]);
+        let left = p.left_hand.as_mut().unwrap();
+        // The left fingertip (joint 20) 21 mm off in every frame: the root-aligned mean over
+        // the 20 non-wrist joints is 21 / 20 mm, the reference's over 21 is 1 mm.
+        for f in 0..4 {
+            left[[f, 20, 2]] += 0.021;
+        }
+        let h = score(&p, &t).unwrap().hands.unwrap();
+        assert!((h.left.mpjpe_mm - 21.0 / 20.0).abs() < 1e-3, "{:?}", h.left);
+        assert!((h.left.mpjpe_reference_mm - 1.0).abs() < 1e-3);
+        assert!((h.left.absolute_mpjpe_mm - 1.0).abs() < 1e-3);
+        assert!(h.right.mpjpe_mm < 1e-3);
+    }
+}
