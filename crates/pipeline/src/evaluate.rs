@@ -280,23 +280,44 @@ fn box_scores(pairs: &[(HandBox, HandBox)]) -> Option<BoxScores> {
     })
 }
 
+/// Sums of per-hand errors (millimetres) over `n` hands: root-aligned over the 20 non-wrist
+/// joints, PA over 21, absolute over 21; [`StageScores`] are their means.
 #[derive(Default, Clone)]
-struct Sums {
-    n: usize,
-    root: f64,
-    pa: f64,
-    abs: f64,
+pub(crate) struct Sums {
+    pub(crate) n: usize,
+    pub(crate) root: f64,
+    pub(crate) pa: f64,
+    pub(crate) abs: f64,
 }
 
 impl Sums {
-    fn add(&mut self, other: &Sums) {
+    pub(crate) fn add(&mut self, other: &Sums) {
         self.n += other.n;
         self.root += other.root;
         self.pa += other.pa;
         self.abs += other.abs;
     }
 
-    fn scores(&self) -> StageScores {
+    /// Adds one hand: its 21 joints relative to its wrist (`local`) and attached at the body's
+    /// wrist (`joints`), camera frame, against the true ones. Returns the root-aligned error
+    /// of each joint, metres (the wrist's is 0).
+    pub(crate) fn add_hand(
+        &mut self,
+        local: &[Joint],
+        joints: &[Joint],
+        truth: &[Joint],
+    ) -> Vec<f64> {
+        let rel_truth: Vec<Joint> = truth.iter().map(|j| j - truth[0]).collect();
+        let root = joint_errors(local, &rel_truth);
+        let mean_mm = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64 * 1000.0;
+        self.n += 1;
+        self.root += root[1..].iter().sum::<f64>() / 20.0 * 1000.0;
+        self.pa += mean_mm(&pa_joint_errors(local, &rel_truth));
+        self.abs += mean_mm(&joint_errors(joints, truth));
+        root
+    }
+
+    pub(crate) fn scores(&self) -> StageScores {
         let m = |v: f64| {
             if self.n > 0 {
                 v / self.n as f64
@@ -461,15 +482,7 @@ fn score(
     unc: &mut Vec<f64>,
     err: &mut Vec<f64>,
 ) {
-    let rel_truth: Vec<Joint> = truth.iter().map(|j| j - truth[0]).collect();
-    let root = joint_errors(&pred.local, &rel_truth);
-    let pa = pa_joint_errors(&pred.local, &rel_truth);
-    let abs = joint_errors(&pred.joints, truth);
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64 * 1000.0;
-    sums.n += 1;
-    sums.root += root[1..].iter().sum::<f64>() / 20.0 * 1000.0;
-    sums.pa += mean(&pa);
-    sums.abs += mean(&abs);
+    let root = sums.add_hand(&pred.local, &pred.joints, truth);
     unc.extend(pred.uncertainty[1..].iter().map(|&u| f64::from(u)));
     err.extend_from_slice(&root[1..]);
 }

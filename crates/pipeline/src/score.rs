@@ -10,14 +10,14 @@ use std::path::Path;
 
 use egomocap_nets::hands::HAND_JOINTS;
 use egomocap_nets::posefile::Poses;
-use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors, SequenceMetrics, SkeletonKind};
+use egomocap_skeleton::metrics::{SequenceMetrics, SkeletonKind};
 use egomocap_skeleton::Joint;
 use egomocap_synth::hand_crops::MIN_VISIBLE_JOINTS;
 use egomocap_synth::reader::Dataset;
 use ndarray::{Array2, Array3};
 use serde::Serialize;
 
-use crate::evaluate::StageScores;
+use crate::evaluate::{StageScores, Sums};
 
 /// The body's joints in the body-15 order.
 const BODY: usize = 15;
@@ -225,42 +225,13 @@ fn body_scores(body: &Array3<f32>, truth: &[LabelledFrame], seqs: &[Range<usize>
     }
 }
 
-/// Sums of one side's per-hand errors, millimetres.
-#[derive(Default, Clone, Copy)]
-struct HandSums {
-    n: usize,
-    root: f64,
-    pa: f64,
-    abs: f64,
-}
-
-impl HandSums {
-    fn scores(self) -> StageScores {
-        let m = |v: f64| {
-            if self.n > 0 {
-                v / self.n as f64
-            } else {
-                f64::NAN
-            }
-        };
-        StageScores {
-            hands: self.n,
-            mpjpe_mm: m(self.root),
-            mpjpe_reference_mm: m(self.root) * 20.0 / 21.0,
-            pa_mpjpe_mm: m(self.pa),
-            absolute_mpjpe_mm: m(self.abs),
-        }
-    }
-}
-
 fn hand_scores(poses: &Poses, hands: [&Array3<f32>; 2], truth: &[LabelledFrame]) -> HandScores {
     let flags = match (&poses.left_hand_in_view, &poses.right_hand_in_view) {
         (Some(l), Some(r)) => Some([l, r]),
         _ => None,
     };
-    let mut sums = [HandSums::default(); 2];
+    let mut sums = [Sums::default(), Sums::default()];
     let (mut right, mut alarms, mut missed, mut labelled) = (0usize, 0usize, 0usize, 0usize);
-    let mean_mm = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64 * 1000.0;
     for (f, t) in truth.iter().enumerate() {
         for side in 0..2 {
             let in_view = t.visible[side] >= MIN_VISIBLE_JOINTS;
@@ -275,22 +246,12 @@ fn hand_scores(poses: &Poses, hands: [&Array3<f32>; 2], truth: &[LabelledFrame])
                 continue;
             }
             let pred = joints_at(hands[side], f);
-            let gt = &t.hands[side];
-            let local = |h: &[Joint]| -> Vec<Joint> { h.iter().map(|j| j - h[0]).collect() };
-            let (pl, gl) = (local(&pred), local(gt));
-            let s = &mut sums[side];
-            s.n += 1;
-            s.root += joint_errors(&pl, &gl)[1..].iter().sum::<f64>() / 20.0 * 1000.0;
-            s.pa += mean_mm(&pa_joint_errors(&pl, &gl));
-            s.abs += mean_mm(&joint_errors(&pred, gt));
+            let local: Vec<Joint> = pred.iter().map(|j| j - pred[0]).collect();
+            sums[side].add_hand(&local, &pred, &t.hands[side]);
         }
     }
-    let both = HandSums {
-        n: sums[0].n + sums[1].n,
-        root: sums[0].root + sums[1].root,
-        pa: sums[0].pa + sums[1].pa,
-        abs: sums[0].abs + sums[1].abs,
-    };
+    let mut both = sums[0].clone();
+    both.add(&sums[1]);
     let hands_total = 2 * truth.len();
     HandScores {
         left: sums[0].scores(),
