@@ -33,6 +33,9 @@ pub struct LabelledFrame {
     pub hands: [[Joint; HAND_JOINTS]; 2],
     /// Visible joints of each hand (inside the image circle and not hidden).
     pub visible: [usize; 2],
+    /// The sequence's motion source (`info.json`'s "motion": `131_02.bvh`,
+    /// `procedural:<action>`), `unknown` where it names none.
+    pub motion: String,
 }
 
 /// Why a pose file could not be scored.
@@ -95,6 +98,7 @@ pub fn labelled_frames(
                     visible(&l.left_hand_visible, f),
                     visible(&l.right_hand_visible, f),
                 ],
+                motion: ds.motion(fr.sequence).unwrap_or("unknown").to_string(),
             })
         })
         .collect()
@@ -138,6 +142,18 @@ pub struct HandScores {
     pub in_view: Option<FlagScores>,
 }
 
+/// The body's errors over the frames of one motion source.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MotionScores {
+    pub motion: String,
+    pub sequences: usize,
+    pub frames: usize,
+    pub mpjpe_mm: f64,
+    pub pa_mpjpe_mm: f64,
+    /// The body before refinement, for a refined file.
+    pub input_mpjpe_mm: Option<f64>,
+}
+
 /// A pose file scored against its dataset.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PoseScores {
@@ -148,6 +164,8 @@ pub struct PoseScores {
     pub body_input: Option<BodyScores>,
     /// `None` when the file has no hands.
     pub hands: Option<HandScores>,
+    /// The body by motion source, sorted by name: which motions it gets right.
+    pub by_motion: Vec<MotionScores>,
 }
 
 /// Scores `poses` against `truth`, its frames' labels in the same order ([`labelled_frames`]).
@@ -172,7 +190,41 @@ pub fn score(poses: &Poses, truth: &[LabelledFrame]) -> Result<PoseScores, Score
         body,
         body_input,
         hands,
+        by_motion: by_motion(poses, truth),
     })
+}
+
+fn by_motion(poses: &Poses, truth: &[LabelledFrame]) -> Vec<MotionScores> {
+    use std::collections::{BTreeMap, BTreeSet};
+    let mut groups: BTreeMap<&str, (BTreeSet<usize>, Vec<usize>)> = BTreeMap::new();
+    for (f, t) in truth.iter().enumerate() {
+        let g = groups.entry(&t.motion).or_default();
+        g.0.insert(t.sequence);
+        g.1.push(f);
+    }
+    let metrics = |body: &Array3<f32>, rows: &[usize]| {
+        let pred: Vec<Vec<Joint>> = rows.iter().map(|&f| joints_at(body, f)).collect();
+        let gt: Vec<Vec<Joint>> = rows.iter().map(|&f| truth[f].body.to_vec()).collect();
+        SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
+            .expect("finite poses of one shape")
+    };
+    groups
+        .into_iter()
+        .map(|(motion, (seqs, rows))| {
+            let m = metrics(&poses.body, &rows);
+            MotionScores {
+                motion: motion.to_string(),
+                sequences: seqs.len(),
+                frames: rows.len(),
+                mpjpe_mm: m.mpjpe * 1000.0,
+                pa_mpjpe_mm: m.pa_mpjpe * 1000.0,
+                input_mpjpe_mm: poses
+                    .body_input
+                    .as_ref()
+                    .map(|b| metrics(b, &rows).mpjpe * 1000.0),
+            }
+        })
+        .collect()
 }
 
 fn joints_at(a: &Array3<f32>, f: usize) -> Vec<Joint> {
@@ -291,6 +343,7 @@ mod tests {
                     body,
                     hands: [hand(-1.0), hand(1.0)],
                     visible: [21, if g == 0 { 3 } else { 21 }],
+                    motion: ["jog.txt", "walk.bvh"][s].to_string(),
                 }
             })
             .collect()
@@ -355,6 +408,15 @@ mod tests {
         assert!((s.body.mpjpe_mm - 10.0 / 8.0).abs() < 1e-3);
         let input = s.body_input.unwrap();
         assert!(input.mpjpe_mm < 1e-3 && input.accel_error_mm.unwrap() < 1e-3);
+        // By motion: the shifted frame is the first sequence's, one of its four.
+        let m = &s.by_motion;
+        assert_eq!(m.len(), 2);
+        assert_eq!(
+            (m[0].motion.as_str(), m[0].frames, m[0].sequences),
+            ("jog.txt", 4, 1)
+        );
+        assert!((m[0].mpjpe_mm - 10.0 / 4.0).abs() < 1e-3, "{m:?}");
+        assert!(m[1].mpjpe_mm < 1e-3 && m[0].input_mpjpe_mm.unwrap() < 1e-3);
     }
 
     #[test]

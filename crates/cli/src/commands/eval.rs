@@ -190,6 +190,25 @@ fn poses_table(
             );
         }
     }
+    let refined = s.body_input.is_some();
+    t += &format!(
+        "\n  {:<30}{:>6}{:>9}{:>10}{}\n",
+        "body by motion",
+        "frames",
+        "MPJPE",
+        "PA-MPJPE",
+        if refined { "    before" } else { "" }
+    );
+    for m in &s.by_motion {
+        t += &format!(
+            "  {:<30}{:>6}{:>9.2}{:>10.2}",
+            m.motion, m.frames, m.mpjpe_mm, m.pa_mpjpe_mm
+        );
+        if let Some(b) = m.input_mpjpe_mm {
+            t += &format!("{b:>10.2}");
+        }
+        t.push('\n');
+    }
     t += &format!("\n  {:<16}{:>9}\n", "joint", "MPJPE");
     for (name, e) in BODY_NAMES.iter().zip(&s.body.per_joint_mpjpe_mm) {
         t += &format!("  {name:<16}{e:>9.2}\n");
