@@ -42,7 +42,10 @@ pub struct LabelledFrame {
 #[derive(Debug, thiserror::Error)]
 pub enum ScoreError {
     /// A frame of the pose file that the dataset does not hold.
-    #[error("frame {index} ({name}) is not in {dataset}")]
+    #[error(
+        "frame {index} ({name}) is not in {dataset} (a pose file predicted from a dataset's \
+         folder names its frames seq_00000/images/000000.jpg, ...)"
+    )]
     UnknownFrame {
         index: usize,
         name: String,
