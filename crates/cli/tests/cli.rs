@@ -1520,6 +1520,22 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     let (before, after) = (eval_poses(&poses), eval_poses(&refined));
     assert_eq!(after["body_input"], before["body"]);
     assert_ne!(after["body"], before["body"]);
+    // Refined again: the input stays the network's estimate.
+    let twice = dir.path().join("twice.npz");
+    let args = [
+        "refine",
+        "--input",
+        p(&refined),
+        "--out",
+        p(&twice),
+        "--method",
+        "gaussian",
+    ];
+    let o = egomocap(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let again = eval_poses(&twice);
+    assert_eq!(again["body_input"], before["body"]);
+    assert_ne!(again["body"], after["body"]);
     let flags = &after["hands"]["in_view"];
     assert_eq!(flags["hands"], 24, "{after}");
     let in_view = flags["labelled_in_view"].as_u64().unwrap();

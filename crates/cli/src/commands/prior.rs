@@ -469,7 +469,13 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
     );
     let clock = Instant::now();
     let mut out = poses.clone();
-    out.body_input = Some(poses.body.clone());
+    // A refined file refined again keeps the network's estimate as its input.
+    out.body_input = Some(
+        poses
+            .body_input
+            .clone()
+            .unwrap_or_else(|| poses.body.clone()),
+    );
     for (i, r) in seqs.iter().enumerate() {
         let ob = observation(&poses, r.clone());
         let s = RefineSettings {
