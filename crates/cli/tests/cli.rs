@@ -1664,6 +1664,14 @@ fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
         "{}",
         stderr(&o)
     );
+    // A folder without one says so.
+    let o = egomocap(&["train", "export", p(dir.path()), "--out", p(&part)], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no checkpoint to export"),
+        "{}",
+        stderr(&o)
+    );
     // Without the flag the schedule resumes at step 3 and finishes.
     let o = train(&[]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -315,6 +315,14 @@ pub fn load_grown(mut net: BodyNet, path: &Path) -> Result<(BodyNet, usize), Tra
 pub fn export_checkpoint(run: &Path, out: &Path) -> Result<u64, TrainError> {
     let ckpt = run.join("checkpoint");
     let state_path = ckpt.join("state.json");
+    if !state_path.exists() {
+        return Err(TrainError::Io {
+            path: run.to_path_buf(),
+            message: "no checkpoint to export (a training run writes checkpoint/ every \
+                      --checkpoint-every steps)"
+                .into(),
+        });
+    }
     let text = std::fs::read_to_string(&state_path).map_err(io(&state_path))?;
     let state: CheckpointState = serde_json::from_str(&text).map_err(|e| TrainError::Io {
         path: state_path.clone(),

@@ -373,6 +373,12 @@ fn logs_of_one_network(runs: &[std::path::PathBuf]) -> Result<(LogKind, Vec<LogP
     let mut logs = Vec::with_capacity(runs.len());
     for run in runs {
         let log = run.join("log.jsonl");
+        if !log.is_file() {
+            return Err(bad_input!(
+                "{}: not a training run (it has no log.jsonl)",
+                run.display()
+            ));
+        }
         let Some((k, points)) = log_points(run)? else {
             return Err(bad_input!(
                 "{}: the log has no training losses (not a body, hand-pose, hand-detector or prior run)",
@@ -723,5 +729,11 @@ mod tests {
             e.contains("d/log.jsonl") && e.contains("no training losses"),
             "{e}"
         );
+        // A folder without a log is not a run: bad input, named.
+        let empty = dir.path().join("empty");
+        std::fs::create_dir_all(&empty).unwrap();
+        let e = staged_log(std::slice::from_ref(&empty)).unwrap_err();
+        assert!(crate::error::is_bad_input(&e));
+        assert!(e.to_string().contains("empty: not a training run"), "{e}");
     }
 }
