@@ -207,6 +207,22 @@ pub struct FrameBatch {
     pub calibrated: Option<Vec<image::RgbImage>>,
 }
 
+impl FrameBatch {
+    fn of(names: Vec<String>, mut frames: Vec<NetworkFrame>) -> Self {
+        let calibrated = frames.iter().all(|f| f.calibrated.is_some()).then(|| {
+            frames
+                .iter_mut()
+                .filter_map(|f| f.calibrated.take())
+                .collect()
+        });
+        FrameBatch {
+            names,
+            inputs: frames.into_iter().map(|f| f.input).collect(),
+            calibrated,
+        }
+    }
+}
+
 /// Reads `input` — a synthetic dataset folder or a folder of images — in batches of `batch`
 /// frames and hands each to `run`. Unreadable images stop it with an error naming the file,
 /// or, with `skip_bad`, are listed in the returned strings.
@@ -229,7 +245,7 @@ fn for_each_batch(
                 .iter()
                 .map(|&g| ds.image_path(ds.frame(g).expect("in range")))
                 .collect();
-            let mut frames = paths
+            let frames = paths
                 .par_iter()
                 .map(|p| {
                     let img = egomocap_nets::data::read_rgb(p).map_err(|e| bad_input!("{e}"))?;
@@ -240,17 +256,7 @@ fn for_each_batch(
                 .iter()
                 .map(|p| p.strip_prefix(input).unwrap_or(p).display().to_string())
                 .collect();
-            let calibrated = frames.iter().all(|f| f.calibrated.is_some()).then(|| {
-                frames
-                    .iter_mut()
-                    .filter_map(|f| f.calibrated.take())
-                    .collect()
-            });
-            run(FrameBatch {
-                names,
-                inputs: frames.into_iter().map(|f| f.input).collect(),
-                calibrated,
-            })?;
+            run(FrameBatch::of(names, frames))?;
             pb.inc(chunk.len() as u64);
         }
         pb.finish_and_clear();
@@ -288,17 +294,7 @@ fn for_each_batch(
             }
         }
         if !frames.is_empty() {
-            let calibrated = frames.iter().all(|f| f.calibrated.is_some()).then(|| {
-                frames
-                    .iter_mut()
-                    .filter_map(|f| f.calibrated.take())
-                    .collect()
-            });
-            run(FrameBatch {
-                names,
-                inputs: frames.into_iter().map(|f| f.input).collect(),
-                calibrated,
-            })?;
+            run(FrameBatch::of(names, frames))?;
         }
         pb.inc(chunk.len() as u64);
     }
