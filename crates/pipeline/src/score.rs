@@ -69,13 +69,6 @@ pub fn labelled_frames(
         let p = ds.image_path(fr);
         index.insert(p.strip_prefix(root).unwrap_or(&p).display().to_string(), fr);
     }
-    let joint = |a: &Array3<f32>, f: usize, j: usize| -> Joint {
-        Joint::new(
-            a[[f, j, 0]].into(),
-            a[[f, j, 1]].into(),
-            a[[f, j, 2]].into(),
-        )
-    };
     let visible = |v: &Array2<f32>, f: usize| (0..HAND_JOINTS).filter(|&j| v[[f, j]] > 0.5).count();
     poses
         .frames
@@ -92,10 +85,10 @@ pub fn labelled_frames(
             Ok(LabelledFrame {
                 sequence: fr.sequence,
                 frame: f,
-                body: std::array::from_fn(|j| joint(&l.body, f, j)),
+                body: std::array::from_fn(|j| joint_at(&l.body, f, j)),
                 hands: [
-                    std::array::from_fn(|j| joint(&l.left_hand, f, j)),
-                    std::array::from_fn(|j| joint(&l.right_hand, f, j)),
+                    std::array::from_fn(|j| joint_at(&l.left_hand, f, j)),
+                    std::array::from_fn(|j| joint_at(&l.right_hand, f, j)),
                 ],
                 visible: [
                     visible(&l.left_hand_visible, f),
@@ -178,11 +171,13 @@ pub fn score(poses: &Poses, truth: &[LabelledFrame]) -> Result<PoseScores, Score
         return Err(ScoreError::Empty);
     }
     let sequences = poses.sequences();
-    let body = body_scores(&poses.body, truth, &sequences);
-    let body_input = poses
-        .body_input
+    let gt: Vec<Vec<Joint>> = truth.iter().map(|t| t.body.to_vec()).collect();
+    let pred = frames_of(&poses.body);
+    let input = poses.body_input.as_ref().map(frames_of);
+    let body = body_scores(&pred, &gt, truth, &sequences);
+    let body_input = input
         .as_ref()
-        .map(|b| body_scores(b, truth, &sequences));
+        .map(|b| body_scores(b, &gt, truth, &sequences));
     let hands = match (&poses.left_hand, &poses.right_hand) {
         (Some(l), Some(r)) => Some(hand_scores(poses, [l, r], truth)),
         _ => None,
@@ -193,11 +188,17 @@ pub fn score(poses: &Poses, truth: &[LabelledFrame]) -> Result<PoseScores, Score
         body,
         body_input,
         hands,
-        by_motion: by_motion(poses, truth),
+        by_motion: by_motion(&pred, input.as_deref(), &gt, truth),
     })
 }
 
-fn by_motion(poses: &Poses, truth: &[LabelledFrame]) -> Vec<MotionScores> {
+/// The body's scores by motion source; `pred`, `input` and `gt` hold every frame's joints.
+fn by_motion(
+    pred: &[Vec<Joint>],
+    input: Option<&[Vec<Joint>]>,
+    gt: &[Vec<Joint>],
+    truth: &[LabelledFrame],
+) -> Vec<MotionScores> {
     use std::collections::{BTreeMap, BTreeSet};
     let mut groups: BTreeMap<&str, (BTreeSet<usize>, Vec<usize>)> = BTreeMap::new();
     for (f, t) in truth.iter().enumerate() {
@@ -205,41 +206,43 @@ fn by_motion(poses: &Poses, truth: &[LabelledFrame]) -> Vec<MotionScores> {
         g.0.insert(t.sequence);
         g.1.push(f);
     }
-    let metrics = |body: &Array3<f32>, rows: &[usize]| {
-        let pred: Vec<Vec<Joint>> = rows.iter().map(|&f| joints_at(body, f)).collect();
-        let gt: Vec<Vec<Joint>> = rows.iter().map(|&f| truth[f].body.to_vec()).collect();
-        SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
+    let metrics = |frames: &[Vec<Joint>], rows: &[usize]| {
+        let pick = |all: &[Vec<Joint>]| rows.iter().map(|&f| all[f].clone()).collect::<Vec<_>>();
+        SequenceMetrics::evaluate(&pick(frames), &pick(gt), SkeletonKind::Body)
             .expect("finite poses of one shape")
     };
     groups
         .into_iter()
         .map(|(motion, (seqs, rows))| {
-            let m = metrics(&poses.body, &rows);
+            let m = metrics(pred, &rows);
             MotionScores {
                 motion: motion.to_string(),
                 sequences: seqs.len(),
                 frames: rows.len(),
                 mpjpe_mm: m.mpjpe * 1000.0,
                 pa_mpjpe_mm: m.pa_mpjpe * 1000.0,
-                input_mpjpe_mm: poses
-                    .body_input
-                    .as_ref()
-                    .map(|b| metrics(b, &rows).mpjpe * 1000.0),
+                input_mpjpe_mm: input.map(|b| metrics(b, &rows).mpjpe * 1000.0),
             }
         })
         .collect()
 }
 
+/// Joint `j` of frame `f` of an (F, J, 3) array, metres.
+fn joint_at(a: &Array3<f32>, f: usize, j: usize) -> Joint {
+    Joint::new(
+        a[[f, j, 0]].into(),
+        a[[f, j, 1]].into(),
+        a[[f, j, 2]].into(),
+    )
+}
+
 fn joints_at(a: &Array3<f32>, f: usize) -> Vec<Joint> {
-    (0..a.shape()[1])
-        .map(|j| {
-            Joint::new(
-                a[[f, j, 0]].into(),
-                a[[f, j, 1]].into(),
-                a[[f, j, 2]].into(),
-            )
-        })
-        .collect()
+    (0..a.shape()[1]).map(|j| joint_at(a, f, j)).collect()
+}
+
+/// Every frame's joints of an (F, J, 3) array.
+fn frames_of(a: &Array3<f32>) -> Vec<Vec<Joint>> {
+    (0..a.shape()[0]).map(|f| joints_at(a, f)).collect()
 }
 
 /// Per body joint: `after − 2 at + before`, metres per frame².
@@ -247,12 +250,15 @@ fn second_difference(before: &[Joint], at: &[Joint], after: &[Joint]) -> [Joint;
     std::array::from_fn(|j| after[j] - 2.0 * at[j] + before[j])
 }
 
-fn body_scores(body: &Array3<f32>, truth: &[LabelledFrame], seqs: &[Range<usize>]) -> BodyScores {
-    let pred: Vec<Vec<Joint>> = (0..truth.len()).map(|f| joints_at(body, f)).collect();
-    let gt: Vec<Vec<Joint>> = truth.iter().map(|t| t.body.to_vec()).collect();
+fn body_scores(
+    pred: &[Vec<Joint>],
+    gt: &[Vec<Joint>],
+    truth: &[LabelledFrame],
+    seqs: &[Range<usize>],
+) -> BodyScores {
     // The pose file's joints are finite (checked when read) and so are the labels.
-    let m = SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
-        .expect("finite poses of one shape");
+    let m =
+        SequenceMetrics::evaluate(pred, gt, SkeletonKind::Body).expect("finite poses of one shape");
     let (mut accel, mut n) = (0.0, 0usize);
     for r in seqs {
         for i in r.start + 1..r.end.saturating_sub(1) {

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use egomocap_nets::posefile::Poses;
-use egomocap_nets::prior::data::{Corpus, CorpusSettings};
+use egomocap_nets::prior::data::{whole_body_of, Corpus, CorpusSettings};
 use egomocap_nets::prior::features::{WholeBody, LEFT, RIGHT, WHOLE};
 use egomocap_nets::prior::refine::{gaussian_smooth, refine};
 use egomocap_nets::prior::simulate::{
@@ -19,7 +19,7 @@ use egomocap_nets::prior::train::{
 use egomocap_nets::prior::{
     Init, Mapping, Observation, PriorConfig, PriorModel, RefineSettings, Sampler,
 };
-use egomocap_pipeline::score::{labelled_frames, LabelledFrame};
+use egomocap_pipeline::score::labelled_frames;
 use egomocap_synth::dataset::MotionSource;
 use egomocap_synth::hand::HandClip;
 use egomocap_synth::reader::Dataset;
@@ -571,23 +571,15 @@ fn paired_sequences(
     let ds = Dataset::open(data).map_err(|e| bad_input!("{e}"))?;
     let labels =
         labelled_frames(&poses, &ds, data).map_err(|e| bad_input!("{}: {e}", pred.display()))?;
-    let whole = |l: &LabelledFrame| -> WholeBody {
-        let mut q = [[0f32; 3]; WHOLE];
-        let at = |j: &egomocap_skeleton::Joint| [j.x as f32, j.y as f32, j.z as f32];
-        for (k, j) in l.body.iter().enumerate() {
-            q[k] = at(j);
-        }
-        for (first, hand) in [(LEFT, &l.hands[0]), (RIGHT, &l.hands[1])] {
-            for (k, j) in hand.iter().enumerate() {
-                q[first + k] = at(j);
-            }
-        }
-        q
-    };
     let hands = poses.left_hand.is_some() && poses.right_hand.is_some();
     let (mut truths, mut observed) = (vec![], vec![]);
     for r in poses.sequences() {
-        truths.push(labels[r.clone()].iter().map(whole).collect());
+        truths.push(
+            labels[r.clone()]
+                .iter()
+                .map(|l| whole_body_of(&l.body, &l.hands[0], &l.hands[1]))
+                .collect(),
+        );
         observed.push(observation(&poses, r));
     }
     Ok((truths, observed, hands))

@@ -15,17 +15,26 @@ use super::features::{Normalisation, Representation, WholeBody, LEFT, RIGHT, WHO
 
 /// The whole-body pose of a labelled frame.
 pub fn whole_body(f: &EgoFrame) -> WholeBody {
+    whole_body_of(&f.body, &f.left_hand, &f.right_hand)
+}
+
+/// The whole-body pose of body-15 and both hands (MANO order), camera frame, metres.
+pub fn whole_body_of(
+    body: &[egomocap_skeleton::Joint; 15],
+    left_hand: &[egomocap_skeleton::Joint; 21],
+    right_hand: &[egomocap_skeleton::Joint; 21],
+) -> WholeBody {
     let mut p = [[0f32; 3]; WHOLE];
     let put = |p: &mut WholeBody, at: usize, j: &egomocap_skeleton::Joint| {
         p[at] = [j.x as f32, j.y as f32, j.z as f32];
     };
-    for (i, j) in f.body.iter().enumerate() {
+    for (i, j) in body.iter().enumerate() {
         put(&mut p, i, j);
     }
-    for (i, j) in f.left_hand.iter().enumerate() {
+    for (i, j) in left_hand.iter().enumerate() {
         put(&mut p, LEFT + i, j);
     }
-    for (i, j) in f.right_hand.iter().enumerate() {
+    for (i, j) in right_hand.iter().enumerate() {
         put(&mut p, RIGHT + i, j);
     }
     p

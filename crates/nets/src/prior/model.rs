@@ -197,11 +197,6 @@ pub fn conditioned_from(
     config: &PriorConfig,
     device: &Device,
 ) -> Result<(Denoiser, super::features::Normalisation), PriorError> {
-    if !init.exists() {
-        return Err(file_err(init)(
-            "no such prior (--init takes a model folder or its model.safetensors)".into(),
-        ));
-    }
     let (meta, weights) = read_prior_files(init)?;
     if weights.extension().is_none_or(|e| e != "safetensors") {
         return Err(file_err(&weights)(
