@@ -14,7 +14,8 @@ DATA=${DATA:-/work/data}
 M=${SHARED:-../shared}/data/mocap
 D=$M/deepmimic
 L=${SHARED:-../shared}/data/hands/leap
-TRAIN=(--sequences 280 --frames 150 --leap-wrist palm-doubled --motions
+SEQUENCES=280
+TRAIN=(--sequences "$SEQUENCES" --frames 150 --leap-wrist palm-doubled --motions
   "$M/cmu/131_01.bvh" "$M/cmu/01_01.amc" "$D/humanoid3d_backflip.txt" "$D/humanoid3d_cartwheel.txt"
   "$D/humanoid3d_crawl.txt" "$D/humanoid3d_dance_a.txt" "$D/humanoid3d_dance_spin.txt"
   "$D/humanoid3d_getup_facedown.txt" "$D/humanoid3d_jog.txt" "$D/humanoid3d_jump.txt"
@@ -46,11 +47,14 @@ for set in "${SETS[@]}"; do
     echo "unknown set $set: one of egosynth-train, egosynth-train-b ... -g" >&2
     exit 2
   fi
-  if [ -f "$DATA/$set/meta.json" ]; then
-    echo "== $set is there"
+  # meta.json is written before the first sequence, so a set is complete only when every
+  # sequence has its labels; `synth` resumes a partial one after its last finished sequence.
+  done_count=$(find "$DATA/$set" -mindepth 2 -maxdepth 2 -name labels.npz 2>/dev/null | wc -l)
+  if [ "$done_count" -ge "$SEQUENCES" ]; then
+    echo "== $set is there ($done_count sequences)"
     continue
   fi
-  echo "== rendering $set ($opts) $(date -u +%FT%TZ)"
+  echo "== rendering $set ($opts; $done_count of $SEQUENCES sequences there) $(date -u +%FT%TZ)"
   # shellcheck disable=SC2086 # the options are words
   "$B" synth --out "$DATA/$set" "${TRAIN[@]}" $opts
 done

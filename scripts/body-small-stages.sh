@@ -19,6 +19,13 @@ R=$2
 B=${EGOMOCAP:-target/release/egomocap}
 D=${DATA:-/work/data}
 VAL=${VAL:-$D/egosynth-val}
+complete() { # whether every sequence the folder's meta.json plans has its labels written
+  local planned finished
+  [ -f "$1/meta.json" ] || return 1
+  planned=$(sed -n 's/^ *"sequences": *\([0-9]*\).*/\1/p' "$1/meta.json")
+  finished=$(find "$1" -mindepth 2 -maxdepth 2 -name labels.npz | wc -l)
+  [ -n "$planned" ] && [ "$finished" -ge "$planned" ]
+}
 need() { # the training sets a stage reads (its --data values), checked when the stage comes,
   # so that the early stages can run while the later sets are still being rendered
   local reading=0 arg
@@ -26,15 +33,15 @@ need() { # the training sets a stage reads (its --data values), checked when the
     case $arg in
       --data) reading=1 ;;
       --*) reading=0 ;;
-      *) if [ $reading = 1 ] && [ ! -f "$arg/meta.json" ]; then
-        echo "$arg is missing: render it with scripts/body-small-data.sh $(basename "$arg")" >&2
+      *) if [ $reading = 1 ] && ! complete "$arg"; then
+        echo "$arg is missing or unfinished: render it with scripts/body-small-data.sh $(basename "$arg")" >&2
         exit 2
       fi ;;
     esac
   done
 }
-if [ ! -f "$VAL/meta.json" ]; then
-  echo "$VAL is missing: render it with the README's validation command (Datasets)" >&2
+if ! complete "$VAL"; then
+  echo "$VAL is missing or unfinished: render it with the README's validation command (Datasets)" >&2
   exit 2
 fi
 mkdir -p "$R"

@@ -1596,7 +1596,7 @@ fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
     let ds = dir.path().join("ds");
     jog_dataset(&ds, 4, 5);
     let run = dir.path().join("run");
-    let train = |extra: &[&str]| {
+    let train_into = |run: &Path, extra: &[&str]| {
         let mut args = vec![
             "train",
             "body",
@@ -1607,7 +1607,7 @@ fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
             "--preset",
             "tiny",
             "--out",
-            p(&run),
+            p(run),
             "--steps",
             "4",
             "--batch",
@@ -1624,6 +1624,7 @@ fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
         args.extend_from_slice(extra);
         egomocap(&args, "")
     };
+    let train = |extra: &[&str]| train_into(&run, extra);
     let logged_steps = || {
         std::fs::read_to_string(run.join("log.jsonl"))
             .unwrap()
@@ -1676,8 +1677,27 @@ fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
     let o = train(&[]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("resuming at step 2"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
     assert_eq!(logged_steps(), 4);
     assert!(run.join("model.safetensors").exists());
+    // A set whose second sequence is not written yet (being rendered) trains, with a warning
+    // that names it.
+    let meta = std::fs::read_to_string(ds.join("meta.json")).unwrap();
+    assert!(meta.contains("\"sequences\": 1,"), "{meta}");
+    let meta = meta.replace("\"sequences\": 1,", "\"sequences\": 2,");
+    std::fs::write(ds.join("meta.json"), meta).unwrap();
+    let o = train_into(&dir.path().join("partial"), &["--stop-after", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!(
+            "warning: {}: 1 of its 2 sequences are finished",
+            ds.display()
+        )),
+        "{}",
+        stderr(&o)
+    );
+    // --data and --val are one folder here: it is named once.
+    assert_eq!(stderr(&o).matches("warning:").count(), 1, "{}", stderr(&o));
 }
 
 #[test]

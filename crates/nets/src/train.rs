@@ -458,6 +458,13 @@ pub fn train(
     if ds.is_empty() || vs.is_empty() {
         return Err(TrainError::Invalid("a dataset has no frames".into()));
     }
+    let mut warned = Vec::new();
+    for u in ds.unfinished().iter().chain(vs.unfinished()) {
+        if !warned.contains(&&u.root) {
+            progress.message(&format!("warning: {u}"));
+            warned.push(&u.root);
+        }
+    }
     let ckpt = run.join("checkpoint");
     let state_path = ckpt.join("state.json");
     let base = Device::flex();

@@ -16,6 +16,31 @@ pub struct Dataset {
     infos: Vec<SequenceInfo>,
     /// Cumulative frame counts: frame `g` lives in the sequence whose range contains it.
     starts: Vec<usize>,
+    /// The opened folders whose `meta.json` plans more sequences than are finished.
+    unfinished: Vec<Unfinished>,
+}
+
+/// A dataset folder opened before all its sequences were rendered (the generator writes
+/// `meta.json` first and each sequence's `labels.npz` last): only the finished ones are read.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Unfinished {
+    pub root: PathBuf,
+    /// Sequences with their labels written.
+    pub finished: usize,
+    /// Sequences `meta.json` asks for.
+    pub planned: usize,
+}
+
+impl std::fmt::Display for Unfinished {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} of its {} sequences are finished (still being rendered?); only those are read",
+            self.root.display(),
+            self.finished,
+            self.planned
+        )
+    }
 }
 
 /// One frame: where its image is and its labels' row.
@@ -104,12 +129,21 @@ impl Dataset {
                 message: "no finished sequences".into(),
             });
         }
+        let unfinished = (sequences.len() < meta.settings.sequences)
+            .then(|| Unfinished {
+                root: root.clone(),
+                finished: sequences.len(),
+                planned: meta.settings.sequences,
+            })
+            .into_iter()
+            .collect();
         Ok(Dataset {
             root,
             meta,
             sequences,
             infos,
             starts,
+            unfinished,
         })
     }
 
@@ -145,6 +179,7 @@ impl Dataset {
                 .extend(other.starts[1..].iter().map(|s| s + offset));
             all.sequences.extend(other.sequences);
             all.infos.extend(other.infos);
+            all.unfinished.extend(other.unfinished);
         }
         Ok(all)
     }
@@ -157,6 +192,12 @@ impl Dataset {
     /// Whether the dataset has no frames.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The opened folders that are not completely rendered; empty for complete datasets.
+    /// Training on one is allowed but does not repeat once the folder is finished.
+    pub fn unfinished(&self) -> &[Unfinished] {
+        &self.unfinished
     }
 
     /// Number of finished sequences.
@@ -308,6 +349,18 @@ mod tests {
         }
         let ds = Dataset::open(dir.path()).unwrap();
         assert_eq!(ds.sequences(), 2);
+        // meta.json plans 3: the folder is reported as unfinished, naming it.
+        assert_eq!(
+            ds.unfinished(),
+            &[Unfinished {
+                root: dir.path().to_path_buf(),
+                finished: 2,
+                planned: 3
+            }]
+        );
+        assert!(ds.unfinished()[0]
+            .to_string()
+            .contains(&format!("{}: 2 of its 3", dir.path().display())));
         // No hand takes given: both hands of every sequence move procedurally.
         assert_eq!(ds.hand_source(1, 0), Some("procedural"));
         assert_eq!(ds.hand_source(1, 1), Some("procedural"));
@@ -364,6 +417,9 @@ mod tests {
         let rays = ray_table(&s_full);
         let (imgs, labels, info) = generate_sequence(&s_full, &src, &[], &rays, 0);
         write_sequence(full.path(), 0, &imgs, &labels, &info).unwrap();
+        // A complete folder is not unfinished; the gapped one opened twice is listed twice.
+        assert!(Dataset::open(full.path()).unwrap().unfinished().is_empty());
+        assert_eq!(both.unfinished().len(), 2);
         let err = Dataset::open_all(&[dir.path(), full.path()])
             .unwrap_err()
             .to_string();

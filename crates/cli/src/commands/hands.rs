@@ -35,12 +35,23 @@ use crate::bad_input;
 use crate::io::write_atomic;
 
 fn open(dir: &std::path::Path, what: &str) -> Result<Dataset> {
-    Dataset::open(dir).map_err(|e| bad_input!("{what} {}: {e}", dir.display()))
+    let ds = Dataset::open(dir).map_err(|e| bad_input!("{what} {}: {e}", dir.display()))?;
+    warn_unfinished(&ds);
+    Ok(ds)
 }
 
 /// The training folders as one dataset.
 fn open_training(dirs: &[std::path::PathBuf]) -> Result<Dataset> {
-    Dataset::open_all(dirs).map_err(|e| bad_input!("training data: {e}"))
+    let ds = Dataset::open_all(dirs).map_err(|e| bad_input!("training data: {e}"))?;
+    warn_unfinished(&ds);
+    Ok(ds)
+}
+
+/// A folder still being rendered is read as far as it goes; a run on it would not repeat.
+fn warn_unfinished(ds: &Dataset) {
+    for u in ds.unfinished() {
+        eprintln!("warning: {u}");
+    }
 }
 
 pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
