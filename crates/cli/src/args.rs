@@ -403,7 +403,7 @@ pub struct PredictWholeBodyArgs {
     /// dataset's meta.json calibration, else the built-in 01_12 camera.
     #[arg(long, value_name = "CALIB.json")]
     pub calib: Option<PathBuf>,
-    /// Also print the poses as JSON on stdout.
+    /// Also print the pose file on stdout as one JSON object (its arrays under their names).
     #[arg(long)]
     pub json: bool,
     /// Skip unreadable images (listed at the end) instead of stopping at the first.
@@ -426,7 +426,7 @@ pub struct PredictBodyArgs {
     /// dataset's meta.json calibration, else the built-in 01_12 camera.
     #[arg(long, value_name = "CALIB.json")]
     pub calib: Option<PathBuf>,
-    /// Also print the poses as JSON on stdout.
+    /// Also print the pose file on stdout as one JSON object (its arrays under their names).
     #[arg(long)]
     pub json: bool,
     /// Skip unreadable images (listed at the end) instead of stopping at the first.

@@ -546,6 +546,11 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert_eq!(body.shape(), &[3, 15, 3]);
     let unc: ndarray::Array2<f32> = npz.by_name("body_uncertainty").unwrap();
     assert!(unc.iter().all(|u| (0.0..=1.0).contains(u)));
+    // --json printed the file's arrays.
+    assert_eq!(v["body"][2][7][1], body[[2, 7, 1]] as f64);
+    assert_eq!(v["body_uncertainty"][1][9], unc[[1, 9]] as f64);
+    assert_eq!(v["body_uv"][0].as_array().unwrap().len(), 15);
+    assert_eq!(v["body_hm"][0].as_array().unwrap().len(), 15);
     // Scores on the same frames, with the eval command's keys.
     let o = egomocap(&["eval", "body", "--data", p(&ds), "--json"], "");
     assert!(o.status.success(), "{}", stderr(&o));
@@ -1482,8 +1487,11 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    // The JSON is the pose file: its arrays under their names.
     assert_eq!(v["right_hand"].as_array().unwrap().len(), 2);
-    assert_eq!(v["right_hand"][0]["joints"].as_array().unwrap().len(), 21);
+    assert_eq!(v["right_hand"][0].as_array().unwrap().len(), 21);
+    assert_eq!(v["left_hand_in_view"].as_array().unwrap().len(), 2);
+    assert_eq!(v["right_hand_uv"][1][20].as_array().unwrap().len(), 2);
     let refined = dir.path().join("refined.npz");
     let o = egomocap(
         &[

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use ndarray::{Array1, Array2, Array3, Ix1, Ix2, Ix3};
+use ndarray::{Array, Array1, Array2, Array3, ArrayViewD, Ix1, Ix2, Ix3};
 use ndarray_npy::{NpzReader, ReadDataError, ReadableElement, WritableElement, WriteDataError};
 use py_literal::Value as PyValue;
 
@@ -164,42 +164,60 @@ impl Poses {
         let file = std::fs::File::create(&tmp).map_err(|e| err(e.to_string()))?;
         let mut npz = ndarray_npy::NpzWriter::new_compressed(file);
         let e = |x: ndarray_npy::WriteNpzError| err(x.to_string());
-        npz.add_array("body", &self.body).map_err(e)?;
-        npz.add_array("body_uncertainty", &self.body_uncertainty)
-            .map_err(e)?;
-        for (name, a) in [
-            ("body_uv", &self.body_uv),
-            ("left_hand", &self.left_hand),
-            ("right_hand", &self.right_hand),
-            ("body_input", &self.body_input),
-            ("left_hand_uv", &self.left_hand_uv),
-            ("right_hand_uv", &self.right_hand_uv),
-        ] {
-            if let Some(a) = a {
-                npz.add_array(name, a).map_err(e)?;
-            }
-        }
-        for (name, a) in [
-            ("body_hm", &self.body_hm),
-            ("left_hand_uncertainty", &self.left_hand_uncertainty),
-            ("right_hand_uncertainty", &self.right_hand_uncertainty),
-        ] {
-            if let Some(a) = a {
-                npz.add_array(name, a).map_err(e)?;
-            }
-        }
-        for (name, a) in [
-            ("left_hand_in_view", &self.left_hand_in_view),
-            ("right_hand_in_view", &self.right_hand_in_view),
-        ] {
-            if let Some(a) = a {
-                npz.add_array(name, a).map_err(e)?;
-            }
+        for (name, a) in self.arrays() {
+            npz.add_array(name, &a).map_err(e)?;
         }
         let names: Array1<NpyName> = self.frames.iter().cloned().map(NpyName).collect();
         npz.add_array("frames", &names).map_err(e)?;
         npz.finish().map_err(e)?;
         std::fs::rename(&tmp, path).map_err(|x| err(x.to_string()))
+    }
+
+    /// Every float array the file holds, by its name in the file, in the order written.
+    pub fn arrays(&self) -> Vec<(&'static str, ArrayViewD<'_, f32>)> {
+        fn d<D: ndarray::Dimension>(a: &Option<Array<f32, D>>) -> Option<ArrayViewD<'_, f32>> {
+            a.as_ref().map(|a| a.view().into_dyn())
+        }
+        [
+            ("body", Some(self.body.view().into_dyn())),
+            (
+                "body_uncertainty",
+                Some(self.body_uncertainty.view().into_dyn()),
+            ),
+            ("body_uv", d(&self.body_uv)),
+            ("left_hand", d(&self.left_hand)),
+            ("right_hand", d(&self.right_hand)),
+            ("body_input", d(&self.body_input)),
+            ("left_hand_uv", d(&self.left_hand_uv)),
+            ("right_hand_uv", d(&self.right_hand_uv)),
+            ("body_hm", d(&self.body_hm)),
+            ("left_hand_uncertainty", d(&self.left_hand_uncertainty)),
+            ("right_hand_uncertainty", d(&self.right_hand_uncertainty)),
+            ("left_hand_in_view", d(&self.left_hand_in_view)),
+            ("right_hand_in_view", d(&self.right_hand_in_view)),
+        ]
+        .into_iter()
+        .filter_map(|(n, a)| a.map(|a| (n, a)))
+        .collect()
+    }
+
+    /// The pose file as one JSON object: the same names and nesting as the npz (`body` is
+    /// F lists of 15 `[x, y, z]`, `frames` F strings); NaN (`body_uv` of the MLP head) is null.
+    pub fn to_json(&self) -> serde_json::Value {
+        fn nested(a: ArrayViewD<'_, f32>) -> serde_json::Value {
+            if a.ndim() == 0 {
+                let v = a.first().copied().unwrap_or(f32::NAN);
+                return serde_json::Number::from_f64(v as f64)
+                    .map_or(serde_json::Value::Null, serde_json::Value::Number);
+            }
+            serde_json::Value::Array(a.outer_iter().map(nested).collect())
+        }
+        let mut m = serde_json::Map::new();
+        m.insert("frames".into(), serde_json::json!(self.frames));
+        for (name, a) in self.arrays() {
+            m.insert(name.into(), nested(a));
+        }
+        serde_json::Value::Object(m)
     }
 
     /// Reads a pose file; every array is checked for its shape and for non-finite joints.
@@ -426,6 +444,36 @@ mod tests {
         let q = Poses::read(&path).unwrap();
         assert_eq!(p, q);
         assert_eq!(q.sequences(), vec![0..2, 2..3]);
+    }
+
+    #[test]
+    fn json_mirrors_the_file_names_and_nesting() {
+        let mut p = sample();
+        p.body_uv = Some(Array3::from_elem((p.frames(), 15, 2), f32::NAN));
+        let v = p.to_json();
+        let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        keys.sort_unstable();
+        assert_eq!(
+            keys,
+            [
+                "body",
+                "body_uncertainty",
+                "body_uv",
+                "frames",
+                "left_hand",
+                "left_hand_in_view",
+                "left_hand_uncertainty",
+                "left_hand_uv"
+            ]
+        );
+        assert_eq!(v["frames"][2], "seq_00001/images/000000.jpg");
+        assert_eq!(v["body"].as_array().unwrap().len(), 3);
+        assert_eq!(v["body"][1].as_array().unwrap().len(), 15);
+        assert_eq!(v["body"][1][4][2], p.body[[1, 4, 2]] as f64);
+        assert_eq!(v["body_uncertainty"][2][14], 0.25);
+        assert_eq!(v["left_hand_in_view"][1], 0.75);
+        assert_eq!(v["left_hand_uv"][0][20][1], 300.0);
+        assert!(v["body_uv"][0][0][0].is_null());
     }
 
     #[test]

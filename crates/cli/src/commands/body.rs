@@ -320,12 +320,7 @@ pub fn predict(args: &PredictBodyArgs) -> Result<()> {
     let poses = to_poses(&preds, names);
     poses.write(&args.out)?;
     if args.json {
-        let v = json!({
-            "frames": poses.frames,
-            "body": preds.iter().map(|p| p.joints.iter().map(|j| [j.x, j.y, j.z]).collect::<Vec<_>>()).collect::<Vec<_>>(),
-            "body_uncertainty": preds.iter().map(|p| p.uncertainty.to_vec()).collect::<Vec<_>>(),
-        });
-        println!("{}", serde_json::to_string(&v)?);
+        println!("{}", serde_json::to_string(&poses.to_json())?);
     }
     for b in &bad {
         eprintln!("skipped {b}");
@@ -373,26 +368,7 @@ pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
     add_hands(&mut poses, &hands);
     poses.write(&args.out)?;
     if args.json {
-        let hand = |h: usize| -> Vec<serde_json::Value> {
-            hands
-                .iter()
-                .map(|f| {
-                    json!({
-                        "joints": f[h].joints.iter().map(|j| [j.x, j.y, j.z]).collect::<Vec<_>>(),
-                        "uncertainty": f[h].uncertainty.to_vec(),
-                        "in_view": f[h].in_view,
-                    })
-                })
-                .collect()
-        };
-        let v = json!({
-            "frames": poses.frames,
-            "body": preds.iter().map(|p| p.joints.iter().map(|j| [j.x, j.y, j.z]).collect::<Vec<_>>()).collect::<Vec<_>>(),
-            "body_uncertainty": preds.iter().map(|p| p.uncertainty.to_vec()).collect::<Vec<_>>(),
-            "left_hand": hand(0),
-            "right_hand": hand(1),
-        });
-        println!("{}", serde_json::to_string(&v)?);
+        println!("{}", serde_json::to_string(&poses.to_json())?);
     }
     for b in &bad {
         eprintln!("skipped {b}");
