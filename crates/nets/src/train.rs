@@ -224,16 +224,21 @@ pub fn mpjpe_loss(pred: Tensor<3>, gt: Tensor<3>) -> Tensor<1> {
         .mean()
 }
 
-/// Saves weights as safetensors (the store writes a scratch file and renames it into place).
-/// burn's default metadata is a hash map whose order changes from run to run; one key keeps
-/// the file's bytes a function of the weights alone.
+/// Saves weights as safetensors, atomically (a scratch file renamed into place). burn's
+/// default metadata is a hash map whose order changes from run to run; one key keeps the
+/// file's bytes a function of the weights alone. The bytes are built in memory and written
+/// here because burn's file store goes through safetensors' own temporary file, created
+/// readable by its owner only (mode 0600), which a shared model folder cannot use.
 pub fn save_weights<M: ModuleSnapshot>(net: &M, path: &Path) -> Result<(), TrainError> {
-    let mut store = SafetensorsStore::from_file(path)
-        .overwrite(true)
+    let fail = |e: &dyn std::fmt::Display| TrainError::Invalid(format!("{}: {e}", path.display()));
+    let mut store = SafetensorsStore::from_bytes(None)
         .clear_metadata()
         .metadata("producer", "egomocap (burn 0.22.1)");
-    net.save_into(&mut store)
-        .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))
+    net.save_into(&mut store).map_err(|e| fail(&e))?;
+    let bytes = store.get_bytes().map_err(|e| fail(&e))?;
+    let tmp = path.with_extension("safetensors.tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| fail(&e))?;
+    std::fs::rename(&tmp, path).map_err(|e| fail(&e))
 }
 
 /// Loads weights saved by [`save_weights`] (`.safetensors`), or a checkpoint's burnpack record
@@ -757,5 +762,38 @@ mod tests {
         let missing = tmp.path().join("none.safetensors");
         let e = load_grown(BodyNet::new(&tiny_with_depth(4), &device), &missing).unwrap_err();
         assert!(e.to_string().contains("none.safetensors"), "{e}");
+    }
+
+    #[test]
+    fn saved_weights_round_trip_with_an_ordinary_file_mode_and_no_scratch_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let device = Device::flex();
+        let net = BodyNet::new(&tiny_with_depth(2), &device);
+        let path = tmp.path().join("w.safetensors");
+        save_weights(&net, &path).unwrap();
+        // Saved over an existing file too, leaving only the weights behind.
+        save_weights(&net, &path).unwrap();
+        let names: Vec<_> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["w.safetensors"]);
+        let again = load_weights(&tiny_with_depth(2), &path, &device).unwrap();
+        let twice = tmp.path().join("again.safetensors");
+        save_weights(&again, &twice).unwrap();
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            std::fs::read(&twice).unwrap()
+        );
+        // The mode a file created here gets (the umask's), not a temporary file's 0600.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let plain = tmp.path().join("plain");
+            std::fs::write(&plain, b"x").unwrap();
+            let mode =
+                |p: &std::path::Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode(&path), mode(&plain));
+        }
     }
 }

@@ -257,10 +257,6 @@ pub fn save_meta(meta: &PriorMeta, dir: &Path) -> Result<(), PriorError> {
 pub fn save_prior(net: &Denoiser, meta: &PriorMeta, dir: &Path) -> Result<(), PriorError> {
     save_meta(meta, dir)?;
     let weights = dir.join("model.safetensors");
-    let mut store = SafetensorsStore::from_file(&weights)
-        .overwrite(true)
-        .clear_metadata()
-        .metadata("producer", "egomocap (burn 0.22.1)");
-    net.save_into(&mut store)
-        .map_err(|e| file_err(&weights)(e.to_string()))
+    // The error names the file already.
+    crate::train::save_weights(net, &weights).map_err(|e| PriorError::Invalid(e.to_string()))
 }
