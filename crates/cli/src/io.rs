@@ -124,7 +124,23 @@ fn npy_error(path: &Path, err: ndarray_npy::ReadNpyError) -> anyhow::Error {
     let hint = match &err {
         ndarray_npy::ReadNpyError::WrongNdim(..) => "expected a 3-D array (F, J, 3)",
         ndarray_npy::ReadNpyError::WrongDescriptor(_) => "expected float32 or float64",
+        _ if is_zip(path) => {
+            return bad_input!(
+                "{path:?} is an .npz archive, not one .npy array: score a pose file with \
+                 `egomocap eval poses --pred FILE --data DATASET`, or save one of its arrays \
+                 as .npy"
+            )
+        }
         _ => "expected a NumPy .npy file of shape (F, J, 3)",
     };
     bad_input!("{path:?}: {hint}: {err}")
+}
+
+/// Whether the file starts like a zip archive (NumPy's `.npz`).
+fn is_zip(path: &Path) -> bool {
+    use std::io::Read;
+    let mut magic = [0u8; 4];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut magic))
+        .is_ok_and(|()| magic == *b"PK\x03\x04")
 }

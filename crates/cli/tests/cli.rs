@@ -252,19 +252,54 @@ fn eval_rejects_bad_arrays_with_code_2() {
     std::fs::write(&bad, b"not a numpy file").unwrap();
     let o = egomocap(&["eval", "--pred", p(&bad), "--gt", p(&b)], "");
     assert_eq!(o.status.code(), Some(2));
+    // A pose file (.npz) points to the command that reads it.
+    let npz = dir.path().join("poses.npz");
+    let mut w = ndarray_npy::NpzWriter::new(std::fs::File::create(&npz).unwrap());
+    w.add_array("body", &ndarray::Array3::<f32>::zeros((1, 15, 3)))
+        .unwrap();
+    w.finish().unwrap();
+    let o = egomocap(&["eval", "--pred", p(&npz), "--gt", p(&b)], "");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("is an .npz archive"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("egomocap eval poses"), "{}", stderr(&o));
 }
 
 #[test]
-fn a_folder_that_is_no_dataset_is_named_and_its_cause_written_once() {
+fn a_folder_that_is_no_dataset_is_named_and_an_unreadable_meta_its_cause_once() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("preview.png");
     let o = egomocap(&["synth", "preview", p(dir.path()), "--out", p(&out)], "");
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains("meta.json"), "{e}");
-    // The io error's text once: the dataset error's own message already holds it.
-    assert_eq!(e.matches("(os error").count(), 1, "{e}");
+    assert!(
+        e.contains(&format!(
+            "{}: not a synthetic dataset: it has no meta.json",
+            dir.path().display()
+        )),
+        "{e}"
+    );
     assert!(!out.exists());
+    // A folder that is not there is called so, by every command that reads a dataset.
+    let none = dir.path().join("none");
+    for args in [
+        vec!["synth", "stats", p(&none)],
+        vec!["eval", "body", "--data", p(&none)],
+    ] {
+        let o = egomocap(&args, "");
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains(&format!("{}: no such folder", none.display())),
+            "{e}"
+        );
+    }
+    // The io error's text once: the dataset error's own message already holds it.
+    std::fs::create_dir(dir.path().join("meta.json")).unwrap();
+    let o = egomocap(&["synth", "stats", p(dir.path())], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("meta.json"), "{e}");
+    assert_eq!(e.matches("(os error").count(), 1, "{e}");
 }
 
 #[test]

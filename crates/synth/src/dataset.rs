@@ -1131,6 +1131,17 @@ pub fn write_or_check_meta(dir: &Path, settings: &SynthSettings) -> Result<(), D
 /// Reads `meta.json`.
 pub fn read_meta(dir: &Path) -> Result<Meta, DatasetError> {
     let path = dir.join("meta.json");
+    if !path.exists() {
+        let message = if dir.is_dir() {
+            "not a synthetic dataset: it has no meta.json (`egomocap synth --out DIR` makes one)"
+        } else {
+            "no such folder"
+        };
+        return Err(DatasetError::Invalid {
+            path: dir.to_path_buf(),
+            message: message.into(),
+        });
+    }
     let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
     let meta: Meta = serde_json::from_str(&text).map_err(|e| DatasetError::Invalid {
         path: path.clone(),
