@@ -392,31 +392,23 @@ pub struct PredictWholeBodyArgs {
     pub hands: HandWeightsArgs,
     #[command(flatten)]
     pub detector: DetectorWeightsArgs,
-    /// A synthetic dataset folder, or a folder of images (256² network inputs or full frames
-    /// with the calibration's size, e.g. 1280×1024; hand crops are then cut from the full frame).
-    #[arg(long, value_name = "DIR")]
-    pub input: PathBuf,
-    /// The pose file to write (.npz).
-    #[arg(long, value_name = "poses.npz")]
-    pub out: PathBuf,
-    /// OCamCalib calibration of the camera (1280×1024) the frames come from; default: the
-    /// dataset's meta.json calibration, else the built-in 01_12 camera.
-    #[arg(long, value_name = "CALIB.json")]
-    pub calib: Option<PathBuf>,
-    /// Also print the pose file on stdout as one JSON object (its arrays under their names).
-    #[arg(long)]
-    pub json: bool,
-    /// Skip unreadable images (listed at the end) instead of stopping at the first.
-    #[arg(long)]
-    pub skip_bad: bool,
+    #[command(flatten)]
+    pub io: PredictIoArgs,
 }
 
 #[derive(Debug, Args)]
 pub struct PredictBodyArgs {
     #[command(flatten)]
     pub model: BodyWeightsArgs,
+    #[command(flatten)]
+    pub io: PredictIoArgs,
+}
+
+/// What `predict` reads and writes.
+#[derive(Debug, Args)]
+pub struct PredictIoArgs {
     /// A synthetic dataset folder, or a folder of images (256² network inputs or full frames
-    /// with the calibration's size, e.g. 1280×1024).
+    /// with the calibration's size, e.g. 1280×1024, from which the hand crops are then cut).
     #[arg(long, value_name = "DIR")]
     pub input: PathBuf,
     /// The pose file to write (.npz).
@@ -432,6 +424,11 @@ pub struct PredictBodyArgs {
     /// Skip unreadable images (listed at the end) instead of stopping at the first.
     #[arg(long)]
     pub skip_bad: bool,
+    /// Stop once this many input frames are done (at the end of that batch), keeping them in
+    /// OUT.partial/; the same command without the flag goes on from there. An interrupted
+    /// run (Ctrl-C) resumes the same way, from its last save (every 256 frames).
+    #[arg(long, value_name = "FRAMES", value_parser = clap::value_parser!(u64).range(1..))]
+    pub stop_after: Option<u64>,
 }
 
 #[derive(Debug, Subcommand)]

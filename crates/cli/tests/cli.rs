@@ -27,6 +27,14 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Asserts that the command succeeded (`ok`) or was refused as bad input (exit 2), saying
+/// `text` on stderr.
+fn says(o: &Output, ok: bool, text: &str) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(if ok { 0 } else { 2 }), "{e}");
+    assert!(e.contains(text), "wanted {text:?} in: {e}");
+}
+
 fn calib(name: &str) -> String {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data/calibration")
@@ -581,6 +589,48 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert_eq!(body.shape(), &[3, 15, 3]);
     let unc: ndarray::Array2<f32> = npz.by_name("body_uncertainty").unwrap();
     assert!(unc.iter().all(|u| (0.0..=1.0).contains(u)));
+    // Stopped after a frame and resumed: the same file as in one go, the part removed.
+    let part = dir.path().join("out/part.npz");
+    let kept = dir.path().join("out/part.npz.partial");
+    let predict = |extra: &[&str]| {
+        let mut args = vec!["predict", "body", "--input", p(&ds), "--out", p(&part)];
+        args.extend_from_slice(extra);
+        egomocap(&args, "")
+    };
+    says(
+        &predict(&["--batch", "1", "--stop-after", "1"]),
+        true,
+        "stopped after 1 input frames",
+    );
+    assert!(!part.exists() && kept.join("part-00000.npz").exists());
+    says(
+        &predict(&["--batch", "2"]),
+        false,
+        "other inputs or settings",
+    );
+    says(
+        &predict(&["--batch", "1"]),
+        true,
+        "resuming after 1 input frames",
+    );
+    let whole = dir.path().join("out/whole.npz");
+    let one_go = [
+        "predict",
+        "body",
+        "--input",
+        p(&ds),
+        "--batch",
+        "1",
+        "--out",
+        p(&whole),
+    ];
+    let o = egomocap(&one_go, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(&part).unwrap(),
+        std::fs::read(&whole).unwrap()
+    );
+    assert!(!kept.exists());
     // --json printed the file's arrays.
     assert_eq!(v["body"][2][7][1], body[[2, 7, 1]] as f64);
     assert_eq!(v["body_uncertainty"][1][9], unc[[1, 9]] as f64);

@@ -220,6 +220,62 @@ impl Poses {
         serde_json::Value::Object(m)
     }
 
+    /// The frames of `parts` one after another (e.g. the batches of an interrupted run). An
+    /// optional array must be in every part or in none.
+    pub fn concat(parts: &[Poses]) -> Result<Poses, String> {
+        fn join<A: Clone, D: ndarray::RemoveAxis>(
+            name: &str,
+            arrays: Vec<Option<&Array<A, D>>>,
+        ) -> Result<Option<Array<A, D>>, String> {
+            if arrays.iter().all(|a| a.is_none()) {
+                return Ok(None);
+            }
+            let views: Vec<_> = arrays
+                .iter()
+                .map(|a| a.map(|a| a.view()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| format!("`{name}` is in some parts only"))?;
+            ndarray::concatenate(ndarray::Axis(0), &views)
+                .map(Some)
+                .map_err(|e| format!("`{name}`: {e}"))
+        }
+        let all3 = |name: &str, get: fn(&Poses) -> Option<&Array3<f32>>| {
+            join(name, parts.iter().map(get).collect())
+        };
+        let all2 = |name: &str, get: fn(&Poses) -> Option<&Array2<f32>>| {
+            join(name, parts.iter().map(get).collect())
+        };
+        let all1 = |name: &str, get: fn(&Poses) -> Option<&Array1<f32>>| {
+            join(name, parts.iter().map(get).collect())
+        };
+        let p = Poses {
+            body: all3("body", |p| Some(&p.body))?.ok_or("no parts")?,
+            body_uncertainty: all2("body_uncertainty", |p| Some(&p.body_uncertainty))?
+                .ok_or("no parts")?,
+            frames: parts
+                .iter()
+                .flat_map(|p| p.frames.iter().cloned())
+                .collect(),
+            body_uv: all3("body_uv", |p| p.body_uv.as_ref())?,
+            body_hm: all2("body_hm", |p| p.body_hm.as_ref())?,
+            left_hand: all3("left_hand", |p| p.left_hand.as_ref())?,
+            right_hand: all3("right_hand", |p| p.right_hand.as_ref())?,
+            left_hand_uncertainty: all2("left_hand_uncertainty", |p| {
+                p.left_hand_uncertainty.as_ref()
+            })?,
+            right_hand_uncertainty: all2("right_hand_uncertainty", |p| {
+                p.right_hand_uncertainty.as_ref()
+            })?,
+            left_hand_in_view: all1("left_hand_in_view", |p| p.left_hand_in_view.as_ref())?,
+            right_hand_in_view: all1("right_hand_in_view", |p| p.right_hand_in_view.as_ref())?,
+            left_hand_uv: all3("left_hand_uv", |p| p.left_hand_uv.as_ref())?,
+            right_hand_uv: all3("right_hand_uv", |p| p.right_hand_uv.as_ref())?,
+            body_input: all3("body_input", |p| p.body_input.as_ref())?,
+        };
+        p.check()?;
+        Ok(p)
+    }
+
     /// Reads a pose file; every array is checked for its shape and for non-finite joints.
     pub fn read(path: &Path) -> Result<Self, PoseFileError> {
         let err = |m: String| PoseFileError {
@@ -474,6 +530,45 @@ mod tests {
         assert_eq!(v["left_hand_in_view"][1], 0.75);
         assert_eq!(v["left_hand_uv"][0][20][1], 300.0);
         assert!(v["body_uv"][0][0][0].is_null());
+    }
+
+    #[test]
+    fn parts_concatenate_frame_by_frame_and_must_hold_the_same_arrays() {
+        let p = sample();
+        let cut = |r: std::ops::Range<usize>| {
+            let s = ndarray::s![r.clone(), .., ..];
+            let mut q = Poses::body_only(
+                p.body.slice(s).to_owned(),
+                p.body_uncertainty
+                    .slice(ndarray::s![r.clone(), ..])
+                    .to_owned(),
+                p.frames[r.clone()].to_vec(),
+            );
+            q.left_hand = Some(p.left_hand.as_ref().unwrap().slice(s).to_owned());
+            q.left_hand_uncertainty = Some(
+                p.left_hand_uncertainty
+                    .as_ref()
+                    .unwrap()
+                    .slice(ndarray::s![r.clone(), ..])
+                    .to_owned(),
+            );
+            q.left_hand_in_view = Some(
+                p.left_hand_in_view
+                    .as_ref()
+                    .unwrap()
+                    .slice(ndarray::s![r.clone()])
+                    .to_owned(),
+            );
+            q.left_hand_uv = Some(p.left_hand_uv.as_ref().unwrap().slice(s).to_owned());
+            q
+        };
+        assert_eq!(Poses::concat(&[cut(0..1), cut(1..3)]).unwrap(), p);
+        assert_eq!(Poses::concat(&[cut(0..3)]).unwrap(), p);
+        let mut bare = cut(1..3);
+        bare.left_hand = None;
+        let e = Poses::concat(&[cut(0..1), bare]).unwrap_err();
+        assert!(e.contains("`left_hand` is in some parts only"), "{e}");
+        assert!(Poses::concat(&[]).is_err());
     }
 
     #[test]

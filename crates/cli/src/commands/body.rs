@@ -15,7 +15,10 @@ use ndarray::{Array1, Array2, Array3};
 use rayon::prelude::*;
 use serde_json::json;
 
-use crate::args::{BodyWeightsArgs, EvalBodyArgs, PredictBodyArgs, PredictWholeBodyArgs};
+use super::partial::{partial_dir, PartialPoses};
+use crate::args::{
+    BodyWeightsArgs, EvalBodyArgs, PredictBodyArgs, PredictIoArgs, PredictWholeBodyArgs,
+};
 use crate::bad_input;
 
 /// The requested model: `--weights` + `--config`, or the shipped one.
@@ -194,9 +197,10 @@ fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// A file as the network input (`egomocap_nets::data::network_frame`).
+/// A file as the network input (`egomocap_nets::data::network_frame`); errors name it.
 fn network_input(path: &Path) -> Result<NetworkFrame, String> {
-    network_frame(image::open(path).map_err(|e| e.to_string())?.to_rgb8())
+    let rgb = egomocap_nets::data::read_rgb(path).map_err(|e| e.to_string())?;
+    network_frame(rgb).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// A batch of frames: names (as written to the pose file), inputs, and the calibrated images
@@ -223,44 +227,32 @@ impl FrameBatch {
     }
 }
 
-/// Reads `input` — a synthetic dataset folder or a folder of images — in batches of `batch`
-/// frames and hands each to `run`. Unreadable images stop it with an error naming the file,
-/// or, with `skip_bad`, are listed in the returned strings.
-fn for_each_batch(
-    input: &Path,
-    batch: usize,
-    skip_bad: bool,
-    mut run: impl FnMut(FrameBatch) -> Result<()>,
-) -> Result<Vec<String>> {
+/// What [`for_each_batch`] hands on after each batch.
+struct BatchRead {
+    /// The readable frames (`None` when every one was skipped).
+    frames: Option<FrameBatch>,
+    /// Input frames done once this batch is counted, readable or not.
+    frames_done: usize,
+    /// The inputs it skipped as unreadable (`--skip-bad`), with why.
+    skipped: Vec<String>,
+}
+
+/// The frames of `input` — a synthetic dataset folder (its frames in order, named by their
+/// path below it) or a folder of images (in name order) — as (path, name) pairs.
+fn input_frames(input: &Path) -> Result<Vec<(PathBuf, String)>> {
     if !input.is_dir() {
         return Err(bad_input!("{}: not a folder", input.display()));
     }
-    let mut bad = Vec::new();
     if input.join("meta.json").exists() {
         let ds = Dataset::open(input).map_err(|e| bad_input!("{e}"))?;
-        let pb = bar(ds.len() as u64, "frames");
-        let all: Vec<usize> = (0..ds.len()).collect();
-        for chunk in all.chunks(batch) {
-            let paths: Vec<PathBuf> = chunk
-                .iter()
-                .map(|&g| ds.image_path(ds.frame(g).expect("in range")))
-                .collect();
-            let frames = paths
-                .par_iter()
-                .map(|p| {
-                    let img = egomocap_nets::data::read_rgb(p).map_err(|e| bad_input!("{e}"))?;
-                    network_frame(img).map_err(|e| bad_input!("{}: {e}", p.display()))
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let names = paths
-                .iter()
-                .map(|p| p.strip_prefix(input).unwrap_or(p).display().to_string())
-                .collect();
-            run(FrameBatch::of(names, frames))?;
-            pb.inc(chunk.len() as u64);
-        }
-        pb.finish_and_clear();
-        return Ok(bad);
+        return Ok((0..ds.len())
+            .filter_map(|g| ds.frame(g))
+            .map(|f| {
+                let p = ds.image_path(f);
+                let name = p.strip_prefix(input).unwrap_or(&p).display().to_string();
+                (p, name)
+            })
+            .collect());
     }
     let files = image_files(input)?;
     if files.is_empty() {
@@ -269,117 +261,171 @@ fn for_each_batch(
             input.display()
         ));
     }
-    let pb = bar(files.len() as u64, "images");
-    for chunk in files.chunks(batch) {
-        let mut frames = Vec::new();
-        let mut names = Vec::new();
-        for f in chunk {
-            match network_input(f) {
-                Ok(frame) => {
-                    frames.push(frame);
-                    names.push(
-                        f.file_name()
-                            .unwrap_or_default()
-                            .to_string_lossy()
-                            .to_string(),
-                    );
+    Ok(files
+        .into_iter()
+        .map(|f| {
+            let name = f
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .to_string();
+            (f, name)
+        })
+        .collect())
+}
+
+/// Reads the frames of `input` after the first `start` in batches of `batch` and hands each
+/// to `run`, which returns whether to go on. An unreadable image stops it with an error
+/// naming the file, or, with `skip_bad`, is skipped and named in its batch's `skipped`.
+/// Returns whether every frame was read (not stopped by `run`).
+fn for_each_batch(
+    input: &Path,
+    batch: usize,
+    skip_bad: bool,
+    start: usize,
+    mut run: impl FnMut(BatchRead) -> Result<bool>,
+) -> Result<bool> {
+    let all = input_frames(input)?;
+    let pb = bar(all.len() as u64, "frames");
+    pb.set_position(start.min(all.len()) as u64);
+    let mut done = start;
+    for chunk in all.get(start..).unwrap_or_default().chunks(batch) {
+        let read: Vec<_> = chunk.par_iter().map(|(p, _)| network_input(p)).collect();
+        let (mut frames, mut names, mut skipped) = (Vec::new(), Vec::new(), Vec::new());
+        for ((_, name), r) in chunk.iter().zip(read) {
+            match r {
+                Ok(f) => {
+                    frames.push(f);
+                    names.push(name.clone());
                 }
-                Err(e) if skip_bad => bad.push(format!("{}: {e}", f.display())),
-                Err(e) => {
-                    return Err(bad_input!(
-                        "{}: {e} (nothing was written; --skip-bad skips such files)",
-                        f.display()
-                    ))
-                }
+                Err(e) if skip_bad => skipped.push(e),
+                Err(e) => return Err(bad_input!("{e} (--skip-bad skips such files)")),
             }
         }
-        if !frames.is_empty() {
-            run(FrameBatch::of(names, frames))?;
+        done += chunk.len();
+        let go_on = run(BatchRead {
+            frames: (!frames.is_empty()).then(|| FrameBatch::of(names, frames)),
+            frames_done: done,
+            skipped,
+        })?;
+        pb.set_position(done as u64);
+        if !go_on {
+            pb.finish_and_clear();
+            return Ok(false);
         }
-        pb.inc(chunk.len() as u64);
     }
     pb.finish_and_clear();
-    Ok(bad)
+    Ok(true)
+}
+
+/// Runs `predict` over the frames of `io.input` in batches of `batch` — `poses_of` turns a
+/// batch into its poses — and writes `io.out` resumably (commands/partial.rs): the parts done
+/// by an interrupted run of the same `key` are kept, and with `--stop-after` it stops after
+/// that many input frames. Returns every frame's poses, or `None` when it stopped.
+fn predict_resumably(
+    io: &PredictIoArgs,
+    batch: usize,
+    key: String,
+    mut poses_of: impl FnMut(FrameBatch) -> Result<Poses>,
+) -> Result<Option<Poses>> {
+    let (input, out, stop_after) = (&io.input, &io.out, io.stop_after);
+    let mut partial = PartialPoses::open(out, key)?;
+    let finished = for_each_batch(input, batch, io.skip_bad, partial.frames_done(), |b| {
+        let poses = b.frames.map(&mut poses_of).transpose()?;
+        partial.push(poses, b.frames_done, b.skipped)?;
+        Ok(stop_after.is_none_or(|n| (b.frames_done as u64) < n))
+    })?;
+    if !finished {
+        partial.save()?;
+        eprintln!(
+            "stopped after {} input frames, saved in {}; the same command without --stop-after finishes {}",
+            partial.frames_done(),
+            partial_dir(out).display(),
+            out.display()
+        );
+        return Ok(None);
+    }
+    // Saved before the pose file is written: a failure there loses nothing.
+    partial.save()?;
+    let (poses, skipped) = partial.finish()?;
+    poses.write(out)?;
+    PartialPoses::remove(out)?;
+    for s in &skipped {
+        eprintln!("skipped {s}");
+    }
+    Ok(Some(poses))
+}
+
+/// What `predict` must see again to resume a run: every setting that changes its poses.
+fn run_key(command: &str, io: &PredictIoArgs, settings: &[&dyn std::fmt::Debug]) -> String {
+    let input = io.input.canonicalize().unwrap_or_else(|_| io.input.clone());
+    let mut key = format!("{command} {}\ncalibration {:?}", input.display(), io.calib);
+    for s in settings {
+        key.push_str(&format!("\n{s:?}"));
+    }
+    key
 }
 
 pub fn predict(args: &PredictBodyArgs) -> Result<()> {
-    let (camera, camera_name) = frames_camera(args.calib.as_deref(), &args.input)?;
+    let (camera, camera_name) = frames_camera(args.io.calib.as_deref(), &args.io.input)?;
     let model = load_model(&args.model)?
         .with_camera(&camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
-    let mut preds: Vec<Prediction> = Vec::new();
-    let mut names = Vec::new();
-    let bad = for_each_batch(&args.input, args.model.batch, args.skip_bad, |b| {
-        preds.extend(model.predict_images(&b.inputs));
-        names.extend(b.names);
-        Ok(())
+    let key = run_key("predict body", &args.io, &[&args.model]);
+    let poses = predict_resumably(&args.io, args.model.batch, key, |b| {
+        Ok(to_poses(&model.predict_images(&b.inputs), b.names))
     })?;
-    if preds.is_empty() {
-        return Err(bad_input!("no readable frame; nothing written"));
-    }
-    let poses = to_poses(&preds, names);
-    poses.write(&args.out)?;
-    if args.json {
+    let Some(poses) = poses else { return Ok(()) };
+    if args.io.json {
         println!("{}", serde_json::to_string(&poses.to_json())?);
-    }
-    for b in &bad {
-        eprintln!("skipped {b}");
     }
     eprintln!(
         "wrote {} ({} frames, model {}, camera {camera_name})",
-        args.out.display(),
-        preds.len(),
+        args.io.out.display(),
+        poses.frames(),
         model.config.name
     );
     Ok(())
 }
 
 pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
-    let (camera, camera_name) = frames_camera(args.calib.as_deref(), &args.input)?;
+    let (camera, camera_name) = frames_camera(args.io.calib.as_deref(), &args.io.input)?;
     let model = load_model(&args.model)?
         .with_camera(&camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
     let stage = super::hands::hand_stage(&args.hands, &args.detector)?
         .with_camera(camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
-    let mut preds: Vec<Prediction> = Vec::new();
-    let mut hands: Vec<[HandPrediction; 2]> = Vec::new();
-    let mut names = Vec::new();
-    let bad = for_each_batch(&args.input, args.model.batch, args.skip_bad, |b| {
+    let key = run_key(
+        "predict whole-body",
+        &args.io,
+        &[&args.model, &args.hands, &args.detector],
+    );
+    let poses = predict_resumably(&args.io, args.model.batch, key, |b| {
         let body = model.predict_images(&b.inputs);
         let wrists: Vec<[Joint; 2]> = body.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
         let source = match &b.calibrated {
             Some(c) => CropSource::Calibrated(c),
             None => CropSource::Input,
         };
-        hands.extend(
-            stage
-                .run(&b.inputs, source, &wrists)
-                .map_err(|e| bad_input!("{e}"))?,
-        );
-        preds.extend(body);
-        names.extend(b.names);
-        Ok(())
+        let hands = stage
+            .run(&b.inputs, source, &wrists)
+            .map_err(|e| bad_input!("{e}"))?;
+        let mut poses = to_poses(&body, b.names);
+        add_hands(&mut poses, &hands);
+        Ok(poses)
     })?;
-    if preds.is_empty() {
-        return Err(bad_input!("no readable frame; nothing written"));
-    }
-    let mut poses = to_poses(&preds, names);
-    add_hands(&mut poses, &hands);
-    poses.write(&args.out)?;
-    if args.json {
+    let Some(poses) = poses else { return Ok(()) };
+    if args.io.json {
         println!("{}", serde_json::to_string(&poses.to_json())?);
     }
-    for b in &bad {
-        eprintln!("skipped {b}");
-    }
-    let seen = |h: usize| hands.iter().filter(|f| f[h].in_view > 0.5).count();
+    let seen = |a: &Option<Array1<f32>>| a.iter().flatten().filter(|&&p| p > 0.5).count();
     eprintln!(
         "wrote {} ({} frames; left hand in view in {}, right in {}; body model {}; camera {camera_name})",
-        args.out.display(),
-        preds.len(),
-        seen(0),
-        seen(1),
+        args.io.out.display(),
+        poses.frames(),
+        seen(&poses.left_hand_in_view),
+        seen(&poses.right_hand_in_view),
         model.config.name
     );
     Ok(())

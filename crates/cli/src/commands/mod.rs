@@ -6,6 +6,7 @@ mod demo;
 mod eval;
 mod hands;
 mod mocap;
+mod partial;
 mod patch_grid;
 mod prior;
 mod synth;
