@@ -812,6 +812,19 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("640×512"), "{}", stderr(&o));
+    // A dataset's broken frame: named, or skipped with --skip-bad.
+    std::fs::write(ds.join("seq_00000/images/000001.jpg"), b"not a jpeg").unwrap();
+    let ds_out = dir.path().join("ds-bad.npz");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["predict", "body", "--input", p(&ds), "--out", p(&ds_out)];
+        args.extend_from_slice(extra);
+        egomocap(&args, "")
+    };
+    says(&run(&[]), false, "000001.jpg");
+    says(&run(&["--skip-bad"]), true, "skipped");
+    let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&ds_out).unwrap()).unwrap();
+    let body: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+    assert_eq!(body.shape(), &[2, 15, 3]);
 }
 
 /// `train prior` arguments for a two-step run into `out`: `lead` (e.g. `--init` and its
