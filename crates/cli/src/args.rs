@@ -1099,6 +1099,11 @@ pub struct RefineArgs {
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
+    /// Stop after the sequence that reaches this many frames, keeping the refined ones in
+    /// OUT.partial/; the same command without the flag goes on from there. An interrupted
+    /// run (Ctrl-C) resumes the same way, from its last save (every 256 frames or so).
+    #[arg(long, value_name = "FRAMES", value_parser = clap::value_parser!(u64).range(1..))]
+    pub stop_after: Option<u64>,
 }
 
 #[derive(Debug, Args)]

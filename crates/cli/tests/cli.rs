@@ -1853,3 +1853,56 @@ fn train_curve_compare_draws_runs_side_by_side_and_refuses_a_mixed_set() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("prior/log.jsonl"), "{}", stderr(&o));
 }
+
+#[test]
+fn refine_stops_after_a_sequence_and_the_same_command_writes_the_same_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("poses.npz");
+    let frames: Vec<String> = (0..40)
+        .map(|i| {
+            format!(
+                "{}/images/{:06}.jpg",
+                if i < 20 { "a" } else { "b" },
+                i % 20
+            )
+        })
+        .collect();
+    let body = Array3::from_shape_fn((40, 15, 3), |(i, j, c)| {
+        0.3 * c as f32 + 0.05 * j as f32 + 0.02 * ((i * 7 + j) % 5) as f32
+    });
+    egomocap_nets::posefile::Poses::body_only(body, ndarray::Array2::zeros((40, 15)), frames)
+        .write(&input)
+        .unwrap();
+    let refine = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["refine", "--input", p(&input), "--out", p(out)];
+        args.extend(["--method", "gaussian"]);
+        args.extend_from_slice(extra);
+        egomocap(&args, "")
+    };
+    let whole = dir.path().join("whole.npz");
+    says(
+        &refine(&whole, &[]),
+        true,
+        "refined 40 frames in 2 sequences",
+    );
+    // Stopped within the first sequence: it ends there, the refined frames kept.
+    let part = dir.path().join("part.npz");
+    let kept = dir.path().join("part.npz.partial");
+    says(
+        &refine(&part, &["--stop-after", "5"]),
+        true,
+        "stopped after 20 frames",
+    );
+    assert!(!part.exists() && kept.join("progress.json").exists());
+    says(
+        &refine(&part, &["--sigma", "3"]),
+        false,
+        "other inputs or settings",
+    );
+    says(&refine(&part, &[]), true, "resuming after 20 input frames");
+    assert_eq!(
+        std::fs::read(&part).unwrap(),
+        std::fs::read(&whole).unwrap()
+    );
+    assert!(!kept.exists());
+}

@@ -220,6 +220,39 @@ impl Poses {
         serde_json::Value::Object(m)
     }
 
+    /// Frames `r` of these poses (every array cut alike).
+    pub fn slice(&self, r: std::ops::Range<usize>) -> Poses {
+        fn cut<D: ndarray::RemoveAxis>(
+            a: &Array<f32, D>,
+            r: &std::ops::Range<usize>,
+        ) -> Array<f32, D> {
+            a.slice_axis(ndarray::Axis(0), ndarray::Slice::from(r.clone()))
+                .to_owned()
+        }
+        fn opt<D: ndarray::RemoveAxis>(
+            a: &Option<Array<f32, D>>,
+            r: &std::ops::Range<usize>,
+        ) -> Option<Array<f32, D>> {
+            a.as_ref().map(|a| cut(a, r))
+        }
+        Poses {
+            body: cut(&self.body, &r),
+            body_uncertainty: cut(&self.body_uncertainty, &r),
+            frames: self.frames[r.clone()].to_vec(),
+            body_uv: opt(&self.body_uv, &r),
+            body_hm: opt(&self.body_hm, &r),
+            left_hand: opt(&self.left_hand, &r),
+            right_hand: opt(&self.right_hand, &r),
+            left_hand_uncertainty: opt(&self.left_hand_uncertainty, &r),
+            right_hand_uncertainty: opt(&self.right_hand_uncertainty, &r),
+            left_hand_in_view: opt(&self.left_hand_in_view, &r),
+            right_hand_in_view: opt(&self.right_hand_in_view, &r),
+            left_hand_uv: opt(&self.left_hand_uv, &r),
+            right_hand_uv: opt(&self.right_hand_uv, &r),
+            body_input: opt(&self.body_input, &r),
+        }
+    }
+
     /// The frames of `parts` one after another (e.g. the batches of an interrupted run). An
     /// optional array must be in every part or in none.
     pub fn concat(parts: &[Poses]) -> Result<Poses, String> {
@@ -535,33 +568,13 @@ mod tests {
     #[test]
     fn parts_concatenate_frame_by_frame_and_must_hold_the_same_arrays() {
         let p = sample();
-        let cut = |r: std::ops::Range<usize>| {
-            let s = ndarray::s![r.clone(), .., ..];
-            let mut q = Poses::body_only(
-                p.body.slice(s).to_owned(),
-                p.body_uncertainty
-                    .slice(ndarray::s![r.clone(), ..])
-                    .to_owned(),
-                p.frames[r.clone()].to_vec(),
-            );
-            q.left_hand = Some(p.left_hand.as_ref().unwrap().slice(s).to_owned());
-            q.left_hand_uncertainty = Some(
-                p.left_hand_uncertainty
-                    .as_ref()
-                    .unwrap()
-                    .slice(ndarray::s![r.clone(), ..])
-                    .to_owned(),
-            );
-            q.left_hand_in_view = Some(
-                p.left_hand_in_view
-                    .as_ref()
-                    .unwrap()
-                    .slice(ndarray::s![r.clone()])
-                    .to_owned(),
-            );
-            q.left_hand_uv = Some(p.left_hand_uv.as_ref().unwrap().slice(s).to_owned());
-            q
-        };
+        let cut = |r: std::ops::Range<usize>| p.slice(r);
+        // A slice holds its frames' rows of every array.
+        let one = cut(1..2);
+        assert_eq!(one.frames, ["seq_00000/images/000001.jpg"]);
+        assert_eq!(one.body[[0, 4, 2]], p.body[[1, 4, 2]]);
+        assert_eq!(one.left_hand_uv.as_ref().unwrap().shape(), &[1, 21, 2]);
+        assert!(one.right_hand.is_none());
         assert_eq!(Poses::concat(&[cut(0..1), cut(1..3)]).unwrap(), p);
         assert_eq!(Poses::concat(&[cut(0..3)]).unwrap(), p);
         let mut bare = cut(1..3);

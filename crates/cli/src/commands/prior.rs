@@ -404,6 +404,13 @@ fn prior_settings(method: Method, base: &RefineSettings, steps: usize) -> Option
     Some(s)
 }
 
+/// A 64-bit FNV-1a hash of `bytes`: whether a resumed run reads the same input file.
+fn content_hash(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 fn run_method(
     model: Option<&PriorModel>,
     ob: &Observation,
@@ -459,6 +466,19 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         other => other,
     };
     let seqs = poses.sequences();
+    // The key of a resumed run: this input file's bytes and every setting.
+    let bytes =
+        std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+    let key = format!(
+        "refine {}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}",
+        args.input.display(),
+        content_hash(&bytes),
+        args.method,
+        args.refine,
+        args.sigma,
+        args.fixed_u
+    );
+    let mut partial = super::partial::PartialPoses::open(&args.out, key)?;
     let bar = indicatif::ProgressBar::new(poses.frames() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -467,6 +487,7 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         .expect("valid template")
         .progress_chars("=> "),
     );
+    bar.set_position(partial.frames_done() as u64);
     let clock = Instant::now();
     let mut out = poses.clone();
     // A refined file refined again keeps the network's estimate as its input.
@@ -476,7 +497,12 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
             .clone()
             .unwrap_or_else(|| poses.body.clone()),
     );
+    // The refined body no longer matches the heatmap's pixels.
+    out.body_uv = None;
     for (i, r) in seqs.iter().enumerate() {
+        if r.end <= partial.frames_done() {
+            continue;
+        }
         let ob = observation(&poses, r.clone());
         let s = RefineSettings {
             seed: base.seed.wrapping_add(i as u64),
@@ -499,12 +525,25 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
                 }
             }
         }
-        bar.inc(r.len() as u64);
+        partial.push(Some(out.slice(r.clone())), r.end, Vec::new())?;
+        bar.set_position(r.end as u64);
+        if args.stop_after.is_some_and(|n| r.end as u64 >= n) && r.end < poses.frames() {
+            bar.finish_and_clear();
+            partial.save()?;
+            eprintln!(
+                "stopped after {} frames, saved in {}; the same command without --stop-after finishes {}",
+                r.end,
+                super::partial::partial_dir(&args.out).display(),
+                args.out.display()
+            );
+            return Ok(());
+        }
     }
     bar.finish_and_clear();
-    // The refined body no longer matches the heatmap's pixels.
-    out.body_uv = None;
+    partial.save()?;
+    let (out, _) = partial.finish()?;
     out.write(&args.out).map_err(|e| bad_input!("{e}"))?;
+    super::partial::PartialPoses::remove(&args.out)?;
     let secs = clock.elapsed().as_secs_f64();
     let moved: f64 = out
         .body
