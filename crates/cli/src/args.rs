@@ -1096,6 +1096,11 @@ pub struct RefineArgs {
     /// The one u of --method fixed (default: the prior's tuned value, else 0.01).
     #[arg(long)]
     pub fixed_u: Option<f64>,
+    /// Gaussian smoothing σ in frames of each hand's in-view probability over its sequence
+    /// (whatever --method); 0 = off. The default was the best on the recorded estimates of
+    /// training clips (docs/hands.md, "Over time").
+    #[arg(long, value_name = "FRAMES", default_value_t = 1.0)]
+    pub in_view_sigma: f64,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,

@@ -1870,9 +1870,13 @@ fn refine_stops_after_a_sequence_and_the_same_command_writes_the_same_file() {
     let body = Array3::from_shape_fn((40, 15, 3), |(i, j, c)| {
         0.3 * c as f32 + 0.05 * j as f32 + 0.02 * ((i * 7 + j) % 5) as f32
     });
-    egomocap_nets::posefile::Poses::body_only(body, ndarray::Array2::zeros((40, 15)), frames)
-        .write(&input)
-        .unwrap();
+    let mut poses =
+        egomocap_nets::posefile::Poses::body_only(body, ndarray::Array2::zeros((40, 15)), frames);
+    // One frame's in-view flag drops out: smoothed over its sequence by default.
+    let mut flags = ndarray::Array1::ones(40);
+    flags[10] = 0.0;
+    poses.left_hand_in_view = Some(flags);
+    poses.write(&input).unwrap();
     let refine = |out: &Path, extra: &[&str]| {
         let mut args = vec!["refine", "--input", p(&input), "--out", p(out)];
         args.extend(["--method", "gaussian"]);
@@ -1885,6 +1889,18 @@ fn refine_stops_after_a_sequence_and_the_same_command_writes_the_same_file() {
         true,
         "refined 40 frames in 2 sequences",
     );
+    let flags = |file: &Path| -> ndarray::Array1<f32> {
+        let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(file).unwrap()).unwrap();
+        npz.by_name("left_hand_in_view").unwrap()
+    };
+    // σ = 1 frame: 1 − 1 / (1 + 2e^-1/2 + 2e^-2 + 2e^-9/2) at the dip, its neighbours lowered,
+    // the other sequence untouched.
+    let smoothed = flags(&whole);
+    assert!((smoothed[10] - 0.600_950).abs() < 1e-5, "{smoothed}");
+    assert!(smoothed[9] < 1.0 && smoothed[11] < 1.0 && smoothed[25] == 1.0);
+    let raw = dir.path().join("raw.npz");
+    says(&refine(&raw, &["--in-view-sigma", "0"]), true, "refined");
+    assert_eq!(flags(&raw), flags(&input));
     // Stopped within the first sequence: it ends there, the refined frames kept.
     let part = dir.path().join("part.npz");
     let kept = dir.path().join("part.npz.partial");

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use egomocap_nets::posefile::Poses;
 use egomocap_nets::prior::data::{whole_body_of, Corpus, CorpusSettings};
 use egomocap_nets::prior::features::{WholeBody, LEFT, RIGHT, WHOLE};
-use egomocap_nets::prior::refine::{gaussian_smooth, refine};
+use egomocap_nets::prior::refine::{gaussian_smooth, gaussian_smooth_series, refine};
 use egomocap_nets::prior::simulate::{
     error_autocorrelation, score, simulate, slow_error, ErrorModel, MotionScores,
 };
@@ -431,6 +431,12 @@ fn run_method(
 
 pub fn refine_file(args: &RefineArgs) -> Result<()> {
     let poses = Poses::read(&args.input).map_err(|e| bad_input!("{e}"))?;
+    if !(args.in_view_sigma.is_finite() && args.in_view_sigma >= 0.0) {
+        return Err(bad_input!(
+            "--in-view-sigma {} must be ≥ 0",
+            args.in_view_sigma
+        ));
+    }
     // The Gaussian baseline needs no prior, but takes its tuned σ from one when there is one.
     let model = match (args.method, &args.refine.weights) {
         (RefineMethod::Gaussian, None) => PriorModel::shipped().ok(),
@@ -470,13 +476,14 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
     let bytes =
         std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
     let key = format!(
-        "refine {}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}",
+        "refine {}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}, in-view sigma {}",
         args.input.display(),
         content_hash(&bytes),
         args.method,
         args.refine,
         args.sigma,
-        args.fixed_u
+        args.fixed_u,
+        args.in_view_sigma
     );
     let mut partial = super::partial::PartialPoses::open(&args.out, key)?;
     let bar = indicatif::ProgressBar::new(poses.frames() as u64);
@@ -523,6 +530,18 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
                         }
                     }
                 }
+            }
+        }
+        for (flags, smoothed) in [
+            (&poses.left_hand_in_view, &mut out.left_hand_in_view),
+            (&poses.right_hand_in_view, &mut out.right_hand_in_view),
+        ] {
+            if let (Some(flags), Some(smoothed)) = (flags, smoothed) {
+                let series = flags.slice(ndarray::s![r.clone()]).to_vec();
+                let s = gaussian_smooth_series(&series, args.in_view_sigma);
+                smoothed
+                    .slice_mut(ndarray::s![r.clone()])
+                    .assign(&ndarray::Array1::from(s));
             }
         }
         partial.push(Some(out.slice(r.clone())), r.end, Vec::new())?;

@@ -433,35 +433,41 @@ pub fn gaussian_smooth(poses: &[WholeBody], sigma: f64) -> Vec<WholeBody> {
     if sigma <= 0.0 || poses.is_empty() {
         return poses.to_vec();
     }
+    let mut out = poses.to_vec();
+    for j in 0..WHOLE {
+        for c in 0..3 {
+            let series: Vec<f32> = poses.iter().map(|p| p[j][c]).collect();
+            for (o, v) in out.iter_mut().zip(gaussian_smooth_series(&series, sigma)) {
+                o[j][c] = v;
+            }
+        }
+    }
+    out
+}
+
+/// Gaussian smoothing of one series over time (e.g. a hand's in-view probability), σ in
+/// frames, the kernel renormalised near the ends; σ = 0 returns the input.
+pub fn gaussian_smooth_series(x: &[f32], sigma: f64) -> Vec<f32> {
+    if sigma <= 0.0 {
+        return x.to_vec();
+    }
     let r = (3.0 * sigma).ceil() as isize;
     let kernel: Vec<f64> = (-r..=r)
         .map(|d| (-(d * d) as f64 / (2.0 * sigma * sigma)).exp())
         .collect();
-    let n = poses.len() as isize;
+    let n = x.len() as isize;
     (0..n)
         .map(|i| {
-            let mut out = [[0f32; 3]; WHOLE];
-            let mut acc = [[0f64; 3]; WHOLE];
-            let mut wsum = 0.0;
+            let (mut acc, mut wsum) = (0.0, 0.0);
             for d in -r..=r {
                 let k = i + d;
-                if k < 0 || k >= n {
-                    continue;
-                }
-                let w = kernel[(d + r) as usize];
-                wsum += w;
-                for (a, p) in acc.iter_mut().zip(&poses[k as usize]) {
-                    for c in 0..3 {
-                        a[c] += w * f64::from(p[c]);
-                    }
+                if (0..n).contains(&k) {
+                    let w = kernel[(d + r) as usize];
+                    wsum += w;
+                    acc += w * f64::from(x[k as usize]);
                 }
             }
-            for (o, a) in out.iter_mut().zip(&acc) {
-                for c in 0..3 {
-                    o[c] = (a[c] / wsum) as f32;
-                }
-            }
-            out
+            (acc / wsum) as f32
         })
         .collect()
 }
@@ -488,6 +494,19 @@ mod tests {
             }
             assert!(covered.iter().all(|c| *c), "{n}");
         }
+    }
+
+    #[test]
+    fn a_series_is_smoothed_with_the_kernel_renormalised_at_its_ends() {
+        let x = [0.0, 0.0, 1.0, 0.0, 0.0];
+        let y = gaussian_smooth_series(&x, 1.0);
+        // Worked by hand: the centre keeps 1 / (1 + 2e^-1/2 + 2e^-2) (the ±3 taps fall off
+        // the ends), the first frame e^-2 / (1 + e^-1/2 + e^-2 + e^-9/2).
+        assert!((y[2] - 0.402_619).abs() < 1e-5, "{y:?}");
+        assert!((y[0] - 0.077_203).abs() < 1e-5, "{y:?}");
+        assert!((y[1] - y[3]).abs() < 1e-7 && (y[0] - y[4]).abs() < 1e-7);
+        assert_eq!(gaussian_smooth_series(&x, 0.0), x);
+        assert!(gaussian_smooth_series(&[], 1.0).is_empty());
     }
 
     #[test]
