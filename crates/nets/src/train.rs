@@ -15,7 +15,6 @@
 //! seed and the step number, so an interrupted run resumed from its checkpoint produces the
 //! same weights as an uninterrupted one (tested).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -476,19 +475,8 @@ pub fn train(
     let device = base.clone().autodiff();
     device.seed(settings.seed);
     let mut net = BodyNet::new(config, &device);
-    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
-    let mut start = 0;
-    if state_path.exists() {
-        let (n, o, state) = crate::checkpoint::restore(net, optim, &ckpt, |s: &CheckpointState| {
-            s.config == *config && s.settings == *settings
-        })
-        .map_err(TrainError::Invalid)?;
-        (net, optim) = (n, o);
-        start = state.step;
-        crate::checkpoint::truncate_log(&run.join("log.jsonl"), start)
-            .map_err(TrainError::Invalid)?;
-        progress.message(&format!("resuming at step {start}"));
-    } else {
+    // Initial weights only for a fresh run: a resumed one continues from its checkpoint.
+    if !state_path.exists() {
         if let Some(w) = &settings.init_weights {
             if settings.init_deeper {
                 let loaded;
@@ -505,24 +493,21 @@ pub fn train(
                 progress.message(&format!("starting from {}", w.display()));
             }
         }
-        let cfg_path = run.join("config.json");
-        std::fs::write(
-            &cfg_path,
-            serde_json::to_string_pretty(config).expect("serialisable"),
-        )
-        .map_err(io(&cfg_path))?;
-        // A fresh run starts a fresh log.
-        let _ = std::fs::remove_file(run.join("log.jsonl"));
     }
-    let log_path = run.join("log.jsonl");
-    let mut log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&log_path)
-        .map_err(io(&log_path))?;
-    let mut write_log = |e: &LogEntry| -> Result<(), TrainError> {
-        writeln!(log, "{}", serde_json::to_string(e).expect("serialisable")).map_err(io(&log_path))
-    };
+    let optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let (mut net, mut optim, start, mut log) = crate::checkpoint::open_run(
+        run,
+        net,
+        optim,
+        config,
+        |s: &CheckpointState| s.config == *config && s.settings == *settings,
+        |s: &CheckpointState| s.step,
+    )
+    .map_err(TrainError::Invalid)?;
+    if start > 0 {
+        progress.message(&format!("resuming at step {start}"));
+    }
+    let mut write_log = |e: &LogEntry| log.write(e).map_err(TrainError::Invalid);
     let val_frames = validation_frames(&vs, settings.validation_frames);
     let k = config.input.token_len(INPUT_SIDE);
     let t = config.input.patches().pow(2);
