@@ -46,6 +46,34 @@ pub enum Command {
     Predict(PredictCommand),
     /// Refines a pose file over time with the motion prior (or a baseline).
     Refine(RefineArgs),
+    /// Draws a pose file over the frames it was predicted from: a contact sheet of evenly
+    /// spaced frames, and with --each one picture per frame (e.g. for a video).
+    View(ViewArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// The pose file (docs/pose-file.md): what `predict` or `refine` wrote.
+    #[arg(long, value_name = "poses.npz")]
+    pub pred: PathBuf,
+    /// The folder it was predicted from (`predict --input`): a synthetic dataset or a folder
+    /// of images; each of the file's `frames` names an image below it.
+    #[arg(long, value_name = "DIR")]
+    pub input: PathBuf,
+    /// The contact sheet to write (PNG).
+    #[arg(long, value_name = "sheet.png")]
+    pub out: PathBuf,
+    /// Frames on the sheet, evenly spaced over the file.
+    #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u64).range(1..))]
+    pub tiles: u64,
+    /// Also write every frame's picture into this folder, named after the frame
+    /// (`seq_00003_images_000012.png`).
+    #[arg(long, value_name = "DIR")]
+    pub each: Option<PathBuf>,
+    /// OCamCalib calibration of the camera the frames come from; default: the dataset's
+    /// meta.json calibration, else the built-in 01_12 camera (as `predict`).
+    #[arg(long, value_name = "CALIB.json")]
+    pub calib: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]

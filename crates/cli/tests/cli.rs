@@ -636,6 +636,42 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert_eq!(v["body_uncertainty"][1][9], unc[[1, 9]] as f64);
     assert_eq!(v["body_uv"][0].as_array().unwrap().len(), 15);
     assert_eq!(v["body_hm"][0].as_array().unwrap().len(), 15);
+    // Drawn over its frames: a sheet of all three (the 256² inputs at 2×) and one picture each.
+    let sheet = dir.path().join("view/sheet.png");
+    let each = dir.path().join("view/frames");
+    let args = [
+        "view",
+        "--pred",
+        p(&poses),
+        "--input",
+        p(&ds),
+        "--out",
+        p(&sheet),
+    ];
+    let o = egomocap(&[&args[..], &["--each", p(&each)]].concat(), "");
+    says(&o, true, "wrote 3 pictures");
+    let png = image::open(&sheet).unwrap().to_rgb8();
+    assert_eq!(png.width(), 3 * (512 + 4) + 4);
+    let red = png.pixels().filter(|p| p.0 == [240, 40, 40]).count();
+    assert!(red > 200, "{red} pixels of the body's colour");
+    let one = image::open(each.join("seq_00000_images_000001.png")).unwrap();
+    assert_eq!((one.width(), one.height()), (512, 512));
+    assert_eq!(std::fs::read_dir(&each).unwrap().count(), 3);
+    // Another folder: the first frame it lacks is named.
+    let args = [
+        "view",
+        "--pred",
+        p(&poses),
+        "--input",
+        p(dir.path()),
+        "--out",
+        p(&sheet),
+    ];
+    says(
+        &egomocap(&args, ""),
+        false,
+        "frame seq_00000/images/000000.jpg is not in",
+    );
     // Scores on the same frames, with the eval command's keys.
     let o = egomocap(&["eval", "body", "--data", p(&ds), "--json"], "");
     assert!(o.status.success(), "{}", stderr(&o));

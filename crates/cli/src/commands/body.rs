@@ -198,7 +198,7 @@ fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// A file as the network input (`egomocap_nets::data::network_frame`); errors name it.
-fn network_input(path: &Path) -> Result<NetworkFrame, String> {
+pub fn network_input(path: &Path) -> Result<NetworkFrame, String> {
     let rgb = egomocap_nets::data::read_rgb(path).map_err(|e| e.to_string())?;
     network_frame(rgb).map_err(|e| format!("{}: {e}", path.display()))
 }

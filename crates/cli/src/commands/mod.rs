@@ -12,6 +12,7 @@ mod prior;
 mod synth;
 mod train;
 mod undistort;
+mod view;
 
 use anyhow::Result;
 
@@ -33,5 +34,6 @@ pub fn run(command: Command) -> Result<()> {
             body::predict_whole_body(&args)
         }
         Command::Refine(args) => prior::refine_file(&args),
+        Command::View(args) => view::run(&args),
     }
 }

@@ -1,0 +1,142 @@
+//! `egomocap view`: a pose file drawn over the frames it was predicted from.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use egomocap_geometry::preprocess::Preprocess;
+use egomocap_geometry::{FisheyeCamera, Resampled};
+use egomocap_nets::posefile::Poses;
+use egomocap_skeleton::joints::{BODY_CHAINS, HAND_CHAINS};
+use egomocap_skeleton::Joint;
+use image::{Rgb, RgbImage};
+use rayon::prelude::*;
+
+use crate::args::ViewArgs;
+use crate::bad_input;
+
+/// Each frame is drawn on the 256² network input enlarged this many times.
+const ZOOM: u32 = 2;
+const BODY: Rgb<u8> = Rgb([240, 40, 40]);
+const BODY_BEFORE: Rgb<u8> = Rgb([150, 150, 150]);
+const HAND: Rgb<u8> = Rgb([255, 150, 30]);
+const HAND_OUT_OF_VIEW: Rgb<u8> = Rgb([110, 80, 50]);
+
+pub fn run(args: &ViewArgs) -> Result<()> {
+    let poses = Poses::read(&args.pred).map_err(|e| bad_input!("{e}"))?;
+    let (camera, camera_name) = super::body::frames_camera(args.calib.as_deref(), &args.input)?;
+    let pre = Preprocess::for_image_size(camera.image_size())
+        .ok_or_else(|| bad_input!("{camera_name}: taller than wide; no network input"))?;
+    let input_camera =
+        Resampled::new(camera, pre.input_transform()).map_err(|e| bad_input!("{e}"))?;
+    // Every frame must be there before anything is drawn.
+    let paths: Vec<PathBuf> = poses.frames.iter().map(|n| args.input.join(n)).collect();
+    if let Some((name, _)) = poses
+        .frames
+        .iter()
+        .zip(&paths)
+        .find(|(_, path)| !path.is_file())
+    {
+        return Err(bad_input!(
+            "{}: frame {name} is not in {} (give the folder `predict --input` read)",
+            args.pred.display(),
+            args.input.display()
+        ));
+    }
+    let draw = |f: usize| -> Result<RgbImage> {
+        let frame = super::body::network_input(&paths[f]).map_err(|e| bad_input!("{e}"))?;
+        Ok(frame_picture(&frame.input, &input_camera, &poses, f))
+    };
+    let n = poses.frames();
+    let tiles = (args.tiles as usize).min(n);
+    let picked: Vec<usize> = (0..tiles).map(|i| i * n / tiles).collect();
+    let pictures = picked
+        .par_iter()
+        .map(|&f| draw(f))
+        .collect::<Result<Vec<_>>>()?;
+    let sheet = crate::draw::grid(&pictures, tiles.min(4) as u32, 4, Rgb([20, 20, 20]));
+    let refined = if poses.body_input.is_some() {
+        ", grey before refinement"
+    } else {
+        ""
+    };
+    let caption = format!(
+        "{}: {tiles} of {n} frames; body red{refined}, hands orange (dark: flagged out of view)",
+        args.pred.display()
+    );
+    crate::io::write_png(&args.out, &crate::plot::with_caption(&sheet, &[&caption]))?;
+    if let Some(dir) = &args.each {
+        std::fs::create_dir_all(dir).map_err(|e| bad_input!("{}: {e}", dir.display()))?;
+        let bar = indicatif::ProgressBar::new(n as u64);
+        (0..n).into_par_iter().try_for_each(|f| -> Result<()> {
+            let name = poses.frames[f].replace(['/', '\\'], "_");
+            let name = Path::new(&name).with_extension("png");
+            crate::io::write_png(&dir.join(name), &draw(f)?)?;
+            bar.inc(1);
+            Ok(())
+        })?;
+        bar.finish_and_clear();
+        eprintln!("wrote {} pictures to {}", n, dir.display());
+    }
+    eprintln!(
+        "wrote {} ({tiles} frames, camera {camera_name})",
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Frame `f` of `poses` over its network input: the body, the body before refinement when
+/// the file has it, and both hands, labelled with the frame's name.
+fn frame_picture<C: FisheyeCamera>(
+    input: &RgbImage,
+    camera: &C,
+    poses: &Poses,
+    f: usize,
+) -> RgbImage {
+    let joints = |a: &ndarray::Array3<f32>| -> Vec<Joint> {
+        a.slice(ndarray::s![f, .., ..])
+            .outer_iter()
+            .map(|j| Joint::new(f64::from(j[0]), f64::from(j[1]), f64::from(j[2])))
+            .collect()
+    };
+    let mut tile = crate::draw::zoom(input, ZOOM);
+    if let Some(before) = &poses.body_input {
+        crate::draw::skeleton(
+            &mut tile,
+            camera,
+            ZOOM,
+            &joints(before),
+            &BODY_CHAINS,
+            BODY_BEFORE,
+            false,
+        );
+    }
+    crate::draw::skeleton(
+        &mut tile,
+        camera,
+        ZOOM,
+        &joints(&poses.body),
+        &BODY_CHAINS,
+        BODY,
+        true,
+    );
+    for (hand, in_view) in [
+        (&poses.left_hand, &poses.left_hand_in_view),
+        (&poses.right_hand, &poses.right_hand_in_view),
+    ] {
+        if let Some(hand) = hand {
+            let seen = in_view.as_ref().is_none_or(|v| v[f] > 0.5);
+            let colour = if seen { HAND } else { HAND_OUT_OF_VIEW };
+            crate::draw::skeleton(
+                &mut tile,
+                camera,
+                ZOOM,
+                &joints(hand),
+                &HAND_CHAINS,
+                colour,
+                false,
+            );
+        }
+    }
+    crate::plot::label(&mut tile, 6, 6, &poses.frames[f]);
+    tile
+}
