@@ -74,6 +74,9 @@ pub struct ViewArgs {
     /// meta.json calibration, else the built-in 01_12 camera (as `predict`).
     #[arg(long, value_name = "CALIB.json")]
     pub calib: Option<PathBuf>,
+    /// Also draw the true skeletons (green) when --input is a synthetic dataset.
+    #[arg(long)]
+    pub truth: bool,
 }
 
 #[derive(Debug, Subcommand)]

@@ -652,8 +652,18 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     says(&o, true, "wrote 3 pictures");
     let png = image::open(&sheet).unwrap().to_rgb8();
     assert_eq!(png.width(), 3 * (512 + 4) + 4);
-    let red = png.pixels().filter(|p| p.0 == [240, 40, 40]).count();
+    let count = |png: &image::RgbImage, c: [u8; 3]| png.pixels().filter(|p| p.0 == c).count();
+    let red = count(&png, [240, 40, 40]);
     assert!(red > 200, "{red} pixels of the body's colour");
+    // With the labels: the true skeletons in green as well.
+    says(
+        &egomocap(&[&args[..], &["--truth"]].concat(), ""),
+        true,
+        "wrote",
+    );
+    let with_truth = image::open(&sheet).unwrap().to_rgb8();
+    let green = [40, 230, 60];
+    assert!(count(&with_truth, green) > count(&png, green) + 200);
     let one = image::open(each.join("seq_00000_images_000001.png")).unwrap();
     assert_eq!((one.width(), one.height()), (512, 512));
     assert_eq!(std::fs::read_dir(&each).unwrap().count(), 3);

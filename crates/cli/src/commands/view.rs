@@ -20,6 +20,7 @@ const BODY: Rgb<u8> = Rgb([240, 40, 40]);
 const BODY_BEFORE: Rgb<u8> = Rgb([150, 150, 150]);
 const HAND: Rgb<u8> = Rgb([255, 150, 30]);
 const HAND_OUT_OF_VIEW: Rgb<u8> = Rgb([110, 80, 50]);
+const TRUE: Rgb<u8> = Rgb([40, 230, 60]);
 
 pub fn run(args: &ViewArgs) -> Result<()> {
     let poses = Poses::read(&args.pred).map_err(|e| bad_input!("{e}"))?;
@@ -42,9 +43,33 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             args.input.display()
         ));
     }
+    let truth = match args.truth {
+        false => None,
+        true => {
+            let ds = egomocap_synth::reader::Dataset::open(&args.input)
+                .map_err(|e| bad_input!("--truth needs a synthetic dataset as --input: {e}"))?;
+            let labels = egomocap_pipeline::score::labelled_frames(&poses, &ds, &args.input)
+                .map_err(|e| bad_input!("{e}"))?;
+            Some(labels)
+        }
+    };
     let draw = |f: usize| -> Result<RgbImage> {
         let frame = super::body::network_input(&paths[f]).map_err(|e| bad_input!("{e}"))?;
-        Ok(frame_picture(&frame.input, &input_camera, &poses, f))
+        let mut tile = crate::draw::zoom(&frame.input, ZOOM);
+        if let Some(t) = &truth {
+            let t = &t[f];
+            let sk = |tile: &mut RgbImage, j: &[Joint], chains: &[&[usize]], bold| {
+                crate::draw::skeleton(tile, &input_camera, ZOOM, j, chains, TRUE, bold)
+            };
+            sk(&mut tile, &t.body, &BODY_CHAINS, true);
+            for (hand, visible) in t.hands.iter().zip(t.visible) {
+                if visible >= egomocap_synth::hand_crops::MIN_VISIBLE_JOINTS {
+                    sk(&mut tile, hand, &HAND_CHAINS, false);
+                }
+            }
+        }
+        draw_poses(&mut tile, &input_camera, &poses, f);
+        Ok(tile)
     };
     let n = poses.frames();
     let tiles = (args.tiles as usize).min(n);
@@ -59,8 +84,13 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     } else {
         ""
     };
+    let truth_said = if truth.is_some() {
+        "; true green (hands labelled in view)"
+    } else {
+        ""
+    };
     let caption = format!(
-        "{}: {tiles} of {n} frames; body red{refined}, hands orange (dark: flagged out of view)",
+        "{}: {tiles} of {n} frames; body red{refined}, hands orange (dark: flagged out of view){truth_said}",
         args.pred.display()
     );
     crate::io::write_png(&args.out, &crate::plot::with_caption(&sheet, &[&caption]))?;
@@ -84,24 +114,19 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     Ok(())
 }
 
-/// Frame `f` of `poses` over its network input: the body, the body before refinement when
-/// the file has it, and both hands, labelled with the frame's name.
-fn frame_picture<C: FisheyeCamera>(
-    input: &RgbImage,
-    camera: &C,
-    poses: &Poses,
-    f: usize,
-) -> RgbImage {
+/// Draws frame `f` of `poses` onto `tile`, its network input enlarged [`ZOOM`] times: the
+/// body, the body before refinement when the file has it, and both hands, labelled with the
+/// frame's name.
+fn draw_poses<C: FisheyeCamera>(tile: &mut RgbImage, camera: &C, poses: &Poses, f: usize) {
     let joints = |a: &ndarray::Array3<f32>| -> Vec<Joint> {
         a.slice(ndarray::s![f, .., ..])
             .outer_iter()
             .map(|j| Joint::new(f64::from(j[0]), f64::from(j[1]), f64::from(j[2])))
             .collect()
     };
-    let mut tile = crate::draw::zoom(input, ZOOM);
     if let Some(before) = &poses.body_input {
         crate::draw::skeleton(
-            &mut tile,
+            tile,
             camera,
             ZOOM,
             &joints(before),
@@ -111,7 +136,7 @@ fn frame_picture<C: FisheyeCamera>(
         );
     }
     crate::draw::skeleton(
-        &mut tile,
+        tile,
         camera,
         ZOOM,
         &joints(&poses.body),
@@ -127,7 +152,7 @@ fn frame_picture<C: FisheyeCamera>(
             let seen = in_view.as_ref().is_none_or(|v| v[f] > 0.5);
             let colour = if seen { HAND } else { HAND_OUT_OF_VIEW };
             crate::draw::skeleton(
-                &mut tile,
+                tile,
                 camera,
                 ZOOM,
                 &joints(hand),
@@ -137,6 +162,5 @@ fn frame_picture<C: FisheyeCamera>(
             );
         }
     }
-    crate::plot::label(&mut tile, 6, 6, &poses.frames[f]);
-    tile
+    crate::plot::label(tile, 6, 6, &poses.frames[f]);
 }
