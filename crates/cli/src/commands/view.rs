@@ -24,6 +24,9 @@ const TRUE: Rgb<u8> = Rgb([40, 230, 60]);
 
 pub fn run(args: &ViewArgs) -> Result<()> {
     let poses = Poses::read(&args.pred).map_err(|e| bad_input!("{e}"))?;
+    if poses.frames() == 0 {
+        return Err(bad_input!("{}: no frames to draw", args.pred.display()));
+    }
     let (camera, camera_name) = super::body::frames_camera(args.calib.as_deref(), &args.input)?;
     let pre = Preprocess::for_image_size(camera.image_size())
         .ok_or_else(|| bad_input!("{camera_name}: taller than wide; no network input"))?;
