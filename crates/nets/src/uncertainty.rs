@@ -29,51 +29,42 @@ fn reflect(i: i64, n: i64) -> usize {
     m as usize
 }
 
-/// One 1D pass of the blur along `axis` (0 = D, 1 = H, 2 = W) of a `d × h × w` volume.
-fn blur_axis(v: &[f32], dims: [usize; 3], axis: usize, k: &[f32]) -> Vec<f32> {
+/// The blurred volume's value at voxel `(z, y, x)`: the three 1D passes (along D, then H,
+/// then W, each reflecting at the borders) evaluated at that voxel alone, in the order and
+/// with the f32 sums of blurring the whole volume, so the value is the same to the bit.
+/// The reference blurs all `d × h × w` voxels to read the eight around one point; this
+/// reads (2r + 1)³ logits per voxel instead, a hundredth of the work at σ = 1.5.
+fn blurred_at(v: &[f32], dims: [usize; 3], k: &[f32], z: usize, y: usize, x: usize) -> f32 {
     let [d, h, w] = dims;
     let r = (k.len() / 2) as i64;
-    let n = dims[axis] as i64;
-    let stride = [h * w, w, 1][axis];
-    let mut out = vec![0.0f32; v.len()];
-    for z in 0..d {
-        for y in 0..h {
-            for x in 0..w {
-                let at = (z * h + y) * w + x;
-                let pos = [z, y, x][axis] as i64;
-                let base = at - pos as usize * stride;
-                let mut acc = 0.0f32;
-                for (t, kv) in k.iter().enumerate() {
-                    let j = reflect(pos + t as i64 - r, n);
-                    acc += kv * v[base + j * stride];
-                }
-                out[at] = acc;
-            }
-        }
-    }
-    out
+    let taps = |c: usize, n: usize| {
+        k.iter()
+            .enumerate()
+            .map(move |(t, kv)| (*kv, reflect(c as i64 + t as i64 - r, n as i64)))
+    };
+    let along_d = |y: usize, x: usize| {
+        taps(z, d).fold(0.0f32, |acc, (kv, zz)| acc + kv * v[(zz * h + y) * w + x])
+    };
+    let along_h = |x: usize| taps(y, h).fold(0.0f32, |acc, (kv, yy)| acc + kv * along_d(yy, x));
+    taps(x, w).fold(0.0f32, |acc, (kv, xx)| acc + kv * along_h(xx))
 }
 
 /// The reference's uncertainty value "HM" of one joint: its logits `d × h × w` blurred with σ
 /// voxels, sampled at the soft-argmax point `(x̂, ŷ, ẑ)`.
 pub fn reference_hm(logits: &[f32], dims: [usize; 3], voxel: [f32; 3], sigma: f64) -> f32 {
-    let blurred = if sigma > 0.0 {
+    let [_, h, w] = dims;
+    let p = [voxel[0] - 0.5, voxel[1] - 0.5, voxel[2] - 0.5];
+    if sigma > 0.0 {
         let k = kernel(sigma);
-        let a = blur_axis(logits, dims, 0, &k);
-        let b = blur_axis(&a, dims, 1, &k);
-        blur_axis(&b, dims, 2, &k)
+        trilinear(dims, p, |z, y, x| blurred_at(logits, dims, &k, z, y, x))
     } else {
-        logits.to_vec()
-    };
-    trilinear(
-        &blurred,
-        dims,
-        [voxel[0] - 0.5, voxel[1] - 0.5, voxel[2] - 0.5],
-    )
+        trilinear(dims, p, |z, y, x| logits[(z * h + y) * w + x])
+    }
 }
 
-/// Trilinear sample at `(x, y, z)` voxel indices (x along W), zero outside.
-fn trilinear(v: &[f32], dims: [usize; 3], p: [f32; 3]) -> f32 {
+/// Trilinear sample at `(x, y, z)` voxel indices (x along W) of the volume whose voxel
+/// `(z, y, x)` is `value(z, y, x)`; zero outside.
+fn trilinear(dims: [usize; 3], p: [f32; 3], value: impl Fn(usize, usize, usize) -> f32) -> f32 {
     let [d, h, w] = dims;
     let (x0, y0, z0) = (p[0].floor(), p[1].floor(), p[2].floor());
     let (fx, fy, fz) = (p[0] - x0, p[1] - y0, p[2] - z0);
@@ -81,7 +72,7 @@ fn trilinear(v: &[f32], dims: [usize; 3], p: [f32; 3]) -> f32 {
         if x < 0 || y < 0 || z < 0 || x >= w as i64 || y >= h as i64 || z >= d as i64 {
             0.0
         } else {
-            v[(z as usize * h + y as usize) * w + x as usize]
+            value(z as usize, y as usize, x as usize)
         }
     };
     let (x0, y0, z0) = (x0 as i64, y0 as i64, z0 as i64);
@@ -193,6 +184,63 @@ mod tests {
         // Zero padding: at the corner −0.5 only one of eight taps is inside.
         let hm = reference_hm(&flat, dims, [0.0, 0.0, 0.0], 0.0);
         assert!((hm - 2.0 / 8.0).abs() < 1e-6, "{hm}");
+    }
+
+    /// One 1D pass of scipy's blur along `axis` (0 = D, 1 = H, 2 = W) of the whole volume:
+    /// the straightforward computation the point-wise one must equal.
+    fn blur_axis(v: &[f32], dims: [usize; 3], axis: usize, k: &[f32]) -> Vec<f32> {
+        let [d, h, w] = dims;
+        let r = (k.len() / 2) as i64;
+        let n = dims[axis] as i64;
+        let stride = [h * w, w, 1][axis];
+        let mut out = vec![0.0f32; v.len()];
+        for z in 0..d {
+            for y in 0..h {
+                for x in 0..w {
+                    let at = (z * h + y) * w + x;
+                    let pos = [z, y, x][axis] as i64;
+                    let base = at - pos as usize * stride;
+                    let mut acc = 0.0f32;
+                    for (t, kv) in k.iter().enumerate() {
+                        let j = reflect(pos + t as i64 - r, n);
+                        acc += kv * v[base + j * stride];
+                    }
+                    out[at] = acc;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_point_wise_blur_equals_blurring_the_whole_volume_to_the_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let dims = [7, 9, 11];
+        let v: Vec<f32> = (0..7 * 9 * 11).map(|_| rng.gen_range(0.0..3.0)).collect();
+        for sigma in [0.7, 1.5, 3.0] {
+            let k = kernel(sigma);
+            let whole = blur_axis(
+                &blur_axis(&blur_axis(&v, dims, 0, &k), dims, 1, &k),
+                dims,
+                2,
+                &k,
+            );
+            for (z, y, x) in [(0, 0, 0), (3, 4, 5), (6, 8, 10), (1, 7, 2)] {
+                let at = (z * 9 + y) * 11 + x;
+                assert_eq!(
+                    blurred_at(&v, dims, &k, z, y, x),
+                    whole[at],
+                    "σ {sigma} at {z} {y} {x}"
+                );
+            }
+            // And the sampled value: trilinear over the whole blurred volume, zero outside.
+            let p = [4.3f32, 2.9, 0.2];
+            let full = trilinear(dims, [p[0] - 0.5, p[1] - 0.5, p[2] - 0.5], |z, y, x| {
+                whole[(z * 9 + y) * 11 + x]
+            });
+            assert_eq!(reference_hm(&v, dims, p, sigma), full);
+        }
     }
 
     #[test]
