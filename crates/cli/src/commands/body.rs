@@ -356,10 +356,16 @@ fn predict_resumably(
     Ok(Some(poses))
 }
 
-/// What `predict` must see again to resume a run: every setting that changes its poses.
+/// What `predict` must see again to resume a run: every setting that changes its poses, and
+/// the working folder, which gives relative paths (weights, calibration) their meaning.
 fn run_key(command: &str, io: &PredictIoArgs, settings: &[&dyn std::fmt::Debug]) -> String {
     let input = io.input.canonicalize().unwrap_or_else(|_| io.input.clone());
-    let mut key = format!("{command} {}\ncalibration {:?}", input.display(), io.calib);
+    let mut key = format!(
+        "{command} {}\ncalibration {:?}\nin {:?}",
+        input.display(),
+        io.calib,
+        std::env::current_dir().ok()
+    );
     for s in settings {
         key.push_str(&format!("\n{s:?}"));
     }

@@ -476,8 +476,9 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
     let bytes =
         std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
     let key = format!(
-        "refine {}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}, in-view sigma {}",
+        "refine {} in {:?}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}, in-view sigma {}",
         args.input.display(),
+        std::env::current_dir().ok(),
         content_hash(&bytes),
         args.method,
         args.refine,
