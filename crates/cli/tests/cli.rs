@@ -626,11 +626,17 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     ];
     let o = egomocap(&one_go, "");
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(
-        std::fs::read(&part).unwrap(),
-        std::fs::read(&whole).unwrap()
-    );
+    let same = |a: &Path, b: &Path| std::fs::read(a).unwrap() == std::fs::read(b).unwrap();
+    assert!(same(&part, &whole));
     assert!(!kept.exists());
+    // A stop at or past the last frame is no stop.
+    std::fs::remove_file(&part).unwrap();
+    says(
+        &predict(&["--batch", "1", "--stop-after", "3"]),
+        true,
+        "wrote",
+    );
+    assert!(same(&part, &whole) && !kept.exists());
     // --json printed the file's arrays.
     assert_eq!(v["body"][2][7][1], body[[2, 7, 1]] as f64);
     assert_eq!(v["body_uncertainty"][1][9], unc[[1, 9]] as f64);

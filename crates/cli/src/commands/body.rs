@@ -309,7 +309,8 @@ fn for_each_batch(
             skipped,
         })?;
         pb.set_position(done as u64);
-        if !go_on {
+        // Asked to stop at the last frame is no stop: the run is complete.
+        if !go_on && done < all.len() {
             pb.finish_and_clear();
             return Ok(false);
         }
