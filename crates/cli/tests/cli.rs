@@ -1959,7 +1959,7 @@ fn refine_stops_after_a_sequence_and_the_same_command_writes_the_same_file() {
     says(
         &refine(&part, &["--stop-after", "5"]),
         true,
-        "stopped after 20 frames",
+        "stopped after 20 input frames",
     );
     assert!(!part.exists() && kept.join("progress.json").exists());
     says(

@@ -15,7 +15,7 @@ use ndarray::{Array1, Array2, Array3};
 use rayon::prelude::*;
 use serde_json::json;
 
-use super::partial::{partial_dir, PartialPoses};
+use super::partial::PartialPoses;
 use crate::args::{
     BodyWeightsArgs, EvalBodyArgs, PredictBodyArgs, PredictIoArgs, PredictWholeBodyArgs,
 };
@@ -329,28 +329,17 @@ fn predict_resumably(
     key: String,
     mut poses_of: impl FnMut(FrameBatch) -> Result<Poses>,
 ) -> Result<Option<Poses>> {
-    let (input, out, stop_after) = (&io.input, &io.out, io.stop_after);
-    let mut partial = PartialPoses::open(out, key)?;
-    let finished = for_each_batch(input, batch, io.skip_bad, partial.frames_done(), |b| {
+    let mut partial = PartialPoses::open(&io.out, key)?;
+    let finished = for_each_batch(&io.input, batch, io.skip_bad, partial.frames_done(), |b| {
         let poses = b.frames.map(&mut poses_of).transpose()?;
         partial.push(poses, b.frames_done, b.skipped)?;
-        Ok(stop_after.is_none_or(|n| (b.frames_done as u64) < n))
+        Ok(io.stop_after.is_none_or(|n| (b.frames_done as u64) < n))
     })?;
     if !finished {
-        partial.save()?;
-        eprintln!(
-            "stopped after {} input frames, saved in {}; the same command without --stop-after finishes {}",
-            partial.frames_done(),
-            partial_dir(out).display(),
-            out.display()
-        );
+        partial.stop()?;
         return Ok(None);
     }
-    // Saved before the pose file is written: a failure there loses nothing.
-    partial.save()?;
     let (poses, skipped) = partial.finish()?;
-    poses.write(out)?;
-    PartialPoses::remove(out)?;
     for s in &skipped {
         eprintln!("skipped {s}");
     }

@@ -33,6 +33,8 @@ struct Progress {
 
 /// The poses of a `predict` run so far.
 pub struct PartialPoses {
+    /// The pose file being written.
+    out: PathBuf,
     dir: PathBuf,
     saved: Progress,
     pending: Vec<Poses>,
@@ -81,6 +83,7 @@ impl PartialPoses {
             }
         };
         Ok(PartialPoses {
+            out: out.to_path_buf(),
             dir,
             saved,
             pending: Vec::new(),
@@ -113,7 +116,7 @@ impl PartialPoses {
     }
 
     /// Saves what is pending as the next part, then the progress that counts it.
-    pub fn save(&mut self) -> Result<()> {
+    fn save(&mut self) -> Result<()> {
         if self.pending_done <= self.saved.frames_done {
             return Ok(());
         }
@@ -145,8 +148,21 @@ impl PartialPoses {
         self.dir.join(format!("part-{i:05}.npz"))
     }
 
-    /// Every frame's poses, in input order, and the frames skipped; the parts are removed.
-    /// An error when no frame could be read.
+    /// Stops on request (`--stop-after`): what is pending is saved for the next run.
+    pub fn stop(mut self) -> Result<()> {
+        self.save()?;
+        eprintln!(
+            "stopped after {} input frames, saved in {}; the same command without --stop-after finishes {}",
+            self.saved.frames_done,
+            self.dir.display(),
+            self.out.display()
+        );
+        Ok(())
+    }
+
+    /// Writes the pose file: every frame's poses in input order, the saved parts and what is
+    /// pending joined; then removes the parts. Returns the poses and the frames skipped; an
+    /// error when no frame could be read.
     pub fn finish(mut self) -> Result<(Poses, Vec<String>)> {
         let mut parts = (0..self.saved.parts)
             .map(|i| Poses::read(&self.part_path(i)).map_err(anyhow::Error::from))
@@ -158,16 +174,12 @@ impl PartialPoses {
             return Err(bad_input!("no readable frame; nothing written"));
         }
         let poses = Poses::concat(&parts).map_err(anyhow::Error::msg)?;
-        Ok((poses, skipped))
-    }
-
-    /// Removes the saved parts (after the pose file is written).
-    pub fn remove(out: &Path) -> Result<()> {
-        let dir = partial_dir(out);
-        if dir.exists() {
-            std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
+        poses.write(&self.out)?;
+        if self.dir.exists() {
+            std::fs::remove_dir_all(&self.dir)
+                .with_context(|| format!("removing {}", self.dir.display()))?;
         }
-        Ok(())
+        Ok((poses, skipped))
     }
 }
 
@@ -206,17 +218,17 @@ mod tests {
         again.push(Some(frames(301, 19)), 320, vec![]).unwrap();
         again.push(None, 330, vec!["x.png: empty".into()]).unwrap();
         again.save().unwrap();
+        // Other settings are refused, naming the folder.
+        let e = PartialPoses::open(&out, "other".into()).err().unwrap();
+        assert!(e.to_string().contains("poses.npz.partial"), "{e}");
         let (poses, skipped) = PartialPoses::open(&out, "key".into())
             .unwrap()
             .finish()
             .unwrap();
         let whole = Poses::concat(&[frames(0, 200), frames(201, 119)]).unwrap();
         assert_eq!(poses, whole);
+        assert_eq!(Poses::read(&out).unwrap(), whole);
         assert_eq!(skipped, ["bad.png: broken", "x.png: empty"]);
-        // Other settings are refused, naming the folder.
-        let e = PartialPoses::open(&out, "other".into()).err().unwrap();
-        assert!(e.to_string().contains("poses.npz.partial"), "{e}");
-        PartialPoses::remove(&out).unwrap();
         assert!(!partial_dir(&out).exists());
         // Nothing readable at all is an error.
         let empty = PartialPoses::open(&out, "key".into()).unwrap();

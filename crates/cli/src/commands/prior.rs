@@ -549,21 +549,11 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         bar.set_position(r.end as u64);
         if args.stop_after.is_some_and(|n| r.end as u64 >= n) && r.end < poses.frames() {
             bar.finish_and_clear();
-            partial.save()?;
-            eprintln!(
-                "stopped after {} frames, saved in {}; the same command without --stop-after finishes {}",
-                r.end,
-                super::partial::partial_dir(&args.out).display(),
-                args.out.display()
-            );
-            return Ok(());
+            return partial.stop();
         }
     }
     bar.finish_and_clear();
-    partial.save()?;
     let (out, _) = partial.finish()?;
-    out.write(&args.out).map_err(|e| bad_input!("{e}"))?;
-    super::partial::PartialPoses::remove(&args.out)?;
     let secs = clock.elapsed().as_secs_f64();
     let moved: f64 = out
         .body
