@@ -276,7 +276,7 @@ impl Dataset {
 mod tests {
     use super::*;
     use crate::dataset::{
-        generate_sequence, ray_table, write_or_check_meta, write_sequence, LeapWrist, MotionSource,
+        generate_sequence, ray_table, write_or_check_meta, write_sequence, MotionSource,
         RenderSize, SynthSettings,
     };
     use crate::test_data::deepmimic;
@@ -314,26 +314,9 @@ mod tests {
     #[test]
     fn frames_and_windows_index_across_sequences() {
         let s = SynthSettings {
-            sequences: 3,
-            frames: 5,
-            seed: 1,
-            size: RenderSize::Crop256,
-            samples: 1,
-            fps: 30.0,
             motions: vec!["jog".into()],
-            hand_takes: vec![],
-            depth: false,
-            segmentation: false,
             procedural: 0.0,
-            effects: false,
-            hand_crops: None,
-            head_look: 0.0,
-            limb_jitter: 0.0,
-            finger_jitter: 0.0,
-            random_grips: 0.0,
-            leap_wrist: LeapWrist::Metacarpal,
-            leg_actions: 0.0,
-            face_actions: 0.0,
+            ..SynthSettings::procedural_only(3, 5, 1, 1, false)
         };
         let src = vec![MotionSource {
             name: "jog".into(),
