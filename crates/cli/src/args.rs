@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use egomocap_nets::compute::{ComputeDevice, ComputeError};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -13,6 +14,19 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Where the networks run: cpu (burn's Flex backend, the default), cuda (GPU 0), cuda:N or
+    /// wgpu. The GPU ones need a build with the cargo feature of that name (README, "GPUs");
+    /// the shipped models' numbers all come from the CPU.
+    #[arg(long, global = true, env = "EGOMOCAP_DEVICE", default_value = "cpu", value_parser = parse_device)]
+    pub device: ComputeDevice,
+}
+
+/// A `--device` this build can run on (a GPU it was built without is refused here, naming the
+/// feature to build with).
+fn parse_device(text: &str) -> Result<ComputeDevice, String> {
+    let device: ComputeDevice = text.parse().map_err(|e: ComputeError| e.to_string())?;
+    device.burn_device().map_err(|e| e.to_string())?;
+    Ok(device)
 }
 
 #[derive(Debug, Subcommand)]

@@ -23,7 +23,11 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .init();
-    match commands::run(cli.command) {
+    // Chosen (and tried) before any network is built: a GPU that cannot start says so here.
+    let run = egomocap_nets::compute::select(cli.device)
+        .map_err(anyhow::Error::from)
+        .and_then(|()| commands::run(cli.command));
+    match run {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", error::describe(&err));

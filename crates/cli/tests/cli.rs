@@ -101,6 +101,36 @@ fn camera_errors_exit_with_code_2_and_say_what_is_wrong() {
 }
 
 #[test]
+fn a_device_this_build_lacks_is_refused_naming_the_feature() {
+    let info = ["camera", "info"];
+    says(
+        &egomocap(&[&info[..], &["--device", "cpu"]].concat(), ""),
+        true,
+        "",
+    );
+    if !cfg!(feature = "cuda") {
+        let o = egomocap(&["--device", "cuda:1", "camera", "info"], "");
+        says(&o, false, "built without the `cuda` feature");
+        says(&o, false, "--features cuda");
+    }
+    let o = egomocap(&["--device", "gpu", "camera", "info"], "");
+    says(
+        &o,
+        false,
+        "expected cpu, cuda, cuda:N (a GPU index) or wgpu",
+    );
+    if !cfg!(feature = "wgpu") {
+        // The environment variable, for scripts that run many commands.
+        let o = Command::new(env!("CARGO_BIN_EXE_egomocap"))
+            .args(info)
+            .env("EGOMOCAP_DEVICE", "wgpu")
+            .output()
+            .unwrap();
+        says(&o, false, "--features wgpu");
+    }
+}
+
+#[test]
 fn camera_info_reports_the_field_of_view() {
     let o = egomocap(&["camera", "info"], "");
     assert!(o.status.success(), "{}", stderr(&o));

@@ -4,6 +4,7 @@
 
 pub mod average;
 pub mod checkpoint;
+pub mod compute;
 pub mod config;
 pub mod data;
 pub mod hands;

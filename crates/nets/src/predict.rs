@@ -69,7 +69,7 @@ impl BodyModel {
         })?;
         let config = BodyNetConfig::from_json(config, "models/body-small-deep/config.json")
             .map_err(|e| TrainError::Invalid(e.to_string()))?;
-        let device = Device::flex();
+        let device = crate::compute::device();
         let net = load_weights_bytes(&config, weights, &device)?;
         Self::with_net(config, net, device)
     }
@@ -82,7 +82,7 @@ impl BodyModel {
         })?;
         let config = BodyNetConfig::from_json(&text, &config.display().to_string())
             .map_err(|e| TrainError::Invalid(e.to_string()))?;
-        let device = Device::flex();
+        let device = crate::compute::device();
         let net = load_weights(&config, weights, &device)?;
         Self::with_net(config, net, device)
     }

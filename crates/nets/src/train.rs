@@ -332,7 +332,11 @@ pub fn export_checkpoint(run: &Path, out: &Path) -> Result<u64, TrainError> {
         path: state_path.clone(),
         message: e.to_string(),
     })?;
-    let net = load_weights(&state.config, &ckpt.join("model.bpk"), &Device::flex())?;
+    let net = load_weights(
+        &state.config,
+        &ckpt.join("model.bpk"),
+        &crate::compute::device(),
+    )?;
     save_weights(&net, out)?;
     Ok(state.step)
 }
@@ -471,7 +475,7 @@ pub fn train(
     }
     let ckpt = run.join("checkpoint");
     let state_path = ckpt.join("state.json");
-    let base = Device::flex();
+    let base = crate::compute::device();
     let device = base.clone().autodiff();
     device.seed(settings.seed);
     let mut net = BodyNet::new(config, &device);

@@ -10,7 +10,7 @@
 //! Crops are sampled from the calibrated-size image when the caller has it (the reference's
 //! `img_original`), else from the 256² network input itself, through the same crop rays.
 
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Tensor, TensorData};
 use egomocap_geometry::preprocess::Preprocess;
 use egomocap_geometry::sampling::{rgb_samples_to_image, BilinearPlan};
 use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel, HAND_BOX_ENLARGE};
@@ -336,7 +336,7 @@ impl HandStage {
     /// A stage with freshly initialised (untrained) networks of two configurations: for tests
     /// and speed measurements, whose results do not depend on the weights.
     pub fn untrained(detector: &HandDetectorConfig, pose: &HandPoseConfig) -> Self {
-        let device = Device::flex();
+        let device = egomocap_nets::compute::device();
         HandStage::new(
             HandDetectorModel {
                 net: HandDetectorNet::new(detector, &device),

@@ -334,7 +334,7 @@ pub fn train_hand_detector(
         ));
     }
     let ckpt = run.join("checkpoint");
-    let base = Device::flex();
+    let base = crate::compute::device();
     let device = base.clone().autodiff();
     device.seed(settings.seed);
     let mut net = HandDetectorNet::new(config, &device);

@@ -87,7 +87,7 @@ fn load_run<C: DeserializeOwned, M: Module + ModuleSnapshot>(
             message: "no such weights (train the run further or export it)".into(),
         });
     }
-    let device = Device::flex();
+    let device = crate::compute::device();
     let net = load_into(build(&config, &device), &weights)?;
     Ok((config, net, device))
 }
@@ -106,7 +106,7 @@ fn load_embedded<C: DeserializeOwned, M: Module + ModuleSnapshot>(
     })?;
     let config: C = serde_json::from_str(config)
         .map_err(|e| TrainError::Invalid(format!("embedded {what} config: {e}")))?;
-    let device = Device::flex();
+    let device = crate::compute::device();
     let mut net = build(&config, &device);
     let mut store = SafetensorsStore::from_bytes(Some(bytes.to_vec()));
     net.load_from(&mut store)

@@ -236,7 +236,7 @@ pub fn train_hand_pose(
         )));
     }
     let ckpt = run.join("checkpoint");
-    let base = Device::flex();
+    let base = crate::compute::device();
     let device = base.clone().autodiff();
     device.seed(settings.seed);
     let mut net = HandPoseNet::new(config, &device);

@@ -80,7 +80,7 @@ impl PriorModel {
     /// dimension: for tests and speed measurements.
     pub fn untrained(config: PriorConfig, std: f32) -> Self {
         let dims = config.representation.dims();
-        let device = Device::flex();
+        let device = crate::compute::device();
         let net = Denoiser::new(&config, &device);
         let normalisation = Normalisation {
             mean: vec![0.0; dims],
@@ -107,7 +107,7 @@ impl PriorModel {
         })?;
         let meta: PriorMeta = serde_json::from_str(meta)
             .map_err(|e| PriorError::Invalid(format!("models/prior-small/prior.json: {e}")))?;
-        let device = Device::flex();
+        let device = crate::compute::device();
         let mut net = Denoiser::new(&meta.config, &device);
         let mut store = SafetensorsStore::from_bytes(Some(weights.to_vec()));
         net.load_from(&mut store)
@@ -120,7 +120,7 @@ impl PriorModel {
     /// `checkpoint/model.bpk`).
     pub fn load(path: &Path) -> Result<Self, PriorError> {
         let (meta, weights) = read_prior_files(path)?;
-        let device = Device::flex();
+        let device = crate::compute::device();
         let mut net = Denoiser::new(&meta.config, &device);
         if weights.extension().is_some_and(|e| e == "bpk") {
             net = net

@@ -396,7 +396,7 @@ pub fn train_prior_with(
             ))
         }
     };
-    let base = Device::flex();
+    let base = crate::compute::device();
     let device = base.clone().autodiff();
     device.seed(settings.seed);
     let (mut net, norm) =
