@@ -91,6 +91,11 @@ pub struct ViewArgs {
     /// Also draw the true skeletons (green) when --input is a synthetic dataset.
     #[arg(long)]
     pub truth: bool,
+    /// Beside each frame, the skeletons seen from the side (upright, the wearer's forward to
+    /// the right, a half-metre grid around the camera): how far along its ray each joint is,
+    /// which the overlay on the image cannot show.
+    #[arg(long)]
+    pub side: bool,
 }
 
 #[derive(Debug, Subcommand)]

@@ -108,6 +108,18 @@ pub fn skeleton<C: egomocap_geometry::FisheyeCamera>(
         .iter()
         .map(|j| camera.project(*j).ok().map(|p| zoomed(p, zoom)))
         .collect();
+    skeleton_at(tile, &px, chains, colour, bold);
+}
+
+/// Draws `chains` between joints already placed on `tile` (`None`: not drawable, breaking its
+/// chain there); `bold` as [`skeleton`].
+pub fn skeleton_at(
+    tile: &mut RgbImage,
+    px: &[Option<Pixel>],
+    chains: &[&[usize]],
+    colour: Rgb<u8>,
+    bold: bool,
+) {
     let offsets: &[Pixel] = if bold {
         for p in px.iter().flatten() {
             dot(tile, *p, 2, colour);

@@ -9,6 +9,7 @@ mod draw;
 mod error;
 mod io;
 mod plot;
+mod side_view;
 
 use std::process::ExitCode;
 

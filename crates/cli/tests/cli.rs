@@ -703,6 +703,25 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     let one = image::open(each.join("seq_00000_images_000001.png")).unwrap();
     assert_eq!((one.width(), one.height()), (512, 512));
     assert_eq!(std::fs::read_dir(&each).unwrap().count(), 3);
+    // With the side view: each frame beside its panel, two frames a row; the panel has the
+    // body (red) and the truth (green) on it as well.
+    let side = dir.path().join("view/side");
+    says(
+        &egomocap(
+            &[&args[..], &["--side", "--truth", "--each", p(&side)]].concat(),
+            "",
+        ),
+        true,
+        "wrote 3 pictures",
+    );
+    let sheet_side = image::open(&sheet).unwrap().to_rgb8();
+    assert_eq!(sheet_side.width(), 2 * (1024 + 4) + 4);
+    let one = image::open(side.join("seq_00000_images_000001.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(one.dimensions(), (1024, 512));
+    let panel = image::imageops::crop_imm(&one, 512, 0, 512, 512).to_image();
+    assert!(count(&panel, [240, 40, 40]) > 100 && count(&panel, green) > 100);
     // Another folder: the first frame it lacks is named.
     let args = [
         "view",

@@ -4,8 +4,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use egomocap_geometry::preprocess::Preprocess;
-use egomocap_geometry::{FisheyeCamera, Resampled};
+use egomocap_geometry::{FisheyeCamera, Pixel, Resampled};
 use egomocap_nets::posefile::Poses;
+use egomocap_pipeline::score::LabelledFrame;
 use egomocap_skeleton::joints::{BODY_CHAINS, HAND_CHAINS};
 use egomocap_skeleton::Joint;
 use image::{Rgb, RgbImage};
@@ -13,6 +14,7 @@ use rayon::prelude::*;
 
 use crate::args::ViewArgs;
 use crate::bad_input;
+use crate::side_view::SideView;
 
 /// Each frame is drawn on the 256² network input enlarged this many times.
 const ZOOM: u32 = 2;
@@ -56,23 +58,40 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             Some(labels)
         }
     };
+    let side = args.side.then(|| {
+        let bodies: Vec<[Joint; 15]> = (0..poses.frames())
+            .map(|f| {
+                joints_of(&poses.body, f)
+                    .try_into()
+                    .expect("15 body joints")
+            })
+            .collect();
+        SideView::fit(&bodies, ZOOM * 256)
+    });
     let draw = |f: usize| -> Result<RgbImage> {
         let frame = super::body::network_input(&paths[f]).map_err(|e| bad_input!("{e}"))?;
+        let on_image = |j: &[Joint]| -> Vec<Option<Pixel>> {
+            j.iter()
+                .map(|p| {
+                    input_camera
+                        .project(*p)
+                        .ok()
+                        .map(|p| crate::draw::zoomed(p, ZOOM))
+                })
+                .collect()
+        };
         let mut tile = crate::draw::zoom(&frame.input, ZOOM);
-        if let Some(t) = &truth {
-            let t = &t[f];
-            let sk = |tile: &mut RgbImage, j: &[Joint], chains: &[&[usize]], bold| {
-                crate::draw::skeleton(tile, &input_camera, ZOOM, j, chains, TRUE, bold)
-            };
-            sk(&mut tile, &t.body, &BODY_CHAINS, true);
-            for (hand, visible) in t.hands.iter().zip(t.visible) {
-                if visible >= egomocap_synth::hand_crops::MIN_VISIBLE_JOINTS {
-                    sk(&mut tile, hand, &HAND_CHAINS, false);
-                }
+        let truth = truth.as_ref().map(|t| &t[f]);
+        draw_frame(&mut tile, &on_image, &poses, f, truth);
+        crate::plot::label(&mut tile, 6, 6, &poses.frames[f]);
+        Ok(match &side {
+            None => tile,
+            Some(view) => {
+                let mut panel = view.panel();
+                draw_frame(&mut panel, &|j| view.place_all(j), &poses, f, truth);
+                crate::draw::grid(&[tile, panel], 2, 0, Rgb([20, 20, 20]))
             }
-        }
-        draw_poses(&mut tile, &input_camera, &poses, f);
-        Ok(tile)
+        })
     };
     let n = poses.frames();
     let tiles = (args.tiles as usize).min(n);
@@ -81,7 +100,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         .par_iter()
         .map(|&f| draw(f))
         .collect::<Result<Vec<_>>>()?;
-    let sheet = crate::draw::grid(&pictures, tiles.min(4) as u32, 4, Rgb([20, 20, 20]));
+    let columns = if side.is_some() { 2 } else { 4 };
+    let sheet = crate::draw::grid(&pictures, tiles.min(columns) as u32, 4, Rgb([20, 20, 20]));
     let refined = if poses.body_input.is_some() {
         ", grey before refinement"
     } else {
@@ -92,8 +112,13 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     } else {
         ""
     };
+    let side_said = if side.is_some() {
+        "; beside each, seen from the side"
+    } else {
+        ""
+    };
     let caption = format!(
-        "{}: {tiles} of {n} frames; body red{refined}, hands orange (dark: flagged out of view){truth_said}",
+        "{}: {tiles} of {n} frames; body red{refined}, hands orange (dark: flagged out of view){truth_said}{side_said}",
         args.pred.display()
     );
     crate::io::write_png(&args.out, &crate::plot::with_caption(&sheet, &[&caption]))?;
@@ -117,36 +142,40 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     Ok(())
 }
 
-/// Draws frame `f` of `poses` onto `tile`, its network input enlarged [`ZOOM`] times: the
-/// body, the body before refinement when the file has it, and both hands, labelled with the
-/// frame's name.
-fn draw_poses<C: FisheyeCamera>(tile: &mut RgbImage, camera: &C, poses: &Poses, f: usize) {
-    let joints = |a: &ndarray::Array3<f32>| -> Vec<Joint> {
-        a.slice(ndarray::s![f, .., ..])
-            .outer_iter()
-            .map(|j| Joint::new(f64::from(j[0]), f64::from(j[1]), f64::from(j[2])))
-            .collect()
+/// Frame `f`'s joints of a `(F, J, 3)` pose array, metres.
+fn joints_of(a: &ndarray::Array3<f32>, f: usize) -> Vec<Joint> {
+    a.slice(ndarray::s![f, .., ..])
+        .outer_iter()
+        .map(|j| Joint::new(f64::from(j[0]), f64::from(j[1]), f64::from(j[2])))
+        .collect()
+}
+
+/// Draws frame `f` of `poses` onto `tile`, each joint where `place` puts it: the true
+/// skeletons first when there are labels (hands only when labelled in view), then the body
+/// before refinement when the file has it, the body, and both hands (dimmed when flagged out
+/// of view).
+fn draw_frame(
+    tile: &mut RgbImage,
+    place: &dyn Fn(&[Joint]) -> Vec<Option<Pixel>>,
+    poses: &Poses,
+    f: usize,
+    truth: Option<&LabelledFrame>,
+) {
+    let mut sk = |j: &[Joint], chains: &[&[usize]], colour, bold| {
+        crate::draw::skeleton_at(tile, &place(j), chains, colour, bold)
     };
-    if let Some(before) = &poses.body_input {
-        crate::draw::skeleton(
-            tile,
-            camera,
-            ZOOM,
-            &joints(before),
-            &BODY_CHAINS,
-            BODY_BEFORE,
-            false,
-        );
+    if let Some(t) = truth {
+        sk(&t.body, &BODY_CHAINS, TRUE, true);
+        for (hand, visible) in t.hands.iter().zip(t.visible) {
+            if visible >= egomocap_synth::hand_crops::MIN_VISIBLE_JOINTS {
+                sk(hand, &HAND_CHAINS, TRUE, false);
+            }
+        }
     }
-    crate::draw::skeleton(
-        tile,
-        camera,
-        ZOOM,
-        &joints(&poses.body),
-        &BODY_CHAINS,
-        BODY,
-        true,
-    );
+    if let Some(before) = &poses.body_input {
+        sk(&joints_of(before, f), &BODY_CHAINS, BODY_BEFORE, false);
+    }
+    sk(&joints_of(&poses.body, f), &BODY_CHAINS, BODY, true);
     for (hand, in_view) in [
         (&poses.left_hand, &poses.left_hand_in_view),
         (&poses.right_hand, &poses.right_hand_in_view),
@@ -154,16 +183,7 @@ fn draw_poses<C: FisheyeCamera>(tile: &mut RgbImage, camera: &C, poses: &Poses, 
         if let Some(hand) = hand {
             let seen = in_view.as_ref().is_none_or(|v| v[f] > 0.5);
             let colour = if seen { HAND } else { HAND_OUT_OF_VIEW };
-            crate::draw::skeleton(
-                tile,
-                camera,
-                ZOOM,
-                &joints(hand),
-                &HAND_CHAINS,
-                colour,
-                false,
-            );
+            sk(&joints_of(hand, f), &HAND_CHAINS, colour, false);
         }
     }
-    crate::plot::label(tile, 6, 6, &poses.frames[f]);
 }
