@@ -352,6 +352,8 @@ fn undistort_writes_the_mosaic_and_overlay() {
         "patches_full.png",
         "patches_detail.png",
         "patch_grid_overlay.png",
+        "body_prediction.png",
+        "body_side_view.png",
     ] {
         assert!(demo.join(f).exists(), "demo wrote no {f}");
     }

@@ -111,6 +111,50 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 
 /// Renders a short synthetic sequence (procedural actions: no mocap files needed), runs the
 /// shipped body network on it and draws predicted (red) against true (green) skeletons.
+/// `body_side_view.png`: four of the body tiles, each beside its side view (fitted to every
+/// predicted body of the demo), the depth along the rays that the overlay cannot show.
+fn side_view(
+    out: &std::path::Path,
+    tiles: &[image::RgbImage],
+    pred: &[Vec<egomocap_skeleton::Joint>],
+    truth: &[Vec<egomocap_skeleton::Joint>],
+    sequences: &[(
+        Vec<egomocap_nets::predict::Prediction>,
+        Vec<Vec<egomocap_skeleton::Joint>>,
+    )],
+) -> Result<()> {
+    let bodies: Vec<[egomocap_skeleton::Joint; 15]> = sequences
+        .iter()
+        .flat_map(|(preds, _)| preds.iter().map(|p| p.joints))
+        .collect();
+    let view = crate::side_view::SideView::fit(&bodies, 512);
+    let chains = &egomocap_skeleton::joints::BODY_CHAINS;
+    let pairs: Vec<image::RgbImage> = (0..tiles.len())
+        .step_by(3)
+        .map(|i| {
+            let mut panel = view.panel();
+            for (pose, colour) in [
+                (&truth[i], Rgb([40, 230, 60])),
+                (&pred[i], Rgb([240, 40, 40])),
+            ] {
+                draw::skeleton_at(&mut panel, &view.place_all(pose), chains, colour, true);
+            }
+            draw::grid(&[tiles[i].clone(), panel], 2, 0, Rgb([20, 20, 20]))
+        })
+        .collect();
+    let sheet = draw::grid(&pairs, 2, 4, Rgb([20, 20, 20]));
+    let caption = "the same frames seen from the side (upright, forward to the right, 0.5 m grid, \
+                   the camera white): green true, red predicted";
+    let path = out.join("body_side_view.png");
+    io::write_png(&path, &crate::plot::with_caption(&sheet, &[caption]))?;
+    println!(
+        "{:<40} {} of them beside their side view: the depth along each ray",
+        path.display(),
+        pairs.len()
+    );
+    Ok(())
+}
+
 fn body_network(out: &std::path::Path) -> Result<()> {
     use egomocap_nets::predict::BodyModel;
     use egomocap_skeleton::metrics::{SequenceMetrics, SkeletonKind};
@@ -218,6 +262,7 @@ fn body_network(out: &std::path::Path) -> Result<()> {
         model.config.name,
         tiles.len()
     );
+    side_view(out, &tiles, &pred, &truth, &sequences)?;
     let metrics = serde_json::json!({
         "frames": m.frames,
         "mpjpe_mm": m.mpjpe * 1000.0,
