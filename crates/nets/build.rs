@@ -40,5 +40,12 @@ fn main() {
         if files.iter().all(|f| dir.join(f).exists()) {
             println!("cargo:rustc-cfg={cfg}");
         }
+        // The card is embedded beside the model when there is one (`egomocap models`).
+        println!("cargo:rustc-check-cfg=cfg({cfg}_card)");
+        let card = dir.join("MODEL_CARD.md");
+        if card.exists() {
+            println!("cargo:rerun-if-changed={}", card.display());
+            println!("cargo:rustc-cfg={cfg}_card");
+        }
     }
 }

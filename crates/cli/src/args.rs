@@ -63,6 +63,19 @@ pub enum Command {
     /// Draws a pose file over the frames it was predicted from: a contact sheet of evenly
     /// spaced frames, and with --each one picture per frame (e.g. for a video).
     View(ViewArgs),
+    /// Lists the models built into this binary (what each does, its size, its card's title),
+    /// or prints one model's card.
+    Models(ModelsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ModelsArgs {
+    /// Print this model's card (MODEL_CARD.md: its training, data and validation numbers).
+    #[arg(long, value_name = "MODEL", value_parser = ["body", "hand-detector", "hand-pose", "prior"])]
+    pub card: Option<String>,
+    /// The list as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -131,6 +131,41 @@ fn a_device_this_build_lacks_is_refused_naming_the_feature() {
 }
 
 #[test]
+fn models_lists_what_the_binary_embeds_and_prints_a_card() {
+    let o = egomocap(&["models", "--json"], "");
+    says(&o, true, "");
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let names: Vec<&str> = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["model"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["body", "hand-detector", "hand-pose", "prior"]);
+    // This repository ships all four: each counted from its safetensors header.
+    for m in v.as_array().unwrap() {
+        assert_eq!(m["embedded"], true, "{m}");
+        assert!(m["parameters"].as_u64().unwrap() > 1_000_000, "{m}");
+        assert!(m["weights_bytes"].as_u64().unwrap() > 4 * 1_000_000, "{m}");
+    }
+    assert_eq!(v[0]["preset"], "small-deep");
+    let text = stdout(&egomocap(&["models"], ""));
+    assert_eq!(text.matches(" parameters (+").count(), 4, "{text}");
+    let card = egomocap(&["models", "--card", "body"], "");
+    says(&card, true, "");
+    assert!(
+        stdout(&card).starts_with("# body-small-deep"),
+        "{}",
+        stdout(&card)
+    );
+    says(
+        &egomocap(&["models", "--card", "feet"], ""),
+        false,
+        "possible values",
+    );
+}
+
+#[test]
 fn camera_info_reports_the_field_of_view() {
     let o = egomocap(&["camera", "info"], "");
     assert!(o.status.success(), "{}", stderr(&o));

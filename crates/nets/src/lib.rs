@@ -13,6 +13,7 @@ pub mod model;
 pub mod posefile;
 pub mod predict;
 pub mod prior;
+pub mod shipped;
 pub mod train;
 pub mod uncertainty;
 pub mod vit;

@@ -19,16 +19,6 @@ use crate::posefile::Poses;
 use crate::train::{load_weights, load_weights_bytes, TrainError};
 use crate::uncertainty::{flat_spread, reference_hm, spearman};
 
-/// The shipped model: `models/body-small-deep/` (configuration and safetensors weights), embedded
-/// when the build finds it.
-#[cfg(shipped_model)]
-const SHIPPED: Option<(&str, &[u8])> = Some((
-    include_str!("../../../models/body-small-deep/config.json"),
-    include_bytes!("../../../models/body-small-deep/model.safetensors"),
-));
-#[cfg(not(shipped_model))]
-const SHIPPED: Option<(&str, &[u8])> = None;
-
 /// A loaded network ready to run.
 pub struct BodyModel {
     pub config: BodyNetConfig,
@@ -62,7 +52,7 @@ pub struct Prediction {
 impl BodyModel {
     /// The model shipped with egomocap.
     pub fn shipped() -> Result<Self, TrainError> {
-        let (config, weights) = SHIPPED.ok_or_else(|| {
+        let (config, weights) = crate::shipped::Role::Body.shipped().map(|s| (s.config, s.weights)).ok_or_else(|| {
             TrainError::Invalid(
                 "this build has no shipped body model (models/body-small-deep/); pass --weights and --config".into(),
             )

@@ -6,6 +6,7 @@ mod demo;
 mod eval;
 mod hands;
 mod mocap;
+mod models;
 mod partial;
 mod patch_grid;
 mod prior;
@@ -35,5 +36,6 @@ pub fn run(command: Command) -> Result<()> {
         }
         Command::Refine(args) => prior::refine_file(&args),
         Command::View(args) => view::run(&args),
+        Command::Models(args) => models::run(&args),
     }
 }

@@ -1,7 +1,6 @@
 //! Loaded hand networks — the 3D hand-pose network and the hand detector — from a run or model
 //! folder, its weights file, a checkpoint, or the models shipped in the binary
-//! (`models/hand-pose-small/`, cfg `shipped_hand_pose`; `models/hand-detector-small/`, cfg
-//! `shipped_hand_detector`).
+//! (`crate::shipped`).
 
 use std::path::{Path, PathBuf};
 
@@ -12,23 +11,8 @@ use serde::de::DeserializeOwned;
 
 use super::detector::{HandDetectorConfig, HandDetectorNet};
 use super::pose_net::{HandPoseConfig, HandPoseNet};
+use crate::shipped::{Role, Shipped};
 use crate::train::{load_into, TrainError};
-
-#[cfg(shipped_hand_pose)]
-const SHIPPED_POSE: Option<(&str, &[u8])> = Some((
-    include_str!("../../../../models/hand-pose-small/config.json"),
-    include_bytes!("../../../../models/hand-pose-small/model.safetensors"),
-));
-#[cfg(not(shipped_hand_pose))]
-const SHIPPED_POSE: Option<(&str, &[u8])> = None;
-
-#[cfg(shipped_hand_detector)]
-const SHIPPED_DETECTOR: Option<(&str, &[u8])> = Some((
-    include_str!("../../../../models/hand-detector-small/config.json"),
-    include_bytes!("../../../../models/hand-detector-small/model.safetensors"),
-));
-#[cfg(not(shipped_hand_detector))]
-const SHIPPED_DETECTOR: Option<(&str, &[u8])> = None;
 
 /// A hand-pose network ready to run.
 pub struct HandPoseModel {
@@ -94,14 +78,19 @@ fn load_run<C: DeserializeOwned, M: Module + ModuleSnapshot>(
 
 /// Builds a network from an embedded configuration and safetensors weights.
 fn load_embedded<C: DeserializeOwned, M: Module + ModuleSnapshot>(
-    shipped: Option<(&str, &[u8])>,
+    role: Role,
     what: &str,
     flag: &str,
     build: impl Fn(&C, &Device) -> M,
 ) -> Result<(C, M, Device), TrainError> {
-    let (config, bytes) = shipped.ok_or_else(|| {
+    let Shipped {
+        config,
+        weights: bytes,
+        ..
+    } = role.shipped().ok_or_else(|| {
         TrainError::Invalid(format!(
-            "this build ships no {what} (models/{what}-small/ was missing); pass {flag}"
+            "this build ships no {what} ({}/ was missing); pass {flag}",
+            role.folder()
         ))
     })?;
     let config: C = serde_json::from_str(config)
@@ -118,7 +107,7 @@ impl HandPoseModel {
     /// The model shipped in the binary; an error when this build has none.
     pub fn shipped() -> Result<Self, TrainError> {
         let (config, net, device) = load_embedded(
-            SHIPPED_POSE,
+            Role::HandPose,
             "hand-pose",
             "--hand-weights",
             HandPoseNet::new,
@@ -145,7 +134,7 @@ impl HandDetectorModel {
     /// The detector shipped in the binary; an error when this build has none.
     pub fn shipped() -> Result<Self, TrainError> {
         let (config, net, device) = load_embedded(
-            SHIPPED_DETECTOR,
+            Role::HandDetector,
             "hand-detector",
             "--detector-weights",
             HandDetectorNet::new,

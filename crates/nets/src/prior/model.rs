@@ -49,14 +49,6 @@ pub(crate) fn file_err(path: &Path) -> impl Fn(String) -> PriorError + '_ {
     }
 }
 
-#[cfg(shipped_prior)]
-const SHIPPED: Option<(&str, &[u8])> = Some((
-    include_str!("../../../../models/prior-small/prior.json"),
-    include_bytes!("../../../../models/prior-small/model.safetensors"),
-));
-#[cfg(not(shipped_prior))]
-const SHIPPED: Option<(&str, &[u8])> = None;
-
 /// A loaded prior.
 pub struct PriorModel {
     pub meta: PriorMeta,
@@ -99,12 +91,15 @@ impl PriorModel {
 
     /// The prior shipped with egomocap (`models/prior-small/`).
     pub fn shipped() -> Result<Self, PriorError> {
-        let (meta, weights) = SHIPPED.ok_or_else(|| {
-            PriorError::Invalid(
-                "this build has no shipped motion prior (models/prior-small/); pass --weights"
-                    .into(),
-            )
-        })?;
+        let (meta, weights) = crate::shipped::Role::Prior
+            .shipped()
+            .map(|s| (s.config, s.weights))
+            .ok_or_else(|| {
+                PriorError::Invalid(
+                    "this build has no shipped motion prior (models/prior-small/); pass --weights"
+                        .into(),
+                )
+            })?;
         let meta: PriorMeta = serde_json::from_str(meta)
             .map_err(|e| PriorError::Invalid(format!("models/prior-small/prior.json: {e}")))?;
         let device = crate::compute::device();
