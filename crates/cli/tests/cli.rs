@@ -165,6 +165,90 @@ fn models_lists_what_the_binary_embeds_and_prints_a_card() {
     );
 }
 
+/// One sequence of `frames` procedural frames at 256², one ray per pixel, into `out`.
+fn synth_procedural(out: &Path, frames: usize, seed: u64) -> Output {
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let (frames, seed) = (frames.to_string(), seed.to_string());
+    let args = [
+        "synth",
+        "--out",
+        p(out),
+        "--sequences",
+        "1",
+        "--frames",
+        &frames,
+        "--seed",
+        &seed,
+        "--samples",
+        "1",
+        "--procedural",
+        "1",
+        "--motions",
+        &jog,
+    ];
+    egomocap(&args, "")
+}
+
+#[test]
+fn capture_runs_predict_refine_and_view_as_the_three_commands_would() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("ds");
+    says(&synth_procedural(&data, 5, 9), true, "wrote 5 frames");
+    let (out, sheet) = (dir.path().join("poses.npz"), dir.path().join("sheet.png"));
+    let capture = [
+        "capture",
+        "--input",
+        p(&data),
+        "--out",
+        p(&out),
+        "--sheet",
+        p(&sheet),
+    ];
+    let o = egomocap(&capture, "");
+    says(&o, true, "1/3: body and hands of 5 frames");
+    let raw = dir.path().join("poses.unrefined.npz");
+    assert!(raw.is_file() && out.is_file());
+    assert_eq!(
+        image::image_dimensions(&sheet).unwrap().0,
+        2 * (1024 + 4) + 4
+    );
+    // The same files as the commands one by one.
+    let by_hand = dir.path().join("by_hand.npz");
+    let predict = [
+        "predict",
+        "whole-body",
+        "--input",
+        p(&data),
+        "--out",
+        p(&by_hand),
+    ];
+    says(&egomocap(&predict, ""), true, "wrote");
+    assert_eq!(
+        std::fs::read(&by_hand).unwrap(),
+        std::fs::read(&raw).unwrap()
+    );
+    let refined = dir.path().join("refined.npz");
+    let refine = ["refine", "--input", p(&raw), "--out", p(&refined)];
+    says(&egomocap(&refine, ""), true, "refined 5 frames");
+    assert_eq!(
+        std::fs::read(&refined).unwrap(),
+        std::fs::read(&out).unwrap()
+    );
+    // Again: the networks' poses are kept, the refinement redone to the same bytes.
+    let o = egomocap(&capture[..5], "");
+    says(&o, true, "1/2: using the poses of every frame already in");
+    assert_eq!(
+        std::fs::read(&refined).unwrap(),
+        std::fs::read(&out).unwrap()
+    );
+    let none = dir.path().join("none");
+    says(
+        &egomocap(&["capture", "--input", p(&none), "--out", p(&out)], ""),
+        false,
+        "not a folder",
+    );
+}
+
 #[test]
 fn camera_info_reports_the_field_of_view() {
     let o = egomocap(&["camera", "info"], "");

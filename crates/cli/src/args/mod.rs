@@ -81,9 +81,38 @@ pub enum Command {
     /// Draws a pose file over the frames it was predicted from: a contact sheet of evenly
     /// spaced frames, and with --each one picture per frame (e.g. for a video).
     View(ViewArgs),
+    /// Frames to refined whole-body poses in one command: `predict whole-body`, then `refine`
+    /// (the poses before refinement kept beside the output), then with --sheet a contact sheet
+    /// with side views (`view`). Each stage uses its defaults; run them one by one for their
+    /// options.
+    Capture(CaptureArgs),
     /// Lists the models built into this binary (what each does, its size, its card's title),
     /// or prints one model's card.
     Models(ModelsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CaptureArgs {
+    /// A folder of frames (1280×1024 images from the head-mounted camera, or 256² network
+    /// inputs), or a synthetic dataset.
+    #[arg(long, value_name = "DIR")]
+    pub input: PathBuf,
+    /// The refined pose file (docs/pose-file.md); the poses before refinement are written
+    /// beside it as `<name>.unrefined.npz`, and kept: a second run with the same frames skips
+    /// the networks.
+    #[arg(long, value_name = "poses.npz")]
+    pub out: PathBuf,
+    /// OCamCalib calibration of the camera; default: the dataset's, else the built-in 01_12
+    /// camera.
+    #[arg(long, value_name = "CALIB.json")]
+    pub calib: Option<PathBuf>,
+    /// Also draw a contact sheet of the refined poses over their frames, each beside its side
+    /// view.
+    #[arg(long, value_name = "sheet.png")]
+    pub sheet: Option<PathBuf>,
+    /// Skip unreadable images instead of stopping at the first.
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 #[derive(Debug, Args)]

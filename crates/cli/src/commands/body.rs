@@ -239,7 +239,7 @@ struct BatchRead {
 
 /// The frames of `input` — a synthetic dataset folder (its frames in order, named by their
 /// path below it) or a folder of images (in name order) — as (path, name) pairs.
-fn input_frames(input: &Path) -> Result<Vec<(PathBuf, String)>> {
+pub(super) fn input_frames(input: &Path) -> Result<Vec<(PathBuf, String)>> {
     if !input.is_dir() {
         return Err(bad_input!("{}: not a folder", input.display()));
     }

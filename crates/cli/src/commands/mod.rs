@@ -2,6 +2,7 @@
 
 mod body;
 mod camera;
+mod capture;
 mod demo;
 mod eval;
 mod hands;
@@ -37,5 +38,6 @@ pub fn run(command: Command) -> Result<()> {
         Command::Refine(args) => prior::refine_file(&args),
         Command::View(args) => view::run(&args),
         Command::Models(args) => models::run(&args),
+        Command::Capture(args) => capture::run(&args),
     }
 }

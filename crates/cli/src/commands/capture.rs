@@ -1,0 +1,144 @@
+//! `egomocap capture`: frames to refined whole-body poses in one command — `predict
+//! whole-body`, then `refine`, then (with `--sheet`) `view` — each stage run as its own command
+//! would run it, with its defaults, so the files are the same as the three commands'.
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use clap::Parser;
+use egomocap_nets::posefile::Poses;
+
+use crate::args::{CaptureArgs, Cli};
+use crate::bad_input;
+
+pub fn run(args: &CaptureArgs) -> Result<()> {
+    let raw = unrefined_path(&args.out);
+    let frames: Vec<String> = super::body::input_frames(&args.input)?
+        .into_iter()
+        .map(|(_, name)| name)
+        .collect();
+    // A finished first stage is kept: the refinement and the sheet are quick, the networks not.
+    let reuse = raw.is_file()
+        && Poses::read(&raw).is_ok_and(|p| {
+            p.frames == frames
+                || (args.skip_bad && !p.frames.is_empty() && in_order(&p.frames, &frames))
+        });
+    let with = |flag: &str, value: Option<&Path>| -> Vec<OsString> {
+        value.map_or(vec![], |v| vec![flag.into(), v.into()])
+    };
+    if reuse {
+        eprintln!(
+            "1/{}: using the poses of every frame already in {} (delete it to predict again)",
+            stages(args),
+            raw.display()
+        );
+    } else {
+        eprintln!(
+            "1/{}: body and hands of {} frames",
+            stages(args),
+            frames.len()
+        );
+        let mut argv: Vec<OsString> = vec![
+            "predict".into(),
+            "whole-body".into(),
+            "--input".into(),
+            args.input.clone().into(),
+            "--out".into(),
+            raw.clone().into(),
+        ];
+        argv.extend(with("--calib", args.calib.as_deref()));
+        if args.skip_bad {
+            argv.push("--skip-bad".into());
+        }
+        stage(argv)?;
+    }
+    eprintln!("2/{}: refined over time by the motion prior", stages(args));
+    stage(vec![
+        "refine".into(),
+        "--input".into(),
+        raw.clone().into(),
+        "--out".into(),
+        args.out.clone().into(),
+    ])?;
+    if let Some(sheet) = &args.sheet {
+        eprintln!("3/3: the contact sheet");
+        let mut argv: Vec<OsString> = vec![
+            "view".into(),
+            "--pred".into(),
+            args.out.clone().into(),
+            "--input".into(),
+            args.input.clone().into(),
+            "--out".into(),
+            sheet.clone().into(),
+            "--side".into(),
+        ];
+        argv.extend(with("--calib", args.calib.as_deref()));
+        stage(argv)?;
+    }
+    eprintln!(
+        "wrote {} (refined; before refinement: {})",
+        args.out.display(),
+        raw.display()
+    );
+    Ok(())
+}
+
+fn stages(args: &CaptureArgs) -> usize {
+    if args.sheet.is_some() {
+        3
+    } else {
+        2
+    }
+}
+
+/// Runs one stage as the command line would parse it (the device is already chosen).
+fn stage(argv: Vec<OsString>) -> Result<()> {
+    let cli = Cli::try_parse_from(std::iter::once(OsString::from("egomocap")).chain(argv))
+        .map_err(|e| bad_input!("{e}"))?;
+    super::run(cli.command)
+}
+
+/// Whether `part` is `all` with some names left out (as `--skip-bad` leaves out unreadable
+/// frames), order kept.
+fn in_order(part: &[String], all: &[String]) -> bool {
+    let mut rest = all.iter();
+    part.iter().all(|p| rest.any(|a| a == p))
+}
+
+/// `poses.npz` → `poses.unrefined.npz`, beside it.
+pub fn unrefined_path(out: &Path) -> PathBuf {
+    let stem = out
+        .file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    out.with_file_name(format!("{stem}.unrefined.npz"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn skipped_frames_keep_the_order() {
+        let all: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
+        let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+        assert!(in_order(&s(&["a", "c", "d"]), &all));
+        assert!(in_order(&all, &all));
+        assert!(!in_order(&s(&["c", "a"]), &all));
+        assert!(!in_order(&s(&["a", "e"]), &all));
+    }
+
+    #[test]
+    fn the_unrefined_file_sits_beside_the_output() {
+        assert_eq!(
+            unrefined_path(Path::new("out/poses.npz")),
+            Path::new("out/poses.unrefined.npz")
+        );
+        assert_eq!(
+            unrefined_path(Path::new("walk")),
+            Path::new("walk.unrefined.npz")
+        );
+    }
+}
