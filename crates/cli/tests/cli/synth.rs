@@ -1,0 +1,170 @@
+//! `synth` and `mocap`: datasets and motion files.
+
+use crate::*;
+
+#[test]
+fn a_folder_that_is_no_dataset_is_named_and_an_unreadable_meta_its_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("preview.png");
+    let o = egomocap(&["synth", "preview", p(dir.path()), "--out", p(&out)], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains(&format!(
+            "{}: not a synthetic dataset: it has no meta.json",
+            dir.path().display()
+        )),
+        "{e}"
+    );
+    assert!(!out.exists());
+    // A folder that is not there is called so, by every command that reads a dataset.
+    let none = dir.path().join("none");
+    for args in [
+        vec!["synth", "stats", p(&none)],
+        vec!["eval", "body", "--data", p(&none)],
+    ] {
+        let o = egomocap(&args, "");
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains(&format!("{}: no such folder", none.display())),
+            "{e}"
+        );
+    }
+    // The io error's text once: the dataset error's own message already holds it.
+    std::fs::create_dir(dir.path().join("meta.json")).unwrap();
+    let o = egomocap(&["synth", "stats", p(dir.path())], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("meta.json"), "{e}");
+    assert_eq!(e.matches("(os error").count(), 1, "{e}");
+}
+
+#[test]
+fn mocap_info_recognises_every_format() {
+    for (file, profile) in [
+        ("mocap/cmu/131_01.bvh", "cmu-3dsmax-bvh"),
+        ("mocap/cmu/01_01.bvh", "motionbuilder-bvh"),
+        ("mocap/cmu/01_01.amc", "cmu-asf"),
+        ("mocap/deepmimic/humanoid3d_kick.txt", "deepmimic"),
+    ] {
+        let o = egomocap(&["mocap", "info", &shared(file)], "");
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(v["body_profile"], profile, "{file}");
+        assert!(v["frames"].as_u64().unwrap() > 10);
+    }
+    let o = egomocap(&["mocap", "info", "/nonexistent/take.bvh"], "");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("/nonexistent/take.bvh"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn mocap_view_draws_a_contact_sheet() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sheet.png");
+    let o = egomocap(
+        &[
+            "mocap",
+            "view",
+            &shared("mocap/deepmimic/humanoid3d_jog.txt"),
+            "--out",
+            p(&out),
+            "--frames",
+            "4",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (2 * 426 + 3 * 4, 2 * 341 + 3 * 4));
+    // Something was drawn besides the background and the image circle.
+    let coloured = img
+        .pixels()
+        .filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 60)
+        .count();
+    assert!(coloured > 200, "{coloured} coloured pixels");
+}
+
+#[test]
+fn synth_generates_resumes_previews_and_summarises() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds");
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let args = [
+        "synth",
+        "--out",
+        p(&out),
+        "--sequences",
+        "2",
+        "--frames",
+        "3",
+        "--seed",
+        "9",
+        "--samples",
+        "1",
+        "--motions",
+        &jog,
+    ];
+    let o = egomocap(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "meta.json",
+        "seq_00000/labels.npz",
+        "seq_00001/images/000002.jpg",
+        "seq_00001/info.json",
+    ] {
+        assert!(out.join(f).exists(), "no {f}");
+    }
+    assert_eq!(
+        image::image_dimensions(out.join("seq_00000/images/000000.jpg")).unwrap(),
+        (256, 256)
+    );
+    // A rerun finds everything done; a rerun with other settings is refused.
+    let o = egomocap(&args, "");
+    assert!(
+        o.status.success() && stderr(&o).contains("2 of 2 sequences already complete"),
+        "{}",
+        stderr(&o)
+    );
+    let o = egomocap(
+        &[
+            "synth",
+            "--out",
+            p(&out),
+            "--sequences",
+            "2",
+            "--frames",
+            "4",
+            "--motions",
+            &jog,
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+
+    let sheet = dir.path().join("sheet.png");
+    let o = egomocap(
+        &[
+            "synth",
+            "preview",
+            p(&out),
+            "--out",
+            p(&sheet),
+            "--frames",
+            "4",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(sheet.exists());
+    let o = egomocap(&["synth", "stats", p(&out)], "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["frames"], 6);
+    assert!(v["body"][0]["visible"].as_f64().unwrap() >= 0.0);
+}
