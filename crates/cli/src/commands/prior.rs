@@ -576,9 +576,10 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         );
     } else {
         eprintln!(
-            "refined {} frames in {} sequences in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
+            "refined {} frames in {} sequence{} in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
             poses.frames(),
             seqs.len(),
+            if seqs.len() == 1 { "" } else { "s" },
             moved * 1000.0,
             args.out.display()
         );
