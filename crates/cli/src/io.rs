@@ -94,6 +94,15 @@ pub fn read_image(path: &Path) -> Result<RgbImage> {
 
 /// Reads `(F, J, 3)` joints from a float32 or float64 `.npy`; errors name the file.
 pub fn read_joints(path: &Path) -> Result<Vec<Vec<Joint>>> {
+    // A header that claims more numbers than the file holds is refused before anything is
+    // allocated for them (ndarray-npy would allocate first).
+    if let Err(e) = egomocap_npy::check_npy(path) {
+        return Err(if is_zip(path) {
+            zip_hint(path)
+        } else {
+            bad_input!("{e}: expected a NumPy .npy file of shape (F, J, 3)")
+        });
+    }
     let array: Array3<f64> = match ndarray_npy::read_npy::<_, Array3<f64>>(path) {
         Ok(a) => a,
         Err(ndarray_npy::ReadNpyError::WrongDescriptor(_)) => {
@@ -120,17 +129,19 @@ pub fn read_joints(path: &Path) -> Result<Vec<Vec<Joint>>> {
         .collect())
 }
 
+/// An `.npz` given where one `.npy` array belongs: the command that reads it.
+fn zip_hint(path: &Path) -> anyhow::Error {
+    bad_input!(
+        "{path:?} is an .npz archive, not one .npy array: score a pose file with \
+         `egomocap eval poses --pred FILE --data DATASET`, or save one of its arrays as .npy"
+    )
+}
+
 fn npy_error(path: &Path, err: ndarray_npy::ReadNpyError) -> anyhow::Error {
     let hint = match &err {
         ndarray_npy::ReadNpyError::WrongNdim(..) => "expected a 3-D array (F, J, 3)",
         ndarray_npy::ReadNpyError::WrongDescriptor(_) => "expected float32 or float64",
-        _ if is_zip(path) => {
-            return bad_input!(
-                "{path:?} is an .npz archive, not one .npy array: score a pose file with \
-                 `egomocap eval poses --pred FILE --data DATASET`, or save one of its arrays \
-                 as .npy"
-            )
-        }
+        _ if is_zip(path) => return zip_hint(path),
         _ => "expected a NumPy .npy file of shape (F, J, 3)",
     };
     bad_input!("{path:?}: {hint}: {err}")

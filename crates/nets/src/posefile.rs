@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 
 use ndarray::{Array, Array1, Array2, Array3, ArrayViewD, Ix1, Ix2, Ix3};
-use ndarray_npy::{NpzReader, ReadDataError, ReadableElement, WritableElement, WriteDataError};
+use ndarray_npy::{ReadDataError, ReadableElement, WritableElement, WriteDataError};
 use py_literal::Value as PyValue;
 
 /// Width of the `frames` strings written (NumPy `<U128`).
@@ -315,22 +315,20 @@ impl Poses {
             path: path.to_path_buf(),
             message: m,
         };
-        let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-        let mut npz = NpzReader::new(file).map_err(|e| err(format!("not an npz file: {e}")))?;
-        let names: Vec<String> = npz
-            .names()
-            .map_err(|e| err(e.to_string()))?
-            .into_iter()
-            .map(|n| n.trim_end_matches(".npy").to_string())
-            .collect();
-        let has = |n: &str| names.iter().any(|m| m == n);
-        let mut a3 = |n: &str| -> Result<Option<Array3<f32>>, PoseFileError> {
+        // Headers are checked against the bytes there before anything is allocated.
+        let npz = egomocap_npy::Npz::open(path).map_err(|e| err(e.message))?;
+        let has = |n: &str| npz.has(n);
+        let get = |n: &str, want: &'static str| {
+            let n = n.to_string();
+            move |e: egomocap_npy::NpyError| err(format!("`{n}`: {} (want {want})", e.message))
+        };
+        let a3 = |n: &str| -> Result<Option<Array3<f32>>, PoseFileError> {
             if !has(n) {
                 return Ok(None);
             }
-            npz.by_name::<ndarray::OwnedRepr<f32>, Ix3>(n)
+            npz.array::<f32, Ix3>(n)
                 .map(Some)
-                .map_err(|e| err(format!("`{n}`: {e} (want float32 of 3 dimensions)")))
+                .map_err(get(n, "float32 of 3 dimensions"))
         };
         let body = a3("body")?.ok_or_else(|| err("no `body` array".into()))?;
         let body_uv = a3("body_uv")?;
@@ -339,32 +337,32 @@ impl Poses {
         let body_input = a3("body_input")?;
         let left_hand_uv = a3("left_hand_uv")?;
         let right_hand_uv = a3("right_hand_uv")?;
-        let mut a2 = |n: &str| -> Result<Option<Array2<f32>>, PoseFileError> {
+        let a2 = |n: &str| -> Result<Option<Array2<f32>>, PoseFileError> {
             if !has(n) {
                 return Ok(None);
             }
-            npz.by_name::<ndarray::OwnedRepr<f32>, Ix2>(n)
+            npz.array::<f32, Ix2>(n)
                 .map(Some)
-                .map_err(|e| err(format!("`{n}`: {e} (want float32 of 2 dimensions)")))
+                .map_err(get(n, "float32 of 2 dimensions"))
         };
         let f = body.shape()[0];
         let body_uncertainty = a2("body_uncertainty")?.unwrap_or_else(|| Array2::zeros((f, 15)));
         let body_hm = a2("body_hm")?;
         let left_hand_uncertainty = a2("left_hand_uncertainty")?;
         let right_hand_uncertainty = a2("right_hand_uncertainty")?;
-        let mut a1 = |n: &str| -> Result<Option<Array1<f32>>, PoseFileError> {
+        let a1 = |n: &str| -> Result<Option<Array1<f32>>, PoseFileError> {
             if !has(n) {
                 return Ok(None);
             }
-            npz.by_name::<ndarray::OwnedRepr<f32>, Ix1>(n)
+            npz.array::<f32, Ix1>(n)
                 .map(Some)
-                .map_err(|e| err(format!("`{n}`: {e} (want float32 of 1 dimension)")))
+                .map_err(get(n, "float32 of 1 dimension"))
         };
         let left_hand_in_view = a1("left_hand_in_view")?;
         let right_hand_in_view = a1("right_hand_in_view")?;
         let frames = if has("frames") {
-            npz.by_name::<ndarray::OwnedRepr<NpyName>, Ix1>("frames")
-                .map_err(|e| err(format!("`frames`: {e} (want NumPy unicode strings)")))?
+            npz.array::<NpyName, Ix1>("frames")
+                .map_err(get("frames", "NumPy unicode strings"))?
                 .into_iter()
                 .map(|n| n.0)
                 .collect()
@@ -608,5 +606,54 @@ mod tests {
         std::fs::write(&path, b"not a zip").unwrap();
         let e = Poses::read(&path).unwrap_err().to_string();
         assert!(e.contains("p.npz") && e.contains("not an npz"), "{e}");
+    }
+
+    /// The body of [`sample`] written uncompressed, so that a changed byte lands in an npy
+    /// header or its numbers rather than in a deflate stream whose checksum catches it.
+    fn uncompressed_sample() -> Vec<u8> {
+        let p = sample();
+        let mut bytes = Vec::new();
+        let mut npz = ndarray_npy::NpzWriter::new(std::io::Cursor::new(&mut bytes));
+        npz.add_array("body", &p.body).unwrap();
+        npz.add_array("body_uncertainty", &p.body_uncertainty)
+            .unwrap();
+        npz.add_array("left_hand", p.left_hand.as_ref().unwrap())
+            .unwrap();
+        npz.finish().unwrap();
+        bytes
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+
+        /// A damaged file (bytes changed, or cut short) is read or refused with a message,
+        /// never a panic: the pose file is what users hand the binary.
+        #[test]
+        fn a_damaged_file_is_refused_not_a_panic(
+            changes in proptest::collection::vec((0.0f64..1.0, proptest::prelude::any::<u8>()), 1..6),
+            cut in 0.0f64..1.0,
+            truncate in proptest::prelude::any::<bool>(),
+            compressed in proptest::prelude::any::<bool>(),
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("p.npz");
+            let mut bytes = if compressed {
+                sample().write(&path).unwrap();
+                std::fs::read(&path).unwrap()
+            } else {
+                uncompressed_sample()
+            };
+            for (at, b) in changes {
+                let i = ((bytes.len() - 1) as f64 * at) as usize;
+                bytes[i] = b;
+            }
+            if truncate {
+                bytes.truncate((bytes.len() as f64 * cut) as usize);
+            }
+            std::fs::write(&path, &bytes).unwrap();
+            if let Err(e) = Poses::read(&path) {
+                proptest::prop_assert!(e.to_string().contains("p.npz"), "{e}");
+            }
+        }
     }
 }

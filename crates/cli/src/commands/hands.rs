@@ -395,7 +395,7 @@ fn cached_detections(
         .ok()
         .and_then(|t| serde_json::from_str::<DetectionSource>(&t).ok())
         .filter(|s| s == source)
-        .and_then(|_| ndarray_npy::read_npy::<_, ArrayD<f32>>(&npy).ok())
+        .and_then(|_| egomocap_npy::read_npy::<f32, ndarray::IxDyn>(&npy).ok())
         .filter(|a| a.shape() == shape);
     let array = match kept {
         Some(a) => {

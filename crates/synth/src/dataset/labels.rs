@@ -142,25 +142,17 @@ impl SequenceLabels {
 
     /// Reads `labels.npz`; errors name the file and the array.
     pub fn read(path: &Path) -> Result<Self, DatasetError> {
-        let file = std::fs::File::open(path).map_err(io_err(path))?;
-        let mut npz = ndarray_npy::NpzReader::new(file).map_err(|e| DatasetError::Invalid {
+        // Headers are checked against the bytes there before anything is allocated.
+        let npz = egomocap_npy::Npz::open(path).map_err(|e| DatasetError::Invalid {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message: e.message,
         })?;
-        let has_crops = npz
-            .names()
-            .map_err(|e| DatasetError::Invalid {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?
-            .iter()
-            .any(|n| n.trim_end_matches(".npy") == "crop_box");
-        let mut get = |name: &str| -> Result<ArrayD<f32>, DatasetError> {
-            npz.by_name(&format!("{name}.npy"))
-                .or_else(|_| npz.by_name(name))
+        let has_crops = npz.has("crop_box");
+        let get = |name: &str| -> Result<ArrayD<f32>, DatasetError> {
+            npz.array::<f32, ndarray::IxDyn>(name)
                 .map_err(|e| DatasetError::Invalid {
                     path: path.to_path_buf(),
-                    message: format!("array {name}: {e}"),
+                    message: format!("array {name}: {}", e.message),
                 })
         };
         let a3 = |a: ArrayD<f32>, name: &str| {
