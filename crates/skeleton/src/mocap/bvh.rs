@@ -142,7 +142,11 @@ impl Bvh {
             return Err(t.err(format!("Frame Time: {frame_time} must be positive")));
         }
         let per_frame: usize = joints.iter().map(|j: &BvhJoint| j.channels.len()).sum();
-        let mut values = Vec::with_capacity(frames as usize);
+        // The header's count is not trusted for the allocation: each value takes at least two
+        // characters of the text ("0 "), so a count beyond that is a damaged file whose values
+        // run out below (an error naming the frame), not a reason to reserve terabytes.
+        let fits = text.len() / (2 * per_frame.max(1)) + 1;
+        let mut values = Vec::with_capacity((frames as usize).min(fits));
         for f in 0..frames as usize {
             let mut row = Vec::with_capacity(per_frame);
             for _ in 0..per_frame {

@@ -71,6 +71,11 @@ fn bvh_errors_name_the_line() {
     let err = Bvh::parse(Path::new("bad.bvh"), &bad).unwrap_err();
     assert_eq!(err.line, Some(8), "{err}");
     assert!(err.to_string().starts_with("bad.bvh:8"), "{err}");
+    // A frame count far beyond the values there is a missing frame, not an allocation of
+    // terabytes.
+    let huge = TINY.replace("Frames: 2", "Frames: 100000000000000");
+    let err = Bvh::parse(Path::new("huge.bvh"), &huge).unwrap_err();
+    assert!(err.to_string().contains("frame 2"), "{err}");
     let short = TINY.replace("0 0 0 0 0 0 90 90 0\n", "0 0 0\n");
     let err = Bvh::parse(Path::new("short.bvh"), &short).unwrap_err();
     assert!(err.to_string().contains("frame 1"), "{err}");
