@@ -1,0 +1,168 @@
+//! `egomocap refine`: a pose file refined over time, resumable.
+
+use super::*;
+
+/// A 64-bit FNV-1a hash of `bytes`: whether a resumed run reads the same input file.
+pub(super) fn content_hash(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+pub fn refine_file(args: &RefineArgs) -> Result<()> {
+    let poses = Poses::read(&args.input).map_err(|e| bad_input!("{e}"))?;
+    if !(args.in_view_sigma.is_finite() && args.in_view_sigma >= 0.0) {
+        return Err(bad_input!(
+            "--in-view-sigma {} must be ≥ 0",
+            args.in_view_sigma
+        ));
+    }
+    // The Gaussian baseline needs no prior, but takes its tuned σ from one when there is one.
+    let model = match (args.method, &args.refine.weights) {
+        (RefineMethod::Gaussian, None) => PriorModel::shipped().ok(),
+        _ => Some(load_prior(&args.refine)?),
+    };
+    let recommended = model.as_ref().and_then(|m| m.meta.recommended.clone());
+    let method = match args.method {
+        RefineMethod::Gaussian => {
+            let sigma = args
+                .sigma
+                .unwrap_or(recommended.as_ref().map_or(2.0, |r| r.gaussian_sigma));
+            if !(sigma.is_finite() && sigma >= 0.0) {
+                return Err(bad_input!("--sigma {sigma} must be ≥ 0"));
+            }
+            Method::Gaussian(sigma)
+        }
+        RefineMethod::Fixed => Method::Prior(
+            Mapping::Fixed {
+                u: args
+                    .fixed_u
+                    .unwrap_or(recommended.as_ref().map_or(0.01, |r| r.fixed_u)),
+            },
+            Sampler::Ancestral,
+        ),
+        RefineMethod::Diffusion => Method::Prior(
+            uncertainty_mapping(&args.refine, model.as_ref()),
+            Sampler::Ancestral,
+        ),
+    };
+    let base = settings(&args.refine, Mapping::Code);
+    let method = match method {
+        Method::Prior(m, _) => Method::Prior(m, base.sampler),
+        other => other,
+    };
+    let seqs = poses.sequences();
+    // The key of a resumed run: this input file's bytes and every setting.
+    let bytes =
+        std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+    let key = format!(
+        "refine {} in {:?}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}, in-view sigma {}",
+        args.input.display(),
+        std::env::current_dir().ok(),
+        content_hash(&bytes),
+        args.method,
+        args.refine,
+        args.sigma,
+        args.fixed_u,
+        args.in_view_sigma
+    );
+    let mut partial = crate::commands::partial::PartialPoses::open(&args.out, key)?;
+    let bar = indicatif::ProgressBar::new(poses.frames() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} frames (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_position(partial.frames_done() as u64);
+    let clock = Instant::now();
+    let mut out = poses.clone();
+    // A refined file refined again keeps the network's estimate as its input.
+    out.body_input = Some(
+        poses
+            .body_input
+            .clone()
+            .unwrap_or_else(|| poses.body.clone()),
+    );
+    // The refined body no longer matches the heatmap's pixels.
+    out.body_uv = None;
+    for (i, r) in seqs.iter().enumerate() {
+        if r.end <= partial.frames_done() {
+            continue;
+        }
+        let ob = observation(&poses, r.clone());
+        let s = RefineSettings {
+            seed: base.seed.wrapping_add(i as u64),
+            ..base.clone()
+        };
+        let refined = run_method(model.as_ref(), &ob, method, &s);
+        for (k, f) in r.clone().enumerate() {
+            for (j, p) in refined[k].iter().take(15).enumerate() {
+                for (c, v) in p.iter().enumerate() {
+                    out.body[[f, j, c]] = *v;
+                }
+            }
+            for (first, h) in [(LEFT, &mut out.left_hand), (RIGHT, &mut out.right_hand)] {
+                if let Some(h) = h {
+                    for q in 0..21 {
+                        for c in 0..3 {
+                            h[[f, q, c]] = refined[k][first + q][c];
+                        }
+                    }
+                }
+            }
+        }
+        for (flags, smoothed) in [
+            (&poses.left_hand_in_view, &mut out.left_hand_in_view),
+            (&poses.right_hand_in_view, &mut out.right_hand_in_view),
+        ] {
+            if let (Some(flags), Some(smoothed)) = (flags, smoothed) {
+                let series = flags.slice(ndarray::s![r.clone()]).to_vec();
+                let s = gaussian_smooth_series(&series, args.in_view_sigma);
+                smoothed
+                    .slice_mut(ndarray::s![r.clone()])
+                    .assign(&ndarray::Array1::from(s));
+            }
+        }
+        partial.push(Some(out.slice(r.clone())), r.end, Vec::new())?;
+        bar.set_position(r.end as u64);
+        if args.stop_after.is_some_and(|n| r.end as u64 >= n) && r.end < poses.frames() {
+            bar.finish_and_clear();
+            return partial.stop();
+        }
+    }
+    bar.finish_and_clear();
+    let (out, _) = partial.finish()?;
+    let secs = clock.elapsed().as_secs_f64();
+    let moved: f64 = out
+        .body
+        .iter()
+        .zip(poses.body.iter())
+        .map(|(a, b)| f64::from((a - b).abs()))
+        .sum::<f64>()
+        / poses.body.len().max(1) as f64;
+    if args.json {
+        println!(
+            "{}",
+            json!({
+                "frames": poses.frames(),
+                "sequences": seqs.len(),
+                "method": format!("{:?}", args.method).to_lowercase(),
+                "seconds": secs,
+                "mean_abs_change_mm": moved * 1000.0,
+                "out": args.out.display().to_string(),
+            })
+        );
+    } else {
+        eprintln!(
+            "refined {} frames in {} sequence{} in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
+            poses.frames(),
+            seqs.len(),
+            if seqs.len() == 1 { "" } else { "s" },
+            moved * 1000.0,
+            args.out.display()
+        );
+    }
+    Ok(())
+}
