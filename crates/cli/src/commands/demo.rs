@@ -270,7 +270,7 @@ fn body_network(out: &std::path::Path) -> Result<()> {
         "ba_mpjpe_mm": m.ba_mpjpe.map(|v| v * 1000.0),
     });
     let mpath = out.join("body_metrics.json");
-    std::fs::write(&mpath, serde_json::to_string_pretty(&metrics)?)?;
+    io::write_json(&mpath, &metrics)?;
     println!(
         "{:<40} MPJPE {:.1} mm, PA-MPJPE {:.1} mm on those frames",
         mpath.display(),
@@ -398,7 +398,7 @@ fn hands(
         "note": "hands labelled in view; root-aligned over the 20 non-wrist joints; absolute = attached at the body network's wrists",
     });
     let mpath = out.join("hands_metrics.json");
-    std::fs::write(&mpath, serde_json::to_string_pretty(&metrics)?)?;
+    io::write_json(&mpath, &metrics)?;
     println!(
         "{:<40} hand MPJPE {:.1} mm root-aligned, {:.1} mm PA, {:.1} mm at the body's wrists",
         mpath.display(),
@@ -508,13 +508,13 @@ fn refinement(
         mean(&after)
     );
     let mpath = out.join("refinement_metrics.json");
-    std::fs::write(
+    io::write_json(
         &mpath,
-        serde_json::to_string_pretty(&serde_json::json!({
+        &serde_json::json!({
             "frames": before.len(),
             "input_mpjpe_mm": mean(&before),
             "refined_mpjpe_mm": mean(&after),
-        }))?,
+        }),
     )?;
     Ok(())
 }

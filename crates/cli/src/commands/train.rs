@@ -62,8 +62,7 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
             compare: true,
         } => {
             let (title, img) = compared_curves(&runs)?;
-            img.save(&out)
-                .with_context(|| format!("writing {}", out.display()))?;
+            crate::io::write_png(&out, &img)?;
             eprintln!("wrote {} ({title})", out.display());
             Ok(())
         }
@@ -83,17 +82,11 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
                 n => format!("{network} in {n} stages"),
             };
             let floor = if kind == LogKind::Prior { 1e-3 } else { 1.0 };
-            loss_curve(
-                &train,
-                &val,
-                floor,
-                CurveText {
-                    title: &title,
-                    ..text
-                },
-            )
-            .save(&out)
-            .with_context(|| format!("writing {}", out.display()))?;
+            let text = CurveText {
+                title: &title,
+                ..text
+            };
+            crate::io::write_png(&out, &loss_curve(&train, &val, floor, text))?;
             eprintln!(
                 "wrote {} ({title}, {} steps)",
                 out.display(),
@@ -533,9 +526,7 @@ pub fn save_curve(
     val: &[(f64, f64)],
     text: CurveText,
 ) -> Result<()> {
-    loss_curve(train, val, 1.0, text)
-        .save(png)
-        .with_context(|| format!("writing {}", png.display()))
+    crate::io::write_png(png, &loss_curve(train, val, 1.0, text))
 }
 
 /// Rejects schedules that cannot run: zero steps, batch or intervals, a non-positive rate.

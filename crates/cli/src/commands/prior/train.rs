@@ -219,13 +219,10 @@ pub fn prior_loss_curve(run: &Path, out: &Path) -> Result<PathBuf> {
         .filter_map(|e| e.val_loss.map(|l| (e.step as f64, l)))
         .collect();
     let png = out.join("loss.png");
-    crate::commands::train::loss_curve(
-        &train,
-        &val,
-        1e-3,
-        crate::commands::train::LogKind::Prior.text(),
-    )
-    .save(&png)
-    .with_context(|| format!("writing {}", png.display()))?;
+    let text = crate::commands::train::LogKind::Prior.text();
+    crate::io::write_png(
+        &png,
+        &crate::commands::train::loss_curve(&train, &val, 1e-3, text),
+    )?;
     Ok(png)
 }
