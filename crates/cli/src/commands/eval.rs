@@ -142,11 +142,11 @@ fn poses_table(
 ) -> String {
     use egomocap_pipeline::score::BodyScores;
     let mut t = format!(
-        "{} against {}: {} frames in {} sequences; millimetres\n\n",
+        "{} against {}: {} frames in {}; millimetres\n\n",
         pred.display(),
         data.display(),
         s.frames,
-        s.sequences
+        super::count(s.sequences, "sequence")
     );
     let accel = |b: &BodyScores| b.accel_error_mm.map_or("—".into(), |a| format!("{a:.2}"));
     t += &format!(

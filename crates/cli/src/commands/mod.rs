@@ -41,3 +41,22 @@ pub fn run(command: Command) -> Result<()> {
         Command::Capture(args) => capture::run(&args),
     }
 }
+
+/// `n` and `noun`, plural unless `n` is 1: "1 sequence", "3 sequences".
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn counts_say_one_or_many() {
+        assert_eq!(super::count(1, "sequence"), "1 sequence");
+        assert_eq!(super::count(0, "sequence"), "0 sequences");
+        assert_eq!(super::count(40, "frame"), "40 frames");
+    }
+}

@@ -244,8 +244,8 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     bar.finish();
     let secs = start.elapsed().as_secs_f64();
     eprintln!(
-        "wrote {frames} frames in {} sequences to {out:?} ({:.1} frames/s including encoding)",
-        todo.len(),
+        "wrote {frames} frames in {} to {out:?} ({:.1} frames/s including encoding)",
+        super::count(todo.len(), "sequence"),
         frames as f64 / secs.max(1e-9)
     );
     Ok(())

@@ -156,10 +156,9 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         );
     } else {
         eprintln!(
-            "refined {} frames in {} sequence{} in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
+            "refined {} frames in {} in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
             poses.frames(),
-            seqs.len(),
-            if seqs.len() == 1 { "" } else { "s" },
+            crate::commands::count(seqs.len(), "sequence"),
             moved * 1000.0,
             args.out.display()
         );
