@@ -33,6 +33,8 @@ pub struct LabelledFrame {
     pub hands: [[Joint; HAND_JOINTS]; 2],
     /// Visible joints of each hand (inside the image circle and not hidden).
     pub visible: [usize; 2],
+    /// Whether each body joint is visible (inside the image circle and not hidden).
+    pub body_visible: [bool; BODY],
     /// The sequence's motion source (`info.json`'s "motion": `131_02.bvh`,
     /// `procedural:<action>`), `unknown` where it names none.
     pub motion: String,
@@ -94,6 +96,7 @@ pub fn labelled_frames(
                     visible(&l.left_hand_visible, f),
                     visible(&l.right_hand_visible, f),
                 ],
+                body_visible: std::array::from_fn(|j| l.body_visible[[f, j]] > 0.5),
                 motion: ds.motion(fr.sequence).unwrap_or("unknown").to_string(),
             })
         })
@@ -112,6 +115,77 @@ pub struct BodyScores {
     pub accel_error_mm: Option<f64>,
     /// MPJPE per joint, body-15 order.
     pub per_joint_mpjpe_mm: Vec<f64>,
+    /// Each joint's error split along its true ray (the distance from the camera) and
+    /// across it (where it is in the image).
+    pub ray: RaySplit,
+    /// The joints labelled visible against those hidden (occluded or outside the circle).
+    pub visibility: VisibilitySplit,
+}
+
+/// Errors along and across each joint's true ray from the camera, millimetres, over every
+/// joint of every frame.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RaySplit {
+    /// Mean |e · r|: how far off the distance from the camera is.
+    pub along_mm: f64,
+    /// Mean |e − (e · r) r|: how far off the direction is, in metres at the joint.
+    pub across_mm: f64,
+    /// Mean e · r: negative when the joints are placed too close to the camera.
+    pub along_bias_mm: f64,
+    /// Σ (e · r)² / Σ |e|²: the share of the squared error that is distance.
+    pub along_share: f64,
+}
+
+/// MPJPE of the joints labelled visible and of those hidden.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VisibilitySplit {
+    pub visible_joints: usize,
+    /// `None` when no joint is visible.
+    pub visible_mpjpe_mm: Option<f64>,
+    pub hidden_joints: usize,
+    /// `None` when no joint is hidden.
+    pub hidden_mpjpe_mm: Option<f64>,
+}
+
+/// [`RaySplit`] and [`VisibilitySplit`] of `pred` against `truth`'s bodies.
+fn splits(pred: &[Vec<Joint>], truth: &[LabelledFrame]) -> (RaySplit, VisibilitySplit) {
+    let (mut along, mut across, mut bias, mut sq_along, mut sq) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut seen, mut seen_err, mut hidden, mut hidden_err) = (0usize, 0.0, 0usize, 0.0);
+    for (p, t) in pred.iter().zip(truth) {
+        for ((pj, tj), &visible) in p.iter().zip(&t.body).zip(&t.body_visible) {
+            let e = pj - tj;
+            let ray = tj.try_normalize(1e-12).unwrap_or(Joint::z());
+            let a = e.dot(&ray);
+            along += a.abs();
+            across += (e - ray * a).norm();
+            bias += a;
+            sq_along += a * a;
+            sq += e.norm_squared();
+            if visible {
+                seen += 1;
+                seen_err += e.norm();
+            } else {
+                hidden += 1;
+                hidden_err += e.norm();
+            }
+        }
+    }
+    let n = (pred.len() * BODY).max(1) as f64;
+    let mean = |sum: f64, k: usize| (k > 0).then(|| sum / k as f64 * 1000.0);
+    (
+        RaySplit {
+            along_mm: along / n * 1000.0,
+            across_mm: across / n * 1000.0,
+            along_bias_mm: bias / n * 1000.0,
+            along_share: if sq > 0.0 { sq_along / sq } else { 0.0 },
+        },
+        VisibilitySplit {
+            visible_joints: seen,
+            visible_mpjpe_mm: mean(seen_err, seen),
+            hidden_joints: hidden,
+            hidden_mpjpe_mm: mean(hidden_err, hidden),
+        },
+    )
 }
 
 /// The in-view flags (`*_hand_in_view` > 0.5) against the labels (≥ 7 of 21 joints visible),
@@ -277,7 +351,10 @@ fn body_scores(
             }
         }
     }
+    let (ray, visibility) = splits(pred, truth);
     BodyScores {
+        ray,
+        visibility,
         mpjpe_mm: m.mpjpe * 1000.0,
         pa_mpjpe_mm: m.pa_mpjpe * 1000.0,
         ba_mpjpe_mm: m.ba_mpjpe.expect("a body's BA-MPJPE") * 1000.0,
@@ -352,6 +429,8 @@ mod tests {
                     body,
                     hands: [hand(-1.0), hand(1.0)],
                     visible: [21, if g == 0 { 3 } else { 21 }],
+                    // The legs (joints 7–14) hidden.
+                    body_visible: std::array::from_fn(|j| j < 7),
                     motion: ["jog.txt", "walk.bvh"][s].to_string(),
                 }
             })
@@ -397,6 +476,54 @@ mod tests {
         assert!(h.all.mpjpe_mm < 1e-3 && h.all.pa_mpjpe_mm < 1e-3);
         assert!((h.all.absolute_mpjpe_mm - 20.0).abs() < 1e-3);
         assert!(h.in_view.is_none());
+    }
+
+    #[test]
+    fn errors_split_along_and_across_the_rays_and_by_visibility() {
+        let t = truth(3);
+        let mut p = poses_of(&t, [0.0; 3], [0.0; 3]);
+        // Every joint 20 mm further along its ray; the visible ones (0–6) also 30 mm across.
+        for (f, l) in t.iter().enumerate() {
+            for j in 0..15 {
+                let r = l.body[j].normalize();
+                let across = r.cross(&Joint::x()).normalize();
+                let e = r * 0.02 + if j < 7 { across * 0.03 } else { Joint::zeros() };
+                for c in 0..3 {
+                    p.body[[f, j, c]] = (l.body[j][c] + e[c]) as f32;
+                }
+            }
+        }
+        let b = score(&p, &t).unwrap().body;
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-2;
+        assert!(
+            close(b.ray.along_mm, 20.0) && close(b.ray.along_bias_mm, 20.0),
+            "{:?}",
+            b.ray
+        );
+        assert!(close(b.ray.across_mm, 30.0 * 7.0 / 15.0), "{:?}", b.ray);
+        // Squared: 15 × 400 along of 8 × 400 + 7 × (400 + 900).
+        assert!(
+            (b.ray.along_share - 6000.0 / 12300.0).abs() < 1e-4,
+            "{:?}",
+            b.ray
+        );
+        let v = &b.visibility;
+        assert_eq!((v.visible_joints, v.hidden_joints), (6 * 7, 6 * 8));
+        assert!(close(v.visible_mpjpe_mm.unwrap(), 1300f64.sqrt()), "{v:?}");
+        assert!(close(v.hidden_mpjpe_mm.unwrap(), 20.0), "{v:?}");
+        // Joints too near the camera: a negative bias.
+        let near = poses_of(&t, [0.0; 3], [0.0; 3]);
+        let mut near = near;
+        for (f, l) in t.iter().enumerate() {
+            for j in 0..15 {
+                for c in 0..3 {
+                    near.body[[f, j, c]] = (l.body[j][c] * 0.98) as f32;
+                }
+            }
+        }
+        let b = score(&near, &t).unwrap().body;
+        assert!(b.ray.along_bias_mm < 0.0 && close(b.ray.along_bias_mm, -b.ray.along_mm));
+        assert!(b.ray.across_mm < 1e-2 && (b.ray.along_share - 1.0).abs() < 1e-4);
     }
 
     #[test]
