@@ -5,7 +5,10 @@ use std::path::Path;
 
 use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::OcamCalib;
-use egomocap_skeleton::metrics::{joint_errors, SequenceMetrics, SkeletonKind};
+use egomocap_skeleton::metrics::{
+    joint_errors, ray_split, visibility_split, RaySplit, SequenceMetrics, SkeletonKind,
+    VisibilitySplit,
+};
 use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
 use ndarray::{Array2, Array3};
@@ -379,6 +382,10 @@ pub struct BodyEvaluation {
     /// The same metrics per motion source (the sequences' `info.json` "motion"; `unknown`
     /// where a sequence names none), sorted by name: which motions the network generalises to.
     pub by_motion: Vec<MotionScore>,
+    /// The errors along and across each joint's ray (metres).
+    pub ray: RaySplit,
+    /// The errors of the joints labelled visible and of the hidden ones (metres).
+    pub visibility: VisibilitySplit,
 }
 
 /// Body metrics over the frames of one motion source.
@@ -400,6 +407,7 @@ pub fn evaluate(
     let mut pred = Vec::new();
     let mut gt = Vec::new();
     let (mut err, mut unc, mut hm) = (Vec::new(), Vec::new(), Vec::new());
+    let mut visible: Vec<Vec<bool>> = Vec::new();
     // motion -> (sequences seen, indices into pred / gt)
     let mut groups: std::collections::BTreeMap<
         String,
@@ -420,6 +428,13 @@ pub fn evaluate(
         }
         pred.push(p.joints.to_vec());
         gt.push(truth);
+        let r = ds.frame(g).expect("read above");
+        let labels = ds.labels(r.sequence);
+        visible.push(
+            (0..JOINTS)
+                .map(|k| labels.body_visible[[r.frame, k]] > 0.5)
+                .collect(),
+        );
     }
     let metrics = SequenceMetrics::evaluate(&pred, &gt, SkeletonKind::Body)
         .map_err(|e| DataError::Dataset(format!("evaluation: {e}")))?;
@@ -444,6 +459,8 @@ pub fn evaluate(
         spearman_spread: spearman(&err, &unc),
         spearman_reference: if finite { spearman(&err, &hm) } else { None },
         by_motion,
+        ray: ray_split(&pred, &gt),
+        visibility: visibility_split(&pred, &gt, &visible),
     })
 }
 

@@ -147,43 +147,25 @@ pub struct VisibilitySplit {
     pub hidden_mpjpe_mm: Option<f64>,
 }
 
-/// [`RaySplit`] and [`VisibilitySplit`] of `pred` against `truth`'s bodies.
+/// [`RaySplit`] and [`VisibilitySplit`] of `pred` against `truth`'s bodies, millimetres.
 fn splits(pred: &[Vec<Joint>], truth: &[LabelledFrame]) -> (RaySplit, VisibilitySplit) {
-    let (mut along, mut across, mut bias, mut sq_along, mut sq) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    let (mut seen, mut seen_err, mut hidden, mut hidden_err) = (0usize, 0.0, 0usize, 0.0);
-    for (p, t) in pred.iter().zip(truth) {
-        for ((pj, tj), &visible) in p.iter().zip(&t.body).zip(&t.body_visible) {
-            let e = pj - tj;
-            let ray = tj.try_normalize(1e-12).unwrap_or(Joint::z());
-            let a = e.dot(&ray);
-            along += a.abs();
-            across += (e - ray * a).norm();
-            bias += a;
-            sq_along += a * a;
-            sq += e.norm_squared();
-            if visible {
-                seen += 1;
-                seen_err += e.norm();
-            } else {
-                hidden += 1;
-                hidden_err += e.norm();
-            }
-        }
-    }
-    let n = (pred.len() * BODY).max(1) as f64;
-    let mean = |sum: f64, k: usize| (k > 0).then(|| sum / k as f64 * 1000.0);
+    let gt: Vec<Vec<Joint>> = truth.iter().map(|t| t.body.to_vec()).collect();
+    let visible: Vec<Vec<bool>> = truth.iter().map(|t| t.body_visible.to_vec()).collect();
+    let r = egomocap_skeleton::metrics::ray_split(pred, &gt);
+    let v = egomocap_skeleton::metrics::visibility_split(pred, &gt, &visible);
+    let mm = |m: f64| m * 1000.0;
     (
         RaySplit {
-            along_mm: along / n * 1000.0,
-            across_mm: across / n * 1000.0,
-            along_bias_mm: bias / n * 1000.0,
-            along_share: if sq > 0.0 { sq_along / sq } else { 0.0 },
+            along_mm: mm(r.along),
+            across_mm: mm(r.across),
+            along_bias_mm: mm(r.along_bias),
+            along_share: r.along_share,
         },
         VisibilitySplit {
-            visible_joints: seen,
-            visible_mpjpe_mm: mean(seen_err, seen),
-            hidden_joints: hidden,
-            hidden_mpjpe_mm: mean(hidden_err, hidden),
+            visible_joints: v.visible_joints,
+            visible_mpjpe_mm: v.visible_mpjpe.map(mm),
+            hidden_joints: v.hidden_joints,
+            hidden_mpjpe_mm: v.hidden_mpjpe.map(mm),
         },
     )
 }

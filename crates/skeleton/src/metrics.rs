@@ -6,6 +6,9 @@ use nalgebra::{Matrix3, Vector3};
 use crate::joints::{BODY_BONE_LENGTHS_MM, BODY_JOINTS, BODY_PARENTS};
 use crate::Joint;
 
+mod error_split;
+pub use error_split::{ray_split, visibility_split, RaySplit, VisibilitySplit};
+
 /// Why a metric cannot be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MetricError {
