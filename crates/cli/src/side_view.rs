@@ -1,6 +1,6 @@
 //! A side view of the skeletons: what an overlay on the fisheye image cannot show, how far
 //! along its ray each joint is. Orthographic, upright and with the wearer's forward to the right,
-//! the camera at a fixed place, so that panels of one file compare at a glance.
+//! the camera at a fixed place, so that panels of one sequence compare at a glance.
 
 use egomocap_geometry::Pixel;
 use egomocap_skeleton::Joint;
@@ -38,8 +38,8 @@ pub struct SideView {
 impl SideView {
     /// Up is the mean direction from the ankles' midpoint to the neck over `bodies` (body-15,
     /// camera frame), forward the mean ankle-to-toe direction made perpendicular to it. One
-    /// view for the whole file: the camera sits still on the head, so the wearer's crouches and
-    /// bows show as such instead of being turned upright. Without a usable body (every joint at
+    /// view for a whole sequence: the camera sits still on the head, so the wearer's crouches
+    /// and bows show as such instead of being turned upright. Without a usable body (every joint at
     /// one point) the camera's −z is up and its −y forward, how a head-mounted camera looking
     /// down at its wearer usually sits.
     pub fn fit(bodies: &[[Joint; 15]], size: u32) -> Self {

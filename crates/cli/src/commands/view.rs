@@ -58,15 +58,24 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             Some(labels)
         }
     };
-    let side = args.side.then(|| {
-        let bodies: Vec<[Joint; 15]> = (0..poses.frames())
-            .map(|f| {
-                joints_of(&poses.body, f)
-                    .try_into()
-                    .expect("15 body joints")
-            })
-            .collect();
-        SideView::fit(&bodies, ZOOM * 256)
+    // One view per sequence (the file's frames sharing a folder, as `refine` groups them):
+    // the camera sits still on the head within one, while a dataset's sequences each have a
+    // mount of their own.
+    let side: Option<Vec<SideView>> = args.side.then(|| {
+        let mut views = Vec::with_capacity(poses.frames());
+        for range in poses.sequences() {
+            let bodies: Vec<[Joint; 15]> = range
+                .clone()
+                .map(|f| {
+                    joints_of(&poses.body, f)
+                        .try_into()
+                        .expect("15 body joints")
+                })
+                .collect();
+            let view = SideView::fit(&bodies, ZOOM * 256);
+            views.extend(std::iter::repeat_n(view, range.len()));
+        }
+        views
     });
     let draw = |f: usize| -> Result<RgbImage> {
         let frame = super::body::network_input(&paths[f]).map_err(|e| bad_input!("{e}"))?;
@@ -86,7 +95,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         crate::plot::label(&mut tile, 6, 6, &poses.frames[f]);
         Ok(match &side {
             None => tile,
-            Some(view) => {
+            Some(views) => {
+                let view = &views[f];
                 let mut panel = view.panel();
                 draw_frame(&mut panel, &|j| view.place_all(j), &poses, f, truth);
                 crate::draw::grid(&[tile, panel], 2, 0, Rgb([20, 20, 20]))
