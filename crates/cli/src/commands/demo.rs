@@ -112,7 +112,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 /// Renders a short synthetic sequence (procedural actions: no mocap files needed), runs the
 /// shipped body network on it and draws predicted (red) against true (green) skeletons.
 /// `body_side_view.png`: four of the body tiles, each beside its side view (fitted to every
-/// predicted body of the demo), the depth along the rays that the overlay cannot show.
+/// predicted body of its sequence), the depth along the rays that the overlay cannot show.
 fn side_view(
     out: &std::path::Path,
     tiles: &[image::RgbImage],
@@ -123,15 +123,24 @@ fn side_view(
         Vec<Vec<egomocap_skeleton::Joint>>,
     )],
 ) -> Result<()> {
-    let bodies: Vec<[egomocap_skeleton::Joint; 15]> = sequences
+    // One view per sequence, as `view --side` fits them: each has its own mount.
+    let views: Vec<crate::side_view::SideView> = sequences
         .iter()
-        .flat_map(|(preds, _)| preds.iter().map(|p| p.joints))
+        .map(|(preds, _)| {
+            let bodies: Vec<[egomocap_skeleton::Joint; 15]> =
+                preds.iter().map(|p| p.joints).collect();
+            crate::side_view::SideView::fit(&bodies, 512)
+        })
         .collect();
-    let view = crate::side_view::SideView::fit(&bodies, 512);
+    if views.is_empty() {
+        return Ok(());
+    }
+    let per_sequence = (tiles.len() / views.len()).max(1);
     let chains = &egomocap_skeleton::joints::BODY_CHAINS;
     let pairs: Vec<image::RgbImage> = (0..tiles.len())
         .step_by(3)
         .map(|i| {
+            let view = &views[(i / per_sequence).min(views.len() - 1)];
             let mut panel = view.panel();
             for (pose, colour) in [
                 (&truth[i], Rgb([40, 230, 60])),
