@@ -267,6 +267,15 @@ struct BatchRead {
 /// The frames of `input` — a synthetic dataset folder (its frames in order, named by their
 /// path below it) or a folder of images (in name order) — as (path, name) pairs.
 pub(super) fn input_frames(input: &Path) -> Result<Vec<(PathBuf, String)>> {
+    if input.is_file() {
+        // A video or one image: egomocap reads a folder of frames.
+        return Err(bad_input!(
+            "{}: a file, not a folder of frames; for a video, extract its frames first \
+             (`mkdir frames && ffmpeg -i {} frames/%06d.png`) and give the folder",
+            input.display(),
+            input.display()
+        ));
+    }
     if !input.is_dir() {
         return Err(bad_input!("{}: not a folder", input.display()));
     }

@@ -54,6 +54,14 @@ fn capture_runs_predict_refine_and_view_as_the_three_commands_would() {
         std::fs::read(&refined).unwrap(),
         std::fs::read(&out).unwrap()
     );
+    // A video given where the frames belong: how to make them.
+    let video = dir.path().join("walk.mp4");
+    std::fs::write(&video, b"not really a video").unwrap();
+    says(
+        &egomocap(&["capture", "--input", p(&video), "--out", p(&out)], ""),
+        false,
+        "frames/%06d.png",
+    );
     let none = dir.path().join("none");
     says(
         &egomocap(&["capture", "--input", p(&none), "--out", p(&out)], ""),
