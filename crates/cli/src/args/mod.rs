@@ -98,8 +98,8 @@ pub struct CaptureArgs {
     #[arg(long, value_name = "DIR")]
     pub input: PathBuf,
     /// The refined pose file (docs/pose-file.md); the poses before refinement are written
-    /// beside it as `<name>.unrefined.npz`, and kept: a second run with the same frames skips
-    /// the networks.
+    /// beside it as `<name>.unrefined.npz`, and kept: a second run with the same frames,
+    /// calibration and device skips the networks.
     #[arg(long, value_name = "poses.npz")]
     pub out: PathBuf,
     /// OCamCalib calibration of the camera; default: the dataset's, else the built-in 01_12

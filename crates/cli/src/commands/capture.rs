@@ -19,7 +19,11 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         .map(|(_, name)| name)
         .collect();
     // A finished first stage is kept: the refinement and the sheet are quick, the networks not.
+    // It must come from the same frames, the same camera and the same device.
+    let made_with = first_stage_key(args)?;
+    let key_path = raw.with_extension("json");
     let reuse = raw.is_file()
+        && std::fs::read_to_string(&key_path).is_ok_and(|k| k == made_with)
         && Poses::read(&raw).is_ok_and(|p| {
             p.frames == frames
                 || (args.skip_bad && !p.frames.is_empty() && in_order(&p.frames, &frames))
@@ -52,6 +56,9 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
             argv.push("--skip-bad".into());
         }
         stage(argv)?;
+        crate::io::write_atomic(&key_path, |tmp| {
+            std::fs::write(tmp, &made_with).map_err(anyhow::Error::from)
+        })?;
     }
     eprintln!("2/{}: refined over time by the motion prior", stages(args));
     stage(vec![
@@ -82,6 +89,24 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         raw.display()
     );
     Ok(())
+}
+
+/// What the first stage's poses depend on besides the frames, as the JSON kept beside them
+/// (`<name>.unrefined.json`): the input folder, the calibration file's contents, the device.
+fn first_stage_key(args: &CaptureArgs) -> Result<String> {
+    let calib = match &args.calib {
+        Some(c) => {
+            Some(std::fs::read_to_string(c).map_err(|e| bad_input!("{}: {e}", c.display()))?)
+        }
+        None => None,
+    };
+    let input = std::fs::canonicalize(&args.input).unwrap_or_else(|_| args.input.clone());
+    Ok(serde_json::to_string_pretty(&serde_json::json!({
+        "input": input.display().to_string(),
+        "calibration": calib,
+        "device": egomocap_nets::compute::chosen().to_string(),
+        "skip_bad": args.skip_bad,
+    }))?)
 }
 
 fn stages(args: &CaptureArgs) -> usize {

@@ -54,6 +54,10 @@ fn capture_runs_predict_refine_and_view_as_the_three_commands_would() {
         std::fs::read(&refined).unwrap(),
         std::fs::read(&out).unwrap()
     );
+    // Another camera: predicted again.
+    let calib = calib("fisheye.calibration_01_12.json");
+    let o = egomocap(&[&capture[..5], &["--calib", &calib]].concat(), "");
+    says(&o, true, "1/2: body and hands of 5 frames");
     // A video given where the frames belong: how to make them.
     let video = dir.path().join("walk.mp4");
     std::fs::write(&video, b"not really a video").unwrap();
