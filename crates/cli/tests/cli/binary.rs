@@ -68,3 +68,21 @@ fn models_lists_what_the_binary_embeds_and_prints_a_card() {
         "possible values",
     );
 }
+
+#[test]
+#[cfg(unix)]
+fn a_reader_that_stops_early_ends_the_output_quietly() {
+    // `egomocap models --card body | true`: the pipe closes at once, the next line written to
+    // it is refused; that ends the process like any command-line tool's, without a panic.
+    let dir = tempfile::tempdir().unwrap();
+    let err = dir.path().join("stderr.txt");
+    let script = format!(
+        "'{}' models --card body 2>'{}' | true",
+        env!("CARGO_BIN_EXE_egomocap"),
+        err.display()
+    );
+    let o = Command::new("sh").args(["-c", &script]).output().unwrap();
+    assert!(o.status.success());
+    let e = std::fs::read_to_string(&err).unwrap();
+    assert!(!e.contains("panicked"), "{e}");
+}
