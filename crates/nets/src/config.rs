@@ -180,7 +180,54 @@ impl BodyNetConfig {
                 return Err("max_depth_m must be positive, blur_sigma_voxels ≥ 0".into());
             }
         }
+        check_size(
+            self.estimated_parameters(),
+            "width, mlp and deconv_channels (the paper preset has 0.09e9)",
+        )?;
+        if let Some(side) = self.heatmap_side() {
+            let voxels = (side as f64).powi(2) * (JOINTS * self.depth_bins_or_1()) as f64;
+            if voxels > MAX_HEATMAP_VOXELS {
+                return Err(format!(
+                    "a {side}² heatmap of {voxels:.3e} voxels per image is more than the \
+                     {MAX_HEATMAP_VOXELS:.0e} egomocap builds: fewer deconvolutions"
+                ));
+            }
+        }
         Ok(())
+    }
+
+    fn depth_bins_or_1(&self) -> usize {
+        match &self.head {
+            HeadConfig::Heatmap { depth_bins, .. } => *depth_bins,
+            HeadConfig::Mlp { .. } => 1,
+        }
+    }
+
+    /// Roughly how many numbers the network's weights hold, from below: the patch embedding,
+    /// the blocks' attention and MLP matrices and the head's kernels (biases, norms and position
+    /// embeddings left out).
+    pub fn estimated_parameters(&self) -> f64 {
+        let k = self.input.token_len(INPUT_SIDE) as f64;
+        let (c, m) = (self.width as f64, self.mlp as f64);
+        let blocks = self.depth as f64 * (4.0 * c * c + 2.0 * c * m);
+        let head = match &self.head {
+            HeadConfig::Heatmap {
+                deconv_channels, ..
+            } => {
+                let mut cin = c;
+                let mut sum = 0.0;
+                for &cout in deconv_channels {
+                    sum += cin * cout as f64 * 16.0;
+                    cin = cout as f64;
+                }
+                sum
+            }
+            HeadConfig::Mlp { hidden } => {
+                let t = self.input.patches().pow(2) as f64;
+                t / 4.0 * c * *hidden as f64 + *hidden as f64 * (JOINTS * 3) as f64
+            }
+        };
+        k * c + blocks + head
     }
 
     /// Forward-pass cost of one image in GFLOP (2 × multiply-adds of the matrix products,
@@ -221,6 +268,25 @@ impl BodyNetConfig {
     }
 }
 
+/// The most parameters a configuration may ask for: 10⁹ float32 numbers are 4 GB, eleven times
+/// the paper preset.
+pub const MAX_PARAMETERS: f64 = 1e9;
+
+/// Refuses a configuration of about `parameters` weights beyond [`MAX_PARAMETERS`], naming the
+/// sizes to check: a size typed wrong would otherwise fail inside the allocator, which aborts
+/// the process instead of saying what is wrong.
+pub fn check_size(parameters: f64, fields: &str) -> Result<(), String> {
+    if parameters > MAX_PARAMETERS {
+        return Err(format!(
+            "about {parameters:.3e} parameters, more than the {MAX_PARAMETERS:.0e} egomocap builds: \
+             check {fields}"
+        ));
+    }
+    Ok(())
+}
+/// The most voxels a heatmap head may have per image (15 joints × bins × side²).
+const MAX_HEATMAP_VOXELS: f64 = 1e8;
+
 /// A configuration given as a preset name (`preset` knows the names listed in `names`) or as a
 /// JSON file, checked with `check`; errors name the file and, for an unknown name, the presets.
 pub fn preset_or_file<T: serde::de::DeserializeOwned>(
@@ -242,6 +308,42 @@ pub fn preset_or_file<T: serde::de::DeserializeOwned>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sizes_no_machine_could_build_are_refused_by_name() {
+        let text = |f: &dyn Fn(&mut serde_json::Value)| {
+            let mut v = serde_json::to_value(BodyNetConfig::preset("small").unwrap()).unwrap();
+            f(&mut v);
+            v.to_string()
+        };
+        let wide = text(&|v| v["width"] = 1_000_000_000u64.into());
+        let e = BodyNetConfig::from_json(&wide, "wide.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("wide.json") && e.contains("parameters"), "{e}");
+        let deep_head = text(&|v| {
+            v["head"]["deconv_channels"] = serde_json::json!([480, 480, 480, 480, 480, 480])
+        });
+        let e = BodyNetConfig::from_json(&deep_head, "head.json")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("heatmap") && e.contains("fewer deconvolutions"),
+            "{e}"
+        );
+        // Every preset, the paper's included, is well inside both limits.
+        for name in [
+            "tiny",
+            "small",
+            "small-deep",
+            "plain-vit",
+            "mlp-head",
+            "paper",
+        ] {
+            let c = BodyNetConfig::preset(name).unwrap();
+            assert!(c.estimated_parameters() < MAX_PARAMETERS / 5.0, "{name}");
+        }
+    }
 
     #[test]
     fn presets_load_and_have_the_papers_shapes() {

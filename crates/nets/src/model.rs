@@ -165,6 +165,14 @@ mod tests {
         for name in ["tiny", "small", "small-deep", "plain-vit", "mlp-head"] {
             let config = BodyNetConfig::preset(name).unwrap();
             let net = BodyNet::new(&config, &device);
+            // The size check's estimate leaves out biases, norms and position embeddings: a
+            // lower bound within 5 % of the network burn builds (0.95 for tiny, 0.98 for small).
+            let (estimate, built) = (config.estimated_parameters(), net.num_params() as f64);
+            let ratio = estimate / built;
+            assert!(
+                ratio <= 1.0 && ratio > 0.95,
+                "{name}: {estimate} vs {built}"
+            );
             let t = config.input.patches().pow(2);
             let k = config.input.token_len(INPUT_SIDE);
             let x = Tensor::<3>::random([2, t, k], Distribution::Normal(0.0, 1.0), &device);

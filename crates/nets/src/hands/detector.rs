@@ -169,7 +169,20 @@ impl HandDetectorConfig {
                 self.heatmap_side
             ));
         }
-        Ok(())
+        crate::config::check_size(self.estimated_parameters(), "stem, stages and head")
+    }
+
+    /// Roughly how many numbers the weights hold, from below: the 3×3 kernels of the stem and
+    /// of two convolutions per stage, and the head's (biases and norms left out).
+    pub fn estimated_parameters(&self) -> f64 {
+        let k = |a: usize, b: usize| 9.0 * a as f64 * b as f64;
+        let mut prev = self.stem;
+        let mut sum = k(3, self.stem);
+        for &s in &self.stages {
+            sum += k(prev, s) + k(s, s);
+            prev = s;
+        }
+        sum + k(prev, self.head)
     }
 }
 
@@ -436,6 +449,11 @@ mod tests {
             c.check().unwrap();
             let dev = Device::flex();
             let net = HandDetectorNet::new(&c, &dev);
+            let (estimate, built) = (c.estimated_parameters(), net.num_params() as f64);
+            assert!(
+                estimate <= built && estimate > 0.5 * built,
+                "{name}: {estimate} vs {built}"
+            );
             let x = Tensor::<4>::random([1, 3, 256, 256], Distribution::Normal(0.0, 1.0), &dev);
             let out = net.forward(x);
             assert_eq!(out.keypoints.dims(), [1, 42, 2], "{name}");

@@ -168,6 +168,25 @@ impl HandPoseConfig {
         }
     }
 
+    /// Roughly how many numbers the weights hold, from below: the 3×3 kernels of the stem and
+    /// of `blocks` pairs per stage, the 1×1 reduction, the fully connected layer from the final
+    /// feature map and the per-axis logits after it (biases, norms and the presence head left
+    /// out).
+    pub fn estimated_parameters(&self) -> f64 {
+        let k = |a: usize, b: usize| 9.0 * a as f64 * b as f64;
+        let mut prev = self.stem;
+        let mut sum = k(3, self.stem);
+        for &s in &self.stages {
+            sum += k(prev, s) + (2 * self.blocks) as f64 * k(s, s) / 2.0;
+            prev = s;
+        }
+        let side = self.final_side() as f64;
+        let logits = (HAND_JOINTS * 3 * self.bins) as f64;
+        sum + prev as f64 * self.reduce as f64
+            + self.reduce as f64 * side * side * self.hidden as f64
+            + self.hidden as f64 * logits
+    }
+
     /// Side of the final feature map.
     pub fn final_side(&self) -> usize {
         self.crop >> (self.stages.len() + 1)
@@ -193,6 +212,10 @@ impl HandPoseConfig {
         {
             return Err("every width and blocks must be ≥ 1".into());
         }
+        crate::config::check_size(
+            self.estimated_parameters(),
+            "stem, stages, reduce and hidden",
+        )?;
         if let Some(a) = &self.aligned {
             if a.channels == 0 {
                 return Err("aligned.channels must be ≥ 1".into());
@@ -748,6 +771,12 @@ mod tests {
             c.check().unwrap();
             let dev = Device::flex();
             let net = HandPoseNet::new(&c, &dev);
+            // The size check's estimate is a lower bound on what burn builds.
+            let (estimate, built) = (c.estimated_parameters(), net.num_params() as f64);
+            assert!(
+                estimate <= built && estimate > 0.5 * built,
+                "{name}: {estimate} vs {built}"
+            );
             let x =
                 Tensor::<4>::random([1, 3, c.crop, c.crop], Distribution::Normal(0.0, 1.0), &dev);
             let h = Tensor::<1>::from_data(TensorData::new(vec![0.3f32], [1]), &dev);

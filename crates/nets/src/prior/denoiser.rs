@@ -179,7 +179,16 @@ impl PriorConfig {
         if self.anchored && (!self.conditioned || self.prediction != Prediction::V) {
             return Err("anchored needs a conditioned prior with \"prediction\": \"v\"".into());
         }
-        Ok(())
+        crate::config::check_size(self.estimated_parameters(), "width, ff and layers")
+    }
+
+    /// Roughly how many numbers the weights hold, from below: per layer the self- and
+    /// cross-attention projections and the feed-forward matrices, and the input and output
+    /// projections (biases, norms and FiLM left out).
+    pub fn estimated_parameters(&self) -> f64 {
+        let (d, f) = (self.width as f64, self.ff as f64);
+        let io = 2.0 * d * self.representation.dims() as f64;
+        io + self.layers as f64 * (8.0 * d * d + 2.0 * d * f)
     }
 
     /// Numbers per frame of the observation a conditioned denoiser reads: the normalised
@@ -475,6 +484,20 @@ mod tests {
             c.check().unwrap();
             assert_eq!(c.diffusion_steps, 1000);
         }
+        for name in ["small", "tiny"] {
+            let c = PriorConfig::preset(name).unwrap();
+            let built = Denoiser::new(&c, &Device::flex()).num_params() as f64;
+            let estimate = c.estimated_parameters();
+            assert!(
+                estimate <= built && estimate > 0.5 * built,
+                "{name}: {estimate} vs {built}"
+            );
+        }
+        // A width typed a thousand times too large is refused, naming the sizes to check.
+        let mut wide = PriorConfig::preset("small").unwrap();
+        wide.width *= 1000;
+        let e = wide.check().unwrap_err();
+        assert!(e.contains("parameters") && e.contains("width"), "{e}");
         let c = PriorConfig::preset("tiny").unwrap();
         let device = Device::flex();
         let net = Denoiser::new(&c, &device);
