@@ -106,7 +106,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     } else {
         println!("(../shared/data/mocap not found: skipping the synthetic-data picture)");
     }
-    body_network(out)
+    body_network(out)?;
+    println!(
+        "Your own footage: `egomocap capture --input FRAMES_DIR --out poses.npz --sheet sheet.png` \
+         (README, \"Your own footage\")."
+    );
+    Ok(())
 }
 
 /// Renders a short synthetic sequence (procedural actions: no mocap files needed), runs the
