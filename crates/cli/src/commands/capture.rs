@@ -1,6 +1,6 @@
 //! `egomocap capture`: frames to refined whole-body poses in one command — `predict
 //! whole-body`, then `refine`, then (with `--sheet`) `view` — each stage run as its own command
-//! would run it, with its defaults, so the files are the same as the three commands'.
+//! would run it, with its defaults, so the pose files are those of the commands run one by one.
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
