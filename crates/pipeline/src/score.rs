@@ -147,26 +147,56 @@ pub struct VisibilitySplit {
     pub hidden_mpjpe_mm: Option<f64>,
 }
 
+impl From<egomocap_skeleton::metrics::RaySplit> for RaySplit {
+    /// The skeleton crate's split (metres) in millimetres.
+    fn from(r: egomocap_skeleton::metrics::RaySplit) -> Self {
+        RaySplit {
+            along_mm: r.along * 1000.0,
+            across_mm: r.across * 1000.0,
+            along_bias_mm: r.along_bias * 1000.0,
+            along_share: r.along_share,
+        }
+    }
+}
+
+impl From<egomocap_skeleton::metrics::VisibilitySplit> for VisibilitySplit {
+    /// The skeleton crate's split (metres) in millimetres.
+    fn from(v: egomocap_skeleton::metrics::VisibilitySplit) -> Self {
+        VisibilitySplit {
+            visible_joints: v.visible_joints,
+            visible_mpjpe_mm: v.visible_mpjpe.map(|m| m * 1000.0),
+            hidden_joints: v.hidden_joints,
+            hidden_mpjpe_mm: v.hidden_mpjpe.map(|m| m * 1000.0),
+        }
+    }
+}
+
+impl RaySplit {
+    /// One line for a report: both splits, millimetres.
+    pub fn describe(&self, v: &VisibilitySplit) -> String {
+        let opt = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.2}"));
+        format!(
+            "body error along / across each joint's ray: {:.2} / {:.2} mm (along: bias {:+.2} mm, \
+             {:.0} % of the squared error); visible joints {} mm ({} of them), hidden {} mm ({})",
+            self.along_mm,
+            self.across_mm,
+            self.along_bias_mm,
+            100.0 * self.along_share,
+            opt(v.visible_mpjpe_mm),
+            v.visible_joints,
+            opt(v.hidden_mpjpe_mm),
+            v.hidden_joints,
+        )
+    }
+}
+
 /// [`RaySplit`] and [`VisibilitySplit`] of `pred` against `truth`'s bodies, millimetres.
 fn splits(pred: &[Vec<Joint>], truth: &[LabelledFrame]) -> (RaySplit, VisibilitySplit) {
     let gt: Vec<Vec<Joint>> = truth.iter().map(|t| t.body.to_vec()).collect();
     let visible: Vec<Vec<bool>> = truth.iter().map(|t| t.body_visible.to_vec()).collect();
-    let r = egomocap_skeleton::metrics::ray_split(pred, &gt);
-    let v = egomocap_skeleton::metrics::visibility_split(pred, &gt, &visible);
-    let mm = |m: f64| m * 1000.0;
     (
-        RaySplit {
-            along_mm: mm(r.along),
-            across_mm: mm(r.across),
-            along_bias_mm: mm(r.along_bias),
-            along_share: r.along_share,
-        },
-        VisibilitySplit {
-            visible_joints: v.visible_joints,
-            visible_mpjpe_mm: v.visible_mpjpe.map(mm),
-            hidden_joints: v.hidden_joints,
-            hidden_mpjpe_mm: v.hidden_mpjpe.map(mm),
-        },
+        egomocap_skeleton::metrics::ray_split(pred, &gt).into(),
+        egomocap_skeleton::metrics::visibility_split(pred, &gt, &visible).into(),
     )
 }
 

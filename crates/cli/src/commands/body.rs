@@ -142,19 +142,9 @@ pub fn eval(args: &EvalBodyArgs) -> Result<()> {
         v["model"] = json!(model.config.name);
         v["flip_test"] = json!(model.flip_test());
         v["roll_test_degrees"] = json!(model.roll_test());
-        v["ray"] = json!({
-            "along_mm": mm(ev.ray.along),
-            "across_mm": mm(ev.ray.across),
-            "along_bias_mm": mm(ev.ray.along_bias),
-            "along_share": ev.ray.along_share,
-        });
-        let vis = &ev.visibility;
-        v["visibility"] = json!({
-            "visible_joints": vis.visible_joints,
-            "visible_mpjpe_mm": vis.visible_mpjpe.map(mm),
-            "hidden_joints": vis.hidden_joints,
-            "hidden_mpjpe_mm": vis.hidden_mpjpe.map(mm),
-        });
+        let (ray, visibility) = splits_mm(&ev);
+        v["ray"] = json!(ray);
+        v["visibility"] = json!(visibility);
         v["by_motion"] = ev
             .by_motion
             .iter()
@@ -177,20 +167,8 @@ pub fn eval(args: &EvalBodyArgs) -> Result<()> {
             f(ev.spearman_spread),
             f(ev.spearman_reference)
         );
-        let vis = &ev.visibility;
-        let opt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{:.1}", mm(v)));
-        println!(
-            "error along / across each joint's ray: {:.1} / {:.1} mm (along: bias {:+.1} mm, {:.0} % \
-             of the squared error); visible joints {} mm ({}), hidden {} mm ({})",
-            mm(ev.ray.along),
-            mm(ev.ray.across),
-            mm(ev.ray.along_bias),
-            100.0 * ev.ray.along_share,
-            opt(vis.visible_mpjpe),
-            vis.visible_joints,
-            opt(vis.hidden_mpjpe),
-            vis.hidden_joints
-        );
+        let (ray, visibility) = splits_mm(&ev);
+        println!("{}", ray.describe(&visibility));
         println!(
             "\n  {:<32}{:>6}{:>8}{:>9}{:>10}",
             "motion", "seqs", "frames", "MPJPE", "PA-MPJPE"
@@ -561,4 +539,14 @@ fn write_sheet(
         frames.len()
     );
     crate::io::write_png(path, &crate::plot::with_caption(&sheet, &[&caption]))
+}
+
+/// The evaluation's error splits in millimetres, as `eval poses` reports them.
+fn splits_mm(
+    ev: &egomocap_nets::predict::BodyEvaluation,
+) -> (
+    egomocap_pipeline::score::RaySplit,
+    egomocap_pipeline::score::VisibilitySplit,
+) {
+    (ev.ray.into(), ev.visibility.into())
 }

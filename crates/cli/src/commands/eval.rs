@@ -167,20 +167,7 @@ fn poses_table(
             accel(b)
         );
     }
-    let b = &s.body;
-    let opt = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}"));
-    t += &format!(
-        "\n  body error along / across each joint's ray: {:.2} / {:.2} (along: bias {:+.2}, {:.0} % \
-         of the squared error)\n  visible joints {} ({} of them), hidden joints {} ({} of them)\n",
-        b.ray.along_mm,
-        b.ray.across_mm,
-        b.ray.along_bias_mm,
-        100.0 * b.ray.along_share,
-        opt(b.visibility.visible_mpjpe_mm),
-        b.visibility.visible_joints,
-        opt(b.visibility.hidden_mpjpe_mm),
-        b.visibility.hidden_joints,
-    );
+    t += &format!("\n  {}\n", s.body.ray.describe(&s.body.visibility));
     if let Some(h) = &s.hands {
         t += &format!(
             "\n  {:<22}{:>7}{:>14}{:>10}{:>10}\n",
