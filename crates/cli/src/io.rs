@@ -103,21 +103,20 @@ pub fn read_image(path: &Path) -> Result<RgbImage> {
 /// Reads `(F, J, 3)` joints from a float32 or float64 `.npy`; errors name the file.
 pub fn read_joints(path: &Path) -> Result<Vec<Vec<Joint>>> {
     // A header that claims more numbers than the file holds is refused before anything is
-    // allocated for them (ndarray-npy would allocate first).
-    if let Err(e) = egomocap_npy::check_npy(path) {
-        return Err(if is_zip(path) {
+    // allocated for them (ndarray-npy would allocate first); the file is read once.
+    let bytes = egomocap_npy::read_checked(path).map_err(|e| {
+        if is_zip(path) {
             zip_hint(path)
         } else {
             bad_input!("{e}: expected a NumPy .npy file of shape (F, J, 3)")
-        });
-    }
-    let array: Array3<f64> = match ndarray_npy::read_npy::<_, Array3<f64>>(path) {
-        Ok(a) => a,
-        Err(ndarray_npy::ReadNpyError::WrongDescriptor(_)) => {
-            ndarray_npy::read_npy::<_, Array3<f32>>(path)
-                .map_err(|e| npy_error(path, e))?
-                .mapv(f64::from)
         }
+    })?;
+    use ndarray_npy::ReadNpyExt;
+    let array: Array3<f64> = match Array3::<f64>::read_npy(&bytes[..]) {
+        Ok(a) => a,
+        Err(ndarray_npy::ReadNpyError::WrongDescriptor(_)) => Array3::<f32>::read_npy(&bytes[..])
+            .map_err(|e| npy_error(path, e))?
+            .mapv(f64::from),
         Err(e) => return Err(npy_error(path, e)),
     };
     let (frames, joints, dims) = array.dim();

@@ -43,16 +43,17 @@ pub fn read_npy<A: ReadableElement, D: Dimension>(path: &Path) -> Result<Array<A
     })
 }
 
-/// Checks that the `.npy` file at `path` holds exactly the bytes its header calls for, without
-/// reading it as an array: for callers that go on with `ndarray-npy` for its typed errors.
-pub fn check_npy(path: &Path) -> Result<(), NpyError> {
+/// The bytes of the `.npy` file at `path`, once its header is checked against them: for
+/// callers that parse them with `ndarray-npy` themselves, for its typed errors.
+pub fn read_checked(path: &Path) -> Result<Vec<u8>, NpyError> {
     let err = |message: String| NpyError {
         path: path.to_path_buf(),
         array: None,
         message,
     };
     let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-    check_size(&bytes).map_err(err)
+    check_size(&bytes).map_err(err)?;
+    Ok(bytes)
 }
 
 /// An `.npz` archive read into memory: its arrays by name (without the `.npy` suffix).
@@ -301,9 +302,9 @@ mod tests {
         }
         std::fs::write(&path, npy_claiming("(2, 15, 3)", 90)).unwrap();
         assert_eq!(read_npy::<f32, Ix3>(&path).unwrap().shape(), [2, 15, 3]);
-        check_npy(&path).unwrap();
+        assert_eq!(read_checked(&path).unwrap(), std::fs::read(&path).unwrap());
         std::fs::write(&path, npy_claiming("(1000000000000, 15, 3)", 45)).unwrap();
-        assert!(check_npy(&path)
+        assert!(read_checked(&path)
             .unwrap_err()
             .to_string()
             .contains("180000000000000 bytes"));
