@@ -61,21 +61,22 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     // One view per sequence (the file's frames sharing a folder, as `refine` groups them):
     // the camera sits still on the head within one, while a dataset's sequences each have a
     // mount of their own.
-    let side: Option<Vec<SideView>> = args.side.then(|| {
-        let mut views = Vec::with_capacity(poses.frames());
-        for range in poses.sequences() {
-            let bodies: Vec<[Joint; 15]> = range
-                .clone()
-                .map(|f| {
-                    joints_of(&poses.body, f)
-                        .try_into()
-                        .expect("15 body joints")
-                })
-                .collect();
-            let view = SideView::fit(&bodies, ZOOM * 256);
-            views.extend(std::iter::repeat_n(view, range.len()));
-        }
-        views
+    let side: Option<Vec<(std::ops::Range<usize>, SideView)>> = args.side.then(|| {
+        poses
+            .sequences()
+            .into_iter()
+            .map(|range| {
+                let bodies: Vec<[Joint; 15]> = range
+                    .clone()
+                    .map(|f| {
+                        joints_of(&poses.body, f)
+                            .try_into()
+                            .expect("15 body joints")
+                    })
+                    .collect();
+                (range, SideView::fit(&bodies, ZOOM * 256))
+            })
+            .collect()
     });
     let draw = |f: usize| -> Result<RgbImage> {
         let frame = super::body::network_input(&paths[f]).map_err(|e| bad_input!("{e}"))?;
@@ -96,7 +97,10 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         Ok(match &side {
             None => tile,
             Some(views) => {
-                let view = &views[f];
+                let (_, view) = views
+                    .iter()
+                    .find(|(range, _)| range.contains(&f))
+                    .expect("the sequences cover every frame");
                 let mut panel = view.panel();
                 draw_frame(&mut panel, &|j| view.place_all(j), &poses, f, truth);
                 crate::draw::grid(&[tile, panel], 2, 0, Rgb([20, 20, 20]))
