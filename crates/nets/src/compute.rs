@@ -127,10 +127,10 @@ fn wgpu() -> Option<Device> {
 
 static CHOSEN: OnceLock<(ComputeDevice, Device)> = OnceLock::new();
 
-/// Makes `choice` the device of every network built from now on, after checking that it runs
-/// a small computation (a GPU backend that cannot start panics inside burn; that panic becomes
-/// [`ComputeError::Broken`] here instead of a crash halfway through a job). Only once per
-/// process, before the first [`device`] call; choosing the same device again is allowed.
+/// Makes `choice` the device of every network built from now on, after checking that a GPU
+/// runs a small computation (a GPU backend that cannot start panics inside burn; that panic
+/// becomes [`ComputeError::Broken`] here instead of a crash halfway through a job). Only once
+/// per process, before the first [`device`] call; choosing the same device again is allowed.
 pub fn select(choice: ComputeDevice) -> Result<(), ComputeError> {
     if let Some((chosen, _)) = CHOSEN.get() {
         return if *chosen == choice {
@@ -140,6 +140,13 @@ pub fn select(choice: ComputeDevice) -> Result<(), ComputeError> {
         };
     }
     let device = choice.burn_device()?;
+    if choice == ComputeDevice::Cpu {
+        // Flex is plain Rust on this CPU: nothing to start, nothing to try (every command
+        // passes here at start-up).
+        return CHOSEN
+            .set((choice, device))
+            .map_err(|_| ComputeError::AlreadyChosen(chosen()));
+    }
     let probe = device.clone();
     let sum = std::panic::catch_unwind(move || {
         let t = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, 2.0, 3.0], [3]), &probe);

@@ -23,54 +23,59 @@ pub fn run(args: &ModelsArgs) -> Result<()> {
     }
     let mut rows = Vec::new();
     for role in Role::ALL {
-        let Some(s) = role.shipped() else {
-            rows.push(serde_json::json!({
-                "model": role.name(), "role": role.to_string(), "folder": role.folder(),
-                "embedded": false,
-            }));
-            continue;
+        let row = match role.shipped() {
+            None => None,
+            Some(s) => Some((
+                s,
+                s.counts()
+                    .map_err(|e| anyhow::anyhow!("the embedded {role}'s weights: {e}"))?,
+            )),
         };
-        let counts = s
-            .counts()
-            .map_err(|e| anyhow::anyhow!("the embedded {role}'s weights: {e}"))?;
-        rows.push(serde_json::json!({
-            "model": role.name(),
-            "role": role.to_string(),
-            "folder": role.folder(),
-            "embedded": true,
-            "preset": s.preset(),
-            "parameters": counts.parameters,
-            "running_statistics": counts.statistics,
-            "tensors": counts.tensors,
-            "weights_bytes": s.weights.len(),
-            "card_title": s.title(),
-        }));
+        rows.push((role, row));
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        let json: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(role, row)| {
+                let mut v = serde_json::json!({
+                    "model": role.name(),
+                    "role": role.to_string(),
+                    "folder": role.folder(),
+                    "embedded": row.is_some(),
+                });
+                if let Some((s, c)) = row {
+                    v["preset"] = serde_json::json!(s.preset());
+                    v["parameters"] = c.parameters.into();
+                    v["running_statistics"] = c.statistics.into();
+                    v["tensors"] = c.tensors.into();
+                    v["weights_bytes"] = s.weights.len().into();
+                    v["card_title"] = serde_json::json!(s.title());
+                }
+                v
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&json)?);
         return Ok(());
     }
-    for r in &rows {
-        let text = |k: &str| r[k].as_str().unwrap_or("").to_string();
-        if r["embedded"] != true {
+    for (role, row) in &rows {
+        let Some((s, c)) = row else {
             println!(
                 "{:<18} not in this build ({}/ was missing)",
-                text("role"),
-                text("folder")
+                role.to_string(),
+                role.folder()
             );
             continue;
-        }
-        let count = |k: &str| r[k].as_u64().unwrap_or(0);
+        };
         println!(
             "{:<18} {:<12} {:>10} parameters (+{} running statistics), {:.1} MB, {}",
-            text("role"),
-            r["preset"].as_str().unwrap_or("-"),
-            thousands(count("parameters")),
-            thousands(count("running_statistics")),
-            count("weights_bytes") as f64 / 1e6,
-            text("folder"),
+            role.to_string(),
+            s.preset().as_deref().unwrap_or("-"),
+            thousands(c.parameters as u64),
+            thousands(c.statistics as u64),
+            s.weights.len() as f64 / 1e6,
+            role.folder(),
         );
-        if let Some(title) = r["card_title"].as_str() {
+        if let Some(title) = s.title() {
             println!("{:<18} {title}", "");
         }
     }
