@@ -49,7 +49,11 @@ for set in "${SETS[@]}"; do
   fi
   # meta.json is written before the first sequence, so a set is complete only when every
   # sequence has its labels; `synth` resumes a partial one after its last finished sequence.
-  done_count=$(find "$DATA/$set" -mindepth 2 -maxdepth 2 -name labels.npz 2>/dev/null | wc -l)
+  # (a set not begun yet has no folder: find fails there, which pipefail would make fatal)
+  done_count=0
+  if [ -d "$DATA/$set" ]; then
+    done_count=$(find "$DATA/$set" -mindepth 2 -maxdepth 2 -name labels.npz | wc -l)
+  fi
   if [ "$done_count" -ge "$SEQUENCES" ]; then
     echo "== $set is there ($done_count sequences)"
     continue

@@ -3,7 +3,7 @@
 //! optimizer state (`optimizer.bpk`) and a JSON state, replaced as a whole so that an
 //! interruption leaves either the old or the new checkpoint, never a mix.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
@@ -206,6 +206,29 @@ pub fn truncate_log(path: &Path, step: u64) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(|e| at(&e))
 }
 
+/// The configuration file and weights of a run or model folder (`config.json` with
+/// `model.safetensors`, else the run's latest `checkpoint/model.bpk`), or of a weights file
+/// with `config.json` beside it (or, for a checkpoint's `model.bpk`, in the run folder above).
+pub fn run_files(path: &Path) -> (PathBuf, PathBuf) {
+    if path.is_dir() {
+        let w = path.join("model.safetensors");
+        let w = if w.exists() {
+            w
+        } else {
+            path.join("checkpoint").join("model.bpk")
+        };
+        return (path.join("config.json"), w);
+    }
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let beside = dir.join("config.json");
+    let cfg = if !beside.exists() && dir.file_name().is_some_and(|n| n == "checkpoint") {
+        dir.parent().unwrap_or(Path::new(".")).join("config.json")
+    } else {
+        beside
+    };
+    (cfg, path.to_path_buf())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -227,5 +250,26 @@ mod tests {
         let got = std::fs::read_to_string(&p).unwrap();
         assert_eq!(got, lines[..4].join("\n") + "\n");
         truncate_log(&dir.path().join("missing.jsonl"), 2).unwrap();
+    }
+
+    #[test]
+    fn a_run_is_found_from_its_folder_its_weights_or_its_checkpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        std::fs::create_dir_all(run.join("checkpoint")).unwrap();
+        let cfg = run.join("config.json");
+        let ckpt = run.join("checkpoint").join("model.bpk");
+        // Before export: the folder means its latest checkpoint.
+        assert_eq!(run_files(&run), (cfg.clone(), ckpt.clone()));
+        // A checkpoint's record: the configuration is the run's, one folder up.
+        assert_eq!(run_files(&ckpt), (cfg.clone(), ckpt.clone()));
+        // After export the folder means its final weights.
+        let w = run.join("model.safetensors");
+        std::fs::write(&w, b"").unwrap();
+        assert_eq!(run_files(&run), (cfg.clone(), w.clone()));
+        assert_eq!(run_files(&w), (cfg, w));
+        // A weights file elsewhere: the configuration beside it.
+        let lone = dir.path().join("other.safetensors");
+        assert_eq!(run_files(&lone), (dir.path().join("config.json"), lone));
     }
 }

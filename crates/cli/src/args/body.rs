@@ -9,11 +9,14 @@ use super::{DetectorWeightsArgs, HandWeightsArgs};
 /// Which body network to run.
 #[derive(Debug, Clone, Args)]
 pub struct BodyWeightsArgs {
-    /// Weights (.safetensors) of a run; default: the model shipped in the binary.
-    #[arg(long, value_name = "W.safetensors", requires = "config")]
+    /// A body run or model folder (config.json + model.safetensors, else its latest
+    /// checkpoint), or its model.safetensors / checkpoint/model.bpk; default: the model
+    /// shipped in the binary.
+    #[arg(long, value_name = "DIR|W.safetensors")]
     pub weights: Option<PathBuf>,
-    /// The network configuration of --weights (a run's config.json).
-    #[arg(long, value_name = "config.json")]
+    /// The network configuration of --weights, where it is not the run's config.json (a
+    /// weights file on its own).
+    #[arg(long, value_name = "config.json", requires = "weights")]
     pub config: Option<PathBuf>,
     /// Frames per forward pass.
     #[arg(long, default_value_t = 16)]

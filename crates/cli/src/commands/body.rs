@@ -21,22 +21,24 @@ use crate::args::{
 };
 use crate::bad_input;
 
-/// The requested model: `--weights` + `--config`, or the shipped one.
+/// The requested model: `--weights` (with its run's configuration, or `--config`), or the
+/// shipped one.
 pub fn load_model(args: &BodyWeightsArgs) -> Result<BodyModel> {
     if args.batch == 0 {
         return Err(bad_input!("--batch must be at least 1"));
     }
-    let model = match (&args.weights, &args.config) {
-        (Some(w), Some(c)) => {
-            for p in [w, c] {
-                if !p.exists() {
-                    return Err(bad_input!("{}: no such file", p.display()));
-                }
+    let model = match &args.weights {
+        Some(w) => {
+            if !w.exists() {
+                return Err(bad_input!(
+                    "--weights {}: no such file or folder",
+                    w.display()
+                ));
             }
-            BodyModel::from_files(c, w).map_err(|e| bad_input!("{e}"))
+            BodyModel::load(w, args.config.as_deref()).map_err(|e| bad_input!("{e}"))?
         }
-        _ => Ok(BodyModel::shipped()?),
-    }?;
+        None => BodyModel::shipped()?,
+    };
     model
         .with_flip_test(args.flip_test)
         .map_err(|e| bad_input!("--flip-test: {e}"))?

@@ -417,6 +417,32 @@ fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
         "{}",
         stderr(&o)
     );
+    // The run folder scores its checkpoint; the exported file, alone, needs the run's
+    // configuration, and with it scores the same.
+    let score = |weights: &[&str]| {
+        let mut args = vec!["eval", "body", "--data", p(&ds), "--frames", "2", "--json"];
+        args.extend_from_slice(weights);
+        let o = egomocap(&args, "");
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["mpjpe_mm"].as_f64().unwrap()
+    };
+    let from_folder = score(&["--weights", p(&run)]);
+    let cfg = run.join("config.json");
+    assert_eq!(
+        score(&["--weights", p(&part), "--config", p(&cfg)]),
+        from_folder
+    );
+    let o = egomocap(
+        &["eval", "body", "--data", p(&ds), "--weights", p(&part)],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let want = format!(
+        "{}: no such configuration",
+        dir.path().join("config.json").display()
+    );
+    assert!(stderr(&o).contains(&want), "{}", stderr(&o));
     // A folder without one says so.
     let o = egomocap(&["train", "export", p(dir.path()), "--out", p(&part)], "");
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));

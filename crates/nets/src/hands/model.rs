@@ -2,7 +2,7 @@
 //! folder, its weights file, a checkpoint, or the models shipped in the binary
 //! (`crate::shipped`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use burn::module::Module;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
@@ -11,6 +11,7 @@ use serde::de::DeserializeOwned;
 
 use super::detector::{HandDetectorConfig, HandDetectorNet};
 use super::pose_net::{HandPoseConfig, HandPoseNet};
+use crate::checkpoint::run_files;
 use crate::shipped::{Role, Shipped};
 use crate::train::{load_into, TrainError};
 
@@ -28,30 +29,7 @@ pub struct HandDetectorModel {
     pub device: Device,
 }
 
-/// The configuration file and weights of a run or model folder (`config.json` with
-/// `model.safetensors`, else the run's latest `checkpoint/model.bpk`), or of a weights file
-/// with `config.json` beside it (or, for a checkpoint's `model.bpk`, in the run folder above).
-fn run_files(path: &Path) -> (PathBuf, PathBuf) {
-    if path.is_dir() {
-        let w = path.join("model.safetensors");
-        let w = if w.exists() {
-            w
-        } else {
-            path.join("checkpoint").join("model.bpk")
-        };
-        return (path.join("config.json"), w);
-    }
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let beside = dir.join("config.json");
-    let cfg = if !beside.exists() && dir.file_name().is_some_and(|n| n == "checkpoint") {
-        dir.parent().unwrap_or(Path::new(".")).join("config.json")
-    } else {
-        beside
-    };
-    (cfg, path.to_path_buf())
-}
-
-/// Reads a network from `path` (see [`run_files`]): its configuration, checked, and weights.
+/// Reads a network from `path` (see [`run_files`], which finds its two files): its configuration, checked, and weights.
 fn load_run<C: DeserializeOwned, M: Module + ModuleSnapshot>(
     path: &Path,
     check: impl Fn(&C) -> Result<(), String>,
