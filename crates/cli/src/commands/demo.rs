@@ -492,9 +492,17 @@ fn refinement(
         format!("body network, mean {:.1} mm", mean(&before)),
         format!("refined, mean {:.1} mm", mean(&after)),
     );
+    // The sequences are drawn one after another; the label says where one ends, since a jump
+    // in the error there is a new motion, not the prior.
+    let lengths: Vec<String> = sequences.iter().map(|(p, _)| p.len().to_string()).collect();
+    let x_label = format!(
+        "frame ({} sequences of {} frames, one after another)",
+        sequences.len(),
+        lengths.join(" + ")
+    );
     let chart = crate::plot::Chart {
         title: "body error per frame, before and after the motion prior",
-        x_label: "frame",
+        x_label: &x_label,
         y_label: "MPJPE (mm)",
         y_scale: crate::plot::Scale::Linear,
         log_floor: 1.0,
