@@ -156,8 +156,9 @@ pub struct TrainBodyArgs {
     /// 3D loss; 0 = off, the original's loss (heatmap presets only).
     #[arg(long, default_value_t = 0.2)]
     pub heatmap_loss: f64,
-    /// Start from these weights (same preset) instead of random ones, e.g. the shipped model.
-    #[arg(long, value_name = "W.safetensors")]
+    /// Start from these weights (same preset) instead of random ones, e.g. the shipped model:
+    /// a run or model folder (its model.safetensors, else its latest checkpoint) or a file.
+    #[arg(long, value_name = "DIR|W.safetensors")]
     pub init: Option<PathBuf>,
     /// Grow a trained network deeper: the `--init` weights may have fewer ViT blocks than the
     /// preset (all else the same); the blocks they lack start as identities (zero output

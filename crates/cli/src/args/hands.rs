@@ -157,13 +157,14 @@ pub struct TrainHandPoseArgs {
     /// per axis.
     #[arg(long, value_name = "S")]
     pub crop_scale_sd: Option<f64>,
-    /// Start from these weights (same preset), e.g. the shipped model's.
-    #[arg(long, value_name = "W.safetensors")]
+    /// Start from these weights (same preset), e.g. the shipped model's: a run or model
+    /// folder (its model.safetensors, else its latest checkpoint) or a file.
+    #[arg(long, value_name = "DIR|W.safetensors")]
     pub init: Option<PathBuf>,
     /// Start only the backbone (stem, stages, reduction, MLP hidden layer) from these weights,
     /// e.g. a `small-aligned` network on top of the shipped `small` one; the output layer
-    /// and the pixel-aligned head start afresh.
-    #[arg(long, value_name = "W.safetensors", conflicts_with = "init")]
+    /// and the pixel-aligned head start afresh (a folder or a file, as --init).
+    #[arg(long, value_name = "DIR|W.safetensors", conflicts_with = "init")]
     pub init_backbone: Option<PathBuf>,
     /// Add a presence head (docs/hands.md): train on the hidden hands' crops too, where the
     /// head learns whether a crop shows the hand in view and each joint visible. With
@@ -225,10 +226,10 @@ pub struct TrainHandDetectorArgs {
     /// pixel loss and the in-view loss only).
     #[arg(long, default_value_t = 0.5)]
     pub heatmap_loss: f64,
-    /// Start from a trained detector's weights (.safetensors, same backbone); its in-view head
-    /// starts afresh (so a preset with another `in_view_head` can be trained on top) unless
-    /// `--init-in-view` is given.
-    #[arg(long, value_name = "W.safetensors")]
+    /// Start from a trained detector's weights (a run or model folder, or its .safetensors;
+    /// same backbone); its in-view head starts afresh (so a preset with another
+    /// `in_view_head` can be trained on top) unless `--init-in-view` is given.
+    #[arg(long, value_name = "DIR|W.safetensors")]
     pub init: Option<PathBuf>,
     /// With `--init`: take the in-view head from those weights too (same `in_view_head` kind),
     /// for a further stage of the same detector on new data.

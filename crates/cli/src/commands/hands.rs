@@ -25,7 +25,8 @@ use egomocap_nets::hands::HandDetectorConfig;
 use egomocap_nets::train::TrainEnd;
 
 use super::train::{
-    check_schedule, mm_loss_curve, save_curve, say_stopped, step_bar, Bar, LogKind, StopAfter,
+    check_schedule, init_weights, mm_loss_curve, save_curve, say_stopped, step_bar, Bar, LogKind,
+    StopAfter,
 };
 use crate::args::{
     CalibrateDetectorArgs, DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs,
@@ -212,8 +213,8 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
         train_crops: train.len(),
         input_crops_jitter: from_input.then_some(args.crop_jitter),
         input_crops_scale_sd: args.crop_scale_sd,
-        init_weights: args.init.clone(),
-        init_backbone: args.init_backbone.clone(),
+        init_weights: init_weights(args.init.as_deref()),
+        init_backbone: init_weights(args.init_backbone.as_deref()),
         hidden_hands: config.presence,
         presence_in_crop: args.presence_in_crop,
         detector_crops,
@@ -270,7 +271,7 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
         validation_frames: args.val_frames,
         augment: !args.no_augment,
         heatmap_weight: args.heatmap_loss,
-        init_weights: args.init.clone(),
+        init_weights: init_weights(args.init.as_deref()),
         init_in_view: args.init_in_view,
         train_frames: ds.len(),
     };

@@ -209,6 +209,12 @@ impl Progress for Bar {
     }
 }
 
+/// The weights file an `--init` names: a run or model folder means its `model.safetensors`,
+/// else its latest checkpoint (`egomocap_nets::checkpoint::run_files`); a file is itself.
+pub fn init_weights(init: Option<&std::path::Path>) -> Option<std::path::PathBuf> {
+    init.map(|p| egomocap_nets::checkpoint::run_files(p).1)
+}
+
 fn body(args: &TrainBodyArgs) -> Result<()> {
     let config = BodyNetConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
     check_schedule(
@@ -231,7 +237,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
         augment: !args.no_augment,
         uv_loss_weight: args.uv_loss,
         heatmap_loss_weight: args.heatmap_loss,
-        init_weights: args.init.clone(),
+        init_weights: init_weights(args.init.as_deref()),
         init_deeper: args.init_deeper,
         keep_checkpoints: args.keep_checkpoints,
         mirror: args.mirror,

@@ -458,6 +458,12 @@ fn train_body_stops_after_a_step_and_the_same_command_finishes_the_schedule() {
     assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
     assert_eq!(logged_steps(), 4);
     assert!(run.join("model.safetensors").exists());
+    // A further stage starts from the run's folder: its exported weights.
+    let next = dir.path().join("next");
+    let o = train_into(&next, &["--init", p(&run), "--stop-after", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let want = format!("starting from {}", run.join("model.safetensors").display());
+    assert!(stderr(&o).contains(&want), "{}", stderr(&o));
     // A set whose second sequence is not written yet (being rendered) trains, with a warning
     // that names it.
     let meta = std::fs::read_to_string(ds.join("meta.json")).unwrap();

@@ -127,7 +127,8 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(tuned.join("model.safetensors").exists());
     assert!(stderr(&o).contains("cutting hand crops"), "{}", stderr(&o));
-    // A presence head on top of that run: the hidden hands' crops too, the head afresh.
+    // A presence head on top of that run (named by its folder): the hidden hands' crops too,
+    // the head afresh.
     let present = dir.path().join("present");
     let o = train_pose(
         &present,
@@ -139,7 +140,7 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             "--presence",
             "--presence-in-crop",
             "--init",
-            p(&init),
+            p(&run),
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
