@@ -378,12 +378,27 @@ fn run_key(command: &str, io: &PredictIoArgs, settings: &[&dyn std::fmt::Debug])
     key
 }
 
+/// The weights files a run reads — each as its resolved path, length and modification time —
+/// for its resume key: a run folder's checkpoint, or a file, that changed since an interrupted
+/// `predict` makes the key differ, so that one pose file never mixes two networks' poses.
+pub fn weights_stamp(paths: &[Option<&Path>]) -> String {
+    let stamp = |p: &Path| {
+        let (_, w) = egomocap_nets::checkpoint::run_files(p);
+        let meta = std::fs::metadata(&w).ok();
+        let modified = meta.as_ref().and_then(|m| m.modified().ok());
+        format!("{} {:?} {modified:?}", w.display(), meta.map(|m| m.len()))
+    };
+    let stamps: Vec<String> = paths.iter().flatten().map(|p| stamp(p)).collect();
+    stamps.join("\n")
+}
+
 pub fn predict(args: &PredictBodyArgs) -> Result<()> {
     let (camera, camera_name) = frames_camera(args.io.calib.as_deref(), &args.io.input)?;
     let model = load_model(&args.model)?
         .with_camera(&camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
-    let key = run_key("predict body", &args.io, &[&args.model]);
+    let stamp = weights_stamp(&[args.model.weights.as_deref()]);
+    let key = run_key("predict body", &args.io, &[&args.model, &stamp]);
     let poses = predict_resumably(&args.io, args.model.batch, key, |b| {
         Ok(to_poses(&model.predict_images(&b.inputs), b.names))
     })?;
@@ -408,10 +423,15 @@ pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
     let stage = super::hands::hand_stage(&args.hands, &args.detector)?
         .with_camera(camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
+    let stamp = weights_stamp(&[
+        args.model.weights.as_deref(),
+        args.hands.hand_weights.as_deref(),
+        args.detector.detector_weights.as_deref(),
+    ]);
     let key = run_key(
         "predict whole-body",
         &args.io,
-        &[&args.model, &args.hands, &args.detector],
+        &[&args.model, &args.hands, &args.detector, &stamp],
     );
     let poses = predict_resumably(&args.io, args.model.batch, key, |b| {
         let body = model.predict_images(&b.inputs);

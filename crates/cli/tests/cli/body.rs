@@ -57,6 +57,34 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
         true,
         "resuming after 1 input frames",
     );
+    // Weights given as a run folder whose weights change between the stop and the resume
+    // (a training that moved on) are other settings: the part is not continued.
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/body-small-deep");
+    for f in ["config.json", "model.safetensors"] {
+        std::fs::copy(shipped.join(f), run.join(f)).unwrap();
+    }
+    let by_run = |extra: &[&str]| {
+        let out = dir.path().join("out/by-run.npz");
+        let mut args = vec!["predict", "body", "--input", p(&ds), "--out", p(&out)];
+        args.extend_from_slice(&["--weights", p(&run), "--batch", "1"]);
+        args.extend_from_slice(extra);
+        egomocap(&args, "")
+    };
+    says(
+        &by_run(&["--stop-after", "1"]),
+        true,
+        "stopped after 1 input frames",
+    );
+    let weights = std::fs::File::options()
+        .write(true)
+        .open(run.join("model.safetensors"))
+        .unwrap();
+    let later = std::time::SystemTime::now() + std::time::Duration::from_secs(60);
+    weights.set_modified(later).unwrap();
+    drop(weights);
+    says(&by_run(&[]), false, "other inputs or settings");
     let whole = dir.path().join("out/whole.npz");
     let one_go = [
         "predict",
