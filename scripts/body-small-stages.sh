@@ -45,9 +45,9 @@ if ! complete "$VAL"; then
   exit 2
 fi
 mkdir -p "$R"
-# The last stage whose weights are there: the stages before it are skipped although their own
-# weights may not be (a run carried to a new machine with only its latest stage's weights,
-# `$R/sN/model.safetensors`, and the earlier stages' logs).
+# The last stage whose weights are there: it and the stages before it are skipped, whether
+# or not their own weights are there (a run carried to a new machine has only its latest
+# stage's weights, `$R/sN/model.safetensors`, and the earlier stages' logs).
 LAST=0
 for n in 1 2 3 4 5 6 7 8 9 10; do
   if [ -f "$R/s$n/model.safetensors" ] || [ -f "$R/s$n.safetensors" ]; then LAST=$n; fi
@@ -58,18 +58,18 @@ T=$D/egosynth-train
 stage() { # stage folder, then its own `train body` arguments
   local s=$1
   shift
-  if [ -f "$R/$s/model.safetensors" ] || [ "${s#s}" -le "$LAST" ]; then return; fi
+  if [ "${s#s}" -le "$LAST" ]; then return; fi
   need "$@"
   echo "== stage $s $(date -u +%FT%TZ)"
   "$B" train body "${C[@]}" --out "$R/$s" "$@"
 }
 # Stages 1 and 2 were cut short of their schedules; their checkpoints went on as weights.
-if [ ! -f "$R/s1.safetensors" ] && [ "$LAST" -lt 1 ]; then
+if [ "$LAST" -lt 1 ]; then
   stage s1 --data "$T" --steps 5000 --lr 5e-4 --warmup 200 --seed 1 --validate-every 500 \
     --stop-after 1250
   "$B" train export "$R/s1" --out "$R/s1.safetensors"
 fi
-if [ ! -f "$R/s2.safetensors" ] && [ "$LAST" -lt 2 ]; then
+if [ "$LAST" -lt 2 ]; then
   stage s2 --data "$T" --init "$R/s1.safetensors" --steps 1600 --lr 4.4e-4 --warmup 20 --seed 2 \
     --validate-every 400 --stop-after 600
   "$B" train export "$R/s2" --out "$R/s2.safetensors"

@@ -68,25 +68,10 @@ impl BodyModel {
     }
 
     /// A trained network at `path` — a run or model folder, its `model.safetensors`, or a
-    /// checkpoint's `model.bpk` ([`crate::checkpoint::run_files`]) — with the run's
+    /// checkpoint's `model.bpk` ([`crate::train::existing_run_files`]) — with the run's
     /// `config.json`, or `config` where given. Errors name the missing or unreadable file.
     pub fn load(path: &Path, config: Option<&Path>) -> Result<Self, TrainError> {
-        let (found, weights) = crate::checkpoint::run_files(path);
-        let config = config.map_or(found, Path::to_path_buf);
-        for (p, what) in [
-            (&config, "no such configuration (pass --config)"),
-            (
-                &weights,
-                "no such weights (train the run further or export it)",
-            ),
-        ] {
-            if !p.exists() {
-                return Err(TrainError::Io {
-                    path: p.clone(),
-                    message: what.into(),
-                });
-            }
-        }
+        let (config, weights) = crate::train::existing_run_files(path, config)?;
         Self::from_files(&config, &weights)
     }
 

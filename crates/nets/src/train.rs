@@ -250,6 +250,31 @@ pub fn load_weights(
     load_into(BodyNet::new(config, device), path)
 }
 
+/// The configuration and weights files of a trained network at `path`
+/// ([`crate::checkpoint::run_files`]: a run or model folder, its weights, or a checkpoint's
+/// record), with `config` instead of the run's configuration where given; both must exist.
+/// Errors name the missing file.
+pub fn existing_run_files(
+    path: &Path,
+    config: Option<&Path>,
+) -> Result<(PathBuf, PathBuf), TrainError> {
+    let (found, weights) = crate::checkpoint::run_files(path);
+    let config = config.map_or(found, Path::to_path_buf);
+    let missing = [
+        (&config, "no such configuration (a run's config.json, beside its weights or in the folder above a checkpoint; the body network's --config names one kept elsewhere)"),
+        (&weights, "no such weights (train the run further or export it)"),
+    ];
+    for (p, message) in missing {
+        if !p.exists() {
+            return Err(TrainError::Io {
+                path: p.clone(),
+                message: message.into(),
+            });
+        }
+    }
+    Ok((config, weights))
+}
+
 /// Loads weights from `path` into `net` (same architecture): safetensors written by
 /// [`save_weights`], or a checkpoint's burnpack record (`.bpk`).
 pub fn load_into<M: Module + ModuleSnapshot>(mut net: M, path: &Path) -> Result<M, TrainError> {

@@ -11,9 +11,8 @@ use serde::de::DeserializeOwned;
 
 use super::detector::{HandDetectorConfig, HandDetectorNet};
 use super::pose_net::{HandPoseConfig, HandPoseNet};
-use crate::checkpoint::run_files;
 use crate::shipped::{Role, Shipped};
-use crate::train::{load_into, TrainError};
+use crate::train::{existing_run_files, load_into, TrainError};
 
 /// A hand-pose network ready to run.
 pub struct HandPoseModel {
@@ -29,13 +28,14 @@ pub struct HandDetectorModel {
     pub device: Device,
 }
 
-/// Reads a network from `path` (see [`run_files`], which finds its two files): its configuration, checked, and weights.
+/// Reads a network from `path` ([`existing_run_files`] finds its two files): its
+/// configuration, checked, and weights.
 fn load_run<C: DeserializeOwned, M: Module + ModuleSnapshot>(
     path: &Path,
     check: impl Fn(&C) -> Result<(), String>,
     build: impl Fn(&C, &Device) -> M,
 ) -> Result<(C, M, Device), TrainError> {
-    let (config_path, weights) = run_files(path);
+    let (config_path, weights) = existing_run_files(path, None)?;
     let at = |message: String| TrainError::Io {
         path: config_path.clone(),
         message,
@@ -43,12 +43,6 @@ fn load_run<C: DeserializeOwned, M: Module + ModuleSnapshot>(
     let text = std::fs::read_to_string(&config_path).map_err(|e| at(e.to_string()))?;
     let config: C = serde_json::from_str(&text).map_err(|e| at(e.to_string()))?;
     check(&config).map_err(at)?;
-    if !weights.exists() {
-        return Err(TrainError::Io {
-            path: weights,
-            message: "no such weights (train the run further or export it)".into(),
-        });
-    }
     let device = crate::compute::device();
     let net = load_into(build(&config, &device), &weights)?;
     Ok((config, net, device))
