@@ -38,11 +38,13 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
 
 /// The error and its causes as one line, `outer: cause: …`, as `{:#}` writes it, except that a
 /// cause whose text the line already ends with is not written again: library errors such as
-/// `"{path}: {source}"` include their source in their own message.
+/// `"{path}: {source}"` include their source in their own message. Line breaks inside a cause
+/// (the JPEG decoder ends its messages with one) become single spaces, so that the hint after
+/// the cause stays on its line.
 pub fn describe(err: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in err.chain() {
-        let text = cause.to_string();
+        let text = one_line(&cause.to_string());
         if line.ends_with(&text) {
             continue;
         }
@@ -52,6 +54,29 @@ pub fn describe(err: &anyhow::Error) -> String {
         line.push_str(&text);
     }
     line
+}
+
+/// `text` with every run of whitespace that holds a line break as one space, and no trailing
+/// whitespace.
+fn one_line(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut pending = String::new();
+    for c in text.chars() {
+        if c.is_whitespace() {
+            pending.push(c);
+            continue;
+        }
+        if !pending.is_empty() {
+            if pending.contains(['\n', '\r']) {
+                out.push(' ');
+            } else {
+                out.push_str(&pending);
+            }
+            pending.clear();
+        }
+        out.push(c);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -71,6 +96,18 @@ mod tests {
             "data/meta.json: no such file: no such file"
         );
         assert_eq!(describe(&err), "data/meta.json: no such file");
+    }
+
+    #[test]
+    fn line_breaks_inside_a_cause_become_spaces() {
+        let decoder = std::io::Error::other("Not enough bytes, expected 162 but found 53\n");
+        let err = anyhow::Error::new(decoder).context("f/000003.jpg");
+        assert_eq!(
+            describe(&err),
+            "f/000003.jpg: Not enough bytes, expected 162 but found 53"
+        );
+        let err = anyhow::anyhow!("first line\n  second  line\r\nthird");
+        assert_eq!(describe(&err), "first line second  line third");
     }
 
     #[test]

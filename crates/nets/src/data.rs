@@ -265,7 +265,8 @@ pub fn read_rgb(path: &Path) -> Result<image::RgbImage, DataError> {
         .map(|i| i.to_rgb8())
         .map_err(|e| DataError::Image {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            // The JPEG decoder ends its messages with a line break.
+            message: e.to_string().trim_end().to_owned(),
         })
 }
 

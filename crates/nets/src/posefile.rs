@@ -13,30 +13,46 @@ use ndarray::{Array, Array1, Array2, Array3, ArrayViewD, Ix1, Ix2, Ix3};
 use ndarray_npy::{ReadDataError, ReadableElement, WritableElement, WriteDataError};
 use py_literal::Value as PyValue;
 
-/// Width of the `frames` strings written (NumPy `<U128`).
+/// Width of the `frames` strings written (NumPy `<U128`) when every name fits; longer names
+/// get the next of [`NAME_WIDTHS`] that holds them.
 pub const NAME_CHARS: usize = 128;
+const NAME_CHARS_LONG: usize = 1024;
+const NAME_CHARS_MAX: usize = 8192;
 
-/// A fixed-width NumPy unicode string (UTF-32, padded with NULs).
+/// The string widths a pose file's `frames` are written with, narrowest first: the narrowest
+/// that holds every name is used, so that a long file name is never cut (it would no longer
+/// name its image).
+pub const NAME_WIDTHS: [usize; 3] = [NAME_CHARS, NAME_CHARS_LONG, NAME_CHARS_MAX];
+
+/// A fixed-width NumPy unicode string (UTF-32, padded with NULs), written `W` characters wide
+/// and read at any width.
 #[derive(Debug, Clone, PartialEq)]
-pub struct NpyName(pub String);
+pub struct NpyName<const W: usize = NAME_CHARS>(pub String);
 
-impl WritableElement for NpyName {
+impl<const W: usize> WritableElement for NpyName<W> {
     fn type_descriptor() -> PyValue {
-        PyValue::String(format!("<U{NAME_CHARS}"))
+        PyValue::String(format!("<U{W}"))
     }
 
-    fn write<W: std::io::Write>(&self, mut writer: W) -> Result<(), WriteDataError> {
-        let mut buf = Vec::with_capacity(4 * NAME_CHARS);
-        let mut n = 0;
-        for c in self.0.chars().take(NAME_CHARS) {
-            buf.extend_from_slice(&(c as u32).to_le_bytes());
-            n += 1;
+    fn write<W2: std::io::Write>(&self, mut writer: W2) -> Result<(), WriteDataError> {
+        let n = self.0.chars().count();
+        if n > W {
+            return Err(WriteDataError::Io(std::io::Error::other(format!(
+                "a frame name of {n} characters in strings of {W}"
+            ))));
         }
-        buf.resize(buf.len() + 4 * (NAME_CHARS - n), 0);
+        let mut buf = Vec::with_capacity(4 * W);
+        for c in self.0.chars() {
+            buf.extend_from_slice(&(c as u32).to_le_bytes());
+        }
+        buf.resize(4 * W, 0);
         writer.write_all(&buf).map_err(WriteDataError::from)
     }
 
-    fn write_slice<W: std::io::Write>(slice: &[Self], mut writer: W) -> Result<(), WriteDataError> {
+    fn write_slice<W2: std::io::Write>(
+        slice: &[Self],
+        mut writer: W2,
+    ) -> Result<(), WriteDataError> {
         for s in slice {
             s.write(&mut writer)?;
         }
@@ -167,8 +183,23 @@ impl Poses {
         for (name, a) in self.arrays() {
             npz.add_array(name, &a).map_err(e)?;
         }
-        let names: Array1<NpyName> = self.frames.iter().cloned().map(NpyName).collect();
-        npz.add_array("frames", &names).map_err(e)?;
+        fn names<const W: usize>(frames: &[String]) -> Array1<NpyName<W>> {
+            frames.iter().cloned().map(NpyName::<W>).collect()
+        }
+        let longest = self.frames.iter().map(|n| n.chars().count()).max();
+        match NAME_WIDTHS
+            .iter()
+            .find(|&&w| longest.unwrap_or(0) <= w)
+            .copied()
+        {
+            Some(NAME_CHARS) => npz.add_array("frames", &names::<NAME_CHARS>(&self.frames)),
+            Some(NAME_CHARS_LONG) => {
+                npz.add_array("frames", &names::<NAME_CHARS_LONG>(&self.frames))
+            }
+            Some(NAME_CHARS_MAX) => npz.add_array("frames", &names::<NAME_CHARS_MAX>(&self.frames)),
+            _ => unreachable!("check() refuses longer names"),
+        }
+        .map_err(e)?;
         npz.finish().map_err(e)?;
         std::fs::rename(&tmp, path).map_err(|x| err(x.to_string()))
     }
@@ -428,6 +459,18 @@ impl Poses {
         if self.frames.len() != f {
             return Err(format!("{} frame names for {f} poses", self.frames.len()));
         }
+        let widest = NAME_CHARS_MAX;
+        if let Some((i, n)) = self
+            .frames
+            .iter()
+            .enumerate()
+            .find(|(_, n)| n.chars().count() > widest)
+        {
+            return Err(format!(
+                "frame {i}'s name is {} characters long; a pose file holds names of up to {widest}",
+                n.chars().count()
+            ));
+        }
         if let Some(a) = &self.body_uv {
             want3("body_uv", a, 15, 2)?;
         }
@@ -580,6 +623,22 @@ mod tests {
         let e = Poses::concat(&[cut(0..1), bare]).unwrap_err();
         assert!(e.contains("`left_hand` is in some parts only"), "{e}");
         assert!(Poses::concat(&[]).is_err());
+    }
+
+    #[test]
+    fn long_frame_names_are_kept_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.npz");
+        let mut p = sample();
+        // 129 characters (one past the narrow width, with a character outside ASCII) and 2,000.
+        p.frames[0] = format!("{}/é.png", "d".repeat(123));
+        p.frames[2] = format!("{}.png", "x/".repeat(998));
+        assert_eq!(p.frames[0].chars().count(), 129);
+        p.write(&path).unwrap();
+        assert_eq!(Poses::read(&path).unwrap().frames, p.frames);
+        p.frames[1] = "n".repeat(NAME_CHARS_MAX + 1);
+        let e = p.write(&path).unwrap_err().to_string();
+        assert!(e.contains("frame 1's name is 8193 characters long"), "{e}");
     }
 
     #[test]
