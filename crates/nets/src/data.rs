@@ -188,21 +188,11 @@ pub(crate) fn photometric(px: &mut [[f32; 3]], rng: &mut ChaCha8Rng) {
     }
 }
 
-/// Reads a 256² render of a synthetic dataset: training and evaluation read the network
-/// input directly.
+/// Reads a frame of a synthetic dataset as the 256² network input: a `--size 256` render as it
+/// is, a `--size full` one through the reference preprocessing (as `predict` reads it; each
+/// read then resamples the 1280×1024 frame, so training on such a set is slower).
 pub fn read_render(path: &Path) -> Result<image::RgbImage, DataError> {
-    let rgb = read_rgb(path)?;
-    if rgb.dimensions() != (INPUT_SIDE as u32, INPUT_SIDE as u32) {
-        return Err(DataError::Image {
-            path: path.to_path_buf(),
-            message: format!(
-                "{}×{} image; training reads 256² renders (`egomocap synth --size 256`)",
-                rgb.width(),
-                rgb.height()
-            ),
-        });
-    }
-    Ok(rgb)
+    read_network_input(path)
 }
 
 /// A frame as the networks see it: the 256² input, and the disc-masked frame itself when it
@@ -241,12 +231,16 @@ pub fn network_frame(rgb: image::RgbImage) -> Result<NetworkFrame, String> {
 
 /// Reads a frame as the 256² network input ([`network_frame`]). Errors name the file.
 pub fn read_network_input(path: &Path) -> Result<image::RgbImage, DataError> {
-    network_frame(read_rgb(path)?)
-        .map(|f| f.input)
-        .map_err(|message| DataError::Image {
-            path: path.to_path_buf(),
-            message,
-        })
+    read_network_frame(path).map(|f| f.input)
+}
+
+/// Reads a frame as the networks see it ([`network_frame`]): the input, and the calibrated
+/// frame when it has the built-in camera's size. Errors name the file.
+pub fn read_network_frame(path: &Path) -> Result<NetworkFrame, DataError> {
+    network_frame(read_rgb(path)?).map_err(|message| DataError::Image {
+        path: path.to_path_buf(),
+        message,
+    })
 }
 
 /// The augmentation random stream of item `i` of a batch whose augmentation is seeded with
@@ -582,6 +576,30 @@ mod tests {
                 .unwrap()
                 .is_none()
         );
+    }
+
+    #[test]
+    fn dataset_frames_of_either_render_size_read_as_the_network_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let full = image::RgbImage::from_fn(1280, 1024, |x, y| {
+            image::Rgb([(x % 251) as u8, (y % 241) as u8, ((x + y) % 199) as u8])
+        });
+        let full_path = dir.path().join("full.png");
+        full.save(&full_path).unwrap();
+        let input = read_render(&full_path).unwrap();
+        let expected = egomocap_geometry::preprocess::Preprocess::default()
+            .run(&full)
+            .unwrap()
+            .input_rgb;
+        assert_eq!(input.dimensions(), (256, 256));
+        assert!(input == expected, "not the reference preprocessing's input");
+        let small_path = dir.path().join("small.png");
+        expected.save(&small_path).unwrap();
+        assert!(read_render(&small_path).unwrap() == expected);
+        let odd_path = dir.path().join("odd.png");
+        image::RgbImage::new(640, 480).save(&odd_path).unwrap();
+        let e = read_render(&odd_path).unwrap_err().to_string();
+        assert!(e.contains("odd.png") && e.contains("640×480"), "{e}");
     }
 
     #[test]

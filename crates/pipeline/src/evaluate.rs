@@ -3,7 +3,7 @@
 //! on the hands labelled in view (≥ 7 of 21 joints visible).
 
 use egomocap_geometry::{HandBox, Pixel, HAND_BOX_ENLARGE};
-use egomocap_nets::data::{read_network_input, DataError};
+use egomocap_nets::data::{read_network_frame, DataError};
 use egomocap_nets::predict::BodyModel;
 use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
 use egomocap_skeleton::Joint;
@@ -58,6 +58,9 @@ pub struct StageEvaluation {
     /// are large, cut by the image circle and strongly distorted (docs/hands.md, "Hands at the
     /// lens").
     pub by_camera_distance: Vec<DistanceScores>,
+    /// Whether every crop was cut from the calibrated-size frames (a `--size full` dataset) rather
+    /// than from the 256² network inputs.
+    pub crops_from_frames: bool,
 }
 
 /// Upper ends (metres, exclusive) of the camera-distance groups of
@@ -335,8 +338,10 @@ impl Sums {
     }
 }
 
-/// Runs the body network and the hands stage on `frames` of `ds` (in batches of `batch`,
-/// crops cut from the 256² renders) and scores the hands labelled in view. With `oracle`, the
+/// Runs the body network and the hands stage on `frames` of `ds` (in batches of `batch`) and
+/// scores the hands labelled in view. The crops are cut where `predict whole-body` cuts them:
+/// from the 1280×1024 frames of a `--size full` dataset, from the 256² renders otherwise
+/// ([`StageEvaluation::crops_from_frames`]). With `oracle`, the
 /// crops are cut around the true 2D keypoints instead of the detected ones.
 pub fn evaluate_stage(
     stage: &HandStage,
@@ -356,6 +361,7 @@ pub fn evaluate_stage(
     let mut boxes = Vec::new();
     let mut flags = FlagCounts::default();
     let mut done = 0;
+    let mut crops_from_frames = !frames.is_empty();
     for chunk in frames.chunks(batch.max(1)) {
         let refs: Vec<_> = chunk
             .iter()
@@ -364,10 +370,17 @@ pub fn evaluate_stage(
                     .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))
             })
             .collect::<Result<_, _>>()?;
-        let inputs = refs
+        let read = refs
             .par_iter()
-            .map(|r| read_network_input(&ds.image_path(*r)))
+            .map(|r| read_network_frame(&ds.image_path(*r)))
             .collect::<Result<Vec<_>, _>>()?;
+        let calibrated: Option<Vec<_>> = read.iter().map(|f| f.calibrated.clone()).collect();
+        let inputs: Vec<_> = read.into_iter().map(|f| f.input).collect();
+        let source = match &calibrated {
+            Some(c) => CropSource::Calibrated(c),
+            None => CropSource::Input,
+        };
+        crops_from_frames &= calibrated.is_some();
         let preds = body.predict_images(&inputs);
         let wrists: Vec<[Joint; 2]> = preds.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
         let hands = if oracle {
@@ -378,9 +391,9 @@ pub fn evaluate_stage(
                     [&l.left_hand_uv, &l.right_hand_uv].map(|uv| keypoints_at(uv, r.frame))
                 })
                 .collect();
-            stage.run_with_keypoints(&inputs, CropSource::Input, &wrists, &keypoints)
+            stage.run_with_keypoints(&inputs, source, &wrists, &keypoints)
         } else {
-            stage.run(&inputs, CropSource::Input, &wrists)
+            stage.run(&inputs, source, &wrists)
         }
         .map_err(|e| DataError::Dataset(e.to_string()))?;
         for (r, frame) in refs.iter().zip(&hands) {
@@ -443,6 +456,7 @@ pub fn evaluate_stage(
     let mut all = sums[0].clone();
     all.add(&sums[1]);
     Ok(StageEvaluation {
+        crops_from_frames,
         by_hand_source: by_source
             .into_iter()
             .map(|(source, s)| SourceScores {

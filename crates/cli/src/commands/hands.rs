@@ -603,8 +603,9 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         v["hand_recrop"] = serde_json::json!(recrop);
         out.insert("stage".into(), v);
         text += &format!(
-            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the 256² input, hand pose{}{}) on {} frames, {secs:.0} s\n",
+            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the {}, hand pose{}{}) on {} frames, {secs:.0} s\n",
             if args.oracle_keypoints { "true 2D keypoints" } else { "detector" },
+            if e.crops_from_frames { "1280×1024 frames" } else { "256² input" },
             match stage.turn_test() {
                 t if t > 0.0 => format!(" averaged over turns of 0 and ±{t}°"),
                 _ => String::new(),
@@ -621,7 +622,11 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         for (name, h) in [("left", &e.left), ("right", &e.right), ("both", &e.all)] {
             text += &format!(
                 "{name:<8} {:>7}   {:>20.1} / {:<20.1}   {:>11.1}   {:>10.1}\n",
-                h.hands, h.mpjpe_mm, h.mpjpe_reference_mm, h.pa_mpjpe_mm, h.absolute_mpjpe_mm,
+                h.hands,
+                Mm(h.mpjpe_mm),
+                Mm(h.mpjpe_reference_mm),
+                Mm(h.pa_mpjpe_mm),
+                Mm(h.absolute_mpjpe_mm),
             );
         }
         if e.by_hand_source.len() > 1 {
@@ -632,10 +637,10 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
                     "  {:<34} {:>5} hands   {:>6.1} / {:<6.1}   {:>11.1}   {:>10.1}\n",
                     s.source,
                     h.hands,
-                    h.mpjpe_mm,
-                    h.mpjpe_reference_mm,
-                    h.pa_mpjpe_mm,
-                    h.absolute_mpjpe_mm
+                    Mm(h.mpjpe_mm),
+                    Mm(h.mpjpe_reference_mm),
+                    Mm(h.pa_mpjpe_mm),
+                    Mm(h.absolute_mpjpe_mm)
                 );
             }
         }
@@ -646,15 +651,17 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
                 Some(top) => format!("{:.0}–{:.0} cm", 100.0 * d.min_m, 100.0 * top),
                 None => format!("≥ {:.0} cm", 100.0 * d.min_m),
             };
+            let right = match d.all_hands {
+                0 => "—".to_string(),
+                n => format!("{:.1} % of {n}", 100.0 * d.in_view_right),
+            };
             text += &format!(
-                "  {range:<34} {:>5} hands   {:>6.1} / {:<6.1}   {:>11.1}   {:>10.1}   in view right {:.1} % of {}\n",
+                "  {range:<34} {:>5} hands   {:>6.1} / {:<6.1}   {:>11.1}   {:>10.1}   in view right {right}\n",
                 h.hands,
-                h.mpjpe_mm,
-                h.mpjpe_reference_mm,
-                h.pa_mpjpe_mm,
-                h.absolute_mpjpe_mm,
-                100.0 * d.in_view_right,
-                d.all_hands
+                Mm(h.mpjpe_mm),
+                Mm(h.mpjpe_reference_mm),
+                Mm(h.pa_mpjpe_mm),
+                Mm(h.absolute_mpjpe_mm),
             );
         }
         if let Some(r) = e.uncertainty_spearman {
@@ -742,4 +749,31 @@ fn table(e: &HandPoseEvaluation) -> String {
         s += &format!("uncertainty (softmax spread) vs error, Spearman: {r:.3}\n");
     }
     s
+}
+
+/// Millimetres in a table: the number at the column's precision and width, or "—" for a
+/// group without hands (whose mean is NaN).
+struct Mm(f64);
+
+impl std::fmt::Display for Mm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.is_finite() {
+            std::fmt::Display::fmt(&self.0, f)
+        } else {
+            f.pad("—")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Mm;
+
+    #[test]
+    fn table_millimetres_keep_their_column_and_show_a_dash_for_no_hands() {
+        assert_eq!(format!("[{:>6.1}]", Mm(14.64)), "[  14.6]");
+        assert_eq!(format!("[{:<6.1}]", Mm(3.0)), "[3.0   ]");
+        assert_eq!(format!("[{:>6.1}]", Mm(f64::NAN)), "[     —]");
+        assert_eq!(format!("[{:<6.1}]", Mm(f64::NAN)), "[—     ]");
+    }
 }

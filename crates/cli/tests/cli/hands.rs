@@ -196,8 +196,9 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     let log = std::fs::read_to_string(det.join("log.jsonl")).unwrap();
     assert_eq!(log.matches("\"keypoint_px\"").count(), 3, "{log}");
     assert!(log.contains("val_in_view_accuracy"), "{log}");
-    // `eval hands` of the trained networks on the tiny dataset, with more arguments.
-    let eval_hands = |more: &[&str]| {
+    // `eval hands` of the trained networks on a dataset (the tiny one unless said), with more
+    // arguments.
+    let eval_hands_on = |on: &Path, more: &[&str]| {
         let mut a = vec![
             "eval",
             "hands",
@@ -206,11 +207,12 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
             "--detector-weights",
             p(&det),
             "--data",
-            p(&data),
+            p(on),
         ];
         a.extend_from_slice(more);
         egomocap(&a, "")
     };
+    let eval_hands = |more: &[&str]| eval_hands_on(&data, more);
     let o = eval_hands(&["--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let all: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -276,6 +278,8 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
         let x = st[k].as_f64().unwrap();
         assert!(x.is_finite() && x > 0.0 && x < 2000.0, "{k} = {x}");
     }
+    // 256² renders: the crops are cut from them.
+    assert_eq!(all["stage"]["crops_from_frames"], false);
     // The dataset's hands all move procedurally: one source, holding every hand in view.
     let by_source = all["stage"]["by_hand_source"].as_array().unwrap();
     assert_eq!(by_source.len(), 1, "{by_source:?}");
@@ -503,6 +507,20 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    // Every part of the evaluation reads the full frames too, the stage cutting its crops from
+    // them as `predict` does.
+    for part in ["detector", "stage"] {
+        let o = eval_hands_on(&full, &["--part", part, "--json"]);
+        assert!(o.status.success(), "{part}: {}", stderr(&o));
+        let e: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        // Two frames, two hands each.
+        if part == "detector" {
+            assert_eq!(e["detector"]["all"]["hands"], 4, "{e}");
+        } else {
+            assert_eq!(e["stage"]["crops_from_frames"], true, "{e}");
+            assert_eq!(e["stage"]["in_view"]["hands"], 4, "{e}");
+        }
+    }
     // The JSON is the pose file: its arrays under their names.
     assert_eq!(v["right_hand"].as_array().unwrap().len(), 2);
     assert_eq!(v["right_hand"][0].as_array().unwrap().len(), 21);
