@@ -189,7 +189,9 @@ pub fn eval(args: &EvalBodyArgs) -> Result<()> {
     Ok(())
 }
 
-/// Image files of a folder, sorted by name.
+/// Image files of a folder in frame order: names sorted with their digit runs read as numbers,
+/// so that `2.png` comes before `10.png` (frames numbered without leading zeros, as many
+/// exporters write them, would otherwise be refined over time out of order).
 fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
@@ -200,7 +202,7 @@ fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
                 .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
         })
         .collect();
-    files.sort();
+    alphanumeric_sort::sort_path_slice(&mut files);
     Ok(files)
 }
 
@@ -362,20 +364,45 @@ fn predict_resumably(
     Ok(Some(poses))
 }
 
-/// What `predict` must see again to resume a run: every setting that changes its poses, and
-/// the working folder, which gives relative paths (weights, calibration) their meaning.
+/// What `predict` must see again to resume a run: every setting that changes its poses, the
+/// working folder, which gives relative paths (weights, calibration) their meaning, and the
+/// frames in their order (a frame added to the folder, or another order, would shift every
+/// frame after the part already done).
 fn run_key(command: &str, io: &PredictIoArgs, settings: &[&dyn std::fmt::Debug]) -> String {
     let input = io.input.canonicalize().unwrap_or_else(|_| io.input.clone());
+    let names: Vec<String> = input_frames(&io.input)
+        .map(|f| f.into_iter().map(|(_, name)| name).collect())
+        .unwrap_or_default();
     let mut key = format!(
-        "{command} {}\ncalibration {:?}\nin {:?}",
+        "{command} {}\ncalibration {:?}\nin {:?}\nframes {}",
         input.display(),
         io.calib,
-        std::env::current_dir().ok()
+        std::env::current_dir().ok(),
+        names_digest(&names)
     );
     for s in settings {
         key.push_str(&format!("\n{s:?}"));
     }
     key
+}
+
+/// The frame names in order as `count first … last fnv1a64`: FNV-1a over every name, written
+/// out here because the standard library's hasher may change between Rust releases and the key
+/// is compared with one saved by an earlier run.
+fn names_digest(names: &[String]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for name in names {
+        for b in name.bytes().chain([0]) {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!(
+        "{} {} … {} {h:016x}",
+        names.len(),
+        names.first().map_or("", String::as_str),
+        names.last().map_or("", String::as_str)
+    )
 }
 
 /// The weights files a run reads — each as its resolved path, length and modification time —
@@ -571,4 +598,60 @@ fn splits_mm(
     egomocap_pipeline::score::VisibilitySplit,
 ) {
     (ev.ray.into(), ev.visibility.into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::image_files;
+
+    #[test]
+    fn frames_numbered_without_leading_zeros_come_in_frame_order() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in [
+            "10.png",
+            "2.png",
+            "1.png",
+            "notes.txt",
+            "frame_9.JPG",
+            "frame_11.jpg",
+            "0.jpeg",
+        ] {
+            std::fs::write(dir.path().join(name), b"").unwrap();
+        }
+        let names: Vec<String> = image_files(dir.path())
+            .unwrap()
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "0.jpeg",
+                "1.png",
+                "2.png",
+                "10.png",
+                "frame_9.JPG",
+                "frame_11.jpg"
+            ]
+        );
+    }
+
+    #[test]
+    fn the_frames_digest_changes_with_a_frame_added_or_reordered() {
+        let v = |n: &[&str]| n.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let d = |n: &[&str]| super::names_digest(&v(n));
+        // FNV-1a 64 of the empty input is its offset basis.
+        assert_eq!(d(&[]), "0  …  cbf29ce484222325");
+        // FNV-1a 64 of the one byte 0 (the separator after an empty name), by hand:
+        // (basis ^ 0) · prime mod 2^64.
+        let one = 0xcbf2_9ce4_8422_2325u64.wrapping_mul(0x0000_0100_0000_01b3);
+        assert_eq!(d(&[""]), format!("1  …  {one:016x}"));
+        let base = d(&["1.png", "2.png", "10.png"]);
+        assert!(base.starts_with("3 1.png … 10.png "), "{base}");
+        assert_ne!(base, d(&["1.png", "10.png", "2.png"]));
+        assert_ne!(base, d(&["1.png", "2.png", "3.png", "10.png"]));
+        // The separator keeps ["ab", "c"] apart from ["a", "bc"].
+        assert_ne!(d(&["ab", "c"]), d(&["a", "bc"]));
+        assert_eq!(base, d(&["1.png", "2.png", "10.png"]));
+    }
 }
