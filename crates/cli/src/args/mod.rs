@@ -113,6 +113,10 @@ pub struct CaptureArgs {
     /// Skip unreadable images instead of stopping at the first.
     #[arg(long)]
     pub skip_bad: bool,
+    /// Frame rate of the frames, frames/s, for the refinement (`refine --fps`); default: the
+    /// prior's rate (the shipped one: 30).
+    #[arg(long)]
+    pub fps: Option<f64>,
 }
 
 #[derive(Debug, Args)]

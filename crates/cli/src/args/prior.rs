@@ -197,6 +197,12 @@ pub struct RefineArgs {
     /// training clips (docs/hands.md, "Over time").
     #[arg(long, value_name = "FRAMES", default_value_t = 1.0)]
     pub in_view_sigma: f64,
+    /// Frame rate of the pose file, frames/s. The prior learned motion at its own rate (the
+    /// shipped one: 30); a file at another rate is resampled to it, refined, and interpolated
+    /// back at its own frames (--sigma is then in frames of the prior's rate, --in-view-sigma
+    /// in the file's). Default: the prior's rate.
+    #[arg(long)]
+    pub fps: Option<f64>,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,

@@ -61,13 +61,17 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         })?;
     }
     eprintln!("2/{}: refined over time by the motion prior", stages(args));
-    stage(vec![
+    let mut argv: Vec<OsString> = vec![
         "refine".into(),
         "--input".into(),
         raw.clone().into(),
         "--out".into(),
         args.out.clone().into(),
-    ])?;
+    ];
+    if let Some(fps) = args.fps {
+        argv.extend(["--fps".into(), fps.to_string().into()]);
+    }
+    stage(argv)?;
     if let Some(sheet) = &args.sheet {
         eprintln!("3/3: the contact sheet");
         let mut argv: Vec<OsString> = vec![

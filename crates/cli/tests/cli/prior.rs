@@ -115,8 +115,14 @@ fn train_prior_refine_and_eval_prior_work_together() {
         assert!(o.status.success(), "{}", stderr(&o));
         serde_json::from_str(&stdout(&o)).unwrap()
     };
+    // A file at 60 frames/s is refined at the prior's rate and comes back with all its frames.
+    let v = refine_with(&run, &["--fps", "60"]);
+    assert_eq!(v["frames"], 20);
+    assert_eq!(v["fps"], 60.0);
+    assert!(v["prior_fps"].as_f64().unwrap() > 0.0, "{v}");
     let v = refine_with(&run, &[]);
     assert_eq!(v["frames"], 20);
+    assert_eq!(v["fps"], v["prior_fps"]);
     let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
     let refined: ndarray::Array3<f32> = npz.by_name("body").unwrap();
     let input: ndarray::Array3<f32> = npz.by_name("body_input").unwrap();
@@ -160,6 +166,12 @@ fn train_prior_refine_and_eval_prior_work_together() {
     // A first step outside the prior's schedule, or none: refused, not clamped.
     refused(&poses, &run, &["--steps", "1001"], "1..=1000");
     refused(&poses, &run, &["--steps", "0"], "--steps");
+    refused(
+        &poses,
+        &run,
+        &["--fps", "0"],
+        "--fps 0 must be a positive frame rate",
+    );
     // Every method on the held-out clip, one table.
     let eval_prior = |weights: &Path, extra: &[&str]| -> serde_json::Value {
         let mut args = vec![

@@ -7,6 +7,7 @@ pub mod denoiser;
 pub mod features;
 pub mod model;
 pub mod refine;
+pub mod resample;
 pub mod schedule;
 pub mod simulate;
 pub mod train;

@@ -1,6 +1,9 @@
 //! `egomocap refine`: a pose file refined over time, resumable.
 
 use super::*;
+use egomocap_nets::prior::resample::{
+    back_to_source, resample_observation, resampled_times, same_rate,
+};
 
 /// A 64-bit FNV-1a hash of `bytes`: whether a resumed run reads the same input file.
 pub(super) fn content_hash(bytes: &[u8]) -> u64 {
@@ -23,6 +26,12 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         _ => Some(load_prior(&args.refine)?),
     };
     let recommended = model.as_ref().and_then(|m| m.meta.recommended.clone());
+    let prior_fps = model.as_ref().map_or(30.0, |m| m.meta.config.fps);
+    let fps = args.fps.unwrap_or(prior_fps);
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(bad_input!("--fps {fps} must be a positive frame rate"));
+    }
+    let resample = !same_rate(fps, prior_fps);
     let method = match args.method {
         RefineMethod::Gaussian => {
             let sigma = args
@@ -56,7 +65,7 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
     let bytes =
         std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
     let key = format!(
-        "refine {} in {:?}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}, in-view sigma {}",
+        "refine {} in {:?}\n{:016x}\n{:?}\n{:?}\nsigma {:?}, fixed u {:?}, in-view sigma {}, fps {fps}",
         args.input.display(),
         std::env::current_dir().ok(),
         content_hash(&bytes),
@@ -96,7 +105,13 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
             seed: base.seed.wrapping_add(i as u64),
             ..base.clone()
         };
-        let refined = run_method(model.as_ref(), &ob, method, &s);
+        let refined = if resample {
+            let at = resampled_times(r.len(), fps, prior_fps);
+            let at_prior = run_method(model.as_ref(), &resample_observation(&ob, &at), method, &s);
+            back_to_source(&at_prior, &at, r.len())
+        } else {
+            run_method(model.as_ref(), &ob, method, &s)
+        };
         for (k, f) in r.clone().enumerate() {
             for (j, p) in refined[k].iter().take(15).enumerate() {
                 for (c, v) in p.iter().enumerate() {
@@ -151,12 +166,19 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
                 "method": format!("{:?}", args.method).to_lowercase(),
                 "seconds": secs,
                 "mean_abs_change_mm": moved * 1000.0,
+                "fps": fps,
+                "prior_fps": prior_fps,
                 "out": args.out.display().to_string(),
             })
         );
     } else {
+        let rate = if resample {
+            format!(" at {fps} frames/s, resampled to the prior's {prior_fps}")
+        } else {
+            String::new()
+        };
         eprintln!(
-            "refined {} frames in {} in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
+            "refined {} frames in {}{rate} in {secs:.1} s (mean change {:.1} mm per coordinate); wrote {}",
             poses.frames(),
             crate::commands::count(seqs.len(), "sequence"),
             moved * 1000.0,
