@@ -5,11 +5,11 @@
 //! `body_hm` (F, 15); hands add `left_hand` / `right_hand` (F, 21, 3), their uncertainties
 //! (F, 21), the detector's `left_hand_in_view` / `right_hand_in_view` (F) in [0, 1] and 2D
 //! keypoints `left_hand_uv` / `right_hand_uv` (F, 21, 2); the refiner adds `body_input`
-//! (F, 15, 3), the unrefined body.
+//! (F, 15, 3), the unrefined body; `fps` (a scalar) is the frame rate, when known.
 
 use std::path::{Path, PathBuf};
 
-use ndarray::{Array, Array1, Array2, Array3, ArrayViewD, Ix1, Ix2, Ix3};
+use ndarray::{Array, Array0, Array1, Array2, Array3, ArrayViewD, Ix0, Ix1, Ix2, Ix3};
 use ndarray_npy::{ReadDataError, ReadableElement, WritableElement, WriteDataError};
 use py_literal::Value as PyValue;
 
@@ -127,6 +127,9 @@ pub struct Poses {
     pub right_hand_uv: Option<Array3<f32>>,
     /// (F, 15, 3) the body before refinement.
     pub body_input: Option<Array3<f32>>,
+    /// Frames per second, when known (`predict`: a synthetic dataset's rate, or `--fps`);
+    /// `refine` refines at the prior's rate and resamples a file at another one.
+    pub fps: Option<f32>,
 }
 
 /// Why a pose file could not be read or written.
@@ -159,6 +162,7 @@ impl Poses {
             left_hand_uv: None,
             right_hand_uv: None,
             body_input: None,
+            fps: None,
         }
     }
 
@@ -183,6 +187,9 @@ impl Poses {
         for (name, a) in self.arrays() {
             npz.add_array(name, &a).map_err(e)?;
         }
+        if let Some(fps) = self.fps {
+            npz.add_array("fps", &ndarray::arr0(fps)).map_err(e)?;
+        }
         fn names<const W: usize>(frames: &[String]) -> Array1<NpyName<W>> {
             frames.iter().cloned().map(NpyName::<W>).collect()
         }
@@ -204,7 +211,8 @@ impl Poses {
         std::fs::rename(&tmp, path).map_err(|x| err(x.to_string()))
     }
 
-    /// Every float array the file holds, by its name in the file, in the order written.
+    /// Every float array the file holds, by its name in the file, in the order written (the
+    /// scalar `fps` apart).
     pub fn arrays(&self) -> Vec<(&'static str, ArrayViewD<'_, f32>)> {
         fn d<D: ndarray::Dimension>(a: &Option<Array<f32, D>>) -> Option<ArrayViewD<'_, f32>> {
             a.as_ref().map(|a| a.view().into_dyn())
@@ -248,6 +256,9 @@ impl Poses {
         for (name, a) in self.arrays() {
             m.insert(name.into(), nested(a));
         }
+        if let Some(fps) = self.fps {
+            m.insert("fps".into(), serde_json::json!(fps));
+        }
         serde_json::Value::Object(m)
     }
 
@@ -281,11 +292,12 @@ impl Poses {
             left_hand_uv: opt(&self.left_hand_uv, &r),
             right_hand_uv: opt(&self.right_hand_uv, &r),
             body_input: opt(&self.body_input, &r),
+            fps: self.fps,
         }
     }
 
     /// The frames of `parts` one after another (e.g. the batches of an interrupted run). An
-    /// optional array must be in every part or in none.
+    /// optional array must be in every part or in none, and the parts share one frame rate.
     pub fn concat(parts: &[Poses]) -> Result<Poses, String> {
         fn join<A: Clone, D: ndarray::RemoveAxis>(
             name: &str,
@@ -335,7 +347,11 @@ impl Poses {
             left_hand_uv: all3("left_hand_uv", |p| p.left_hand_uv.as_ref())?,
             right_hand_uv: all3("right_hand_uv", |p| p.right_hand_uv.as_ref())?,
             body_input: all3("body_input", |p| p.body_input.as_ref())?,
+            fps: parts.first().and_then(|p| p.fps),
         };
+        if parts.iter().any(|q| q.fps != p.fps) {
+            return Err("the parts have different frame rates (`fps`)".into());
+        }
         p.check()?;
         Ok(p)
     }
@@ -391,6 +407,14 @@ impl Poses {
         };
         let left_hand_in_view = a1("left_hand_in_view")?;
         let right_hand_in_view = a1("right_hand_in_view")?;
+        let fps = if has("fps") {
+            let a: Array0<f32> = npz
+                .array::<f32, Ix0>("fps")
+                .map_err(get("fps", "a float32 scalar"))?;
+            Some(a.into_scalar())
+        } else {
+            None
+        };
         let frames = if has("frames") {
             npz.array::<NpyName, Ix1>("frames")
                 .map_err(get("frames", "NumPy unicode strings"))?
@@ -415,6 +439,7 @@ impl Poses {
             left_hand_uv,
             right_hand_uv,
             body_input,
+            fps,
         };
         p.check().map_err(err)?;
         Ok(p)
@@ -456,6 +481,9 @@ impl Poses {
         };
         want3("body", &self.body, 15, 3)?;
         want2("body_uncertainty", &self.body_uncertainty, 15, true)?;
+        if let Some(fps) = self.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
+            return Err(format!("`fps` is {fps}; a frame rate is positive"));
+        }
         if self.frames.len() != f {
             return Err(format!("{} frame names for {f} poses", self.frames.len()));
         }
@@ -574,6 +602,17 @@ mod tests {
         let q = Poses::read(&path).unwrap();
         assert_eq!(p, q);
         assert_eq!(q.sequences(), vec![0..2, 2..3]);
+        assert_eq!(q.fps, None);
+        // The frame rate, a scalar, when known; as NumPy stores one (shape ()).
+        let p = Poses {
+            fps: Some(59.94),
+            ..sample()
+        };
+        p.write(&path).unwrap();
+        assert_eq!(Poses::read(&path).unwrap().fps, Some(59.94));
+        let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&path).unwrap()).unwrap();
+        let fps: ndarray::Array0<f32> = npz.by_name("fps.npy").unwrap();
+        assert_eq!(fps.into_scalar(), 59.94);
     }
 
     #[test]
@@ -604,6 +643,8 @@ mod tests {
         assert_eq!(v["left_hand_in_view"][1], 0.75);
         assert_eq!(v["left_hand_uv"][0][20][1], 300.0);
         assert!(v["body_uv"][0][0][0].is_null());
+        p.fps = Some(60.0);
+        assert_eq!(p.to_json()["fps"], 60.0);
     }
 
     #[test]
@@ -622,6 +663,10 @@ mod tests {
         bare.left_hand = None;
         let e = Poses::concat(&[cut(0..1), bare]).unwrap_err();
         assert!(e.contains("`left_hand` is in some parts only"), "{e}");
+        let mut faster = cut(1..3);
+        faster.fps = Some(60.0);
+        let e = Poses::concat(&[cut(0..1), faster]).unwrap_err();
+        assert!(e.contains("different frame rates"), "{e}");
         assert!(Poses::concat(&[]).is_err());
     }
 
@@ -662,6 +707,12 @@ mod tests {
         p.left_hand_uv = Some(Array3::zeros((p.frames(), 20, 2)));
         let e = p.write(&path).unwrap_err().to_string();
         assert!(e.contains("`left_hand_uv` has shape"), "{e}");
+        let p = Poses {
+            fps: Some(0.0),
+            ..sample()
+        };
+        let e = p.write(&path).unwrap_err().to_string();
+        assert!(e.contains("`fps` is 0; a frame rate is positive"), "{e}");
         std::fs::write(&path, b"not a zip").unwrap();
         let e = Poses::read(&path).unwrap_err().to_string();
         assert!(e.contains("p.npz") && e.contains("not an npz"), "{e}");

@@ -97,6 +97,10 @@ pub struct PredictIoArgs {
     /// Also print the pose file on stdout as one JSON object (its arrays under their names).
     #[arg(long)]
     pub json: bool,
+    /// Frame rate of the frames, frames/s, recorded in the pose file (`fps`) for `refine`;
+    /// default: a synthetic dataset's own, else none (`refine` then takes the prior's rate).
+    #[arg(long)]
+    pub fps: Option<f64>,
     /// Skip unreadable images (listed at the end) instead of stopping at the first.
     #[arg(long)]
     pub skip_bad: bool,

@@ -113,8 +113,9 @@ pub struct CaptureArgs {
     /// Skip unreadable images instead of stopping at the first.
     #[arg(long)]
     pub skip_bad: bool,
-    /// Frame rate of the frames, frames/s, for the refinement (`refine --fps`); default: the
-    /// prior's rate (the shipped one: 30).
+    /// Frame rate of the frames, frames/s: recorded in both pose files, and the refinement
+    /// runs at the prior's rate, resampling to it (`refine --fps`); default: a synthetic
+    /// dataset's own, else the prior's rate (the shipped one: 30).
     #[arg(long)]
     pub fps: Option<f64>,
 }

@@ -200,7 +200,8 @@ pub struct RefineArgs {
     /// Frame rate of the pose file, frames/s. The prior learned motion at its own rate (the
     /// shipped one: 30); a file at another rate is resampled to it, refined, and interpolated
     /// back at its own frames (--sigma is then in frames of the prior's rate, --in-view-sigma
-    /// in the file's). Default: the prior's rate.
+    /// in the file's). Default: the file's `fps` (`predict` records a dataset's rate or its
+    /// --fps), else the prior's rate.
     #[arg(long)]
     pub fps: Option<f64>,
     /// Print a JSON summary.

@@ -347,9 +347,14 @@ fn predict_resumably(
     key: String,
     mut poses_of: impl FnMut(FrameBatch) -> Result<Poses>,
 ) -> Result<Option<Poses>> {
+    let fps = frames_fps(io)?;
     let mut partial = PartialPoses::open(&io.out, key)?;
     let finished = for_each_batch(&io.input, batch, io.skip_bad, partial.frames_done(), |b| {
-        let poses = b.frames.map(&mut poses_of).transpose()?;
+        let poses = b
+            .frames
+            .map(&mut poses_of)
+            .transpose()?
+            .map(|p| Poses { fps, ..p });
         partial.push(poses, b.frames_done, b.skipped)?;
         Ok(io.stop_after.is_none_or(|n| (b.frames_done as u64) < n))
     })?;
@@ -364,6 +369,21 @@ fn predict_resumably(
     Ok(Some(poses))
 }
 
+/// The frame rate to record in the pose file: `--fps`, else a synthetic dataset's.
+fn frames_fps(io: &PredictIoArgs) -> Result<Option<f32>> {
+    if let Some(fps) = io.fps {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(bad_input!("--fps {fps} must be a positive frame rate"));
+        }
+        return Ok(Some(fps as f32));
+    }
+    if !io.input.join("meta.json").exists() {
+        return Ok(None);
+    }
+    let ds = Dataset::open(&io.input).map_err(|e| bad_input!("{e}"))?;
+    Ok(Some(ds.meta.settings.fps as f32))
+}
+
 /// What `predict` must see again to resume a run: every setting that changes its poses, the
 /// working folder, which gives relative paths (weights, calibration) their meaning, and the
 /// frames in their order (a frame added to the folder, or another order, would shift every
@@ -374,11 +394,12 @@ fn run_key(command: &str, io: &PredictIoArgs, settings: &[&dyn std::fmt::Debug])
         .map(|f| f.into_iter().map(|(_, name)| name).collect())
         .unwrap_or_default();
     let mut key = format!(
-        "{command} {}\ncalibration {:?}\nin {:?}\nframes {}",
+        "{command} {}\ncalibration {:?}\nin {:?}\nframes {}\nfps {:?}",
         input.display(),
         io.calib,
         std::env::current_dir().ok(),
-        names_digest(&names)
+        names_digest(&names),
+        io.fps
     );
     for s in settings {
         key.push_str(&format!("\n{s:?}"));

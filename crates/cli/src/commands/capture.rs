@@ -55,6 +55,9 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         if args.skip_bad {
             argv.push("--skip-bad".into());
         }
+        if let Some(fps) = args.fps {
+            argv.extend(["--fps".into(), fps.to_string().into()]);
+        }
         stage(argv)?;
         crate::io::write_atomic(&key_path, |tmp| {
             std::fs::write(tmp, &made_with).map_err(anyhow::Error::from)

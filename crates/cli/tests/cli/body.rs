@@ -33,6 +33,10 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert_eq!(body.shape(), &[3, 15, 3]);
     let unc: ndarray::Array2<f32> = npz.by_name("body_uncertainty").unwrap();
     assert!(unc.iter().all(|u| (0.0..=1.0).contains(u)));
+    // A synthetic dataset's frame rate (the generator's default, 30 frames/s) is recorded.
+    let fps: ndarray::Array0<f32> = npz.by_name("fps").unwrap();
+    assert_eq!(fps.into_scalar(), 30.0);
+    assert_eq!(v["fps"], 30.0);
     // Stopped after a frame and resumed: the same file as in one go, the part removed.
     let part = dir.path().join("out/part.npz");
     let kept = dir.path().join("out/part.npz.partial");
@@ -323,6 +327,10 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
         assert!(o.status.success(), "{}", stderr(&o));
         let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
         let body: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+        // A folder of images has no frame rate unless told.
+        assert!(npz
+            .by_name::<ndarray::OwnedRepr<f32>, ndarray::Ix0>("fps")
+            .is_err());
         (body, stderr(&o))
     };
     let egosyn = shared("calibration/fisheye.calibration.json");

@@ -83,8 +83,10 @@ fn train_prior_refine_and_eval_prior_work_together() {
     }
     // A body-only pose file of two 10-frame sequences.
     let poses = dir.path().join("poses.npz");
-    {
-        let mut npz = ndarray_npy::NpzWriter::new(std::fs::File::create(&poses).unwrap());
+    // The same poses in a file that records its frame rate.
+    let poses60 = dir.path().join("poses60.npz");
+    for (file, fps) in [(&poses, None), (&poses60, Some(60f32))] {
+        let mut npz = ndarray_npy::NpzWriter::new(std::fs::File::create(file).unwrap());
         let body = ndarray::Array3::<f32>::from_shape_fn((20, 15, 3), |(f, j, c)| {
             [0.01 * j as f32, 0.3, 0.5][c] + 0.002 * f as f32
         });
@@ -94,6 +96,9 @@ fn train_prior_refine_and_eval_prior_work_together() {
             &ndarray::Array2::<f32>::from_elem((20, 15), 0.2),
         )
         .unwrap();
+        if let Some(fps) = fps {
+            npz.add_array("fps", &ndarray::arr0(fps)).unwrap();
+        }
         npz.finish().unwrap();
     }
     let out = dir.path().join("refined.npz");
@@ -120,6 +125,31 @@ fn train_prior_refine_and_eval_prior_work_together() {
     assert_eq!(v["frames"], 20);
     assert_eq!(v["fps"], 60.0);
     assert!(v["prior_fps"].as_f64().unwrap() > 0.0, "{v}");
+    let by_flag = std::fs::read(&out).unwrap();
+    // A file that records 60 frames/s is refined as --fps 60 refines it, and says so.
+    let o = egomocap(
+        &[
+            "refine",
+            "--input",
+            p(&poses60),
+            "--out",
+            p(&out),
+            "--weights",
+            p(&run),
+            "--steps",
+            "4",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("at 60 frames/s"), "{}", stderr(&o));
+    let mut a = ndarray_npy::NpzReader::new(std::io::Cursor::new(by_flag)).unwrap();
+    let mut b = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
+    let (x, y): (ndarray::Array3<f32>, ndarray::Array3<f32>) =
+        (a.by_name("body").unwrap(), b.by_name("body").unwrap());
+    assert_eq!(x, y);
+    let fps: ndarray::Array0<f32> = b.by_name("fps").unwrap();
+    assert_eq!(fps.into_scalar(), 60.0);
     let v = refine_with(&run, &[]);
     assert_eq!(v["frames"], 20);
     assert_eq!(v["fps"], v["prior_fps"]);

@@ -27,7 +27,9 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
     };
     let recommended = model.as_ref().and_then(|m| m.meta.recommended.clone());
     let prior_fps = model.as_ref().map_or(30.0, |m| m.meta.config.fps);
-    let fps = args.fps.unwrap_or(prior_fps);
+    // Told, else the file's own, else taken to be the prior's.
+    let known_fps = args.fps.or(poses.fps.map(f64::from));
+    let fps = known_fps.unwrap_or(prior_fps);
     if !(fps.is_finite() && fps > 0.0) {
         return Err(bad_input!("--fps {fps} must be a positive frame rate"));
     }
@@ -96,6 +98,7 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
     );
     // The refined body no longer matches the heatmap's pixels.
     out.body_uv = None;
+    out.fps = known_fps.map(|f| f as f32);
     for (i, r) in seqs.iter().enumerate() {
         if r.end <= partial.frames_done() {
             continue;
