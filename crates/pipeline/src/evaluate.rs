@@ -380,7 +380,7 @@ pub fn evaluate_stage(
             Some(c) => CropSource::Calibrated(c),
             None => CropSource::Input,
         };
-        crops_from_frames &= calibrated.is_some();
+        crops_from_frames &= calibrated.is_some() && !stage.crops_from_input();
         let preds = body.predict_images(&inputs);
         let wrists: Vec<[Joint; 2]> = preds.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
         let hands = if oracle {

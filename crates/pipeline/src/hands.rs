@@ -175,6 +175,9 @@ pub struct HandStage {
     recrop: Option<f64>,
     /// Set by [`HandStage::with_in_view`].
     in_view_source: InViewSource,
+    /// Set by [`HandStage::with_crops_from_input`]: cut every crop from the 256² input, even
+    /// where the calibrated frames are given.
+    crops_from_input: bool,
 }
 
 /// The detector's output for one frame.
@@ -199,7 +202,23 @@ impl HandStage {
             turns: Vec::new(),
             recrop: None,
             in_view_source: DEFAULT_IN_VIEW,
+            crops_from_input: false,
         }
+    }
+
+    /// Cut the hand crops from the 256² network inputs even where [`CropSource::Calibrated`]
+    /// frames are given (off: from the frames, as the original). The shipped hand-pose
+    /// network learned on crops cut from 256² renders, which are blurrier than crops of the
+    /// full frame, and scores better on such crops (docs/hands.md, "Crops from the full
+    /// frame"); the command line turns this on by default.
+    pub fn with_crops_from_input(mut self, on: bool) -> Self {
+        self.crops_from_input = on;
+        self
+    }
+
+    /// See [`HandStage::with_crops_from_input`].
+    pub fn crops_from_input(&self) -> bool {
+        self.crops_from_input
     }
 
     /// Where the hands' in-view probabilities come from (default: [`DEFAULT_IN_VIEW`]).
@@ -484,6 +503,11 @@ impl HandStage {
         if inputs.is_empty() {
             return Ok(Vec::new());
         }
+        let source = if self.crops_from_input {
+            CropSource::Input
+        } else {
+            source
+        };
         let detections = match oracle {
             None => self.detect(inputs),
             Some(k) => k
@@ -849,6 +873,28 @@ mod tests {
             .run(&inputs, CropSource::Input, &wrists[..1])
             .unwrap_err();
         assert!(e.to_string().contains("2 frames but 1"), "{e}");
+    }
+
+    #[test]
+    fn crops_from_the_input_ignore_the_calibrated_frames() {
+        // An input and a calibrated frame that do not agree: the crops show which was cut.
+        let inputs = vec![RgbImage::from_fn(256, 256, |x, y| {
+            image::Rgb([(x % 256) as u8, (y % 256) as u8, 128])
+        })];
+        let frames = vec![RgbImage::from_pixel(1280, 1024, image::Rgb([10, 200, 30]))];
+        let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
+        let joints = |stage: &HandStage, source: CropSource| -> Vec<Vec<Joint>> {
+            let out = stage.run(&inputs, source, &wrists).unwrap();
+            out[0].iter().map(|h| h.joints.to_vec()).collect()
+        };
+        let stage = tiny_stage();
+        assert!(!stage.crops_from_input());
+        let from_input = joints(&stage, CropSource::Input);
+        let from_frames = joints(&stage, CropSource::Calibrated(&frames));
+        assert_ne!(from_input, from_frames);
+        let stage = stage.with_crops_from_input(true);
+        assert!(stage.crops_from_input());
+        assert_eq!(joints(&stage, CropSource::Calibrated(&frames)), from_input);
     }
 
     #[test]

@@ -31,6 +31,21 @@ pub struct HandWeightsArgs {
     #[arg(long, value_name = "SOURCE", default_value = egomocap_pipeline::hands::DEFAULT_IN_VIEW.name(),
           value_parser = egomocap_pipeline::hands::InViewSource::ALL.map(|s| s.name()))]
     pub in_view: String,
+    /// Where the hand crops are cut from when the frames are full 1280×1024 images: `input`
+    /// (the 256² network input, as the shipped hand-pose network was trained: 2.0 mm better
+    /// root-aligned on held-out frames) or `frames` (the full frame, as the original;
+    /// docs/hands.md, "Crops from the full frame"). 256² frames are always their own input.
+    #[arg(long, value_name = "FROM", value_enum, default_value_t = CropsFrom::Input)]
+    pub hand_crops_from: CropsFrom,
+}
+
+/// See [`HandWeightsArgs::hand_crops_from`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CropsFrom {
+    /// The full calibrated frame.
+    Frames,
+    /// The 256² network input.
+    Input,
 }
 
 #[derive(Debug, Clone, Args)]

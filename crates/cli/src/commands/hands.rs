@@ -459,9 +459,8 @@ pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Res
         .map_err(|e| bad_input!("--hand-turn-test: {e}"))?
         .with_recrop((pose.hand_recrop != 0.0).then_some(pose.hand_recrop))
         .map_err(|e| bad_input!("--hand-recrop: {e}"))?
-        .with_in_view(
-            InViewSource::parse(&pose.in_view).map_err(|e| bad_input!("--in-view: {e}"))?,
-        );
+        .with_in_view(InViewSource::parse(&pose.in_view).map_err(|e| bad_input!("--in-view: {e}"))?)
+        .with_crops_from_input(pose.hand_crops_from == crate::args::CropsFrom::Input);
     match detector.box_enlarge {
         Some(f) => stage
             .with_box_enlarge(f)

@@ -509,18 +509,26 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     // Every part of the evaluation reads the full frames too, the stage cutting its crops from
     // them as `predict` does.
-    for part in ["detector", "stage"] {
-        let o = eval_hands_on(&full, &["--part", part, "--json"]);
-        assert!(o.status.success(), "{part}: {}", stderr(&o));
+    // Two frames, two hands each.
+    let o = eval_hands_on(&full, &["--part", "detector", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(e["detector"]["all"]["hands"], 4, "{e}");
+    // The crops from the 256² input by default, from the full frames when asked.
+    let mut stage_mm = Vec::new();
+    for (from, frames) in [("input", false), ("frames", true)] {
+        let args = ["--part", "stage", "--hand-crops-from", from, "--json"];
+        let o = eval_hands_on(&full, &args);
+        assert!(o.status.success(), "{from}: {}", stderr(&o));
         let e: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-        // Two frames, two hands each.
-        if part == "detector" {
-            assert_eq!(e["detector"]["all"]["hands"], 4, "{e}");
-        } else {
-            assert_eq!(e["stage"]["crops_from_frames"], true, "{e}");
-            assert_eq!(e["stage"]["in_view"]["hands"], 4, "{e}");
-        }
+        assert_eq!(e["stage"]["crops_from_frames"], frames, "{e}");
+        assert_eq!(e["stage"]["in_view"]["hands"], 4, "{e}");
+        stage_mm.push(e["stage"]["all"]["mpjpe_mm"].as_f64().unwrap());
     }
+    assert_ne!(
+        stage_mm[0], stage_mm[1],
+        "the two crops give the same hands"
+    );
     // The JSON is the pose file: its arrays under their names.
     assert_eq!(v["right_hand"].as_array().unwrap().len(), 2);
     assert_eq!(v["right_hand"][0].as_array().unwrap().len(), 21);
