@@ -40,7 +40,7 @@ pub struct EvalBodyArgs {
     #[arg(long, value_name = "DIR")]
     pub data: PathBuf,
     /// Evaluate this many evenly spaced frames (default: all).
-    #[arg(long)]
+    #[arg(long, value_parser = super::at_least_one)]
     pub frames: Option<usize>,
     /// Print JSON (the keys of `egomocap eval --json`, plus "uncertainty").
     #[arg(long)]

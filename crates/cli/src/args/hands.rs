@@ -79,7 +79,7 @@ pub struct EvalHandsArgs {
     #[arg(long, value_name = "DIR")]
     pub data: PathBuf,
     /// Use every N-th frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::at_least_one)]
     pub every: usize,
     /// What to score: `pose` (the hand-pose network on the rendered crops), `detector`,
     /// `stage` (detector → crops → hand pose → body wrists), or `all`.
@@ -137,7 +137,7 @@ pub struct TrainHandPoseArgs {
     #[arg(long, default_value_t = 1024)]
     pub val_crops: usize,
     /// Use every N-th training frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::at_least_one)]
     pub every: usize,
     /// Train without photometric augmentation.
     #[arg(long)]
@@ -265,7 +265,7 @@ pub struct CalibrateDetectorArgs {
     #[arg(long, value_name = "DIR", num_args = 1.., required = true)]
     pub data: Vec<PathBuf>,
     /// Use every N-th frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::at_least_one)]
     pub every: usize,
     /// Frames per forward pass.
     #[arg(long, default_value_t = 16)]

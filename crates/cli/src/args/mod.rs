@@ -39,6 +39,16 @@ pub struct Cli {
     pub device: ComputeDevice,
 }
 
+/// A count of at least 1 (`--every 0` or `--frames 0` would otherwise mean nothing, or be
+/// quietly read as 1).
+pub(crate) fn at_least_one(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// A `--device` this build can run on (a GPU it was built without is refused here, naming the
 /// feature to build with).
 fn parse_device(text: &str) -> Result<ComputeDevice, String> {
@@ -173,4 +183,18 @@ pub struct DemoArgs {
     /// Rays per pixel along each axis when rendering (anti-aliasing).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=8))]
     pub samples: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::at_least_one;
+
+    #[test]
+    fn counts_start_at_one() {
+        assert_eq!(at_least_one("1"), Ok(1));
+        assert_eq!(at_least_one("12"), Ok(12));
+        assert_eq!(at_least_one("0"), Err("must be at least 1".into()));
+        assert!(at_least_one("-3").is_err());
+        assert!(at_least_one("two").is_err());
+    }
 }

@@ -50,15 +50,15 @@ pub struct TrainPriorArgs {
     #[command(flatten)]
     pub corpus: MotionCorpusArgs,
     /// Training sequences drawn (random subject, rig, speed, mirroring, fingers each).
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = super::at_least_one)]
     pub sequences: usize,
     /// Frames per sequence (at 30 frames/s; clips shorter than this give fewer).
-    #[arg(long, default_value_t = 150)]
+    #[arg(long, default_value_t = 150, value_parser = super::at_least_one)]
     pub frames: usize,
     #[arg(long, default_value_t = 3000)]
     pub steps: u64,
     /// Windows per step.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 32, value_parser = super::at_least_one)]
     pub batch: usize,
     #[arg(long, default_value_t = 4e-4)]
     pub lr: f64,
@@ -221,12 +221,12 @@ pub struct EvalPriorArgs {
     #[command(flatten)]
     pub corpus: MotionCorpusArgs,
     /// Test sequences (held-out clips, simulated errors).
-    #[arg(long, default_value_t = 24)]
+    #[arg(long, default_value_t = 24, value_parser = super::at_least_one)]
     pub sequences: usize,
     /// Validation sequences (training clips, another seed) for tuning the baselines.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = super::at_least_one)]
     pub val_sequences: usize,
-    #[arg(long, default_value_t = 150)]
+    #[arg(long, default_value_t = 150, value_parser = super::at_least_one)]
     pub frames: usize,
     /// Seed of the test motions and their simulated errors.
     #[arg(long, default_value_t = 7)]
@@ -236,7 +236,7 @@ pub struct EvalPriorArgs {
     pub fast_passes: usize,
     /// Also score the mean of this many fast samples per window (with and without the
     /// uncertainty); 1 = no such rows.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = super::at_least_one)]
     pub mean_of: usize,
     /// Only the fast sampler's rows (skip every method that runs all the steps).
     #[arg(long)]

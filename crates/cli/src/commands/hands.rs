@@ -485,7 +485,7 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
             args.data.display()
         ));
     }
-    let every = args.every.max(1);
+    let every = args.every;
     let frames: Vec<usize> = (0..ds.len()).step_by(every).collect();
     let part = |p: &str| args.part == "all" || args.part == p;
     let mut out = serde_json::Map::new();
