@@ -193,6 +193,31 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     assert_eq!(v["by_motion"].as_array().unwrap().len(), 1, "{v}");
     assert_eq!(v["by_motion"][0]["frames"], 3);
     assert_eq!(v["by_motion"][0]["mpjpe_mm"], v["mpjpe_mm"]);
+    // The predictions of a dataset at another frame rate than the prior's are refused by the
+    // prior's bench: the same dataset, its meta.json saying 60 frames/s.
+    let ds60 = dir.path().join("ds60");
+    for entry in ["seq_00000/images", "seq_00000"] {
+        std::fs::create_dir_all(ds60.join(entry)).unwrap();
+    }
+    for file in ["seq_00000/labels.npz", "seq_00000/info.json"] {
+        std::fs::copy(ds.join(file), ds60.join(file)).unwrap();
+    }
+    let meta = std::fs::read_to_string(ds.join("meta.json")).unwrap();
+    assert!(meta.contains("\"fps\": 30.0"), "{meta}");
+    std::fs::write(
+        ds60.join("meta.json"),
+        meta.replace("\"fps\": 30.0", "\"fps\": 60.0"),
+    )
+    .unwrap();
+    let args = [
+        "eval",
+        "prior",
+        "--predictions",
+        p(&poses),
+        "--data",
+        p(&ds60),
+    ];
+    says(&egomocap(&args, ""), false, "60 frames/s, the prior 30");
     // The pose file scored against the dataset's labels by `eval poses` gives what `eval
     // body` computed from the network's output directly.
     let o = egomocap(

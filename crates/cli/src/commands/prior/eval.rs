@@ -29,12 +29,23 @@ pub(super) fn simulated_bench(corpus: &Corpus, seed: u64) -> Bench {
 /// The estimates of a pose file against a dataset's labels, sequence by sequence (the pose
 /// file's sequences, docs/pose-file.md): the truth, the observations, and whether those have
 /// hands.
+/// The dataset must be at the prior's frame rate `prior_fps`: these sequences are scored or
+/// learned from frame by frame, as the prior sees them.
 pub(super) fn paired_sequences(
     pred: &Path,
     data: &Path,
+    prior_fps: f64,
 ) -> Result<(Vec<Vec<WholeBody>>, Vec<Observation>, bool)> {
     let poses = Poses::read(pred).map_err(|e| bad_input!("{e}"))?;
     let ds = Dataset::open(data).map_err(|e| bad_input!("{e}"))?;
+    let fps = ds.meta.settings.fps;
+    if !egomocap_nets::prior::resample::same_rate(fps, prior_fps) {
+        return Err(bad_input!(
+            "{}: {fps} frames/s, the prior {prior_fps}: use a dataset rendered at the prior's \
+             rate (`synth --fps {prior_fps}`)",
+            data.display()
+        ));
+    }
     let labels =
         labelled_frames(&poses, &ds, data).map_err(|e| bad_input!("{}: {e}", pred.display()))?;
     let hands = poses.left_hand.is_some() && poses.right_hand.is_some();
@@ -53,8 +64,12 @@ pub(super) fn paired_sequences(
 
 /// The body network's predictions of a dataset against its labels, split into two benches
 /// (even and odd sequences: tuning, testing).
-pub(super) fn prediction_benches(pred: &Path, data: &Path) -> Result<(Bench, Bench)> {
-    let (truths, observed, hands) = paired_sequences(pred, data)?;
+pub(super) fn prediction_benches(
+    pred: &Path,
+    data: &Path,
+    prior_fps: f64,
+) -> Result<(Bench, Bench)> {
+    let (truths, observed, hands) = paired_sequences(pred, data, prior_fps)?;
     let mut benches = [
         Bench {
             truth: vec![],
@@ -126,7 +141,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
     let config = model.meta.config.clone();
     let (tune, test, source) = match (&args.predictions, &args.data) {
         (Some(p), Some(d)) => {
-            let (a, b) = prediction_benches(p, d)?;
+            let (a, b) = prediction_benches(p, d, config.fps)?;
             (
                 a,
                 b,

@@ -101,7 +101,7 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
                     args.preset
                 ));
             }
-            let (truth, observed, _) = paired_sequences(poses, data)?;
+            let (truth, observed, _) = paired_sequences(poses, data, config.fps)?;
             eprintln!(
                 "{} recorded sequences ({} frames) from {}",
                 truth.len(),
