@@ -1,6 +1,6 @@
 //! Sequences at another frame rate than the prior's: the observation is resampled to the
-//! prior's rate (linear interpolation in time), refined there, and the refined joints are
-//! interpolated back at the sequence's own frame times. The prior learned motion at its
+//! prior's rate (a local linear fit in time, [`resample_observation`]), refined there, and the
+//! refined joints are interpolated back at the sequence's own frame times. The prior learned motion at its
 //! training rate (`PriorConfig::fps`); a 60 frames/s sequence refined as if it were 30 would
 //! have every motion played at half speed.
 
@@ -42,19 +42,69 @@ fn lerp_pose(a: &WholeBody, b: &WholeBody, w: f32) -> WholeBody {
     std::array::from_fn(|j| std::array::from_fn(|c| a[j][c] + w * (b[j][c] - a[j][c])))
 }
 
-fn lerp_uncertainty(a: &[f32; WHOLE], b: &[f32; WHOLE], w: f32) -> [f32; WHOLE] {
-    std::array::from_fn(|j| a[j] + w * (b[j] - a[j]))
+/// The weights of the source frames for a value at the fractional frame `x`: a local linear fit
+/// (weighted least squares of a line through the frames within `half_width` of `x`, weighted by
+/// a triangle), read at `x`. With `half_width` 1 this is linear interpolation between the two
+/// neighbours; wider, it averages the frames a coarser rate leaves out instead of dropping them,
+/// and it keeps motion linear in time exact up to the sequence's ends (a plain weighted mean
+/// would pull the ends inwards).
+fn local_linear_weights(x: f64, half_width: f64, len: usize) -> Vec<(usize, f64)> {
+    let first = (x - half_width).ceil().max(0.0) as usize;
+    let last = ((x + half_width).floor() as usize).min(len - 1);
+    let taps: Vec<(usize, f64, f64)> = (first..=last)
+        .map(|i| {
+            let d = i as f64 - x;
+            (i, d, (1.0 - d.abs() / half_width).max(0.0))
+        })
+        .filter(|&(_, _, w)| w > 0.0)
+        .collect();
+    let (s0, s1, s2) = taps.iter().fold((0.0, 0.0, 0.0), |(a, b, c), &(_, d, w)| {
+        (a + w, b + w * d, c + w * d * d)
+    });
+    let det = s0 * s2 - s1 * s1;
+    if det <= 1e-12 * s0 * s0.max(1.0) {
+        // One frame (or frames all on one side at one distance): their mean.
+        return taps.iter().map(|&(i, _, w)| (i, w / s0)).collect();
+    }
+    taps.iter()
+        .map(|&(i, d, w)| (i, w * (s2 - s1 * d) / det))
+        .collect()
 }
 
-/// The observation at the frame times `at` ([`resampled_times`]): joints and uncertainties
-/// interpolated linearly.
+/// The observation at the frame times `at` ([`resampled_times`], evenly spaced but for the
+/// last): joints and uncertainties by a local linear fit over the source frames within one
+/// step of each time ([`local_linear_weights`]; linear interpolation when the step is at most
+/// one frame, i.e. when the source is the slower), uncertainties clamped to [0, 1].
 pub fn resample_observation(ob: &Observation, at: &[f64]) -> Observation {
     if ob.poses.is_empty() {
         return ob.clone();
     }
+    let step = match at {
+        [a, b, ..] => b - a,
+        _ => 1.0,
+    };
+    let half_width = step.max(1.0);
+    let n = ob.poses.len();
+    let mut poses = Vec::with_capacity(at.len());
+    let mut uncertainty = Vec::with_capacity(at.len());
+    for &x in at {
+        let taps = local_linear_weights(x, half_width, n);
+        let mut p = [[0f64; 3]; WHOLE];
+        let mut u = [0f64; WHOLE];
+        for &(i, w) in &taps {
+            for j in 0..WHOLE {
+                for c in 0..3 {
+                    p[j][c] += w * f64::from(ob.poses[i][j][c]);
+                }
+                u[j] += w * f64::from(ob.uncertainty[i][j]);
+            }
+        }
+        poses.push(p.map(|q| q.map(|v| v as f32)));
+        uncertainty.push(u.map(|v| v.clamp(0.0, 1.0) as f32));
+    }
     Observation {
-        poses: interpolate(&ob.poses, at, lerp_pose),
-        uncertainty: interpolate(&ob.uncertainty, at, lerp_uncertainty),
+        poses,
+        uncertainty,
         hands_missing: ob.hands_missing,
     }
 }
@@ -151,6 +201,35 @@ mod tests {
                 assert!(close(p, &ob.poses[i]), "{from}/s, frame {i}");
             }
         }
+    }
+
+    #[test]
+    fn a_slower_rate_averages_the_frames_it_leaves_out() {
+        // 60 frames/s alternating ±5 mm about a still pose: dropping every second frame would
+        // keep +5 mm everywhere; the fit over the frames within one step averages it away
+        // (triangle weights ½, 1, ½ on −5, +5, −5).
+        let still = linear_pose(0.0);
+        let poses: Vec<WholeBody> = (0..61)
+            .map(|i| {
+                let e = if i % 2 == 0 { 0.005 } else { -0.005 };
+                still.map(|p| p.map(|v| v + e))
+            })
+            .collect();
+        let ob = Observation {
+            uncertainty: vec![[0.5; WHOLE]; 61],
+            poses,
+            hands_missing: true,
+        };
+        let at = resampled_times(61, 60.0, 30.0);
+        let r = resample_observation(&ob, &at);
+        for p in &r.poses[1..r.poses.len() - 1] {
+            assert!(close(p, &still));
+        }
+        assert!(r.hands_missing);
+        assert!(r
+            .uncertainty
+            .iter()
+            .all(|u| u.iter().all(|&v| (v - 0.5).abs() < 1e-6)));
     }
 
     #[test]
