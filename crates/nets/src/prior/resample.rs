@@ -92,11 +92,13 @@ pub fn resample_observation(ob: &Observation, at: &[f64]) -> Observation {
         let mut p = [[0f64; 3]; WHOLE];
         let mut u = [0f64; WHOLE];
         for &(i, w) in &taps {
-            for j in 0..WHOLE {
-                for c in 0..3 {
-                    p[j][c] += w * f64::from(ob.poses[i][j][c]);
+            for (acc, joint) in p.iter_mut().zip(&ob.poses[i]) {
+                for (a, &v) in acc.iter_mut().zip(joint) {
+                    *a += w * f64::from(v);
                 }
-                u[j] += w * f64::from(ob.uncertainty[i][j]);
+            }
+            for (a, &v) in u.iter_mut().zip(&ob.uncertainty[i]) {
+                *a += w * f64::from(v);
             }
         }
         poses.push(p.map(|q| q.map(|v| v as f32)));
