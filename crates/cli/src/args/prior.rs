@@ -192,11 +192,12 @@ pub struct RefineArgs {
     /// The one u of --method fixed (default: the prior's tuned value, else 0.01).
     #[arg(long)]
     pub fixed_u: Option<f64>,
-    /// Gaussian smoothing σ in frames of each hand's in-view probability over its sequence
-    /// (whatever --method); 0 = off. The default was the best on the recorded estimates of
-    /// training clips (docs/hands.md, "Over time").
-    #[arg(long, value_name = "FRAMES", default_value_t = 1.0)]
-    pub in_view_sigma: f64,
+    /// Gaussian smoothing σ in frames of the file of each hand's in-view probability over its
+    /// sequence (whatever --method); 0 = off. Default: one frame of the prior's rate (1 at 30
+    /// frames/s, 2 at 60), the best on the recorded estimates of training clips (docs/hands.md,
+    /// "Over time").
+    #[arg(long, value_name = "FRAMES")]
+    pub in_view_sigma: Option<f64>,
     /// Frame rate of the pose file, frames/s. The prior learned motion at its own rate (the
     /// shipped one: 30); a file at another rate is resampled to it, refined, and interpolated
     /// back at its own frames (--sigma is then in frames of the prior's rate, --in-view-sigma

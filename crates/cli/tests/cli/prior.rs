@@ -85,7 +85,14 @@ fn train_prior_refine_and_eval_prior_work_together() {
     let poses = dir.path().join("poses.npz");
     // The same poses in a file that records its frame rate.
     let poses60 = dir.path().join("poses60.npz");
-    for (file, fps) in [(&poses, None), (&poses60, Some(60f32))] {
+    // And with hands whose in-view flags jump, for the in-view smoothing.
+    let hands60 = dir.path().join("hands60.npz");
+    let files = [
+        (&poses, None, false),
+        (&poses60, Some(60f32), false),
+        (&hands60, Some(60f32), true),
+    ];
+    for (file, fps, hands) in files {
         let mut npz = ndarray_npy::NpzWriter::new(std::fs::File::create(file).unwrap());
         let body = ndarray::Array3::<f32>::from_shape_fn((20, 15, 3), |(f, j, c)| {
             [0.01 * j as f32, 0.3, 0.5][c] + 0.002 * f as f32
@@ -98,6 +105,15 @@ fn train_prior_refine_and_eval_prior_work_together() {
         .unwrap();
         if let Some(fps) = fps {
             npz.add_array("fps", &ndarray::arr0(fps)).unwrap();
+        }
+        if hands {
+            for side in ["left", "right"] {
+                let hand = ndarray::Array3::<f32>::from_elem((20, 21, 3), 0.4);
+                npz.add_array(format!("{side}_hand"), &hand).unwrap();
+                let flags = ndarray::Array1::from_shape_fn(20, |f| (f % 3 == 0) as u8 as f32);
+                npz.add_array(format!("{side}_hand_in_view"), &flags)
+                    .unwrap();
+            }
         }
         npz.finish().unwrap();
     }
@@ -150,6 +166,19 @@ fn train_prior_refine_and_eval_prior_work_together() {
     assert_eq!(x, y);
     let fps: ndarray::Array0<f32> = b.by_name("fps").unwrap();
     assert_eq!(fps.into_scalar(), 60.0);
+    // The in-view smoothing's default σ is one frame of the prior's rate: 2 frames at 60/s.
+    let in_view = |extra: &[&str]| -> ndarray::Array1<f32> {
+        let mut args = vec!["refine", "--input", p(&hands60), "--out", p(&out)];
+        args.extend(["--method", "gaussian"]);
+        args.extend(extra);
+        let o = egomocap(&args, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut n = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
+        n.by_name("left_hand_in_view").unwrap()
+    };
+    let default = in_view(&[]);
+    assert_eq!(default, in_view(&["--in-view-sigma", "2"]));
+    assert_ne!(default, in_view(&["--in-view-sigma", "1"]));
     let v = refine_with(&run, &[]);
     assert_eq!(v["frames"], 20);
     assert_eq!(v["fps"], v["prior_fps"]);

@@ -14,12 +14,6 @@ pub(super) fn content_hash(bytes: &[u8]) -> u64 {
 
 pub fn refine_file(args: &RefineArgs) -> Result<()> {
     let poses = Poses::read(&args.input).map_err(|e| bad_input!("{e}"))?;
-    if !(args.in_view_sigma.is_finite() && args.in_view_sigma >= 0.0) {
-        return Err(bad_input!(
-            "--in-view-sigma {} must be ≥ 0",
-            args.in_view_sigma
-        ));
-    }
     // The Gaussian baseline needs no prior, but takes its tuned σ from one when there is one.
     let model = match (args.method, &args.refine.weights) {
         (RefineMethod::Gaussian, None) => PriorModel::shipped().ok(),
@@ -34,6 +28,12 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         return Err(bad_input!("--fps {fps} must be a positive frame rate"));
     }
     let resample = !same_rate(fps, prior_fps);
+    // The default σ is a time (one frame of the prior's rate), so that it means the same at
+    // any frame rate.
+    let in_view_sigma = args.in_view_sigma.unwrap_or(fps / prior_fps);
+    if !(in_view_sigma.is_finite() && in_view_sigma >= 0.0) {
+        return Err(bad_input!("--in-view-sigma {in_view_sigma} must be ≥ 0"));
+    }
     let method = match args.method {
         RefineMethod::Gaussian => {
             let sigma = args
@@ -75,7 +75,7 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         args.refine,
         args.sigma,
         args.fixed_u,
-        args.in_view_sigma
+        in_view_sigma
     );
     let mut partial = crate::commands::partial::PartialPoses::open(&args.out, key)?;
     let bar = indicatif::ProgressBar::new(poses.frames() as u64);
@@ -137,7 +137,7 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         ] {
             if let (Some(flags), Some(smoothed)) = (flags, smoothed) {
                 let series = flags.slice(ndarray::s![r.clone()]).to_vec();
-                let s = gaussian_smooth_series(&series, args.in_view_sigma);
+                let s = gaussian_smooth_series(&series, in_view_sigma);
                 smoothed
                     .slice_mut(ndarray::s![r.clone()])
                     .assign(&ndarray::Array1::from(s));
