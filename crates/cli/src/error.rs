@@ -56,27 +56,15 @@ pub fn describe(err: &anyhow::Error) -> String {
     line
 }
 
-/// `text` with every run of whitespace that holds a line break as one space, and no trailing
-/// whitespace.
+/// `text` with its lines joined by single spaces (the whitespace around each break, and blank
+/// lines, dropped).
 fn one_line(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut pending = String::new();
-    for c in text.chars() {
-        if c.is_whitespace() {
-            pending.push(c);
-            continue;
-        }
-        if !pending.is_empty() {
-            if pending.contains(['\n', '\r']) {
-                out.push(' ');
-            } else {
-                out.push_str(&pending);
-            }
-            pending.clear();
-        }
-        out.push(c);
-    }
-    out
+    let lines: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    lines.join(" ")
 }
 
 #[cfg(test)]

@@ -188,13 +188,6 @@ pub(crate) fn photometric(px: &mut [[f32; 3]], rng: &mut ChaCha8Rng) {
     }
 }
 
-/// Reads a frame of a synthetic dataset as the 256² network input: a `--size 256` render as it
-/// is, a `--size full` one through the reference preprocessing (as `predict` reads it; each
-/// read then resamples the 1280×1024 frame, so training on such a set is slower).
-pub fn read_render(path: &Path) -> Result<image::RgbImage, DataError> {
-    read_network_input(path)
-}
-
 /// A frame as the networks see it: the 256² input, and the disc-masked frame itself when it
 /// has the built-in camera's calibrated size 1280×1024 (the hand crops are cut from it).
 #[derive(Debug, Clone)]
@@ -229,7 +222,10 @@ pub fn network_frame(rgb: image::RgbImage) -> Result<NetworkFrame, String> {
     })
 }
 
-/// Reads a frame as the 256² network input ([`network_frame`]). Errors name the file.
+/// Reads a frame as the 256² network input ([`network_frame`]): a 256² image (a `synth --size
+/// 256` render) as it is, a full frame (`--size full`) through the reference preprocessing, so
+/// that training and evaluation read either kind of dataset as `predict` does (each read of a
+/// full frame resamples it, so training on such a set is slower). Errors name the file.
 pub fn read_network_input(path: &Path) -> Result<image::RgbImage, DataError> {
     read_network_frame(path).map(|f| f.input)
 }
@@ -387,7 +383,7 @@ pub fn load_batch(
         .enumerate()
         .map(|(i, &g)| {
             let (path, joints) = frame_sample(ds, g)?;
-            let rgb = read_render(&path)?;
+            let rgb = read_network_input(&path)?;
             let mut rng = augment_stream(augment_seed, i);
             let planar = tok.normalise(&rgb, rng.as_mut());
             match mirror.filter(|&(_, seed)| mirror_coin(seed, i)) {
@@ -586,7 +582,7 @@ mod tests {
         });
         let full_path = dir.path().join("full.png");
         full.save(&full_path).unwrap();
-        let input = read_render(&full_path).unwrap();
+        let input = read_network_input(&full_path).unwrap();
         let expected = egomocap_geometry::preprocess::Preprocess::default()
             .run(&full)
             .unwrap()
@@ -595,10 +591,10 @@ mod tests {
         assert!(input == expected, "not the reference preprocessing's input");
         let small_path = dir.path().join("small.png");
         expected.save(&small_path).unwrap();
-        assert!(read_render(&small_path).unwrap() == expected);
+        assert!(read_network_input(&small_path).unwrap() == expected);
         let odd_path = dir.path().join("odd.png");
         image::RgbImage::new(640, 480).save(&odd_path).unwrap();
-        let e = read_render(&odd_path).unwrap_err().to_string();
+        let e = read_network_input(&odd_path).unwrap_err().to_string();
         assert!(e.contains("odd.png") && e.contains("640×480"), "{e}");
     }
 

@@ -13,16 +13,12 @@ use ndarray::{Array, Array0, Array1, Array2, Array3, ArrayViewD, Ix0, Ix1, Ix2, 
 use ndarray_npy::{ReadDataError, ReadableElement, WritableElement, WriteDataError};
 use py_literal::Value as PyValue;
 
-/// Width of the `frames` strings written (NumPy `<U128`) when every name fits; longer names
-/// get the next of [`NAME_WIDTHS`] that holds them.
+/// Width of the `frames` strings written (NumPy `<U128`) when every name fits. Longer names
+/// are written `<U1024`, or `<U8192` (the most a pose file holds), never cut: a cut name would
+/// no longer name its image.
 pub const NAME_CHARS: usize = 128;
 const NAME_CHARS_LONG: usize = 1024;
 const NAME_CHARS_MAX: usize = 8192;
-
-/// The string widths a pose file's `frames` are written with, narrowest first: the narrowest
-/// that holds every name is used, so that a long file name is never cut (it would no longer
-/// name its image).
-pub const NAME_WIDTHS: [usize; 3] = [NAME_CHARS, NAME_CHARS_LONG, NAME_CHARS_MAX];
 
 /// A fixed-width NumPy unicode string (UTF-32, padded with NULs), written `W` characters wide
 /// and read at any width.
@@ -193,18 +189,14 @@ impl Poses {
         fn names<const W: usize>(frames: &[String]) -> Array1<NpyName<W>> {
             frames.iter().cloned().map(NpyName::<W>).collect()
         }
+        // check() has refused names longer than the widest.
         let longest = self.frames.iter().map(|n| n.chars().count()).max();
-        match NAME_WIDTHS
-            .iter()
-            .find(|&&w| longest.unwrap_or(0) <= w)
-            .copied()
-        {
-            Some(NAME_CHARS) => npz.add_array("frames", &names::<NAME_CHARS>(&self.frames)),
-            Some(NAME_CHARS_LONG) => {
+        match longest.unwrap_or(0) {
+            n if n <= NAME_CHARS => npz.add_array("frames", &names::<NAME_CHARS>(&self.frames)),
+            n if n <= NAME_CHARS_LONG => {
                 npz.add_array("frames", &names::<NAME_CHARS_LONG>(&self.frames))
             }
-            Some(NAME_CHARS_MAX) => npz.add_array("frames", &names::<NAME_CHARS_MAX>(&self.frames)),
-            _ => unreachable!("check() refuses longer names"),
+            _ => npz.add_array("frames", &names::<NAME_CHARS_MAX>(&self.frames)),
         }
         .map_err(e)?;
         npz.finish().map_err(e)?;
@@ -487,15 +479,14 @@ impl Poses {
         if self.frames.len() != f {
             return Err(format!("{} frame names for {f} poses", self.frames.len()));
         }
-        let widest = NAME_CHARS_MAX;
         if let Some((i, n)) = self
             .frames
             .iter()
             .enumerate()
-            .find(|(_, n)| n.chars().count() > widest)
+            .find(|(_, n)| n.chars().count() > NAME_CHARS_MAX)
         {
             return Err(format!(
-                "frame {i}'s name is {} characters long; a pose file holds names of up to {widest}",
+                "frame {i}'s name is {} characters long; a pose file holds names of up to {NAME_CHARS_MAX}",
                 n.chars().count()
             ));
         }

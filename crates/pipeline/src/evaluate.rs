@@ -374,13 +374,11 @@ pub fn evaluate_stage(
             .par_iter()
             .map(|r| read_network_frame(&ds.image_path(*r)))
             .collect::<Result<Vec<_>, _>>()?;
-        let calibrated: Option<Vec<_>> = read.iter().map(|f| f.calibrated.clone()).collect();
-        let inputs: Vec<_> = read.into_iter().map(|f| f.input).collect();
-        let source = match &calibrated {
-            Some(c) => CropSource::Calibrated(c),
-            None => CropSource::Input,
-        };
-        crops_from_frames &= calibrated.is_some() && !stage.crops_from_input();
+        let (inputs, calibrated): (Vec<_>, Vec<_>) =
+            read.into_iter().map(|f| (f.input, f.calibrated)).unzip();
+        let calibrated: Option<Vec<_>> = calibrated.into_iter().collect();
+        let source = stage.crop_source(calibrated.as_deref());
+        crops_from_frames &= matches!(source, CropSource::Calibrated(_));
         let preds = body.predict_images(&inputs);
         let wrists: Vec<[Joint; 2]> = preds.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
         let hands = if oracle {

@@ -221,6 +221,15 @@ impl HandStage {
         self.crops_from_input
     }
 
+    /// Where this stage cuts the crops of inputs that come with `calibrated` frames (or
+    /// without): the frames, unless [`HandStage::with_crops_from_input`] says the input.
+    pub fn crop_source<'a>(&self, calibrated: Option<&'a [RgbImage]>) -> CropSource<'a> {
+        match calibrated {
+            Some(c) if !self.crops_from_input => CropSource::Calibrated(c),
+            _ => CropSource::Input,
+        }
+    }
+
     /// Where the hands' in-view probabilities come from (default: [`DEFAULT_IN_VIEW`]).
     pub fn with_in_view(mut self, source: InViewSource) -> Self {
         self.in_view_source = source;
@@ -503,10 +512,9 @@ impl HandStage {
         if inputs.is_empty() {
             return Ok(Vec::new());
         }
-        let source = if self.crops_from_input {
-            CropSource::Input
-        } else {
-            source
+        let source = match source {
+            CropSource::Calibrated(c) => self.crop_source(Some(c)),
+            CropSource::Input => CropSource::Input,
         };
         let detections = match oracle {
             None => self.detect(inputs),
@@ -892,8 +900,17 @@ mod tests {
         let from_input = joints(&stage, CropSource::Input);
         let from_frames = joints(&stage, CropSource::Calibrated(&frames));
         assert_ne!(from_input, from_frames);
+        assert!(matches!(
+            stage.crop_source(Some(&frames)),
+            CropSource::Calibrated(_)
+        ));
+        assert!(matches!(stage.crop_source(None), CropSource::Input));
         let stage = stage.with_crops_from_input(true);
         assert!(stage.crops_from_input());
+        assert!(matches!(
+            stage.crop_source(Some(&frames)),
+            CropSource::Input
+        ));
         assert_eq!(joints(&stage, CropSource::Calibrated(&frames)), from_input);
     }
 

@@ -7,7 +7,7 @@ use egomocap_geometry::{load_camera, AnyCamera, OcamCalib};
 use egomocap_nets::data::{network_frame, NetworkFrame};
 use egomocap_nets::posefile::Poses;
 use egomocap_nets::predict::{evaluate, predict_dataset, to_poses, BodyModel, Prediction};
-use egomocap_pipeline::hands::{CropSource, HandPrediction, WRISTS};
+use egomocap_pipeline::hands::{HandPrediction, WRISTS};
 use egomocap_skeleton::metrics::SkeletonKind;
 use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
@@ -292,18 +292,17 @@ pub(super) fn input_frames(input: &Path) -> Result<Vec<(PathBuf, String)>> {
         .collect())
 }
 
-/// Reads the frames of `input` after the first `start` in batches of `batch` and hands each
+/// Reads the frames `all` (of [`input_frames`]) after the first `start` in batches of `batch` and hands each
 /// to `run`, which returns whether to go on. An unreadable image stops it with an error
 /// naming the file, or, with `skip_bad`, is skipped and named in its batch's `skipped`.
 /// Returns whether every frame was read (not stopped by `run`).
 fn for_each_batch(
-    input: &Path,
+    all: &[(PathBuf, String)],
     batch: usize,
     skip_bad: bool,
     start: usize,
     mut run: impl FnMut(BatchRead) -> Result<bool>,
 ) -> Result<bool> {
-    let all = input_frames(input)?;
     let pb = bar(all.len() as u64, "frames");
     pb.set_position(start.min(all.len()) as u64);
     let mut done = start;
@@ -347,9 +346,14 @@ fn predict_resumably(
     key: String,
     mut poses_of: impl FnMut(FrameBatch) -> Result<Poses>,
 ) -> Result<Option<Poses>> {
+    let frames = input_frames(&io.input)?;
+    let names: Vec<String> = frames.iter().map(|(_, name)| name.clone()).collect();
+    // The frames in their order belong to the key: a frame added to the folder, or another
+    // order, would shift every frame after the part already done.
+    let key = format!("{key}\nframes {}\nfps {:?}", names_digest(&names), io.fps);
     let fps = frames_fps(io)?;
     let mut partial = PartialPoses::open(&io.out, key)?;
-    let finished = for_each_batch(&io.input, batch, io.skip_bad, partial.frames_done(), |b| {
+    let finished = for_each_batch(&frames, batch, io.skip_bad, partial.frames_done(), |b| {
         let poses = b
             .frames
             .map(&mut poses_of)
@@ -369,7 +373,8 @@ fn predict_resumably(
     Ok(Some(poses))
 }
 
-/// The frame rate to record in the pose file: `--fps`, else a synthetic dataset's.
+/// The frame rate to record in the pose file: `--fps`, else a synthetic dataset's (its
+/// meta.json only).
 fn frames_fps(io: &PredictIoArgs) -> Result<Option<f32>> {
     if let Some(fps) = io.fps {
         if !(fps.is_finite() && fps > 0.0) {
@@ -380,26 +385,20 @@ fn frames_fps(io: &PredictIoArgs) -> Result<Option<f32>> {
     if !io.input.join("meta.json").exists() {
         return Ok(None);
     }
-    let ds = Dataset::open(&io.input).map_err(|e| bad_input!("{e}"))?;
-    Ok(Some(ds.meta.settings.fps as f32))
+    let meta = egomocap_synth::dataset::read_meta(&io.input).map_err(|e| bad_input!("{e}"))?;
+    Ok(Some(meta.settings.fps as f32))
 }
 
-/// What `predict` must see again to resume a run: every setting that changes its poses, the
-/// working folder, which gives relative paths (weights, calibration) their meaning, and the
-/// frames in their order (a frame added to the folder, or another order, would shift every
-/// frame after the part already done).
+/// What `predict` must see again to resume a run: every setting that changes its poses, and
+/// the working folder, which gives relative paths (weights, calibration) their meaning
+/// ([`predict_resumably`] adds the frames).
 fn run_key(command: &str, io: &PredictIoArgs, settings: &[&dyn std::fmt::Debug]) -> String {
     let input = io.input.canonicalize().unwrap_or_else(|_| io.input.clone());
-    let names: Vec<String> = input_frames(&io.input)
-        .map(|f| f.into_iter().map(|(_, name)| name).collect())
-        .unwrap_or_default();
     let mut key = format!(
-        "{command} {}\ncalibration {:?}\nin {:?}\nframes {}\nfps {:?}",
+        "{command} {}\ncalibration {:?}\nin {:?}",
         input.display(),
         io.calib,
-        std::env::current_dir().ok(),
-        names_digest(&names),
-        io.fps
+        std::env::current_dir().ok()
     );
     for s in settings {
         key.push_str(&format!("\n{s:?}"));
@@ -484,10 +483,7 @@ pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
     let poses = predict_resumably(&args.io, args.model.batch, key, |b| {
         let body = model.predict_images(&b.inputs);
         let wrists: Vec<[Joint; 2]> = body.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
-        let source = match &b.calibrated {
-            Some(c) => CropSource::Calibrated(c),
-            None => CropSource::Input,
-        };
+        let source = stage.crop_source(b.calibrated.as_deref());
         let hands = stage
             .run(&b.inputs, source, &wrists)
             .map_err(|e| bad_input!("{e}"))?;

@@ -31,6 +31,10 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
     let with = |flag: &str, value: Option<&Path>| -> Vec<OsString> {
         value.map_or(vec![], |v| vec![flag.into(), v.into()])
     };
+    // The frames' rate goes to both stages: recorded by `predict`, used by `refine`.
+    let fps_args: Vec<OsString> = args
+        .fps
+        .map_or(vec![], |f| vec!["--fps".into(), f.to_string().into()]);
     if reuse {
         eprintln!(
             "1/{}: using the poses of every frame already in {} (delete it to predict again)",
@@ -55,9 +59,7 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         if args.skip_bad {
             argv.push("--skip-bad".into());
         }
-        if let Some(fps) = args.fps {
-            argv.extend(["--fps".into(), fps.to_string().into()]);
-        }
+        argv.extend(fps_args.clone());
         stage(argv)?;
         crate::io::write_atomic(&key_path, |tmp| {
             std::fs::write(tmp, &made_with).map_err(anyhow::Error::from)
@@ -71,9 +73,7 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         "--out".into(),
         args.out.clone().into(),
     ];
-    if let Some(fps) = args.fps {
-        argv.extend(["--fps".into(), fps.to_string().into()]);
-    }
+    argv.extend(fps_args);
     stage(argv)?;
     if let Some(sheet) = &args.sheet {
         eprintln!("3/3: the contact sheet");

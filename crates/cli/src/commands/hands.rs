@@ -485,15 +485,14 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
             args.data.display()
         ));
     }
-    let every = args.every;
-    let frames: Vec<usize> = (0..ds.len()).step_by(every).collect();
+    let frames = chosen_frames(&ds, args.every);
     let part = |p: &str| args.part == "all" || args.part == p;
     let mut out = serde_json::Map::new();
     let mut text = String::new();
     let has_crops = ds.meta.settings.hand_crops.is_some();
     if part("pose") && (has_crops || args.part == "pose") {
         let model = hand_model(&args.model)?;
-        let samples = load_samples(&ds, Keep::InView, every).map_err(|e| bad_input!("{e}"))?;
+        let samples = load_samples(&ds, Keep::InView, args.every).map_err(|e| bad_input!("{e}"))?;
         if samples.is_empty() {
             return Err(bad_input!("{}: no hand in view", args.data.display()));
         }

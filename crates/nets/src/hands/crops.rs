@@ -277,7 +277,7 @@ pub fn load_input_crops(
             if chosen.is_empty() {
                 return Ok(Vec::new());
             }
-            let img = crate::data::read_render(&ds.image_path(f))?;
+            let img = crate::data::read_network_input(&ds.image_path(f))?;
             let mut out = Vec::new();
             for (s, visible) in chosen {
                 let (xyz, uv, _) = hands[s];

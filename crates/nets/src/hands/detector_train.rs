@@ -29,7 +29,9 @@ use super::detector::{
 use super::in_view_calibration::InViewCalibration;
 use super::pose_net::HAND_JOINTS;
 use crate::config::{InputConfig, INPUT_SIDE};
-use crate::data::{augment_stream, prefetch_steps, read_render, step_frames, DataError, Tokeniser};
+use crate::data::{
+    augment_stream, prefetch_steps, read_network_input, step_frames, DataError, Tokeniser,
+};
 use crate::train::{save_weights, warmup_cosine, Progress, TrainEnd, TrainError};
 
 /// One unit of the in-view cross-entropy weighs as much as this many input pixels of keypoint
@@ -197,7 +199,7 @@ pub fn load_detector_batch(
             let r = ds
                 .frame(g)
                 .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
-            let rgb = read_render(&ds.image_path(r))?;
+            let rgb = read_network_input(&ds.image_path(r))?;
             let mut rng = augment_stream(augment_seed, i);
             let (kp, seen) = frame_labels(ds, g)?;
             let visible = joint_visibility(ds, g)?;

@@ -1,8 +1,8 @@
 //! Sequences at another frame rate than the prior's: the observation is resampled to the
 //! prior's rate (a local linear fit in time, [`resample_observation`]), refined there, and the
-//! refined joints are interpolated back at the sequence's own frame times. The prior learned motion at its
-//! training rate (`PriorConfig::fps`); a 60 frames/s sequence refined as if it were 30 would
-//! have every motion played at half speed.
+//! refined joints are interpolated back at the sequence's own frame times. The prior learned
+//! motion at its training rate (`PriorConfig::fps`); a 60 frames/s sequence refined as if it
+//! were 30 would have every motion played at half speed.
 
 use super::features::{WholeBody, WHOLE};
 use super::refine::Observation;
@@ -23,23 +23,24 @@ pub fn resampled_times(frames: usize, from_fps: f64, to_fps: f64) -> Vec<f64> {
     (0..count).map(|k| (k as f64 * step).min(last)).collect()
 }
 
-/// `series` linearly interpolated at the fractional frame positions `at` (each within
-/// `0..=len − 1`), `lerp(a, b, w)` mixing two neighbours with weight `w` on `b`.
-fn interpolate<T: Copy>(series: &[T], at: &[f64], lerp: impl Fn(&T, &T, f32) -> T) -> Vec<T> {
+/// `poses` linearly interpolated at the fractional frame positions `at` (each within
+/// `0..=len − 1`).
+fn interpolate(poses: &[WholeBody], at: &[f64]) -> Vec<WholeBody> {
     at.iter()
         .map(|&x| {
-            let i = (x.floor() as usize).min(series.len() - 1);
+            let i = (x.floor() as usize).min(poses.len() - 1);
             let w = (x - i as f64) as f32;
-            match series.get(i + 1) {
-                Some(next) if w > 0.0 => lerp(&series[i], next, w),
-                _ => series[i],
+            match poses.get(i + 1) {
+                Some(b) if w > 0.0 => {
+                    let a = &poses[i];
+                    std::array::from_fn(|j| {
+                        std::array::from_fn(|c| a[j][c] + w * (b[j][c] - a[j][c]))
+                    })
+                }
+                _ => poses[i],
             }
         })
         .collect()
-}
-
-fn lerp_pose(a: &WholeBody, b: &WholeBody, w: f32) -> WholeBody {
-    std::array::from_fn(|j| std::array::from_fn(|c| a[j][c] + w * (b[j][c] - a[j][c])))
 }
 
 /// The weights of the source frames for a value at the fractional frame `x`: a local linear fit
@@ -132,7 +133,7 @@ pub fn back_to_source(resampled: &[WholeBody], at: &[f64], frames: usize) -> Vec
             }
         })
         .collect();
-    interpolate(resampled, &positions, lerp_pose)
+    interpolate(resampled, &positions)
 }
 
 /// Whether two frame rates are the same for the refiner (no resampling needed).

@@ -28,8 +28,7 @@ pub(super) fn simulated_bench(corpus: &Corpus, seed: u64) -> Bench {
 
 /// The estimates of a pose file against a dataset's labels, sequence by sequence (the pose
 /// file's sequences, docs/pose-file.md): the truth, the observations, and whether those have
-/// hands.
-/// The dataset must be at the prior's frame rate `prior_fps`: these sequences are scored or
+/// hands. The dataset must be at the prior's frame rate `prior_fps`: these sequences are scored or
 /// learned from frame by frame, as the prior sees them.
 pub(super) fn paired_sequences(
     pred: &Path,
