@@ -3,6 +3,7 @@
 //! Each subcommand is a thin layer over the library crates; see `egomocap --help`.
 //! Exit codes: 0 success, 1 failure, 2 bad input (arguments, files, values).
 
+mod allocator;
 mod args;
 mod commands;
 mod draw;
@@ -25,6 +26,7 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .init();
+    allocator::keep_large_blocks();
     // Chosen (and tried) before any network is built: a GPU that cannot start says so here.
     let run = egomocap_nets::compute::select(cli.device)
         .map_err(anyhow::Error::from)
