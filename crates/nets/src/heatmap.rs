@@ -203,11 +203,14 @@ pub fn voxel_cross_entropy(logits: Tensor<5>, target: Tensor<3>, sigma: f64) -> 
 }
 
 /// The OCamCalib unprojection of reference-method §1.2 as tensor operations, so that gradients
-/// flow from 3D joints back to the soft-argmax: `ray = normalise(u − cx, v − cy, −Σ cᵢ ρⁱ)`.
+/// flow from 3D joints back to the soft-argmax: `ray = normalise(x, y, −Σ cᵢ ρⁱ)` with
+/// `(x, y) = (u − cx, v − cy)`, taken back through the camera's affine stretch when it has one
+/// ([`OcamCalib::with_stretch`]).
 #[derive(Debug, Clone)]
 pub struct OcamRays {
     centre: (f64, f64),
     c2w: Vec<f64>,
+    stretch: Option<[f64; 3]>,
 }
 
 impl OcamRays {
@@ -216,6 +219,7 @@ impl OcamRays {
         OcamRays {
             centre: (c.x, c.y),
             c2w: camera.c2w().to_vec(),
+            stretch: (camera.stretch() != egomocap_geometry::NO_STRETCH).then(|| camera.stretch()),
         }
     }
 
@@ -223,6 +227,16 @@ impl OcamRays {
     pub fn unproject(&self, u: Tensor<3>, v: Tensor<3>, d: Tensor<3>) -> Tensor<3> {
         let x = u.sub_scalar(self.centre.0);
         let y = v.sub_scalar(self.centre.1);
+        let (x, y) = match self.stretch {
+            None => (x, y),
+            Some([c, dd, e]) => {
+                let det = c - dd * e;
+                (
+                    (x.clone().mul_scalar(c) - y.clone().mul_scalar(e)).div_scalar(det),
+                    (y - x.mul_scalar(dd)).div_scalar(det),
+                )
+            }
+        };
         // A tiny offset keeps the gradient of ρ finite at the principal point.
         let rho = (x.clone().powf_scalar(2.0) + y.clone().powf_scalar(2.0))
             .add_scalar(1e-9)
@@ -275,6 +289,34 @@ mod tests {
                 (f64::from(p[k]) - 1.3 * ray[k]).abs() < 1e-5,
                 "{p:?} vs {ray:?}"
             );
+        }
+    }
+
+    #[test]
+    fn a_stretched_camera_unprojects_through_its_stretch() {
+        use egomocap_geometry::{FisheyeCamera, Pixel};
+        let cam = OcamCalib::builtin_01_12()
+            .with_stretch([1.012, 0.006, -0.009])
+            .unwrap();
+        let rays = OcamRays::new(&cam);
+        let t = |v: f32| Tensor::<3>::from_data(TensorData::new(vec![v], [1, 1, 1]), &device());
+        for (u, v) in [(300.0, 800.0), (1000.0, 150.0)] {
+            let ray = cam.pixel_to_ray(Pixel::new(u, v)).unwrap();
+            let plain = OcamCalib::builtin_01_12()
+                .pixel_to_ray(Pixel::new(u, v))
+                .unwrap();
+            assert!((ray - plain).norm() > 1e-3, "the stretch must matter here");
+            let p = rays
+                .unproject(t(u as f32), t(v as f32), t(1.3))
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            for k in 0..3 {
+                assert!(
+                    (f64::from(p[k]) - 1.3 * ray[k]).abs() < 1e-5,
+                    "({u}, {v}): {p:?} vs {ray:?}"
+                );
+            }
         }
     }
 

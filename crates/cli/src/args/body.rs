@@ -90,9 +90,10 @@ pub struct PredictIoArgs {
     /// The pose file to write (.npz).
     #[arg(long, value_name = "poses.npz")]
     pub out: PathBuf,
-    /// OCamCalib calibration of the camera (1280×1024) the frames come from; default: the
-    /// dataset's meta.json calibration, else the built-in 01_12 camera.
-    #[arg(long, value_name = "CALIB.json")]
+    /// OCamCalib calibration of the camera (1280×1024) the frames come from: the EgoWholeMocap
+    /// JSON or the OCamCalib toolbox's calib_results.txt; default: the dataset's meta.json
+    /// calibration, else the built-in 01_12 camera.
+    #[arg(long, value_name = "CALIB")]
     pub calib: Option<PathBuf>,
     /// Also print the pose file on stdout as one JSON object (its arrays under their names).
     #[arg(long)]

@@ -7,7 +7,8 @@ use clap::{Args, Subcommand, ValueEnum};
 /// Which calibration to use and how the image was derived from the calibrated one.
 #[derive(Debug, Clone, Args)]
 pub struct CalibArgs {
-    /// Calibration JSON (OCamCalib like ../shared/data/calibration, or {"model": "kannala-brandt", ...});
+    /// Calibration file: OCamCalib JSON like ../shared/data/calibration, the OCamCalib toolbox's
+    /// calib_results.txt, or {"model": "kannala-brandt", ...};
     /// default: the built-in EgoWholeMocap head-mounted camera (fisheye.calibration_01_12.json).
     #[arg(long, value_name = "FILE")]
     pub calib: Option<PathBuf>,

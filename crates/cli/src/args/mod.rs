@@ -112,9 +112,9 @@ pub struct CaptureArgs {
     /// calibration and device skips the networks.
     #[arg(long, value_name = "poses.npz")]
     pub out: PathBuf,
-    /// OCamCalib calibration of the camera; default: the dataset's, else the built-in 01_12
-    /// camera.
-    #[arg(long, value_name = "CALIB.json")]
+    /// OCamCalib calibration of the camera (the EgoWholeMocap JSON or the toolbox's
+    /// calib_results.txt); default: the dataset's, else the built-in 01_12 camera.
+    #[arg(long, value_name = "CALIB")]
     pub calib: Option<PathBuf>,
     /// Also draw a contact sheet of the refined poses over their frames, each beside its side
     /// view.
@@ -159,9 +159,10 @@ pub struct ViewArgs {
     /// (`seq_00003_images_000012.png`).
     #[arg(long, value_name = "DIR")]
     pub each: Option<PathBuf>,
-    /// OCamCalib calibration of the camera the frames come from; default: the dataset's
-    /// meta.json calibration, else the built-in 01_12 camera (as `predict`).
-    #[arg(long, value_name = "CALIB.json")]
+    /// OCamCalib calibration of the camera the frames come from (the EgoWholeMocap JSON or the
+    /// toolbox's calib_results.txt); default: the dataset's meta.json calibration, else the
+    /// built-in 01_12 camera (as `predict`).
+    #[arg(long, value_name = "CALIB")]
     pub calib: Option<PathBuf>,
     /// Also draw the true skeletons (green) when --input is a synthetic dataset.
     #[arg(long)]

@@ -97,6 +97,9 @@ fn info(cam: &Camera) -> serde_json::Value {
     });
     if let AnyCamera::Ocam(o) = &cam.camera {
         v["calibrated_radius_px"] = json!(o.valid_radius());
+        // OCamCalib's (c, d, e); (1, 0, 0) for the EgoWholeMocap JSON, whose stretch is
+        // ignored as in the original.
+        v["affine_cde"] = json!(o.stretch());
     }
     v
 }

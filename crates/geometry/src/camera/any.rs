@@ -48,10 +48,29 @@ impl AnyCamera {
     }
 }
 
-/// Reads a calibration file of either supported format; errors name the file and the field.
+impl AnyCamera {
+    /// Parses a calibration file's text: JSON of either format ([`AnyCamera::from_json_str`]),
+    /// or, when it does not start with `{`, the OCamCalib toolbox's `calib_results.txt`, whose
+    /// camera is then called `name`.
+    pub fn from_text(text: &str, name: &str) -> Result<Self, CalibrationError> {
+        if super::ocam_txt::looks_like_ocam_txt(text) {
+            OcamCalib::from_ocam_txt_str(text, name).map(AnyCamera::Ocam)
+        } else {
+            Self::from_json_str(text)
+        }
+    }
+}
+
+/// Reads a calibration file of any supported format (the EgoWholeMocap JSON, the OCamCalib
+/// toolbox's `calib_results.txt`, the Kannala–Brandt JSON); errors name the file and the field
+/// or line.
 pub fn load_camera(path: impl AsRef<Path>) -> Result<AnyCamera, CalibrationError> {
     let path = path.as_ref();
-    AnyCamera::from_json_str(&super::error::read_text(path)?).map_err(|e| e.with_path(path))
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    AnyCamera::from_text(&super::error::read_text(path)?, &name).map_err(|e| e.with_path(path))
 }
 
 impl FisheyeCamera for AnyCamera {

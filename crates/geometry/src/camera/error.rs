@@ -56,7 +56,7 @@ pub enum CalibrationError {
         path: Option<PathBuf>,
         message: String,
     },
-    #[error("{}not a known calibration format: expected an OCamCalib file (fields polynomialC2W, polynomialW2C, intrinsic) or {{\"model\": \"kannala-brandt\", ...}}", origin(.path))]
+    #[error("{}not a known calibration format: expected an OCamCalib JSON file (fields polynomialC2W, polynomialW2C, intrinsic), {{\"model\": \"kannala-brandt\", ...}}, or the OCamCalib toolbox's calib_results.txt", origin(.path))]
     UnknownFormat { path: Option<PathBuf> },
 }
 

@@ -1,19 +1,20 @@
 //! Fisheye camera models behind one trait.
 //!
 //! Two models are provided: [`OcamCalib`] (the Scaramuzza polynomial model of the EgoWholeMocap
-//! calibration files) and [`KannalaBrandt`] (OpenCV's `cv::fisheye` model). [`Resampled`] adapts
+//! calibration files and of the OCamCalib toolbox's `calib_results.txt`) and [`KannalaBrandt`] (OpenCV's `cv::fisheye` model). [`Resampled`] adapts
 //! any model to a cropped and/or resized image without touching the calibration file.
 
 mod any;
 mod error;
 mod kannala_brandt;
 mod ocam;
+mod ocam_txt;
 mod resampled;
 
 pub use any::{load_camera, AnyCamera};
 pub use error::{CalibrationError, CameraError};
 pub use kannala_brandt::KannalaBrandt;
-pub use ocam::OcamCalib;
+pub use ocam::{OcamCalib, NO_STRETCH};
 pub use resampled::{ImageTransform, Resampled};
 
 use crate::{Pixel, Point3};

@@ -1,6 +1,8 @@
 //! The OCamCalib / Scaramuzza polynomial model, as the EgoWholeMocap code evaluates it
-//! (reference-method §1.2–1.3). Only `cx`, `cy` and the two polynomials are used; `fx`, `fy` and
-//! the affine stretch `c, d, e` of the file are read past, as in the original.
+//! (reference-method §1.2–1.3). From the EgoWholeMocap JSON only `cx`, `cy` and the two
+//! polynomials are used; `fx`, `fy` and the affine stretch `c, d, e` of the file are read past,
+//! as in the original. The OCamCalib toolbox's own `calib_results.txt` (`ocam_txt`) carries the
+//! stretch too, and it is applied ([`OcamCalib::with_stretch`]).
 
 use std::path::Path;
 
@@ -22,7 +24,12 @@ pub struct OcamCalib {
     w2c: Vec<f64>,
     valid_radius: f64,
     max_angle: f64,
+    /// OCamCalib's affine stretch `(c, d, e)`; `(1, 0, 0)` = none.
+    stretch: [f64; 3],
 }
+
+/// No affine stretch: `(c, d, e) = (1, 0, 0)`.
+pub const NO_STRETCH: [f64; 3] = [1.0, 0.0, 0.0];
 
 #[derive(Deserialize)]
 struct RawOcam {
@@ -99,6 +106,7 @@ impl OcamCalib {
             w2c,
             valid_radius: requested,
             max_angle: 0.0,
+            stretch: NO_STRETCH,
         };
         camera.valid_radius = camera.monotonic_radius(requested);
         if camera.valid_radius <= 0.0 {
@@ -193,7 +201,57 @@ impl OcamCalib {
             self.c2w.clone(),
             self.w2c.clone(),
             Some(self.valid_radius),
-        )
+        )?
+        .with_stretch(self.stretch)
+    }
+
+    /// The same lens seen through OCamCalib's affine stretch `(c, d, e)` (the toolbox's
+    /// `ocam_model.c, d, e`): a sensor point `(x, y)` on the lens's ideal circle is imaged at
+    /// pixel `(u, v) = (cx + x + e·y, cy + d·x + c·y)` — the toolbox's
+    /// `(row, column) = [c d; e 1]·(x_row, y_column) + (xc, yc)` with rows and columns in this
+    /// crate's order. `(1, 0, 0)` is no stretch and gives exactly the unstretched model. Errors
+    /// if a value is not finite or the stretch does not keep the image's handedness
+    /// (`c − d·e ≤ 0`).
+    pub fn with_stretch(mut self, stretch: [f64; 3]) -> Result<Self, CalibrationError> {
+        let [c, d, e] = stretch;
+        if !stretch.iter().all(|v| v.is_finite()) {
+            return Err(CalibrationError::field(
+                "affine",
+                format!("c, d, e must be finite numbers, got {c}, {d}, {e}"),
+            ));
+        }
+        if c - d * e <= 0.0 {
+            return Err(CalibrationError::field(
+                "affine",
+                format!(
+                    "c − d·e must be positive (the stretch would mirror the image), got c = {c}, \
+                     d = {d}, e = {e}"
+                ),
+            ));
+        }
+        self.stretch = stretch;
+        Ok(self)
+    }
+
+    /// OCamCalib's affine stretch `(c, d, e)` ([`OcamCalib::with_stretch`]); `(1, 0, 0)` = none.
+    pub fn stretch(&self) -> [f64; 3] {
+        self.stretch
+    }
+
+    /// A pixel's offset from the principal point → the point on the lens's ideal circle.
+    fn unstretch(&self, x: f64, y: f64) -> (f64, f64) {
+        if self.stretch == NO_STRETCH {
+            return (x, y);
+        }
+        let [c, d, e] = self.stretch;
+        let det = c - d * e;
+        ((c * x - e * y) / det, (y - d * x) / det)
+    }
+
+    /// The inverse of [`Self::unstretch`].
+    fn stretch_point(&self, x: f64, y: f64) -> (f64, f64) {
+        let [c, d, e] = self.stretch;
+        (x + e * y, d * x + c * y)
     }
 
     /// Coefficients of the image→ray polynomial, ascending powers of ρ.
@@ -304,17 +362,14 @@ impl FisheyeCamera for OcamCalib {
         }
         let theta = (-point.z / n).atan();
         let rho = self.rho(theta);
-        let pixel = Pixel::new(
-            point.x / n * rho + self.centre.x,
-            point.y / n * rho + self.centre.y,
-        );
+        let (x, y) = self.stretch_point(point.x / n * rho, point.y / n * rho);
+        let pixel = Pixel::new(x + self.centre.x, y + self.centre.y);
         finite_or_overflow(pixel)
     }
 
     fn pixel_to_ray(&self, pixel: Pixel) -> Result<Point3, CameraError> {
         check_finite_pixel(&pixel)?;
-        let x = pixel.x - self.centre.x;
-        let y = pixel.y - self.centre.y;
+        let (x, y) = self.unstretch(pixel.x - self.centre.x, pixel.y - self.centre.y);
         let rho = x.hypot(y);
         let ray = Point3::new(x, y, -self.zc(rho));
         let norm = ray.norm();

@@ -1,4 +1,5 @@
 mod kannala_brandt;
 mod ocam;
+mod ocam_txt;
 mod parser;
 mod resampled;
