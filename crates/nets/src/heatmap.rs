@@ -262,13 +262,35 @@ mod tests {
         Device::flex()
     }
 
+    fn scalar(v: f32) -> Tensor<3> {
+        Tensor::<3>::from_data(TensorData::new(vec![v], [1, 1, 1]), &device())
+    }
+
+    /// `rays` unprojects pixel `(u, v)` at `d` metres to `d` times the geometry crate's ray of
+    /// `camera`.
+    fn assert_unprojects_as(rays: &OcamRays, camera: &OcamCalib, (u, v): (f64, f64), d: f32) {
+        use egomocap_geometry::{FisheyeCamera, Pixel};
+        let ray = camera.pixel_to_ray(Pixel::new(u, v)).unwrap();
+        let p = rays
+            .unproject(scalar(u as f32), scalar(v as f32), scalar(d))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        for k in 0..3 {
+            assert!(
+                (f64::from(p[k]) - f64::from(d) * ray[k]).abs() < 1e-5,
+                "({u}, {v}): {p:?} vs {ray:?}"
+            );
+        }
+    }
+
     #[test]
     fn unprojection_matches_the_reference_check_value() {
         // §3.4: voxel (32, 32, 32) of 64³ → pixel (640, 512), d = 1 → (0.0867, −0.0530, 0.9948).
-        let rays = OcamRays::new(&OcamCalib::builtin_01_12());
-        let t = |v: f32| Tensor::<3>::from_data(TensorData::new(vec![v], [1, 1, 1]), &device());
+        let cam = OcamCalib::builtin_01_12();
+        let rays = OcamRays::new(&cam);
         let p = rays
-            .unproject(t(640.0), t(512.0), t(1.0))
+            .unproject(scalar(640.0), scalar(512.0), scalar(1.0))
             .into_data()
             .try_to_vec::<f32>()
             .unwrap();
@@ -276,47 +298,20 @@ mod tests {
             assert!((got - want).abs() < 6e-5, "{p:?}");
         }
         // And agrees with the geometry crate's model away from the centre.
-        use egomocap_geometry::{FisheyeCamera, Pixel};
-        let cam = OcamCalib::builtin_01_12();
-        let ray = cam.pixel_to_ray(Pixel::new(300.0, 800.0)).unwrap();
-        let p = rays
-            .unproject(t(300.0), t(800.0), t(1.3))
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
-        for k in 0..3 {
-            assert!(
-                (f64::from(p[k]) - 1.3 * ray[k]).abs() < 1e-5,
-                "{p:?} vs {ray:?}"
-            );
-        }
+        assert_unprojects_as(&rays, &cam, (300.0, 800.0), 1.3);
     }
 
     #[test]
     fn a_stretched_camera_unprojects_through_its_stretch() {
         use egomocap_geometry::{FisheyeCamera, Pixel};
-        let cam = OcamCalib::builtin_01_12()
-            .with_stretch([1.012, 0.006, -0.009])
-            .unwrap();
+        let plain = OcamCalib::builtin_01_12();
+        let cam = plain.clone().with_stretch([1.012, 0.006, -0.009]).unwrap();
         let rays = OcamRays::new(&cam);
-        let t = |v: f32| Tensor::<3>::from_data(TensorData::new(vec![v], [1, 1, 1]), &device());
-        for (u, v) in [(300.0, 800.0), (1000.0, 150.0)] {
-            let ray = cam.pixel_to_ray(Pixel::new(u, v)).unwrap();
-            let plain = OcamCalib::builtin_01_12()
-                .pixel_to_ray(Pixel::new(u, v))
-                .unwrap();
-            assert!((ray - plain).norm() > 1e-3, "the stretch must matter here");
-            let p = rays
-                .unproject(t(u as f32), t(v as f32), t(1.3))
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap();
-            for k in 0..3 {
-                assert!(
-                    (f64::from(p[k]) - 1.3 * ray[k]).abs() < 1e-5,
-                    "({u}, {v}): {p:?} vs {ray:?}"
-                );
-            }
+        for px in [(300.0, 800.0), (1000.0, 150.0)] {
+            let moved = cam.pixel_to_ray(Pixel::new(px.0, px.1)).unwrap()
+                - plain.pixel_to_ray(Pixel::new(px.0, px.1)).unwrap();
+            assert!(moved.norm() > 1e-3, "the stretch must matter here");
+            assert_unprojects_as(&rays, &cam, px, 1.3);
         }
     }
 
