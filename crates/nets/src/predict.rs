@@ -325,8 +325,9 @@ pub fn check_network_camera(camera: &OcamCalib) -> Result<(), String> {
         (1280, 1024) => Ok(()),
         (w, h) => Err(format!(
             "calibration \"{}\" is for {w}×{h} images; the networks take cameras calibrated at \
-             1280×1024 (the EgoWholeMocap rigs) — recalibrate at that size, or scale the \
-             calibration's polynomials and centre to it",
+             1280×1024 (the EgoWholeMocap rigs) — write its camera for frames cropped and \
+             resized to 1280×1024 with `egomocap camera export --resize 1280,1024` (docs/cli.md) \
+             and resize the frames alike",
             camera.name()
         )),
     }

@@ -59,6 +59,17 @@ pub enum CameraCommand {
         #[command(flatten)]
         calib: CalibArgs,
     },
+    /// Writes an OCamCalib camera — with --crop / --resize, the camera of the derived image —
+    /// as the OCamCalib toolbox's calib_results.txt, e.g. a 2560×2048 calibration reduced to the
+    /// 1280×1024 the networks take (`--resize 1280,1024`); frames must then be cropped and
+    /// resized the same way.
+    Export {
+        #[command(flatten)]
+        calib: CalibArgs,
+        /// The calib_results.txt to write.
+        #[arg(long, value_name = "calib_results.txt")]
+        out: std::path::PathBuf,
+    },
 }
 
 #[derive(Debug, Clone, Args)]

@@ -1,4 +1,5 @@
-//! `egomocap camera project|unproject|info`: the camera model as a JSON filter.
+//! `egomocap camera project|unproject|info|export`: the camera model as a JSON filter, and
+//! written out as the OCamCalib toolbox's file.
 
 use std::io::Read;
 
@@ -28,7 +29,30 @@ pub fn run(cmd: CameraCommand) -> Result<()> {
             let cam = io::camera(&calib)?;
             print_json(&info(&cam))
         }
+        CameraCommand::Export { calib, out } => {
+            let cam = io::camera(&calib)?;
+            let text = export(&cam)?;
+            io::write_atomic(&out, |tmp| Ok(std::fs::write(tmp, &text)?))?;
+            let (w, h) = cam.image_size();
+            println!("wrote {} ({w}×{h} OCamCalib camera)", out.display());
+            Ok(())
+        }
     }
+}
+
+/// The camera as a calib_results.txt: the calibrated OCamCalib model, turned into the derived
+/// image's own model when there is a crop or resize.
+fn export(cam: &Camera) -> Result<String> {
+    let AnyCamera::Ocam(ocam) = &cam.camera else {
+        return Err(bad_input!(
+            "--calib: a Kannala–Brandt calibration cannot be written as an OCamCalib \
+             calib_results.txt"
+        ));
+    };
+    let model = ocam
+        .transformed(&cam.transform)
+        .map_err(|e| bad_input!("{e}"))?;
+    Ok(model.to_ocam_txt())
 }
 
 fn read_stdin<T: serde::de::DeserializeOwned>(shape: &str) -> Result<T> {
@@ -137,5 +161,46 @@ mod tests {
         let err = unproject_all(&cam, &[[1.0, 2.0, -3.0]], false).unwrap_err();
         assert!(err.to_string().contains("negative"), "{err}");
         assert!(crate::error::is_bad_input(&err));
+    }
+
+    #[test]
+    fn export_writes_the_derived_images_camera() {
+        let half = io::camera(&CalibArgs {
+            calib: None,
+            crop: None,
+            resize: Some([640, 512]),
+        })
+        .unwrap();
+        let text = export(&half).unwrap();
+        let model = egomocap_geometry::OcamCalib::from_ocam_txt_str(&text, "half").unwrap();
+        assert_eq!(model.image_size(), (640, 512));
+        // §1.4's projection of (0.2, 0.3, 1) at 1280×1024, (670.836977, 611.731155), with pixel
+        // centres halved: (p + 0.5)/2 − 0.5.
+        let px = model.project(Point3::new(0.2, 0.3, 1.0)).unwrap();
+        assert!(
+            (px - Pixel::new(335.1684885, 305.6155775)).abs().max() < 1e-4,
+            "{px:?}"
+        );
+    }
+
+    #[test]
+    fn export_refuses_a_kannala_brandt_camera() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("kb.json");
+        std::fs::write(
+            &path,
+            r#"{"model": "kannala-brandt", "size": [1280, 1024], "fx": 310.5, "fy": 310.2,
+                "cx": 640.1, "cy": 511.7, "k": [0.02, -0.01, 0.003, -0.0004]}"#,
+        )
+        .unwrap();
+        let cam = io::camera(&CalibArgs {
+            calib: Some(path),
+            crop: None,
+            resize: None,
+        })
+        .unwrap();
+        let e = export(&cam).unwrap_err();
+        assert!(e.to_string().contains("Kannala–Brandt"), "{e}");
+        assert!(crate::error::is_bad_input(&e));
     }
 }

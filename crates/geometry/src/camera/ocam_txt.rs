@@ -14,7 +14,7 @@
 //! carry over unchanged (`ss` is `polynomialC2W`, `invpol` is `polynomialW2C`) and only the
 //! centre, the size and the stretch change order ([`OcamCalib::with_stretch`]).
 
-use super::{CalibrationError, OcamCalib};
+use super::{CalibrationError, FisheyeCamera, ImageTransform, OcamCalib};
 use crate::Pixel;
 
 const SECTIONS: [&str; 5] = [
@@ -56,6 +56,84 @@ impl OcamCalib {
             None,
         )?
         .with_stretch([affine[0], affine[1], affine[2]])
+    }
+}
+
+impl OcamCalib {
+    /// The toolbox's `calib_results.txt` of this camera (the module docs' layout), numbers
+    /// written so that [`OcamCalib::from_ocam_txt_str`] reads them back exactly. Only the
+    /// calibrated radius is not kept: the file has no field for it, and a reader takes half the
+    /// smaller image side.
+    pub fn to_ocam_txt(&self) -> String {
+        let list = |v: &[f64]| {
+            let numbers: Vec<String> = v.iter().map(|c| format!("{c:e}")).collect();
+            format!("{} {}", v.len(), numbers.join(" "))
+        };
+        let c = self.principal_point();
+        let [sc, sd, se] = self.stretch();
+        let (w, h) = self.image_size();
+        format!(
+            "#polynomial coefficients for the DIRECT mapping function (ocam_model.ss in MATLAB). \
+             These are used by cam2world\n\n{}\n\n\
+             #polynomial coefficients for the inverse mapping function (ocam_model.invpol in \
+             MATLAB). These are used by world2cam\n\n{}\n\n\
+             #center: \"row\" and \"column\", starting from 0 (C convention)\n\n{:e} {:e}\n\n\
+             #affine parameters \"c\", \"d\", \"e\"\n\n{sc:e} {sd:e} {se:e}\n\n\
+             #image size: \"height\" and \"width\"\n\n{h} {w}\n",
+            list(self.c2w()),
+            list(self.w2c()),
+            c.y,
+            c.x,
+        )
+    }
+
+    /// The same lens for an image made from the calibrated one by `transform` (a crop, then a
+    /// resize), as an OCamCalib model of its own whose pixels are the derived image's: the
+    /// centre moves as the pixels do (`ImageTransform::forward`), the polynomials are those of
+    /// the lens scaled by the horizontal factor `s` (`ss[i]·s^(1−i)`, `invpol[i]·s`), and a
+    /// resize that scales the rows by `r` times more than the columns multiplies the stretch's
+    /// `c` and `d` by `r`. Exact: its rays are the [`super::Resampled`] camera's. Errors if the
+    /// transform is degenerate.
+    pub fn transformed(&self, transform: &ImageTransform) -> Result<Self, CalibrationError> {
+        let t = transform;
+        let sizes_ok = [t.crop_size.0, t.crop_size.1]
+            .iter()
+            .all(|v| v.is_finite() && *v > 0.0)
+            && t.crop_origin.0.is_finite()
+            && t.crop_origin.1.is_finite()
+            && t.output.0 > 0
+            && t.output.1 > 0;
+        if !sizes_ok {
+            return Err(CalibrationError::field(
+                "transform",
+                format!("a crop and resize of positive sizes, got {t:?}"),
+            ));
+        }
+        let sx = f64::from(t.output.0) / t.crop_size.0;
+        let sy = f64::from(t.output.1) / t.crop_size.1;
+        let r = sy / sx;
+        let c2w = self
+            .c2w()
+            .iter()
+            .enumerate()
+            .map(|(i, c)| c * sx.powi(1 - i as i32))
+            .collect();
+        let w2c = self.w2c().iter().map(|c| c * sx).collect();
+        let [c, d, e] = self.stretch();
+        OcamCalib::new(
+            format!(
+                "{} (resampled to {}×{})",
+                self.name(),
+                t.output.0,
+                t.output.1
+            ),
+            t.output,
+            t.forward(self.principal_point()),
+            c2w,
+            w2c,
+            Some(self.valid_radius() * sx),
+        )?
+        .with_stretch([c * r, d * r, e])
     }
 }
 

@@ -181,3 +181,59 @@ fn load_camera_tells_the_formats_apart_and_names_the_file() {
     assert!(matches!(e, CalibrationError::Syntax { .. }), "{e:?}");
     assert!(e.to_string().contains("calib_results.txt"), "{e}");
 }
+
+#[test]
+fn the_written_file_reads_back_as_the_same_camera() {
+    for cam in [stretched(), OcamCalib::builtin_01_12()] {
+        let back = OcamCalib::from_ocam_txt_str(&cam.to_ocam_txt(), cam.name()).unwrap();
+        assert_eq!(back.c2w(), cam.c2w());
+        assert_eq!(back.w2c(), cam.w2c());
+        assert_eq!(back.principal_point(), cam.principal_point());
+        assert_eq!(back.stretch(), cam.stretch());
+        assert_eq!(back.image_size(), cam.image_size());
+    }
+    let text = stretched().to_ocam_txt();
+    assert!(text.contains("#center: \"row\" and \"column\""), "{text}");
+    assert!(text.trim_end().ends_with("1024 1280"), "{text}");
+}
+
+#[test]
+fn a_cropped_and_resized_camera_has_the_resampled_rays() {
+    use super::super::{ImageTransform, Resampled};
+    // A 2560×2048 calibration (the stretched lens at twice the size) cropped and reduced to
+    // 1280×1024 with rows scaled a little more than columns.
+    let big = stretched()
+        .transformed(&ImageTransform::resize((1280, 1024), (2560, 2048)))
+        .unwrap();
+    assert_eq!(big.image_size(), (2560, 2048));
+    let cases = [
+        ImageTransform::resize((2560, 2048), (1280, 1024)),
+        ImageTransform::crop((100, 40), (2400, 1920)).then_resize((1280, 1000)),
+    ];
+    for t in cases {
+        let exact = Resampled::new(big.clone(), t).unwrap();
+        let model = big.transformed(&t).unwrap();
+        assert_eq!(model.image_size(), t.output);
+        for (u, v) in [
+            (640.0, 512.0),
+            (100.0, 900.0),
+            (1200.0, 80.0),
+            (333.3, 444.4),
+        ] {
+            let px = Pixel::new(u, v);
+            let a = exact.pixel_to_ray(px).unwrap();
+            let b = model.pixel_to_ray(px).unwrap();
+            assert!((a - b).norm() < 1e-12, "{t:?} ({u}, {v}): {a:?} vs {b:?}");
+        }
+        let p = Point3::new(0.3, -0.2, 0.5);
+        let d = exact.project(p).unwrap() - model.project(p).unwrap();
+        assert!(d.abs().max() < 1e-9, "{t:?}: {d:?}");
+    }
+    // Twice the size and back is the original camera.
+    let back = big
+        .transformed(&ImageTransform::resize((2560, 2048), (1280, 1024)))
+        .unwrap();
+    let px = Pixel::new(300.0, 800.0);
+    let moved = back.pixel_to_ray(px).unwrap() - stretched().pixel_to_ray(px).unwrap();
+    assert!(moved.norm() < 1e-12, "{moved:?}");
+}
