@@ -14,7 +14,9 @@
 //! Also measured, and not worth a C dependency or a re-exec: glibc's transparent huge pages on
 //! top (`GLIBC_TUNABLES=glibc.malloc.hugetlb=1`, which no `mallopt` sets) 1.86–2.21 (four
 //! runs), mimalloc 2.23 and with large OS pages 1.94–2.27 (three runs), jemalloc 4.23 and with
-//! transparent huge pages 2.51.
+//! transparent huge pages 2.51. glibc's defaults, the thresholds, the huge pages and mimalloc
+//! (eight of those runs) trained to the same loss, to every digit, over the 30 steps of one
+//! seed: where memory comes from changes no number.
 
 /// Blocks at least this large are still served by `mmap`: glibc's own ceiling for its moving
 /// threshold on 64-bit targets, and above the largest tensor of the shipped networks at batch 16.
