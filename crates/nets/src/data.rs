@@ -208,7 +208,9 @@ pub fn network_frame(rgb: image::RgbImage) -> Result<NetworkFrame, String> {
     }
     if u64::from(rgb.width()) * 4 != u64::from(rgb.height()) * 5 {
         return Err(format!(
-            "{}×{} is neither the 256² network input nor a 5:4 frame of the calibration",
+            "{}×{} is neither the 256² network input nor a 5:4 frame of the calibration (for \
+             frames of another shape, crop them to 5:4 and pass the crop's camera: `egomocap \
+             camera export --crop X,Y,W,H --resize 1280,1024`, docs/cli.md)",
             rgb.width(),
             rgb.height()
         ));
