@@ -321,6 +321,12 @@ fn legend_corner(points: &[Pixel], area: (f64, f64, f64, f64), bw: f64, bh: f64)
 /// sheet's legend).
 pub fn with_caption(img: &RgbImage, lines: &[&str]) -> RgbImage {
     let line_h = 24u32;
+    // A line wider than the picture (a one-frame sheet, a long path) breaks at its spaces.
+    let room = img.width().saturating_sub(20).max(1);
+    let lines: Vec<String> = lines
+        .iter()
+        .flat_map(|l| wrapped(l, room, LABEL_PX))
+        .collect();
     let strip = line_h * lines.len() as u32 + 10;
     let mut out = RgbImage::from_pixel(img.width(), img.height() + strip, Rgb([20, 20, 20]));
     image::imageops::replace(&mut out, img, 0, i64::from(strip));
@@ -328,6 +334,28 @@ pub fn with_caption(img: &RgbImage, lines: &[&str]) -> RgbImage {
         let y = 6.0 + f64::from(line_h) * i as f64;
         text(&mut out, 10.0, y, LABEL_PX, l, Rgb([245, 245, 245]));
     }
+    out
+}
+
+/// `line` broken at spaces into pieces at most `width` pixels wide at `px` (a word wider than
+/// that stays whole on its own line); an empty line stays one empty line.
+fn wrapped(line: &str, width: u32, px: f32) -> Vec<String> {
+    let fits = |s: &str| text_size(PxScale::from(px), font(), s).0 <= width;
+    let mut out: Vec<String> = Vec::new();
+    let mut current = String::new();
+    for word in line.split(' ') {
+        let candidate = if current.is_empty() {
+            word.to_string()
+        } else {
+            format!("{current} {word}")
+        };
+        if current.is_empty() || fits(&candidate) {
+            current = candidate;
+        } else {
+            out.push(std::mem::replace(&mut current, word.to_string()));
+        }
+    }
+    out.push(current);
     out
 }
 
@@ -349,6 +377,39 @@ pub fn label(img: &mut RgbImage, x: i32, y: i32, s: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn captions_wider_than_the_picture_break_at_spaces() {
+        let caption =
+            "poses.npz: 1 of 1 frames; body red, hands orange (dark: flagged out of view)";
+        let pieces = wrapped(caption, 300, LABEL_PX);
+        assert!(pieces.len() >= 2, "{pieces:?}");
+        assert_eq!(pieces.join(" "), caption);
+        for p in &pieces {
+            assert!(
+                text_size(PxScale::from(LABEL_PX), font(), p).0 <= 300,
+                "{p:?}"
+            );
+        }
+        assert_eq!(
+            wrapped(caption, 10_000, LABEL_PX),
+            vec![caption.to_string()]
+        );
+        assert_eq!(wrapped("", 300, LABEL_PX), vec![String::new()]);
+        let one_word = wrapped(
+            "/a/very/long/path/without/any/space/in/it.npz ok",
+            50,
+            LABEL_PX,
+        );
+        assert_eq!(one_word[0], "/a/very/long/path/without/any/space/in/it.npz");
+        // The strip grows by a line per piece.
+        let img = RgbImage::new(320, 10);
+        let one = with_caption(&img, &["short"]).height();
+        assert_eq!(
+            with_caption(&img, &[caption]).height(),
+            one + 24 * (pieces.len() as u32 - 1)
+        );
+    }
 
     #[test]
     fn linear_ticks_are_round_steps_covering_the_range() {
