@@ -61,8 +61,8 @@ pub enum CameraCommand {
     },
     /// Writes an OCamCalib camera — with --crop / --resize, the camera of the derived image —
     /// as the OCamCalib toolbox's calib_results.txt, e.g. a 2560×2048 calibration reduced to the
-    /// 1280×1024 the networks take (`--resize 1280,1024`); frames must then be cropped and
-    /// resized the same way.
+    /// 1280×1024 the networks take (`--resize 1280,1024`); frames are then cropped the same way
+    /// (5:4 frames of any size need no resizing: `predict` reduces them).
     Export {
         #[command(flatten)]
         calib: CalibArgs,

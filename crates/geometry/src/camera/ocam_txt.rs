@@ -96,21 +96,9 @@ impl OcamCalib {
     /// transform is degenerate.
     pub fn transformed(&self, transform: &ImageTransform) -> Result<Self, CalibrationError> {
         let t = transform;
-        let sizes_ok = [t.crop_size.0, t.crop_size.1]
-            .iter()
-            .all(|v| v.is_finite() && *v > 0.0)
-            && t.crop_origin.0.is_finite()
-            && t.crop_origin.1.is_finite()
-            && t.output.0 > 0
-            && t.output.1 > 0;
-        if !sizes_ok {
-            return Err(CalibrationError::field(
-                "transform",
-                format!("a crop and resize of positive sizes, got {t:?}"),
-            ));
-        }
-        let sx = f64::from(t.output.0) / t.crop_size.0;
-        let sy = f64::from(t.output.1) / t.crop_size.1;
+        t.check()
+            .map_err(|e| CalibrationError::field("transform", e.to_string()))?;
+        let (sx, sy) = t.scale();
         let r = sy / sx;
         let c2w = self
             .c2w()

@@ -41,7 +41,26 @@ impl ImageTransform {
         ImageTransform { output, ..self }
     }
 
-    fn scale(&self) -> (f64, f64) {
+    /// Whether the transform can be applied: a finite origin, positive finite crop sizes and a
+    /// non-empty output. The error shows the transform.
+    pub fn check(&self) -> Result<(), CameraError> {
+        let ok = [self.crop_origin.0, self.crop_origin.1]
+            .iter()
+            .all(|v| v.is_finite())
+            && [self.crop_size.0, self.crop_size.1]
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0)
+            && self.output.0 > 0
+            && self.output.1 > 0;
+        if ok {
+            Ok(())
+        } else {
+            Err(CameraError::InvalidTransform(format!("{self:?}")))
+        }
+    }
+
+    /// The resize factors `(columns, rows)`: output pixels per crop pixel.
+    pub(crate) fn scale(&self) -> (f64, f64) {
         (
             f64::from(self.output.0) / self.crop_size.0,
             f64::from(self.output.1) / self.crop_size.1,
@@ -79,18 +98,7 @@ pub struct Resampled<C> {
 impl<C: FisheyeCamera> Resampled<C> {
     /// Wraps `camera` for images made with `transform`. Errors if the transform is degenerate.
     pub fn new(camera: C, transform: ImageTransform) -> Result<Self, CameraError> {
-        let t = &transform;
-        let ok = [t.crop_origin.0, t.crop_origin.1]
-            .iter()
-            .all(|v| v.is_finite())
-            && [t.crop_size.0, t.crop_size.1]
-                .iter()
-                .all(|v| v.is_finite() && *v > 0.0)
-            && t.output.0 > 0
-            && t.output.1 > 0;
-        if !ok {
-            return Err(CameraError::InvalidTransform(format!("{t:?}")));
-        }
+        transform.check()?;
         Ok(Resampled { camera, transform })
     }
 }
