@@ -20,7 +20,7 @@ pub mod tangent;
 
 pub use camera::{
     load_camera, AnyCamera, CalibrationError, CameraError, FisheyeCamera, ImageTransform,
-    KannalaBrandt, OcamCalib, Resampled, NO_STRETCH,
+    KannalaBrandt, OcamCalib, OcamRecord, Resampled, NO_STRETCH,
 };
 pub use hand_crop::{HandBox, HandCrop, HAND_BOX_ENLARGE};
 pub use patch_grid::{PatchGrid, PatchGridSpec};

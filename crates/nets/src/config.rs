@@ -75,6 +75,12 @@ pub struct BodyNetConfig {
     /// Drop-path rate of the last block (linear from 0 over the blocks; training only).
     pub drop_path: f64,
     pub head: HeadConfig,
+    /// The camera the network was trained with, every parameter kept
+    /// ([`egomocap_geometry::OcamRecord`]): that of its training data when it is not the
+    /// built-in 01_12 one, which `None` (and a file without the key) stands for. Prediction
+    /// uses it for frames whose camera is not given otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<egomocap_geometry::OcamCalib>,
 }
 
 /// Side of the square network input, pixels (§1.5).
@@ -121,6 +127,14 @@ impl BodyNetConfig {
             }
             Err(e) => Err(e),
         }
+    }
+
+    /// The camera the network was trained with ([`BodyNetConfig::camera`], else the built-in
+    /// 01_12 calibration).
+    pub fn trained_camera(&self) -> egomocap_geometry::OcamCalib {
+        self.camera
+            .clone()
+            .unwrap_or_else(egomocap_geometry::OcamCalib::builtin_01_12)
     }
 
     /// Parses and checks a configuration; `origin` names it in errors.

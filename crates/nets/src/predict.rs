@@ -89,7 +89,7 @@ impl BodyModel {
     }
 
     fn with_net(config: BodyNetConfig, net: BodyNet, device: Device) -> Result<Self, TrainError> {
-        let camera = OcamCalib::builtin_01_12();
+        let camera = config.trained_camera();
         let tok = Tokeniser::new(&config.input, &camera)?;
         Ok(BodyModel {
             config,
@@ -116,6 +116,12 @@ impl BodyModel {
         self.rays = OcamRays::new(camera);
         self.views = self.averaged_views()?;
         Ok(self)
+    }
+
+    /// The camera whose frames it takes now: the one it was trained with
+    /// ([`BodyNetConfig::trained_camera`]) until [`BodyModel::with_camera`] sets another.
+    pub fn camera(&self) -> &OcamCalib {
+        &self.camera
     }
 
     /// Test-time flip averaging: every frame is also predicted as its mirror image (the
@@ -366,6 +372,15 @@ pub fn predict_dataset(
     batch: usize,
     progress: &dyn Fn(usize),
 ) -> Result<Vec<Prediction>, DataError> {
+    if *model.camera() != ds.camera() {
+        return Err(DataError::Dataset(format!(
+            "{} was rendered through camera \"{}\", and the model takes frames of \"{}\": \
+             give it the dataset's camera (BodyModel::with_camera)",
+            ds.root.display(),
+            ds.camera().name(),
+            model.camera().name()
+        )));
+    }
     let mut out = Vec::with_capacity(frames.len());
     for chunk in frames.chunks(batch.max(1)) {
         let images = chunk
@@ -624,7 +639,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let settings = SynthSettings::procedural_only(3, 2, 5, 1, false);
         write_or_check_meta(dir.path(), &settings).unwrap();
-        let rays = ray_table(&settings);
+        let rays = ray_table(&settings).unwrap();
         for i in 0..3 {
             let (imgs, labels, mut info) = generate_sequence(&settings, &[], &[], &rays, i);
             info["motion"] = serde_json::json!(if i == 1 { "b.bvh" } else { "a.bvh" });

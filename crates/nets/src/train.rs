@@ -28,7 +28,7 @@ use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{BodyNetConfig, HeadConfig, INPUT_SIDE, JOINTS};
+use crate::config::{BodyNetConfig, HeadConfig, InputConfig, INPUT_SIDE, JOINTS};
 use crate::data::{load_batch, prefetch, MirrorAugment, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
@@ -461,6 +461,44 @@ pub enum TrainEnd {
     Stopped(u64),
 }
 
+/// `config` with the camera of the training and validation data ([`BodyNetConfig::camera`]):
+/// both sets must be of one camera, and a configuration that already names one (a finished
+/// run's `config.json` as the preset) must name theirs. The network must take frames
+/// calibrated at 1280×1024 ([`crate::predict::check_network_camera`]).
+pub fn with_data_camera(
+    config: &BodyNetConfig,
+    train: &Dataset,
+    val: &Dataset,
+) -> Result<BodyNetConfig, TrainError> {
+    let camera = train.camera();
+    let name = |c: &OcamCalib| format!("\"{}\"", c.name());
+    if val.camera() != camera {
+        return Err(TrainError::Invalid(format!(
+            "validation data {} was rendered through camera {}, the training data {} through \
+             {}: validate on frames of the lens the network learns",
+            val.root.display(),
+            name(&val.camera()),
+            train.root.display(),
+            name(&camera)
+        )));
+    }
+    if let Some(own) = config.camera.as_ref().filter(|c| **c != camera) {
+        return Err(TrainError::Invalid(format!(
+            "configuration {} was trained with camera {}, the data {} were rendered through {}",
+            config.name,
+            name(own),
+            train.root.display(),
+            name(&camera)
+        )));
+    }
+    crate::predict::check_network_camera(&camera)
+        .map_err(|e| TrainError::Invalid(format!("training data {}: {e}", train.root.display())))?;
+    Ok(BodyNetConfig {
+        camera: (camera != OcamCalib::builtin_01_12()).then_some(camera),
+        ..config.clone()
+    })
+}
+
 /// Trains (or resumes) a run in `run` on the frames of every folder in `data` (one set).
 pub fn train(
     config: &BodyNetConfig,
@@ -471,23 +509,36 @@ pub fn train(
     progress: &dyn Progress,
 ) -> Result<TrainEnd, TrainError> {
     std::fs::create_dir_all(run).map_err(io(run))?;
-    let camera = OcamCalib::builtin_01_12();
-    let rays = OcamRays::new(&camera);
-    let tok = Tokeniser::new(&config.input, &camera)?;
-    let mirror = match settings.mirror {
-        false => None,
-        true => Some(MirrorAugment::new(&config.input, &camera)?.ok_or_else(|| {
-            TrainError::Invalid(format!(
-                "preset {}: mirror augmentation needs the fisheye (tangent-patch) input",
-                config.name
-            ))
-        })?),
+    let no_mirror = || {
+        TrainError::Invalid(format!(
+            "preset {}: mirror augmentation needs the fisheye (tangent-patch) input",
+            config.name
+        ))
     };
+    // Refused before the data are read: the plain input has no mirror for any camera.
+    if settings.mirror && matches!(config.input, InputConfig::Plain { .. }) {
+        return Err(no_mirror());
+    }
     let ds = Arc::new(
         Dataset::open_all(data).map_err(|e| TrainError::Invalid(format!("training data: {e}")))?,
     );
     let vs =
         Dataset::open(val).map_err(|e| TrainError::Invalid(format!("validation data: {e}")))?;
+    let config = &with_data_camera(config, &ds, &vs)?;
+    let camera = config.trained_camera();
+    if config.camera.is_some() {
+        progress.message(&format!(
+            "camera \"{}\" of the training data (kept in {})",
+            camera.name(),
+            run.join("config.json").display()
+        ));
+    }
+    let rays = OcamRays::new(&camera);
+    let tok = Tokeniser::new(&config.input, &camera)?;
+    let mirror = match settings.mirror {
+        false => None,
+        true => Some(MirrorAugment::new(&config.input, &camera)?.ok_or_else(no_mirror)?),
+    };
     if ds.is_empty() || vs.is_empty() {
         return Err(TrainError::Invalid("a dataset has no frames".into()));
     }

@@ -70,10 +70,18 @@ fn outputs(config: &BodyNetConfig, weights: &Path) -> Vec<f32> {
 
 /// A 2-sequence, 3-frame synthetic dataset.
 fn tiny_dataset(dir: &Path, seed: u64) {
+    tiny_dataset_through(dir, seed, None)
+}
+
+/// [`tiny_dataset`] rendered through `camera` (`None`: the built-in one).
+fn tiny_dataset_through(dir: &Path, seed: u64, camera: Option<OcamCalib>) {
     use egomocap_synth::dataset::*;
-    let settings = SynthSettings::procedural_only(2, 3, seed, 1, false);
+    let settings = SynthSettings {
+        camera,
+        ..SynthSettings::procedural_only(2, 3, seed, 1, false)
+    };
     write_or_check_meta(dir, &settings).unwrap();
-    let rays = ray_table(&settings);
+    let rays = ray_table(&settings).unwrap();
     for i in 0..2 {
         let (imgs, labels, info) = generate_sequence(&settings, &[], &[], &rays, i);
         write_sequence(dir, i, &imgs, &labels, &info).unwrap();
@@ -860,4 +868,58 @@ fn mirror_augmentation_of_the_plain_vit_is_refused_by_name() {
     .unwrap_err()
     .to_string();
     assert!(err.contains("plain-vit") && err.contains("mirror"), "{err}");
+}
+
+#[test]
+fn a_network_trained_on_another_lens_keeps_its_camera() {
+    let _one = one_training_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let builtin = OcamCalib::builtin_01_12();
+    let lens = builtin
+        .with_principal_point(builtin.principal_point() + egomocap_geometry::Pixel::new(12.0, -6.0))
+        .unwrap();
+    let (data, val, plain) = (
+        tmp.path().join("train"),
+        tmp.path().join("val"),
+        tmp.path().join("plain"),
+    );
+    tiny_dataset_through(&data, 1, Some(lens.clone()));
+    tiny_dataset_through(&val, 2, Some(lens.clone()));
+    tiny_dataset(&plain, 3);
+    let config = BodyNetConfig::preset("tiny").unwrap();
+    let settings = TrainSettings {
+        steps: 2,
+        mirror: false,
+        ..tiny_settings()
+    };
+    let on = |config: &BodyNetConfig, data: &Path, val: &Path, out: &Path| {
+        let quiet = Quiet {
+            stop_at: None,
+            at: Cell::new(0),
+        };
+        train(config, &settings, &[data.to_path_buf()], val, out, &quiet)
+    };
+    let run = tmp.path().join("run");
+    on(&config, &data, &val, &run).unwrap();
+    let saved = BodyNetConfig::load(run.join("config.json").to_str().unwrap()).unwrap();
+    assert_eq!(saved.camera.as_ref(), Some(&lens));
+    assert_eq!(saved.trained_camera(), lens);
+    let model = egomocap_nets::predict::BodyModel::load(&run, None).unwrap();
+    assert_eq!(*model.camera(), lens);
+    // A network of the built-in camera writes no camera at all.
+    let plain_run = tmp.path().join("plain-run");
+    on(&config, &plain, &plain, &plain_run).unwrap();
+    let text = std::fs::read_to_string(plain_run.join("config.json")).unwrap();
+    assert!(!text.contains("camera"), "{text}");
+    // Validation frames of another lens, and a configuration of another lens, are refused.
+    let refused = |config: &BodyNetConfig, data: &Path, val: &Path| {
+        let out = tmp.path().join("refused");
+        on(config, data, val, &out).unwrap_err().to_string()
+    };
+    let e = refused(&config, &data, &plain);
+    assert!(e.contains("validation data") && e.contains("camera"), "{e}");
+    let e = refused(&saved, &plain, &plain);
+    assert!(e.contains("was trained with camera"), "{e}");
+    // Resuming the finished run with its own config.json as the preset is the same run.
+    assert!(on(&saved, &data, &val, &run).is_ok());
 }

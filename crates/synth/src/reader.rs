@@ -148,9 +148,9 @@ impl Dataset {
     }
 
     /// Opens several datasets as one, sequences in the order given (e.g. a training set and a
-    /// second one rendered with another seed). The frames must have one size; `meta` is the
-    /// first dataset's, except that hand crops count only when every dataset has them at one
-    /// size. An error names the folder that does not fit.
+    /// second one rendered with another seed). The frames must have one size and one camera;
+    /// `meta` is the first dataset's, except that hand crops count only when every dataset has
+    /// them at one size. An error names the folder that does not fit.
     pub fn open_all<P: AsRef<Path>>(roots: &[P]) -> Result<Self, DatasetError> {
         let (first, rest) = roots.split_first().ok_or_else(|| DatasetError::Invalid {
             path: PathBuf::new(),
@@ -170,6 +170,19 @@ impl Dataset {
                     ),
                 });
             }
+            let (theirs, ours) = (other.camera(), all.camera());
+            if theirs != ours {
+                return Err(DatasetError::Invalid {
+                    path: other.root,
+                    message: format!(
+                        "frames rendered through camera \"{}\", but {} was rendered through \
+                         \"{}\": a network learns one lens, so train on one camera's frames",
+                        theirs.name(),
+                        all.root.display(),
+                        ours.name()
+                    ),
+                });
+            }
             let crop = |m: &Meta| m.settings.hand_crops.map(|c| c.size);
             if crop(&other.meta) != crop(&all.meta) {
                 all.meta.settings.hand_crops = None;
@@ -182,6 +195,12 @@ impl Dataset {
             all.unfinished.extend(other.unfinished);
         }
         Ok(all)
+    }
+
+    /// The camera the frames were rendered through and the labels projected with
+    /// (`settings.camera` of `meta.json`, else the built-in 01_12 calibration).
+    pub fn camera(&self) -> egomocap_geometry::OcamCalib {
+        self.meta.settings.render_camera()
     }
 
     /// Total frames.
@@ -324,7 +343,7 @@ mod tests {
         }];
         let dir = tempfile::tempdir().unwrap();
         write_or_check_meta(dir.path(), &s).unwrap();
-        let rays = ray_table(&s);
+        let rays = ray_table(&s).unwrap();
         // Sequence 1 is missing (an interrupted run): the reader skips it.
         for i in [0, 2] {
             let (imgs, labels, info) = generate_sequence(&s, &src, &[], &rays, i);
@@ -397,7 +416,7 @@ mod tests {
             ..s.clone()
         };
         write_or_check_meta(full.path(), &s_full).unwrap();
-        let rays = ray_table(&s_full);
+        let rays = ray_table(&s_full).unwrap();
         let (imgs, labels, info) = generate_sequence(&s_full, &src, &[], &rays, 0);
         write_sequence(full.path(), 0, &imgs, &labels, &info).unwrap();
         // A complete folder is not unfinished; the gapped one opened twice is listed twice.
@@ -421,7 +440,8 @@ mod tests {
             ..s.clone()
         };
         write_or_check_meta(crops.path(), &s_crops).unwrap();
-        let (imgs, labels, info) = generate_sequence(&s_crops, &src, &[], &ray_table(&s_crops), 0);
+        let (imgs, labels, info) =
+            generate_sequence(&s_crops, &src, &[], &ray_table(&s_crops).unwrap(), 0);
         write_sequence(crops.path(), 0, &imgs, &labels, &info).unwrap();
         let with = |dirs: &[&Path]| Dataset::open_all(dirs).unwrap().meta.settings.hand_crops;
         assert_eq!(
@@ -430,5 +450,52 @@ mod tests {
         );
         assert_eq!(with(&[crops.path(), dir.path()]), None);
         assert_eq!(with(&[dir.path(), crops.path()]), None);
+    }
+
+    #[test]
+    fn a_dataset_keeps_its_camera_and_refuses_to_mix_with_another() {
+        let s = SynthSettings::procedural_only(1, 1, 3, 1, false);
+        let builtin = egomocap_geometry::OcamCalib::builtin_01_12();
+        let lens = builtin
+            .with_principal_point(
+                builtin.principal_point() + egomocap_geometry::Pixel::new(8.0, 4.0),
+            )
+            .unwrap()
+            .with_stretch([1.001, 0.0005, -0.0003])
+            .unwrap();
+        let other = SynthSettings {
+            camera: Some(lens.clone()),
+            ..s.clone()
+        };
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        for (dir, settings) in [(a.path(), &s), (b.path(), &other)] {
+            write_or_check_meta(dir, settings).unwrap();
+            let (imgs, labels, info) =
+                generate_sequence(settings, &[], &[], &ray_table(settings).unwrap(), 0);
+            write_sequence(dir, 0, &imgs, &labels, &info).unwrap();
+        }
+        let meta = std::fs::read_to_string(a.path().join("meta.json")).unwrap();
+        assert!(!meta.contains("\"camera\""), "{meta}");
+        assert!(meta.contains("(built in)"));
+        let ours = Dataset::open(b.path()).unwrap();
+        assert_eq!(ours.camera(), lens);
+        assert_eq!(Dataset::open(a.path()).unwrap().camera(), builtin);
+        let text = std::fs::read_to_string(b.path().join("meta.json")).unwrap();
+        assert!(text.contains("(in settings.camera)"), "{text}");
+        // Resuming with the same camera is fine, with another one refused.
+        write_or_check_meta(b.path(), &other).unwrap();
+        assert!(write_or_check_meta(b.path(), &s).is_err());
+        let e = Dataset::open_all(&[a.path(), b.path()])
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.contains(&b.path().display().to_string()) && e.contains("camera"),
+            "{e}"
+        );
+        assert_eq!(
+            Dataset::open_all(&[b.path(), b.path()]).unwrap().camera(),
+            lens
+        );
     }
 }

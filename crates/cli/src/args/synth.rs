@@ -127,6 +127,13 @@ pub struct SynthGenerateArgs {
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,
+    /// Render through this camera instead of the built-in 01_12 one: an OCamCalib calibration
+    /// (EgoWholeMocap JSON or the toolbox's calib_results.txt), kept whole in meta.json, so
+    /// that training on the dataset and predicting with the model use it too. The 256² renders
+    /// need a camera calibrated at 1280×1024 (`egomocap camera export` writes one for cropped
+    /// or resized frames); `--size full` takes any size.
+    #[arg(long, value_name = "FILE")]
+    pub calib: Option<PathBuf>,
     /// Also render both hands' undistorted crops of this side in pixels (the hand networks'
     /// training data; the original crops 256).
     #[arg(long, value_name = "PIXELS", value_parser = clap::value_parser!(u32).range(8..=512))]

@@ -46,19 +46,54 @@ pub fn load_model(args: &BodyWeightsArgs) -> Result<BodyModel> {
         .map_err(|e| bad_input!("--roll-test: {e}"))
 }
 
+/// An OCamCalib calibration file (EgoWholeMocap JSON or the toolbox's `calib_results.txt`);
+/// a Kannala–Brandt one is refused, as the networks unproject through the OCamCalib model.
+pub fn load_ocam(path: &Path) -> Result<OcamCalib> {
+    match load_camera(path).map_err(|e| bad_input!("{e}"))? {
+        AnyCamera::Ocam(c) => Ok(c),
+        AnyCamera::KannalaBrandt(_) => Err(bad_input!(
+            "{}: a Kannala–Brandt calibration; the networks unproject through the OCamCalib \
+             model they were trained with — pass an OCamCalib file",
+            path.display()
+        )),
+    }
+}
+
 /// The camera the frames of `input` come from, and how it was chosen: `--calib`, else the
-/// calibration a synthetic dataset's `meta.json` names, else the built-in 01_12 camera.
+/// camera a synthetic dataset's `meta.json` carries (`settings.camera`) or names
+/// (`calibration`), else the built-in 01_12 camera.
 pub fn frames_camera(calib: Option<&Path>, input: &Path) -> Result<(OcamCalib, String)> {
-    let load = |path: &Path| -> Result<OcamCalib> {
-        match load_camera(path).map_err(|e| bad_input!("{e}"))? {
-            AnyCamera::Ocam(c) => Ok(c),
-            AnyCamera::KannalaBrandt(_) => Err(bad_input!(
-                "{}: a Kannala–Brandt calibration; the networks unproject through the \
-                 OCamCalib model they were trained with — pass an OCamCalib file",
-                path.display()
-            )),
-        }
-    };
+    frames_camera_or(calib, input, None)
+}
+
+/// [`frames_camera`], with `model`'s training camera ([`BodyModel::camera`] before
+/// [`BodyModel::with_camera`]) instead of the built-in one where neither `--calib` nor the
+/// frames' `meta.json` says.
+pub fn frames_camera_for(
+    calib: Option<&Path>,
+    input: &Path,
+    model: &BodyModel,
+) -> Result<(OcamCalib, String)> {
+    let own = model.camera();
+    let fallback = (*own != OcamCalib::builtin_01_12()).then(|| {
+        (
+            own.clone(),
+            format!(
+                "\"{}\", which model {} was trained with",
+                own.name(),
+                model.config.name
+            ),
+        )
+    });
+    frames_camera_or(calib, input, fallback)
+}
+
+fn frames_camera_or(
+    calib: Option<&Path>,
+    input: &Path,
+    fallback: Option<(OcamCalib, String)>,
+) -> Result<(OcamCalib, String)> {
+    let load = load_ocam;
     if let Some(path) = calib {
         return Ok((load(path)?, path.display().to_string()));
     }
@@ -68,6 +103,12 @@ pub fn frames_camera(calib: Option<&Path>, input: &Path) -> Result<(OcamCalib, S
             .with_context(|| format!("reading {}", meta.display()))?;
         let value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| bad_input!("{}: {e}", meta.display()))?;
+        if let Some(camera) = value.get("settings").and_then(|s| s.get("camera")) {
+            let camera: OcamCalib = serde_json::from_value(camera.clone())
+                .map_err(|e| bad_input!("{}: field settings.camera: {e}", meta.display()))?;
+            let name = format!("{} (from {})", camera.name(), meta.display());
+            return Ok((camera, name));
+        }
         match value.get("calibration").and_then(|c| c.as_str()) {
             None => {}
             Some(name) if name.ends_with("(built in)") => {}
@@ -92,10 +133,12 @@ pub fn frames_camera(calib: Option<&Path>, input: &Path) -> Result<(OcamCalib, S
             }
         }
     }
-    Ok((
-        OcamCalib::builtin_01_12(),
-        "built-in fisheye.calibration_01_12.json".into(),
-    ))
+    Ok(fallback.unwrap_or_else(|| {
+        (
+            OcamCalib::builtin_01_12(),
+            "built-in fisheye.calibration_01_12.json".into(),
+        )
+    }))
 }
 
 fn bar(len: u64, what: &str) -> indicatif::ProgressBar {
@@ -111,8 +154,10 @@ fn bar(len: u64, what: &str) -> indicatif::ProgressBar {
 }
 
 pub fn eval(args: &EvalBodyArgs) -> Result<()> {
-    let model = load_model(&args.model)?;
     let ds = Dataset::open(&args.data).map_err(|e| bad_input!("{e}"))?;
+    let model = load_model(&args.model)?
+        .with_camera(&ds.camera())
+        .map_err(|e| bad_input!("{}: {e}", args.data.display()))?;
     if ds.is_empty() {
         return Err(bad_input!(
             "{}: the dataset has no frames",
@@ -440,8 +485,10 @@ pub fn weights_stamp(paths: &[Option<&Path>]) -> String {
 }
 
 pub fn predict(args: &PredictBodyArgs) -> Result<()> {
-    let (camera, camera_name) = frames_camera(args.io.calib.as_deref(), &args.io.input)?;
-    let model = load_model(&args.model)?
+    let model = load_model(&args.model)?;
+    let (camera, camera_name) =
+        frames_camera_for(args.io.calib.as_deref(), &args.io.input, &model)?;
+    let model = model
         .with_camera(&camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
     let stamp = weights_stamp(&[args.model.weights.as_deref()]);
@@ -463,8 +510,10 @@ pub fn predict(args: &PredictBodyArgs) -> Result<()> {
 }
 
 pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
-    let (camera, camera_name) = frames_camera(args.io.calib.as_deref(), &args.io.input)?;
-    let model = load_model(&args.model)?
+    let model = load_model(&args.model)?;
+    let (camera, camera_name) =
+        frames_camera_for(args.io.calib.as_deref(), &args.io.input, &model)?;
+    let model = model
         .with_camera(&camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
     let stage = super::hands::hand_stage(&args.hands, &args.detector)?

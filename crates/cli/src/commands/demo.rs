@@ -181,7 +181,7 @@ fn body_network(out: &std::path::Path) -> Result<()> {
         }
     };
     let settings = SynthSettings::procedural_only(3, 60, 2024, 2, true);
-    let rays = ray_table(&settings);
+    let rays = ray_table(&settings)?;
     let input_cam = network_input_camera()?;
     let (mut tiles, mut pred, mut truth) = (Vec::new(), Vec::new(), Vec::new());
     // Frames with both hands in view, for the hands below.

@@ -571,8 +571,12 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         text += "\n\n";
     }
     if part("stage") {
-        let stage = hand_stage(&args.model, &args.detector)?;
-        let body = super::body::load_model(&args.body)?;
+        let stage = hand_stage(&args.model, &args.detector)?
+            .with_camera(ds.camera())
+            .map_err(|e| bad_input!("{}: {e}", args.data.display()))?;
+        let body = super::body::load_model(&args.body)?
+            .with_camera(&ds.camera())
+            .map_err(|e| bad_input!("{}: {e}", args.data.display()))?;
         let pb = indicatif::ProgressBar::new(frames.len() as u64);
         let clock = std::time::Instant::now();
         let e = evaluate_stage(

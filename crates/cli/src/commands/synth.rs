@@ -14,7 +14,7 @@ use egomocap_synth::dataset::{
 use egomocap_synth::hand::HandClip;
 use egomocap_synth::hand_crops::HandCropSettings;
 use image::{Rgb, RgbImage};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rayon::prelude::*;
 use serde_json::json;
 
@@ -177,6 +177,14 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             args.crop_jitter
         ));
     }
+    let camera = match &args.calib {
+        None => None,
+        Some(path) => {
+            let camera = super::body::load_ocam(path)?;
+            // The built-in camera given as its file leaves meta.json as it was without --calib.
+            (camera != egomocap_geometry::OcamCalib::builtin_01_12()).then_some(camera)
+        }
+    };
     let sources = load_sources(&args.motions)?;
     let leap_wrist = LeapWrist::from(args.leap_wrist);
     let hand_clips = load_hand_clips(&args.hands, leap_wrist)?;
@@ -207,7 +215,14 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             size: size as usize,
             jitter: args.crop_jitter,
         }),
+        camera,
     };
+    if let Err(e) = settings.check() {
+        return Err(match &args.calib {
+            Some(path) => bad_input!("--calib {}: {e}", path.display()),
+            None => bad_input!("{e}"),
+        });
+    }
     write_or_check_meta(&out, &settings)?;
     let todo: Vec<usize> = (0..settings.sequences)
         .filter(|&i| !sequence_done(&out, i))
@@ -219,7 +234,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             settings.sequences
         );
     }
-    let rays = ray_table(&settings);
+    let rays = ray_table(&settings)?;
     let bar = indicatif::ProgressBar::new(todo.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -284,15 +299,39 @@ fn draw_labels(
     }
 }
 
+/// Every sequence's labels.
+fn read_labels(seqs: &[PathBuf]) -> Result<Vec<SequenceLabels>> {
+    seqs.iter()
+        .map(|s| Ok(SequenceLabels::read(&s.join("labels.npz"))?))
+        .collect()
+}
+
+/// `count` (at least one) distinct frames `(sequence, frame)` of sequences `lengths` frames
+/// long, drawn with `seed`, in the dataset's order; every frame when it has no more.
+fn pick_frames(lengths: &[usize], count: usize, seed: u64) -> Vec<(usize, usize)> {
+    let all: Vec<(usize, usize)> = lengths
+        .iter()
+        .enumerate()
+        .flat_map(|(s, &n)| (0..n).map(move |f| (s, f)))
+        .collect();
+    let count = count.max(1);
+    if count >= all.len() {
+        return all;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut chosen = rand::seq::index::sample(&mut rng, all.len(), count).into_vec();
+    chosen.sort_unstable();
+    chosen.into_iter().map(|i| all[i]).collect()
+}
+
 fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
     let meta = read_meta(dir)?;
     let seqs = sequences(dir)?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let all = read_labels(&seqs)?;
     let mut tiles = Vec::new();
-    for _ in 0..frames.max(1) {
-        let seq = &seqs[rng.gen_range(0..seqs.len())];
-        let labels = SequenceLabels::read(&seq.join("labels.npz"))?;
-        let f = rng.gen_range(0..labels.frames());
+    let lengths: Vec<usize> = all.iter().map(SequenceLabels::frames).collect();
+    for (s, f) in pick_frames(&lengths, frames, seed) {
+        let (seq, labels) = (&seqs[s], &all[s]);
         let img_path = seq.join("images").join(format!("{f:06}.jpg"));
         let mut img = io::read_image(&img_path)?;
         // Full-resolution pixel → this image's pixel.
@@ -373,17 +412,15 @@ fn hand_preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> 
         ));
     }
     let seqs = sequences(dir)?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let all = read_labels(&seqs)?;
     let mut tiles = Vec::new();
-    for _ in 0..frames.max(1) {
-        let seq = &seqs[rng.gen_range(0..seqs.len())];
-        let path = seq.join("labels.npz");
-        let labels = SequenceLabels::read(&path)?;
+    let lengths: Vec<usize> = all.iter().map(SequenceLabels::frames).collect();
+    for (s, f) in pick_frames(&lengths, frames, seed) {
+        let (seq, labels) = (&seqs[s], &all[s]);
         let crops = labels
             .crops
             .as_ref()
-            .ok_or_else(|| bad_input!("{path:?} has no crop labels"))?;
-        let f = rng.gen_range(0..labels.frames());
+            .ok_or_else(|| bad_input!("{:?} has no crop labels", seq.join("labels.npz")))?;
         for (side, name) in ["left", "right"].iter().enumerate() {
             let img = io::read_image(&seq.join("hands").join(name).join(format!("{f:06}.jpg")))?;
             let size = img.width() as f64;
@@ -476,4 +513,22 @@ fn stats(dir: &Path) -> Result<()> {
     let v = json!({"sequences": seqs.len(), "frames": frames, "left_hand_visible": vis_left / n, "right_hand_visible": vis_right / n, "body": per_joint});
     println!("{}", serde_json::to_string_pretty(&v)?);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pick_frames;
+
+    #[test]
+    fn previews_pick_distinct_frames_in_order() {
+        let picks = pick_frames(&[5, 0, 3, 8], 10, 7);
+        assert_eq!(picks.len(), 10);
+        assert!(picks.windows(2).all(|w| w[0] < w[1]), "{picks:?}");
+        assert!(picks.iter().all(|&(s, f)| s != 1 && f < [5, 0, 3, 8][s]));
+        assert_eq!(picks, pick_frames(&[5, 0, 3, 8], 10, 7));
+        assert_ne!(picks, pick_frames(&[5, 0, 3, 8], 10, 8));
+        // Fewer frames than asked for: all of them, once.
+        assert_eq!(pick_frames(&[2, 1], 16, 0), vec![(0, 0), (0, 1), (1, 0)]);
+        assert_eq!(pick_frames(&[4], 0, 0).len(), 1);
+    }
 }

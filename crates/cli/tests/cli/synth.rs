@@ -168,3 +168,88 @@ fn synth_generates_resumes_previews_and_summarises() {
     assert_eq!(v["frames"], 6);
     assert!(v["body"][0]["visible"].as_f64().unwrap() >= 0.0);
 }
+
+#[test]
+fn synth_renders_through_the_camera_of_calib_and_keeps_it_in_meta() {
+    let dir = tempfile::tempdir().unwrap();
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "synth",
+            "--out",
+            p(out),
+            "--sequences",
+            "1",
+            "--frames",
+            "1",
+            "--samples",
+            "1",
+            "--motions",
+            &jog,
+        ];
+        args.extend_from_slice(extra);
+        egomocap(&args, "")
+    };
+    // The 01_12 camera given as its file changes nothing in meta.json.
+    let (plain, named) = (dir.path().join("plain"), dir.path().join("named"));
+    assert!(run(&plain, &[]).status.success());
+    let shared_file = calib("fisheye.calibration_01_12.json");
+    let o = run(&named, &["--calib", &shared_file]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(plain.join("meta.json")).unwrap(),
+        std::fs::read(named.join("meta.json")).unwrap()
+    );
+    // A camera for frames resized to 640×512: refused for the 256² input, rendered full size.
+    let small = dir.path().join("small.txt");
+    let o = egomocap(
+        &[
+            "camera",
+            "export",
+            "--calib",
+            &shared_file,
+            "--resize",
+            "640,512",
+            "--out",
+            p(&small),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&dir.path().join("refused"), &["--calib", p(&small)]);
+    says(&o, false, "640×512");
+    says(&o, false, "camera export");
+    assert!(!dir.path().join("refused").join("meta.json").exists());
+    let full = dir.path().join("full");
+    let o = run(&full, &["--calib", p(&small), "--size", "full"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        image::image_dimensions(full.join("seq_00000/images/000000.jpg")).unwrap(),
+        (640, 512)
+    );
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(full.join("meta.json")).unwrap()).unwrap();
+    let camera = &meta["settings"]["camera"];
+    assert_eq!(camera["size_px"], serde_json::json!([640, 512]));
+    // Half the size: the principal point (614.67, 527.48) maps to ((614.67 + 0.5) / 2 − 0.5, …).
+    let c = camera["principal_point_px"].as_array().unwrap();
+    assert!((c[0].as_f64().unwrap() - 307.084437).abs() < 1e-6, "{c:?}");
+    assert!((c[1].as_f64().unwrap() - 263.4895005).abs() < 1e-6, "{c:?}");
+    assert!(meta["calibration"]
+        .as_str()
+        .unwrap()
+        .ends_with("(in settings.camera)"));
+    // Kannala–Brandt cameras are refused: the networks unproject through OCamCalib.
+    let kb = dir.path().join("kb.json");
+    std::fs::write(
+        &kb,
+        r#"{ "model": "kannala-brandt", "name": "kb", "size": [1280, 1024],
+             "fx": 310.5, "fy": 310.2, "cx": 640.1, "cy": 511.7, "k": [0.02, -0.01, 0.003, -0.0004] }"#,
+    )
+    .unwrap();
+    says(
+        &run(&dir.path().join("kb"), &["--calib", p(&kb)]),
+        false,
+        "Kannala",
+    );
+}

@@ -8,6 +8,7 @@ mod any;
 mod error;
 mod kannala_brandt;
 mod ocam;
+mod ocam_record;
 mod ocam_txt;
 mod resampled;
 
@@ -15,6 +16,7 @@ pub use any::{load_camera, AnyCamera};
 pub use error::{CalibrationError, CameraError};
 pub use kannala_brandt::KannalaBrandt;
 pub use ocam::{OcamCalib, NO_STRETCH};
+pub use ocam_record::OcamRecord;
 pub use resampled::{ImageTransform, Resampled};
 
 use crate::{Pixel, Point3};

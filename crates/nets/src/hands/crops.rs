@@ -2,7 +2,7 @@
 //! left hands mirrored to right ones, normalised like the body network's input.
 
 use egomocap_geometry::preprocess::{Preprocess, IMAGENET_MEAN, IMAGENET_STD};
-use egomocap_geometry::{HandBox, HandCrop, OcamCalib, Pixel};
+use egomocap_geometry::{HandBox, HandCrop, Pixel};
 use egomocap_skeleton::Joint;
 use egomocap_synth::hand_crops::{joints_in_crop, BoxJitter, MIN_VISIBLE_JOINTS};
 use egomocap_synth::reader::{Dataset, FrameRef};
@@ -235,7 +235,7 @@ pub fn load_input_crops(
     boxes: CropBoxes,
     seed: u64,
 ) -> Result<Vec<HandSample>, DataError> {
-    let camera = OcamCalib::builtin_01_12();
+    let camera = ds.camera();
     let to_input = Preprocess::default().input_transform();
     let chosen = chosen_frames(ds, every);
     if let CropBoxes::Detected { keypoints, .. } = boxes {
@@ -475,7 +475,7 @@ mod tests {
             jitter: 0.0,
         });
         write_or_check_meta(dir, &settings).unwrap();
-        let rays = ray_table(&settings);
+        let rays = ray_table(&settings).unwrap();
         let (imgs, labels, info) = generate_sequence(&settings, &[], &[], &rays, 0);
         write_sequence(dir, 0, &imgs, &labels, &info).unwrap();
         Dataset::open(dir).unwrap()

@@ -110,11 +110,15 @@ pub fn sequence_done(dir: &Path, index: usize) -> bool {
 
 /// Writes `meta.json`, or checks that an existing one has the same settings (resuming).
 pub fn write_or_check_meta(dir: &Path, settings: &SynthSettings) -> Result<(), DatasetError> {
+    settings.check().map_err(DatasetError::Settings)?;
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let path = dir.join("meta.json");
     let meta = Meta {
         format_version: FORMAT_VERSION,
-        calibration: "fisheye.calibration_01_12.json (built in)".into(),
+        calibration: match &settings.camera {
+            None => "fisheye.calibration_01_12.json (built in)".into(),
+            Some(c) => format!("{} (in settings.camera)", c.name()),
+        },
         settings: settings.clone(),
     };
     if path.exists() {
@@ -183,7 +187,7 @@ mod tests {
         let (a, b) = (dir.path().join("a"), dir.path().join("b"));
         for d in [&a, &b] {
             write_or_check_meta(d, &s).unwrap();
-            let rays = ray_table(&s);
+            let rays = ray_table(&s).unwrap();
             for i in 0..s.sequences {
                 let (imgs, labels, info) = generate_sequence(&s, &src, &[], &rays, i);
                 write_sequence(d, i, &imgs, &labels, &info).unwrap();
@@ -232,7 +236,7 @@ mod tests {
         }
         assert!(body_pixels > 1000);
         let labels = SequenceLabels::read(&a.join("seq_00000/labels.npz")).unwrap();
-        let (_, again, _) = generate_sequence(&s, &src, &[], &ray_table(&s), 0);
+        let (_, again, _) = generate_sequence(&s, &src, &[], &ray_table(&s).unwrap(), 0);
         assert_eq!(labels, again);
         assert_eq!(labels.frames(), 6);
         // 3D labels reproject to the 2D labels through the camera model.

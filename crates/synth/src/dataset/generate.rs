@@ -1,14 +1,14 @@
 //! One sequence made: its motion with the options applied, the room, the renders and the labels.
 
-use egomocap_geometry::{FisheyeCamera, ImageTransform, OcamCalib, Resampled};
+use egomocap_geometry::{FisheyeCamera, ImageTransform, Resampled};
 use egomocap_skeleton::Joint;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::labels::fill_points;
 use super::{
-    sample_motion, CropLabels, MotionSource, RenderSize, SampledMotion, SequenceLabels,
-    SynthSettings,
+    sample_motion, CropLabels, DatasetError, MotionSource, RenderSize, SampledMotion,
+    SequenceLabels, SynthSettings,
 };
 use crate::appearance::Appearance;
 use crate::effects::CameraEffects;
@@ -69,20 +69,22 @@ fn sequence_rng(seed: u64, index: usize) -> ChaCha8Rng {
     rng
 }
 
-/// The camera rays of a dataset's renders (build once, share between sequences).
-pub fn ray_table(settings: &SynthSettings) -> RayTable {
-    let cam = OcamCalib::builtin_01_12();
-    match settings.size {
+/// The camera rays of a dataset's renders (build once, share between sequences), through
+/// [`SynthSettings::render_camera`]. Errors where [`SynthSettings::check`] does.
+pub fn ray_table(settings: &SynthSettings) -> Result<RayTable, DatasetError> {
+    settings.check().map_err(DatasetError::Settings)?;
+    let cam = settings.render_camera();
+    Ok(match settings.size {
         RenderSize::Crop256 => RayTable::new(
             &Resampled::new(
                 cam,
                 ImageTransform::crop((128, 0), (1024, 1024)).then_resize((256, 256)),
             )
-            .expect("valid transform"),
+            .map_err(|e| DatasetError::Settings(e.to_string()))?,
             settings.samples,
         ),
         RenderSize::Full => RayTable::new(&cam, settings.samples),
-    }
+    })
 }
 
 /// Seat top below a sitter's pelvis joint, as a share of the leg length (the procedural sitter
@@ -128,7 +130,8 @@ fn place_fixtures(needs: &[PropNeed], seq: &[EgoFrame], subject: &Subject) -> Ve
         .collect()
 }
 
-/// labels. `rays` is [`ray_table`] of the same settings.
+/// Sequence `index` of a dataset: its frames' pictures, its labels and its `info.json`.
+/// `rays` is [`ray_table`] of the same settings.
 pub fn generate_sequence(
     settings: &SynthSettings,
     sources: &[MotionSource],
@@ -203,7 +206,7 @@ pub fn generate_sequence(
         CameraEffects::none()
     };
     let noise_seed: u64 = rng.gen();
-    let cam = OcamCalib::builtin_01_12();
+    let cam = settings.render_camera();
     let mut labels = SequenceLabels::new(frames);
     if settings.hand_crops.is_some() {
         labels.crops = Some(CropLabels::new(frames));
@@ -347,7 +350,7 @@ mod tests {
         i: usize,
     ) -> (SequenceLabels, SequenceLabels, Option<serde_json::Value>) {
         assert!(!serde_json::to_string(plain).unwrap().contains(key));
-        let rays = ray_table(plain);
+        let rays = ray_table(plain).unwrap();
         let src = sources();
         let (_, la, ia) = generate_sequence(plain, &src, &[], &rays, i);
         let (_, lb, mut ib) = generate_sequence(variant, &src, &[], &rays, i);
@@ -364,7 +367,7 @@ mod tests {
             ..plain.clone()
         };
         let src = sources();
-        let rays = ray_table(&plain);
+        let rays = ray_table(&plain).unwrap();
         for i in 0..2 {
             let (la, lb, mark) = with_option(&plain, &jittered, "limb_jitter", i);
             assert_eq!(mark, Some(true.into()));
@@ -569,7 +572,7 @@ mod tests {
             head_look: 1.0,
             ..SynthSettings::procedural_only(2, 75, 5, 1, false)
         };
-        let rays = ray_table(&s);
+        let rays = ray_table(&s).unwrap();
         for i in 0..2 {
             let (_, labels, info) = generate_sequence(&s, &[], &[], &rays, i);
             assert_eq!(info["motion"], "procedural:face");
@@ -600,7 +603,7 @@ mod tests {
         };
         // Old datasets' meta.json stays byte-identical: no key when the option is off.
         assert!(!serde_json::to_string(&plain).unwrap().contains("head_look"));
-        let rays = ray_table(&plain);
+        let rays = ray_table(&plain).unwrap();
         let src = sources();
         for i in 0..2 {
             let (_, la, ia) = generate_sequence(&plain, &src, &[], &rays, i);
@@ -658,7 +661,7 @@ mod tests {
             }),
             ..plain.clone()
         };
-        let rays = ray_table(&plain);
+        let rays = ray_table(&plain).unwrap();
         let mut checked = 0;
         for i in 0..2 {
             let (a, la, _) = generate_sequence(&plain, &[], &[], &rays, i);
@@ -725,5 +728,79 @@ mod tests {
             }
         }
         assert!(checked > 50, "only {checked} visible hand joints checked");
+    }
+
+    #[test]
+    fn another_camera_moves_the_pictures_and_the_pixels_but_not_the_body() {
+        // The 01_12 lens with its principal point 20 px right and 16 px up: every ray is
+        // imaged 20 px right and 16 px up, i.e. 5 px and 4 px in the 4× smaller 256² render,
+        // while the scene and the camera-frame joints stay as they were.
+        let plain = SynthSettings {
+            frames: 1,
+            ..mocap_only()
+        };
+        let builtin = egomocap_geometry::OcamCalib::builtin_01_12();
+        let moved = builtin
+            .with_principal_point(
+                builtin.principal_point() + egomocap_geometry::Pixel::new(20.0, -16.0),
+            )
+            .unwrap();
+        let other = SynthSettings {
+            camera: Some(moved),
+            ..plain.clone()
+        };
+        let src = sources();
+        let (ia, la, _) = generate_sequence(&plain, &src, &[], &ray_table(&plain).unwrap(), 0);
+        let (ib, lb, _) = generate_sequence(&other, &src, &[], &ray_table(&other).unwrap(), 0);
+        assert_eq!(la.body, lb.body);
+        assert_eq!(la.left_hand, lb.left_hand);
+        for (a, b) in [
+            (&la.body_uv, &lb.body_uv),
+            (&la.left_hand_uv, &lb.left_hand_uv),
+        ] {
+            for j in 0..a.shape()[1] {
+                assert!(
+                    (b[[0, j, 0]] - a[[0, j, 0]] - 20.0).abs() < 1e-3,
+                    "joint {j}"
+                );
+                assert!(
+                    (b[[0, j, 1]] - a[[0, j, 1]] + 16.0).abs() < 1e-3,
+                    "joint {j}"
+                );
+            }
+        }
+        let (a, b) = (&ia[0].rgb, &ib[0].rgb);
+        let mut lit = 0;
+        for y in 0..252 {
+            for x in 5..256 {
+                let (pa, pb) = (a.get_pixel(x - 5, y + 4), b.get_pixel(x, y));
+                assert_eq!(pa, pb, "256² pixel ({x}, {y})");
+                lit += usize::from(pb.0.iter().any(|&c| c > 0));
+            }
+        }
+        assert!(lit > 30_000, "only {lit} lit pixels compared");
+    }
+
+    #[test]
+    fn the_256_renders_need_a_1280_by_1024_camera() {
+        let small = egomocap_geometry::OcamCalib::builtin_01_12()
+            .transformed(&ImageTransform::resize((1280, 1024), (640, 512)))
+            .unwrap();
+        let s = SynthSettings {
+            camera: Some(small),
+            ..mocap_only()
+        };
+        let e = ray_table(&s)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("640×512") && e.contains("camera export"), "{e}");
+        let full = SynthSettings {
+            size: RenderSize::Full,
+            ..s
+        };
+        let rays = ray_table(&full).unwrap();
+        let (images, _, _) = generate_sequence(&full, &sources(), &[], &rays, 0);
+        assert_eq!(images[0].rgb.dimensions(), (640, 512));
     }
 }

@@ -49,6 +49,9 @@ pub enum DatasetError {
     },
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
+    /// Settings that cannot be rendered ([`SynthSettings::check`]).
+    #[error("generator settings: {0}")]
+    Settings(String),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {

@@ -1,5 +1,6 @@
 //! The generator's settings and the dataset's `meta.json`.
 
+use egomocap_geometry::{FisheyeCamera, OcamCalib};
 use egomocap_skeleton::mocap::leap::LeapWrist;
 use serde::{Deserialize, Serialize};
 
@@ -101,6 +102,13 @@ pub struct SynthSettings {
     /// option.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub face_actions: f64,
+    /// The camera the frames are rendered through and the labels projected with, every
+    /// parameter kept ([`egomocap_geometry::OcamRecord`]); `None` (and a `meta.json` without
+    /// the key) = the built-in 01_12 calibration, so datasets made before the option stay
+    /// byte-identical. The 256² renders are the network input of a 1280×1024 image, so they
+    /// need a camera calibrated at that size ([`SynthSettings::check`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<OcamCalib>,
 }
 
 /// Which motions [`sample_motion`] draws.
@@ -160,6 +168,30 @@ impl SynthSettings {
             leap_wrist: LeapWrist::Metacarpal,
             leg_actions: 0.0,
             face_actions: 0.0,
+            camera: None,
+        }
+    }
+
+    /// The camera of the renders and labels: [`SynthSettings::camera`]'s, else the built-in
+    /// 01_12 calibration.
+    pub fn render_camera(&self) -> OcamCalib {
+        self.camera.clone().unwrap_or_else(OcamCalib::builtin_01_12)
+    }
+
+    /// Whether the settings can be rendered: the 256² network input is cut from a 1280×1024
+    /// image (columns 128..1151, 4× smaller), so [`RenderSize::Crop256`] needs a camera
+    /// calibrated at 1280×1024; full-size renders take any size.
+    pub fn check(&self) -> Result<(), String> {
+        let camera = self.render_camera();
+        match (self.size, camera.image_size()) {
+            (RenderSize::Crop256, (w, h)) if (w, h) != (1280, 1024) => Err(format!(
+                "camera \"{}\" is calibrated at {w}×{h}, and the 256² renders are the network \
+                 input of a 1280×1024 image: render it full size, or write the camera for its \
+                 frames cropped and resized to 1280×1024 (`egomocap camera export --crop X,Y,W,H \
+                 --resize 1280,1024`) and render through that",
+                camera.name()
+            )),
+            _ => Ok(()),
         }
     }
 
@@ -177,7 +209,9 @@ impl SynthSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Meta {
     pub format_version: u32,
-    /// The camera: `fisheye.calibration_01_12.json` (built in).
+    /// The camera: `fisheye.calibration_01_12.json (built in)`, or the name of
+    /// [`SynthSettings::camera`] followed by `(in settings.camera)`, where all its parameters
+    /// are.
     pub calibration: String,
     pub settings: SynthSettings,
 }
