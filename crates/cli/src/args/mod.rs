@@ -63,7 +63,8 @@ pub enum Command {
     /// checkered room, then a short synthetic sequence through the body network, the hands and
     /// the motion prior, with overlay pictures and the metrics against the true joints.
     Demo(DemoArgs),
-    /// Projects and unprojects points with a calibrated camera (JSON on stdin and stdout).
+    /// Calibrated cameras: projects and unprojects points (JSON on stdin and stdout), reports a
+    /// calibration's field of view, and writes the camera of cropped or resized frames.
     #[command(subcommand)]
     Camera(CameraCommand),
     /// Writes FisheyeViT's tangent-plane sampling grid as a NumPy array.
