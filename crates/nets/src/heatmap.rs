@@ -53,6 +53,9 @@ pub struct HeatmapOut {
     /// The logits `(B, J, D, H, W)`: the ReLU output times the learned scale (the reference's
     /// "raw heatmap" up to that factor).
     pub logits: Tensor<5>,
+    /// Their softmax over each joint's voxels `(B, J, D, H, W)` ([`joint_softmax`]): what the
+    /// soft-argmax averages, and what [`voxel_cross_entropy`] reuses.
+    pub probs: Tensor<5>,
 }
 
 impl HeatmapHead {
@@ -107,7 +110,8 @@ impl HeatmapHead {
         let d = self.depth_bins;
         let scale: Tensor<5> = self.sharpness.val().reshape([1, 1, 1, 1, 1]);
         let logits: Tensor<5> = x.reshape([b, JOINTS, d, h, w]) * scale;
-        let (voxel, spread) = soft_argmax(logits.clone());
+        let probs = joint_softmax(logits.clone());
+        let (voxel, spread) = soft_argmax_of(probs.clone());
         let mx = voxel.clone().narrow(2, 0, 1);
         let my = voxel.clone().narrow(2, 1, 1);
         let mz = voxel.clone().narrow(2, 2, 1);
@@ -123,6 +127,7 @@ impl HeatmapHead {
             voxel,
             spread,
             logits,
+            probs,
         }
     }
 }
@@ -131,9 +136,19 @@ impl HeatmapHead {
 /// the voxel index along each axis: `(x̂ column, ŷ row, ẑ depth)` `(B, J, 3)` in voxels, and the
 /// spread `sqrt(var x + var y + var z)` `(B, J)` in voxels.
 pub fn soft_argmax(logits: Tensor<5>) -> (Tensor<3>, Tensor<2>) {
+    soft_argmax_of(joint_softmax(logits))
+}
+
+/// One softmax per joint over all voxels of `logits` `(B, J, D, H, W)`.
+pub fn joint_softmax(logits: Tensor<5>) -> Tensor<5> {
     let [b, j, d, h, w] = logits.dims();
-    let device = logits.device();
-    let probs: Tensor<5> = softmax(logits.reshape([b, j, d * h * w]), 2).reshape([b, j, d, h, w]);
+    softmax(logits.reshape([b, j, d * h * w]), 2).reshape([b, j, d, h, w])
+}
+
+/// [`soft_argmax`] of the per-joint softmax `probs` ([`joint_softmax`]).
+pub fn soft_argmax_of(probs: Tensor<5>) -> (Tensor<3>, Tensor<2>) {
+    let [b, j, d, h, w] = probs.dims();
+    let device = probs.device();
     // Marginals along each axis and their first two moments.
     let moments = |marginal: Tensor<3>, len: usize| {
         let idx: Tensor<3> = Tensor::<1>::from_data(
@@ -168,12 +183,24 @@ pub fn label_voxel(u: f64, v: f64, depth: f64, grid: [usize; 3], max_depth_m: f6
 }
 
 /// Per joint, the cross-entropy `−Σ t log softmax(logits)` of `logits` `(B, J, D, H, W)` (one
-/// softmax over all voxels of a joint, as [`soft_argmax`]) against a normalised Gaussian target
-/// `t` of `sigma` voxels around `target` `(B, J, 3)` (x̂, ŷ, ẑ voxels, [`label_voxel`]): `(B, J)`.
-/// The target is separable, `t = tz·ty·tx`, so `Σ t·logits` is three contractions and no
-/// `(B, J, D, H, W)` target is built. Where the soft-argmax loss alone gives every voxel a
-/// gradient only through the mean, this one tells each voxel whether the joint is there.
-pub fn voxel_cross_entropy(logits: Tensor<5>, target: Tensor<3>, sigma: f64) -> Tensor<2> {
+/// softmax over all voxels of a joint, as [`soft_argmax`]; `probs` is it, [`joint_softmax`])
+/// against a normalised Gaussian target `t` of `sigma` voxels around `target` `(B, J, 3)`
+/// (x̂, ŷ, ẑ voxels, [`label_voxel`]): `(B, J)`. The target is separable, `t = tz·ty·tx`, so
+/// `Σ t·logits` is three contractions and no `(B, J, D, H, W)` target is built. Where the
+/// soft-argmax loss alone gives every voxel a gradient only through the mean, this one tells
+/// each voxel whether the joint is there.
+///
+/// The log-normaliser comes from the softmax the soft-argmax already computed, without a
+/// second pass of exponentials over the volume (the training's largest after the matrix
+/// products): at the peak voxel k, `p_k = exp(l_k − lse)`, so `lse = l_k − log p_k`, with
+/// `p_k ≥ 1/(D·H·W)` far from underflow. Both are read at the same k, so the gradient is
+/// exactly `softmax − t` (tested).
+pub fn voxel_cross_entropy(
+    logits: Tensor<5>,
+    probs: Tensor<5>,
+    target: Tensor<3>,
+    sigma: f64,
+) -> Tensor<2> {
     let [b, j, d, h, w] = logits.dims();
     let device = logits.device();
     let axis = |len: usize, k: usize| -> Tensor<3> {
@@ -197,8 +224,10 @@ pub fn voxel_cross_entropy(logits: Tensor<5>, target: Tensor<3>, sigma: f64) -> 
         .reshape([b, j, d]);
     let expected: Tensor<2> = (along_y * tz).sum_dim(2).reshape([b, j]);
     let flat: Tensor<3> = logits.reshape([b, j, d * h * w]);
-    let peak = flat.clone().detach().max_dim(2);
-    let lse: Tensor<2> = ((flat - peak.clone()).exp().sum_dim(2).log() + peak).reshape([b, j]);
+    let at = flat.clone().detach().argmax(2);
+    let peak = flat.gather(2, at.clone());
+    let p_peak = probs.reshape([b, j, d * h * w]).gather(2, at);
+    let lse: Tensor<2> = (peak - p_peak.log()).reshape([b, j]);
     lse - expected
 }
 
@@ -339,8 +368,10 @@ mod tests {
             1.0, 1.9, 0.0,
         ];
         let sigma = 0.8;
+        let l = Tensor::<5>::from_data(TensorData::new(logits.clone(), [b, j, d, h, w]), &device());
         let got = voxel_cross_entropy(
-            Tensor::<5>::from_data(TensorData::new(logits.clone(), [b, j, d, h, w]), &device()),
+            l.clone(),
+            joint_softmax(l),
             Tensor::<3>::from_data(TensorData::new(target.clone(), [b, j, 3]), &device()),
             sigma,
         )
@@ -377,6 +408,52 @@ mod tests {
                 "joint {q}: {} vs {ce}",
                 got[q]
             );
+        }
+    }
+
+    #[test]
+    fn voxel_cross_entropy_has_the_gradient_softmax_minus_target() {
+        // d/dl [log Σ exp l − Σ t l] = softmax(l) − t for a normalised t; with ties at the
+        // maximum (joint 0 has its peak value three times) and without.
+        let (j, d, h, w) = (2, 2, 3, 4);
+        let n = d * h * w;
+        let mut logits: Vec<f32> = (0..j * n)
+            .map(|i| ((i * 13 % 19) as f32 - 9.0) * 0.25)
+            .collect();
+        let top = logits[..n].iter().cloned().fold(f32::MIN, f32::max);
+        logits[3] = top;
+        logits[17] = top;
+        logits[n - 1] = top;
+        let target = vec![1.3f32, 0.4, 0.7, 3.0, 2.0, 0.0];
+        let sigma = 0.9;
+        let ad = device().autodiff();
+        let l = Tensor::<5>::from_data(TensorData::new(logits.clone(), [1, j, d, h, w]), &ad)
+            .require_grad();
+        let t = Tensor::<3>::from_data(TensorData::new(target.clone(), [1, j, 3]), &ad);
+        let ce = voxel_cross_entropy(l.clone(), joint_softmax(l.clone()), t, sigma);
+        let grads = ce.sum().backward();
+        let got = l
+            .grad(&grads)
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        for q in 0..j {
+            let lq = &logits[q * n..(q + 1) * n];
+            let z: f64 = lq.iter().map(|&v| f64::from(v).exp()).sum();
+            let g = |x: usize, c: usize| {
+                (-(x as f64 - f64::from(target[3 * q + c])).powi(2) / (2.0 * sigma * sigma)).exp()
+            };
+            let t_of = |i: usize| g(i % w, 0) * g(i / w % h, 1) * g(i / (w * h), 2);
+            let tsum: f64 = (0..n).map(t_of).sum();
+            for (i, &v) in lq.iter().enumerate() {
+                let want = f64::from(v).exp() / z - t_of(i) / tsum;
+                let have = f64::from(got[q * n + i]);
+                assert!(
+                    (have - want).abs() < 1e-5,
+                    "joint {q} voxel {i}: {have} vs {want}"
+                );
+            }
         }
     }
 

@@ -110,6 +110,7 @@ pub const HEATMAP_TARGET_SIGMA_VOXELS: f64 = 1.0;
 /// when no joint does. `uv` `(B·15·2)` full-resolution pixels, `joints` `(B·15·3)` metres.
 pub fn heatmap_loss(
     logits: Tensor<5>,
+    probs: Tensor<5>,
     uv: &[f32],
     joints: &[f32],
     max_depth_m: f64,
@@ -144,6 +145,7 @@ pub fn heatmap_loss(
     }
     let ce = crate::heatmap::voxel_cross_entropy(
         logits,
+        probs,
         Tensor::<3>::from_data(TensorData::new(target, [b, j, 3]), &device),
         HEATMAP_TARGET_SIGMA_VOXELS,
     );
@@ -627,8 +629,13 @@ pub fn train(
             &config.head,
             settings.heatmap_loss_weight > 0.0,
         ) {
-            if let Some(ce) = heatmap_loss(h.logits.clone(), &batch.uv, &batch.joints, *max_depth_m)
-            {
+            if let Some(ce) = heatmap_loss(
+                h.logits.clone(),
+                h.probs.clone(),
+                &batch.uv,
+                &batch.joints,
+                *max_depth_m,
+            ) {
                 loss = loss + ce.mul_scalar(settings.heatmap_loss_weight);
             }
         }
@@ -710,6 +717,7 @@ fn save_checkpoint(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::heatmap::joint_softmax;
 
     #[test]
     fn the_heatmap_loss_averages_the_joints_inside_the_grid_only() {
@@ -724,7 +732,7 @@ mod tests {
         // v = 2.5·256, 0.5 m away. Joint 1 far outside the image.
         let uv = [512.0f32, 640.0, 5000.0, 640.0];
         let joints = [0.0f32, 0.0, 0.5, 0.0, 0.0, 0.5];
-        let got = heatmap_loss(logits(), &uv, &joints, 2.0)
+        let got = heatmap_loss(logits(), joint_softmax(logits()), &uv, &joints, 2.0)
             .unwrap()
             .into_scalar::<f32>();
         let first = Tensor::<5>::from_data(
@@ -733,12 +741,17 @@ mod tests {
         );
         let target =
             Tensor::<3>::from_data(TensorData::new(vec![1.5f32, 2.5, 1.0], [1, 1, 3]), &device);
-        let want = crate::heatmap::voxel_cross_entropy(first, target, HEATMAP_TARGET_SIGMA_VOXELS)
-            .into_scalar::<f32>();
+        let want = crate::heatmap::voxel_cross_entropy(
+            first.clone(),
+            joint_softmax(first),
+            target,
+            HEATMAP_TARGET_SIGMA_VOXELS,
+        )
+        .into_scalar::<f32>();
         assert!((got - want).abs() < 1e-5, "{got} vs {want}");
         // No joint inside: no loss at all.
         let outside = [5000.0f32, 640.0, 5000.0, 640.0];
-        assert!(heatmap_loss(logits(), &outside, &joints, 2.0).is_none());
+        assert!(heatmap_loss(logits(), joint_softmax(logits()), &outside, &joints, 2.0).is_none());
     }
 
     fn tiny_with_depth(depth: usize) -> BodyNetConfig {
