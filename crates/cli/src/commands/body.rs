@@ -88,6 +88,26 @@ pub fn frames_camera_for(
     frames_camera_or(calib, input, fallback)
 }
 
+/// Says on stderr when the frames' camera is not the one `model` was trained with: it runs
+/// through theirs, and scores somewhat worse than on its own lens.
+fn note_other_lens(model: &BodyModel, frames: &OcamCalib) {
+    let own = model.camera();
+    let named = |c: &OcamCalib| match *c == OcamCalib::builtin_01_12() {
+        true => "the built-in 01_12 camera".to_string(),
+        false => format!("camera \"{}\"", c.name()),
+    };
+    if own != frames {
+        eprintln!(
+            "note: model {} was trained on frames of {} and runs through {} here; expect \
+             somewhat larger errors than on its own lens (docs/geometry.md, \"How far the \
+             shipped networks carry to another lens\")",
+            model.config.name,
+            named(own),
+            named(frames)
+        );
+    }
+}
+
 fn frames_camera_or(
     calib: Option<&Path>,
     input: &Path,
@@ -488,6 +508,7 @@ pub fn predict(args: &PredictBodyArgs) -> Result<()> {
     let model = load_model(&args.model)?;
     let (camera, camera_name) =
         frames_camera_for(args.io.calib.as_deref(), &args.io.input, &model)?;
+    note_other_lens(&model, &camera);
     let model = model
         .with_camera(&camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;
@@ -513,6 +534,7 @@ pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
     let model = load_model(&args.model)?;
     let (camera, camera_name) =
         frames_camera_for(args.io.calib.as_deref(), &args.io.input, &model)?;
+    note_other_lens(&model, &camera);
     let model = model
         .with_camera(&camera)
         .map_err(|e| bad_input!("{camera_name}: {e}"))?;

@@ -360,9 +360,17 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     };
     let egosyn = shared("calibration/fisheye.calibration.json");
     let (builtin, said) = one(None);
-    assert!(said.contains("built-in"), "{said}");
+    assert!(
+        said.contains("built-in") && !said.contains("note:"),
+        "{said}"
+    );
     let (other, said) = one(Some(&egosyn));
     assert!(said.contains("fisheye.calibration.json"), "{said}");
+    // The shipped network learned the 01_12 lens: running it through another is said.
+    assert!(
+        said.contains("note: model") && said.contains("camera \"egosyn\""),
+        "{said}"
+    );
     let moved = builtin
         .iter()
         .zip(other.iter())
