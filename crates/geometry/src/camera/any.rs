@@ -13,8 +13,10 @@ pub enum AnyCamera {
 }
 
 impl AnyCamera {
-    /// Parses either format, told apart by its fields: `"model": "kannala-brandt"` or the
-    /// OCamCalib `polynomialC2W` / `polynomialW2C` pair.
+    /// Parses any JSON form, told apart by its fields: `"model": "kannala-brandt"`, the
+    /// OCamCalib `polynomialC2W` / `polynomialW2C` pair, an [`super::OcamRecord`]
+    /// (`polynomial_c2w`), or a file that carries a record — a synthetic dataset's `meta.json`
+    /// (`settings.camera`) or a body network's `config.json` (`camera`).
     pub fn from_json_str(text: &str) -> Result<Self, CalibrationError> {
         let value: serde_json::Value = super::error::parse_str(text)?;
         let Some(object) = value.as_object() else {
@@ -23,10 +25,24 @@ impl AnyCamera {
                 message: "expected a JSON object".into(),
             });
         };
+        let carried = object
+            .get("camera")
+            .or_else(|| object.get("settings").and_then(|s| s.get("camera")));
         if object.contains_key("model") {
             KannalaBrandt::from_json_value(value).map(AnyCamera::KannalaBrandt)
         } else if object.contains_key("polynomialC2W") || object.contains_key("polynomialW2C") {
             OcamCalib::from_json_value(value).map(AnyCamera::Ocam)
+        } else if object.contains_key("polynomial_c2w") {
+            record(value)
+        } else if let Some(camera) = carried {
+            record(camera.clone())
+        } else if object.contains_key("settings") || object.contains_key("input") {
+            Err(CalibrationError::Syntax {
+                path: None,
+                message: "carries no camera: its dataset or network is of the built-in 01_12 \
+                          camera, which needs no calibration file"
+                    .into(),
+            })
         } else {
             Err(CalibrationError::UnknownFormat { path: None })
         }
@@ -48,6 +64,12 @@ impl AnyCamera {
     }
 }
 
+/// The camera of an [`super::OcamRecord`] value; errors name the record's field.
+fn record(value: serde_json::Value) -> Result<AnyCamera, CalibrationError> {
+    let record: super::OcamRecord = super::error::parse_value(value)?;
+    OcamCalib::try_from(record).map(AnyCamera::Ocam)
+}
+
 impl AnyCamera {
     /// Parses a calibration file's text: JSON of either format ([`AnyCamera::from_json_str`]),
     /// or, when it does not start with `{`, the OCamCalib toolbox's `calib_results.txt`, whose
@@ -62,8 +84,8 @@ impl AnyCamera {
 }
 
 /// Reads a calibration file of any supported format (the EgoWholeMocap JSON, the OCamCalib
-/// toolbox's `calib_results.txt`, the Kannala–Brandt JSON); errors name the file and the field
-/// or line.
+/// toolbox's `calib_results.txt`, the Kannala–Brandt JSON, an [`super::OcamRecord`] or a file
+/// that carries one: [`AnyCamera::from_json_str`]); errors name the file and the field or line.
 pub fn load_camera(path: impl AsRef<Path>) -> Result<AnyCamera, CalibrationError> {
     let path = path.as_ref();
     let name = path

@@ -196,4 +196,37 @@ mod tests {
             .to_string();
         assert!(e.contains("lens"), "{e}");
     }
+
+    #[test]
+    fn a_record_or_a_file_that_carries_one_is_a_calibration() {
+        use crate::camera::AnyCamera;
+        let lens = OcamCalib::builtin_01_12()
+            .with_stretch([1.002, 0.001, -0.0004])
+            .unwrap();
+        let record = serde_json::to_value(&lens).unwrap();
+        let meta = serde_json::json!({
+            "format_version": 1,
+            "calibration": "x (in settings.camera)",
+            "settings": { "sequences": 2, "camera": record },
+        });
+        let config = serde_json::json!({ "name": "small", "input": {}, "camera": record });
+        for v in [&record, &meta, &config] {
+            match AnyCamera::from_json_str(&v.to_string()).unwrap() {
+                AnyCamera::Ocam(c) => assert_eq!(c, lens),
+                other => panic!("{other:?}"),
+            }
+        }
+        // A dataset of the built-in camera carries none, and says so.
+        let plain = serde_json::json!({ "format_version": 1, "settings": { "sequences": 2 } });
+        let e = AnyCamera::from_json_str(&plain.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("carries no camera"), "{e}");
+        let mut bad = config;
+        bad["camera"]["affine_cde"] = serde_json::json!([1.0, 2.0]);
+        let e = AnyCamera::from_json_str(&bad.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("affine_cde"), "{e}");
+    }
 }
