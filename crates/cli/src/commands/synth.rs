@@ -479,6 +479,10 @@ fn hand_preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> 
 }
 
 fn stats(dir: &Path) -> Result<()> {
+    let camera = read_meta(dir)?
+        .settings
+        .camera
+        .map(|c| c.name().to_string());
     let seqs = sequences(dir)?;
     let mut frames = 0usize;
     let mut vis_body = [0.0f64; 15];
@@ -510,7 +514,8 @@ fn stats(dir: &Path) -> Result<()> {
     let per_joint: Vec<_> = (0..15)
         .map(|j| json!({"joint": BODY_NAMES[j], "visible": vis_body[j] / n, "distance_m": {"min": dist[j].0, "mean": dist[j].1 / n, "max": dist[j].2}}))
         .collect();
-    let v = json!({"sequences": seqs.len(), "frames": frames, "left_hand_visible": vis_left / n, "right_hand_visible": vis_right / n, "body": per_joint});
+    let camera = camera.unwrap_or_else(|| "fisheye.calibration_01_12.json (built in)".into());
+    let v = json!({"sequences": seqs.len(), "frames": frames, "camera": camera, "left_hand_visible": vis_left / n, "right_hand_visible": vis_right / n, "body": per_joint});
     println!("{}", serde_json::to_string_pretty(&v)?);
     Ok(())
 }

@@ -166,6 +166,7 @@ fn synth_generates_resumes_previews_and_summarises() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["frames"], 6);
+    assert_eq!(v["camera"], "fisheye.calibration_01_12.json (built in)");
     assert!(v["body"][0]["visible"].as_f64().unwrap() >= 0.0);
 }
 
@@ -239,6 +240,9 @@ fn synth_renders_through_the_camera_of_calib_and_keeps_it_in_meta() {
         .as_str()
         .unwrap()
         .ends_with("(in settings.camera)"));
+    let o = egomocap(&["synth", "stats", p(&full)], "");
+    let stats: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(stats["camera"], camera["name"]);
     // Kannala–Brandt cameras are refused: the networks unproject through OCamCalib.
     let kb = dir.path().join("kb.json");
     std::fs::write(
