@@ -48,6 +48,26 @@ fn open_training(dirs: &[std::path::PathBuf]) -> Result<Dataset> {
     Ok(ds)
 }
 
+/// The training folders as one dataset and the validation set, of one camera: the networks
+/// learn one lens (its keypoints' pixels, its crops' cut).
+fn open_training_and_validation(
+    dirs: &[std::path::PathBuf],
+    val: &std::path::Path,
+) -> Result<(Dataset, Dataset)> {
+    let (ds, vs) = (open_training(dirs)?, open(val, "validation data")?);
+    if ds.camera() != vs.camera() {
+        return Err(bad_input!(
+            "validation data {} was rendered through camera \"{}\", the training data {} \
+             through \"{}\": validate on frames of the lens the network learns",
+            val.display(),
+            vs.camera().name(),
+            ds.root.display(),
+            ds.camera().name()
+        ));
+    }
+    Ok((ds, vs))
+}
+
 /// A folder still being rendered is read as far as it goes; a run on it would not repeat.
 fn warn_unfinished(ds: &Dataset) {
     for u in ds.unfinished() {
@@ -82,10 +102,7 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
             args.turn
         ));
     }
-    let (ds, vs) = (
-        open_training(&args.data)?,
-        open(&args.val, "validation data")?,
-    );
+    let (ds, vs) = open_training_and_validation(&args.data, &args.val)?;
     let from_input = args.crops == "input";
     if !(0.0..0.5).contains(&args.crop_jitter) {
         return Err(bad_input!(
@@ -255,10 +272,7 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
         args.validate_every,
         args.lr,
     )?;
-    let (ds, vs) = (
-        open_training(&args.data)?,
-        open(&args.val, "validation data")?,
-    );
+    let (ds, vs) = open_training_and_validation(&args.data, &args.val)?;
     let settings = DetectorTrainSettings {
         steps: args.steps,
         batch: args.batch,

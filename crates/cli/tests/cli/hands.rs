@@ -639,3 +639,34 @@ fn hand_crops_hand_networks_whole_body_prediction_and_refinement_work_together()
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--hand-crops"), "{}", stderr(&o));
 }
+
+#[test]
+fn hand_training_refuses_validation_frames_of_another_lens() {
+    let dir = tempfile::tempdir().unwrap();
+    let egosyn = shared("calibration/fisheye.calibration.json");
+    let (ours, theirs) = (dir.path().join("ours"), dir.path().join("theirs"));
+    assert!(one_jog_frame(&ours, &[]).status.success());
+    assert!(one_jog_frame(&theirs, &["--calib", &egosyn])
+        .status
+        .success());
+    for network in ["hand-pose", "hand-detector"] {
+        let out = dir.path().join(network);
+        let o = egomocap(
+            &[
+                "train",
+                network,
+                "--data",
+                p(&ours),
+                "--val",
+                p(&theirs),
+                "--out",
+                p(&out),
+                "--steps",
+                "1",
+            ],
+            "",
+        );
+        says(&o, false, "validate on frames of the lens");
+        says(&o, false, "egosyn");
+    }
+}

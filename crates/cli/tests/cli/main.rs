@@ -92,3 +92,23 @@ pub fn jog_dataset(ds: &Path, frames: u32, seed: u64) {
     );
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// `synth` of a one-frame jog dataset (one sample per pixel) into `out`, with `extra` flags.
+pub fn one_jog_frame(out: &Path, extra: &[&str]) -> Output {
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let mut args = vec![
+        "synth",
+        "--out",
+        p(out),
+        "--sequences",
+        "1",
+        "--frames",
+        "1",
+        "--samples",
+        "1",
+        "--motions",
+        &jog,
+    ];
+    args.extend_from_slice(extra);
+    egomocap(&args, "")
+}

@@ -173,24 +173,7 @@ fn synth_generates_resumes_previews_and_summarises() {
 #[test]
 fn synth_renders_through_the_camera_of_calib_and_keeps_it_in_meta() {
     let dir = tempfile::tempdir().unwrap();
-    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
-    let run = |out: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            "synth",
-            "--out",
-            p(out),
-            "--sequences",
-            "1",
-            "--frames",
-            "1",
-            "--samples",
-            "1",
-            "--motions",
-            &jog,
-        ];
-        args.extend_from_slice(extra);
-        egomocap(&args, "")
-    };
+    let run = one_jog_frame;
     // The 01_12 camera given as its file changes nothing in meta.json.
     let (plain, named) = (dir.path().join("plain"), dir.path().join("named"));
     assert!(run(&plain, &[]).status.success());
