@@ -44,5 +44,9 @@ pub enum MocapCommand {
         /// Ray-trace the subject in a random room instead of drawing the skeleton.
         #[arg(long)]
         render: bool,
+        /// See it through this OCamCalib camera (JSON, calib_results.txt, or a file that
+        /// carries one) instead of the built-in 01_12 one.
+        #[arg(long, value_name = "FILE")]
+        calib: Option<PathBuf>,
     },
 }

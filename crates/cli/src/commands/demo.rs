@@ -98,7 +98,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             character: None,
             bvh_scale: None,
         };
-        super::mocap::view(&motion, &path, 6, 0, true)?;
+        super::mocap::view(
+            &motion,
+            &path,
+            6,
+            0,
+            true,
+            &egomocap_geometry::OcamCalib::builtin_01_12(),
+        )?;
         println!(
             "{:<40} a synthetic subject jogging, ray-traced from the head-mounted camera",
             path.display()

@@ -40,25 +40,33 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
             frames,
             seed,
             render,
-        } => view(&motion, &out, frames, seed, render),
+            calib,
+        } => {
+            let cam = match &calib {
+                Some(path) => super::body::load_ocam(path)?,
+                None => OcamCalib::builtin_01_12(),
+            };
+            view(&motion, &out, frames, seed, render, &cam)
+        }
     }
 }
 
 /// Retargets `motion` onto a seeded subject and writes a contact sheet of `frames` evenly
-/// spaced frames as the head-mounted camera sees them: skeleton lines, or ray-traced with `render`.
+/// spaced frames as the head-mounted camera `cam` sees them: skeleton lines, or ray-traced
+/// with `render`.
 pub fn view(
     motion: &MotionArgs,
     out: &std::path::Path,
     frames: u32,
     seed: u64,
     render: bool,
+    cam: &OcamCalib,
 ) -> Result<()> {
     let m = load(motion)?;
     let track = extract(&m)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
     let seq = ego_sequence(&track, &setup);
-    let cam = OcamCalib::builtin_01_12();
     let n = frames as usize;
     let picks: Vec<usize> = (0..n)
         .map(|i| i * (seq.len().max(1) - 1) / (n.max(2) - 1).max(1))
@@ -80,7 +88,7 @@ pub fn view(
             })
             .collect()
     } else {
-        picks.iter().map(|&f| frame_tile(&cam, &seq[f])).collect()
+        picks.iter().map(|&f| frame_tile(cam, &seq[f])).collect()
     };
     io::write_png(out, &draw::contact_sheet(&tiles, 4, Rgb([20, 20, 20])))?;
     eprintln!(

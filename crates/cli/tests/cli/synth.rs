@@ -66,21 +66,15 @@ fn mocap_info_recognises_every_format() {
 #[test]
 fn mocap_view_draws_a_contact_sheet() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("sheet.png");
-    let o = egomocap(
-        &[
-            "mocap",
-            "view",
-            &shared("mocap/deepmimic/humanoid3d_jog.txt"),
-            "--out",
-            p(&out),
-            "--frames",
-            "4",
-        ],
-        "",
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let img = image::open(&out).unwrap().to_rgb8();
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let view = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["mocap", "view", &jog, "--out", p(out), "--frames", "4"];
+        args.extend_from_slice(extra);
+        let o = egomocap(&args, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        image::open(out).unwrap().to_rgb8()
+    };
+    let img = view(&dir.path().join("sheet.png"), &[]);
     assert_eq!(img.dimensions(), (2 * 426 + 3 * 4, 2 * 341 + 3 * 4));
     // Something was drawn besides the background and the image circle.
     let coloured = img
@@ -88,6 +82,20 @@ fn mocap_view_draws_a_contact_sheet() {
         .filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 60)
         .count();
     assert!(coloured > 200, "{coloured} coloured pixels");
+    // Through another camera: the first tile's image circle sits where its principal point
+    // says, (659.71 − 614.67) / 3 = 15.0 tile pixels right of the 01_12 camera's.
+    let disc_x = |img: &image::RgbImage| {
+        let xs: Vec<f64> = (0..426)
+            .flat_map(|x| (0..341).map(move |y| (x, y)))
+            .filter(|&(x, y)| img.get_pixel(x + 4, y + 4).0 == [38, 38, 44])
+            .map(|(x, _)| f64::from(x))
+            .collect();
+        xs.iter().sum::<f64>() / xs.len() as f64
+    };
+    let egosyn = shared("calibration/fisheye.calibration.json");
+    let other = view(&dir.path().join("egosyn.png"), &["--calib", &egosyn]);
+    let shift = disc_x(&other) - disc_x(&img);
+    assert!((shift - 15.0).abs() < 1.5, "the circle moved {shift} px");
 }
 
 #[test]
