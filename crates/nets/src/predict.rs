@@ -254,6 +254,8 @@ impl BodyModel {
             },
         ) = (out.heatmap, &self.config.head)
         {
+            // The softmax volume is the training loss's; freed before the logits are read.
+            drop(h.probs);
             let uv = h.uv.into_data().try_to_vec::<f32>().expect("f32");
             let spread = h.spread.into_data().try_to_vec::<f32>().expect("f32");
             let voxel = h.voxel.into_data().try_to_vec::<f32>().expect("f32");
