@@ -472,18 +472,11 @@ pub fn with_data_camera(
     train: &Dataset,
     val: &Dataset,
 ) -> Result<BodyNetConfig, TrainError> {
+    train
+        .check_validates(val)
+        .map_err(|e| TrainError::Invalid(format!("validation data {e}")))?;
     let camera = train.camera();
     let name = |c: &OcamCalib| format!("\"{}\"", c.name());
-    if val.camera() != camera {
-        return Err(TrainError::Invalid(format!(
-            "validation data {} was rendered through camera {}, the training data {} through \
-             {}: validate on frames of the lens the network learns",
-            val.root.display(),
-            name(&val.camera()),
-            train.root.display(),
-            name(&camera)
-        )));
-    }
     if let Some(own) = config.camera.as_ref().filter(|c| **c != camera) {
         return Err(TrainError::Invalid(format!(
             "configuration {} was trained with camera {}, the data {} were rendered through {}",

@@ -203,6 +203,25 @@ impl Dataset {
         self.meta.settings.render_camera()
     }
 
+    /// Whether `val` can validate a network trained on these frames: rendered through the same
+    /// camera, as a network learns one lens. The error names `val`'s folder and both cameras.
+    pub fn check_validates(&self, val: &Dataset) -> Result<(), DatasetError> {
+        let (ours, theirs) = (self.camera(), val.camera());
+        if ours == theirs {
+            return Ok(());
+        }
+        Err(DatasetError::Invalid {
+            path: val.root.clone(),
+            message: format!(
+                "rendered through camera \"{}\", the training data {} through \"{}\": \
+                 validate on frames of the lens the network learns",
+                theirs.name(),
+                self.root.display(),
+                ours.name()
+            ),
+        })
+    }
+
     /// Total frames.
     pub fn len(&self) -> usize {
         *self.starts.last().unwrap_or(&0)

@@ -55,16 +55,8 @@ fn open_training_and_validation(
     val: &std::path::Path,
 ) -> Result<(Dataset, Dataset)> {
     let (ds, vs) = (open_training(dirs)?, open(val, "validation data")?);
-    if ds.camera() != vs.camera() {
-        return Err(bad_input!(
-            "validation data {} was rendered through camera \"{}\", the training data {} \
-             through \"{}\": validate on frames of the lens the network learns",
-            val.display(),
-            vs.camera().name(),
-            ds.root.display(),
-            ds.camera().name()
-        ));
-    }
+    ds.check_validates(&vs)
+        .map_err(|e| bad_input!("validation data {e}"))?;
     Ok((ds, vs))
 }
 

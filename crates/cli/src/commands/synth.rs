@@ -9,7 +9,7 @@ use egomocap_skeleton::mocap::leap::{LeapTake, LeapWrist, Side as LeapSide};
 use egomocap_skeleton::mocap::{load_motion, LoadOptions};
 use egomocap_synth::dataset::{
     generate_sequence, ray_table, read_meta, sequence_done, sequence_name, write_or_check_meta,
-    write_sequence, MotionSource, RenderSize, SequenceLabels, SynthSettings,
+    write_sequence, MotionSource, RenderSize, SequenceLabels, SynthSettings, BUILTIN_CALIBRATION,
 };
 use egomocap_synth::hand::HandClip;
 use egomocap_synth::hand_crops::HandCropSettings;
@@ -299,11 +299,37 @@ fn draw_labels(
     }
 }
 
-/// Every sequence's labels.
-fn read_labels(seqs: &[PathBuf]) -> Result<Vec<SequenceLabels>> {
+/// Frames of each finished sequence: its images, counted without reading its labels.
+fn sequence_lengths(seqs: &[PathBuf]) -> Result<Vec<usize>> {
     seqs.iter()
-        .map(|s| Ok(SequenceLabels::read(&s.join("labels.npz"))?))
+        .map(|s| {
+            let images = s.join("images");
+            Ok(std::fs::read_dir(&images)
+                .with_context(|| format!("reading {images:?}"))?
+                .count())
+        })
         .collect()
+}
+
+/// The labels of the sequences `picks` draw from, each read once.
+fn picked_labels(
+    seqs: &[PathBuf],
+    picks: &[(usize, usize)],
+) -> Result<std::collections::BTreeMap<usize, SequenceLabels>> {
+    let mut labels = std::collections::BTreeMap::new();
+    for &(s, f) in picks {
+        if let std::collections::btree_map::Entry::Vacant(e) = labels.entry(s) {
+            e.insert(SequenceLabels::read(&seqs[s].join("labels.npz"))?);
+        }
+        if f >= labels[&s].frames() {
+            return Err(bad_input!(
+                "{:?}: frame {f} has an image but no labels (labels.npz holds {} frames)",
+                seqs[s],
+                labels[&s].frames()
+            ));
+        }
+    }
+    Ok(labels)
 }
 
 /// `count` (at least one) distinct frames `(sequence, frame)` of sequences `lengths` frames
@@ -327,11 +353,11 @@ fn pick_frames(lengths: &[usize], count: usize, seed: u64) -> Vec<(usize, usize)
 fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
     let meta = read_meta(dir)?;
     let seqs = sequences(dir)?;
-    let all = read_labels(&seqs)?;
+    let picks = pick_frames(&sequence_lengths(&seqs)?, frames, seed);
+    let all = picked_labels(&seqs, &picks)?;
     let mut tiles = Vec::new();
-    let lengths: Vec<usize> = all.iter().map(SequenceLabels::frames).collect();
-    for (s, f) in pick_frames(&lengths, frames, seed) {
-        let (seq, labels) = (&seqs[s], &all[s]);
+    for (s, f) in picks {
+        let (seq, labels) = (&seqs[s], &all[&s]);
         let img_path = seq.join("images").join(format!("{f:06}.jpg"));
         let mut img = io::read_image(&img_path)?;
         // Full-resolution pixel → this image's pixel.
@@ -412,11 +438,11 @@ fn hand_preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> 
         ));
     }
     let seqs = sequences(dir)?;
-    let all = read_labels(&seqs)?;
+    let picks = pick_frames(&sequence_lengths(&seqs)?, frames, seed);
+    let all = picked_labels(&seqs, &picks)?;
     let mut tiles = Vec::new();
-    let lengths: Vec<usize> = all.iter().map(SequenceLabels::frames).collect();
-    for (s, f) in pick_frames(&lengths, frames, seed) {
-        let (seq, labels) = (&seqs[s], &all[s]);
+    for (s, f) in picks {
+        let (seq, labels) = (&seqs[s], &all[&s]);
         let crops = labels
             .crops
             .as_ref()
@@ -514,7 +540,7 @@ fn stats(dir: &Path) -> Result<()> {
     let per_joint: Vec<_> = (0..15)
         .map(|j| json!({"joint": BODY_NAMES[j], "visible": vis_body[j] / n, "distance_m": {"min": dist[j].0, "mean": dist[j].1 / n, "max": dist[j].2}}))
         .collect();
-    let camera = camera.unwrap_or_else(|| "fisheye.calibration_01_12.json (built in)".into());
+    let camera = camera.unwrap_or_else(|| BUILTIN_CALIBRATION.into());
     let v = json!({"sequences": seqs.len(), "frames": frames, "camera": camera, "left_hand_visible": vis_left / n, "right_hand_visible": vis_right / n, "body": per_joint});
     println!("{}", serde_json::to_string_pretty(&v)?);
     Ok(())

@@ -5,7 +5,8 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use super::{
-    io_err, DatasetError, FrameImages, Meta, SequenceLabels, SynthSettings, FORMAT_VERSION,
+    io_err, DatasetError, FrameImages, Meta, SequenceLabels, SynthSettings, BUILTIN_CALIBRATION,
+    FORMAT_VERSION,
 };
 
 /// Folder name of sequence `index`.
@@ -116,7 +117,7 @@ pub fn write_or_check_meta(dir: &Path, settings: &SynthSettings) -> Result<(), D
     let meta = Meta {
         format_version: FORMAT_VERSION,
         calibration: match &settings.camera {
-            None => "fisheye.calibration_01_12.json (built in)".into(),
+            None => BUILTIN_CALIBRATION.into(),
             Some(c) => format!("{} (in settings.camera)", c.name()),
         },
         settings: settings.clone(),

@@ -1,6 +1,7 @@
 //! One sequence made: its motion with the options applied, the room, the renders and the labels.
 
-use egomocap_geometry::{FisheyeCamera, ImageTransform, Resampled};
+use egomocap_geometry::preprocess::Preprocess;
+use egomocap_geometry::{FisheyeCamera, Resampled};
 use egomocap_skeleton::Joint;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -76,11 +77,8 @@ pub fn ray_table(settings: &SynthSettings) -> Result<RayTable, DatasetError> {
     let cam = settings.render_camera();
     Ok(match settings.size {
         RenderSize::Crop256 => RayTable::new(
-            &Resampled::new(
-                cam,
-                ImageTransform::crop((128, 0), (1024, 1024)).then_resize((256, 256)),
-            )
-            .map_err(|e| DatasetError::Settings(e.to_string()))?,
+            &Resampled::new(cam, Preprocess::default().input_transform())
+                .map_err(|e| DatasetError::Settings(e.to_string()))?,
             settings.samples,
         ),
         RenderSize::Full => RayTable::new(&cam, settings.samples),
@@ -784,7 +782,10 @@ mod tests {
     #[test]
     fn the_256_renders_need_a_1280_by_1024_camera() {
         let small = egomocap_geometry::OcamCalib::builtin_01_12()
-            .transformed(&ImageTransform::resize((1280, 1024), (640, 512)))
+            .transformed(&egomocap_geometry::ImageTransform::resize(
+                (1280, 1024),
+                (640, 512),
+            ))
             .unwrap();
         let s = SynthSettings {
             camera: Some(small),

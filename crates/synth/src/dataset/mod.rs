@@ -37,7 +37,9 @@ pub use motion_draw::{
     mirror, nearest_hand_joint, resample, sample_motion, MotionSource, SampledMotion,
     LENS_CLEARANCE,
 };
-pub use settings::{Meta, MotionMix, RenderSize, SynthSettings, FORMAT_VERSION};
+pub use settings::{
+    Meta, MotionMix, RenderSize, SynthSettings, BUILTIN_CALIBRATION, FORMAT_VERSION,
+};
 
 /// Why generation failed.
 #[derive(Debug, thiserror::Error)]

@@ -1,5 +1,6 @@
 //! The generator's settings and the dataset's `meta.json`.
 
+use egomocap_geometry::preprocess::Preprocess;
 use egomocap_geometry::{FisheyeCamera, OcamCalib};
 use egomocap_skeleton::mocap::leap::LeapWrist;
 use serde::{Deserialize, Serialize};
@@ -183,8 +184,9 @@ impl SynthSettings {
     /// calibrated at 1280×1024; full-size renders take any size.
     pub fn check(&self) -> Result<(), String> {
         let camera = self.render_camera();
+        let network = Preprocess::default().full_size;
         match (self.size, camera.image_size()) {
-            (RenderSize::Crop256, (w, h)) if (w, h) != (1280, 1024) => Err(format!(
+            (RenderSize::Crop256, (w, h)) if (w, h) != network => Err(format!(
                 "camera \"{}\" is calibrated at {w}×{h}, and the 256² renders are the network \
                  input of a 1280×1024 image: render it full size, or write the camera for its \
                  frames cropped and resized to 1280×1024 (`egomocap camera export --crop X,Y,W,H \
@@ -204,6 +206,9 @@ impl SynthSettings {
         }
     }
 }
+
+/// `meta.json`'s `calibration` for a dataset of the built-in camera.
+pub const BUILTIN_CALIBRATION: &str = "fisheye.calibration_01_12.json (built in)";
 
 /// `meta.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
