@@ -150,6 +150,41 @@ impl PatchGrid {
         &self.pixels[n * mm..(n + 1) * mm]
     }
 
+    /// How far apart each patch's neighbouring samples lie in the image: for every patch `n`,
+    /// the mean distance in full-resolution pixels between horizontally and vertically
+    /// adjacent samples. Against the network input's pixel size (the image's smaller side /
+    /// the input side, 4 for 1024 → 256) it says whether a patch reads the input finer than
+    /// its pixels (spacing below one input pixel) or skips over them (above one). One sample
+    /// per side has no neighbour: 0.
+    pub fn sample_spacing(&self) -> Vec<f64> {
+        let m = self.spec.patch_size;
+        (0..self.spec.patches * self.spec.patches)
+            .map(|n| {
+                let p = self.patch(n);
+                let mut sum = 0.0;
+                let mut count = 0usize;
+                for r in 0..m {
+                    for k in 0..m {
+                        let here = p[r * m + k];
+                        if k + 1 < m {
+                            sum += (p[r * m + k + 1] - here).norm();
+                            count += 1;
+                        }
+                        if r + 1 < m {
+                            sum += (p[(r + 1) * m + k] - here).norm();
+                            count += 1;
+                        }
+                    }
+                }
+                if count == 0 {
+                    0.0
+                } else {
+                    sum / count as f64
+                }
+            })
+            .collect()
+    }
+
     /// The reference's normalised grid values (`patches_2d`, §2.3): `g = (p − image centre) /
     /// (side / 2)` per axis, where side is the smaller image dimension, so that the central square
     /// spans [−1, 1]. For 1280×1024: `g_x = (u − 640)/512`, `g_y = (v − 512)/512`.

@@ -24,7 +24,49 @@ pub fn run(args: &PatchGridArgs) -> Result<()> {
         grid.spec.patch_size,
         grid.spec.half_extent
     );
+    if let Some(line) = spacing_summary(&grid, NETWORK_INPUT_SIDE) {
+        eprintln!("{line}");
+    }
     Ok(())
+}
+
+/// The side of the square network input the patches are sampled from (§1.5).
+const NETWORK_INPUT_SIDE: u32 = 256;
+
+/// One line on how finely the patches read the image: the median and 10–90 % range of the
+/// patches' sample spacing (`PatchGrid::sample_spacing`) over the patches whose samples all
+/// lie inside the image, in full-resolution pixels and in pixels of the `input_side`² network
+/// input (the image's smaller side maps onto it). `None` when no patch lies wholly inside.
+pub fn spacing_summary(grid: &PatchGrid, input_side: u32) -> Option<String> {
+    let (w, h) = (f64::from(grid.image_size.0), f64::from(grid.image_size.1));
+    let inside = |n: usize| {
+        grid.patch(n)
+            .iter()
+            .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0)
+    };
+    let mut spacing: Vec<f64> = grid
+        .sample_spacing()
+        .into_iter()
+        .enumerate()
+        .filter(|&(n, _)| inside(n))
+        .map(|(_, s)| s)
+        .collect();
+    if spacing.is_empty() {
+        return None;
+    }
+    spacing.sort_by(f64::total_cmp);
+    let at = |q: f64| spacing[(q * (spacing.len() - 1) as f64).round() as usize];
+    let per_input = w.min(h) / f64::from(input_side);
+    Some(format!(
+        "samples {:.1} px apart in the median patch (10–90 %: {:.1}–{:.1}) over the {} patches inside the image: {:.2} px of the {input_side}² network input ({:.2}–{:.2})",
+        at(0.5),
+        at(0.1),
+        at(0.9),
+        spacing.len(),
+        at(0.5) / per_input,
+        at(0.1) / per_input,
+        at(0.9) / per_input,
+    ))
 }
 
 /// Builds the grid of `args` for `cam`, with argument errors reported as bad input.

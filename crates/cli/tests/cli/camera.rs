@@ -64,6 +64,56 @@ fn camera_info_reports_the_field_of_view() {
 }
 
 #[test]
+fn patch_grid_reports_how_finely_the_patches_read_the_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("grid.npy");
+    let mut medians = Vec::new();
+    for l in ["0.1", "0.2"] {
+        let o = egomocap(&["patch-grid", "--half-extent", l, "--out", p(&out)], "");
+        assert!(o.status.success(), "{}", stderr(&o));
+        // The median over patches wholly inside 1280×1024 of the mean neighbour distance,
+        // from the written grid, in pixels of the 256² input (4 calibrated pixels each).
+        let g: ArrayD<f64> = ndarray_npy::read_npy(&out).unwrap();
+        let at = |n: usize, r: usize, k: usize| (g[[n, r, k, 0]], g[[n, r, k, 1]]);
+        let mut spacing = Vec::new();
+        for n in 0..256 {
+            let inside = (0..16).all(|r| {
+                (0..16).all(|k| {
+                    let (u, v) = at(n, r, k);
+                    (0.0..=1279.0).contains(&u) && (0.0..=1023.0).contains(&v)
+                })
+            });
+            if !inside {
+                continue;
+            }
+            let (mut sum, mut count) = (0.0, 0.0);
+            for r in 0..16 {
+                for k in 0..16 {
+                    let (u, v) = at(n, r, k);
+                    for (r2, k2) in [(r, k + 1), (r + 1, k)] {
+                        if r2 < 16 && k2 < 16 {
+                            let (u2, v2) = at(n, r2, k2);
+                            sum += (u2 - u).hypot(v2 - v);
+                            count += 1.0;
+                        }
+                    }
+                }
+            }
+            spacing.push(sum / count / 4.0);
+        }
+        spacing.sort_by(f64::total_cmp);
+        let median = spacing[(spacing.len() - 1) / 2 + (spacing.len() - 1) % 2];
+        let text = stderr(&o);
+        let want = format!("{median:.2} px of the 256² network input");
+        assert!(text.contains(&want), "{text}\nwant {want}");
+        medians.push(median);
+    }
+    // l = 0.1 reads the input at about its own pixels, l = 0.2 at about half of them.
+    assert!(medians[0] > 0.9 && medians[0] < 1.5, "{medians:?}");
+    assert!(medians[1] > 1.9 && medians[1] < 3.0, "{medians:?}");
+}
+
+#[test]
 fn patch_grid_writes_reference_pixels() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("grid.npy");

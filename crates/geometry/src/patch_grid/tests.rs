@@ -384,3 +384,80 @@ fn rolled_grid_of_the_01_12_camera_turns_the_pixels_about_the_principal_point() 
     let back = grid.viewed_through(&cam, &PatchGrid::roll(-a)).unwrap();
     assert!((back.pixels[0] - rolled.pixels[0]).norm() > 1.0);
 }
+
+/// An equidistant lens (f = 300 px) whose principal point is the image centre, where a
+/// one-patch grid puts its patch.
+fn axis_centred_equidistant() -> crate::camera::KannalaBrandt {
+    crate::camera::KannalaBrandt::new(
+        "eq",
+        (501, 501),
+        (300.0, 300.0),
+        Pixel::new(250.5, 250.5),
+        [0.0; 4],
+        None,
+    )
+    .unwrap()
+}
+
+#[test]
+fn sample_spacing_of_a_lattice_is_its_step() {
+    // Two patches of 3×3 samples on lattices of steps 3 and 0.5 px: the mean neighbour
+    // distance is the step whatever the patches' positions.
+    let spec = PatchGridSpec {
+        patches: 1,
+        patch_size: 3,
+        half_extent: 0.2,
+    };
+    let mut grid = spec.build(&axis_centred_equidistant()).unwrap();
+    grid.pixels = (0..3)
+        .flat_map(|r| (0..3).map(move |k| Pixel::new(100.0 + 3.0 * k as f64, 7.0 + 3.0 * r as f64)))
+        .collect();
+    assert_eq!(grid.sample_spacing(), vec![3.0]);
+    grid.spec.patch_size = 1;
+    grid.pixels.truncate(1);
+    assert_eq!(grid.sample_spacing(), vec![0.0]);
+}
+
+#[test]
+fn sample_spacing_of_an_equidistant_lens_follows_the_angles() {
+    // One patch centred on the optical axis of an equidistant lens (r = f·θ, f = 300 px):
+    // the sample at tangent offsets (a, b) lands at f·atan(ρ)/ρ·(a, b) from the principal
+    // point, ρ = √(a² + b²); the expected spacing is computed from that formula here.
+    let cam = axis_centred_equidistant();
+    let (m, l) = (5usize, 0.3);
+    let spec = PatchGridSpec {
+        patches: 1,
+        patch_size: m,
+        half_extent: l,
+    };
+    let got = spec.build(&cam).unwrap().sample_spacing();
+    let s: Vec<f64> = (0..m)
+        .map(|i| -l + 2.0 * l * i as f64 / (m - 1) as f64)
+        .collect();
+    let at = |r: usize, k: usize| {
+        let rho = s[k].hypot(s[r]);
+        let scale = if rho == 0.0 {
+            300.0
+        } else {
+            300.0 * rho.atan() / rho
+        };
+        Pixel::new(scale * s[k], scale * s[r])
+    };
+    let (mut sum, mut count) = (0.0, 0);
+    for r in 0..m {
+        for k in 0..m {
+            if k + 1 < m {
+                sum += (at(r, k + 1) - at(r, k)).norm();
+                count += 1;
+            }
+            if r + 1 < m {
+                sum += (at(r + 1, k) - at(r, k)).norm();
+                count += 1;
+            }
+        }
+    }
+    let want = sum / count as f64;
+    assert!((got[0] - want).abs() < 1e-9, "got {}, want {want}", got[0]);
+    // Below the tangent plane's own step 300·0.15 = 45 px: the lens compresses off-axis rays.
+    assert!(want < 45.0 && want > 40.0, "{want}");
+}
