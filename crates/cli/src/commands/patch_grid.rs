@@ -1,6 +1,7 @@
 //! `egomocap patch-grid`: FisheyeViT's sampling grid as `(N·N, M, M, 2)` float64.
 
 use anyhow::Result;
+use egomocap_geometry::preprocess::Preprocess;
 use egomocap_geometry::{PatchGrid, PatchGridSpec};
 use ndarray::{ArrayD, IxDyn};
 
@@ -24,20 +25,17 @@ pub fn run(args: &PatchGridArgs) -> Result<()> {
         grid.spec.patch_size,
         grid.spec.half_extent
     );
-    if let Some(line) = spacing_summary(&grid, NETWORK_INPUT_SIDE) {
+    if let Some(line) = spacing_summary(&grid, Preprocess::default().input_side) {
         eprintln!("{line}");
     }
     Ok(())
 }
 
-/// The side of the square network input the patches are sampled from (§1.5).
-const NETWORK_INPUT_SIDE: u32 = 256;
-
 /// One line on how finely the patches read the image: the median and 10–90 % range of the
 /// patches' sample spacing (`PatchGrid::sample_spacing`) over the patches whose samples all
 /// lie inside the image, in full-resolution pixels and in pixels of the `input_side`² network
 /// input (the image's smaller side maps onto it). `None` when no patch lies wholly inside.
-pub fn spacing_summary(grid: &PatchGrid, input_side: u32) -> Option<String> {
+fn spacing_summary(grid: &PatchGrid, input_side: u32) -> Option<String> {
     let (w, h) = (f64::from(grid.image_size.0), f64::from(grid.image_size.1));
     let inside = |n: usize| {
         grid.patch(n)

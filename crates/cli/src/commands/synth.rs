@@ -299,14 +299,22 @@ fn draw_labels(
     }
 }
 
-/// Frames of each finished sequence: its images, counted without reading its labels.
+/// Frames of each finished sequence: its `.jpg` images, counted without reading its labels.
 fn sequence_lengths(seqs: &[PathBuf]) -> Result<Vec<usize>> {
     seqs.iter()
         .map(|s| {
             let images = s.join("images");
-            Ok(std::fs::read_dir(&images)
-                .with_context(|| format!("reading {images:?}"))?
-                .count())
+            let mut count = 0;
+            for entry in
+                std::fs::read_dir(&images).with_context(|| format!("reading {images:?}"))?
+            {
+                let entry = entry.with_context(|| format!("reading {images:?}"))?;
+                // A render being written lies beside the frames under a temporary name.
+                if entry.path().extension().is_some_and(|e| e == "jpg") {
+                    count += 1;
+                }
+            }
+            Ok(count)
         })
         .collect()
 }

@@ -184,13 +184,13 @@ impl SynthSettings {
     /// calibrated at 1280×1024; full-size renders take any size.
     pub fn check(&self) -> Result<(), String> {
         let camera = self.render_camera();
-        let network = Preprocess::default().full_size;
+        let (nw, nh) = Preprocess::default().full_size;
         match (self.size, camera.image_size()) {
-            (RenderSize::Crop256, (w, h)) if (w, h) != network => Err(format!(
+            (RenderSize::Crop256, (w, h)) if (w, h) != (nw, nh) => Err(format!(
                 "camera \"{}\" is calibrated at {w}×{h}, and the 256² renders are the network \
-                 input of a 1280×1024 image: render it full size, or write the camera for its \
-                 frames cropped and resized to 1280×1024 (`egomocap camera export --crop X,Y,W,H \
-                 --resize 1280,1024`) and render through that",
+                 input of a {nw}×{nh} image: render it full size, or write the camera for its \
+                 frames cropped and resized to {nw}×{nh} (`egomocap camera export --crop X,Y,W,H \
+                 --resize {nw},{nh}`) and render through that",
                 camera.name()
             )),
             _ => Ok(()),
