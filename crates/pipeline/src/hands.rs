@@ -716,6 +716,38 @@ mod tests {
         )
     }
 
+    /// A [`tiny_stage`] whose hand-pose network tells two crops apart. About one untrained
+    /// draw in fifty (measured: 20 of 1,000) gives a network whose output does not depend on
+    /// its crop — every hidden unit dead — which would make any two crops' hands agree.
+    fn responsive_tiny_stage() -> HandStage {
+        let image = |v: u8| {
+            vec![RgbImage::from_pixel(
+                256,
+                256,
+                image::Rgb([v, 255 - v, 128]),
+            )]
+        };
+        let (dark, light) = (image(20), image(230));
+        let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
+        let keypoints = [std::array::from_fn(|h| {
+            std::array::from_fn(|j| Pixel::new(450.0 + 380.0 * h as f64 + 3.0 * j as f64, 600.0))
+        })];
+        (0..20)
+            .map(|_| tiny_stage())
+            .find(|stage| {
+                let hands = |images: &[RgbImage]| {
+                    stage
+                        .run_with_keypoints(images, CropSource::Input, &wrists, &keypoints)
+                        .unwrap()[0]
+                        .iter()
+                        .map(|h| h.local.to_vec())
+                        .collect::<Vec<_>>()
+                };
+                hands(&dark) != hands(&light)
+            })
+            .expect("an untrained hand-pose network that responds to its crop")
+    }
+
     #[test]
     fn the_mirror_image_reflects_the_input_about_the_principal_point() {
         // The 01_12 principal point u = 614.67 is input column (614.67 − 128 + 0.5)/4 − 0.5
@@ -891,11 +923,21 @@ mod tests {
         })];
         let frames = vec![RgbImage::from_pixel(1280, 1024, image::Rgb([10, 200, 30]))];
         let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
+        // Oracle keypoints put both boxes where both images have content (calibrated columns
+        // 128–1152 are the input's), wherever the untrained detector would have put them.
+        let keypoints = [std::array::from_fn(|h| {
+            std::array::from_fn(|j| {
+                let (row, col) = ((j / 5) as f64, (j % 5) as f64);
+                Pixel::new(450.0 + 380.0 * h as f64 + 12.0 * col, 560.0 + 12.0 * row)
+            })
+        })];
         let joints = |stage: &HandStage, source: CropSource| -> Vec<Vec<Joint>> {
-            let out = stage.run(&inputs, source, &wrists).unwrap();
+            let out = stage
+                .run_with_keypoints(&inputs, source, &wrists, &keypoints)
+                .unwrap();
             out[0].iter().map(|h| h.joints.to_vec()).collect()
         };
-        let stage = tiny_stage();
+        let stage = responsive_tiny_stage();
         assert!(!stage.crops_from_input());
         let from_input = joints(&stage, CropSource::Input);
         let from_frames = joints(&stage, CropSource::Calibrated(&frames));
@@ -972,7 +1014,7 @@ mod tests {
         })];
         let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
         // One stage throughout: each untrained stage draws its own weights.
-        let stage = tiny_stage();
+        let stage = responsive_tiny_stage();
         let one = stage.run(&inputs, CropSource::Input, &wrists).unwrap();
         let kp: [[Pixel; HAND_JOINTS]; 2] = std::array::from_fn(|h| {
             std::array::from_fn(|j| {
