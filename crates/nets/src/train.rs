@@ -194,14 +194,24 @@ pub struct LogEntry {
     pub elapsed_s: f64,
 }
 
-/// Reads a run's `log.jsonl`.
+/// Reads a run's `log.jsonl` (`run` is the run folder or the log file itself).
 pub fn read_log(run: &Path) -> Result<Vec<LogEntry>, TrainError> {
     read_jsonl(run)
 }
 
-/// Reads a run's `log.jsonl` as entries of type `E`; errors name the file and line.
+/// The log of `run`: the file itself when `run` is one (a log kept apart from its run, as the
+/// model cards' `logs/stageN.jsonl`), else the folder's `log.jsonl`.
+pub fn log_path(run: &Path) -> std::path::PathBuf {
+    if run.is_file() {
+        run.to_path_buf()
+    } else {
+        run.join("log.jsonl")
+    }
+}
+
+/// Reads a run's log ([`log_path`]) as entries of type `E`; errors name the file and line.
 pub fn read_jsonl<E: serde::de::DeserializeOwned>(run: &Path) -> Result<Vec<E>, TrainError> {
-    let path = run.join("log.jsonl");
+    let path = log_path(run);
     let text = std::fs::read_to_string(&path).map_err(io(&path))?;
     text.lines()
         .filter(|l| !l.trim().is_empty())

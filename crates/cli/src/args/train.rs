@@ -51,7 +51,9 @@ pub enum TrainCommand {
         out: PathBuf,
         /// Draw each run as its own curve, for an ablation: the running mean of its training
         /// loss as a line and its validation values as dots, one colour per run, named by
-        /// its folder; the runs must be of one network.
+        /// its folder; the runs must be of one network. A run trained in stages is given as
+        /// `NAME=STAGE,STAGE,…` (each a run folder or a log file such as a model card's
+        /// `logs/stage3.jsonl`): one curve, its stages' steps following one another.
         #[arg(long)]
         compare: bool,
     },

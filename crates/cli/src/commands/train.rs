@@ -306,8 +306,20 @@ impl LogKind {
 /// Which network a millimetre log trained, from its run's `config.json` (a hand-pose
 /// configuration has a crop size, the body network's an input).
 fn mm_network(run: &std::path::Path) -> &'static str {
-    let config = std::fs::read_to_string(run.join("config.json"))
-        .ok()
+    // A log file kept apart from its run (a model card's `logs/stageN.jsonl`): the
+    // configuration beside it or one folder up.
+    let candidates: Vec<std::path::PathBuf> = if run.is_file() {
+        run.ancestors()
+            .skip(1)
+            .take(2)
+            .map(|d| d.join("config.json"))
+            .collect()
+    } else {
+        vec![run.join("config.json")]
+    };
+    let config = candidates
+        .iter()
+        .find_map(|c| std::fs::read_to_string(c).ok())
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
     match config {
         Some(c) if c.get("crop").is_some() => "hand-pose network training",
@@ -353,16 +365,56 @@ fn log_points(run: &std::path::Path) -> Result<Option<(LogKind, LogPoints)>> {
 pub fn staged_log(runs: &[std::path::PathBuf]) -> Result<(LogKind, Curve, Curve)> {
     let (kind, logs) = logs_of_one_network(runs)?;
     let (mut train, mut val) = (Vec::new(), Vec::new());
-    let mut offset = 0u64;
-    for points in &logs {
-        for &(step, t, v) in points {
-            let at = (offset + step) as f64;
-            train.extend(t.map(|l| (at, l)));
-            val.extend(v.map(|l| (at, l)));
-        }
-        offset += points.iter().map(|e| e.0).max().unwrap_or(0);
+    for (step, t, v) in one_after_another(&logs) {
+        let at = step as f64;
+        train.extend(t.map(|l| (at, l)));
+        val.extend(v.map(|l| (at, l)));
     }
     Ok((kind, train, val))
+}
+
+/// The points of stages trained one after the other, each stage's steps shifted to follow
+/// the last step of the one before.
+fn one_after_another(stages: &[LogPoints]) -> LogPoints {
+    let mut out = Vec::new();
+    let mut offset = 0u64;
+    for points in stages {
+        out.extend(points.iter().map(|&(step, t, v)| (offset + step, t, v)));
+        offset += points.iter().map(|e| e.0).max().unwrap_or(0);
+    }
+    out
+}
+
+/// One curve of `train curve --compare`: its name and its stages' logs. `arg` is a run
+/// folder (or log file), named by itself, or `NAME=STAGE,STAGE,…`: a run trained in stages
+/// (each a run folder or log file), drawn as one curve named NAME. An existing path is always
+/// taken as it is.
+fn compared_run(arg: &std::path::Path) -> Result<(String, Vec<std::path::PathBuf>)> {
+    let named_by_itself = || {
+        arg.file_name().map_or_else(
+            || arg.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    };
+    let text = arg.to_string_lossy();
+    // The last '=' separates, so that a name may hold one ("l=0.1"); the stages may not.
+    match text.rsplit_once('=') {
+        Some((name, stages)) if !arg.exists() => {
+            if name.is_empty() {
+                return Err(bad_input!("{text}: the curve's name before '=' is empty"));
+            }
+            let stages: Vec<std::path::PathBuf> = stages
+                .split(',')
+                .filter(|s| !s.is_empty())
+                .map(std::path::PathBuf::from)
+                .collect();
+            if stages.is_empty() {
+                return Err(bad_input!("{text}: no stages after '{name}='"));
+            }
+            Ok((name.to_string(), stages))
+        }
+        _ => Ok((named_by_itself(), vec![arg.to_path_buf()])),
+    }
 }
 
 /// Every run's log points, and their kind: each log must have training values, and all of
@@ -371,10 +423,10 @@ fn logs_of_one_network(runs: &[std::path::PathBuf]) -> Result<(LogKind, Vec<LogP
     let mut kind: Option<LogKind> = None;
     let mut logs = Vec::with_capacity(runs.len());
     for run in runs {
-        let log = run.join("log.jsonl");
+        let log = egomocap_nets::train::log_path(run);
         if !log.is_file() {
             return Err(bad_input!(
-                "{}: not a training run (it has no log.jsonl)",
+                "{}: not a training run (it has no log.jsonl) nor a log file",
                 run.display()
             ));
         }
@@ -399,7 +451,8 @@ fn logs_of_one_network(runs: &[std::path::PathBuf]) -> Result<(LogKind, Vec<LogP
 
 /// Several runs of one kind of network as one picture, for an ablation: each run's running
 /// mean of its training loss (a line) and its validation values (dots) in a colour of its
-/// own, named by the run's folder. Returns the picture's title and the picture.
+/// own, named by the run's folder — or, for a run given as `NAME=STAGE,STAGE,…`, its stages
+/// one after another, named NAME. Returns the picture's title and the picture.
 pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)> {
     use crate::plot::{Chart, Mark, Scale, Series};
     const COLOURS: [Rgb<u8>; 6] = [
@@ -417,12 +470,28 @@ pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)
             runs.len()
         ));
     }
-    let (kind, logs) = logs_of_one_network(runs)?;
+    let compared: Vec<(String, Vec<std::path::PathBuf>)> = runs
+        .iter()
+        .map(|r| compared_run(r))
+        .collect::<Result<_>>()?;
+    let all_stages: Vec<std::path::PathBuf> = compared
+        .iter()
+        .flat_map(|(_, s)| s.iter().cloned())
+        .collect();
+    let (kind, stage_logs) = logs_of_one_network(&all_stages)?;
+    let mut stage_logs = stage_logs.into_iter();
+    let logs: Vec<LogPoints> = compared
+        .iter()
+        .map(|(_, stages)| {
+            let mine: Vec<LogPoints> = stage_logs.by_ref().take(stages.len()).collect();
+            one_after_another(&mine)
+        })
+        .collect();
     let text = kind.text();
     let train_name = text.train.trim_end_matches(", per step");
     // Per run: its labels, the running mean of its training values, its validation values.
     let mut drawn: Vec<(String, String, Curve, Curve)> = Vec::new();
-    for (run, points) in runs.iter().zip(&logs) {
+    for ((name, _), points) in compared.iter().zip(&logs) {
         let train: Curve = points
             .iter()
             .filter_map(|&(s, t, _)| t.map(|l| (s as f64, l)))
@@ -431,10 +500,6 @@ pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)
             .iter()
             .filter_map(|&(s, _, v)| v.map(|l| (s as f64, l)))
             .collect();
-        let name = run.file_name().map_or_else(
-            || run.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
         let (smooth, win) = running_mean(&train);
         let train_label = format!("{name}: {train_name}, running mean of {win} steps");
         let val_label = if val.is_empty() {
@@ -445,7 +510,7 @@ pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)
         drawn.push((train_label, val_label, smooth, val));
     }
     let network = match kind {
-        LogKind::Millimetres => mm_network(&runs[0]),
+        LogKind::Millimetres => mm_network(&all_stages[0]),
         _ => text.title,
     };
     let title = format!("{network}: {} runs compared", runs.len());
@@ -681,6 +746,66 @@ mod tests {
         );
         let e = compared_curves(&vec![a; 7]).unwrap_err().to_string();
         assert!(e.contains("at most 6"), "{e}");
+    }
+
+    #[test]
+    fn a_run_trained_in_stages_is_compared_as_one_curve_of_its_stages() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = |steps: u64, loss: f64| -> String {
+            (1..=steps)
+                .map(|s| format!("{{\"step\":{s},\"loss_mm\":{loss},\"elapsed_s\":1.0}}\n"))
+                .collect()
+        };
+        // A model card's layout: the configuration, and the stages' logs kept apart.
+        let card = dir.path().join("card");
+        std::fs::create_dir_all(card.join("logs")).unwrap();
+        std::fs::write(card.join("config.json"), "{\"input\": 256}").unwrap();
+        std::fs::write(card.join("logs/stage1.jsonl"), log(100, 300.0)).unwrap();
+        std::fs::write(card.join("logs/stage2.jsonl"), log(50, 200.0)).unwrap();
+        let other = dir.path().join("plain");
+        std::fs::create_dir_all(&other).unwrap();
+        std::fs::write(other.join("log.jsonl"), log(150, 250.0)).unwrap();
+        let staged = format!(
+            "fisheye={},{}",
+            card.join("logs/stage1.jsonl").display(),
+            card.join("logs/stage2.jsonl").display()
+        );
+        let (name, stages) = compared_run(std::path::Path::new(&staged)).unwrap();
+        assert_eq!(name, "fisheye");
+        let with_equals = format!("l=0.1 {staged}");
+        let (name, _) = compared_run(std::path::Path::new(&with_equals)).unwrap();
+        assert_eq!(name, "l=0.1 fisheye");
+        assert_eq!(stages.len(), 2);
+        let (name, stages) = compared_run(&other).unwrap();
+        assert_eq!((name.as_str(), stages), ("plain", vec![other.clone()]));
+        // Two curves, the network named from the configuration one folder above the logs.
+        let (title, img) = compared_curves(&[staged.clone().into(), other.clone()]).unwrap();
+        assert_eq!(title, "body network training: 2 runs compared");
+        let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
+        assert!(has([30, 90, 200]) && has([220, 90, 20]));
+        assert!(!has([40, 150, 60]), "a stage drawn as a run of its own");
+        // The second stage's steps follow the first's last.
+        let points =
+            |n: u64, v: f64| -> LogPoints { (1..=n).map(|s| (s, Some(v), None)).collect() };
+        let both = one_after_another(&[points(100, 3.0), points(50, 2.0)]);
+        assert_eq!(both.len(), 150);
+        assert_eq!(both[99], (100, Some(3.0), None));
+        assert_eq!(both[100], (101, Some(2.0), None));
+        assert_eq!(both[149], (150, Some(2.0), None));
+        // Bad specifications name what is wrong.
+        let err = |spec: &str| compared_curves(&[spec.into()]).unwrap_err().to_string();
+        assert!(
+            err("=a").contains("name before '=' is empty"),
+            "{}",
+            err("=a")
+        );
+        assert!(err("x=").contains("no stages"), "{}", err("x="));
+        let missing = dir.path().join("missing");
+        let e = err(&format!("x={}", missing.display()));
+        assert!(
+            e.contains("missing") && e.contains("not a training run"),
+            "{e}"
+        );
     }
 
     #[test]

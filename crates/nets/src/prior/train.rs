@@ -135,9 +135,10 @@ struct State {
     settings: PriorTrainSettings,
 }
 
-/// Reads a prior run's log.
+/// Reads a prior run's log (`run` is the run folder or its log file, see
+/// [`crate::train::log_path`]).
 pub fn read_prior_log(run: &Path) -> Result<Vec<PriorLogEntry>, PriorError> {
-    let path = run.join("log.jsonl");
+    let path = crate::train::log_path(run);
     let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path)(e.to_string()))?;
     text.lines()
         .filter(|l| !l.trim().is_empty())
