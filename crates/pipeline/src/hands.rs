@@ -718,7 +718,7 @@ mod tests {
 
     /// A [`tiny_stage`] whose hand-pose network tells two crops apart. About one untrained
     /// draw in fifty (measured: 20 of 1,000) gives a network whose output does not depend on
-    /// its crop — every hidden unit dead — which would make any two crops' hands agree.
+    /// its crop (a ReLU layer silent for every input, presumably), so that any two crops agree.
     fn responsive_tiny_stage() -> HandStage {
         let image = |v: u8| {
             vec![RgbImage::from_pixel(
