@@ -772,10 +772,11 @@ mod tests {
         );
         let (name, stages) = compared_run(std::path::Path::new(&staged)).unwrap();
         assert_eq!(name, "fisheye");
+        assert_eq!(stages.len(), 2);
+        // The last '=' separates: a name may hold one.
         let with_equals = format!("l=0.1 {staged}");
         let (name, _) = compared_run(std::path::Path::new(&with_equals)).unwrap();
         assert_eq!(name, "l=0.1 fisheye");
-        assert_eq!(stages.len(), 2);
         let (name, stages) = compared_run(&other).unwrap();
         assert_eq!((name.as_str(), stages), ("plain", vec![other.clone()]));
         // Two curves, the network named from the configuration one folder above the logs.
