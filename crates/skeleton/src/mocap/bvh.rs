@@ -36,6 +36,9 @@ struct BvhJoint {
     parent: Option<usize>,
     offset: Vector3<f64>,
     channels: Vec<Channel>,
+    /// Whether the position channels hold the whole translation (replacing OFFSET) rather
+    /// than a displacement added to it; see [`translation_replaces_offset`].
+    replaces_offset: bool,
 }
 
 /// A parsed BVH file: hierarchy plus raw channel values.
@@ -163,6 +166,11 @@ impl Bvh {
                 frames as usize
             )));
         }
+        let mut k = 0;
+        for j in &mut joints {
+            j.replaces_offset = translation_replaces_offset(j, k, &values);
+            k += j.channels.len();
+        }
         Ok(Bvh {
             joints,
             frame_time,
@@ -224,6 +232,7 @@ impl Bvh {
             let mut local = Rotation3::identity();
             for ch in &j.channels {
                 match *ch {
+                    Channel::Position(axis) if j.replaces_offset => translation[axis] = row[k],
                     Channel::Position(axis) => translation[axis] += row[k],
                     Channel::Rotation(axis) => local *= axis_rotation(axis, row[k]),
                 }
@@ -238,6 +247,27 @@ impl Bvh {
         }
         (pos, rot)
     }
+}
+
+/// BVH writers disagree on what a joint's position channels mean: a displacement added to the
+/// joint's OFFSET (CMU, ReActIdle's root), or the whole translation with the OFFSET only its
+/// rest value (Blender's export of every joint's channels, Axis Neuron, ACCAD's root, whose
+/// channels hold the hips' height). The file tells which: the channels of a joint that replaces
+/// its offset stay near that offset, so the offset-added reading would double every bone. The
+/// joint (its first channel at `first` in each row) replaces its offset when its position
+/// channels are on average nearer the offset than zero; ties (a zero offset) add, as before.
+fn translation_replaces_offset(j: &BvhJoint, first: usize, values: &[Vec<f64>]) -> bool {
+    let (mut to_offset, mut to_zero) = (0.0, 0.0);
+    for row in values {
+        for (c, ch) in j.channels.iter().enumerate() {
+            if let Channel::Position(axis) = *ch {
+                let v = row[first + c];
+                to_offset += (v - j.offset[axis]).abs();
+                to_zero += v.abs();
+            }
+        }
+    }
+    to_offset < to_zero
 }
 
 fn parse_joint(
@@ -280,6 +310,7 @@ fn parse_joint(
         parent,
         offset,
         channels,
+        replaces_offset: false,
     });
     loop {
         let keyword = t.next()?;
@@ -298,6 +329,7 @@ fn parse_joint(
                 parent: Some(index),
                 offset,
                 channels: Vec::new(),
+                replaces_offset: false,
             });
         } else {
             t.pos -= 1;

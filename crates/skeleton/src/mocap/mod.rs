@@ -8,6 +8,7 @@ pub mod body15;
 pub mod bvh;
 pub mod deepmimic;
 pub mod leap;
+pub mod naming;
 
 use std::path::{Path, PathBuf};
 

@@ -335,3 +335,605 @@ fn heads_face_forward_and_upright_at_the_start_of_walks() {
         }
     }
 }
+
+/// Every BVH below `dir`, sorted.
+fn bvh_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x.eq_ignore_ascii_case("bvh")) {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn every_shared_bvh_of_every_naming_family_reads_as_an_adult() {
+    use super::body15::{check_scale, ScaleCheck};
+    let mut families = std::collections::BTreeMap::<&str, usize>::new();
+    let mut failures = Vec::new();
+    let files = bvh_files(&data("mocap"));
+    assert!(files.len() > 150, "{} BVH files", files.len());
+    for p in &files {
+        let m = super::load_motion(p, &Default::default()).unwrap_or_else(|e| panic!("{e}"));
+        let mut b = match extract(&m) {
+            Ok(b) => b,
+            Err(e) => {
+                failures.push(e.to_string());
+                continue;
+            }
+        };
+        let check = check_scale(&mut b);
+        *families.entry(b.profile).or_default() += 1;
+        // Rigid limbs: a skeleton's bones keep their length (the ball of the foot may be a
+        // mean of toes, which also keeps its distance).
+        for (j, (lo, hi)) in bone_lengths(&b.body, &crate::joints::BODY_PARENTS)
+            .into_iter()
+            .enumerate()
+        {
+            // Axis Neuron writes every joint's measured translation: its bones stretch by
+            // up to 40 mm.
+            let tolerance = if p.ends_with("milad.bvh") { 0.05 } else { 1e-3 };
+            if LIMBS.contains(&(j + 1)) && hi - lo > tolerance {
+                failures.push(format!("{p:?}: bone {} varies {lo}..{hi}", j + 1));
+            }
+        }
+        // Limbs of an adult after the scale check; the head 0.3-0.9 m from the hips.
+        let mid = b.body.len() / 2;
+        let f = &b.body[mid];
+        let thigh = (f[7] - f[8]).norm();
+        let shin = (f[8] - f[9]).norm();
+        let upper_arm = (f[1] - f[2]).norm();
+        let forearm = (f[2] - f[3]).norm();
+        let foot = (f[9] - f[10]).norm();
+        let head = (b.head[mid] - (f[7] + f[11]) / 2.0).norm();
+        for (what, v, lo, hi) in [
+            ("thigh", thigh, 0.28, 0.62),
+            ("shin", shin, 0.25, 0.6),
+            ("upper arm", upper_arm, 0.18, 0.45),
+            ("forearm", forearm, 0.15, 0.4),
+            ("ankle to ball", foot, 0.04, 0.25),
+            ("hips to head", head, 0.3, 0.9),
+        ] {
+            if !(lo..hi).contains(&v) {
+                failures.push(format!(
+                    "{p:?} ({}): {what} {v:.3} m ({check:?})",
+                    b.profile
+                ));
+            }
+        }
+        if p.to_string_lossy().contains("cmu-salsa")
+            && !matches!(check, ScaleCheck::Normalised { .. })
+        {
+            failures.push(format!("{p:?}: {check:?}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // Every naming family of ../shared/data is told apart (the counts are DATA.md's takes).
+    for (family, takes) in [
+        ("blender-rigify", 14),
+        ("daz", 76),
+        ("reallusion-cc", 11),
+        ("mocapnet-makehuman", 3),
+        ("cmu-asf-names", 2),
+        ("3dsmax-biped", 2),
+        ("perception-neuron", 1),
+        ("smpl", 2),
+        ("unreal-mannequin", 1),
+    ] {
+        assert_eq!(families.get(family), Some(&takes), "{family}: {families:?}");
+    }
+}
+
+/// A skeleton family's joints: (name, parent, offset in cm), parents first.
+type Rig = Vec<(&'static str, Option<usize>, [f64; 3])>;
+
+/// Writes a BVH of `rig` with every joint turning a little in each of `frames` frames.
+fn write_bvh(rig: &Rig, frames: usize) -> String {
+    fn children(rig: &Rig, i: usize) -> Vec<usize> {
+        (0..rig.len()).filter(|&c| rig[c].1 == Some(i)).collect()
+    }
+    fn joint(rig: &Rig, i: usize, depth: usize, out: &mut String) {
+        let pad = "  ".repeat(depth);
+        let kw = if depth == 0 { "ROOT" } else { "JOINT" };
+        let o = rig[i].2;
+        out.push_str(&format!(
+            "{pad}{kw} {}\n{pad}{{\n{pad}  OFFSET {} {} {}\n",
+            rig[i].0, o[0], o[1], o[2]
+        ));
+        let ch = if depth == 0 {
+            "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+        } else {
+            "CHANNELS 3 Zrotation Xrotation Yrotation"
+        };
+        out.push_str(&format!("{pad}  {ch}\n"));
+        let kids = children(rig, i);
+        if kids.is_empty() {
+            out.push_str(&format!(
+                "{pad}  End Site\n{pad}  {{\n{pad}    OFFSET 0 -3 4\n{pad}  }}\n"
+            ));
+        }
+        for c in kids {
+            joint(rig, c, depth + 1, out);
+        }
+        out.push_str(&format!("{pad}}}\n"));
+    }
+    let mut out = String::from("HIERARCHY\n");
+    joint(rig, 0, 0, &mut out);
+    out.push_str(&format!(
+        "MOTION\nFrames: {frames}\nFrame Time: 0.0333333\n"
+    ));
+    for f in 0..frames {
+        let mut row = vec![format!("0 {} 0 0 0 0", 95.0 + f as f64)];
+        for j in 1..rig.len() {
+            let a = ((j * 7 + f * 3) % 11) as f64 - 5.0;
+            row.push(format!("{a} {} {}", -a / 2.0, a / 3.0));
+        }
+        out.push_str(&row.join(" "));
+        out.push('\n');
+    }
+    out
+}
+
+/// A rig of the shape tools export: `names` in this order — hips, spine, chest, neck, head,
+/// then per side (left, right) clavicle, upper arm, forearm, hand, thigh, shin, foot, toe.
+/// `split` gives MakeHuman's two-segment limbs (a second upper-arm/forearm/thigh/shin joint
+/// named by `split`'s function of the first).
+fn rig(names: &[&'static str; 21], split: Option<fn(&str) -> &'static str>) -> Rig {
+    let mut r: Rig = vec![
+        (names[0], None, [0.0, 95.0, 0.0]),
+        (names[1], Some(0), [0.0, 10.0, 0.0]),
+        (names[2], Some(1), [0.0, 20.0, 0.0]),
+        (names[3], Some(2), [0.0, 25.0, 0.0]),
+        (names[4], Some(3), [0.0, 10.0, 0.0]),
+    ];
+    for (s, sign) in [(0usize, 1.0), (1, -1.0)] {
+        let n = |k: usize| names[5 + s * 8 + k];
+        let mut push = |name: &'static str, parent: usize, o: [f64; 3]| {
+            r.push((name, Some(parent), o));
+            r.len() - 1
+        };
+        let clav = push(n(0), 2, [sign * 4.0, 22.0, 0.0]);
+        let mut up = push(n(1), clav, [sign * 14.0, 0.0, 0.0]);
+        if let Some(f) = split {
+            up = push(f(n(1)), up, [sign * 14.0, 0.0, 0.0]);
+        }
+        let mut fore = push(n(2), up, [sign * 14.0, 0.0, 0.0]);
+        if let Some(f) = split {
+            fore = push(f(n(2)), fore, [sign * 13.0, 0.0, 0.0]);
+        }
+        push(n(3), fore, [sign * 13.0, 0.0, 0.0]);
+        let mut thigh = push(n(4), 0, [sign * 9.0, -3.0, 0.0]);
+        if let Some(f) = split {
+            thigh = push(f(n(4)), thigh, [0.0, -21.0, 0.0]);
+        }
+        let mut shin = push(n(5), thigh, [0.0, -21.0, 0.0]);
+        if let Some(f) = split {
+            shin = push(f(n(5)), shin, [0.0, -20.0, 0.0]);
+        }
+        let foot = push(n(6), shin, [0.0, -20.0, 0.0]);
+        push(n(7), foot, [0.0, -6.0, 14.0]);
+    }
+    r
+}
+
+/// Per family: the rig's names and which of them is each body-15 joint (mo2cap2 order).
+/// A naming family: its name, the rig's names ([`rig`]'s order), how its limbs split, and
+/// which names are body-15 (mo2cap2 order).
+type Family = (
+    &'static str,
+    [&'static str; 21],
+    Option<fn(&str) -> &'static str>,
+    [&'static str; 15],
+);
+
+fn naming_families() -> Vec<Family> {
+    vec![
+        (
+            "bandai-namco",
+            [
+                "Hips",
+                "Spine",
+                "Chest",
+                "Neck",
+                "Head",
+                "Shoulder_L",
+                "UpperArm_L",
+                "LowerArm_L",
+                "Hand_L",
+                "UpperLeg_L",
+                "LowerLeg_L",
+                "Foot_L",
+                "Toes_L",
+                "Shoulder_R",
+                "UpperArm_R",
+                "LowerArm_R",
+                "Hand_R",
+                "UpperLeg_R",
+                "LowerLeg_R",
+                "Foot_R",
+                "Toes_R",
+            ],
+            None,
+            [
+                "Neck",
+                "UpperArm_R",
+                "LowerArm_R",
+                "Hand_R",
+                "UpperArm_L",
+                "LowerArm_L",
+                "Hand_L",
+                "UpperLeg_R",
+                "LowerLeg_R",
+                "Foot_R",
+                "Toes_R",
+                "UpperLeg_L",
+                "LowerLeg_L",
+                "Foot_L",
+                "Toes_L",
+            ],
+        ),
+        (
+            "makehuman",
+            [
+                "root",
+                "spine04",
+                "spine01",
+                "neck01",
+                "head",
+                "clavicle.L",
+                "upperarm01.L",
+                "lowerarm01.L",
+                "wrist.L",
+                "upperleg01.L",
+                "lowerleg01.L",
+                "foot.L",
+                "toe1-1.L",
+                "clavicle.R",
+                "upperarm01.R",
+                "lowerarm01.R",
+                "wrist.R",
+                "upperleg01.R",
+                "lowerleg01.R",
+                "foot.R",
+                "toe1-1.R",
+            ],
+            Some(|n: &str| -> &'static str { Box::leak(n.replace("01.", "02.").into_boxed_str()) }),
+            [
+                "neck01",
+                "upperarm01.R",
+                "lowerarm01.R",
+                "wrist.R",
+                "upperarm01.L",
+                "lowerarm01.L",
+                "wrist.L",
+                "upperleg01.R",
+                "lowerleg01.R",
+                "foot.R",
+                "toe1-1.R",
+                "upperleg01.L",
+                "lowerleg01.L",
+                "foot.L",
+                "toe1-1.L",
+            ],
+        ),
+        (
+            "mixamo",
+            [
+                "mixamorig:Hips",
+                "mixamorig:Spine",
+                "mixamorig:Spine2",
+                "mixamorig:Neck",
+                "mixamorig:Head",
+                "mixamorig:LeftShoulder",
+                "mixamorig:LeftArm",
+                "mixamorig:LeftForeArm",
+                "mixamorig:LeftHand",
+                "mixamorig:LeftUpLeg",
+                "mixamorig:LeftLeg",
+                "mixamorig:LeftFoot",
+                "mixamorig:LeftToeBase",
+                "mixamorig:RightShoulder",
+                "mixamorig:RightArm",
+                "mixamorig:RightForeArm",
+                "mixamorig:RightHand",
+                "mixamorig:RightUpLeg",
+                "mixamorig:RightLeg",
+                "mixamorig:RightFoot",
+                "mixamorig:RightToeBase",
+            ],
+            None,
+            [
+                "mixamorig:Neck",
+                "mixamorig:RightArm",
+                "mixamorig:RightForeArm",
+                "mixamorig:RightHand",
+                "mixamorig:LeftArm",
+                "mixamorig:LeftForeArm",
+                "mixamorig:LeftHand",
+                "mixamorig:RightUpLeg",
+                "mixamorig:RightLeg",
+                "mixamorig:RightFoot",
+                "mixamorig:RightToeBase",
+                "mixamorig:LeftUpLeg",
+                "mixamorig:LeftLeg",
+                "mixamorig:LeftFoot",
+                "mixamorig:LeftToeBase",
+            ],
+        ),
+        (
+            "blender-rigify",
+            [
+                "pelvis",
+                "spine",
+                "spine.001",
+                "neck",
+                "face",
+                "shoulder.L",
+                "upper_arm.L",
+                "forearm.L",
+                "hand.L",
+                "thigh.L",
+                "shin.L",
+                "foot.L",
+                "toe.L",
+                "shoulder.R",
+                "upper_arm.R",
+                "forearm.R",
+                "hand.R",
+                "thigh.R",
+                "shin.R",
+                "foot.R",
+                "toe.R",
+            ],
+            None,
+            [
+                "neck",
+                "upper_arm.R",
+                "forearm.R",
+                "hand.R",
+                "upper_arm.L",
+                "forearm.L",
+                "hand.L",
+                "thigh.R",
+                "shin.R",
+                "foot.R",
+                "toe.R",
+                "thigh.L",
+                "shin.L",
+                "foot.L",
+                "toe.L",
+            ],
+        ),
+        (
+            "daz",
+            [
+                "hip", "abdomen", "chest", "neck", "head", "lCollar", "lShldr", "lForeArm",
+                "lHand", "lThigh", "lShin", "lFoot", "lToe", "rCollar", "rShldr", "rForeArm",
+                "rHand", "rThigh", "rShin", "rFoot", "rToe",
+            ],
+            None,
+            [
+                "neck", "rShldr", "rForeArm", "rHand", "lShldr", "lForeArm", "lHand", "rThigh",
+                "rShin", "rFoot", "rToe", "lThigh", "lShin", "lFoot", "lToe",
+            ],
+        ),
+        (
+            "reallusion-cc",
+            [
+                "CC_Base_Hip",
+                "CC_Base_Waist",
+                "CC_Base_Spine02",
+                "CC_Base_NeckTwist01",
+                "CC_Base_Head",
+                "CC_Base_L_Clavicle",
+                "CC_Base_L_Upperarm",
+                "CC_Base_L_Forearm",
+                "CC_Base_L_Hand",
+                "CC_Base_L_Thigh",
+                "CC_Base_L_Calf",
+                "CC_Base_L_Foot",
+                "CC_Base_L_ToeBase",
+                "CC_Base_R_Clavicle",
+                "CC_Base_R_Upperarm",
+                "CC_Base_R_Forearm",
+                "CC_Base_R_Hand",
+                "CC_Base_R_Thigh",
+                "CC_Base_R_Calf",
+                "CC_Base_R_Foot",
+                "CC_Base_R_ToeBase",
+            ],
+            None,
+            [
+                "CC_Base_NeckTwist01",
+                "CC_Base_R_Upperarm",
+                "CC_Base_R_Forearm",
+                "CC_Base_R_Hand",
+                "CC_Base_L_Upperarm",
+                "CC_Base_L_Forearm",
+                "CC_Base_L_Hand",
+                "CC_Base_R_Thigh",
+                "CC_Base_R_Calf",
+                "CC_Base_R_Foot",
+                "CC_Base_R_ToeBase",
+                "CC_Base_L_Thigh",
+                "CC_Base_L_Calf",
+                "CC_Base_L_Foot",
+                "CC_Base_L_ToeBase",
+            ],
+        ),
+        (
+            "smpl",
+            [
+                "pelvis",
+                "spine1",
+                "spine3",
+                "neck",
+                "head",
+                "left_collar",
+                "left_shoulder",
+                "left_elbow",
+                "left_wrist",
+                "left_hip",
+                "left_knee",
+                "left_ankle",
+                "left_foot",
+                "right_collar",
+                "right_shoulder",
+                "right_elbow",
+                "right_wrist",
+                "right_hip",
+                "right_knee",
+                "right_ankle",
+                "right_foot",
+            ],
+            None,
+            [
+                "neck",
+                "right_shoulder",
+                "right_elbow",
+                "right_wrist",
+                "left_shoulder",
+                "left_elbow",
+                "left_wrist",
+                "right_hip",
+                "right_knee",
+                "right_ankle",
+                "right_foot",
+                "left_hip",
+                "left_knee",
+                "left_ankle",
+                "left_foot",
+            ],
+        ),
+        (
+            "cmu-3dsmax",
+            [
+                "Hips",
+                "LowerBack",
+                "Chest",
+                "Neck",
+                "Head",
+                "LeftCollar",
+                "LeftShoulder",
+                "LeftElbow",
+                "LeftWrist",
+                "LeftHip",
+                "LeftKnee",
+                "LeftAnkle",
+                "LeftToe",
+                "RightCollar",
+                "RightShoulder",
+                "RightElbow",
+                "RightWrist",
+                "RightHip",
+                "RightKnee",
+                "RightAnkle",
+                "RightToe",
+            ],
+            None,
+            [
+                "Neck",
+                "RightShoulder",
+                "RightElbow",
+                "RightWrist",
+                "LeftShoulder",
+                "LeftElbow",
+                "LeftWrist",
+                "RightHip",
+                "RightKnee",
+                "RightAnkle",
+                "RightToe",
+                "LeftHip",
+                "LeftKnee",
+                "LeftAnkle",
+                "LeftToe",
+            ],
+        ),
+    ]
+}
+
+#[test]
+fn every_naming_family_maps_to_the_joints_it_names() {
+    for (family, names, split, want) in naming_families() {
+        let text = write_bvh(&rig(&names, split), 4);
+        let path = PathBuf::from(format!("{family}.bvh"));
+        let m = Bvh::parse(&path, &text)
+            .unwrap_or_else(|e| panic!("{family}: {e}"))
+            .to_motion(BvhUnits::Scale(0.01), family);
+        let b = extract(&m).unwrap_or_else(|e| panic!("{family}: {e}"));
+        for (f, frame) in b.body.iter().enumerate() {
+            for (j, name) in want.iter().enumerate() {
+                let i = m.names.iter().position(|n| n == name).unwrap();
+                assert!(
+                    (frame[j] - m.positions[f][i]).norm() < 1e-12,
+                    "{family}: body-15 joint {j} is not {name}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_joint_map_places_any_skeleton_and_an_unmappable_one_is_named() {
+    use super::body15::{extract_with, JointMap};
+    // A rig the recogniser cannot read: limbs named by number.
+    let names: [&str; 21] = [
+        "J0", "J1", "J2", "J3", "J4", "A0", "A1", "A2", "A3", "B0", "B1", "B2", "B3", "C0", "C1",
+        "C2", "C3", "D0", "D1", "D2", "D3",
+    ];
+    let m = Bvh::parse(Path::new("numbered.bvh"), &write_bvh(&rig(&names, None), 3))
+        .unwrap()
+        .to_motion(BvhUnits::Scale(0.01), "numbered.bvh (BVH)");
+    let err = extract(&m).unwrap_err().to_string();
+    for needle in [
+        "numbered.bvh",
+        "right_elbow",
+        "left_knee",
+        "J0, J1",
+        "--joint-map",
+    ] {
+        assert!(err.contains(needle), "{needle:?} not in {err}");
+    }
+    let toml = r#"
+        neck = "J3"
+        right_shoulder = "C1"
+        right_elbow = "C2"
+        right_wrist = "C3"
+        left_shoulder = "A1"
+        left_elbow = "A2"
+        left_wrist = "A3"
+        right_hip = "D0"
+        right_knee = "D1"
+        right_ankle = "D2"
+        right_foot = ["D3", "D2"]
+        left_hip = "B0"
+        left_knee = "B1"
+        left_ankle = "B2"
+        left_foot = "B3"
+        head = "J4"
+    "#;
+    let map = JointMap::from_toml("map.toml", toml).unwrap();
+    let b = extract_with(&m, Some(&map)).unwrap();
+    let at = |n: &str, f: usize| m.positions[f][m.names.iter().position(|x| x == n).unwrap()];
+    assert!((b.body[1][3] - at("C3", 1)).norm() < 1e-12);
+    assert!((b.body[2][10] - (at("D3", 2) + at("D2", 2)) / 2.0).norm() < 1e-12);
+    assert!((b.head[0] - at("J4", 0)).norm() < 1e-12);
+    // A map naming a joint the file lacks, and a map with a stray key, are refused by name.
+    let wrong = JointMap::from_toml("map.toml", &toml.replace("\"C3\"", "\"Hand\"")).unwrap();
+    assert!(extract_with(&m, Some(&wrong))
+        .unwrap_err()
+        .to_string()
+        .contains("right_wrist"));
+    let stray = JointMap::from_toml("map.toml", &format!("{toml}\nnose = \"J4\"")).unwrap_err();
+    assert!(stray.to_string().contains("nose"), "{stray}");
+    let short = JointMap::from_toml("map.toml", "neck = \"J3\"").unwrap_err();
+    assert!(short.to_string().contains("left_foot"), "{short}");
+}
