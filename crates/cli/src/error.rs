@@ -33,6 +33,9 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
             || e.is::<egomocap_skeleton::mocap::MocapError>()
             || e.is::<egomocap_synth::dataset::DatasetError>()
             || e.is::<egomocap_skeleton::mocap::body15::UnknownSkeleton>()
+            || e.is::<egomocap_skeleton::mocap::body15::JointMapError>()
+            || e.downcast_ref::<egomocap_data::corpus::CorpusError>()
+                .is_some_and(|c| matches!(c, egomocap_data::corpus::CorpusError::Invalid { .. }))
     })
 }
 

@@ -18,10 +18,65 @@ pub struct MotionArgs {
     /// Metres per BVH unit (default: guessed from the skeleton's height).
     #[arg(long)]
     pub bvh_scale: Option<f64>,
+    /// TOML map from the body-15 joints to this skeleton's joint names, for a naming
+    /// egomocap does not recognise (docs/mocap-formats.md).
+    #[arg(long, value_name = "FILE.toml")]
+    pub joint_map: Option<PathBuf>,
+}
+
+/// `mocap corpus`: all of a user's motion files as one corpus.
+#[derive(Debug, Subcommand)]
+pub enum CorpusCommand {
+    /// Reads every motion file (*.bvh, *.fbx, *.amc, DeepMimic humanoid3d_*.txt) under the
+    /// folders, checks it, resamples it to 30 frames/s, collapses copies of one take and splits
+    /// the clips into train / validation / test by subject (docs/motion-corpus.md).
+    Build {
+        /// Folders searched recursively (e.g. ../shared/data/mocap).
+        #[arg(long, required = true, num_args = 1..)]
+        from: Vec<PathBuf>,
+        /// The corpus folder written (manifest.json, tracks.npz).
+        #[arg(long, value_name = "CORPUS")]
+        out: PathBuf,
+        /// Seed of the subject split.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Share of the minutes for the test split.
+        #[arg(long, default_value_t = 0.12)]
+        test_share: f64,
+        /// Share of the minutes for the validation split.
+        #[arg(long, default_value_t = 0.1)]
+        validation_share: f64,
+        /// Subjects that go to the test split whatever the draw (e.g. CMU-07).
+        #[arg(long, value_delimiter = ',')]
+        test_subjects: Vec<String>,
+        /// Subjects that go to the validation split whatever the draw.
+        #[arg(long, value_delimiter = ',')]
+        validation_subjects: Vec<String>,
+        /// TOML joint map for skeletons egomocap does not recognise.
+        #[arg(long, value_name = "FILE.toml")]
+        joint_map: Option<PathBuf>,
+    },
+    /// Prints minutes per source, kind of motion, naming family and split, and draws the
+    /// pose-space coverage (the poses' two principal components, coloured by split).
+    Stats {
+        /// The corpus folder.
+        corpus: PathBuf,
+        /// Picture of the pose-space coverage.
+        #[arg(long, value_name = "MAP.png")]
+        plot: Option<PathBuf>,
+        /// Print JSON instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Debug, Subcommand)]
 pub enum MocapCommand {
+    /// Builds or describes a motion corpus.
+    Corpus {
+        #[command(subcommand)]
+        cmd: CorpusCommand,
+    },
     /// Prints a motion's format, skeleton, frames, frame rate and recognised body profile as JSON.
     Info {
         #[command(flatten)]

@@ -68,6 +68,18 @@ pub struct SynthGenerateArgs {
     /// Motion files or folders of them (.bvh, .amc + .asf, DeepMimic .txt); default: ../shared/data/mocap.
     #[arg(long, num_args = 1.., value_name = "PATH")]
     pub motions: Vec<PathBuf>,
+    /// A motion corpus (`mocap corpus build`) to draw the motions from instead of --motions:
+    /// its clips of --split, drawn with each kind of motion weighted by the square root of
+    /// its minutes (so idle standing and walking do not drown the rest).
+    #[arg(long, value_name = "CORPUS", conflicts_with = "motions")]
+    pub corpus: Option<PathBuf>,
+    /// Which split of --corpus to render.
+    #[arg(long, default_value = "train", value_parser = parse_split)]
+    pub split: egomocap_data::corpus::Split,
+    /// Render only the sequences of shard K of N (sequence i when i mod N = K − 1), for N
+    /// machines rendering one dataset; `synth merge` joins the shards.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<(usize, usize)>,
     /// Leap Motion hand takes (.csv files or folders) that fingers may play, each hand with
     /// probability ½ (e.g. ../shared/data/hands/leap); default: procedural grips only.
     #[arg(long, num_args = 1.., value_name = "PATH")]
@@ -161,9 +173,36 @@ pub enum SynthCommand {
         #[arg(long)]
         hands: bool,
     },
+    /// Joins datasets rendered as shards (`--shard K/N`, same settings) into one folder,
+    /// byte-identical to rendering it in one run.
+    Merge {
+        /// The shard folders.
+        #[arg(required = true, num_args = 1..)]
+        shards: Vec<PathBuf>,
+        /// The merged dataset folder (created; must not hold sequences yet).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Frames, per-joint visibility rates and joint distance ranges, as JSON.
     Stats {
         /// The dataset folder.
         dir: PathBuf,
     },
+}
+
+fn parse_split(s: &str) -> Result<egomocap_data::corpus::Split, String> {
+    s.parse()
+}
+
+/// `K/N` with 1 ≤ K ≤ N.
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (k, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("{s:?}: expected K/N, e.g. 1/4"))?;
+    let k: usize = k.trim().parse().map_err(|_| format!("{s:?}: K is not a number"))?;
+    let n: usize = n.trim().parse().map_err(|_| format!("{s:?}: N is not a number"))?;
+    if k == 0 || n == 0 || k > n {
+        return Err(format!("{s:?}: need 1 <= K <= N"));
+    }
+    Ok((k, n))
 }

@@ -97,6 +97,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             asf: None,
             character: None,
             bvh_scale: None,
+            joint_map: None,
         };
         super::mocap::view(
             &motion,

@@ -38,6 +38,7 @@ pub fn run(args: SynthArgs) -> Result<()> {
             hands: true,
         }) => hand_preview(&dir, &out, frames, seed),
         Some(SynthCommand::Stats { dir }) => stats(&dir),
+        Some(SynthCommand::Merge { shards, out }) => merge(&shards, &out),
         None => generate(&args.generate),
     }
 }
@@ -185,7 +186,14 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             (camera != egomocap_geometry::OcamCalib::builtin_01_12()).then_some(camera)
         }
     };
-    let sources = load_sources(&args.motions)?;
+    let (sources, motion_names) = match &args.corpus {
+        Some(dir) => corpus_sources(dir, args.split)?,
+        None => {
+            let sources = load_sources(&args.motions)?;
+            let names = sources.iter().map(|s| s.name.clone()).collect();
+            (sources, names)
+        }
+    };
     let leap_wrist = LeapWrist::from(args.leap_wrist);
     let hand_clips = load_hand_clips(&args.hands, leap_wrist)?;
     let settings = SynthSettings {
@@ -198,7 +206,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         },
         samples: args.samples as usize,
         fps: args.fps,
-        motions: sources.iter().map(|s| s.name.clone()).collect(),
+        motions: motion_names,
         hand_takes: hand_clips.iter().map(|c| c.source.clone()).collect(),
         depth: args.depth,
         segmentation: args.segmentation,
@@ -224,14 +232,20 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         });
     }
     write_or_check_meta(&out, &settings)?;
-    let todo: Vec<usize> = (0..settings.sequences)
+    let (shard, shards) = args.shard.map_or((0, 1), |(k, n)| (k - 1, n));
+    let mine: Vec<usize> = (0..settings.sequences)
+        .filter(|i| i % shards == shard)
+        .collect();
+    let todo: Vec<usize> = mine
+        .iter()
+        .copied()
         .filter(|&i| !sequence_done(&out, i))
         .collect();
-    let done = settings.sequences - todo.len();
+    let done = mine.len() - todo.len();
     if done > 0 {
         eprintln!(
             "resuming: {done} of {} sequences already complete",
-            settings.sequences
+            mine.len()
         );
     }
     let rays = ray_table(&settings)?;
@@ -570,4 +584,167 @@ mod tests {
         assert_eq!(pick_frames(&[2, 1], 16, 0), vec![(0, 0), (0, 1), (1, 0)]);
         assert_eq!(pick_frames(&[4], 0, 0).len(), 1);
     }
+}
+
+/// Slots of the weighted round-robin a corpus's clips are drawn through (sequence i plays
+/// slot i mod SLOTS).
+const CORPUS_SLOTS: usize = 1024;
+
+/// The clips of one split of a corpus as the generator's sources: a list of
+/// [`CORPUS_SLOTS`] entries in which each clip appears in proportion to its weight — each
+/// kind of motion weighted by the square root of its minutes, each clip within its kind by
+/// its own — in an order shuffled from the corpus alone, so that sequence i's motion depends
+/// on the corpus and i only. Also the names `meta.json` records.
+pub(crate) fn corpus_sources(
+    dir: &Path,
+    split: egomocap_data::corpus::Split,
+) -> Result<(Vec<MotionSource>, Vec<String>)> {
+    use rand::seq::SliceRandom;
+    let corpus = egomocap_data::corpus::Corpus::read(dir)?;
+    let clips: Vec<_> = corpus.split(split).collect();
+    if clips.is_empty() {
+        return Err(bad_input!(
+            "{}: no clips in its {} split",
+            dir.display(),
+            split.name()
+        ));
+    }
+    let mut kind_minutes = std::collections::BTreeMap::<&str, f64>::new();
+    for (c, _) in &clips {
+        *kind_minutes.entry(c.kind.as_str()).or_default() += c.seconds() / 60.0;
+    }
+    let kind_total: f64 = kind_minutes.values().map(|m| m.sqrt()).sum();
+    let weights: Vec<f64> = clips
+        .iter()
+        .map(|(c, _)| {
+            let km = kind_minutes[c.kind.as_str()];
+            km.sqrt() / kind_total * (c.seconds() / 60.0) / km
+        })
+        .collect();
+    // Largest remainders, every clip at least one slot.
+    let slots = CORPUS_SLOTS.max(clips.len());
+    let exact: Vec<f64> = weights.iter().map(|w| w * slots as f64).collect();
+    let mut counts: Vec<usize> = exact.iter().map(|e| (e.floor() as usize).max(1)).collect();
+    let mut order: Vec<usize> = (0..clips.len()).collect();
+    order.sort_by(|&a, &b| {
+        (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor()))
+    });
+    let mut k = 0;
+    while counts.iter().sum::<usize>() < slots {
+        counts[order[k % order.len()]] += 1;
+        k += 1;
+    }
+    let mut list: Vec<usize> = counts
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &n)| std::iter::repeat_n(i, n))
+        .collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(clips.len() as u64);
+    list.shuffle(&mut rng);
+    let sources = list
+        .iter()
+        .map(|&i| MotionSource {
+            name: clips[i].0.id.clone(),
+            track: clips[i].1.clone(),
+        })
+        .collect();
+    let names = vec![format!(
+        "corpus {} ({} split: {} clips, {:.1} min, {} slots)",
+        std::fs::canonicalize(dir)
+            .unwrap_or_else(|_| dir.to_path_buf())
+            .display(),
+        split.name(),
+        clips.len(),
+        clips.iter().map(|(c, _)| c.seconds()).sum::<f64>() / 60.0,
+        list.len()
+    )];
+    Ok((sources, names))
+}
+
+/// `synth merge`: copies every shard's sequences into `out`, after checking that all shards
+/// have one `meta.json` (the same settings) and that no sequence is in two of them; reports
+/// sequences no shard has.
+fn merge(shards: &[PathBuf], out: &Path) -> Result<()> {
+    let meta = |d: &Path| -> Result<Vec<u8>> {
+        std::fs::read(d.join("meta.json"))
+            .map_err(|e| bad_input!("{}: not a dataset (meta.json: {e})", d.display()))
+    };
+    let first = meta(&shards[0])?;
+    for s in &shards[1..] {
+        if meta(s)? != first {
+            return Err(bad_input!(
+                "{} and {} were rendered with different settings (their meta.json differ)",
+                shards[0].display(),
+                s.display()
+            ));
+        }
+    }
+    let settings: egomocap_synth::dataset::Meta = serde_json::from_slice(&first)
+        .map_err(|e| bad_input!("{}: meta.json: {e}", shards[0].display()))?;
+    let total = settings.settings.sequences;
+    if out.join("meta.json").exists() && meta(out)? != first {
+        return Err(bad_input!(
+            "{}: already a dataset with other settings",
+            out.display()
+        ));
+    }
+    std::fs::create_dir_all(out)?;
+    egomocap_data::atomic::write_atomic(&out.join("meta.json"), |t| std::fs::write(t, &first))?;
+    let mut from = vec![None::<&Path>; total];
+    for s in shards {
+        for i in 0..total {
+            if sequence_done(s, i) {
+                if let Some(other) = from[i] {
+                    return Err(bad_input!(
+                        "sequence {i} is in both {} and {}",
+                        other.display(),
+                        s.display()
+                    ));
+                }
+                from[i] = Some(s);
+            }
+        }
+    }
+    let mut copied = 0;
+    for (i, src) in from.iter().enumerate() {
+        let Some(src) = src else { continue };
+        if sequence_done(out, i) {
+            continue;
+        }
+        let name = egomocap_synth::dataset::sequence_name(i);
+        let tmp = out.join(format!(".{name}.merge"));
+        let _ = std::fs::remove_dir_all(&tmp);
+        copy_tree(&src.join(&name), &tmp)?;
+        std::fs::rename(&tmp, out.join(&name))?;
+        copied += 1;
+    }
+    let missing: Vec<usize> = (0..total).filter(|&i| !sequence_done(out, i)).collect();
+    eprintln!(
+        "merged {copied} sequences from {} shards into {out:?}",
+        shards.len()
+    );
+    if !missing.is_empty() {
+        return Err(bad_input!(
+            "{} of {total} sequences are in no shard (first: {})",
+            missing.len(),
+            missing[0]
+        ));
+    }
+    Ok(())
+}
+
+fn copy_tree(from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to)?;
+    let mut entries: Vec<_> = std::fs::read_dir(from)?.collect::<std::io::Result<_>>()?;
+    entries.sort_by_key(|e| e.path());
+    for e in entries {
+        let p = e.path();
+        let target = to.join(e.file_name());
+        if p.is_dir() {
+            copy_tree(&p, &target)?;
+        } else {
+            std::fs::copy(&p, &target)?;
+        }
+    }
+    Ok(())
 }

@@ -17,50 +17,7 @@ pub struct MotionSource {
     pub track: BodyTrack,
 }
 
-/// Resamples a track to `fps` with speed factor `speed` (>1 = faster), linearly.
-pub fn resample(track: &BodyTrack, fps: f64, speed: f64) -> BodyTrack {
-    let n = track.body.len();
-    let duration = (n.max(1) - 1) as f64 / track.fps / speed;
-    let frames = (duration * fps).floor() as usize + 1;
-    let lerp = |a: &Joint, b: &Joint, t: f64| a + (b - a) * t;
-    let dir = |a: &Joint, b: &Joint, t: f64| lerp(a, b, t).try_normalize(1e-12).unwrap_or(*a);
-    let mut out = BodyTrack {
-        fps,
-        body: vec![],
-        head: vec![],
-        head_orientation: vec![],
-        head_forward: vec![],
-        head_up: vec![],
-        palm_normal: vec![],
-        hand_axis: vec![],
-        ..track.clone()
-    };
-    for k in 0..frames {
-        let src = (k as f64 / fps * speed * track.fps).min((n - 1) as f64);
-        let (i, t) = (src.floor() as usize, src.fract());
-        let j = (i + 1).min(n - 1);
-        out.body.push(std::array::from_fn(|q| {
-            lerp(&track.body[i][q], &track.body[j][q], t)
-        }));
-        out.head.push(lerp(&track.head[i], &track.head[j], t));
-        out.head_orientation.push(if t < 0.5 {
-            track.head_orientation[i]
-        } else {
-            track.head_orientation[j]
-        });
-        out.head_forward
-            .push(dir(&track.head_forward[i], &track.head_forward[j], t));
-        out.head_up
-            .push(dir(&track.head_up[i], &track.head_up[j], t));
-        out.palm_normal.push(std::array::from_fn(|h| {
-            dir(&track.palm_normal[i][h], &track.palm_normal[j][h], t)
-        }));
-        out.hand_axis.push(std::array::from_fn(|h| {
-            dir(&track.hand_axis[i][h], &track.hand_axis[j][h], t)
-        }));
-    }
-    out
-}
+pub use egomocap_skeleton::mocap::body15::resample;
 
 /// The track mirrored left ↔ right (world x negated, left and right joints swapped).
 pub fn mirror(track: &BodyTrack) -> BodyTrack {

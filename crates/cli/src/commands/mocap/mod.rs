@@ -1,9 +1,12 @@
-//! `egomocap mocap info | view`: motion files, and how they look from the head-mounted camera.
+//! `egomocap mocap info | view | corpus`: motion files, how they look from the head-mounted
+//! camera, and all of them as one corpus.
+
+mod corpus;
 
 use anyhow::Result;
 use egomocap_geometry::{FisheyeCamera, ImageTransform, OcamCalib, Pixel, Resampled};
 use egomocap_skeleton::joints::{BODY_CHAINS, HAND_CHAINS};
-use egomocap_skeleton::mocap::body15::extract;
+use egomocap_skeleton::mocap::body15::{check_scale, extract_with, BodyTrack, JointMap};
 use egomocap_skeleton::mocap::{load_motion, JointMotion, LoadOptions};
 use egomocap_skeleton::Joint;
 use egomocap_synth::appearance::Appearance;
@@ -20,9 +23,13 @@ use crate::{draw, io};
 
 pub fn run(cmd: MocapCommand) -> Result<()> {
     match cmd {
+        MocapCommand::Corpus { cmd } => corpus::run(cmd),
         MocapCommand::Info { motion } => {
             let m = load(&motion)?;
-            let profile = extract(&m).map(|b| b.profile.to_string()).ok();
+            let body = body_track(&m, &motion);
+            let profile = body.as_ref().map(|b| b.0.profile.to_string()).ok();
+            let scale = body.as_ref().ok().map(|b| b.1);
+            let unrecognised = body.as_ref().err().map(|e| e.to_string());
             let info = json!({
                 "source": m.source,
                 "frames": m.frames(),
@@ -30,6 +37,8 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
                 "duration_s": m.duration(),
                 "joints": m.names,
                 "body_profile": profile,
+                "scale_check": scale,
+                "unrecognised": unrecognised,
             });
             println!("{}", serde_json::to_string_pretty(&info)?);
             Ok(())
@@ -63,7 +72,7 @@ pub fn view(
     cam: &OcamCalib,
 ) -> Result<()> {
     let m = load(motion)?;
-    let track = extract(&m)?;
+    let (track, _) = body_track(&m, motion)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let setup = SequenceSetup::sample(&mut rng, track.body.len(), track.fps, &[]);
     let seq = ego_sequence(&track, &setup);
@@ -99,6 +108,26 @@ pub fn view(
         track.profile
     );
     Ok(())
+}
+
+/// Body-15 of a motion (with the user's joint map, if any), its unit checked.
+fn body_track(
+    m: &JointMotion,
+    args: &MotionArgs,
+) -> Result<(BodyTrack, egomocap_skeleton::mocap::body15::ScaleCheck)> {
+    let map = match &args.joint_map {
+        Some(p) => Some(JointMap::from_path(p)?),
+        None => None,
+    };
+    let mut track = extract_with(m, map.as_ref())?;
+    let check = if args.bvh_scale.is_some() {
+        egomocap_skeleton::mocap::body15::ScaleCheck::AsRead {
+            body_m: egomocap_skeleton::mocap::body15::body_length(&track),
+        }
+    } else {
+        check_scale(&mut track)
+    };
+    Ok((track, check))
 }
 
 fn load(args: &MotionArgs) -> Result<JointMotion> {
