@@ -7,6 +7,7 @@ pub mod amc;
 pub mod body15;
 pub mod bvh;
 pub mod deepmimic;
+pub mod fbx;
 pub mod leap;
 
 use std::path::{Path, PathBuf};
@@ -113,7 +114,8 @@ pub struct LoadOptions {
     pub amc_fps: Option<f64>,
 }
 
-/// Reads a motion file of any supported format, told apart by its extension: `.bvh`, `.amc`
+/// Reads a motion file of any supported format, told apart by its extension: `.bvh`, `.fbx`
+/// (binary FBX 7.x skeleton animation), `.amc`
 /// (with its `.asf`), or `.txt` / `.json` DeepMimic clips (with their character file).
 pub fn load_motion(path: &Path, options: &LoadOptions) -> Result<JointMotion, MocapError> {
     let ext = path
@@ -131,6 +133,14 @@ pub fn load_motion(path: &Path, options: &LoadOptions) -> Result<JointMotion, Mo
                 .map_or(bvh::BvhUnits::Auto, bvh::BvhUnits::Scale);
             Ok(bvh::Bvh::from_path(path)?.to_motion(units, &format!("{name} (BVH)")))
         }
+        // An FBX file's length unit is guessed like a BVH file's, and the BVH scale, when
+        // given, forces it (metres per unit of the bones' own translations).
+        "fbx" => fbx::read_motion(
+            path,
+            options
+                .bvh_metres_per_unit
+                .map_or(fbx::FbxUnits::Auto, fbx::FbxUnits::Scale),
+        ),
         "amc" => {
             let asf = match &options.asf {
                 Some(p) => p.clone(),
@@ -175,7 +185,7 @@ pub fn load_motion(path: &Path, options: &LoadOptions) -> Result<JointMotion, Mo
         _ => Err(MocapError::new(
             path,
             None,
-            "unknown motion format: expected .bvh, .amc (+ .asf) or a DeepMimic .txt clip",
+            "unknown motion format: expected .bvh, .fbx, .amc (+ .asf) or a DeepMimic .txt clip",
         )),
     }
 }
