@@ -6,12 +6,13 @@
 //! `u8` name length, the name, the properties, and, when `end_offset` lies beyond them, child
 //! records closed by a null record (a header of zeros).
 //!
-//! Why a reader of our own rather than a crate: `fbxcel` 0.9 (the one maintained FBX parser on
-//! crates.io) reads 7.4 and 7.5 and zlib arrays, but it reserves a string's or a raw blob's
-//! declared length before reading it (up to 4 GiB from one `u32` of a damaged file), pulls in
-//! `libflate` 1 and `log` beside the `miniz_oxide` this workspace already builds, and its errors
-//! do not carry the byte offset our errors must name. The format is small enough that a reader
-//! which checks every length against the bytes left is shorter than the adapter around it.
+//! Why a reader of our own rather than a crate: `fbxcel` 0.9.0, the FBX parser on crates.io,
+//! reads 7.4 and 7.5 and zlib arrays, but it reserves a string's or a raw blob's declared
+//! length before reading it (`with_capacity` of a `u32` from the file: 4 GiB from one damaged
+//! length), brings `libflate` 1 and `log` beside the `miniz_oxide` this workspace already
+//! builds, and needs its `tree` feature (`indextree`, `string-interner`) for a node tree. The
+//! format is small enough that a reader checking every length against the bytes left is about
+//! as short as an adapter around the crate would be.
 
 use std::path::Path;
 

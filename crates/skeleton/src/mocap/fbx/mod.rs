@@ -34,7 +34,7 @@ pub mod binary;
 #[cfg(test)]
 mod tests;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
@@ -47,8 +47,9 @@ use crate::Joint;
 /// FBX time unit: ticks per second.
 pub const TICKS_PER_SECOND: f64 = 46_186_158_000.0;
 
-/// Upper bound on frames × joints sampled from one file (about 770 MB of output), so that a
-/// damaged key time cannot ask for an unbounded motion; 38 joints at 120 fps fit 29 minutes.
+/// Upper bound on frames × models sampled from one file (at most about 770 MB of output), so
+/// that a damaged key time cannot ask for an unbounded motion; IsaacGym's 39 models at 120 fps
+/// fit 29 minutes.
 const MAX_SAMPLES: usize = 8 << 20;
 
 /// How to turn FBX lengths into metres.
@@ -310,7 +311,8 @@ impl<'a> Scene<'a> {
         let mut curve_ids: HashMap<i64, usize> = HashMap::new();
         // Curve node id → (offset, d|X d|Y d|Z defaults).
         let mut curve_nodes: HashMap<i64, (usize, [f64; 3])> = HashMap::new();
-        let mut layer_ids: Vec<i64> = Vec::new();
+        let mut layer_ids: HashSet<i64> = HashSet::new();
+        // In file order: the first stack is the one read.
         let mut stack_ids: Vec<i64> = Vec::new();
         for node in &objects.children {
             match node.name.as_str() {
@@ -375,7 +377,9 @@ impl<'a> Scene<'a> {
                     let d = ["d|X", "d|Y", "d|Z"].map(|c| p.number(c).unwrap_or(0.0));
                     curve_nodes.insert(id, (node.offset, d));
                 }
-                "AnimationLayer" => layer_ids.push(object_id(path, node)?),
+                "AnimationLayer" => {
+                    layer_ids.insert(object_id(path, node)?);
+                }
                 "AnimationStack" => stack_ids.push(object_id(path, node)?),
                 _ => {}
             }
@@ -423,7 +427,7 @@ impl<'a> Scene<'a> {
                             }
                         } else if curve_nodes.contains_key(&child) && layer_ids.contains(&parent) {
                             layer_of.entry(child).or_insert(parent);
-                        } else if layer_ids.contains(&child) && stack_ids.contains(&parent) {
+                        } else if layer_ids.contains(&child) && stack_ids.first() == Some(&parent) {
                             layers_of_stack.entry(parent).or_default().push(child);
                         }
                     }
@@ -456,8 +460,8 @@ impl<'a> Scene<'a> {
         }
 
         let order = topological(path, &models)?;
-        let joints = joint_set(&models);
-        bindings.retain(|&(_, m, _)| joints[m] || is_ancestor_of_joint(&models, &joints, m));
+        let (_, carries) = joint_set(&models, &order);
+        bindings.retain(|&(_, m, _)| carries[m]);
 
         // Keep one layer: the first of the first stack that animates a bone. Files without
         // stacks or layers keep every binding.
@@ -466,10 +470,11 @@ impl<'a> Scene<'a> {
             .and_then(|s| layers_of_stack.get(s))
             .cloned()
             .unwrap_or_default();
-        if let Some(layer) = layered
+        let animating: HashSet<i64> = bindings
             .iter()
-            .find(|l| bindings.iter().any(|(n, _, _)| layer_of.get(n) == Some(l)))
-        {
+            .filter_map(|(n, _, _)| layer_of.get(n).copied())
+            .collect();
+        if let Some(layer) = layered.iter().find(|l| animating.contains(l)) {
             bindings.retain(|(n, _, _)| layer_of.get(n) == Some(layer));
         }
         for &(cn, m, which) in &bindings {
@@ -532,7 +537,7 @@ impl<'a> Scene<'a> {
     }
 
     fn motion(&self, units: FbxUnits) -> Result<JointMotion, MocapError> {
-        let is_joint = joint_set(&self.models);
+        let (is_joint, _) = joint_set(&self.models, &self.order);
         let joints: Vec<usize> = self
             .order
             .iter()
@@ -586,15 +591,15 @@ impl<'a> Scene<'a> {
             .unwrap_or(first);
         let span = (i128::from(last) - i128::from(first)) as f64;
         let frames = (span / self.period + 0.5).floor() + 1.0;
-        if frames * joints.len() as f64 > MAX_SAMPLES as f64 {
+        if frames * self.models.len() as f64 > MAX_SAMPLES as f64 {
             return Err(MocapError::new(
                 self.path,
                 None,
                 format!(
-                    "keys span {:.1} s: {frames} frames × {} joints is more than this reader's \
+                    "keys span {:.1} s: {frames} frames × {} models is more than this reader's \
                      limit of {MAX_SAMPLES} samples",
                     span / TICKS_PER_SECOND,
-                    joints.len()
+                    self.models.len()
                 ),
             ));
         }
@@ -702,46 +707,25 @@ fn orthonormal(m: &Matrix4<f64>) -> Rotation3<f64> {
     }
 }
 
-/// Which models are joints: bones, and `Null`s below a bone.
-fn joint_set(models: &[Model]) -> Vec<bool> {
+/// Which models are joints (bones, and `Null`s below a bone), and which carry a joint (are a
+/// joint or an ancestor of one); `order` puts parents first, so one pass each way suffices.
+fn joint_set(models: &[Model], order: &[usize]) -> (Vec<bool>, Vec<bool>) {
     let bone = |m: &Model| matches!(m.kind.as_str(), "LimbNode" | "Limb" | "Root");
-    models
-        .iter()
-        .map(|m| {
-            bone(m) || {
-                let mut p = m.parent;
-                let mut found = false;
-                // `topological` has ruled out cycles; the step bound only guards the loop.
-                for _ in 0..models.len() {
-                    let Some(q) = p else { break };
-                    if bone(&models[q]) {
-                        found = true;
-                        break;
-                    }
-                    p = models[q].parent;
-                }
-                found && m.kind == "Null"
-            }
-        })
-        .collect()
-}
-
-fn is_ancestor_of_joint(models: &[Model], joints: &[bool], m: usize) -> bool {
-    models.iter().enumerate().any(|(j, model)| {
-        joints[j] && {
-            let mut p = model.parent;
-            let mut hit = false;
-            for _ in 0..models.len() {
-                let Some(q) = p else { break };
-                if q == m {
-                    hit = true;
-                    break;
-                }
-                p = models[q].parent;
-            }
-            hit
+    let mut below_bone = vec![false; models.len()];
+    let mut joint = vec![false; models.len()];
+    for &m in order {
+        if let Some(p) = models[m].parent {
+            below_bone[m] = below_bone[p] || bone(&models[p]);
         }
-    })
+        joint[m] = bone(&models[m]) || (below_bone[m] && models[m].kind == "Null");
+    }
+    let mut carries = joint.clone();
+    for &m in order.iter().rev() {
+        if let (true, Some(p)) = (carries[m], models[m].parent) {
+            carries[p] = true;
+        }
+    }
+    (joint, carries)
 }
 
 /// Models ordered so that parents precede children, siblings in file order.
@@ -761,9 +745,11 @@ fn topological(path: &Path, models: &[Model]) -> Result<Vec<usize>, MocapError> 
         stack.extend(children[i].iter().rev());
     }
     if order.len() != models.len() {
-        let stuck = (0..models.len())
-            .find(|i| !order.contains(i))
-            .unwrap_or_default();
+        let mut seen = vec![false; models.len()];
+        for &i in &order {
+            seen[i] = true;
+        }
+        let stuck = seen.iter().position(|s| !s).unwrap_or_default();
         return Err(err_at(
             path,
             models[stuck].offset,
