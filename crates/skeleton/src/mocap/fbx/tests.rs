@@ -879,6 +879,14 @@ fn cmu_01_01_fbx_and_bvh_agree() {
     )
     .unwrap();
     assert_eq!(scale.positions, fbx.positions);
+    // `load_motion`'s forced scale reaches the FBX reader as metres per skeleton unit.
+    let options = crate::mocap::LoadOptions {
+        bvh_metres_per_unit: Some(2.0 * CMU_UNIT_M),
+        ..Default::default()
+    };
+    let doubled =
+        crate::mocap::load_motion(&data("mocap/cmu-fbx/isaacgym/01_01_cmu.fbx"), &options).unwrap();
+    assert!((doubled.positions[9][3] - fbx.positions[9][3] * 2.0).norm() < 1e-12);
     // Frame 0 of both is a T-pose the conversions put first, not the same one: compare the
     // take, frames 1 on. The FBX keeps 34 of the BVH's 38 joints' names (it renames the LFingers/RFingers end
     // bones LeftHandIndex1/RightHandIndex1). Compare the shared ones relative to the hips.
@@ -908,7 +916,7 @@ fn cmu_01_01_fbx_and_bvh_agree() {
         mean * 1e3,
         worst * 1e3
     );
-    // Not closer: Blender's exporter thinned the keys (2740–2751 of 2752 on the busy curves)
+    // Not closer: Blender's exporter thinned the keys (72 curves keep 92–2752 of 2752)
     // where linear interpolation stayed within its tolerance, which the FBX carries as is.
     assert!(hips < 6e-3, "hips differ by {hips} m");
     assert!(
