@@ -971,9 +971,9 @@ fn the_z_up_and_y_up_blender_exports_of_one_take_agree() {
     );
     assert!(worst < 1e-4, "worst {worst} m");
     // And the same as the BVH they were exported from, frame for frame (Blender numbers the
-    // BVH's first frame 2, and its keys start there). Every joint relative to the hips; the
-    // hips themselves where Blender put them: at the root's position channels, where the BVH
-    // reader adds the root's OFFSET (−11.2, 106.7, 4.1 cm in this file) to them.
+    // BVH's first frame 2, and its keys start there). The hips where Blender put them: at the
+    // root's position channels, which hold the whole position in this file (the BVH reader
+    // tells that from the channels staying near the OFFSET, −11.2, 106.7, 4.1 cm).
     let bvh = Bvh::from_path(data(&format!("{dir}/Male1_A5_PickUpBox_mixamorig.bvh")))
         .unwrap()
         .to_motion(BvhUnits::Auto, "bvh");
@@ -981,7 +981,7 @@ fn the_z_up_and_y_up_blender_exports_of_one_take_agree() {
     assert_eq!((bvh.frames(), bvh.names.len()), (mixamo.frames(), 22 + 5));
     let (mut hips, mut worst): (f64, f64) = (0.0, 0.0);
     for (a, b) in mixamo.positions.iter().zip(&bvh.positions) {
-        hips = hips.max((a[0] - (b[0] - bvh.rest[0])).norm());
+        hips = hips.max((a[0] - b[0]).norm());
         for (k, n) in mixamo.names.iter().enumerate() {
             let bare = n.rsplit(':').next().unwrap();
             let j = bvh
