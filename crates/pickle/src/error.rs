@@ -158,12 +158,12 @@ pub enum ErrorKind {
         needed: u64,
         actual: u64,
     },
-    /// A tensor whose size, stride and offset reach outside its storage.
-    #[error("tensor of shape {shape:?}, stride {stride:?} and offset {offset} reaches element {needed} of a storage of {numel}")]
+    /// A tensor whose size, stride and offset reach outside its storage. `view` describes
+    /// them (`size [3, 2], stride [2, 1], offset 0`); text rather than vectors keeps every
+    /// `Result` of the crate small.
+    #[error("tensor of {view} reaches element {needed} of a storage of {numel}")]
     TensorOutOfBounds {
-        shape: Vec<u64>,
-        stride: Vec<u64>,
-        offset: u64,
+        view: String,
         needed: u64,
         numel: u64,
     },

@@ -310,7 +310,6 @@ fn rebuild_tensor(object: Object) -> Result<Value, ErrorKind> {
     }
     let offset = usize::try_from(offset)
         .map_err(|_| ErrorKind::BadTensor(format!("storage offset {offset} is negative")))?;
-    let as_u64 = |v: &[usize]| v.iter().map(|&n| n as u64).collect::<Vec<_>>();
     let overflow =
         || ErrorKind::BadTensor(format!("size {shape:?} and stride {stride:?} overflow"));
     let numel = shape
@@ -334,9 +333,7 @@ fn rebuild_tensor(object: Object) -> Result<Value, ErrorKind> {
             .ok_or_else(overflow)?;
         if last >= storage.numel {
             return Err(ErrorKind::TensorOutOfBounds {
-                shape: as_u64(&shape),
-                stride: as_u64(&stride),
-                offset: offset as u64,
+                view: format!("size {shape:?}, stride {stride:?}, offset {offset}"),
                 needed: last as u64,
                 numel: storage.numel as u64,
             });
