@@ -141,8 +141,9 @@ pub enum ErrorKind {
     Zip(String),
     /// A `.pth` file in torch's pre-1.6 serialisation.
     #[error(
-        "this is torch's legacy (pre-1.6, non-zip) checkpoint format, which is not supported; \
-         load it in Python and save it again with torch.save (the zip format is the default)"
+        "a bare pickle stream, as torch's legacy (pre-1.6, non-zip) checkpoint format is, which \
+         is not supported; load it in Python and save it again with torch.save (the zip format \
+         is the default)"
     )]
     LegacyTorch,
     /// A `.pth` archive without exactly one `<archive>/data.pkl`.

@@ -64,15 +64,17 @@ pub fn load_state_dict(path: &Path) -> Result<Vec<(String, Tensor)>, Error> {
 }
 
 fn read<R: Read + Seek>(mut reader: R, len: u64) -> Result<Value, Error> {
-    let mut magic = [0u8; 4];
-    let got = reader
-        .read(&mut magic)
+    // `take` + `read_to_end` rather than one `read`, which may return fewer bytes than exist.
+    let mut magic = Vec::with_capacity(4);
+    (&mut reader)
+        .take(4)
+        .read_to_end(&mut magic)
         .map_err(|e| Error::plain(ErrorKind::Io(e.to_string())))?;
-    if got >= 1 && magic[0] == 0x80 {
+    if magic.first() == Some(&0x80) {
         // A pickle PROTO opcode first: torch's legacy format begins with a pickled magic number.
         return Err(Error::plain(ErrorKind::LegacyTorch));
     }
-    if got < 4 || &magic != b"PK\x03\x04" {
+    if magic != b"PK\x03\x04" {
         return Err(Error::plain(ErrorKind::NotACheckpoint(
             "neither a zip archive (torch.save's format) nor a pickle".into(),
         )));
