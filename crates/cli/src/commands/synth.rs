@@ -626,9 +626,7 @@ pub(crate) fn corpus_sources(
     let exact: Vec<f64> = weights.iter().map(|w| w * slots as f64).collect();
     let mut counts: Vec<usize> = exact.iter().map(|e| (e.floor() as usize).max(1)).collect();
     let mut order: Vec<usize> = (0..clips.len()).collect();
-    order.sort_by(|&a, &b| {
-        (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor()))
-    });
+    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())));
     let mut k = 0;
     while counts.iter().sum::<usize>() < slots {
         counts[order[k % order.len()]] += 1;

@@ -10,7 +10,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
-use super::dedup::{descriptor, descriptor_distance_deg, DUPLICATE_DEG};
+use super::dedup::{descriptor, is_duplicate};
 use super::kinds::kind_of;
 use super::{
     Clip, Corpus, CorpusError, Duplicate, Manifest, Rejected, Split, CORPUS_FPS, FORMAT, VERSION,
@@ -485,17 +485,21 @@ pub fn build(
     let mut kept: Vec<usize> = Vec::new();
     let mut duplicates = Vec::new();
     for &i in &order {
-        let nearest = kept
+        let copy = kept
             .par_iter()
-            .map(|&k| (descriptor_distance_deg(&descriptors[i], &descriptors[k]), k))
+            .filter_map(|&k| {
+                let (dup, deg, corr) = is_duplicate(&descriptors[i], &descriptors[k]);
+                dup.then_some((deg, corr, k))
+            })
             .min_by(|a, b| a.0.total_cmp(&b.0));
-        match nearest {
-            Some((d, k)) if d < DUPLICATE_DEG => duplicates.push(Duplicate {
+        match copy {
+            Some((deg, corr, k)) => duplicates.push(Duplicate {
                 id: read[i].clip.id.clone(),
                 of: read[k].clip.id.clone(),
-                distance_deg: d,
+                distance_deg: deg,
+                change_correlation: corr,
             }),
-            _ => kept.push(i),
+            None => kept.push(i),
         }
     }
     kept.sort_by(|&a, &b| read[a].clip.id.cmp(&read[b].clip.id));

@@ -29,7 +29,7 @@ use ndarray::{Array1, Array2, Array3};
 use serde::{Deserialize, Serialize};
 
 pub use build::{build, BuildOptions};
-pub use dedup::{clip_distance_deg, DUPLICATE_DEG};
+pub use dedup::{clip_distance_deg, DUPLICATE_CORRELATION, DUPLICATE_DEG};
 pub use kinds::{kind_of, KINDS};
 pub use stats::{pose_embedding, Stats, Tally};
 
@@ -128,6 +128,9 @@ pub struct Duplicate {
     pub of: String,
     /// Mean angle between their bone directions, aligned in time, degrees.
     pub distance_deg: f64,
+    /// Correlation of their frame-to-frame bone-direction changes at that alignment.
+    #[serde(default)]
+    pub change_correlation: f64,
 }
 
 /// A file that could not be used, and why.
