@@ -592,3 +592,101 @@ mod tests {
         assert_ne!(a, b, "another seed, another split");
     }
 }
+
+#[cfg(test)]
+mod shared_data_tests {
+    use super::*;
+
+    fn shared(rel: &str) -> PathBuf {
+        let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data")
+            .join(rel);
+        assert!(
+            p.exists(),
+            "this test needs the shared mocap data at {p:?} (see ../shared/data/DATA.md)"
+        );
+        p
+    }
+
+    #[test]
+    fn a_corpus_collapses_copies_lists_bad_files_and_reads_back_as_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let from = dir.path().join("motions");
+        std::fs::create_dir_all(from.join("rig-b")).unwrap();
+        for f in ["01_01.bvh", "01.asf", "01_01.amc", "131_01.bvh"] {
+            std::fs::copy(shared(&format!("mocap/cmu/{f}")), from.join(f)).unwrap();
+        }
+        // The same take again under another folder: a copy.
+        std::fs::copy(
+            shared("mocap/cmu/131_01.bvh"),
+            from.join("rig-b/131_01.bvh"),
+        )
+        .unwrap();
+        std::fs::write(from.join("broken.bvh"), "HIERARCHY\nROOT hips\n{\n").unwrap();
+        let options = BuildOptions {
+            from: vec![from.clone()],
+            test_subjects: vec!["CMU-131".into()],
+            ..Default::default()
+        };
+        let corpus = build(&options, &|_, _| {}).unwrap();
+        let m = &corpus.manifest;
+        let ids: Vec<&str> = m.clips.iter().map(|c| c.id.as_str()).collect();
+        assert_eq!(ids, ["01_01.bvh", "131_01.bvh"], "{:?}", m.duplicates);
+        let dups: Vec<(&str, &str)> = m
+            .duplicates
+            .iter()
+            .map(|d| (d.id.as_str(), d.of.as_str()))
+            .collect();
+        assert_eq!(
+            dups,
+            [
+                ("01_01.amc", "01_01.bvh"),
+                ("rig-b/131_01.bvh", "131_01.bvh")
+            ]
+        );
+        assert_eq!(m.rejected.len(), 1);
+        assert!(m.rejected[0].path.ends_with("broken.bvh"));
+        assert!(
+            m.rejected[0].reason.contains("broken.bvh"),
+            "{}",
+            m.rejected[0].reason
+        );
+        // Subjects from the CMU take names, split whole.
+        assert_eq!(m.clips[0].subject, "CMU-01");
+        assert_eq!(m.clips[1].split, Split::Test);
+        // 30 frames/s: 131_01 is 994 frames at 120 (8.28 s).
+        assert_eq!(m.clips[1].frames, 993 / 4 + 1);
+        let lowest = corpus.tracks[1]
+            .body
+            .iter()
+            .flat_map(|f| [f[9].y, f[13].y])
+            .fold(f64::MAX, f64::min);
+        assert!(lowest.abs() < 1e-9, "lowest ankle {lowest}");
+        let out = dir.path().join("corpus");
+        corpus.write(&out).unwrap();
+        let back = Corpus::read(&out).unwrap();
+        assert_eq!(back.manifest, corpus.manifest);
+        for (a, b) in back.tracks.iter().zip(&corpus.tracks) {
+            assert_eq!(a.body.len(), b.body.len());
+            for (fa, fb) in a.body.iter().zip(&b.body) {
+                for (ja, jb) in fa.iter().zip(fb) {
+                    assert!((ja - jb).norm() < 1e-6, "float32 storage");
+                }
+            }
+        }
+        // Same inputs, same bytes.
+        let again = dir.path().join("again");
+        build(&options, &|_, _| {}).unwrap().write(&again).unwrap();
+        for f in ["manifest.json", "tracks.npz"] {
+            assert_eq!(
+                std::fs::read(out.join(f)).unwrap(),
+                std::fs::read(again.join(f)).unwrap(),
+                "{f}"
+            );
+        }
+        // A damaged corpus is refused by name.
+        std::fs::write(out.join("manifest.json"), "{}").unwrap();
+        let err = Corpus::read(&out).unwrap_err().to_string();
+        assert!(err.contains("manifest.json"), "{err}");
+    }
+}
