@@ -67,7 +67,11 @@ pub fn read<T: Scalar>(buf: &[u8], pos: usize, what: &str) -> FlatResult<T> {
         Some(end) if end <= buf.len() => Ok(T::from_le(&buf[pos..end])),
         _ => fail(
             pos,
-            format!("{what}: {} bytes past the end ({} bytes)", T::SIZE, buf.len()),
+            format!(
+                "{what}: {} bytes past the end ({} bytes)",
+                T::SIZE,
+                buf.len()
+            ),
         ),
     }
 }
@@ -79,7 +83,10 @@ fn follow(buf: &[u8], pos: usize, what: &str) -> FlatResult<usize> {
         Some(target) if off != 0 && target < buf.len() => Ok(target),
         _ => fail(
             pos,
-            format!("{what}: offset {off} points outside the {} bytes", buf.len()),
+            format!(
+                "{what}: offset {off} points outside the {} bytes",
+                buf.len()
+            ),
         ),
     }
 }
@@ -102,7 +109,12 @@ impl<'a> Table<'a> {
         let vtable = i64::try_from(pos).unwrap_or(i64::MAX) - i64::from(soffset);
         let vtable = match usize::try_from(vtable) {
             Ok(v) if v < buf.len() => v,
-            _ => return fail(pos, format!("{what}: vtable offset {soffset} leaves the buffer")),
+            _ => {
+                return fail(
+                    pos,
+                    format!("{what}: vtable offset {soffset} leaves the buffer"),
+                )
+            }
         };
         let vtable_len = usize::from(read::<u16>(buf, vtable, what)?);
         let inline_len = usize::from(read::<u16>(buf, vtable + 2, what)?);

@@ -59,7 +59,11 @@ impl HandLandmarkNet {
                 .position(|o| o.name == *name)
                 .ok_or_else(|| format!("no output named {name}"))?;
             let features = shapes[plan.outputs[i].tensor].map_or(0, |s| s.features());
-            let want = if k == 0 || k == 3 { 3 * HAND_LANDMARKS } else { 1 };
+            let want = if k == 0 || k == 3 {
+                3 * HAND_LANDMARKS
+            } else {
+                1
+            };
             if features != want {
                 return Err(format!("output {name} has {features} values, not {want}"));
             }
@@ -87,7 +91,12 @@ impl HandLandmarkNet {
     /// Runs N crops `[N, 3, 224, 224]` (RGB in `[0, 1]`).
     pub fn forward(&self, crops: Tensor<4>) -> Result<HandLandmarks, TfliteError> {
         let mut out = self.graph.forward(crops)?;
-        let mut take = |k: usize| std::mem::replace(&mut out[self.order[k]], Tensor::empty([0, 0], &Device::default()));
+        let mut take = |k: usize| {
+            std::mem::replace(
+                &mut out[self.order[k]],
+                Tensor::empty([0, 0], &Device::default()),
+            )
+        };
         let (l, p, h, w) = (take(0), take(1), take(2), take(3));
         let n = l.dims()[0];
         Ok(HandLandmarks {

@@ -633,7 +633,9 @@ impl Model {
 
     /// The main subgraph (the schema's subgraph 0).
     pub fn main(&self) -> Result<&Subgraph, TfliteError> {
-        self.subgraphs.first().ok_or_else(|| self.unsupported("no subgraph"))
+        self.subgraphs
+            .first()
+            .ok_or_else(|| self.unsupported("no subgraph"))
     }
 
     pub(crate) fn unsupported(&self, what: impl Into<String>) -> TfliteError {

@@ -109,8 +109,9 @@ impl<'m> Builder<'m> {
         let (name, at) = o
             .as_ref()
             .map_or((String::new(), 0), |o| (o.builtin.name(), o.offset));
-        self.model
-            .unsupported(format!("operator {op} ({name}, table at byte {at}): {what}"))
+        self.model.unsupported(format!(
+            "operator {op} ({name}, table at byte {at}): {what}"
+        ))
     }
 
     /// The shape of tensor `t` as `usize`s.
@@ -120,7 +121,12 @@ impl<'m> Builder<'m> {
             .iter()
             .map(|&d| usize::try_from(d).ok().filter(|&d| d > 0))
             .collect::<Option<Vec<_>>>()
-            .ok_or_else(|| self.err(op, format!("tensor {} has shape {:?}", info.name, info.shape)))
+            .ok_or_else(|| {
+                self.err(
+                    op,
+                    format!("tensor {} has shape {:?}", info.name, info.shape),
+                )
+            })
     }
 
     /// An NHWC feature map's `[n, h, w, c]`.
@@ -142,7 +148,11 @@ impl<'m> Builder<'m> {
         if info.dtype != TensorType::Float32 {
             return Err(self.err(
                 op,
-                format!("constant {} is {} without DEQUANTIZE", info.name, info.dtype.name()),
+                format!(
+                    "constant {} is {} without DEQUANTIZE",
+                    info.name,
+                    info.dtype.name()
+                ),
             ));
         }
         self.model.tensor_f32(info)
@@ -157,7 +167,10 @@ impl<'m> Builder<'m> {
         match list.get(k) {
             Some(&i) if i >= 0 => Ok(Some(i as usize)),
             Some(_) => Ok(None),
-            None => Err(self.err(op, format!("has {} tensors where {} is read", list.len(), k + 1))),
+            None => Err(self.err(
+                op,
+                format!("has {} tensors where {} is read", list.len(), k + 1),
+            )),
         }
     }
 
@@ -182,7 +195,10 @@ impl<'m> Builder<'m> {
 
     fn conv(&mut self, op: usize, depthwise: bool) -> Result<(), TfliteError> {
         let o = &self.model.main()?.operators[op];
-        let (x, wt) = (self.required(op, &o.inputs, 0)?, self.required(op, &o.inputs, 1)?);
+        let (x, wt) = (
+            self.required(op, &o.inputs, 0)?,
+            self.required(op, &o.inputs, 1)?,
+        );
         let bias = self.index(op, &o.inputs, 2)?;
         let y = self.required(op, &o.outputs, 0)?;
         let (padding, stride, dilation, activation, multiplier) = match o.options {
@@ -213,7 +229,10 @@ impl<'m> Builder<'m> {
             let m = cout / cin;
             let declared = multiplier.unwrap_or(0);
             if kshape[0] != 1 || kshape[3] != cout || m * cin != cout {
-                return Err(self.err(op, format!("depthwise kernel {kshape:?} for {cin} → {cout}")));
+                return Err(self.err(
+                    op,
+                    format!("depthwise kernel {kshape:?} for {cin} → {cout}"),
+                ));
             }
             // TFLite ignores the option in favour of the kernel's shape; a file where they
             // disagree was not written by a converter this crate was checked against.
@@ -292,7 +311,10 @@ impl<'m> Builder<'m> {
         // The batch must stay the first dimension for the layer to run on any batch: the
         // input has it first and one row of `inp` features per batch item.
         if xd.iter().skip(1).product::<usize>() != inp || yd != [xd[0], out] {
-            return Err(self.err(op, format!("input {xd:?} and output {yd:?} for {inp} → {out}")));
+            return Err(self.err(
+                op,
+                format!("input {xd:?} and output {yd:?} for {inp} → {out}"),
+            ));
         }
         let weights = self.constant(op, wt)?;
         let bias = match self.index(op, &o.inputs, 2)? {
@@ -330,10 +352,9 @@ impl<'m> Builder<'m> {
                 let y = self.required(op, &o.outputs, 0)?;
                 let info = &self.tensors[x];
                 if info.dtype != TensorType::Float16 || self.model.tensor_bytes(info).is_empty() {
-                    return Err(self.err(
-                        op,
-                        format!("input {} is not a FLOAT16 constant", info.name),
-                    ));
+                    return Err(
+                        self.err(op, format!("input {} is not a FLOAT16 constant", info.name))
+                    );
                 }
                 let values = self.model.tensor_f32(info)?;
                 if self.tensors[y].dtype != TensorType::Float32
@@ -379,7 +400,11 @@ impl<'m> Builder<'m> {
                     .map(|a| if a < 0 { a + 4 } else { a })
                     .collect();
                 axes.sort_unstable();
-                let want = if keep_dims { vec![n, 1, 1, c] } else { vec![n, c] };
+                let want = if keep_dims {
+                    vec![n, 1, 1, c]
+                } else {
+                    vec![n, c]
+                };
                 if axes != [1, 2] || self.dims(op, y)? != want {
                     return Err(self.err(op, format!("mean over axes {axes:?}")));
                 }
@@ -419,7 +444,10 @@ impl GraphNet {
             steps: Vec::new(),
         };
         let [input] = sub.inputs.as_slice() else {
-            return Err(model.unsupported(format!("{} inputs; one image input is run", sub.inputs.len())));
+            return Err(model.unsupported(format!(
+                "{} inputs; one image input is run",
+                sub.inputs.len()
+            )));
         };
         let input = *input as usize;
         let in_info = &sub.tensors[input];
@@ -428,7 +456,9 @@ impl GraphNet {
             .iter()
             .map(|&d| usize::try_from(d).ok().filter(|&d| d > 0))
             .collect::<Option<Vec<_>>>();
-        let Some([_, h, w, c]) = in_dims.as_deref().and_then(|d| <[usize; 4]>::try_from(d).ok())
+        let Some([_, h, w, c]) = in_dims
+            .as_deref()
+            .and_then(|d| <[usize; 4]>::try_from(d).ok())
         else {
             return Err(model.unsupported(format!(
                 "input {} of shape {:?}; an NHWC image is run",

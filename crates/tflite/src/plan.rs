@@ -147,13 +147,21 @@ impl ConvSpec {
     fn check(&self) -> Result<(), String> {
         let positive = self.kernel.iter().chain(&self.stride).chain(&self.dilation);
         if positive.clone().any(|&v| v == 0) || self.groups == 0 {
-            return Err(format!("{self:?}: a zero kernel, stride, dilation or group count"));
+            return Err(format!(
+                "{self:?}: a zero kernel, stride, dilation or group count"
+            ));
         }
         if self.kernel.iter().any(|&k| k > MAX_KERNEL)
-            || self.stride.iter().chain(&self.dilation).any(|&v| v > MAX_SIDE)
+            || self
+                .stride
+                .iter()
+                .chain(&self.dilation)
+                .any(|&v| v > MAX_SIDE)
             || self.padding.iter().any(|&p| p > MAX_SIDE)
         {
-            return Err(format!("{self:?}: kernel, stride, dilation or padding too large"));
+            return Err(format!(
+                "{self:?}: kernel, stride, dilation or padding too large"
+            ));
         }
         let c = [self.in_channels, self.out_channels];
         if c.iter().any(|&c| c == 0 || c > MAX_CHANNELS)
@@ -213,7 +221,9 @@ impl Plan {
             let at = |e: String| format!("step {n} ({step:?}): {e}");
             let get = |shapes: &[Option<ValueShape>], t: usize| {
                 slot(t)
-                    .and_then(|t| shapes[t].ok_or_else(|| format!("tensor {t} is not computed yet")))
+                    .and_then(|t| {
+                        shapes[t].ok_or_else(|| format!("tensor {t} is not computed yet"))
+                    })
                     .map_err(at)
             };
             let (output, shape) = match *step {
@@ -284,7 +294,10 @@ impl Plan {
         }
         for o in &self.outputs {
             if slot(o.tensor).ok().and_then(|t| shapes[t]).is_none() {
-                return Err(format!("output {} (tensor {}) is never computed", o.name, o.tensor));
+                return Err(format!(
+                    "output {} (tensor {}) is never computed",
+                    o.name, o.tensor
+                ));
             }
         }
         Ok(shapes)

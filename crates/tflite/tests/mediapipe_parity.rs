@@ -112,7 +112,10 @@ fn graph_matches_independent_readers() {
             i64::from(c.deprecated_builtin_code),
             want["deprecated_builtin_code"].as_i64().unwrap()
         );
-        assert_eq!(i64::from(c.builtin_code), want["builtin_code"].as_i64().unwrap());
+        assert_eq!(
+            i64::from(c.builtin_code),
+            want["builtin_code"].as_i64().unwrap()
+        );
         assert_eq!(i64::from(c.version), want["version"].as_i64().unwrap());
     }
     let ops = graph["operators"].as_array().unwrap();
@@ -203,7 +206,10 @@ fn check_parity(net: &HandLandmarkNet, report: bool) {
         // The named outputs are the same numbers, reshaped.
         let named = net.forward(input).unwrap();
         let l = named.landmarks.reshape([1, 63]);
-        let r = relative(&values(l), &floats(&want["reference_kernels"][OUTPUT_NAMES[0]]));
+        let r = relative(
+            &values(l),
+            &floats(&want["reference_kernels"][OUTPUT_NAMES[0]]),
+        );
         assert!(r < TOLERANCE, "{name} landmarks: {r:.3e}");
     }
     if report {
@@ -236,7 +242,10 @@ fn landmarks_match_tflite_and_export_round_trips() {
     );
 
     let dir = tempfile::tempdir().unwrap();
-    let (config, weights) = (dir.path().join("plan.json"), dir.path().join("w.safetensors"));
+    let (config, weights) = (
+        dir.path().join("plan.json"),
+        dir.path().join("w.safetensors"),
+    );
     net.graph.save(&config, &weights).unwrap();
     let loaded = HandLandmarkNet::load(&config, &weights, &device).unwrap();
     check_parity(&loaded, false);
@@ -256,3 +265,21 @@ fn landmarks_match_tflite_and_export_round_trips() {
 }
 
 use burn::store::ModuleSnapshot;
+
+#[test]
+fn truncated_real_model_is_an_error_with_an_offset() {
+    let Some(path) = model_path() else { return };
+    let bytes = std::fs::read(&path).unwrap();
+    // 200 cuts spread over the file, plus the first 64 bytes one by one (the header and the
+    // root table's offsets).
+    let cuts = (0..64).chain((1..=200).map(|k| bytes.len() * k / 201));
+    for len in cuts {
+        match Model::from_bytes(bytes[..len].to_vec(), "cut.tflite") {
+            Err(egomocap_tflite::TfliteError::Malformed { offset, .. }) => {
+                assert!(offset <= len, "cut at {len}: offset {offset}")
+            }
+            Err(e) => panic!("cut at {len}: {e}"),
+            Ok(_) => panic!("a model cut at {len} of {} bytes parsed", bytes.len()),
+        }
+    }
+}

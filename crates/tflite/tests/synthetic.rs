@@ -208,7 +208,10 @@ fn run(bytes: Vec<u8>, nhwc: [usize; 4], input: Vec<f32>) -> Vec<Vec<f32>> {
 fn close(got: &[f32], want: &[f32]) {
     assert_eq!(got.len(), want.len(), "{got:?} vs {want:?}");
     for (g, w) in got.iter().zip(want) {
-        assert!((g - w).abs() <= 1e-5 * w.abs().max(1.0), "{got:?} vs {want:?}");
+        assert!(
+            (g - w).abs() <= 1e-5 * w.abs().max(1.0),
+            "{got:?} vs {want:?}"
+        );
     }
 }
 
@@ -364,17 +367,17 @@ fn depthwise_stride_2_pads_like_conv() {
 /// DEQUANTIZE, LOGISTIC; and a FULLY_CONNECTED straight on the 4-D sum.
 fn head_graph() -> Vec<u8> {
     let tensors = [
-        act(&[1, 2, 2, 2]),                                          // 0 input
-        act(&[1, 2, 2, 2]),                                          // 1 x + x
-        i32s(&[2], &[1, 2]),                                         // 2 axes
-        act(&[1, 2]),                                                // 3 mean
-        f16s(&[3, 2], &[1.0, 0.0, 0.0, 0.125, 1.0, -0.125]),         // 4 fc weights, f16
-        act(&[3, 2]),                                                // 5 dequantized
-        f32s(&[3], &[0.0, -6.25, 1.0]),                              // 6 fc bias
-        act(&[1, 3]),                                                // 7 fc
-        act(&[1, 3]),                                                // 8 sigmoid
-        f32s(&[2, 8], &one_hots(&[1, 2], 8)),                        // 9 picks NHWC 1 and 2
-        act(&[1, 2]),                                                // 10 fc on the map
+        act(&[1, 2, 2, 2]),                                  // 0 input
+        act(&[1, 2, 2, 2]),                                  // 1 x + x
+        i32s(&[2], &[1, 2]),                                 // 2 axes
+        act(&[1, 2]),                                        // 3 mean
+        f16s(&[3, 2], &[1.0, 0.0, 0.0, 0.125, 1.0, -0.125]), // 4 fc weights, f16
+        act(&[3, 2]),                                        // 5 dequantized
+        f32s(&[3], &[0.0, -6.25, 1.0]),                      // 6 fc bias
+        act(&[1, 3]),                                        // 7 fc
+        act(&[1, 3]),                                        // 8 sigmoid
+        f32s(&[2, 8], &one_hots(&[1, 2], 8)),                // 9 picks NHWC 1 and 2
+        act(&[1, 2]),                                        // 10 fc on the map
     ];
     let ops = [
         Op {
@@ -481,10 +484,20 @@ fn reader_reports_the_graph() {
     let names: Vec<String> = sub.operators.iter().map(|o| o.builtin.name()).collect();
     assert_eq!(
         names,
-        ["ADD", "MEAN", "DEQUANTIZE", "FULLY_CONNECTED", "LOGISTIC", "FULLY_CONNECTED"]
+        [
+            "ADD",
+            "MEAN",
+            "DEQUANTIZE",
+            "FULLY_CONNECTED",
+            "LOGISTIC",
+            "FULLY_CONNECTED"
+        ]
     );
     assert_eq!(sub.operators[1].options, Options::Reducer(false));
-    assert_eq!((sub.inputs.clone(), sub.outputs.clone()), (vec![0], vec![7, 8, 10]));
+    assert_eq!(
+        (sub.inputs.clone(), sub.outputs.clone()),
+        (vec![0], vec![7, 8, 10])
+    );
 
     let conv = Model::from_bytes(stride2_conv_graph(), "conv.tflite").unwrap();
     let op = &conv.main().unwrap().operators[1];
@@ -567,7 +580,10 @@ fn truncation_is_reported_with_its_offset() {
     }
     // The root table and most data sit near the end of a flatbuffer: nearly every cut
     // breaks it (the builder writes back to front).
-    assert!(truncated_errors > bytes.len() * 9 / 10, "{truncated_errors}");
+    assert!(
+        truncated_errors > bytes.len() * 9 / 10,
+        "{truncated_errors}"
+    );
 }
 
 #[test]
