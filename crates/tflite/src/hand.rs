@@ -90,13 +90,10 @@ impl HandLandmarkNet {
 
     /// Runs N crops `[N, 3, 224, 224]` (RGB in `[0, 1]`).
     pub fn forward(&self, crops: Tensor<4>) -> Result<HandLandmarks, TfliteError> {
-        let mut out = self.graph.forward(crops)?;
-        let mut take = |k: usize| {
-            std::mem::replace(
-                &mut out[self.order[k]],
-                Tensor::empty([0, 0], &Device::default()),
-            )
-        };
+        let mut out: Vec<Option<Tensor<2>>> =
+            self.graph.forward(crops)?.into_iter().map(Some).collect();
+        // `order` holds four distinct indices of existing outputs (checked in `from_graph`).
+        let mut take = |k: usize| out[self.order[k]].take().expect("checked output order");
         let (l, p, h, w) = (take(0), take(1), take(2), take(3));
         let n = l.dims()[0];
         Ok(HandLandmarks {
