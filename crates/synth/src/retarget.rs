@@ -188,4 +188,57 @@ mod tests {
         check(&deepmimic("jog"));
         check(&deepmimic("backflip"));
     }
+
+    /// One take of every naming family in ../shared/data (BVH and FBX), read as a user's file
+    /// is read: constant bones, feet on the floor, standing up at the start.
+    #[test]
+    fn a_take_of_every_naming_family_renders_with_constant_bones_and_feet_on_the_floor() {
+        use egomocap_skeleton::mocap::body15::{check_scale, extract};
+        use egomocap_skeleton::mocap::{load_motion, LoadOptions};
+        let root =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/mocap");
+        assert!(
+            root.exists(),
+            "this test needs ../shared/data/mocap (DATA.md)"
+        );
+        for (file, family) in [
+            ("accad/male1/Male1_B3_Walk.bvh", "motionbuilder-bvh"),
+            ("reactidle/genuine/003_genuine.bvh", "blender-rigify"),
+            ("cmu-rigs/daz/07_01.bvh", "daz"),
+            ("cmu-rigs/asf-names/16_01.bvh", "cmu-asf-names"),
+            ("cmu-rigs/iclone-cc/002_06.bvh", "reallusion-cc"),
+            ("cmu-rigs/mocapnet-hybrid/05_01.bvh", "mocapnet-makehuman"),
+            ("cmu-rigs/charstudio-biped/10_01.bvh", "3dsmax-biped"),
+            ("cmu-salsa/60_01_scaled.bvh", "daz"),
+            ("adelaide/louise.bvh", "3dsmax-biped"),
+            ("adelaide/milad.bvh", "perception-neuron"),
+            (
+                "converted-from-accad/Male1_A4_LookAround_mixamorig.bvh",
+                "motionbuilder-bvh",
+            ),
+            (
+                "converted-from-accad/Male1_A4_LookAround_ue.bvh",
+                "unreal-mannequin",
+            ),
+            (
+                "converted-from-accad/Male1_A4_LookAround_smpl_m.bvh",
+                "smpl",
+            ),
+            (
+                "converted-from-accad/Male1_A5_PickUpBox_ue_zup.fbx",
+                "unreal-mannequin",
+            ),
+            ("cmu-fbx/keijiro-unity/135_01.fbx", "unity-humanoid"),
+            ("cmu-fbx/isaacgym/07_01_cmu.fbx", "motionbuilder-bvh"),
+        ] {
+            let path = root.join(file);
+            let m = load_motion(&path, &LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{file}: {e}"));
+            let mut track = extract(&m).unwrap_or_else(|e| panic!("{file}: {e}"));
+            assert_eq!(track.profile, family, "{file}");
+            check_scale(&mut track);
+            let track = crate::dataset::resample(&track, 30.0, 1.0);
+            check(&track);
+        }
+    }
 }

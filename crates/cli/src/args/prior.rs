@@ -12,6 +12,11 @@ pub struct MotionCorpusArgs {
     /// Mocap files or folders (default: ../shared/data/mocap).
     #[arg(long, value_name = "PATH", num_args = 1..)]
     pub motions: Vec<PathBuf>,
+    /// A motion corpus (`mocap corpus build`) instead of --motions: its train split trains
+    /// (each kind of motion weighted as `synth --corpus` weights it) and its test split is
+    /// held out; --test-clips is then not used.
+    #[arg(long, value_name = "CORPUS", conflicts_with = "motions")]
+    pub corpus: Option<PathBuf>,
     /// Leap hand takes or folders (default: ../shared/data/hands/leap when it exists).
     #[arg(long, value_name = "PATH", num_args = 1..)]
     pub hands: Vec<PathBuf>,

@@ -659,6 +659,22 @@ pub(crate) fn corpus_sources(
     Ok((sources, names))
 }
 
+/// The clips of one split of a corpus, each once, in the manifest's order (for held-out
+/// evaluation, where weighting would repeat clips).
+pub(crate) fn corpus_clips(
+    dir: &Path,
+    split: egomocap_data::corpus::Split,
+) -> Result<Vec<MotionSource>> {
+    let corpus = egomocap_data::corpus::Corpus::read(dir)?;
+    Ok(corpus
+        .split(split)
+        .map(|(c, t)| MotionSource {
+            name: c.id.clone(),
+            track: t.clone(),
+        })
+        .collect())
+}
+
 /// `synth merge`: copies every shard's sequences into `out`, after checking that all shards
 /// have one `meta.json` (the same settings) and that no sequence is in two of them; reports
 /// sequences no shard has.

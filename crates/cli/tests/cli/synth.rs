@@ -248,3 +248,158 @@ fn synth_renders_through_the_camera_of_calib_and_keeps_it_in_meta() {
         "Kannala",
     );
 }
+
+/// Every file below `dir` with its bytes, by path relative to `dir`.
+fn tree_bytes(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let path = e.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path
+                    .strip_prefix(dir)
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned();
+                out.insert(rel, std::fs::read(&path).unwrap());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_corpus_renders_in_shards_that_merge_into_the_one_run_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let corpus = dir.path().join("corpus");
+    let mocap = dir.path().join("mocap");
+    std::fs::create_dir_all(&mocap).unwrap();
+    for f in ["131_01.bvh", "01_01.bvh"] {
+        std::fs::copy(shared(&format!("mocap/cmu/{f}")), mocap.join(f)).unwrap();
+    }
+    let o = egomocap(
+        &[
+            "mocap",
+            "corpus",
+            "build",
+            "--from",
+            p(&mocap),
+            "--out",
+            p(&corpus),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("2 clips"), "{}", stdout(&o));
+    let o = egomocap(&["mocap", "corpus", "stats", p(&corpus), "--json"], "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stats: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(stats["clips"], 2);
+    let render = |out: &std::path::Path, shard: Option<&str>| {
+        let mut args = vec![
+            "synth",
+            "--corpus",
+            p(&corpus),
+            "--split",
+            "train",
+            "--sequences",
+            "5",
+            "--frames",
+            "2",
+            "--seed",
+            "4",
+            "--samples",
+            "1",
+            "--out",
+            p(out),
+        ];
+        if let Some(s) = shard {
+            args.extend(["--shard", s]);
+        }
+        let o = egomocap(&args, "");
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    // Both clips are CMU subjects 1 and 131; whichever the split put in train renders.
+    let whole = dir.path().join("whole");
+    let o = egomocap(
+        &[
+            "mocap",
+            "corpus",
+            "build",
+            "--from",
+            p(&mocap),
+            "--out",
+            p(&corpus),
+            "--test-share",
+            "0",
+            "--validation-share",
+            "0",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    render(&whole, None);
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    render(&a, Some("1/2"));
+    render(&b, Some("2/2"));
+    assert!(a.join("seq_00000").exists() && !a.join("seq_00001").exists());
+    assert!(b.join("seq_00001").exists() && !b.join("seq_00002").exists());
+    let merged = dir.path().join("merged");
+    let o = egomocap(&["synth", "merge", p(&a), p(&b), "--out", p(&merged)], "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        tree_bytes(&merged),
+        tree_bytes(&whole),
+        "merged shards = one run"
+    );
+    // A missing shard is named; a bad shard specification exits 2.
+    let lone = dir.path().join("lone");
+    let o = egomocap(&["synth", "merge", p(&a), "--out", p(&lone)], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("in no shard"), "{}", stderr(&o));
+    let o = egomocap(
+        &[
+            "synth",
+            "--corpus",
+            p(&corpus),
+            "--shard",
+            "3/2",
+            "--out",
+            p(&lone),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn an_unmappable_bvh_exits_2_naming_the_joints_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("robot.bvh");
+    std::fs::write(
+        &f,
+        "HIERARCHY\nROOT base\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  JOINT link1\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site\n    {\n      OFFSET 0 10 0\n    }\n  }\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0 0 0 0\n",
+    )
+    .unwrap();
+    let o = egomocap(
+        &[
+            "mocap",
+            "view",
+            p(&f),
+            "--out",
+            p(&dir.path().join("v.png")),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for needle in ["robot.bvh", "right_elbow", "base, link1", "--joint-map"] {
+        assert!(
+            stderr(&o).contains(needle),
+            "{needle:?} not in {}",
+            stderr(&o)
+        );
+    }
+}

@@ -21,7 +21,19 @@ pub(super) fn hand_file_name(clip: &HandClip) -> String {
 }
 
 pub(super) fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
-    let all = crate::commands::synth::load_sources(&args.motions)?;
+    let corpus = match &args.corpus {
+        Some(dir) => {
+            use egomocap_data::corpus::Split;
+            let (train, _) = crate::commands::synth::corpus_sources(dir, Split::Train)?;
+            let test = crate::commands::synth::corpus_clips(dir, Split::Test)?;
+            Some((train, test))
+        }
+        None => None,
+    };
+    let all = match &corpus {
+        Some(_) => Vec::new(),
+        None => crate::commands::synth::load_sources(&args.motions)?,
+    };
     let hand_paths = if args.hands.is_empty() {
         let d = PathBuf::from("../shared/data/hands/leap");
         if d.exists() {
@@ -33,9 +45,12 @@ pub(super) fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
         args.hands.clone()
     };
     let hands = crate::commands::synth::load_hand_clips(&hand_paths, args.leap_wrist.into())?;
-    let (test, train): (Vec<_>, Vec<_>) = all
-        .into_iter()
-        .partition(|s| args.test_clips.iter().any(|t| t == &s.name));
+    let (test, train): (Vec<_>, Vec<_>) = match corpus {
+        Some((train, test)) => (test, train),
+        None => all
+            .into_iter()
+            .partition(|s| args.test_clips.iter().any(|t| t == &s.name)),
+    };
     let (test_hands, train_hands): (Vec<_>, Vec<_>) = hands
         .into_iter()
         .partition(|h| args.test_hands.contains(&hand_file_name(h)));

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Builds the motion corpus from ../shared/data/mocap and renders the body network's data from
+# it (docs/motion-corpus.md): test and validation sets of the corpus's held-out subjects (pure
+# recorded motion) and a training set of its training split with procedural actions mixed in.
+# Sets already complete are skipped; a partial one resumes.
+#
+#   scripts/corpus-data.sh [SET...]   # default: corpus corpus-test corpus-val corpus-train
+#
+# Environment: EGOMOCAP (default target/release/egomocap), DATA (default /work/data), SHARED
+# (default ../shared), RAYON_NUM_THREADS.
+set -euo pipefail
+B=${EGOMOCAP:-target/release/egomocap}
+DATA=${DATA:-/work/data}
+S=${SHARED:-../shared}/data
+L=$S/hands/leap
+TRAIN_HANDS=("$L/HandSplay-110fps.csv" "$L/Waiting-110fps.csv" "$L/brian.csv"
+  "$L/confidence-demo.csv" "$L/confidence2.csv" "$L/pinch-57fps.csv"
+  "$L/rollAndPitchWithEntry.csv" "$L/test-paddle-rightwards.csv")
+SETS=("$@")
+[ ${#SETS[@]} -eq 0 ] && SETS=(corpus corpus-test corpus-val corpus-train)
+for set in "${SETS[@]}"; do
+  case $set in
+    corpus)
+      [ -f "$DATA/corpus/manifest.json" ] && { echo "== corpus is there"; continue; }
+      "$B" mocap corpus build --from "$S/mocap" --out "$DATA/corpus" --seed 0 ;;
+    corpus-test)
+      "$B" synth --corpus "$DATA/corpus" --split test --sequences 80 --frames 150 --seed 101 \
+        --hands "$L" --out "$DATA/corpus-test" ;;
+    corpus-val)
+      "$B" synth --corpus "$DATA/corpus" --split validation --sequences 80 --frames 150 \
+        --seed 102 --hands "$L" --out "$DATA/corpus-val" ;;
+    corpus-train)
+      "$B" synth --corpus "$DATA/corpus" --split train --sequences 400 --frames 150 --seed 103 \
+        --procedural 0.3 --leg-actions 0.6 --head-look 0.8 --limb-jitter 0.5 --finger-jitter 1 \
+        --hands "${TRAIN_HANDS[@]}" --out "$DATA/corpus-train" ;;
+    *) echo "unknown set $set" >&2; exit 2 ;;
+  esac
+done
