@@ -4,7 +4,7 @@
 # recorded motion) and a training set of its training split with procedural actions mixed in.
 # Sets already complete are skipped; a partial one resumes.
 #
-#   scripts/corpus-data.sh [SET...]   # default: corpus corpus-test corpus-val corpus-train
+#   scripts/corpus-data.sh [SET...]   # default: corpus corpus-test corpus-val corpus-train corpus-train-b
 #
 # Environment: EGOMOCAP (default target/release/egomocap), DATA (default /work/data), SHARED
 # (default ../shared), RAYON_NUM_THREADS.
@@ -17,7 +17,7 @@ TRAIN_HANDS=("$L/HandSplay-110fps.csv" "$L/Waiting-110fps.csv" "$L/brian.csv"
   "$L/confidence-demo.csv" "$L/confidence2.csv" "$L/pinch-57fps.csv"
   "$L/rollAndPitchWithEntry.csv" "$L/test-paddle-rightwards.csv")
 SETS=("$@")
-[ ${#SETS[@]} -eq 0 ] && SETS=(corpus corpus-test corpus-val corpus-train)
+[ ${#SETS[@]} -eq 0 ] && SETS=(corpus corpus-test corpus-val corpus-train corpus-train-b)
 for set in "${SETS[@]}"; do
   case $set in
     corpus)
@@ -29,10 +29,12 @@ for set in "${SETS[@]}"; do
     corpus-val)
       "$B" synth --corpus "$DATA/corpus" --split validation --sequences 80 --frames 150 \
         --seed 102 --hands "$L" --out "$DATA/corpus-val" ;;
-    corpus-train)
-      "$B" synth --corpus "$DATA/corpus" --split train --sequences 400 --frames 150 --seed 103 \
+    corpus-train | corpus-train-b)
+      seed=103
+      [ "$set" = corpus-train-b ] && seed=104
+      "$B" synth --corpus "$DATA/corpus" --split train --sequences 200 --frames 150 --seed $seed \
         --procedural 0.3 --leg-actions 0.6 --head-look 0.8 --limb-jitter 0.5 --finger-jitter 1 \
-        --hands "${TRAIN_HANDS[@]}" --out "$DATA/corpus-train" ;;
+        --hands "${TRAIN_HANDS[@]}" --out "$DATA/$set" ;;
     *) echo "unknown set $set" >&2; exit 2 ;;
   esac
 done

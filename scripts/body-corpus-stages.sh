@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Fine-tunes the shipped body network (models/body-small-deep) on renders of the motion
+# corpus's training split (scripts/corpus-data.sh), validating on its validation subjects
+# (issue 45). Resumable: rerunning a stage resumes it from its last checkpoint.
+#
+#   scripts/body-corpus-stages.sh RUN [STAGE]   # STAGE 1 (default) ...
+#
+# Environment: EGOMOCAP (default target/release/egomocap), DATA (default /work/data),
+# STOP_AFTER (stop a stage after this many steps, to carry it between sessions).
+set -euo pipefail
+B=${EGOMOCAP:-target/release/egomocap}
+DATA=${DATA:-/work/data}
+R=${1:?run folder}
+STAGE=${2:-1}
+STOP=()
+[ -n "${STOP_AFTER:-}" ] && STOP=(--stop-after "$STOP_AFTER")
+common=(--val "$DATA/corpus-val" --preset small-deep --batch 16 --uv-loss 1 --heatmap-loss 0.2
+  --val-frames 512 --checkpoint-every 100 --validate-every 500 --mirror)
+case $STAGE in
+  1)
+    "$B" train body --data "$DATA/corpus-train" "${common[@]}" --out "$R/s1" \
+      --init models/body-small-deep/model.safetensors --steps 2000 --lr 8e-5 --warmup 50 \
+      --seed 45 "${STOP[@]}" ;;
+  2)
+    "$B" train body --data "$DATA/corpus-train" "$DATA/corpus-train-b" "${common[@]}" \
+      --out "$R/s2" --init "$R/s1" --steps 2000 --lr 6e-5 --warmup 50 --seed 46 "${STOP[@]}" ;;
+  *) echo "unknown stage $STAGE" >&2; exit 2 ;;
+esac
