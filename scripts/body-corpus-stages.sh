@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Fine-tunes the shipped body network (models/body-small-deep) on renders of the motion
-# corpus's training split (scripts/corpus-data.sh), validating on its validation subjects
-# (issue 45). Resumable: rerunning a stage resumes it from its last checkpoint.
+# corpus's training split (scripts/corpus-data.sh), validating during training on its
+# validation subjects (the -mix set, with procedural actions as the earlier validation set had);
+# the held-out figures come from `eval body` on corpus-test and corpus-val (issue 45). Resumable: rerunning a stage resumes it from its last checkpoint.
 #
 #   scripts/body-corpus-stages.sh RUN [STAGE]   # STAGE 1 (default) ...
 #
@@ -14,7 +15,7 @@ R=${1:?run folder}
 STAGE=${2:-1}
 STOP=()
 [ -n "${STOP_AFTER:-}" ] && STOP=(--stop-after "$STOP_AFTER")
-common=(--val "$DATA/corpus-val" --preset small-deep --batch 16 --uv-loss 1 --heatmap-loss 0.2
+common=(--val "$DATA/corpus-val-mix" --preset small-deep --batch 16 --uv-loss 1 --heatmap-loss 0.2
   --val-frames 512 --checkpoint-every 100 --validate-every 500 --mirror)
 case $STAGE in
   1)

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Builds the motion corpus from ../shared/data/mocap and renders the body network's data from
 # it (docs/motion-corpus.md): test and validation sets of the corpus's held-out subjects (pure
-# recorded motion) and a training set of its training split with procedural actions mixed in.
+# recorded motion; the -mix sets also hold 35 % procedural actions, synth's default, as the
+# earlier validation set did) and a training set of its training split with procedural actions
+# mixed in.
 # Sets already complete are skipped; a partial one resumes.
 #
-#   scripts/corpus-data.sh [SET...]   # default: corpus corpus-test corpus-val corpus-train corpus-train-b
+#   scripts/corpus-data.sh [SET...]   # default: all, in the order the training needs them
 #
 # Environment: EGOMOCAP (default target/release/egomocap), DATA (default /work/data), SHARED
 # (default ../shared), RAYON_NUM_THREADS.
@@ -17,18 +19,24 @@ TRAIN_HANDS=("$L/HandSplay-110fps.csv" "$L/Waiting-110fps.csv" "$L/brian.csv"
   "$L/confidence-demo.csv" "$L/confidence2.csv" "$L/pinch-57fps.csv"
   "$L/rollAndPitchWithEntry.csv" "$L/test-paddle-rightwards.csv")
 SETS=("$@")
-[ ${#SETS[@]} -eq 0 ] && SETS=(corpus corpus-test corpus-val corpus-train corpus-train-b)
+[ ${#SETS[@]} -eq 0 ] && SETS=(corpus corpus-val-mix corpus-train corpus-test corpus-val corpus-train-b corpus-test-mix)
 for set in "${SETS[@]}"; do
   case $set in
     corpus)
       [ -f "$DATA/corpus/manifest.json" ] && { echo "== corpus is there"; continue; }
       "$B" mocap corpus build --from "$S/mocap" --out "$DATA/corpus" --seed 0 ;;
     corpus-test)
-      "$B" synth --corpus "$DATA/corpus" --split test --sequences 80 --frames 150 --seed 101 \
-        --hands "$L" --out "$DATA/corpus-test" ;;
+      "$B" synth --corpus "$DATA/corpus" --split test --sequences 80 --frames 150 --seed 105 \
+        --procedural 0 --hands "$L" --out "$DATA/corpus-test" ;;
     corpus-val)
       "$B" synth --corpus "$DATA/corpus" --split validation --sequences 80 --frames 150 \
-        --seed 102 --hands "$L" --out "$DATA/corpus-val" ;;
+        --seed 106 --procedural 0 --hands "$L" --out "$DATA/corpus-val" ;;
+    corpus-test-mix)
+      "$B" synth --corpus "$DATA/corpus" --split test --sequences 80 --frames 150 --seed 101 \
+        --hands "$L" --out "$DATA/corpus-test-mix" ;;
+    corpus-val-mix)
+      "$B" synth --corpus "$DATA/corpus" --split validation --sequences 80 --frames 150 \
+        --seed 102 --hands "$L" --out "$DATA/corpus-val-mix" ;;
     corpus-train | corpus-train-b)
       seed=103
       [ "$set" = corpus-train-b ] && seed=104

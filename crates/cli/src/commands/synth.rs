@@ -568,24 +568,6 @@ fn stats(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::pick_frames;
-
-    #[test]
-    fn previews_pick_distinct_frames_in_order() {
-        let picks = pick_frames(&[5, 0, 3, 8], 10, 7);
-        assert_eq!(picks.len(), 10);
-        assert!(picks.windows(2).all(|w| w[0] < w[1]), "{picks:?}");
-        assert!(picks.iter().all(|&(s, f)| s != 1 && f < [5, 0, 3, 8][s]));
-        assert_eq!(picks, pick_frames(&[5, 0, 3, 8], 10, 7));
-        assert_ne!(picks, pick_frames(&[5, 0, 3, 8], 10, 8));
-        // Fewer frames than asked for: all of them, once.
-        assert_eq!(pick_frames(&[2, 1], 16, 0), vec![(0, 0), (0, 1), (1, 0)]);
-        assert_eq!(pick_frames(&[4], 0, 0).len(), 1);
-    }
-}
-
 /// Slots of the weighted round-robin a corpus's clips are drawn through (sequence i plays
 /// slot i mod SLOTS).
 const CORPUS_SLOTS: usize = 1024;
@@ -706,16 +688,16 @@ fn merge(shards: &[PathBuf], out: &Path) -> Result<()> {
     egomocap_data::atomic::write_atomic(&out.join("meta.json"), |t| std::fs::write(t, &first))?;
     let mut from = vec![None::<&Path>; total];
     for s in shards {
-        for i in 0..total {
+        for (i, slot) in from.iter_mut().enumerate() {
             if sequence_done(s, i) {
-                if let Some(other) = from[i] {
+                if let Some(other) = slot {
                     return Err(bad_input!(
                         "sequence {i} is in both {} and {}",
                         other.display(),
                         s.display()
                     ));
                 }
-                from[i] = Some(s);
+                *slot = Some(s);
             }
         }
     }
@@ -761,4 +743,22 @@ fn copy_tree(from: &Path, to: &Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pick_frames;
+
+    #[test]
+    fn previews_pick_distinct_frames_in_order() {
+        let picks = pick_frames(&[5, 0, 3, 8], 10, 7);
+        assert_eq!(picks.len(), 10);
+        assert!(picks.windows(2).all(|w| w[0] < w[1]), "{picks:?}");
+        assert!(picks.iter().all(|&(s, f)| s != 1 && f < [5, 0, 3, 8][s]));
+        assert_eq!(picks, pick_frames(&[5, 0, 3, 8], 10, 7));
+        assert_ne!(picks, pick_frames(&[5, 0, 3, 8], 10, 8));
+        // Fewer frames than asked for: all of them, once.
+        assert_eq!(pick_frames(&[2, 1], 16, 0), vec![(0, 0), (0, 1), (1, 0)]);
+        assert_eq!(pick_frames(&[4], 0, 0).len(), 1);
+    }
 }

@@ -365,6 +365,42 @@ fn mean_of(frame: &[Joint], idx: &[usize]) -> Joint {
     idx.iter().map(|&i| frame[i]).sum::<Joint>() / idx.len() as f64
 }
 
+/// The head joint's local up and forward axes for a rig whose rest pose is not upright,
+/// learnt from the motion in the world (Y up): up is the head bone's own direction (towards its
+/// end site, the top of the skull, rigid in the head's frame; else the mean of neck → head in
+/// the head's frame); forward is the
+/// mean over frames, in the head's frame, of the way the shoulders face (the head looks where
+/// the body faces on average), made perpendicular to up.
+fn head_axes_from_motion(motion: &JointMotion, picks: &Picks) -> (Joint, Joint) {
+    let head = picks.head;
+    // The skull's end site where the rig has one (not a face or jaw bone, which also hang
+    // from the head in some rigs).
+    let child = (0..motion.names.len())
+        .find(|&c| motion.parents[c] == Some(head) && motion.names[c].ends_with("_end"));
+    let neck = picks.body[0][0];
+    let mut up_sum = Joint::zeros();
+    let mut fwd_sum = Joint::zeros();
+    for (pos, rot) in motion.positions.iter().zip(&motion.orientations) {
+        let inv = rot[head].inverse();
+        let up_world = match child {
+            Some(c) => pos[c] - pos[head],
+            None => pos[head] - pos[neck],
+        };
+        if let Some(u) = up_world.try_normalize(1e-9) {
+            up_sum += inv * u;
+        }
+        let lateral = mean_of(pos, &picks.body[4]) - mean_of(pos, &picks.body[1]);
+        if let Some(f) = lateral.cross(&UP).try_normalize(1e-9) {
+            fwd_sum += inv * f;
+        }
+    }
+    let up = up_sum.try_normalize(1e-9).unwrap_or(UP);
+    let fwd = (fwd_sum - up * fwd_sum.dot(&up))
+        .try_normalize(1e-9)
+        .unwrap_or_else(|| up.cross(&Joint::x()).normalize());
+    (fwd, up)
+}
+
 fn track_from(motion: &JointMotion, picks: &Picks) -> BodyTrack {
     let (head, hands) = (picks.head, picks.hands);
     let rest: Vec<Joint> = picks
@@ -375,18 +411,37 @@ fn track_from(motion: &JointMotion, picks: &Picks) -> BodyTrack {
     // In the rest pose every joint frame is the world frame, so rest-pose directions are the
     // joints' local axes.
     let lateral = rest[4] - rest[1];
-    let forward_local = lateral.cross(&UP).try_normalize(1e-9).unwrap_or(Joint::z());
+    let pelvis_rest = (rest[7] + rest[11]) / 2.0;
+    let rest_up = (rest[0] - pelvis_rest).try_normalize(1e-9).unwrap_or(UP);
+    // Most rigs rest upright (a T- or A-pose, Y up), and for them the head's and palms' local
+    // axes follow from world up. Others rest in their bones' own axes (ACCAD's MotionBuilder
+    // export lies along +x, iClone's legs run along +y): there the head's axes are learnt from
+    // the motion itself, see `head_axes_from_motion`.
+    let upright = rest_up.dot(&UP) > 0.9;
+    let (forward_local, up_local) = if upright {
+        (
+            lateral.cross(&UP).try_normalize(1e-9).unwrap_or(Joint::z()),
+            UP,
+        )
+    } else {
+        head_axes_from_motion(motion, picks)
+    };
+    let up = if upright { UP } else { rest_up };
     let forearm_rest =
-        [(6, 5), (3, 2)].map(|(w, e)| (rest[w] - rest[e]).try_normalize(1e-9).unwrap_or(-UP));
+        [(6, 5), (3, 2)].map(|(w, e)| (rest[w] - rest[e]).try_normalize(1e-9).unwrap_or(-up));
     let palm_local = [(0, 1.0), (1, -1.0)].map(|(hand, side): (usize, f64)| {
         let forearm = forearm_rest[hand];
-        if forearm.dot(&UP).abs() < 0.7 {
+        if forearm.dot(&up).abs() < 0.7 {
             // A T-pose arm: palms face down.
-            (-UP - forearm * (-UP).dot(&forearm)).normalize()
+            (-up - forearm * (-up).dot(&forearm))
+                .try_normalize(1e-9)
+                .unwrap_or(-up)
         } else {
             // Arms hanging: palms face the body (towards −lateral for the left hand).
-            let inward = -lateral.normalize() * side;
-            (inward - forearm * inward.dot(&forearm)).normalize()
+            let inward = -lateral.try_normalize(1e-9).unwrap_or(Joint::x()) * side;
+            (inward - forearm * inward.dot(&forearm))
+                .try_normalize(1e-9)
+                .unwrap_or(inward)
         }
     });
     BodyTrack {
@@ -405,7 +460,11 @@ fn track_from(motion: &JointMotion, picks: &Picks) -> BodyTrack {
             .iter()
             .map(|f| f[head] * forward_local)
             .collect(),
-        head_up: motion.orientations.iter().map(|f| f[head] * UP).collect(),
+        head_up: motion
+            .orientations
+            .iter()
+            .map(|f| f[head] * up_local)
+            .collect(),
         palm_normal: motion
             .orientations
             .iter()

@@ -313,7 +313,17 @@ fn heads_face_forward_and_upright_at_the_start_of_walks() {
     let jog = ch
         .read_motion(data("mocap/deepmimic/humanoid3d_jog.txt"))
         .unwrap();
-    for m in [bvh, jog] {
+    // Rigs resting in their bones' axes (ACCAD lies along +x, iClone's legs along +y) and
+    // others from the newer folders, where the head's axes are learnt from the motion.
+    let more = [
+        "mocap/accad/male1/Male1_B3_Walk.bvh",
+        "mocap/cmu-rigs/daz/07_01.bvh",
+        "mocap/reactidle/genuine/003_genuine.bvh",
+        "mocap/cmu-rigs/iclone-cc/002_06.bvh",
+        "mocap/cmu-fbx/keijiro-unity/135_01.fbx",
+    ]
+    .map(|f| super::load_motion(&data(f), &Default::default()).unwrap());
+    for m in [bvh, jog].into_iter().chain(more) {
         let b = extract(&m).unwrap();
         let f = &b.body[0];
         // The body's own facing from its joints: (left − right shoulder) × up.
