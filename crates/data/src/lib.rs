@@ -2,4 +2,5 @@
 //! writes ([`atomic`]).
 
 pub mod atomic;
+pub mod benchmark;
 pub mod corpus;
