@@ -70,7 +70,7 @@ pub(super) fn field<'v>(value: &'v Value, key: &str, at: At) -> Result<&'v Value
     }
     value
         .get(key)
-        .ok_or_else(|| at.error(format!("the dict has no key `{key}`")))
+        .ok_or_else(|| at.field(key).error("missing: the dict has no such key"))
 }
 
 /// The items of a list or tuple.

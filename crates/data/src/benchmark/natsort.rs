@@ -17,9 +17,10 @@ fn runs(name: &str) -> Vec<Run<'_>> {
     let mut rest = name;
     let mut want_text = true;
     while !rest.is_empty() || want_text {
+        // A text run ends at the first digit, a number run at the first non-digit.
         let split = rest
             .char_indices()
-            .find(|(_, c)| c.is_ascii_digit() != !want_text)
+            .find(|(_, c)| c.is_ascii_digit() == want_text)
             .map_or(rest.len(), |(i, _)| i);
         let (run, tail) = rest.split_at(split);
         out.push(if want_text {

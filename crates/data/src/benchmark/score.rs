@@ -124,6 +124,9 @@ pub fn published(kind: BenchmarkKind) -> Vec<Published> {
 
 const MM: f64 = 1000.0;
 
+/// Predicted hands per frame: left, then right.
+type HandPoses = (Vec<Vec<Joint>>, Vec<Vec<Joint>>);
+
 /// `(F, J, 3)` rows as poses.
 fn poses_of(view: ArrayView3<f64>) -> Vec<Vec<Joint>> {
     view.outer_iter()
@@ -225,7 +228,7 @@ impl Benchmark {
         name: &str,
         idx: &[usize],
         body: Option<&[Vec<Joint>]>,
-        hands: Option<&(Vec<Vec<Joint>>, Vec<Vec<Joint>>)>,
+        hands: Option<&HandPoses>,
     ) -> Result<Row, BenchmarkError> {
         let frames: Vec<&Frame> = idx.iter().map(|&i| &self.frames[i]).collect();
         let take =
