@@ -28,7 +28,7 @@ use egomocap_skeleton::{Joint, MetricError};
 use serde::{Deserialize, Serialize};
 
 pub use natsort::natural_cmp;
-pub use sceneego::{ego_id, Sync};
+pub use sceneego::{ego_id, SyncPoint};
 pub use score::{published, BodyScores, HandPair, HandScores, Predictions, Published, Row, Table};
 
 /// One of the evaluation protocols.
@@ -380,7 +380,7 @@ impl Benchmark {
     pub fn sequences(&self) -> Vec<&str> {
         let mut names: Vec<&str> = Vec::new();
         for f in &self.frames {
-            if names.last() != Some(&f.sequence.as_str()) && !names.contains(&f.sequence.as_str()) {
+            if !names.contains(&f.sequence.as_str()) {
                 names.push(&f.sequence);
             }
         }

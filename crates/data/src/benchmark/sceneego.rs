@@ -30,14 +30,14 @@ const STUDIO_RIGHT_HAND: std::ops::Range<usize> = 37..58;
 
 /// A sequence's `syn.json`: the egocentric frame `ego` shows the studio frame `ext`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Sync {
+pub struct SyncPoint {
     pub ego: i64,
     pub ext: i64,
 }
 
-impl Sync {
+impl SyncPoint {
     /// Reads `syn.json`; both fields must be integers.
-    pub fn read(path: &Path) -> Result<Sync, BenchmarkError> {
+    pub fn read(path: &Path) -> Result<SyncPoint, BenchmarkError> {
         let text = std::fs::read_to_string(path).map_err(|e| io_error(path, e))?;
         let json: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| BenchmarkError::Sync {
@@ -54,7 +54,7 @@ impl Sync {
                 problem: format!("field `{key}` is {v}, not an integer frame number"),
             })
         };
-        Ok(Sync {
+        Ok(SyncPoint {
             ego: get("ego")?,
             ext: get("ext")?,
         })
@@ -66,7 +66,7 @@ impl Sync {
 ///
 /// The last two terms are the original's correction of a clock drift: the egocentric camera
 /// gains one frame every 1000 studio frames, rounded to the nearest.
-pub fn ego_id(ext_id: i64, sync: Sync) -> Option<i64> {
+pub fn ego_id(ext_id: i64, sync: SyncPoint) -> Option<i64> {
     let d = ext_id.checked_sub(sync.ext)?;
     if d < 0 {
         return None;
@@ -87,7 +87,7 @@ pub(super) fn read(
 ) -> Result<(), BenchmarkError> {
     // The original opens syn.json before the labels; so does this, so a sequence missing both
     // names the same file.
-    let sync = Sync::read(sync_path)?;
+    let sync = SyncPoint::read(sync_path)?;
     let tree = egomocap_pickle::load(labels_path)?;
     let file = At::file(labels_path);
     let entries = labels::seq(&tree, file)?;

@@ -5,7 +5,7 @@ use super::*;
 
 #[test]
 fn ego_id_formula_at_its_edges() {
-    let s = Sync { ego: 20, ext: 1000 };
+    let s = SyncPoint { ego: 20, ext: 1000 };
     // d = ext_id − ext; ego_id = d + ego + ⌊d/1000⌋ + [d mod 1000 > 500], worked by hand.
     assert_eq!(ego_id(999, s), None); // before the sync point
     assert_eq!(ego_id(1000, s), Some(20)); // d = 0
