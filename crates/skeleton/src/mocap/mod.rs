@@ -6,6 +6,7 @@
 pub mod amc;
 pub mod body15;
 pub mod bvh;
+pub mod bvh_export;
 pub mod deepmimic;
 pub mod fbx;
 pub mod leap;
