@@ -77,9 +77,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 use super::axis_rotation;
-use crate::joints::{
-    BODY_NAMES, HAND_NAMES, WHOLE_BODY_JOINTS, WHOLE_LEFT_HAND, WHOLE_RIGHT_HAND,
-};
+use crate::joints::{BODY_NAMES, HAND_NAMES, WHOLE_BODY_JOINTS, WHOLE_LEFT_HAND, WHOLE_RIGHT_HAND};
 use crate::Joint;
 
 /// Length of the nominal neck bone, neck joint → `Head`, metres (mo2cap2 has no head joint).
@@ -257,7 +255,9 @@ enum RestDir {
     /// A finger base: its offset is the median of its place in the hand's frame.
     FingerBase,
     /// A bone of a finger: along the finger's base offset (`node` is the base's node).
-    Finger { base: usize },
+    Finger {
+        base: usize,
+    },
 }
 
 /// A twist reference: the observed vector `to − from`, and where it points at rest.
@@ -266,6 +266,10 @@ struct Twist {
     from: Target,
     to: Target,
     rest: [f64; 3],
+    /// The reference is a bend (a knee's, an elbow's, a finger's): it fixes the bending plane
+    /// but not its side, since a limb straightening past zero bends the other way in the same
+    /// plane rather than twisting by a half turn. The side follows the previous frame.
+    hinge: bool,
 }
 
 /// How a joint's rotation is solved.
@@ -352,15 +356,15 @@ fn skeleton() -> Vec<Node> {
                 from: Target::Pelvis,
                 to: Target::Input(0),
                 rest: [0.0, 1.0, 0.0],
+                hinge: false,
             }),
         ),
     );
     let mut ends: Vec<(usize, Target, RestDir)> = Vec::new();
     // Legs: (side name, sign of x, hip, knee, ankle, ball).
-    for (side, sx, hip, knee, ankle, ball) in [
-        ("Left", 1.0, 11, 12, 13, 14),
-        ("Right", -1.0, 7, 8, 9, 10),
-    ] {
+    for (side, sx, hip, knee, ankle, ball) in
+        [("Left", 1.0, 11, 12, 13, 14), ("Right", -1.0, 7, 8, 9, 10)]
+    {
         let up = add(
             &mut nodes,
             format!("{side}UpLeg"),
@@ -404,6 +408,7 @@ fn skeleton() -> Vec<Node> {
                 from: Target::Input(knee),
                 to: Target::Input(ankle),
                 rest: [0.0, 0.0, -1.0],
+                hinge: true,
             }),
         );
         nodes[leg].rule = aim(
@@ -412,6 +417,7 @@ fn skeleton() -> Vec<Node> {
                 from: Target::Input(ankle),
                 to: Target::Input(ball),
                 rest: [0.0, 0.0, 1.0],
+                hinge: false,
             }),
         );
         nodes[foot].rule = aim(toe, None);
@@ -428,6 +434,7 @@ fn skeleton() -> Vec<Node> {
                 from: Target::Input(1),
                 to: Target::Input(4),
                 rest: [1.0, 0.0, 0.0],
+                hinge: false,
             }),
         ),
         end: None,
@@ -462,6 +469,7 @@ fn skeleton() -> Vec<Node> {
             from: Target::Input(hand + 17),
             to: Target::Input(hand + 5),
             rest,
+            hinge: false,
         };
         let n = nodes.len();
         nodes.push(Node {
@@ -483,6 +491,7 @@ fn skeleton() -> Vec<Node> {
                     from: Target::Input(elbow),
                     to: Target::Input(wrist),
                     rest: [0.0, 0.0, 1.0],
+                    hinge: true,
                 }),
             ),
             end: None,
@@ -516,6 +525,7 @@ fn skeleton() -> Vec<Node> {
                     from: Target::Input(first + k + 1),
                     to: Target::Input(first + k + 2),
                     rest: [0.0, -1.0, 0.0],
+                    hinge: true,
                 };
                 nodes.push(Node {
                     name: format!("{side}Hand{finger}{}", k + 1),
@@ -678,25 +688,21 @@ fn palm_frame(
 ) -> Result<Rotation3<f64>, ExportError> {
     let axis = p[hand + 9] - p[wrist];
     let width = p[hand + 5] - p[hand + 17];
-    align(
-        &Vector3::new(side, 0.0, 0.0),
-        &Vector3::z(),
-        &axis,
-        &width,
-    )
-    .ok_or_else(|| ExportError::Frame {
-        frame,
-        joint: input_name(hand + 9),
-        message: format!(
-            "the palm has no plane: the wrist ({}) → middle-finger base and the pinky → index \
+    align(&Vector3::new(side, 0.0, 0.0), &Vector3::z(), &axis, &width).ok_or_else(|| {
+        ExportError::Frame {
+            frame,
+            joint: input_name(hand + 9),
+            message: format!(
+                "the palm has no plane: the wrist ({}) → middle-finger base and the pinky → index \
              base are {} (the hand's rotation is undefined)",
-            input_name(wrist),
-            if axis.norm() < MIN_BONE_M || width.norm() < MIN_BONE_M {
-                "of zero length"
-            } else {
-                "parallel"
-            }
-        ),
+                input_name(wrist),
+                if axis.norm() < MIN_BONE_M || width.norm() < MIN_BONE_M {
+                    "of zero length"
+                } else {
+                    "parallel"
+                }
+            ),
+        }
     })
 }
 
@@ -801,9 +807,7 @@ pub fn fit(
             continue;
         };
         offsets[n] = match nodes[n].rest {
-            RestDir::Fixed(d) => {
-                Vector3::from(d) * length(nodes[parent].target, nodes[n].target)
-            }
+            RestDir::Fixed(d) => Vector3::from(d) * length(nodes[parent].target, nodes[n].target),
             RestDir::FingerBase => {
                 let (Target::Input(wrist), Target::Input(base)) =
                     (nodes[parent].target, nodes[n].target)
@@ -827,9 +831,7 @@ pub fn fit(
         match r {
             RestDir::Fixed(d) => Vector3::from(d),
             RestDir::FingerBase => Vector3::x(),
-            RestDir::Finger { base } => {
-                offsets[base].try_normalize(1e-12).unwrap_or(Vector3::x())
-            }
+            RestDir::Finger { base } => offsets[base].try_normalize(1e-12).unwrap_or(Vector3::x()),
         }
     };
     let ends: Vec<Option<Vector3<f64>>> = nodes
@@ -847,6 +849,8 @@ pub fn fit(
     let mut root = Vec::with_capacity(world.len());
     let mut sum = vec![0.0; WHOLE_BODY_JOINTS];
     let mut max = vec![(0.0_f64, 0_usize); WHOLE_BODY_JOINTS];
+    // Each hinge's solved reference direction (world) in the previous frame.
+    let mut hinge_side: Vec<Option<Vector3<f64>>> = vec![None; nodes.len()];
     for (f, p) in world.iter().enumerate() {
         let mut rot: Vec<Rotation3<f64>> = Vec::with_capacity(nodes.len());
         let mut pos: Vec<Joint> = Vec::with_capacity(nodes.len());
@@ -854,7 +858,10 @@ pub fn fit(
         for (n, node) in nodes.iter().enumerate() {
             let (parent_rot, here) = match node.parent {
                 Some(q) => (rot[q], pos[q] + rot[q] * offsets[n]),
-                None => (Rotation3::identity(), at(node.target, p).expect("observed root")),
+                None => (
+                    Rotation3::identity(),
+                    at(node.target, p).expect("observed root"),
+                ),
             };
             let world_rot = match node.rule {
                 Rule::Zero => parent_rot,
@@ -879,8 +886,8 @@ pub fn fit(
                         .expect("checked: the bone has a length");
                     let spare = twist.map_or(Vector3::y(), |t| Vector3::from(t.rest));
                     let carried = parent_rot * rest_p;
-                    let minimal = minimal_rotation(&carried, &obs_p, &(parent_rot * spare))
-                        * parent_rot;
+                    let minimal =
+                        minimal_rotation(&carried, &obs_p, &(parent_rot * spare)) * parent_rot;
                     match twist {
                         None => minimal,
                         Some(t) => {
@@ -888,12 +895,15 @@ pub fn fit(
                             let fallback = perp(&(minimal * rest_r), &obs_p)
                                 .try_normalize(1e-12)
                                 .unwrap_or_else(|| perp(&Vector3::y(), &obs_p));
-                            let observed = match (at(t.from, p), at(t.to, p)) {
+                            let mut observed = match (at(t.from, p), at(t.to, p)) {
                                 (Some(a), Some(b)) => (b - a)
                                     .try_normalize(MIN_BONE_M)
                                     .map_or(Vector3::zeros(), |v| perp(&v, &obs_p)),
                                 _ => Vector3::zeros(),
                             };
+                            if t.hinge && observed.dot(&hinge_side[n].unwrap_or(fallback)) < 0.0 {
+                                observed = -observed;
+                            }
                             // Below TWIST_BLEND_SIN the reference's plane is ill defined; its
                             // weight against the fallback fades out smoothly (C¹) towards zero.
                             let s = observed.norm();
@@ -906,7 +916,10 @@ pub fn fit(
                             if reference.norm() < 1e-9 {
                                 reference = fallback;
                             }
-                            align(&rest_p, &rest_r, &obs_p, &reference).unwrap_or(minimal)
+                            let solved =
+                                align(&rest_p, &rest_r, &obs_p, &reference).unwrap_or(minimal);
+                            hinge_side[n] = Some(solved * rest_r);
+                            solved
                         }
                     }
                 }
@@ -968,7 +981,10 @@ pub fn fit(
 /// A number as written: 6 decimals, no negative zero.
 fn num(v: f64) -> String {
     let s = format!("{v:.6}");
-    if s.trim_start_matches('-').bytes().all(|b| b == b'0' || b == b'.') {
+    if s.trim_start_matches('-')
+        .bytes()
+        .all(|b| b == b'0' || b == b'.')
+    {
         "0.000000".to_string()
     } else {
         s
@@ -1009,7 +1025,10 @@ impl BvhExport {
             let ind = "\t".repeat(depth);
             if opened {
                 if let Some(e) = &self.ends[n] {
-                    s += &format!("{ind}\tEnd Site\n{ind}\t{{\n{ind}\t\tOFFSET {}\n{ind}\t}}\n", v3(e));
+                    s += &format!(
+                        "{ind}\tEnd Site\n{ind}\t{{\n{ind}\t\tOFFSET {}\n{ind}\t}}\n",
+                        v3(e)
+                    );
                 }
                 s += &format!("{ind}}}\n");
                 continue;
@@ -1106,4 +1125,580 @@ pub fn export(
     let fitted = fit(poses, options)?;
     fitted.write(path)?;
     Ok(fitted.report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mocap::body15::extract;
+    use crate::mocap::bvh::{Bvh, BvhUnits};
+    use crate::mocap::JointMotion;
+
+    type Pose = [Joint; WHOLE_BODY_JOINTS];
+
+    /// One joint of the test's own generator: a rest offset from its parent (in the parent's
+    /// frame), a local rotation about `axis` by `bias + amp·sin(phase + 2π·f/period)` radians,
+    /// and the input joints it produces.
+    struct Gen {
+        parent: Option<usize>,
+        offset: [f64; 3],
+        axis: [f64; 3],
+        bias: f64,
+        amp: f64,
+        inputs: Vec<usize>,
+    }
+
+    /// A small xorshift generator, so the noisy test is reproducible without a dependency.
+    struct Rng(u64);
+    impl Rng {
+        /// Uniform in [−1, 1].
+        fn symmetric(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
+    /// A body in a Y-up world facing +Z, left at +X, built joint by joint from rotations.
+    /// Written independently of the exporter's skeleton: its pelvis, chest and palm are rigid
+    /// bodies of their own, with offsets a person might have.
+    fn generator() -> Vec<Gen> {
+        let mut g: Vec<Gen> = Vec::new();
+        let mut push = |parent: Option<usize>,
+                        offset: [f64; 3],
+                        axis: [f64; 3],
+                        bias: f64,
+                        amp: f64,
+                        inputs: Vec<usize>| {
+            g.push(Gen {
+                parent,
+                offset,
+                axis,
+                bias,
+                amp,
+                inputs,
+            });
+            g.len() - 1
+        };
+        let pelvis = push(None, [0.0; 3], [0.2, 1.0, 0.1], 0.2, 0.8, vec![]);
+        for (sx, hip, knee, ankle, ball) in [(1.0, 11, 12, 13, 14), (-1.0, 7, 8, 9, 10)] {
+            let h = push(
+                Some(pelvis),
+                [0.09 * sx, -0.04, 0.01],
+                [1.0, 0.1 * sx, 0.3 * sx],
+                -0.3,
+                0.6 * sx,
+                vec![hip],
+            );
+            let k = push(
+                Some(h),
+                [0.0, -0.42, 0.0],
+                [1.0, 0.0, 0.0],
+                0.7,
+                0.6,
+                vec![knee],
+            );
+            let a = push(
+                Some(k),
+                [0.0, -0.40, -0.01],
+                [1.0, 0.0, 0.2],
+                -0.2,
+                0.3,
+                vec![ankle],
+            );
+            push(
+                Some(a),
+                [0.0, -0.05, 0.13],
+                [1.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                vec![ball],
+            );
+        }
+        let chest = push(
+            Some(pelvis),
+            [0.0, -0.04, 0.01],
+            [1.0, 0.3, 0.2],
+            0.1,
+            0.3,
+            vec![],
+        );
+        let neck = push(
+            Some(chest),
+            [0.0, 0.45, 0.02],
+            [0.3, 1.0, 0.0],
+            0.0,
+            0.2,
+            vec![0],
+        );
+        for (sx, shoulder, elbow, wrist, hand) in [
+            (1.0, 4, 5, 6, WHOLE_LEFT_HAND),
+            (-1.0, 1, 2, 3, WHOLE_RIGHT_HAND),
+        ] {
+            let s = push(
+                Some(neck),
+                [0.16 * sx, -0.03, -0.01],
+                [0.2, 0.5, sx],
+                -0.6,
+                0.9,
+                vec![shoulder],
+            );
+            let e = push(
+                Some(s),
+                [0.28 * sx, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                -0.9 * sx,
+                0.8,
+                vec![elbow],
+            );
+            let w = push(
+                Some(e),
+                [0.25 * sx, 0.0, 0.0],
+                [1.0, 0.3, 0.5],
+                0.0,
+                0.7,
+                vec![wrist, hand],
+            );
+            // (base offset from the wrist, bone lengths) per finger, MANO order.
+            let fingers: [([f64; 3], [f64; 3]); 5] = [
+                ([0.025, -0.01, 0.025], [0.035, 0.03, 0.025]),
+                ([0.09, 0.0, 0.025], [0.04, 0.025, 0.02]),
+                ([0.095, 0.0, 0.0], [0.045, 0.03, 0.022]),
+                ([0.09, 0.0, -0.02], [0.04, 0.028, 0.02]),
+                ([0.08, 0.0, -0.038], [0.03, 0.02, 0.018]),
+            ];
+            for (f, (base, lengths)) in fingers.iter().enumerate() {
+                let dir = Vector3::new(base[0] * sx, 0.0, base[2]).normalize();
+                let first = hand + 1 + 4 * f;
+                let mut parent = push(
+                    Some(w),
+                    [base[0] * sx, base[1], base[2]],
+                    [0.0, 0.3, sx],
+                    -0.3,
+                    0.5,
+                    vec![first],
+                );
+                for (k, l) in lengths.iter().enumerate() {
+                    let o = dir * *l;
+                    let (bias, amp) = if k < 2 { (-0.5, 0.6) } else { (0.0, 0.0) };
+                    parent = push(
+                        Some(parent),
+                        [o.x, o.y, o.z],
+                        [0.0, 0.0, sx],
+                        bias,
+                        amp,
+                        vec![first + k + 1],
+                    );
+                }
+            }
+        }
+        g
+    }
+
+    /// `frames` poses in the Y-up world; `noise_m` perturbs every bone's length, per frame,
+    /// uniformly within ±noise_m.
+    fn motion(frames: usize, noise_m: f64) -> Vec<Pose> {
+        let gens = generator();
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        (0..frames)
+            .map(|f| {
+                let t = f as f64 / frames as f64 * 2.0 * PI;
+                let mut pos: Vec<Joint> = Vec::new();
+                let mut rot: Vec<Rotation3<f64>> = Vec::new();
+                let mut pose = [Joint::zeros(); WHOLE_BODY_JOINTS];
+                for (i, g) in gens.iter().enumerate() {
+                    let angle = g.bias + g.amp * (t + i as f64 * 0.7).sin();
+                    let local = Rotation3::from_axis_angle(
+                        &Unit::new_normalize(Vector3::from(g.axis)),
+                        angle,
+                    );
+                    let (p, r) = match g.parent {
+                        None => (
+                            Joint::new(0.1 * t.sin(), 1.0 + 0.05 * (2.0 * t).sin(), 0.3 * t),
+                            local,
+                        ),
+                        Some(q) => {
+                            let o = Vector3::from(g.offset);
+                            let l = o.norm();
+                            let o = o * ((l + noise_m * rng.symmetric()) / l);
+                            (pos[q] + rot[q] * o, rot[q] * local)
+                        }
+                    };
+                    for &j in &g.inputs {
+                        pose[j] = p;
+                    }
+                    pos.push(p);
+                    rot.push(r);
+                }
+                pose
+            })
+            .collect()
+    }
+
+    /// World → egomocap's camera frame, written out: x ↦ −x, y ↦ −y (the camera frame's y is
+    /// down), z kept.
+    fn to_camera(world: &[Pose]) -> Vec<Pose> {
+        world
+            .iter()
+            .map(|p| p.map(|j| Joint::new(-j.x, -j.y, j.z)))
+            .collect()
+    }
+
+    const FINGERS: [&str; 5] = ["Thumb", "Index", "Middle", "Ring", "Pinky"];
+
+    /// The BVH name (as the reader names joints and end sites) of each input joint, whole-body
+    /// order, as documented.
+    fn documented_names() -> Vec<String> {
+        let mut v: Vec<String> = [
+            "Neck",
+            "RightArm",
+            "RightForeArm",
+            "RightHand",
+            "LeftArm",
+            "LeftForeArm",
+            "LeftHand",
+            "RightUpLeg",
+            "RightLeg",
+            "RightFoot",
+            "RightToeBase",
+            "LeftUpLeg",
+            "LeftLeg",
+            "LeftFoot",
+            "LeftToeBase",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for side in ["Left", "Right"] {
+            v.push(format!("{side}Hand"));
+            for f in FINGERS {
+                for k in 1..=3 {
+                    v.push(format!("{side}Hand{f}{k}"));
+                }
+                v.push(format!("{side}Hand{f}3_end"));
+            }
+        }
+        v
+    }
+
+    fn read_back(text: &str) -> JointMotion {
+        Bvh::parse(Path::new("export.bvh"), text)
+            .expect("the reader accepts the export")
+            .to_motion(BvhUnits::Scale(0.01), "export.bvh")
+    }
+
+    /// Read-back distance (mm) of every input joint in every frame.
+    fn distances(motion: &JointMotion, world: &[Pose]) -> Vec<Vec<f64>> {
+        let idx: Vec<usize> = documented_names()
+            .iter()
+            .map(|n| motion.index_of(n).unwrap_or_else(|| panic!("no joint {n}")))
+            .collect();
+        motion
+            .positions
+            .iter()
+            .zip(world)
+            .map(|(got, want)| {
+                idx.iter()
+                    .zip(want)
+                    .map(|(&i, w)| (got[i] - w).norm() * 1e3)
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn constant_bones_read_back_onto_the_joints() {
+        let world = motion(60, 0.0);
+        let fitted = fit(&to_camera(&world), &ExportOptions::camera_frame(30.0)).unwrap();
+        let d = distances(&read_back(&fitted.to_text()), &world);
+        let worst = d.iter().flatten().copied().fold(0.0, f64::max);
+        assert!(worst < 1e-3, "read back {worst} mm from the joints");
+        assert!(
+            fitted.report().max_mm < 1e-3,
+            "{}",
+            fitted.report().summary(5)
+        );
+    }
+
+    #[test]
+    fn noisy_bones_read_back_within_the_stated_error() {
+        let world = motion(80, 0.005);
+        let fitted = fit(&world, &ExportOptions::y_up(30.0)).unwrap();
+        let report = fitted.report();
+        let d = distances(&read_back(&fitted.to_text()), &world);
+        for (j, stated) in report.joints.iter().enumerate() {
+            let got: Vec<f64> = d.iter().map(|f| f[j]).collect();
+            let max = got.iter().copied().fold(0.0, f64::max);
+            let mean = got.iter().sum::<f64>() / got.len() as f64;
+            assert!(
+                max <= stated.max_mm + 1.0,
+                "{}: {max} mm > {stated:?}",
+                stated.name
+            );
+            assert!(
+                (mean - stated.mean_mm).abs() <= 1.0,
+                "{}: mean {mean} vs {stated:?}",
+                stated.name
+            );
+        }
+        // Lengths vary by up to ±5 mm per bone, so the fit cannot be exact. Each bone is aimed
+        // from the exported joint, so a joint's error is that of its own bone and of the few
+        // that set its parent's frame (a fingertip's: the palm's), not the sum along its chain
+        // of up to 11 bones from the root (which could reach 55 mm).
+        assert!(report.mean_mm > 0.5, "{}", report.summary(5));
+        assert!(report.mean_mm < 5.0, "{}", report.summary(5));
+        assert!(report.max_mm < 25.0, "{}", report.summary(5));
+        println!("{}", report.summary(8));
+    }
+
+    #[test]
+    fn the_file_is_well_formed_as_documented() {
+        let world = motion(25, 0.0);
+        let fitted = fit(&to_camera(&world), &ExportOptions::camera_frame(25.0)).unwrap();
+        let text = fitted.to_text();
+        let bvh = Bvh::parse(Path::new("export.bvh"), &text).unwrap();
+        let mut want: Vec<String> = vec!["Hips".into()];
+        for side in ["Left", "Right"] {
+            for j in ["UpLeg", "Leg", "Foot", "ToeBase"] {
+                want.push(format!("{side}{j}"));
+            }
+            want.push(format!("{side}ToeBase_end"));
+        }
+        want.extend(["Spine", "Neck", "Head", "Head_end"].map(String::from));
+        for side in ["Left", "Right"] {
+            for j in ["Shoulder", "Arm", "ForeArm", "Hand"] {
+                want.push(format!("{side}{j}"));
+            }
+            for f in FINGERS {
+                for k in 1..=3 {
+                    want.push(format!("{side}Hand{f}{k}"));
+                }
+                want.push(format!("{side}Hand{f}3_end"));
+            }
+        }
+        assert_eq!(bvh.names(), want);
+        assert_eq!(want.len(), 63, "50 joints and 13 end sites");
+        assert!((bvh.fps() - 25.0).abs() < 1e-9);
+        let m = bvh.to_motion(BvhUnits::Auto, "export.bvh");
+        assert_eq!(m.frames(), 25);
+        // Centimetres: the reader's unit guess (from the rest pose's height) agrees.
+        assert_eq!(super::super::bvh::guess_units(&bvh.rest_pose()), 0.01);
+        assert!(
+            text.contains("CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation")
+        );
+        assert_eq!(
+            text.matches("CHANNELS 3 Zrotation Xrotation Yrotation")
+                .count(),
+            49
+        );
+        assert!(!text.contains("NaN") && !text.contains("inf"));
+        // Every motion line has 6 + 49·3 values.
+        let motion_lines: Vec<&str> = text
+            .lines()
+            .skip_while(|l| !l.starts_with("Frame Time"))
+            .skip(1)
+            .collect();
+        assert_eq!(motion_lines.len(), 25);
+        assert!(motion_lines
+            .iter()
+            .all(|l| l.split_whitespace().count() == 153));
+    }
+
+    #[test]
+    fn camera_frame_input_stands_up_facing_forward() {
+        // In the camera frame the body hangs below the camera (y down) and the wearer's left
+        // is at −x; exported, the neck is above the feet and the left side at +X.
+        let world = motion(5, 0.0);
+        let camera = to_camera(&world);
+        assert!(
+            camera[0][14].y > camera[0][0].y,
+            "the test's feet are below in the camera frame"
+        );
+        let m = read_back(
+            &fit(&camera, &ExportOptions::camera_frame(30.0))
+                .unwrap()
+                .to_text(),
+        );
+        let neck = m.index_of("Neck").unwrap();
+        let toe = m.index_of("LeftToeBase").unwrap();
+        let (l, r) = (
+            m.index_of("LeftArm").unwrap(),
+            m.index_of("RightArm").unwrap(),
+        );
+        for f in &m.positions {
+            assert!(f[neck].y > f[toe].y + 0.5);
+        }
+        let rest = &m.rest;
+        assert!(rest[l].x > rest[r].x + 0.2, "rest T-pose: left arm at +X");
+        assert!(rest[neck].y > rest[toe].y + 1.0, "rest pose upright");
+    }
+
+    #[test]
+    fn body15_recognises_the_exported_skeleton() {
+        let world = motion(20, 0.0);
+        let fitted = fit(&world, &ExportOptions::y_up(30.0)).unwrap();
+        let track = extract(&read_back(&fitted.to_text())).unwrap();
+        assert_eq!(track.profile, "motionbuilder-bvh");
+        for (got, want) in track.body.iter().zip(&world) {
+            for j in 0..15 {
+                assert!((got[j] - want[j]).norm() < 1e-6, "joint {}", BODY_NAMES[j]);
+            }
+        }
+    }
+
+    #[test]
+    fn a_zero_length_bone_names_the_frame_and_joint() {
+        let mut world = motion(6, 0.0);
+        world[3][5] = world[3][4]; // left elbow on the left shoulder
+        let err = fit(&world, &ExportOptions::y_up(30.0)).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("frame 3")
+                && text.contains("left_elbow")
+                && text.contains("left_shoulder"),
+            "{text}"
+        );
+        assert!(matches!(err, ExportError::Frame { frame: 3, .. }));
+
+        let mut world = motion(6, 0.0);
+        world[2][WHOLE_RIGHT_HAND + 8] = world[2][WHOLE_RIGHT_HAND + 7];
+        let text = fit(&world, &ExportOptions::y_up(30.0))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            text.contains("frame 2") && text.contains("right_hand_index_tip"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_nan_joint_is_refused_and_nothing_is_written() {
+        let dir = std::env::temp_dir().join(format!("egomocap-bvh-export-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("nan.bvh");
+        let mut world = motion(6, 0.0);
+        world[4][8].y = f64::NAN;
+        let err = export(&world, &ExportOptions::y_up(30.0), &path).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("frame 4") && text.contains("right_knee") && text.contains("not finite"),
+            "{text}"
+        );
+        assert!(!path.exists());
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "no temporary file left"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn bad_options_are_refused() {
+        let world = motion(3, 0.0);
+        assert_eq!(
+            fit(&[], &ExportOptions::y_up(30.0)).unwrap_err(),
+            ExportError::Empty
+        );
+        for fps in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                fit(&world, &ExportOptions::y_up(fps)),
+                Err(ExportError::Fps(_))
+            ));
+        }
+        let mut o = ExportOptions::y_up(30.0);
+        o.to_world = Rotation3::from_matrix_unchecked(Matrix3::new(
+            1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0,
+        ));
+        assert!(
+            matches!(fit(&world, &o), Err(ExportError::ToWorld(_))),
+            "a reflection"
+        );
+    }
+
+    #[test]
+    fn export_writes_atomically_over_an_old_file() {
+        let dir = std::env::temp_dir().join(format!("egomocap-bvh-write-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("take.bvh");
+        std::fs::write(&path, "old").unwrap();
+        let world = motion(4, 0.0);
+        let report = export(&world, &ExportOptions::y_up(30.0), &path).unwrap();
+        assert!(report.max_mm < 1e-3);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with("HIERARCHY\nROOT Hips\n"));
+        assert_eq!(read_back(&text).frames(), 4);
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            1,
+            "only the BVH remains"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn unit_scales_offsets_and_positions() {
+        let world = motion(3, 0.0);
+        let mut o = ExportOptions::y_up(30.0);
+        o.unit = LengthUnit::Millimetres;
+        let text = fit(&world, &o).unwrap().to_text();
+        let m = Bvh::parse(Path::new("mm.bvh"), &text)
+            .unwrap()
+            .to_motion(BvhUnits::Scale(0.001), "mm");
+        let neck = m.index_of("Neck").unwrap();
+        assert!((m.positions[1][neck] - world[1][0]).norm() < 1e-6);
+    }
+
+    #[test]
+    fn zxy_angles_rebuild_the_rotation_even_at_gimbal_lock() {
+        let mut rng = Rng(12345);
+        let mut cases: Vec<Rotation3<f64>> = (0..200)
+            .map(|_| {
+                Rotation3::from_euler_angles(
+                    PI * rng.symmetric(),
+                    PI * rng.symmetric(),
+                    PI * rng.symmetric(),
+                )
+            })
+            .collect();
+        // x = ±90°, written out with the reader's convention Rz·Rx·Ry.
+        for x in [90.0, -90.0] {
+            cases.push(axis_rotation(2, 30.0) * axis_rotation(0, x) * axis_rotation(1, -50.0));
+        }
+        for r in cases {
+            let a = zxy_degrees(&r);
+            let back = axis_rotation(2, a[0]) * axis_rotation(0, a[1]) * axis_rotation(1, a[2]);
+            assert!((back.matrix() - r.matrix()).norm() < 1e-9, "{a:?}");
+            // Unwrapped near an arbitrary previous triple: the same rotation, within a half
+            // turn of it per angle sum.
+            let prev = [400.0, 170.0, -300.0];
+            let u = unwrap_near(a, &prev);
+            let back = axis_rotation(2, u[0]) * axis_rotation(0, u[1]) * axis_rotation(1, u[2]);
+            assert!((back.matrix() - r.matrix()).norm() < 1e-9, "{u:?}");
+            assert!(
+                (0..3).all(|i| (u[i] - prev[i]).abs() <= 180.0 + 1e-9),
+                "{u:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn angles_have_no_jumps_between_frames() {
+        // 240 frames of a smooth motion: consecutive frames differ by a few degrees, so no
+        // channel may jump by more than 30° (a ±180° or 360° wrap would).
+        let world = motion(240, 0.0);
+        let text = fit(&world, &ExportOptions::y_up(60.0)).unwrap().to_text();
+        let rows: Vec<Vec<f64>> = text
+            .lines()
+            .skip_while(|l| !l.starts_with("Frame Time"))
+            .skip(1)
+            .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+            .collect();
+        for w in rows.windows(2) {
+            for (c, (a, b)) in w[0].iter().zip(&w[1]).enumerate().skip(3) {
+                assert!((b - a).abs() < 30.0, "channel {c}: {a} → {b}");
+            }
+        }
+    }
 }
