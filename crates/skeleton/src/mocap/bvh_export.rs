@@ -55,7 +55,10 @@
 //!
 //! Where the reference is nearly parallel to the bone (a straight arm, leg or finger), its
 //! plane is undefined; the twist then blends smoothly, below [`TWIST_BLEND_SIN`], into the twist
-//! the minimal rotation alone gives, so rotations stay continuous. A bone is aimed from where
+//! the minimal rotation alone gives, so rotations stay continuous. The bending joints' references
+//! (knee, elbow, fingers) fix the bending plane but not its side, which follows the previous
+//! frame: a finger straightening into hyperextension bends the other way instead of twisting by
+//! a half turn. A bone is aimed from where
 //! the exported skeleton has put its joint (not where the input has it), so length errors do not
 //! pile up along a chain.
 //!
@@ -254,7 +257,7 @@ enum RestDir {
     Fixed([f64; 3]),
     /// A finger base: its offset is the median of its place in the hand's frame.
     FingerBase,
-    /// A bone of a finger: along the finger's base offset (`node` is the base's node).
+    /// A bone of a finger: along the finger's base offset (`base` is the base's node).
     Finger {
         base: usize,
     },
