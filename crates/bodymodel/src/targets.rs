@@ -132,7 +132,7 @@ impl Target {
         Ok(t)
     }
 
-    /// Vertex `k`-th entry's offset in decimetres.
+    /// The offset of entry `k` (vertex `indices[k]`) in decimetres.
     pub fn offset_dm(&self, k: usize) -> nalgebra::Vector3<f64> {
         let d = self.offsets[k];
         nalgebra::Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64) * OFFSET_UNIT_DM
@@ -443,6 +443,8 @@ pub struct MacroTargets {
     pub missing: Vec<String>,
     /// Per family: word indices (one per variable) → index into `targets`.
     lookup: Vec<HashMap<Vec<u8>, usize>>,
+    /// Per target, its family's index in [`MacroDefs::families`].
+    family_of: Vec<usize>,
 }
 
 impl MacroTargets {
@@ -453,9 +455,10 @@ impl MacroTargets {
             names: Vec::new(),
             missing: Vec::new(),
             lookup: Vec::new(),
+            family_of: Vec::new(),
             defs,
         };
-        for fam in &out.defs.families {
+        for (fi, fam) in out.defs.families.iter().enumerate() {
             let mut map = HashMap::new();
             // Every combination of the variables' words that have files ("" words have none).
             let mut combos: Vec<Vec<u8>> = vec![Vec::new()];
@@ -491,6 +494,7 @@ impl MacroTargets {
                 map.insert(c, out.targets.len());
                 out.targets.push(Target::load(&path, vertex_count)?);
                 out.names.push(name);
+                out.family_of.push(fi);
             }
             out.lookup.push(map);
         }
@@ -532,14 +536,10 @@ impl MacroTargets {
 
     /// Whether target `t` belongs to a family that involves variable `variable`.
     pub fn family_has(&self, t: usize, variable: &str) -> bool {
-        let Some(v) = self.defs.variables.iter().position(|x| x.name == variable) else {
-            return false;
-        };
-        self.defs
-            .families
+        let fam = &self.defs.families[self.family_of[t]];
+        fam.variables
             .iter()
-            .zip(&self.lookup)
-            .any(|(f, m)| f.variables.contains(&v) && m.values().any(|&x| x == t))
+            .any(|&v| self.defs.variables[v].name == variable)
     }
 
     /// Heap bytes held by the targets' arrays.
