@@ -43,36 +43,30 @@ pub fn run(args: SynthArgs) -> Result<()> {
     }
 }
 
-/// Motion files under `paths` (folders searched recursively), sorted so runs are repeatable.
-fn motion_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+/// Motion files under `paths` (folders searched recursively), sorted so runs are repeatable,
+/// each with whether it was named itself (not found in a folder); and the DeepMimic character
+/// files found there.
+fn motion_files(paths: &[PathBuf]) -> Result<(Vec<(PathBuf, bool)>, Vec<PathBuf>)> {
     let mut out = Vec::new();
-    let mut stack: Vec<PathBuf> = paths.to_vec();
-    while let Some(p) = stack.pop() {
+    let mut characters = Vec::new();
+    let mut stack: Vec<(PathBuf, bool)> = paths.iter().map(|p| (p.clone(), true)).collect();
+    while let Some((p, named)) = stack.pop() {
         if p.is_dir() {
             for e in std::fs::read_dir(&p).with_context(|| format!("reading {p:?}"))? {
-                stack.push(e?.path());
+                stack.push((e?.path(), false));
             }
         } else if !p.exists() {
             return Err(bad_input!("motion {p:?} does not exist"));
-        } else {
-            let name = p
-                .file_name()
-                .map(|n| n.to_string_lossy().to_ascii_lowercase())
-                .unwrap_or_default();
-            let ext = p
-                .extension()
-                .map(|e| e.to_string_lossy().to_ascii_lowercase())
-                .unwrap_or_default();
-            let clip =
-                ext == "bvh" || ext == "amc" || (ext == "txt" && name.starts_with("humanoid3d_"));
-            if clip {
-                out.push(p);
-            }
+        } else if p.file_name().is_some_and(|n| n == "char_humanoid3d.txt") {
+            characters.push(p);
+        } else if named || egomocap_data::corpus::is_motion_file(&p) {
+            out.push((p, named));
         }
     }
     out.sort();
     out.dedup();
-    Ok(out)
+    characters.sort();
+    Ok((out, characters))
 }
 
 pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
@@ -87,26 +81,43 @@ pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
     } else {
         paths.to_vec()
     };
-    let files = motion_files(&paths)?;
+    let (files, characters) = motion_files(&paths)?;
     if files.is_empty() {
         return Err(bad_input!(
-            "no motion files (.bvh, .amc, humanoid3d_*.txt) under {paths:?}"
+            "no motion files (.bvh, .fbx, .amc, humanoid3d_*.txt) under {paths:?}"
         ));
     }
-    files
-        .iter()
-        .map(|f| {
-            let m = load_motion(f, &LoadOptions::default())?;
-            let track = extract(&m)?;
-            Ok(MotionSource {
+    let mut sources = Vec::with_capacity(files.len());
+    for (f, named) in &files {
+        // A DeepMimic clip whose character file is not beside it (deepmimic-long/) takes the
+        // one found in the folders searched.
+        let options = LoadOptions {
+            character: (!f.with_file_name("char_humanoid3d.txt").exists())
+                .then(|| characters.first().cloned())
+                .flatten(),
+            ..LoadOptions::default()
+        };
+        let loaded = load_motion(f, &options)
+            .map_err(anyhow::Error::from)
+            .and_then(|m| Ok(extract(&m)?));
+        match loaded {
+            Ok(track) => sources.push(MotionSource {
                 name: f
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
                     .unwrap_or_default(),
                 track,
-            })
-        })
-        .collect()
+            }),
+            Err(e) if *named => return Err(e),
+            // A file found in a folder that cannot be used is named and left out, as
+            // `mocap corpus build` lists it.
+            Err(e) => eprintln!("left out {}: {e:#}", f.display()),
+        }
+    }
+    if sources.is_empty() {
+        return Err(bad_input!("no usable motion under {paths:?}"));
+    }
+    Ok(sources)
 }
 
 /// Both hands of every Leap take under `paths` (files, or folders of `.csv` files; sorted, so

@@ -55,7 +55,9 @@ const MIN_SECONDS: f64 = 1.0;
 /// pose a converter put before the motion (cgspeed's and iClone's T-pose frame 0).
 const REST_FRAME_DEG: f64 = 15.0;
 
-fn is_motion_file(p: &Path) -> bool {
+/// Whether `p` is a motion file the corpus reads: `*.bvh`, `*.fbx`, `*.amc` or a DeepMimic
+/// `humanoid3d_*.txt` clip (the folders also hold licence texts and character files).
+pub fn is_motion_file(p: &Path) -> bool {
     let name = p
         .file_name()
         .map(|n| n.to_string_lossy().to_ascii_lowercase())

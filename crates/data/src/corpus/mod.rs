@@ -28,7 +28,7 @@ use nalgebra::{Rotation3, UnitQuaternion};
 use ndarray::{Array1, Array2, Array3};
 use serde::{Deserialize, Serialize};
 
-pub use build::{build, BuildOptions};
+pub use build::{build, is_motion_file, BuildOptions};
 pub use dedup::{clip_distance_deg, DUPLICATE_CORRELATION, DUPLICATE_DEG};
 pub use kinds::{kind_of, KINDS};
 pub use stats::{pose_embedding, Stats, Tally};
