@@ -217,7 +217,7 @@ mod tests {
                 "motionbuilder-bvh",
             ),
             (
-                "converted-from-accad/Male1_A4_LookAround_ue.bvh",
+                "converted-from-accad/Male1_A5_PickUpBox_ue.bvh",
                 "unreal-mannequin",
             ),
             (
