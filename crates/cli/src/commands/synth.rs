@@ -43,10 +43,15 @@ pub fn run(args: SynthArgs) -> Result<()> {
     }
 }
 
-/// Motion files under `paths` (folders searched recursively), sorted so runs are repeatable,
-/// each with whether it was named itself (not found in a folder); and the DeepMimic character
-/// files found there.
-fn motion_files(paths: &[PathBuf]) -> Result<(Vec<(PathBuf, bool)>, Vec<PathBuf>)> {
+/// What [`motion_files`] finds: each motion file with whether it was named itself (not found
+/// in a folder), and the DeepMimic character files.
+struct FoundMotions {
+    files: Vec<(PathBuf, bool)>,
+    characters: Vec<PathBuf>,
+}
+
+/// Motion files under `paths` (folders searched recursively), sorted so runs are repeatable.
+fn motion_files(paths: &[PathBuf]) -> Result<FoundMotions> {
     let mut out = Vec::new();
     let mut characters = Vec::new();
     let mut stack: Vec<(PathBuf, bool)> = paths.iter().map(|p| (p.clone(), true)).collect();
@@ -66,7 +71,10 @@ fn motion_files(paths: &[PathBuf]) -> Result<(Vec<(PathBuf, bool)>, Vec<PathBuf>
     out.sort();
     out.dedup();
     characters.sort();
-    Ok((out, characters))
+    Ok(FoundMotions {
+        files: out,
+        characters,
+    })
 }
 
 pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
@@ -81,7 +89,7 @@ pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
     } else {
         paths.to_vec()
     };
-    let (files, characters) = motion_files(&paths)?;
+    let FoundMotions { files, characters } = motion_files(&paths)?;
     if files.is_empty() {
         return Err(bad_input!(
             "no motion files (.bvh, .fbx, .amc, humanoid3d_*.txt) under {paths:?}"
