@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Renders the seven training sets of models/body-small (README, "Datasets") byte for byte as the
+# Renders the seven training sets of models/body-small (docs/datasets.md) byte for byte as the
 # shipped network saw them: the Leap wrist placed as before 2026-12-21 (`--leap-wrist
 # palm-doubled`), and without the hand crops, which the body network does not read (they do
 # not change the frames). Sets that are already there are skipped.

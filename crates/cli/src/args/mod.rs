@@ -77,7 +77,8 @@ pub enum Command {
     Eval(EvalArgs),
     /// Generates a synthetic egocentric dataset (or previews / summarises one).
     Synth(SynthArgs),
-    /// Motion-capture files: what is in them, and how they look from the head-mounted camera.
+    /// Motion-capture files: what is in them, how they look from the head-mounted camera, and all
+    /// of them as one corpus (`mocap corpus build | stats`).
     #[command(subcommand)]
     Mocap(MocapCommand),
     /// Trains a network (resumes a run folder that has a checkpoint).
