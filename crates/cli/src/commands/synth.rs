@@ -206,7 +206,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
         }
     };
     let (sources, motion_names) = match &args.corpus {
-        Some(dir) => corpus_sources(dir, args.split)?,
+        Some(dir) => corpus_sources(&egomocap_data::corpus::Corpus::read(dir)?, dir, args.split)?,
         None => {
             let sources = load_sources(&args.motions)?;
             let names = sources.iter().map(|s| s.name.clone()).collect();
@@ -597,11 +597,11 @@ const CORPUS_SLOTS: usize = 1024;
 /// its own — in an order shuffled from the corpus alone, so that sequence i's motion depends
 /// on the corpus and i only. Also the names `meta.json` records.
 pub(crate) fn corpus_sources(
+    corpus: &egomocap_data::corpus::Corpus,
     dir: &Path,
     split: egomocap_data::corpus::Split,
 ) -> Result<(Vec<MotionSource>, Vec<String>)> {
     use rand::seq::SliceRandom;
-    let corpus = egomocap_data::corpus::Corpus::read(dir)?;
     let clips: Vec<_> = corpus.split(split).collect();
     if clips.is_empty() {
         return Err(bad_input!(
@@ -663,17 +663,16 @@ pub(crate) fn corpus_sources(
 /// The clips of one split of a corpus, each once, in the manifest's order (for held-out
 /// evaluation, where weighting would repeat clips).
 pub(crate) fn corpus_clips(
-    dir: &Path,
+    corpus: &egomocap_data::corpus::Corpus,
     split: egomocap_data::corpus::Split,
-) -> Result<Vec<MotionSource>> {
-    let corpus = egomocap_data::corpus::Corpus::read(dir)?;
-    Ok(corpus
+) -> Vec<MotionSource> {
+    corpus
         .split(split)
         .map(|(c, t)| MotionSource {
             name: c.id.clone(),
             track: t.clone(),
         })
-        .collect())
+        .collect()
 }
 
 /// `synth merge`: copies every shard's sequences into `out`, after checking that all shards

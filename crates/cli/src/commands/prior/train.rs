@@ -24,8 +24,9 @@ pub(super) fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
     let corpus = match &args.corpus {
         Some(dir) => {
             use egomocap_data::corpus::Split;
-            let (train, _) = crate::commands::synth::corpus_sources(dir, Split::Train)?;
-            let test = crate::commands::synth::corpus_clips(dir, Split::Test)?;
+            let corpus = egomocap_data::corpus::Corpus::read(dir)?;
+            let (train, _) = crate::commands::synth::corpus_sources(&corpus, dir, Split::Train)?;
+            let test = crate::commands::synth::corpus_clips(&corpus, Split::Test);
             Some((train, test))
         }
         None => None,
