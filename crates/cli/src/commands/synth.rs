@@ -587,66 +587,16 @@ fn stats(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Slots of the weighted round-robin a corpus's clips are drawn through (sequence i plays
-/// slot i mod SLOTS).
-const CORPUS_SLOTS: usize = 1024;
-
-/// The clips of one split of a corpus as the generator's sources: a list of
-/// [`CORPUS_SLOTS`] entries in which each clip appears in proportion to its weight — each
-/// kind of motion weighted by the square root of its minutes, each clip within its kind by
-/// its own — in an order shuffled from the corpus alone, so that sequence i's motion depends
-/// on the corpus and i only. Also the names `meta.json` records.
+/// The clips of one split of a corpus as the generator's sources
+/// ([`egomocap_synth::dataset::corpus_sources`]), and the names `meta.json` records.
 pub(crate) fn corpus_sources(
     corpus: &egomocap_data::corpus::Corpus,
     dir: &Path,
     split: egomocap_data::corpus::Split,
 ) -> Result<(Vec<MotionSource>, Vec<String>)> {
-    use rand::seq::SliceRandom;
+    let sources = egomocap_synth::dataset::corpus_sources(corpus, split)
+        .map_err(|e| bad_input!("{}: {e}", dir.display()))?;
     let clips: Vec<_> = corpus.split(split).collect();
-    if clips.is_empty() {
-        return Err(bad_input!(
-            "{}: no clips in its {} split",
-            dir.display(),
-            split.name()
-        ));
-    }
-    let mut kind_minutes = std::collections::BTreeMap::<&str, f64>::new();
-    for (c, _) in &clips {
-        *kind_minutes.entry(c.kind.as_str()).or_default() += c.seconds() / 60.0;
-    }
-    let kind_total: f64 = kind_minutes.values().map(|m| m.sqrt()).sum();
-    let weights: Vec<f64> = clips
-        .iter()
-        .map(|(c, _)| {
-            let km = kind_minutes[c.kind.as_str()];
-            km.sqrt() / kind_total * (c.seconds() / 60.0) / km
-        })
-        .collect();
-    // Largest remainders, every clip at least one slot.
-    let slots = CORPUS_SLOTS.max(clips.len());
-    let exact: Vec<f64> = weights.iter().map(|w| w * slots as f64).collect();
-    let mut counts: Vec<usize> = exact.iter().map(|e| (e.floor() as usize).max(1)).collect();
-    let mut order: Vec<usize> = (0..clips.len()).collect();
-    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())));
-    let mut k = 0;
-    while counts.iter().sum::<usize>() < slots {
-        counts[order[k % order.len()]] += 1;
-        k += 1;
-    }
-    let mut list: Vec<usize> = counts
-        .iter()
-        .enumerate()
-        .flat_map(|(i, &n)| std::iter::repeat_n(i, n))
-        .collect();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(clips.len() as u64);
-    list.shuffle(&mut rng);
-    let sources = list
-        .iter()
-        .map(|&i| MotionSource {
-            name: clips[i].0.id.clone(),
-            track: clips[i].1.clone(),
-        })
-        .collect();
     let names = vec![format!(
         "corpus {} ({} split: {} clips, {:.1} min, {} slots)",
         std::fs::canonicalize(dir)
@@ -655,24 +605,9 @@ pub(crate) fn corpus_sources(
         split.name(),
         clips.len(),
         clips.iter().map(|(c, _)| c.seconds()).sum::<f64>() / 60.0,
-        list.len()
+        sources.len()
     )];
     Ok((sources, names))
-}
-
-/// The clips of one split of a corpus, each once, in the manifest's order (for held-out
-/// evaluation, where weighting would repeat clips).
-pub(crate) fn corpus_clips(
-    corpus: &egomocap_data::corpus::Corpus,
-    split: egomocap_data::corpus::Split,
-) -> Vec<MotionSource> {
-    corpus
-        .split(split)
-        .map(|(c, t)| MotionSource {
-            name: c.id.clone(),
-            track: t.clone(),
-        })
-        .collect()
 }
 
 /// `synth merge`: copies every shard's sequences into `out`, after checking that all shards

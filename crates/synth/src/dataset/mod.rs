@@ -17,6 +17,7 @@
 //! `generate` (the options applied, the room, the renders), `labels` (`labels.npz`) and
 //! `folder` (the dataset's folder written atomically and checked on resume).
 
+mod corpus_draw;
 mod folder;
 mod generate;
 mod labels;
@@ -27,6 +28,7 @@ mod test_settings;
 
 use std::path::{Path, PathBuf};
 
+pub use corpus_draw::{corpus_clips, corpus_sources, EmptySplit, CORPUS_SLOTS};
 pub use egomocap_skeleton::mocap::leap::LeapWrist;
 pub use folder::{
     read_meta, sequence_done, sequence_name, write_or_check_meta, write_sequence, JPEG_QUALITY,

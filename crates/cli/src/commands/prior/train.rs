@@ -25,8 +25,9 @@ pub(super) fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
         Some(dir) => {
             use egomocap_data::corpus::Split;
             let corpus = egomocap_data::corpus::Corpus::read(dir)?;
-            let (train, _) = crate::commands::synth::corpus_sources(&corpus, dir, Split::Train)?;
-            let test = crate::commands::synth::corpus_clips(&corpus, Split::Test);
+            let train = egomocap_synth::dataset::corpus_sources(&corpus, Split::Train)
+                .map_err(|e| bad_input!("{}: {e}", dir.display()))?;
+            let test = egomocap_synth::dataset::corpus_clips(&corpus, Split::Test);
             Some((train, test))
         }
         None => None,
