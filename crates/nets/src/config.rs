@@ -81,6 +81,20 @@ pub struct BodyNetConfig {
     /// uses it for frames whose camera is not given otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<egomocap_geometry::OcamCalib>,
+    /// Where FisheyeViT's sampling grid comes from: `None` (every preset) computes it from the
+    /// camera (§2.2–2.3); a file name, relative to the folder of the configuration file, reads
+    /// the grid an official checkpoint carries (`backbone.fisheye2sphere.patches_2d`, §2.1):
+    /// a float32 `.npy` of shape `(N², M, M, 2)` holding grid values `g` (`g_x` then `g_y`),
+    /// sampled at 256² input index `(g + 1)/2·255`. Only for the frames of the trained camera;
+    /// another camera, and the flip and roll views, get grids computed from the calibration.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling_grid: Option<String>,
+    /// At inference, accumulate the soft-argmax's normaliser and moments in float64 (and
+    /// unproject in float64), as the official network's float64 value: a float32 softmax over
+    /// 64³ voxels normalises with a relative error near 2e-4, 0.4 mm at 1 m
+    /// (docs/official-checkpoints.md). Off in every preset, whose numbers stay as trained.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub exact_soft_argmax: bool,
 }
 
 /// Side of the square network input, pixels (§1.5).

@@ -92,18 +92,51 @@ impl Tokeniser {
             }
             InputConfig::Plain { .. } => None,
         };
-        // Input pixel x ↔ u = 4x + 1.5 + 128, y ↔ v = 4y + 1.5; disc (u−640)² + (v−512)² ≤ 509².
-        let disc = (0..INPUT_SIDE * INPUT_SIDE)
-            .map(|i| {
-                let (x, y) = ((i % INPUT_SIDE) as f64, (i / INPUT_SIDE) as f64);
-                let (u, v) = (4.0 * x + 1.5 + 128.0, 4.0 * y + 1.5);
-                (u - 640.0).powi(2) + (v - 512.0).powi(2) <= 509.0f64.powi(2)
+        Ok(Tokeniser {
+            input: *input,
+            plan,
+            disc: disc(),
+        })
+    }
+
+    /// The FisheyeViT tokeniser that samples at the grid values `grid` as an official
+    /// checkpoint stores them (`patches_2d`, `(N², M, M, 2)` row-major, `(g_x, g_y)` per
+    /// sample, §2.3) instead of a grid computed from a camera: `grid_sample(align_corners=True)`
+    /// reads 256² input index `(g + 1)/2·255`, bilinear, zero outside (§2.4). The error says
+    /// when the grid does not fit `input`.
+    pub fn from_grid_values(input: &InputConfig, grid: &[f32]) -> Result<Self, DataError> {
+        let InputConfig::Fisheye {
+            patches,
+            patch_size,
+            ..
+        } = *input
+        else {
+            return Err(DataError::Dataset(
+                "a sampling grid needs the fisheye (tangent-patch) input".into(),
+            ));
+        };
+        let want = patches * patches * patch_size * patch_size * 2;
+        if grid.len() != want {
+            return Err(DataError::Dataset(format!(
+                "the sampling grid has {} values, the input ({patches}² patches of \
+                 {patch_size}² samples) needs {want}",
+                grid.len()
+            )));
+        }
+        let scale = (INPUT_SIDE as f64 - 1.0) / 2.0;
+        let points: Vec<egomocap_geometry::Pixel> = grid
+            .chunks_exact(2)
+            .map(|g| {
+                egomocap_geometry::Pixel::new(
+                    (f64::from(g[0]) + 1.0) * scale,
+                    (f64::from(g[1]) + 1.0) * scale,
+                )
             })
             .collect();
         Ok(Tokeniser {
             input: *input,
-            plan,
-            disc,
+            plan: Some(BilinearPlan::new(&points, INPUT_SIDE, INPUT_SIDE)),
+            disc: disc(),
         })
     }
 
@@ -161,6 +194,18 @@ impl Tokeniser {
         }
         out
     }
+}
+
+/// The reference disc mask (§1.5) per 256² input pixel: input pixel x ↔ u = 4x + 1.5 + 128,
+/// y ↔ v = 4y + 1.5; inside when (u−640)² + (v−512)² ≤ 509².
+fn disc() -> Vec<bool> {
+    (0..INPUT_SIDE * INPUT_SIDE)
+        .map(|i| {
+            let (x, y) = ((i % INPUT_SIDE) as f64, (i / INPUT_SIDE) as f64);
+            let (u, v) = (4.0 * x + 1.5 + 128.0, 4.0 * y + 1.5);
+            (u - 640.0).powi(2) + (v - 512.0).powi(2) <= 509.0f64.powi(2)
+        })
+        .collect()
 }
 
 /// Brightness ×0.65–1.35, contrast ×0.7–1.3, saturation ×0.6–1.4, channel gains ±10 %, noise

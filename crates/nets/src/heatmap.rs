@@ -15,15 +15,15 @@ use crate::config::JOINTS;
 
 /// One ConvTranspose2d(k4, s2, p1, no bias) + BatchNorm + ReLU stage.
 #[derive(Module, Debug)]
-struct Upsample {
-    deconv: ConvTranspose2d,
-    norm: BatchNorm,
+pub(crate) struct Upsample {
+    pub(crate) deconv: ConvTranspose2d,
+    pub(crate) norm: BatchNorm,
 }
 
 /// The head.
 #[derive(Module, Debug)]
 pub struct HeatmapHead {
-    stages: Vec<Upsample>,
+    pub(crate) stages: Vec<Upsample>,
     /// A learned scale of the logits before the softmax (one scalar, starting at 1 = the
     /// original's head). BatchNorm leaves the logits at unit scale and a softmax over 32k
     /// voxels of unit-scale values is nearly flat; one scalar can sharpen all joints at once.
@@ -250,6 +250,23 @@ impl OcamRays {
             c2w: camera.c2w().to_vec(),
             stretch: (camera.stretch() != egomocap_geometry::NO_STRETCH).then(|| camera.stretch()),
         }
+    }
+
+    /// [`OcamRays::unproject`] of one pixel `(u, v)` at distance `d` metres, in float64 (no
+    /// gradient, so no offset at the principal point): the camera-frame point, metres.
+    pub fn unproject_f64(&self, u: f64, v: f64, d: f64) -> [f64; 3] {
+        let (x, y) = (u - self.centre.0, v - self.centre.1);
+        let (x, y) = match self.stretch {
+            None => (x, y),
+            Some([c, dd, e]) => {
+                let det = c - dd * e;
+                ((c * x - e * y) / det, (y - dd * x) / det)
+            }
+        };
+        let rho = x.hypot(y);
+        let z = -self.c2w.iter().rev().fold(0.0, |acc, &c| acc * rho + c);
+        let scale = d / (x * x + y * y + z * z).sqrt();
+        [x * scale, y * scale, z * scale]
     }
 
     /// Pixels `u`, `v` and distances `d` (all `(B, J, 1)`) → camera-frame points `(B, J, 3)`.

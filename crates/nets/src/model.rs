@@ -44,9 +44,9 @@ impl MlpHead {
 /// The network's weights.
 #[derive(Module, Debug)]
 pub struct BodyNet {
-    vit: Vit,
-    heatmap: Option<HeatmapHead>,
-    mlp: Option<MlpHead>,
+    pub(crate) vit: Vit,
+    pub(crate) heatmap: Option<HeatmapHead>,
+    pub(crate) mlp: Option<MlpHead>,
 }
 
 /// A forward pass's results.

@@ -37,6 +37,9 @@ pub struct BodyModel {
     camera: OcamCalib,
     rays: OcamRays,
     device: Device,
+    /// The sampling grid read from the configuration's `sampling_grid` file (an imported
+    /// official checkpoint's `patches_2d`), used for frames of the trained camera.
+    grid: Option<Vec<f32>>,
 }
 
 /// One frame's prediction.
@@ -64,7 +67,7 @@ impl BodyModel {
             .map_err(|e| TrainError::Invalid(e.to_string()))?;
         let device = crate::compute::device();
         let net = load_weights_bytes(&config, weights, &device)?;
-        Self::with_net(config, net, device)
+        Self::with_net(config, net, device, None)
     }
 
     /// A trained network at `path` — a run or model folder, its `model.safetensors`, or a
@@ -75,22 +78,45 @@ impl BodyModel {
         Self::from_files(&config, &weights)
     }
 
-    /// A configuration and its weights (safetensors, or a checkpoint's `.bpk`).
-    pub fn from_files(config: &Path, weights: &Path) -> Result<Self, TrainError> {
-        let text = std::fs::read_to_string(config).map_err(|e| TrainError::Io {
-            path: config.to_path_buf(),
+    /// A configuration and its weights (safetensors, or a checkpoint's `.bpk`), with the
+    /// sampling grid file the configuration names, beside it.
+    pub fn from_files(config_path: &Path, weights: &Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(config_path).map_err(|e| TrainError::Io {
+            path: config_path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let config = BodyNetConfig::from_json(&text, &config.display().to_string())
+        let config = BodyNetConfig::from_json(&text, &config_path.display().to_string())
             .map_err(|e| TrainError::Invalid(e.to_string()))?;
+        let grid = match &config.sampling_grid {
+            None => None,
+            Some(name) => Some(read_grid(
+                &config_path.parent().unwrap_or(Path::new(".")).join(name),
+                &config,
+            )?),
+        };
         let device = crate::compute::device();
         let net = load_weights(&config, weights, &device)?;
-        Self::with_net(config, net, device)
+        Self::with_net(config, net, device, grid)
     }
 
-    fn with_net(config: BodyNetConfig, net: BodyNet, device: Device) -> Result<Self, TrainError> {
+    /// A network built in memory (an imported official checkpoint, [`crate::official`]) with
+    /// its sampling grid values (`None`: computed from the camera).
+    pub fn from_parts(
+        config: BodyNetConfig,
+        net: BodyNet,
+        grid: Option<Vec<f32>>,
+    ) -> Result<Self, TrainError> {
+        Self::with_net(config, net, crate::compute::device(), grid)
+    }
+
+    fn with_net(
+        config: BodyNetConfig,
+        net: BodyNet,
+        device: Device,
+        grid: Option<Vec<f32>>,
+    ) -> Result<Self, TrainError> {
         let camera = config.trained_camera();
-        let tok = Tokeniser::new(&config.input, &camera)?;
+        let tok = tokeniser_for(&config, grid.as_deref(), &camera)?;
         Ok(BodyModel {
             config,
             net,
@@ -101,6 +127,7 @@ impl BodyModel {
             rays: OcamRays::new(&camera),
             camera,
             device,
+            grid,
         })
     }
 
@@ -111,7 +138,11 @@ impl BodyModel {
     /// must be of that size ([`check_network_camera`]).
     pub fn with_camera(mut self, camera: &OcamCalib) -> Result<Self, TrainError> {
         check_network_camera(camera).map_err(TrainError::Invalid)?;
-        self.tok = Tokeniser::new(&self.config.input, camera)?;
+        let grid = self
+            .grid
+            .as_deref()
+            .filter(|_| *camera == self.config.trained_camera());
+        self.tok = tokeniser_for(&self.config, grid, camera)?;
         self.camera = camera.clone();
         self.rays = OcamRays::new(camera);
         self.views = self.averaged_views()?;
@@ -263,6 +294,11 @@ impl BodyModel {
             let logits = h.logits.into_data().try_to_vec::<f32>().expect("f32");
             let vol = d * hh * w;
             let flat = flat_spread([d, hh, w]);
+            let (uv, spread, voxel) = if self.config.exact_soft_argmax {
+                self.exact_soft_argmax(&logits, [d, hh, w], &mut preds)
+            } else {
+                (uv, spread, voxel)
+            };
             let hms: Vec<f32> = (0..b * JOINTS)
                 .into_par_iter()
                 .map(|q| {
@@ -286,6 +322,82 @@ impl BodyModel {
         }
         preds
     }
+}
+
+impl BodyModel {
+    /// The soft-argmax of every joint of `logits` (`(B·J) × d·h·w`) in float64, its pixels,
+    /// depths and joints as [`crate::heatmap::HeatmapHead::forward`] maps them (§3.4), also in
+    /// float64; the joints are written into `preds`, and `(uv, spread, voxel)` returned in the
+    /// layout of the head's tensors.
+    fn exact_soft_argmax(
+        &self,
+        logits: &[f32],
+        dims: [usize; 3],
+        preds: &mut [Prediction],
+    ) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let [d, h, w] = dims;
+        let vol = d * h * w;
+        let HeadConfig::Heatmap { max_depth_m, .. } = &self.config.head else {
+            unreachable!("only a heatmap head has a soft-argmax")
+        };
+        let max_depth_m = *max_depth_m;
+        let found: Vec<crate::exact_soft_argmax::SoftArgmax> = logits
+            .par_chunks(vol)
+            .map(|l| crate::exact_soft_argmax::soft_argmax_f64(l, dims))
+            .collect();
+        let (mut uv, mut spread, mut voxel) = (Vec::new(), Vec::new(), Vec::new());
+        for (q, s) in found.iter().enumerate() {
+            let [x, y, z] = s.voxel;
+            let u = x * 1024.0 / w as f64 + 128.0;
+            let v = y * 1024.0 / h as f64;
+            let depth = z * max_depth_m / d as f64;
+            let p = self.rays.unproject_f64(u, v, depth);
+            preds[q / JOINTS].joints[q % JOINTS] = Joint::new(p[0], p[1], p[2]);
+            uv.extend([u as f32, v as f32]);
+            spread.push(s.spread as f32);
+            voxel.extend(s.voxel.map(|c| c as f32));
+        }
+        (uv, spread, voxel)
+    }
+}
+
+/// The tokeniser of `config` for frames of `camera`: sampling at `grid`'s values where given
+/// ([`Tokeniser::from_grid_values`]), else at the grid computed from the camera.
+fn tokeniser_for(
+    config: &BodyNetConfig,
+    grid: Option<&[f32]>,
+    camera: &OcamCalib,
+) -> Result<Tokeniser, TrainError> {
+    Ok(match grid {
+        Some(g) => Tokeniser::from_grid_values(&config.input, g)?,
+        None => Tokeniser::new(&config.input, camera)?,
+    })
+}
+
+/// The sampling grid file `path` of `config` ([`BodyNetConfig::sampling_grid`]): a float32
+/// `.npy` of shape `(N², M, M, 2)`, finite. Errors name the file.
+fn read_grid(path: &Path, config: &BodyNetConfig) -> Result<Vec<f32>, TrainError> {
+    let fail = |message: String| TrainError::Io {
+        path: path.to_path_buf(),
+        message,
+    };
+    let a: ndarray::Array4<f32> =
+        egomocap_npy::read_npy(path).map_err(|e| TrainError::Invalid(e.to_string()))?;
+    let n = config.input.patches();
+    let m = config.input.patch_size(crate::config::INPUT_SIDE);
+    if a.shape() != [n * n, m, m, 2].as_slice() {
+        return Err(fail(format!(
+            "sampling grid of shape {:?}; configuration {} needs ({}, {m}, {m}, 2)",
+            a.shape(),
+            config.name,
+            n * n
+        )));
+    }
+    let values: Vec<f32> = a.iter().copied().collect();
+    if let Some(at) = values.iter().position(|v| !v.is_finite()) {
+        return Err(fail(format!("sampling grid value {at} is not finite")));
+    }
+    Ok(values)
 }
 
 /// The prediction of a virtual camera with rays `view · ray` in this camera's terms: joints
@@ -710,7 +822,7 @@ mod tests {
                 BodyNet::new(&config, &device)
             })
             .clone();
-        BodyModel::with_net(config, net, device).unwrap()
+        BodyModel::with_net(config, net, device, None).unwrap()
     }
 
     fn shifted(size: (u32, u32)) -> OcamCalib {

@@ -30,12 +30,12 @@ fn layer_norm(d: usize, device: &Device) -> LayerNorm {
 /// One pre-norm transformer block.
 #[derive(Module, Debug)]
 pub struct Block {
-    norm1: LayerNorm,
-    qkv: Linear,
-    proj: Linear,
-    norm2: LayerNorm,
-    fc1: Linear,
-    fc2: Linear,
+    pub(crate) norm1: LayerNorm,
+    pub(crate) qkv: Linear,
+    pub(crate) proj: Linear,
+    pub(crate) norm2: LayerNorm,
+    pub(crate) fc1: Linear,
+    pub(crate) fc2: Linear,
     heads: usize,
     /// Probability of dropping this block's residual branches per sample (training only).
     drop_path: f64,
@@ -115,10 +115,10 @@ impl Block {
 /// The backbone: tokens of 3·M² numbers in, `(B, N², C)` features out.
 #[derive(Module, Debug)]
 pub struct Vit {
-    embed: Linear,
-    pos: Param<Tensor<3>>,
-    blocks: Vec<Block>,
-    norm: LayerNorm,
+    pub(crate) embed: Linear,
+    pub(crate) pos: Param<Tensor<3>>,
+    pub(crate) blocks: Vec<Block>,
+    pub(crate) norm: LayerNorm,
 }
 
 impl Vit {

@@ -9,6 +9,8 @@ mod body;
 mod camera;
 mod eval;
 mod hands;
+mod import;
+mod import_official;
 mod mocap;
 mod prior;
 mod synth;
@@ -18,6 +20,8 @@ pub use body::*;
 pub use camera::*;
 pub use eval::*;
 pub use hands::*;
+pub use import::*;
+pub use import_official::*;
 pub use mocap::*;
 pub use prior::*;
 pub use synth::*;
@@ -98,6 +102,10 @@ pub enum Command {
     /// with side views (`view`). Each stage uses its defaults; run them one by one for their
     /// options.
     Capture(CaptureArgs),
+    /// Converts networks trained elsewhere into egomocap's model folders (`import official`:
+    /// the EgoWholeMocap checkpoints).
+    #[command(subcommand)]
+    Import(ImportCommand),
     /// Lists the models built into this binary (what each does, its size, its card's title),
     /// or prints one model's card.
     Models(ModelsArgs),

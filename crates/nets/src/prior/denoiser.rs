@@ -226,11 +226,11 @@ fn norm(d: usize, device: &Device) -> LayerNorm {
 
 /// Attention with separate query, key and value inputs (projected here).
 #[derive(Module, Debug)]
-struct Attention {
-    q: Linear,
-    k: Linear,
-    v: Linear,
-    out: Linear,
+pub(crate) struct Attention {
+    pub(crate) q: Linear,
+    pub(crate) k: Linear,
+    pub(crate) v: Linear,
+    pub(crate) out: Linear,
     heads: usize,
 }
 
@@ -263,8 +263,8 @@ impl Attention {
 
 /// FiLM: (1 + scale)·y + shift, (scale, shift) from Mish(t).
 #[derive(Module, Debug)]
-struct Film {
-    proj: Linear,
+pub(crate) struct Film {
+    pub(crate) proj: Linear,
 }
 
 impl Film {
@@ -278,17 +278,17 @@ impl Film {
 }
 
 #[derive(Module, Debug)]
-struct DecoderLayer {
-    norm1: LayerNorm,
-    self_attn: Attention,
-    film1: Film,
-    norm2: LayerNorm,
-    cross_attn: Attention,
-    film2: Film,
-    norm3: LayerNorm,
-    ff1: Linear,
-    ff2: Linear,
-    film3: Film,
+pub(crate) struct DecoderLayer {
+    pub(crate) norm1: LayerNorm,
+    pub(crate) self_attn: Attention,
+    pub(crate) film1: Film,
+    pub(crate) norm2: LayerNorm,
+    pub(crate) cross_attn: Attention,
+    pub(crate) film2: Film,
+    pub(crate) norm3: LayerNorm,
+    pub(crate) ff1: Linear,
+    pub(crate) ff2: Linear,
+    pub(crate) film3: Film,
     dropout: Dropout,
 }
 
@@ -382,15 +382,15 @@ fn step_embedding(t: &[usize], d: usize, device: &Device) -> Tensor<2> {
 /// The denoiser: `(B, L, F)` noisy normalised features and steps `t` → x̂₀ `(B, L, F)`.
 #[derive(Module, Debug)]
 pub struct Denoiser {
-    input: Linear,
-    time_hidden: Linear,
-    time_vector: Linear,
-    time_tokens: Linear,
-    null_cond_tokens: Param<Tensor<3>>,
-    null_cond_hidden: Param<Tensor<2>>,
-    memory_norm: LayerNorm,
-    layers: Vec<DecoderLayer>,
-    output: Linear,
+    pub(crate) input: Linear,
+    pub(crate) time_hidden: Linear,
+    pub(crate) time_vector: Linear,
+    pub(crate) time_tokens: Linear,
+    pub(crate) null_cond_tokens: Param<Tensor<3>>,
+    pub(crate) null_cond_hidden: Param<Tensor<2>>,
+    pub(crate) memory_norm: LayerNorm,
+    pub(crate) layers: Vec<DecoderLayer>,
+    pub(crate) output: Linear,
     /// The observation's projection into the input embedding (conditioned denoisers only; no
     /// bias, so that the all-zero null condition adds nothing).
     observation: Option<Linear>,
