@@ -70,7 +70,8 @@ mod tests {
         // Logits a·x along W only: p(x) ∝ rˣ with r = eᵃ, whose mean over 0..n is
         // r/(1 − r) − n·rⁿ/(1 − rⁿ); y and z are uniform, mean (n − 1)/2.
         let (d, h, w) = (8, 6, 64);
-        let a = -0.37f32;
+        // −3/8: every a·x is exact in float32, so the logits are the closed form's.
+        let a = -0.375f32;
         let logits: Vec<f32> = (0..d * h * w).map(|i| a * (i % w) as f32).collect();
         let got = soft_argmax_f64(&logits, [d, h, w]);
         let r = f64::from(a).exp();

@@ -141,3 +141,34 @@ fn full_size_random_weights_import_within_1_mm() {
     eprintln!("full size: joints within {worst_mm:.2e} mm, HM within {worst_hm:.2e}");
     assert!(worst_mm < 1.0, "joints differ by {worst_mm} mm");
 }
+
+/// The model folder `egomocap import official` writes (safetensors, config.json naming the grid
+/// file, the grid as .npy), read back through `BodyModel::load` as `predict body --weights`
+/// reads it: the same joints, so the BatchNorm statistics and the grid survive the round trip.
+#[test]
+fn an_imported_network_written_as_a_model_folder_loads_and_predicts_the_same() {
+    let imported = body::import(&fixture("fisheyevit.pth"), None, &Device::flex()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    egomocap_nets::train::save_weights(&imported.net, &dir.path().join("model.safetensors"))
+        .unwrap();
+    let grid = ndarray::Array4::from_shape_vec(imported.grid_shape, imported.grid.clone()).unwrap();
+    ndarray_npy::write_npy(dir.path().join(body::GRID_FILE), &grid).unwrap();
+    std::fs::write(
+        dir.path().join("config.json"),
+        serde_json::to_string_pretty(&imported.config).unwrap(),
+    )
+    .unwrap();
+    let model = BodyModel::load(dir.path(), None).unwrap();
+    let pred = &model.predict_images(&[input_image()])[0];
+    let joints: Array3<f64> = npy("body_joints.npy");
+    for j in 0..15 {
+        for c in 0..3 {
+            let d = (pred.joints[j][c] - joints[[0, j, c]]).abs() * 1000.0;
+            assert!(d < 1e-3, "joint {j}: {d} mm");
+        }
+    }
+    // Without its grid file the folder is refused, naming the file.
+    std::fs::remove_file(dir.path().join(body::GRID_FILE)).unwrap();
+    let e = BodyModel::load(dir.path(), None).err().unwrap().to_string();
+    assert!(e.contains(body::GRID_FILE), "{e}");
+}

@@ -14,7 +14,7 @@ use crate::io::write_atomic;
 pub fn run(args: &ImportOfficialArgs) -> Result<()> {
     // Refused before anything is written: a folder with only some of what was asked for
     // would look like a finished import.
-    for (file, what) in [
+    let refused = [
         (
             &args.diffusion,
             "the official denoiser (diffusion_denoiser.pth)",
@@ -23,14 +23,13 @@ pub fn run(args: &ImportOfficialArgs) -> Result<()> {
             &args.hand_detector,
             "the official HRNet-W32 hand detector (hand_detection.pth)",
         ),
-    ] {
-        if let Some(file) = file {
-            return Err(bad_input!(
-                "{}: importing {what} is not implemented yet (docs/official-checkpoints.md); \
-                 import --body alone",
-                file.display()
-            ));
-        }
+    ];
+    if let Some((Some(file), what)) = refused.iter().find(|(f, _)| f.is_some()) {
+        return Err(bad_input!(
+            "{}: importing {what} is not implemented yet (docs/official-checkpoints.md); \
+             import --body alone",
+            file.display()
+        ));
     }
     let device = egomocap_nets::compute::device();
     let imported = body::import(&args.body, args.heads, &device).map_err(|e| bad_input!("{e}"))?;

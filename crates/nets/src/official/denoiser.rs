@@ -54,6 +54,7 @@ impl OfficialSchedule {
     /// its per-element confidence `conf` and the injected `noise` (all the same length), with
     /// the blend's slope `k` (the demo's 0.1), in float64. Panics on unequal lengths or
     /// `t ≥ T` (programming errors).
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &self,
         x0: &[f32],
