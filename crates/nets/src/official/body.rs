@@ -52,7 +52,7 @@ pub struct OfficialBody {
     /// Where the number of heads came from (the option, the checkpoint's meta, or the
     /// default), for the model card.
     pub heads_from: &'static str,
-    /// Numbers in the network's weights (BatchNorm running statistics included).
+    /// The network's parameter count as burn's `Module::num_params` gives it.
     pub parameters: usize,
     pub report: ImportReport,
 }
