@@ -430,6 +430,60 @@ def egowholebody(expected):
     }
 
 
+# --- EgoWholeBody training set ------------------------------------------------------------
+# The new label format: data_list = {identity: {motion: [frames]}}, renderpeople joints only.
+# The original flattens it identity by identity, motion by motion; entries whose image is not
+# there are skipped by egomocap (the original would fail on them), listed with the reason.
+EGOWHOLEBODY_TRAIN = [("render_people_claudia", "jump", 3, [1]),
+                      ("render_people_claudia", "walk", 2, []),
+                      ("render_people_eric", "wave", 2, [0])]
+
+
+def egowholebody_train(expected):
+    root = os.path.join(OUT, "egowholebody_train")
+    rp = renderpeople_names()
+    data_list = {}
+    frames, skipped, bodies, hands = [], [], [], []
+    entry = 0
+    for identity, motion, n, missing in EGOWHOLEBODY_TRAIN:
+        seq = []
+        for i in range(n):
+            img_id = 1 + 5 * i
+            pose = body_pose()
+            full = rng.normal(0, 0.3, (73, 3)) + np.array([0, 0.6, 0.4])
+            for j, nm in enumerate(MO2CAP2):
+                full[rp.index(nm)] = pose[j]
+            for side, wrist in [("left", 6), ("right", 3)]:
+                for nm in mano(side)[1:]:
+                    full[rp.index(nm)] = pose[wrist] + rng.normal(0, 0.04, 3)
+            full32 = full.astype(np.float32)
+            path = f"{identity}/{motion}/img/{img_id}.jpg"
+            seq.append({"img_path": path, "seg_path": f"{identity}/{motion}/seg/{i:04d}.jpg",
+                        "depth_path": f"{identity}/{motion}/depth/{i:04d}.exr",
+                        "camera_info": np.eye(4, dtype=np.float32),
+                        "renderpeople_local_joints": full32,
+                        "renderpeople_joints": full32 + 2})
+            f64 = full32.astype(np.float64)
+            name = f"{identity}_{motion}"
+            if i in missing:
+                skipped.append({"sequence": name, "entry": entry, "frame_id": img_id,
+                                "reason": "missing-image", "image": rel(os.path.join(root, path))})
+            else:
+                touch(os.path.join(root, path))
+                frames.append({"sequence": name, "frame_id": img_id, "image_index": i,
+                               "image": rel(os.path.join(root, path))})
+                bodies.append(by_name(f64, rp, MO2CAP2))
+                hands.append(np.stack([by_name(f64, rp, mano("left")),
+                                       by_name(f64, rp, mano("right"))]))
+            entry += 1
+        data_list.setdefault(identity, {})[motion] = seq
+    write_pickle(os.path.join(root, "renderpeople_mixamo_labels.pkl"),
+                 {"metainfo": {"dataset_name": "renderpeople_mixamo"}, "data_list": data_list})
+    expected["egowholebody-train"] = {"frames": frames, "skipped": skipped,
+                                      "body": np.stack(bodies).tolist(),
+                                      "hands": np.stack(hands).tolist()}
+
+
 # --- Malformed files --------------------------------------------------------------------------
 
 def malformed(expected):
@@ -484,6 +538,7 @@ def main():
     globalego(expected)
     egowholebody(expected)
     malformed(expected)
+    egowholebody_train(expected)
     with open(os.path.join(OUT, "expected.json"), "w") as f:
         json.dump(expected, f, indent=1, sort_keys=True)
         f.write("\n")

@@ -425,3 +425,54 @@ fn tables_serialise_and_print_the_published_numbers() {
         assert!(text.contains(s), "{s} missing from\n{text}");
     }
 }
+
+#[test]
+fn egowholebody_training_labels_read_in_both_places_and_skip_missing_images() {
+    let e = expected();
+    let want = &e["egowholebody-train"];
+    let root = fixtures().join("egowholebody_train");
+    // The folder (the original's img_prefix) and the label file itself read the same.
+    for at in [root.clone(), root.join("renderpeople_mixamo_labels.pkl")] {
+        let t = egomocap_data::benchmark::read_training(&at).unwrap();
+        assert_eq!(t.labels, root.join("renderpeople_mixamo_labels.pkl"));
+        check_frames(
+            &Benchmark {
+                kind: BenchmarkKind::EgoWholeBodyTest,
+                frames: t.frames,
+                skipped: t.skipped,
+                warnings: Vec::new(),
+            },
+            want,
+        );
+    }
+    // A folder without labels names the files it looked for.
+    let e = egomocap_data::benchmark::read_training(&fixtures().join("sceneego")).unwrap_err();
+    assert!(
+        e.to_string().contains("renderpeople_mixamo_labels.pkl"),
+        "{e}"
+    );
+    // The test set's flat list reads as the old training format; its fixture has no images,
+    // so every entry is skipped, each named.
+    let t = egomocap_data::benchmark::read_training(
+        &fixtures().join("egowholebody/renderpeople_mixamo_labels_test_seq.pkl"),
+    )
+    .unwrap();
+    assert!(t.frames.is_empty());
+    let frames = e_test()["frames"].as_array().unwrap().clone();
+    assert_eq!(t.skipped.len(), frames.len());
+    for (i, (s, w)) in t.skipped.iter().zip(&frames).enumerate() {
+        assert_eq!(s.entry, i);
+        assert_eq!(s.sequence, w["sequence"].as_str().unwrap());
+        assert_eq!(s.frame_id, w["frame_id"].as_i64().unwrap());
+        assert_eq!(
+            s.reason,
+            SkipReason::MissingImage {
+                image: fixtures().join(w["image"].as_str().unwrap())
+            }
+        );
+    }
+}
+
+fn e_test() -> Value {
+    expected()["egowholebody-test"].clone()
+}

@@ -19,6 +19,7 @@ mod egowholebody;
 mod globalego;
 mod labels;
 mod natsort;
+mod report;
 mod sceneego;
 mod score;
 
@@ -27,7 +28,9 @@ use std::path::{Path, PathBuf};
 use egomocap_skeleton::{Joint, MetricError};
 use serde::{Deserialize, Serialize};
 
+pub use egowholebody::{read_training, TrainingSet, TRAINING_LABELS};
 pub use natsort::natural_cmp;
+pub use report::{paper_table, Report};
 pub use sceneego::{ego_id, SyncPoint};
 pub use score::{published, BodyScores, HandPair, HandScores, Predictions, Published, Row, Table};
 
