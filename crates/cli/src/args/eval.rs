@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
 
-use super::{EvalBodyArgs, EvalHandsArgs, EvalPriorArgs};
+use super::{EvalBenchmarkArgs, EvalBodyArgs, EvalHandsArgs, EvalPriorArgs};
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -49,6 +49,10 @@ pub enum EvalCommand {
     /// and after refinement for a refined file), the hands labelled in view (root-aligned, PA,
     /// absolute) and the in-view flags.
     Poses(EvalPosesArgs),
+    /// The paper's evaluation sets as they are on disk (SceneEgo body and hands, GlobalEgoMocap,
+    /// EgoWholeBody's test set): runs the networks (or scores given predictions), single-frame
+    /// and refined, with the paper's protocols, beside the paper's table (docs/benchmarks.md).
+    Benchmark(Box<EvalBenchmarkArgs>),
 }
 
 #[derive(Debug, Args)]

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 use egomocap_nets::compute::{ComputeDevice, ComputeError};
 
+mod benchmark;
 mod body;
 mod camera;
 mod eval;
@@ -14,6 +15,7 @@ mod prior;
 mod synth;
 mod train;
 
+pub use benchmark::*;
 pub use body::*;
 pub use camera::*;
 pub use eval::*;

@@ -7,7 +7,7 @@ use egomocap_geometry::{load_camera, AnyCamera, OcamCalib};
 use egomocap_nets::data::{network_frame, NetworkFrame};
 use egomocap_nets::posefile::Poses;
 use egomocap_nets::predict::{evaluate, predict_dataset, to_poses, BodyModel, Prediction};
-use egomocap_pipeline::hands::{HandPrediction, WRISTS};
+use egomocap_pipeline::hands::{HandPrediction, HandStage, WRISTS};
 use egomocap_skeleton::metrics::SkeletonKind;
 use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
@@ -90,7 +90,7 @@ pub fn frames_camera_for(
 
 /// Says on stderr when the frames' camera is not the one `model` was trained with: it runs
 /// through theirs, and scores somewhat worse than on its own lens.
-fn note_other_lens(model: &BodyModel, frames: &OcamCalib) {
+pub(super) fn note_other_lens(model: &BodyModel, frames: &OcamCalib) {
     let own = model.camera();
     let named = |c: &OcamCalib| match *c == OcamCalib::builtin_01_12() {
         true => "the built-in 01_12 camera".to_string(),
@@ -302,13 +302,13 @@ impl FrameBatch {
 }
 
 /// What [`for_each_batch`] hands on after each batch.
-struct BatchRead {
+pub(super) struct BatchRead {
     /// The readable frames (`None` when every one was skipped).
-    frames: Option<FrameBatch>,
+    pub(super) frames: Option<FrameBatch>,
     /// Input frames done once this batch is counted, readable or not.
-    frames_done: usize,
+    pub(super) frames_done: usize,
     /// The inputs it skipped as unreadable (`--skip-bad`), with why.
-    skipped: Vec<String>,
+    pub(super) skipped: Vec<String>,
 }
 
 /// The frames of `input` — a synthetic dataset folder (its frames in order, named by their
@@ -361,7 +361,7 @@ pub(super) fn input_frames(input: &Path) -> Result<Vec<(PathBuf, String)>> {
 /// to `run`, which returns whether to go on. An unreadable image stops it with an error
 /// naming the file, or, with `skip_bad`, is skipped and named in its batch's `skipped`.
 /// Returns whether every frame was read (not stopped by `run`).
-fn for_each_batch(
+pub(super) fn for_each_batch(
     all: &[(PathBuf, String)],
     batch: usize,
     skip_bad: bool,
@@ -552,15 +552,7 @@ pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
         &[&args.model, &args.hands, &args.detector, &stamp],
     );
     let poses = predict_resumably(&args.io, args.model.batch, key, |b| {
-        let body = model.predict_images(&b.inputs);
-        let wrists: Vec<[Joint; 2]> = body.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
-        let source = stage.crop_source(b.calibrated.as_deref());
-        let hands = stage
-            .run(&b.inputs, source, &wrists)
-            .map_err(|e| bad_input!("{e}"))?;
-        let mut poses = to_poses(&body, b.names);
-        add_hands(&mut poses, &hands);
-        Ok(poses)
+        whole_body_poses(&model, &stage, b)
     })?;
     let Some(poses) = poses else { return Ok(()) };
     if args.io.json {
@@ -576,6 +568,20 @@ pub fn predict_whole_body(args: &PredictWholeBodyArgs) -> Result<()> {
         model.config.name
     );
     Ok(())
+}
+
+/// One batch through the body network and then the hand stage at its wrists: the whole-body
+/// poses, named as the batch names its frames.
+pub fn whole_body_poses(model: &BodyModel, stage: &HandStage, b: FrameBatch) -> Result<Poses> {
+    let body = model.predict_images(&b.inputs);
+    let wrists: Vec<[Joint; 2]> = body.iter().map(|p| WRISTS.map(|w| p.joints[w])).collect();
+    let source = stage.crop_source(b.calibrated.as_deref());
+    let hands = stage
+        .run(&b.inputs, source, &wrists)
+        .map_err(|e| bad_input!("{e}"))?;
+    let mut poses = to_poses(&body, b.names);
+    add_hands(&mut poses, &hands);
+    Ok(poses)
 }
 
 /// The hands stage's results as the pose file's hand arrays.

@@ -17,6 +17,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         Some(crate::args::EvalCommand::Prior(p)) => return super::prior::eval(p),
         Some(crate::args::EvalCommand::Hands(h)) => return super::hands::eval(h),
         Some(crate::args::EvalCommand::Poses(p)) => return eval_poses(p),
+        Some(crate::args::EvalCommand::Benchmark(b)) => return super::benchmark::run(b),
         None => {}
     }
     let (Some(pred_path), Some(gt_path)) = (&args.pred, &args.gt) else {

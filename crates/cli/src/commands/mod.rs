@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+mod benchmark;
 mod body;
 mod camera;
 mod capture;

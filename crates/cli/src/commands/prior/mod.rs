@@ -7,6 +7,7 @@ mod train;
 
 pub use eval::eval;
 pub use refine::refine_file;
+pub(crate) use refine::Refiner;
 pub use train::{prior_loss_curve, train};
 
 use std::path::{Path, PathBuf};
