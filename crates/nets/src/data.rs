@@ -18,6 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::config::{InputConfig, INPUT_SIDE, JOINTS};
+use crate::source::TrainingSource;
 
 /// Why an input could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -374,7 +375,7 @@ pub fn mirror_coin((seed, pos): (u64, u64), i: usize) -> bool {
 /// (and its seed, the same pair) about half the frames are their mirror image
 /// ([`MirrorAugment`], [`mirror_coin`]).
 pub fn load_batch(
-    ds: &Dataset,
+    ds: &dyn TrainingSource,
     tok: &Tokeniser,
     frames: &[usize],
     augment_seed: Option<(u64, u64)>,
@@ -384,7 +385,7 @@ pub fn load_batch(
         .par_iter()
         .enumerate()
         .map(|(i, &g)| {
-            let (path, joints) = frame_sample(ds, g)?;
+            let (path, joints) = ds.sample(g)?;
             let rgb = read_network_input(&path)?;
             let mut rng = augment_stream(augment_seed, i);
             let planar = tok.normalise(&rgb, rng.as_mut());
@@ -395,7 +396,7 @@ pub fn load_batch(
                     })?;
                     Ok((m.tok.tokens(&planar), j, uv))
                 }
-                None => Ok((tok.tokens(&planar), joints, frame_uv(ds, g)?)),
+                None => Ok((tok.tokens(&planar), joints, ds.uv(g)?)),
             }
         })
         .collect::<Result<_, DataError>>()?;
@@ -439,7 +440,7 @@ pub fn step_frames(seed: u64, frames: usize, batch: usize, step: u64) -> Vec<usi
 
 /// Batches of steps `first..last` loaded on a background thread, a few ahead.
 pub fn prefetch(
-    ds: std::sync::Arc<Dataset>,
+    ds: std::sync::Arc<dyn TrainingSource>,
     tok: Tokeniser,
     seed: u64,
     batch: usize,
@@ -452,7 +453,7 @@ pub fn prefetch(
         let stream = (seed ^ 0x5eed, step * batch as u64);
         let photometric = augment.then_some(stream);
         load_batch(
-            &ds,
+            ds.as_ref(),
             &tok,
             &frames,
             photometric,

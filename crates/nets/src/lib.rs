@@ -14,6 +14,7 @@ pub mod posefile;
 pub mod predict;
 pub mod prior;
 pub mod shipped;
+pub mod source;
 pub mod train;
 pub mod uncertainty;
 pub mod vit;

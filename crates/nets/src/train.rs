@@ -16,7 +16,6 @@
 //! same weights as an uninterrupted one (tested).
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
@@ -25,13 +24,14 @@ use burn::tensor::{Device, Tensor, TensorData};
 use egomocap_geometry::OcamCalib;
 use egomocap_skeleton::metrics::{SequenceMetrics, SkeletonKind};
 use egomocap_skeleton::Joint;
-use egomocap_synth::reader::Dataset;
+
 use serde::{Deserialize, Serialize};
 
 use crate::config::{BodyNetConfig, HeadConfig, InputConfig, INPUT_SIDE, JOINTS};
 use crate::data::{load_batch, prefetch, MirrorAugment, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
+use crate::source::{open_sources, DataSource, TrainingSource};
 
 /// Why training stopped.
 #[derive(Debug, thiserror::Error)]
@@ -394,7 +394,7 @@ pub fn load_weights_bytes(
 /// Validation MPJPE and PA-MPJPE (mm) of `net` on `frames` of `ds`.
 pub fn validate(
     net: &BodyNet,
-    ds: &Dataset,
+    ds: &dyn TrainingSource,
     tok: &Tokeniser,
     rays: &OcamRays,
     frames: &[usize],
@@ -448,7 +448,7 @@ pub fn predict_tokens(
 }
 
 /// Evenly spaced validation frames.
-pub fn validation_frames(ds: &Dataset, count: usize) -> Vec<usize> {
+pub fn validation_frames(ds: &dyn TrainingSource, count: usize) -> Vec<usize> {
     let n = ds.len();
     let count = count.min(n).max(1);
     (0..count).map(|i| i * n / count).collect()
@@ -479,12 +479,19 @@ pub enum TrainEnd {
 /// calibrated at 1280×1024 ([`crate::predict::check_network_camera`]).
 pub fn with_data_camera(
     config: &BodyNetConfig,
-    train: &Dataset,
-    val: &Dataset,
+    train: &dyn TrainingSource,
+    val: &dyn TrainingSource,
 ) -> Result<BodyNetConfig, TrainError> {
-    train
-        .check_validates(val)
-        .map_err(|e| TrainError::Invalid(format!("validation data {e}")))?;
+    if train.camera() != val.camera() {
+        return Err(TrainError::Invalid(format!(
+            "validation data {}: rendered through camera \"{}\", the training data {} through \"{}\": \
+             validate on frames of the lens the network learns",
+            val.describe(),
+            val.camera().name(),
+            train.describe(),
+            train.camera().name()
+        )));
+    }
     let camera = train.camera();
     let name = |c: &OcamCalib| format!("\"{}\"", c.name());
     if let Some(own) = config.camera.as_ref().filter(|c| **c != camera) {
@@ -492,12 +499,12 @@ pub fn with_data_camera(
             "configuration {} was trained with camera {}, the data {} were rendered through {}",
             config.name,
             name(own),
-            train.root.display(),
+            train.describe(),
             name(&camera)
         )));
     }
     crate::predict::check_network_camera(&camera)
-        .map_err(|e| TrainError::Invalid(format!("training data {}: {e}", train.root.display())))?;
+        .map_err(|e| TrainError::Invalid(format!("training data {}: {e}", train.describe())))?;
     Ok(BodyNetConfig {
         camera: (camera != OcamCalib::builtin_01_12()).then_some(camera),
         ..config.clone()
@@ -513,6 +520,21 @@ pub fn train(
     run: &Path,
     progress: &dyn Progress,
 ) -> Result<TrainEnd, TrainError> {
+    let data: Vec<DataSource> = data.iter().cloned().map(DataSource::Egomocap).collect();
+    let val = DataSource::Egomocap(val.to_path_buf());
+    train_sources(config, settings, &data, &val, run, progress)
+}
+
+/// [`train`] on the frames of every source in `data` (one set: egomocap datasets and
+/// EgoWholeBody, [`crate::source::open_sources`]), validating on `val`.
+pub fn train_sources(
+    config: &BodyNetConfig,
+    settings: &TrainSettings,
+    data: &[DataSource],
+    val: &DataSource,
+    run: &Path,
+    progress: &dyn Progress,
+) -> Result<TrainEnd, TrainError> {
     std::fs::create_dir_all(run).map_err(io(run))?;
     let no_mirror = || {
         TrainError::Invalid(format!(
@@ -524,12 +546,10 @@ pub fn train(
     if settings.mirror && matches!(config.input, InputConfig::Plain { .. }) {
         return Err(no_mirror());
     }
-    let ds = Arc::new(
-        Dataset::open_all(data).map_err(|e| TrainError::Invalid(format!("training data: {e}")))?,
-    );
-    let vs =
-        Dataset::open(val).map_err(|e| TrainError::Invalid(format!("validation data: {e}")))?;
-    let config = &with_data_camera(config, &ds, &vs)?;
+    let ds = open_sources(data).map_err(|e| TrainError::Invalid(format!("training data: {e}")))?;
+    let vs = open_sources(std::slice::from_ref(val))
+        .map_err(|e| TrainError::Invalid(format!("validation data: {e}")))?;
+    let config = &with_data_camera(config, ds.as_ref(), vs.as_ref())?;
     let camera = config.trained_camera();
     if config.camera.is_some() {
         progress.message(&format!(
@@ -548,10 +568,11 @@ pub fn train(
         return Err(TrainError::Invalid("a dataset has no frames".into()));
     }
     let mut warned = Vec::new();
-    for u in ds.unfinished().iter().chain(vs.unfinished()) {
-        if !warned.contains(&&u.root) {
-            progress.message(&format!("warning: {u}"));
-            warned.push(&u.root);
+    for w in ds.warnings().into_iter().chain(vs.warnings()) {
+        // A folder both trained and validated on is named once.
+        if !warned.contains(&w) {
+            progress.message(&format!("warning: {w}"));
+            warned.push(w);
         }
     }
     let ckpt = run.join("checkpoint");
@@ -593,7 +614,7 @@ pub fn train(
         progress.message(&format!("resuming at step {start}"));
     }
     let mut write_log = |e: &LogEntry| log.write(e).map_err(TrainError::Invalid);
-    let val_frames = validation_frames(&vs, settings.validation_frames);
+    let val_frames = validation_frames(vs.as_ref(), settings.validation_frames);
     let k = config.input.token_len(INPUT_SIDE);
     let t = config.input.patches().pow(2);
     let batches = prefetch(
@@ -662,7 +683,15 @@ pub fn train(
         let done = step + 1;
         if done % settings.validate_every == 0 || done == settings.steps {
             let valid = net.valid();
-            let (mp, pa) = validate(&valid, &vs, &tok, &rays, &val_frames, settings.batch, &base)?;
+            let (mp, pa) = validate(
+                &valid,
+                vs.as_ref(),
+                &tok,
+                &rays,
+                &val_frames,
+                settings.batch,
+                &base,
+            )?;
             progress.message(&format!(
                 "step {done}: validation MPJPE {mp:.1} mm, PA-MPJPE {pa:.1} mm"
             ));

@@ -114,13 +114,14 @@ pub struct PredictIoArgs {
 
 #[derive(Debug, Args)]
 pub struct TrainBodyArgs {
-    /// Training dataset (`egomocap synth` folder); several folders (`--data A B`) train on all of
-    /// them as one set.
-    #[arg(long, value_name = "DIR", num_args = 1.., required = true)]
-    pub data: Vec<PathBuf>,
-    /// Validation dataset.
-    #[arg(long, value_name = "DIR")]
-    pub val: PathBuf,
+    /// Training dataset (`egomocap synth` folder), or `egowholebody:ROOT`: EgoWholeBody's
+    /// training labels under ROOT as released (docs/benchmarks.md); several (`--data A B`)
+    /// train on all of them as one set.
+    #[arg(long, value_name = "DIR|egowholebody:ROOT", num_args = 1.., required = true)]
+    pub data: Vec<egomocap_nets::source::DataSource>,
+    /// Validation dataset (a folder or `egowholebody:ROOT`).
+    #[arg(long, value_name = "DIR|egowholebody:ROOT")]
+    pub val: egomocap_nets::source::DataSource,
     /// Preset (paper, small, small-deep, plain-vit, mlp-head, tiny) or a JSON configuration file.
     #[arg(long, default_value = "small")]
     pub preset: String,

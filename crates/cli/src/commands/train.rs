@@ -2,7 +2,7 @@
 //! curve of the run's log.
 
 use anyhow::{Context, Result};
-use egomocap_nets::train::{read_log, train, Progress, TrainEnd, TrainSettings};
+use egomocap_nets::train::{read_log, Progress, TrainEnd, TrainSettings};
 use egomocap_nets::BodyNetConfig;
 use image::{Rgb, RgbImage};
 
@@ -247,7 +247,7 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
     let Some(progress) = StopAfter::new(&shown, args.stop_after, args.steps, &args.out)? else {
         return Ok(());
     };
-    let end = train(
+    let end = egomocap_nets::train::train_sources(
         &config, &settings, &args.data, &args.val, &args.out, &progress,
     )
     .with_context(|| format!("training {}", args.out.display()))?;
