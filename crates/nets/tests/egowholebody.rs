@@ -95,12 +95,11 @@ fn a_batch_of_egowholebody_has_the_labelled_joints_and_skips_the_missing_images(
                 .iter()
                 .map(|v| v.as_f64().unwrap())
                 .collect();
-            for c in 0..3 {
+            for (c, want) in q.iter().enumerate() {
                 let got = f64::from(batch.joints[45 * i + 3 * k + c]);
                 assert!(
-                    (got - q[c]).abs() < 1e-6,
-                    "frame {i} joint {k}: {got} vs {}",
-                    q[c]
+                    (got - want).abs() < 1e-6,
+                    "frame {i} joint {k}: {got} vs {want}"
                 );
             }
             // Each joint's pixel lies on its ray: unprojected at the joint's distance, it is

@@ -200,7 +200,7 @@ impl Report {
         }
         for (name, table) in ours {
             let Some(t) = table else { continue };
-            out.push_str(&format!("\n{}\n", header(&format!("{name}, by sequence"))));
+            out.push_str(&format!("\n{}", header(&format!("{name}, by sequence"))));
             for r in t.sequences.iter().chain([&t.overall, &t.mean_of_sequences]) {
                 out.push_str(&format!("{:<30}", format!("{} ({})", r.sequence, r.frames)));
                 for (_, of, _) in &cols {
