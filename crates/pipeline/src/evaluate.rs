@@ -61,6 +61,20 @@ pub struct StageEvaluation {
     /// Whether every crop was cut from the calibrated-size frames (a `--size full` dataset) rather
     /// than from the 256² network inputs.
     pub crops_from_frames: bool,
+    /// MediaPipe's landmark network only: its handedness on the hands labelled in view
+    /// (`[left, right]`), `None` for a stage without it.
+    pub handedness: Option<[HandednessScores; 2]>,
+}
+
+/// The handedness output of MediaPipe's landmark network on one side's hands labelled in view.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct HandednessScores {
+    /// Hands labelled in view that got a crop.
+    pub hands: usize,
+    /// Mean probability given to the true side.
+    pub mean_side_probability: f64,
+    /// Share with that probability above 0.5.
+    pub correct: f64,
 }
 
 /// Upper ends (metres, exclusive) of the camera-distance groups of
@@ -362,6 +376,8 @@ pub fn evaluate_stage(
     let mut flags = FlagCounts::default();
     let mut done = 0;
     let mut crops_from_frames = !frames.is_empty();
+    // Per side: hands, summed probability of the true side, right calls.
+    let mut sides = [(0usize, 0.0f64, 0usize); 2];
     for chunk in frames.chunks(batch.max(1)) {
         let refs: Vec<_> = chunk
             .iter()
@@ -430,6 +446,11 @@ pub fn evaluate_stage(
                 if !labelled {
                     continue;
                 }
+                if let Some(p) = frame[h].handedness {
+                    sides[h].0 += 1;
+                    sides[h].1 += f64::from(p);
+                    sides[h].2 += usize::from(p > 0.5);
+                }
                 let mut one = Sums::default();
                 score(&frame[h], &truth, &mut one, &mut unc, &mut err);
                 sums[h].add(&one);
@@ -453,7 +474,15 @@ pub fn evaluate_stage(
     }
     let mut all = sums[0].clone();
     all.add(&sums[1]);
+    let handedness = (stage.uses_mediapipe()).then(|| {
+        sides.map(|(n, p, right)| HandednessScores {
+            hands: n,
+            mean_side_probability: p / n.max(1) as f64,
+            correct: right as f64 / n.max(1) as f64,
+        })
+    });
     Ok(StageEvaluation {
+        handedness,
         crops_from_frames,
         by_hand_source: by_source
             .into_iter()
@@ -520,6 +549,7 @@ mod tests {
             in_view: 1.0,
             in_view_detector: 1.0,
             in_view_crop: None,
+            handedness: None,
             crop: None,
             local,
             joints: local.map(|l| l + wrist),

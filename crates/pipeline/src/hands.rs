@@ -24,6 +24,7 @@ use egomocap_nets::hands::{
     HandDetectorConfig, HandDetectorNet, HandPoseConfig, HandPoseNet, HAND_JOINTS,
 };
 use egomocap_skeleton::Joint;
+use egomocap_tflite::HandLandmarkNet;
 use image::RgbImage;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
@@ -72,8 +73,12 @@ pub struct HandPrediction {
     pub in_view: f32,
     /// The detector's in-view probability.
     pub in_view_detector: f32,
-    /// The hand-pose network's presence head on the crop, where it has one and the hand a crop.
+    /// The hand-pose network's presence head on the crop, where it has one and the hand a crop
+    /// (MediaPipe's: its hand presence).
     pub in_view_crop: Option<f32>,
+    /// MediaPipe's landmark network only: the probability that the crop shows the side asked
+    /// for (left or right), from its handedness output ([`crate::hands_mediapipe`]).
+    pub handedness: Option<f32>,
     /// The crop's box and frame (`None` when the keypoints gave no usable box).
     pub crop: Option<CropFrame>,
     /// Joints relative to the wrist in the camera frame's axes, metres (rotated, not attached).
@@ -178,6 +183,8 @@ pub struct HandStage {
     /// Set by [`HandStage::with_crops_from_input`]: cut every crop from the 256² input, even
     /// where the calibrated frames are given.
     crops_from_input: bool,
+    /// Set by [`HandStage::with_mediapipe`]: MediaPipe's landmark network in place of `pose`.
+    landmarks: Option<HandLandmarkNet>,
 }
 
 /// The detector's output for one frame.
@@ -203,7 +210,24 @@ impl HandStage {
             recrop: None,
             in_view_source: DEFAULT_IN_VIEW,
             crops_from_input: false,
+            landmarks: None,
         }
+    }
+
+    /// Runs MediaPipe's hand landmark network instead of the hand-pose network
+    /// ([`crate::hands_mediapipe`]): its upright crops cut around the detector's keypoints,
+    /// its world landmarks turned into the camera frame at the body's wrists, its presence as
+    /// the crop's in-view evidence. With [`HandStage::with_recrop`] (any factor) the second
+    /// pass cuts each crop from the first pass's own landmarks, as MediaPipe's tracking does
+    /// from the previous frame's; the turn test does not apply.
+    pub fn with_mediapipe(mut self, net: HandLandmarkNet) -> Self {
+        self.landmarks = Some(net);
+        self
+    }
+
+    /// Whether the stage runs MediaPipe's landmark network ([`HandStage::with_mediapipe`]).
+    pub fn uses_mediapipe(&self) -> bool {
+        self.landmarks.is_some()
     }
 
     /// Cut the hand crops from the 256² network inputs even where [`CropSource::Calibrated`]
@@ -532,6 +556,23 @@ impl HandStage {
         } else {
             self.box_enlarge
         };
+        if let Some(net) = &self.landmarks {
+            let keypoints: Vec<_> = detections.iter().map(|d| d.keypoints).collect();
+            let (first, landmarks) =
+                self.predict_mediapipe(net, inputs, source, wrists, &detections, &keypoints);
+            if self.recrop.is_none() || oracle.is_some() {
+                return Ok(first);
+            }
+            // A hand whose first crop gave no landmarks in the lens model keeps its keypoints.
+            let again: Vec<[[Pixel; HAND_JOINTS]; 2]> = keypoints
+                .iter()
+                .zip(&landmarks)
+                .map(|(k, l)| std::array::from_fn(|h| l[h].unwrap_or(k[h])))
+                .collect();
+            return Ok(self
+                .predict_mediapipe(net, inputs, source, wrists, &detections, &again)
+                .0);
+        }
         let boxes: Vec<Option<HandBox>> = (0..inputs.len() * 2)
             .map(|q| HandBox::from_keypoints(&detections[q / 2].keypoints[q % 2], enlarge))
             .collect();
@@ -671,6 +712,7 @@ impl HandStage {
                         in_view,
                         in_view_detector: d.in_view[h],
                         in_view_crop: presence[q],
+                        handedness: None,
                         crop: crops[q]
                             .as_ref()
                             .map(|(b, cuts)| (b, &cuts[0].0))
@@ -694,6 +736,149 @@ impl HandStage {
             })
             .collect()
     }
+}
+
+impl HandStage {
+    /// The MediaPipe path of [`HandStage::with_mediapipe`]: each hand's crop from
+    /// `keypoints[frame][hand]` (calibrated pixels), the landmark network on all crops at once,
+    /// the hands at the body's wrists. Also returns each hand's 2D landmarks as calibrated
+    /// pixels (`None` where the hand had no crop or a landmark left the lens model).
+    #[allow(clippy::type_complexity)]
+    fn predict_mediapipe(
+        &self,
+        net: &HandLandmarkNet,
+        inputs: &[RgbImage],
+        source: CropSource,
+        wrists: &[[Joint; 2]],
+        detections: &[Detection],
+        keypoints: &[[[Pixel; HAND_JOINTS]; 2]],
+    ) -> (
+        Vec<[HandPrediction; 2]>,
+        Vec<[Option<[Pixel; HAND_JOINTS]>; 2]>,
+    ) {
+        use crate::hands_mediapipe::{side_probability, MediapipeCrop, CROP_SIDE};
+        let side = CROP_SIDE;
+        let crops: Vec<Option<(MediapipeCrop, Vec<f32>)>> = (0..inputs.len() * 2)
+            .into_par_iter()
+            .map(|q| {
+                let (i, h) = (q / 2, q % 2);
+                let crop = MediapipeCrop::from_keypoints(&self.camera, &keypoints[i][h])?;
+                let cut = crop.hand_crop(&self.camera)?;
+                let px = match source {
+                    CropSource::Input => self.crop_pixels(&cut, &inputs[i], true),
+                    CropSource::Calibrated(c) => self.crop_pixels(&cut, &c[i], false),
+                };
+                // RGB in [0, 1], planar, as MediaPipe feeds the network.
+                let mut x = vec![0.0f32; 3 * side * side];
+                for (n, rgb) in px.chunks_exact(3).enumerate() {
+                    for c in 0..3 {
+                        x[c * side * side + n] = f32::from(rgb[c]) / 255.0;
+                    }
+                }
+                Some((crop, x))
+            })
+            .collect();
+        let jobs: Vec<usize> = (0..crops.len()).filter(|&q| crops[q].is_some()).collect();
+        let mut found: Vec<Option<([[f32; 3]; 21], [[f32; 3]; 21], f32, f32)>> =
+            vec![None; crops.len()];
+        if !jobs.is_empty() {
+            let x: Vec<f32> = jobs
+                .iter()
+                .flat_map(|&q| crops[q].as_ref().expect("listed").1.iter().copied())
+                .collect();
+            let device = egomocap_nets::compute::device();
+            let x =
+                Tensor::<4>::from_data(TensorData::new(x, [jobs.len(), 3, side, side]), &device);
+            // The graph was built for 224² RGB and the crops have that shape.
+            let out = net.forward(x).expect("224² RGB crops");
+            let v = |d: TensorData| d.try_to_vec::<f32>().expect("f32");
+            let (l, p) = (v(out.landmarks.into_data()), v(out.presence.into_data()));
+            let (s, w) = (
+                v(out.handedness.into_data()),
+                v(out.world_landmarks.into_data()),
+            );
+            let triple = |a: &[f32], n: usize, j: usize| {
+                let o = (n * HAND_JOINTS + j) * 3;
+                [a[o], a[o + 1], a[o + 2]]
+            };
+            for (n, &q) in jobs.iter().enumerate() {
+                found[q] = Some((
+                    std::array::from_fn(|j| triple(&l, n, j)),
+                    std::array::from_fn(|j| triple(&w, n, j)),
+                    p[n],
+                    s[n],
+                ));
+            }
+        }
+        let mut landmark_px = vec![[None; 2]; inputs.len()];
+        let hands: Vec<[HandPrediction; 2]> = (0..inputs.len())
+            .map(|i| {
+                std::array::from_fn(|h| {
+                    let q = 2 * i + h;
+                    let d = &detections[i];
+                    let wrist = wrists[i][h];
+                    let got = crops[q].as_ref().map(|c| &c.0).zip(found[q].as_ref());
+                    let (local, presence, handedness, crop) = match got {
+                        Some((crop, (l2d, world, presence, score))) => {
+                            let px = crop.landmark_pixels(&self.camera, l2d);
+                            if px.iter().all(Option::is_some) {
+                                landmark_px[i][h] = Some(px.map(|p| p.expect("checked")));
+                            }
+                            let frame = CropFrame {
+                                hand_box: crop_box(crop, &self.camera),
+                                rotation: crop.rotation(),
+                                half_extent: crop.side / 2.0,
+                            };
+                            let side_p = side_probability(*score, h == LEFT);
+                            (
+                                crop.local_joints(world),
+                                Some(*presence),
+                                Some(side_p),
+                                Some(frame),
+                            )
+                        }
+                        None => ([Joint::zeros(); HAND_JOINTS], None, None, None),
+                    };
+                    let in_view = self.in_view_source.combine(d.in_view[h], presence);
+                    HandPrediction {
+                        keypoints: d.keypoints[h],
+                        keypoint_spread_px: d.spread_px[h],
+                        in_view,
+                        in_view_detector: d.in_view[h],
+                        in_view_crop: presence,
+                        handedness,
+                        crop,
+                        local,
+                        joints: local.map(|l| wrist + l),
+                        // The landmark network gives no per-joint spread: the doubt that the
+                        // hand is in view, for every joint (1 without a crop).
+                        uncertainty: [if presence.is_some() {
+                            1.0 - in_view
+                        } else {
+                            1.0
+                        }; HAND_JOINTS],
+                    }
+                })
+            })
+            .collect();
+        (hands, landmark_px)
+    }
+}
+
+/// The image box of a MediaPipe crop: centred on its central ray's pixel, its side the
+/// distance between the pixels of the middles of its top and bottom edges.
+fn crop_box(crop: &crate::hands_mediapipe::MediapipeCrop, camera: &OcamCalib) -> HandBox {
+    use egomocap_geometry::FisheyeCamera;
+    let half = crate::hands_mediapipe::CROP_SIDE as f64 / 2.0;
+    let at = |y: f64| crop.pixel_of(camera, half, y);
+    let centre = camera
+        .project(crop.frame.ray)
+        .unwrap_or(Pixel::new(f64::NAN, f64::NAN));
+    let size = match (at(0.0), at(2.0 * half)) {
+        (Some(a), Some(b)) => (a - b).norm(),
+        _ => f64::NAN,
+    };
+    HandBox { centre, size }
 }
 
 /// The box halfway between two boxes: centres averaged, side the geometric mean of the sides
@@ -1127,5 +1312,99 @@ mod tests {
             let e = tiny_stage().with_turn_test(bad).err().expect("refused");
             assert!(e.contains("between 0 and 90"), "{e}");
         }
+    }
+
+    /// egomocap-tflite's tiny graph shaped like MediaPipe's landmark network: the mean colour
+    /// through four fully connected layers with weights `((i·7 + 3k) mod 17)/8 − 1` and biases
+    /// `((i + k) mod 9)/4 − 1` for output k (its tests build it).
+    fn tiny_landmark_net() -> HandLandmarkNet {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tflite/tests/fixtures/tiny-hand-landmark.tflite");
+        HandLandmarkNet::open(&path, &egomocap_nets::compute::device()).unwrap()
+    }
+
+    #[test]
+    fn the_mediapipe_path_turns_the_networks_world_landmarks_into_the_camera_at_the_wrists() {
+        use crate::hands_mediapipe::{side_probability, MediapipeCrop};
+        // A uniform grey-blue image: every crop's mean colour is c, so the tiny network's
+        // outputs are known: world landmark j = W₃ c + b₃ rows 3j..3j+3.
+        let colour = [64u8, 128, 255];
+        let frames = vec![RgbImage::from_pixel(1280, 1024, image::Rgb(colour))];
+        let inputs = vec![RgbImage::from_pixel(256, 256, image::Rgb(colour))];
+        let c: Vec<f64> = colour.iter().map(|&v| f64::from(v) / 255.0).collect();
+        let layer = |rows: usize, k: usize| -> Vec<f64> {
+            (0..rows)
+                .map(|i| {
+                    let w = |col: usize| (((3 * i + col) * 7 + 3 * k) % 17) as f64 / 8.0 - 1.0;
+                    (0..3).map(|col| w(col) * c[col]).sum::<f64>() + ((i + k) % 9) as f64 / 4.0
+                        - 1.0
+                })
+                .collect()
+        };
+        let world = layer(63, 3);
+        let presence = 1.0 / (1.0 + (-layer(1, 1)[0]).exp());
+        let score = 1.0 / (1.0 + (-layer(1, 2)[0]).exp());
+        // Keypoints of two hands, the left one turned (its fingers pointing right).
+        let keypoints = [std::array::from_fn(|h| {
+            std::array::from_fn(|j| {
+                // Finger f's segment s: across 8 px per finger, along 15 px per segment.
+                let (across, along) = match j {
+                    0 => (0.0, 0.0),
+                    _ => (
+                        8.0 * ((j - 1) / 4) as f64 - 16.0,
+                        15.0 * ((j - 1) % 4 + 1) as f64,
+                    ),
+                };
+                if h == LEFT {
+                    Pixel::new(420.0 + along, 600.0 + across)
+                } else {
+                    Pixel::new(800.0 + across, 650.0 - along)
+                }
+            })
+        })];
+        let wrists = [[Joint::new(-0.2, 0.3, 0.4), Joint::new(0.2, 0.3, 0.4)]];
+        let stage = tiny_stage().with_mediapipe(tiny_landmark_net());
+        assert!(stage.uses_mediapipe());
+        let out = stage
+            .run_with_keypoints(
+                &inputs,
+                CropSource::Calibrated(&frames),
+                &wrists,
+                &keypoints,
+            )
+            .unwrap();
+        let camera = OcamCalib::builtin_01_12();
+        for h in 0..2 {
+            let hand = &out[0][h];
+            let crop = MediapipeCrop::from_keypoints(&camera, &keypoints[0][h]).unwrap();
+            let r = crop.rotation();
+            assert_eq!(hand.crop.as_ref().unwrap().rotation, r);
+            let w = |j: usize| Joint::new(world[3 * j], world[3 * j + 1], world[3 * j + 2]);
+            for j in 0..HAND_JOINTS {
+                // No mirroring for either side: R (w_j − w_0), at the body's wrist.
+                let want = r * (w(j) - w(0));
+                assert!((hand.local[j] - want).norm() < 1e-5, "hand {h} joint {j}");
+                assert!((hand.joints[j] - wrists[0][h] - hand.local[j]).norm() < 1e-12);
+            }
+            let p = hand.in_view_crop.unwrap();
+            assert!((f64::from(p) - presence).abs() < 1e-5, "{p} vs {presence}");
+            // The default in-view source is the crop's.
+            assert_eq!(hand.in_view, p);
+            let side = hand.handedness.unwrap();
+            assert!((side - side_probability(score as f32, h == LEFT)).abs() < 1e-5);
+        }
+        // The crops point their "up" along the keypoints' wrist → palm direction: the left
+        // hand's fingers point right in the image, the right hand's up.
+        let up = |h: usize| {
+            let crop = out[0][h].crop.as_ref().unwrap();
+            let d = -crop.rotation.column(1).into_owned();
+            let at = out[0][h].keypoints[0];
+            let ray = camera.pixel_to_ray(at).unwrap();
+            camera.project(ray + d * 0.05).unwrap() - camera.project(ray).unwrap()
+        };
+        use egomocap_geometry::FisheyeCamera;
+        let (l, r) = (up(LEFT), up(1));
+        assert!(l.x > 3.0 * l.y.abs(), "{l}");
+        assert!(-r.y > 3.0 * r.x.abs(), "{r}");
     }
 }

@@ -6,6 +6,7 @@
 
 pub mod evaluate;
 pub mod hands;
+pub mod hands_mediapipe;
 pub mod score;
 
 pub use hands::{CropSource, HandPrediction, HandStage, HandsError};

@@ -88,6 +88,22 @@ impl HandLandmarkNet {
         })
     }
 
+    /// [`HandLandmarkNet::load`] of an export held in memory; `config` and `weights` name
+    /// the two parts in errors.
+    pub fn from_export_bytes(
+        plan_json: &str,
+        weight_bytes: Vec<u8>,
+        config: &Path,
+        weights: &Path,
+        device: &Device,
+    ) -> Result<Self, TfliteError> {
+        let graph = GraphNet::from_export_bytes(plan_json, weight_bytes, config, weights, device)?;
+        HandLandmarkNet::from_graph(graph).map_err(|message| TfliteError::Export {
+            path: config.to_path_buf(),
+            message,
+        })
+    }
+
     /// Runs N crops `[N, 3, 224, 224]` (RGB in `[0, 1]`).
     pub fn forward(&self, crops: Tensor<4>) -> Result<HandLandmarks, TfliteError> {
         let mut out: Vec<Option<Tensor<2>>> =

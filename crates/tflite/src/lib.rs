@@ -15,9 +15,10 @@ pub mod hand;
 pub mod model;
 pub mod net;
 pub mod plan;
+pub mod shipped;
 
 pub use error::TfliteError;
 pub use hand::{HandLandmarkNet, HandLandmarks};
 pub use model::Model;
-pub use net::GraphNet;
+pub use net::{GraphNet, WeightStorage};
 pub use plan::Plan;

@@ -15,7 +15,7 @@ use std::path::Path;
 use burn::module::{Module, Param};
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Initializer, Linear, LinearConfig, PaddingConfig2d};
-use burn::store::{ModuleSnapshot, SafetensorsStore};
+use burn::store::{HalfPrecisionAdapter, ModuleSnapshot, SafetensorsStore};
 use burn::tensor::activation::{relu, sigmoid, tanh};
 use burn::tensor::{Device, Tensor, TensorData};
 
@@ -684,52 +684,179 @@ impl GraphNet {
         Ok((outputs, kept))
     }
 
-    /// Writes the network: the plan as JSON to `config`, the weights as safetensors to
-    /// `weights` (tensor names are the module's: `convs.3.weight`, `linears.0.bias`, …).
+    /// Writes the network: the plan as JSON to `config`, the weights as float32 safetensors
+    /// to `weights` (tensor names are the module's: `convs.3.weight`, `linears.0.bias`, …).
     pub fn save(&self, config: &Path, weights: &Path) -> Result<(), TfliteError> {
+        self.save_as(config, weights, WeightStorage::F32)
+    }
+
+    /// [`GraphNet::save`] with the weights stored as `storage`. [`WeightStorage::F16`] is
+    /// refused (naming the tensor) unless every weight is exactly a float16 number, as those
+    /// of a graph whose weights TFLite DEQUANTIZEs from float16 are: then loading gives back
+    /// the very float32 weights, and the file is half the size.
+    pub fn save_as(
+        &self,
+        config: &Path,
+        weights: &Path,
+        storage: WeightStorage,
+    ) -> Result<(), TfliteError> {
         let fail = |path: &Path, e: &dyn std::fmt::Display| TfliteError::Export {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
+        if storage == WeightStorage::F16 {
+            if let Some(name) = self.first_weight_not_f16() {
+                return Err(fail(
+                    weights,
+                    &format!("{name} has values that float16 cannot hold exactly"),
+                ));
+            }
+        }
         let text = serde_json::to_string_pretty(&self.plan).map_err(|e| fail(config, &e))?;
-        std::fs::write(config, text + "\n").map_err(|source| TfliteError::Io {
-            path: config.to_path_buf(),
-            source,
-        })?;
+        write_atomic(config, (text + "\n").as_bytes())?;
+        let bytes = self.weight_bytes(storage).map_err(|e| fail(weights, &e))?;
+        write_atomic(weights, &bytes)
+    }
+
+    /// The safetensors bytes of the weights, stored as `storage` (unchecked).
+    fn weight_bytes(&self, storage: WeightStorage) -> Result<Vec<u8>, String> {
         let mut store = SafetensorsStore::from_bytes(None)
             .clear_metadata()
             .metadata("producer", "egomocap-tflite (burn 0.22.1)")
             .metadata("plan_format", PLAN_FORMAT);
-        self.save_into(&mut store).map_err(|e| fail(weights, &e))?;
-        let bytes = store.get_bytes().map_err(|e| fail(weights, &e))?;
-        std::fs::write(weights, bytes).map_err(|source| TfliteError::Io {
-            path: weights.to_path_buf(),
-            source,
-        })
+        if storage == WeightStorage::F16 {
+            store = store.with_to_adapter(HalfPrecisionAdapter::new());
+        }
+        self.save_into(&mut store).map_err(|e| e.to_string())?;
+        store.get_bytes().map_err(|e| e.to_string())
     }
 
-    /// Reads a network written by [`GraphNet::save`]; every tensor must be in the weights
-    /// file with the shape the plan gives it.
+    /// The name of the first weight tensor with a value float16 does not hold exactly.
+    fn first_weight_not_f16(&self) -> Option<String> {
+        let exact = |t: Tensor<1>| {
+            let v = t.into_data().try_to_vec::<f32>().unwrap_or_default();
+            v.iter().all(|&x| half::f16::from_f32(x).to_f32() == x)
+        };
+        let flat = |p: &Param<Tensor<2>>| p.val().flatten::<1>(0, 1);
+        for (n, c) in self.convs.iter().enumerate() {
+            if !exact(c.weight.val().flatten(0, 3)) {
+                return Some(format!("convs.{n}.weight"));
+            }
+            if c.bias.as_ref().is_some_and(|b| !exact(b.val())) {
+                return Some(format!("convs.{n}.bias"));
+            }
+        }
+        for (n, l) in self.linears.iter().enumerate() {
+            if !exact(flat(&l.weight)) {
+                return Some(format!("linears.{n}.weight"));
+            }
+            if l.bias.as_ref().is_some_and(|b| !exact(b.val())) {
+                return Some(format!("linears.{n}.bias"));
+            }
+        }
+        None
+    }
+
+    /// Reads a network written by [`GraphNet::save`] or [`GraphNet::save_as`]; every tensor
+    /// must be in the weights file with the shape the plan gives it.
     pub fn load(config: &Path, weights: &Path, device: &Device) -> Result<GraphNet, TfliteError> {
         let text = std::fs::read_to_string(config).map_err(|source| TfliteError::Io {
             path: config.to_path_buf(),
             source,
         })?;
-        let plan: Plan = serde_json::from_str(&text).map_err(|e| TfliteError::Export {
-            path: config.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        let mut net = GraphNet::new(plan, device).map_err(|message| TfliteError::Export {
-            path: config.to_path_buf(),
-            message,
-        })?;
-        let mut store = SafetensorsStore::from_file(weights);
-        net.load_from(&mut store).map_err(|e| TfliteError::Export {
+        let bytes = std::fs::read(weights).map_err(|source| TfliteError::Io {
             path: weights.to_path_buf(),
-            message: e.to_string(),
+            source,
         })?;
+        GraphNet::from_export_bytes(&text, bytes, config, weights, device)
+    }
+
+    /// [`GraphNet::load`] of an export held in memory (e.g. embedded in a binary); `config`
+    /// and `weights` name the two parts in errors.
+    pub fn from_export_bytes(
+        plan_json: &str,
+        weight_bytes: Vec<u8>,
+        config: &Path,
+        weights: &Path,
+        device: &Device,
+    ) -> Result<GraphNet, TfliteError> {
+        let fail = |path: &Path, message: String| TfliteError::Export {
+            path: path.to_path_buf(),
+            message,
+        };
+        let plan: Plan =
+            serde_json::from_str(plan_json).map_err(|e| fail(config, e.to_string()))?;
+        let mut net = GraphNet::new(plan, device).map_err(|m| fail(config, m))?;
+        let storage = stored_as(&weight_bytes).map_err(|m| fail(weights, m))?;
+        let mut store = SafetensorsStore::from_bytes(Some(weight_bytes));
+        if storage == WeightStorage::F16 {
+            store = store.with_from_adapter(HalfPrecisionAdapter::new());
+        }
+        net.load_from(&mut store)
+            .map_err(|e| fail(weights, e.to_string()))?;
         Ok(net)
     }
+}
+
+/// How an export stores its weights ([`GraphNet::save_as`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WeightStorage {
+    /// float32, whatever the weights.
+    F32,
+    /// float16: only for weights that float16 holds exactly (checked when saving).
+    F16,
+}
+
+/// The storage of a safetensors file's tensors, from its header: all F32 or all F16 (a mix,
+/// or another type, is refused: this crate writes neither).
+fn stored_as(bytes: &[u8]) -> Result<WeightStorage, String> {
+    let short = || "not a safetensors file (shorter than its header)".to_string();
+    let len = bytes.get(..8).ok_or_else(short)?;
+    let len = u64::from_le_bytes(len.try_into().expect("8 bytes"));
+    let end = usize::try_from(len)
+        .ok()
+        .and_then(|l| l.checked_add(8))
+        .filter(|&e| e <= bytes.len())
+        .ok_or_else(short)?;
+    let header: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(&bytes[8..end])
+        .map_err(|e| format!("safetensors header (bytes 8..{end}): {e}"))?;
+    let mut kinds = header
+        .iter()
+        .filter(|(k, _)| k.as_str() != "__metadata__")
+        .map(|(k, v)| (k, v.get("dtype").and_then(|d| d.as_str()).unwrap_or("?")));
+    let Some((first, dtype)) = kinds.next() else {
+        return Ok(WeightStorage::F32);
+    };
+    let storage = match dtype {
+        "F32" => WeightStorage::F32,
+        "F16" => WeightStorage::F16,
+        other => return Err(format!("tensor {first} is {other}, not F32 or F16")),
+    };
+    if let Some((k, d)) = kinds.find(|(_, d)| *d != dtype) {
+        return Err(format!("tensor {k} is {d} where {first} is {dtype}"));
+    }
+    Ok(storage)
+}
+
+/// Writes `bytes` to `path` through a temporary file beside it and a rename, so a reader
+/// never sees half a file.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TfliteError> {
+    let io = |source| TfliteError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .map_or_else(Default::default, |n| n.to_os_string());
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(&name);
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let tmp = path.with_file_name(tmp_name);
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(e)
+    })
 }
 
 /// The values a step reads.

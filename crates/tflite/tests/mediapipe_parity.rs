@@ -283,3 +283,52 @@ fn truncated_real_model_is_an_error_with_an_offset() {
         }
     }
 }
+
+/// The model shipped in models/hands-mediapipe (float16 safetensors, embedded in the build
+/// when the folder is there) against TFLite's outputs on the committed fixture crops: the
+/// parity check that runs in CI without the `.tflite`.
+#[test]
+fn shipped_model_matches_tflite() {
+    if egomocap_tflite::shipped::files().is_none() {
+        eprintln!("SKIPPED: this build embeds no models/hands-mediapipe");
+        return;
+    }
+    let net = egomocap_tflite::shipped::hand_landmarks(&Device::default()).unwrap();
+    check_parity(&net, true);
+}
+
+/// Float16 storage gives back exactly the weights the `.tflite` DEQUANTIZEs: the reloaded
+/// network's outputs equal the rebuilt one's bit for bit, at half the file size.
+#[test]
+fn float16_export_reloads_the_exact_weights() {
+    let Some(path) = model_path() else { return };
+    let device = Device::default();
+    let net = HandLandmarkNet::open(&path, &device).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    net.graph
+        .save_as(
+            &p("plan.json"),
+            &p("h.safetensors"),
+            egomocap_tflite::WeightStorage::F16,
+        )
+        .unwrap();
+    net.graph
+        .save(&p("plan32.json"), &p("f.safetensors"))
+        .unwrap();
+    let (h, f) = (
+        std::fs::metadata(p("h.safetensors")).unwrap().len(),
+        std::fs::metadata(p("f.safetensors")).unwrap().len(),
+    );
+    assert!(h * 2 < f + 4096 && h * 2 > f - 4096, "{h} vs {f} bytes");
+    let loaded = HandLandmarkNet::load(&p("plan.json"), &p("h.safetensors"), &device).unwrap();
+    let npz = Npz::open(&fixtures().join("hand-inputs.npz")).unwrap();
+    let input = crop(&npz, "blob");
+    let (a, b) = (
+        net.graph.forward(input.clone()).unwrap(),
+        loaded.graph.forward(input).unwrap(),
+    );
+    for (x, y) in a.into_iter().zip(b) {
+        assert_eq!(values(x), values(y));
+    }
+}

@@ -75,6 +75,18 @@ type Code = (Option<i8>, Option<i32>);
 
 /// A TFLite file with one subgraph.
 fn build(codes: &[Code], tensors: &[T], ops: &[Op], inputs: &[i32], outputs: &[i32]) -> Vec<u8> {
+    build_named(codes, tensors, &[], ops, inputs, outputs)
+}
+
+/// [`build`] with tensor `i` named `names[k].1` where `names[k].0 == i` (else `t{i}`).
+fn build_named(
+    codes: &[Code],
+    tensors: &[T],
+    names: &[(usize, &str)],
+    ops: &[Op],
+    inputs: &[i32],
+    outputs: &[i32],
+) -> Vec<u8> {
     let mut b = FlatBufferBuilder::new();
     // Buffer 0 is the empty sentinel; tensor i uses buffer i + 1.
     let mut buffers = vec![{
@@ -92,7 +104,10 @@ fn build(codes: &[Code], tensors: &[T], ops: &[Op], inputs: &[i32], outputs: &[i
     let mut tensor_tables = Vec::new();
     for (i, t) in tensors.iter().enumerate() {
         let shape = b.create_vector(&t.shape);
-        let name = b.create_string(&format!("t{i}"));
+        let name = match names.iter().find(|(k, _)| *k == i) {
+            Some((_, n)) => b.create_string(n),
+            None => b.create_string(&format!("t{i}")),
+        };
         let s = b.start_table();
         b.push_slot_always(slot(0), shape);
         b.push_slot::<i8>(slot(1), t.dtype, 0);
@@ -647,4 +662,120 @@ fn export_round_trips_and_refuses_bad_plans() {
     std::fs::write(&config, serde_json::to_string(&plan).unwrap()).unwrap();
     let err = GraphNet::load(&config, &weights, &device).unwrap_err();
     assert!(err.to_string().contains("not computed"), "{err}");
+}
+
+/// A graph shaped like MediaPipe's hand landmark network (input `[1, 224, 224, 3]`, outputs
+/// `Identity` 63, `Identity_1` 1, `Identity_2` 1, `Identity_3` 63, float16 weights) but tiny:
+/// the mean colour through four fully connected layers. Committed as
+/// `tests/fixtures/tiny-hand-landmark.tflite` for `egomocap import mediapipe-hands`' tests.
+fn tiny_hand_graph() -> Vec<u8> {
+    // Weights k/8 and biases k/4: exact in float16.
+    let w = |rows: usize, seed: usize| -> Vec<f32> {
+        (0..rows * 3)
+            .map(|i| ((i * 7 + seed * 3) % 17) as f32 / 8.0 - 1.0)
+            .collect()
+    };
+    let b = |rows: usize, seed: usize| -> Vec<f32> {
+        (0..rows)
+            .map(|i| ((i + seed) % 9) as f32 / 4.0 - 1.0)
+            .collect()
+    };
+    let mut tensors = vec![act(&[1, 224, 224, 3]), i32s(&[2], &[1, 2]), act(&[1, 3])];
+    let mut ops = vec![Op {
+        code: 0,
+        inputs: vec![0, 1],
+        outputs: vec![2],
+        options: Some((REDUCER_OPTS, vec![Field::I8(0, 0)])),
+    }];
+    let mut outputs = Vec::new();
+    for (k, rows) in [63usize, 1, 1, 63].into_iter().enumerate() {
+        let at = tensors.len() as i32;
+        let rows_i = rows as i32;
+        tensors.push(f16s(&[rows_i, 3], &w(rows, k)));
+        tensors.push(act(&[rows_i, 3]));
+        tensors.push(f32s(&[rows_i], &b(rows, k)));
+        tensors.push(act(&[1, rows_i]));
+        ops.push(Op {
+            code: 1,
+            inputs: vec![at],
+            outputs: vec![at + 1],
+            options: None,
+        });
+        ops.push(Op {
+            code: 2,
+            inputs: vec![2, at + 1, at + 2],
+            outputs: vec![at + 3],
+            options: Some((FC_OPTS, vec![Field::I8(0, 0)])),
+        });
+        if rows == 1 {
+            tensors.push(act(&[1, 1]));
+            ops.push(Op {
+                code: 3,
+                inputs: vec![at + 3],
+                outputs: vec![at + 4],
+                options: None,
+            });
+            outputs.push(at + 4);
+        } else {
+            outputs.push(at + 3);
+        }
+    }
+    let names: Vec<(usize, &str)> = outputs
+        .iter()
+        .zip(["Identity", "Identity_1", "Identity_2", "Identity_3"])
+        .map(|(&t, n)| (t as usize, n))
+        .collect();
+    let codes = [
+        (Some(40), Some(40)),
+        (Some(6), Some(6)),
+        (Some(9), Some(9)),
+        (Some(14), Some(14)),
+    ];
+    build_named(&codes, &tensors, &names, &ops, &[0], &outputs)
+}
+
+#[test]
+fn the_tiny_hand_fixture_is_the_builders_and_runs_as_the_hand_network() {
+    let bytes = tiny_hand_graph();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/tiny-hand-landmark.tflite");
+    if std::env::var_os("EGOMOCAP_BLESS").is_some() {
+        std::fs::write(&path, &bytes).unwrap();
+    }
+    let committed = std::fs::read(&path).expect("tests/fixtures/tiny-hand-landmark.tflite");
+    assert_eq!(committed, bytes, "rewrite it with EGOMOCAP_BLESS=1");
+    let model = Model::from_bytes(bytes, "tiny.tflite").unwrap();
+    let device = Device::default();
+    let net = egomocap_tflite::HandLandmarkNet::from_graph(
+        GraphNet::from_tflite(&model, &device).unwrap(),
+    )
+    .unwrap();
+    // A uniform crop of colour (0.25, 0.5, 1): the mean is that colour, so the presence is
+    // sigmoid(w · (0.25, 0.5, 1) + b) with the weights of the second layer, worked out here.
+    let x = Tensor::<4>::ones([1, 3, 224, 224], &device)
+        * Tensor::<1>::from_data(TensorData::new(vec![0.25f32, 0.5, 1.0], [3]), &device)
+            .reshape([1, 3, 1, 1]);
+    let out = net.forward(x).unwrap();
+    let w: Vec<f32> = (0..3)
+        .map(|i| ((i * 7 + 3) % 17) as f32 / 8.0 - 1.0)
+        .collect();
+    let z = 0.25 * w[0] + 0.5 * w[1] + w[2] + (1 % 9) as f32 / 4.0 - 1.0;
+    let p = out.presence.into_data().try_to_vec::<f32>().unwrap()[0];
+    close(&[p], &[1.0 / (1.0 + (-z).exp())]);
+    // And float16 storage of its weights round-trips; a graph with 0.1 in it is refused.
+    let dir = tempfile::tempdir().unwrap();
+    let (c, wt) = (dir.path().join("p.json"), dir.path().join("w.safetensors"));
+    net.graph
+        .save_as(&c, &wt, egomocap_tflite::WeightStorage::F16)
+        .unwrap();
+    GraphNet::load(&c, &wt, &device).unwrap();
+    let conv = GraphNet::from_tflite(
+        &Model::from_bytes(stride2_conv_graph(), "conv.tflite").unwrap(),
+        &device,
+    )
+    .unwrap();
+    let err = conv
+        .save_as(&c, &wt, egomocap_tflite::WeightStorage::F16)
+        .unwrap_err();
+    assert!(err.to_string().contains("convs.1.weight"), "{err}");
 }

@@ -9,6 +9,15 @@ use super::BodyWeightsArgs;
 /// Which hand-pose network to run.
 #[derive(Debug, Clone, Args)]
 pub struct HandWeightsArgs {
+    /// The network that gives each hand's 3D pose from its crop: `egomocap` (the hand-pose
+    /// network, trained on rendered hands) or `mediapipe` (Google's hand landmark network,
+    /// trained on real photographs, on MediaPipe's upright crops; docs/mediapipe-hands.md).
+    #[arg(long, value_enum, default_value_t = HandModel::Egomocap)]
+    pub hand_model: HandModel,
+    /// For `--hand-model mediapipe`: a folder written by `egomocap import mediapipe-hands`;
+    /// default: the one built into the binary (models/hands-mediapipe).
+    #[arg(long, value_name = "DIR")]
+    pub mediapipe_model: Option<PathBuf>,
     /// A hand-pose run or model folder (config.json + model.safetensors), or its
     /// model.safetensors / checkpoint/model.bpk; default: the model shipped in the binary.
     #[arg(long, value_name = "DIR|W.safetensors")]
@@ -37,6 +46,15 @@ pub struct HandWeightsArgs {
     /// docs/hands.md, "Crops from the full frame"). 256² frames are always their own input.
     #[arg(long, value_name = "FROM", value_enum, default_value_t = CropsFrom::Input)]
     pub hand_crops_from: CropsFrom,
+}
+
+/// See [`HandWeightsArgs::hand_model`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum HandModel {
+    /// egomocap's hand-pose network (`--hand-weights`, else the shipped one).
+    Egomocap,
+    /// MediaPipe's hand landmark network (`--mediapipe-model`, else the built-in one).
+    Mediapipe,
 }
 
 /// See [`HandWeightsArgs::hand_crops_from`].

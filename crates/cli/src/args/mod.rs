@@ -9,6 +9,7 @@ mod body;
 mod camera;
 mod eval;
 mod hands;
+mod import_mediapipe;
 mod mocap;
 mod prior;
 mod synth;
@@ -18,6 +19,7 @@ pub use body::*;
 pub use camera::*;
 pub use eval::*;
 pub use hands::*;
+pub use import_mediapipe::*;
 pub use mocap::*;
 pub use prior::*;
 pub use synth::*;
@@ -101,6 +103,9 @@ pub enum Command {
     /// Lists the models built into this binary (what each does, its size, its card's title),
     /// or prints one model's card.
     Models(ModelsArgs),
+    /// Converts a model made elsewhere into egomocap's format (`import mediapipe-hands`).
+    #[command(subcommand)]
+    Import(ImportCommand),
 }
 
 #[derive(Debug, Args)]

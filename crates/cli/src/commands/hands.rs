@@ -467,6 +467,14 @@ pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Res
         .map_err(|e| bad_input!("--hand-recrop: {e}"))?
         .with_in_view(InViewSource::parse(&pose.in_view).map_err(|e| bad_input!("--in-view: {e}"))?)
         .with_crops_from_input(pose.hand_crops_from == crate::args::CropsFrom::Input);
+    let stage = match pose.hand_model {
+        crate::args::HandModel::Egomocap => stage,
+        // MediaPipe's network saw sharp photographs: its crops come from the full frames
+        // wherever they are given, whatever --hand-crops-from says.
+        crate::args::HandModel::Mediapipe => stage
+            .with_crops_from_input(false)
+            .with_mediapipe(super::import_mediapipe::landmark_net(pose)?),
+    };
     match detector.box_enlarge {
         Some(f) => stage
             .with_box_enlarge(f)
@@ -496,7 +504,14 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
     let mut out = serde_json::Map::new();
     let mut text = String::new();
     let has_crops = ds.meta.settings.hand_crops.is_some();
-    if part("pose") && (has_crops || args.part == "pose") {
+    let mediapipe = args.model.hand_model == crate::args::HandModel::Mediapipe;
+    if mediapipe && args.part == "pose" {
+        return Err(bad_input!(
+            "--part pose scores the hand-pose network on egomocap's rendered crops; MediaPipe's \
+             network takes its own crops: use --part stage"
+        ));
+    }
+    if part("pose") && !mediapipe && (has_crops || args.part == "pose") {
         let model = hand_model(&args.model)?;
         let samples = load_samples(&ds, Keep::InView, args.every).map_err(|e| bad_input!("{e}"))?;
         if samples.is_empty() {
@@ -609,11 +624,14 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         v["hand_turn_test_degrees"] = serde_json::json!(stage.turn_test());
         let recrop = stage.recrop().filter(|_| !args.oracle_keypoints);
         v["hand_recrop"] = serde_json::json!(recrop);
+        v["hand_model"] = serde_json::json!(if mediapipe { "mediapipe" } else { "egomocap" });
+        v["seconds_per_frame"] = serde_json::json!(secs / e.frames.max(1) as f64);
         out.insert("stage".into(), v);
         text += &format!(
-            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the {}, hand pose{}{}) on {} frames, {secs:.0} s\n",
+            "whole hands stage (body network, {}, boxes × {enlarge}, crops from the {}, {}{}{}) on {} frames, {secs:.0} s\n",
             if args.oracle_keypoints { "true 2D keypoints" } else { "detector" },
             if e.crops_from_frames { "1280×1024 frames" } else { "256² input" },
+            if mediapipe { "MediaPipe's hand landmarks on its upright crops" } else { "hand pose" },
             match stage.turn_test() {
                 t if t > 0.0 => format!(" averaged over turns of 0 and ±{t}°"),
                 _ => String::new(),
@@ -675,6 +693,20 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         if let Some(r) = e.uncertainty_spearman {
             text += &format!("hand uncertainty vs root-aligned error, Spearman: {r:.3}\n");
         }
+        if let Some(sides) = &e.handedness {
+            for (name, s) in ["left", "right"].iter().zip(sides) {
+                text += &format!(
+                    "MediaPipe handedness, {name} hands in view: {} hands, mean probability of the true side {:.3}, {:.1} % called right\n",
+                    s.hands,
+                    s.mean_side_probability,
+                    100.0 * s.correct
+                );
+            }
+        }
+        text += &format!(
+            "time per frame (whole stage with the body network, this machine): {:.0} ms\n",
+            1000.0 * secs / e.frames.max(1) as f64
+        );
         if let Some(b) = e.crop_boxes {
             text += &format!(
                 "crop boxes against the true keypoints' boxes (× {}), {} hands: side × {:.2} (median; log-ratio sd {:.2}), centre {:.2} sides off (median; sd per axis {:.2}); {:.1} % within 20 % in side and 0.2 sides in centre\n",

@@ -6,6 +6,7 @@ mod capture;
 mod demo;
 mod eval;
 mod hands;
+mod import_mediapipe;
 mod mocap;
 mod models;
 mod partial;
@@ -39,6 +40,9 @@ pub fn run(command: Command) -> Result<()> {
         Command::View(args) => view::run(&args),
         Command::Models(args) => models::run(&args),
         Command::Capture(args) => capture::run(&args),
+        Command::Import(crate::args::ImportCommand::MediapipeHands(args)) => {
+            import_mediapipe::run(&args)
+        }
     }
 }
 

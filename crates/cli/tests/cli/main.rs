@@ -10,6 +10,7 @@ mod camera;
 mod capture;
 mod eval;
 mod hands;
+mod import_mediapipe;
 mod prior;
 mod synth;
 
