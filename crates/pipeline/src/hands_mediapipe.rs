@@ -302,8 +302,9 @@ mod tests {
         assert!((r.transpose() * r - Matrix3::identity()).abs().max() < 1e-12);
         assert!((r.determinant() - 1.0).abs() < 1e-12);
         // The crop's "up" (−down) is the fingers' direction seen from the camera; its ray
-        // points at the crop centre: between wrist and middle PIP, at (0, −3.6) cm.
-        let want_centre = (centre - fingers * 0.036).normalize();
+        // points at the crop centre: shape point (0, −3.6), i.e. 3.6 cm from the wrist
+        // towards the fingers.
+        let want_centre = (centre + fingers * 0.036).normalize();
         assert!(
             (crop.frame.ray - want_centre).norm() < 2e-3,
             "{:?}",
@@ -313,7 +314,7 @@ mod tests {
         assert!(up.dot(&fingers) > 0.999, "{up:?} vs {fingers:?}");
         // Its side: 12 cm at 0.4 m distance → 0.12 / |centre| on the unit plane (to the
         // perspective's first order).
-        let want_side = 0.12 / (centre - fingers * 0.036).norm();
+        let want_side = 0.12 / (centre + fingers * 0.036).norm();
         assert!(
             (crop.side / want_side - 1.0).abs() < 0.02,
             "{} vs {want_side}",

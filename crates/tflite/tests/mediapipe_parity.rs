@@ -320,7 +320,8 @@ fn float16_export_reloads_the_exact_weights() {
         std::fs::metadata(p("h.safetensors")).unwrap().len(),
         std::fs::metadata(p("f.safetensors")).unwrap().len(),
     );
-    assert!(h * 2 < f + 4096 && h * 2 > f - 4096, "{h} vs {f} bytes");
+    // Twice the data, the same header (about 8 KB, counted twice here).
+    assert!((2 * h as i64 - f as i64).abs() < 16_384, "{h} vs {f} bytes");
     let loaded = HandLandmarkNet::load(&p("plan.json"), &p("h.safetensors"), &device).unwrap();
     let npz = Npz::open(&fixtures().join("hand-inputs.npz")).unwrap();
     let input = crop(&npz, "blob");
