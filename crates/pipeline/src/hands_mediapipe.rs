@@ -311,7 +311,14 @@ mod tests {
             crop.frame.ray
         );
         let up = -crop.frame.down;
-        assert!(up.dot(&fingers) > 0.999, "{up:?} vs {fingers:?}");
+        // The fingers' direction as the crop's plane sees it: made perpendicular to the
+        // crop's ray, which is 3.6 cm (about 4°) off the hand centre's.
+        let seen = (fingers - want_centre * want_centre.dot(&fingers)).normalize();
+        assert!(
+            up.dot(&seen) > 0.999,
+            "{up:?} vs {seen:?}: {}",
+            up.dot(&seen)
+        );
         // Its side: 12 cm at 0.4 m distance → 0.12 / |centre| on the unit plane (to the
         // perspective's first order).
         let want_side = 0.12 / (centre + fingers * 0.036).norm();
@@ -335,9 +342,15 @@ mod tests {
             tip.y < wrist.y - 50.0 && (tip.x - wrist.x).abs() < 5.0,
             "{wrist} {tip}"
         );
-        for p in &points {
+        for (j, p) in points.iter().enumerate() {
             let q = in_crop(p);
-            assert!(q.x > 0.0 && q.x < 224.0 && q.y > 0.0 && q.y < 224.0, "{q}");
+            // The palm is inside the crop (this shape's long fingers reach past its top).
+            if PALM_KEYPOINTS.contains(&j) {
+                assert!(
+                    q.x > 0.0 && q.x < 224.0 && q.y > 0.0 && q.y < 224.0,
+                    "{j}: {q}"
+                );
+            }
             // And the crop's own pixel of that position projects back onto the keypoint.
             let px = crop.pixel_of(&camera, q.x, q.y).unwrap();
             assert!((px - camera.project(*p).unwrap()).norm() < 1e-6);

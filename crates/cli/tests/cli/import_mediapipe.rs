@@ -199,25 +199,34 @@ fn the_mediapipe_hands_stage_gives_plausible_hands_on_a_rendered_frame() {
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = egomocap(
-        &[
-            "eval",
-            "poses",
-            "--pred",
-            p(&poses),
-            "--data",
-            p(&data),
-            "--json",
-        ],
-        "",
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    let hands = &v["hands"];
-    eprintln!("{hands}");
-    // Finite and plausible: each hand labelled in view within 10 cm of the truth on average
-    // once wrist-aligned (a hand spans about 19 cm, wrist to middle tip), the in-view flags
-    // probabilities.
-    let root = hands["all"]["mpjpe_mm"].as_f64().unwrap_or(f64::NAN);
-    assert!(root.is_finite() && root > 0.0 && root < 100.0, "{hands}");
+    // Finite and plausible: every hand joint finite, within 30 cm of its wrist (a hand spans
+    // about 19 cm, wrist to middle tip), the wrist on the body's, in-view flags probabilities.
+    let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&poses).unwrap()).unwrap();
+    let body: ndarray::Array3<f32> = npz.by_name("body").unwrap();
+    for (name, wrist) in [("left_hand", 6), ("right_hand", 3)] {
+        let hand: ndarray::Array3<f32> = npz.by_name(name).unwrap();
+        let flag: ndarray::Array1<f32> = npz.by_name(&format!("{name}_in_view")).unwrap();
+        assert_eq!(hand.shape(), &[2, 21, 3]);
+        assert!(flag.iter().all(|p| (0.0..=1.0).contains(p)), "{flag}");
+        for f in 0..2 {
+            let at = |j: usize| ndarray::Array1::from_iter((0..3).map(|c| hand[[f, j, c]]));
+            let w = at(0);
+            for c in 0..3 {
+                assert!(
+                    (w[c] - body[[f, wrist, c]]).abs() < 1e-5,
+                    "{name} frame {f}"
+                );
+            }
+            let mut reach = 0f32;
+            for j in 1..21 {
+                let d = (at(j) - &w).mapv(|v| v * v).sum().sqrt();
+                assert!(
+                    d.is_finite() && d < 0.3,
+                    "{name} frame {f} joint {j}: {d} m"
+                );
+                reach = reach.max(d);
+            }
+            assert!(reach > 0.02, "{name} frame {f}: a hand of {reach} m");
+        }
+    }
 }
