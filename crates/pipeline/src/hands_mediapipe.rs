@@ -219,7 +219,7 @@ impl MediapipeCrop {
 /// ray at 90° or more from the plane's.
 fn plane_coordinates(plane: &TangentFrame, ray: &Point3) -> Option<Vector2<f64>> {
     let along = ray.dot(&plane.ray);
-    if !(along > 1e-9) {
+    if along.is_nan() || along <= 1e-9 {
         return None;
     }
     let p = ray / along - plane.ray;

@@ -759,7 +759,8 @@ fn the_tiny_hand_fixture_is_the_builders_and_runs_as_the_hand_network() {
     let w: Vec<f32> = (0..3)
         .map(|i| ((i * 7 + 3) % 17) as f32 / 8.0 - 1.0)
         .collect();
-    let z = 0.25 * w[0] + 0.5 * w[1] + w[2] + (1 % 9) as f32 / 4.0 - 1.0;
+    // Bias row 0 of output 1: ((0 + 1) mod 9)/4 − 1.
+    let z = 0.25 * w[0] + 0.5 * w[1] + w[2] + 0.25 - 1.0;
     let p = out.presence.into_data().try_to_vec::<f32>().unwrap()[0];
     close(&[p], &[1.0 / (1.0 + (-z).exp())]);
     // And float16 storage of its weights round-trips; a graph with 0.1 in it is refused.

@@ -3,7 +3,7 @@
 //! trip.
 
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result};
 use burn::tensor::{Tensor, TensorData};
@@ -159,7 +159,7 @@ fn sha256(bytes: &[u8]) -> String {
         .collect()
 }
 
-fn write_text(path: &PathBuf, text: &str) -> Result<()> {
+fn write_text(path: &Path, text: &str) -> Result<()> {
     write_atomic(path, |tmp| {
         std::fs::write(tmp, text).with_context(|| format!("writing {}", tmp.display()))
     })
