@@ -11,6 +11,7 @@ mod camera;
 mod eval;
 mod hands;
 mod import;
+mod import_mediapipe;
 mod import_official;
 mod mocap;
 mod prior;
@@ -23,6 +24,7 @@ pub use camera::*;
 pub use eval::*;
 pub use hands::*;
 pub use import::*;
+pub use import_mediapipe::*;
 pub use import_official::*;
 pub use mocap::*;
 pub use prior::*;
@@ -105,7 +107,8 @@ pub enum Command {
     /// options.
     Capture(CaptureArgs),
     /// Converts networks trained elsewhere into egomocap's model folders (`import official`:
-    /// the EgoWholeMocap checkpoints).
+    /// the EgoWholeMocap checkpoints; `import mediapipe-hands`: MediaPipe's hand landmark
+    /// network).
     #[command(subcommand)]
     Import(ImportCommand),
     /// Lists the models built into this binary (what each does, its size, its card's title),

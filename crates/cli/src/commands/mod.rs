@@ -7,6 +7,7 @@ mod capture;
 mod demo;
 mod eval;
 mod hands;
+mod import_mediapipe;
 mod import_official;
 mod mocap;
 mod models;
@@ -42,6 +43,9 @@ pub fn run(command: Command) -> Result<()> {
         Command::Models(args) => models::run(&args),
         Command::Capture(args) => capture::run(&args),
         Command::Import(crate::args::ImportCommand::Official(args)) => import_official::run(&args),
+        Command::Import(crate::args::ImportCommand::MediapipeHands(args)) => {
+            import_mediapipe::run(&args)
+        }
     }
 }
 

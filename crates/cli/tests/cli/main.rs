@@ -11,6 +11,7 @@ mod camera;
 mod capture;
 mod eval;
 mod hands;
+mod import_mediapipe;
 mod official;
 mod prior;
 mod synth;
