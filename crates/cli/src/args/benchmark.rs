@@ -41,7 +41,7 @@ pub struct EvalBenchmarkArgs {
     #[arg(long, value_name = "DIR|W.safetensors", requires = "refine")]
     pub prior_weights: Option<PathBuf>,
     /// Samples averaged per window by --refine (the paper averages 5 runs).
-    #[arg(long, value_name = "N", requires = "refine")]
+    #[arg(long, value_name = "N", requires = "refine", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub prior_samples: Option<usize>,
     /// Seed of --refine's sampling.
     #[arg(long, default_value_t = 0, requires = "refine")]

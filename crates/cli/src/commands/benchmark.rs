@@ -301,9 +301,6 @@ fn from_networks(
         options.weights = args.prior_weights.clone();
         options.seed = args.prior_seed;
         if let Some(k) = args.prior_samples {
-            if k == 0 {
-                return Err(bad_input!("--prior-samples must be at least 1"));
-            }
             options.samples = k;
         }
         let refiner = super::prior::Refiner::new(
