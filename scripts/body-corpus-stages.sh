@@ -23,7 +23,10 @@ case $STAGE in
       --init models/body-small-deep/model.safetensors --steps 2000 --lr 8e-5 --warmup 50 \
       --seed 45 "${STOP[@]}" ;;
   2)
-    "$B" train body --data "$DATA/corpus-train" "$DATA/corpus-train-b" "${common[@]}" \
+    # With the first synthetic training set (docs/datasets.md, seed 1): stage 1 alone lost 13 mm
+    # on the earlier validation set's procedural actions (docs/motion-corpus.md).
+    "$B" train body --data "$DATA/corpus-train" "$DATA/corpus-train-b" "$DATA/egosynth-train" \
+      "${common[@]}" \
       --out "$R/s2" --init "$R/s1" --steps 2000 --lr 6e-5 --warmup 50 --seed 46 "${STOP[@]}" ;;
   *) echo "unknown stage $STAGE" >&2; exit 2 ;;
 esac
