@@ -56,6 +56,18 @@ pub fn read_checked(path: &Path) -> Result<Vec<u8>, NpyError> {
     Ok(bytes)
 }
 
+/// Reads a `.npy` file of floats — float32, or float64 (NumPy's default) or float16, either
+/// byte order — as float32; see [`Npz::array_f32`] for `finite` and the range check.
+pub fn read_npy_f32<D: Dimension>(path: &Path, finite: Finite) -> Result<Array<f32, D>, NpyError> {
+    let err = |message: String| NpyError {
+        path: path.to_path_buf(),
+        array: None,
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+    parse_f32(&bytes, finite).map_err(err)
+}
+
 /// An `.npz` archive read into memory: its arrays by name (without the `.npy` suffix).
 #[derive(Debug, Clone)]
 pub struct Npz {
@@ -140,6 +152,140 @@ impl Npz {
             .ok_or_else(|| err("no such array in the file".into()))?;
         parse(bytes).map_err(err)
     }
+
+    /// Array `name` of floats as float32, whatever float type NumPy stored it as: `<f4`, `<f8`
+    /// (NumPy's default, so what `np.savez` writes for a plain Python list) or `<f2` (and their
+    /// big-endian `>` forms), C or Fortran order. A float64 beyond float32's range (±3.4e38)
+    /// is an error, never an infinity; with [`Finite::Required`] so is any NaN or infinity in
+    /// the file. Errors name the file, the array and the element's index (`[frame, joint,
+    /// axis]` for a pose array).
+    pub fn array_f32<D: Dimension>(
+        &self,
+        name: &str,
+        finite: Finite,
+    ) -> Result<Array<f32, D>, NpyError> {
+        let err = |message: String| NpyError {
+            path: self.path.clone(),
+            array: Some(name.to_string()),
+            message,
+        };
+        let (_, bytes) = self
+            .entries
+            .iter()
+            .find(|(n, _)| n == name)
+            .ok_or_else(|| err("no such array in the file".into()))?;
+        parse_f32(bytes, finite).map_err(err)
+    }
+}
+
+/// Whether a float array may hold NaN or infinities ([`Npz::array_f32`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Finite {
+    /// Every value must be finite: a NaN or an infinity is an error naming its index.
+    Required,
+    /// NaN and infinities are read as they are (an array where NaN means "none", such as a
+    /// pose file's `body_uv` for a network without heatmaps).
+    Allowed,
+}
+
+/// A little- or big-endian float type of an npy `descr`: its size in bytes and whether it is
+/// big-endian. `None` for anything else.
+fn float_descr(descr: &str) -> Option<(usize, bool)> {
+    let (big, body) = match descr.as_bytes().first()? {
+        b'<' | b'=' => (false, &descr[1..]),
+        b'>' => (true, &descr[1..]),
+        _ => return None,
+    };
+    match body {
+        "f2" => Some((2, big)),
+        "f4" => Some((4, big)),
+        "f8" => Some((8, big)),
+        _ => None,
+    }
+}
+
+/// IEEE 754 half precision (binary16) bits as the float32 of the same value (exact: every
+/// half is a float32).
+pub fn f16_to_f32(h: u16) -> f32 {
+    let negative = h & 0x8000 != 0;
+    let exp = u32::from((h >> 10) & 0x1f);
+    let frac = u32::from(h & 0x03ff);
+    let magnitude = match exp {
+        // Zero and subnormals: frac × 2⁻²⁴ (exact in float32).
+        0 => frac as f32 * (1.0 / 16_777_216.0),
+        // Infinity, NaN (its payload kept in the high bits).
+        31 => f32::from_bits(0x7f80_0000 | (frac << 13)),
+        _ => f32::from_bits(((exp + 127 - 15) << 23) | (frac << 13)),
+    };
+    if negative {
+        -magnitude
+    } else {
+        magnitude
+    }
+}
+
+/// `[i, j, k]` for error messages.
+fn index_text(i: &[usize]) -> String {
+    let parts: Vec<String> = i.iter().map(|v| v.to_string()).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+/// A checked npy file of floats as float32 ([`Npz::array_f32`]).
+fn parse_f32<D: Dimension>(bytes: &[u8], finite: Finite) -> Result<Array<f32, D>, String> {
+    let header = check_size(bytes)?;
+    let (size, big) = float_descr(&header.descr).ok_or_else(|| {
+        format!(
+            "dtype {:?} is not a float array (this reads float16, float32 and float64: \
+             `<f2`, `<f4`, `<f8`)",
+            header.descr
+        )
+    })?;
+    let data = &bytes[header.data_start..];
+    // check_size has matched the data's length to the shape, so the chunks are whole.
+    let values: Vec<f64> = data
+        .chunks_exact(size)
+        .map(|c| match (size, big) {
+            (2, false) => f64::from(f16_to_f32(u16::from_le_bytes([c[0], c[1]]))),
+            (2, true) => f64::from(f16_to_f32(u16::from_be_bytes([c[0], c[1]]))),
+            (4, false) => f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+            (4, true) => f64::from(f32::from_be_bytes([c[0], c[1], c[2], c[3]])),
+            (_, false) => f64::from_le_bytes(c.try_into().expect("8 bytes")),
+            (_, true) => f64::from_be_bytes(c.try_into().expect("8 bytes")),
+        })
+        .collect();
+    use ndarray::ShapeBuilder;
+    let shape = ndarray::IxDyn(&header.shape);
+    let array = if header.fortran_order {
+        ndarray::ArrayD::from_shape_vec(shape.f(), values)
+    } else {
+        ndarray::ArrayD::from_shape_vec(shape, values)
+    }
+    .map_err(|e| format!("shape {:?}: {e}", header.shape))?;
+    for (i, &v) in array.indexed_iter() {
+        if v.is_finite() && !(v as f32).is_finite() {
+            return Err(format!(
+                "{v} at index {} is beyond float32's range (±3.4e38)",
+                index_text(i.slice())
+            ));
+        }
+        if finite == Finite::Required && !v.is_finite() {
+            return Err(format!(
+                "{v} at index {}: the values must be finite numbers",
+                index_text(i.slice())
+            ));
+        }
+    }
+    let ndim = array.ndim();
+    array
+        .mapv(|v| v as f32)
+        .into_dimensionality::<D>()
+        .map_err(|_| {
+            format!(
+                "{ndim} dimensions (shape {:?}), want {}",
+                header.shape,
+                D::NDIM.map_or("another number".to_string(), |n| n.to_string())
+            )
+        })
 }
 
 /// Checks an npy file's header against its length, then reads it.
@@ -148,9 +294,19 @@ fn parse<A: ReadableElement, D: Dimension>(bytes: &[u8]) -> Result<Array<A, D>, 
     Array::<A, D>::read_npy(bytes).map_err(|e| e.to_string())
 }
 
+/// What an npy header says, once checked against the bytes after it.
+#[derive(Debug, Clone, PartialEq)]
+struct Header {
+    descr: String,
+    shape: Vec<usize>,
+    fortran_order: bool,
+    /// Where the data starts in the file.
+    data_start: usize,
+}
+
 /// The npy header's `descr` and `shape`, and whether the data after it has exactly the bytes
 /// they call for.
-fn check_size(bytes: &[u8]) -> Result<(), String> {
+fn check_size(bytes: &[u8]) -> Result<Header, String> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err("not an npy array (no \\x93NUMPY magic)".into());
     }
@@ -210,7 +366,13 @@ fn check_size(bytes: &[u8]) -> Result<(), String> {
             "its header says shape {shape:?} of {descr} ({need} bytes) but the file holds {have} bytes of data"
         ));
     }
-    Ok(())
+    let fortran_order = matches!(get("fortran_order"), Some(PyValue::Boolean(true)));
+    Ok(Header {
+        descr,
+        shape,
+        fortran_order,
+        data_start: end,
+    })
 }
 
 /// Bytes per element of an npy `descr` such as `<f4`, `|u1` or `<U128`.
@@ -308,6 +470,144 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("180000000000000 bytes"));
+    }
+
+    /// An npy file as NumPy 1.x writes one (format 1.0: magic, version, little-endian header
+    /// length, the header dictionary padded with spaces to a multiple of 64 bytes with a final
+    /// newline), written out here byte for byte rather than by the code under test.
+    fn numpy_npy(descr: &str, fortran: bool, shape: &str, data: &[u8]) -> Vec<u8> {
+        let order = if fortran { "True" } else { "False" };
+        let mut header =
+            format!("{{'descr': '{descr}', 'fortran_order': {order}, 'shape': {shape}, }}");
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut out = b"\x93NUMPY\x01\x00".to_vec();
+        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        out.extend_from_slice(header.as_bytes());
+        out.extend_from_slice(data);
+        out
+    }
+
+    #[test]
+    fn float64_and_float16_arrays_read_as_float32() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.npy");
+        // float64 (2, 3): 0.1 … 0.6, as np.save writes np.array([[.1, .2, .3], [.4, .5, .6]]).
+        let want = [0.1f64, 0.2, 0.3, 0.4, 0.5, 0.6];
+        let le: Vec<u8> = want.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&path, numpy_npy("<f8", false, "(2, 3)", &le)).unwrap();
+        let a = read_npy_f32::<Ix2>(&path, Finite::Required).unwrap();
+        assert_eq!(a.shape(), [2, 3]);
+        assert_eq!(a[[1, 2]], 0.6f32);
+        assert_eq!(a[[0, 0]], 0.1f32);
+        // Big-endian, and Fortran order (column after column): the same array.
+        let be: Vec<u8> = want.iter().flat_map(|v| v.to_be_bytes()).collect();
+        std::fs::write(&path, numpy_npy(">f8", false, "(2, 3)", &be)).unwrap();
+        assert_eq!(read_npy_f32::<Ix2>(&path, Finite::Required).unwrap(), a);
+        let columns: Vec<u8> = [0, 3, 1, 4, 2, 5]
+            .iter()
+            .flat_map(|&i| want[i].to_le_bytes())
+            .collect();
+        std::fs::write(&path, numpy_npy("<f8", true, "(2, 3)", &columns)).unwrap();
+        assert_eq!(read_npy_f32::<Ix2>(&path, Finite::Required).unwrap(), a);
+        // float16: 1.0 = 0x3c00, -2.0 = 0xc000, 0.5 = 0x3800, 65504 (the largest) = 0x7bff,
+        // the smallest subnormal 2^-24 = 0x0001, -0.0 = 0x8000.
+        let halves: [u16; 6] = [0x3c00, 0xc000, 0x3800, 0x7bff, 0x0001, 0x8000];
+        let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
+        std::fs::write(&path, numpy_npy("<f2", false, "(6,)", &bytes)).unwrap();
+        let h = read_npy_f32::<ndarray::Ix1>(&path, Finite::Required).unwrap();
+        assert_eq!(
+            h.to_vec(),
+            [1.0, -2.0, 0.5, 65504.0, 2f32.powi(-24), -0.0]
+        );
+        assert!(h[5].is_sign_negative());
+        // float32 still reads, through the same call.
+        let f4: Vec<u8> = [1.5f32, -3.25].iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&path, numpy_npy("<f4", false, "(2,)", &f4)).unwrap();
+        assert_eq!(
+            read_npy_f32::<ndarray::Ix1>(&path, Finite::Required)
+                .unwrap()
+                .to_vec(),
+            [1.5, -3.25]
+        );
+    }
+
+    #[test]
+    fn non_finite_and_out_of_range_floats_are_named_by_index() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.npy");
+        let mut v = vec![0.0f64; 2 * 15 * 3];
+        v[15 * 3 + 4 * 3 + 2] = f64::NAN; // frame 1, joint 4, z
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        std::fs::write(&path, numpy_npy("<f8", false, "(2, 15, 3)", &bytes)).unwrap();
+        let e = read_npy_f32::<Ix3>(&path, Finite::Required)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.npy") && e.contains("NaN at index [1, 4, 2]"), "{e}");
+        // Allowed: the NaN is read as NaN (an array where NaN means "none").
+        let a = read_npy_f32::<Ix3>(&path, Finite::Allowed).unwrap();
+        assert!(a[[1, 4, 2]].is_nan() && a[[1, 4, 1]] == 0.0);
+        // A float64 beyond float32's range is refused even where NaN is allowed: it would
+        // silently become an infinity.
+        v[15 * 3 + 4 * 3 + 2] = 1e300;
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        std::fs::write(&path, numpy_npy("<f8", false, "(2, 15, 3)", &bytes)).unwrap();
+        let e = read_npy_f32::<Ix3>(&path, Finite::Allowed)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at index [1, 4, 2] is beyond float32's range"), "{e}");
+        // A float16 infinity (0x7c00) at index [3].
+        let halves: [u16; 4] = [0x3c00, 0x3c00, 0x3c00, 0x7c00];
+        let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
+        std::fs::write(&path, numpy_npy("<f2", false, "(4,)", &bytes)).unwrap();
+        let e = read_npy_f32::<ndarray::Ix1>(&path, Finite::Required)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("inf at index [3]"), "{e}");
+        // Integers are not floats; the wrong number of dimensions is said.
+        std::fs::write(&path, numpy_npy("<i8", false, "(1,)", &[0; 8])).unwrap();
+        let e = read_npy_f32::<ndarray::Ix1>(&path, Finite::Required)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("\"<i8\" is not a float array"), "{e}");
+        std::fs::write(&path, numpy_npy("<f8", false, "(1,)", &[0; 8])).unwrap();
+        let e = read_npy_f32::<Ix2>(&path, Finite::Required)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("1 dimensions (shape [1]), want 2"), "{e}");
+    }
+
+    #[test]
+    fn npz_entries_of_any_float_type_read_as_float32() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("poses.npz");
+        let body: Vec<u8> = (0..45).flat_map(|i| (i as f64 * 0.01).to_le_bytes()).collect();
+        let unc: Vec<u8> = (0..15).flat_map(|_| 0x3400u16.to_le_bytes()).collect(); // 0.25
+        // np.savez: a zip of stored `NAME.npy` entries.
+        let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+        let stored = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored);
+        for (name, bytes) in [
+            ("body.npy", numpy_npy("<f8", false, "(1, 15, 3)", &body)),
+            ("body_uncertainty.npy", numpy_npy("<f2", false, "(1, 15)", &unc)),
+        ] {
+            zip.start_file(name, stored).unwrap();
+            std::io::Write::write_all(&mut zip, &bytes).unwrap();
+        }
+        zip.finish().unwrap();
+        let z = Npz::open(&path).unwrap();
+        let b = z.array_f32::<Ix3>("body", Finite::Required).unwrap();
+        assert_eq!(b.shape(), [1, 15, 3]);
+        assert_eq!(b[[0, 14, 2]], 0.44f32);
+        let u = z.array_f32::<Ix2>("body_uncertainty", Finite::Required).unwrap();
+        assert!(u.iter().all(|&v| v == 0.25));
+        let e = z
+            .array_f32::<Ix2>("left_hand", Finite::Required)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("poses.npz: `left_hand`: no such array"), "{e}");
     }
 
     #[test]
