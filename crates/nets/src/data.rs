@@ -297,15 +297,27 @@ pub fn augment_stream(augment_seed: Option<(u64, u64)>, i: usize) -> Option<ChaC
     })
 }
 
-/// Reads an image file as RGB8.
+/// Reads an image file as RGB8. A JPEG or PNG that is cut short or structurally broken is an
+/// error naming the file ([`egomocap_data::image_file::check_complete`]), not an image with
+/// the missing rows filled in, as the JPEG decoder alone would give.
 pub fn read_rgb(path: &Path) -> Result<image::RgbImage, DataError> {
-    image::open(path)
+    let err = |message: String| DataError::Image {
+        path: path.to_path_buf(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+    egomocap_data::image_file::check_complete(&bytes).map_err(err)?;
+    let format = image::ImageFormat::from_path(path)
+        .ok()
+        .or_else(|| image::guess_format(&bytes).ok());
+    let decoded = match format {
+        Some(f) => image::load_from_memory_with_format(&bytes, f),
+        None => image::load_from_memory(&bytes),
+    };
+    decoded
         .map(|i| i.to_rgb8())
-        .map_err(|e| DataError::Image {
-            path: path.to_path_buf(),
-            // The JPEG decoder ends its messages with a line break.
-            message: e.to_string().trim_end().to_owned(),
-        })
+        // The JPEG decoder ends its messages with a line break.
+        .map_err(|e| err(e.to_string().trim_end().to_owned()))
 }
 
 /// One batch: tokens `(B, T, K)` and ground-truth joints `(B, 15, 3)` (metres, camera frame).

@@ -303,12 +303,13 @@ impl Corpus {
         let tpath = dir.join("tracks.npz");
         let npz = egomocap_npy::Npz::open(&tpath)
             .map_err(|e| CorpusError::invalid(&tpath, e.to_string()))?;
+        // Floats as NumPy saved them (float32, float64 or float16), held as float32.
         let arr3 = |name: &str| -> Result<Array3<f32>, CorpusError> {
-            npz.array(name)
+            npz.array_f32(name, egomocap_npy::Finite::Allowed)
                 .map_err(|e| CorpusError::invalid(&tpath, format!("{name}: {e}")))
         };
         let arr2 = |name: &str| -> Result<Array2<f32>, CorpusError> {
-            npz.array(name)
+            npz.array_f32(name, egomocap_npy::Finite::Allowed)
                 .map_err(|e| CorpusError::invalid(&tpath, format!("{name}: {e}")))
         };
         let body = arr3("body")?;
