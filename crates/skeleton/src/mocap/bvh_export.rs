@@ -94,6 +94,9 @@ pub const TOE_END_M: f64 = 0.04;
 pub const TWIST_BLEND_SIN: f64 = 0.17;
 /// A bone shorter than this in a frame has no direction: an error, metres (a micrometre).
 pub const MIN_BONE_M: f64 = 1e-6;
+/// In a body-only export ([`fit_body`]), the length of each `*Hand` joint's end site beyond
+/// the wrist, metres (nominal: nothing is fitted to it).
+pub const HAND_END_M: f64 = 0.08;
 
 /// The unit of the BVH's OFFSETs and root positions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -320,8 +323,9 @@ fn target_name(t: Target) -> String {
     }
 }
 
-/// The exported skeleton, in file (depth-first) order.
-fn skeleton() -> Vec<Node> {
+/// The exported skeleton, in file (depth-first) order; without `hands`, each `*Hand` is an end
+/// of its arm (no fingers, an end site [`HAND_END_M`] on) and turns with its forearm.
+fn skeleton(hands: bool) -> Vec<Node> {
     let mut nodes: Vec<Node> = Vec::new();
     fn add(
         nodes: &mut Vec<Node>,
@@ -504,10 +508,21 @@ fn skeleton() -> Vec<Node> {
             parent: Some(n + 1),
             target: Target::Input(elbow),
             rest: lateral,
-            rule: aim(n + 3, Some(palm_width([0.0, 0.0, 1.0]))),
+            rule: aim(n + 3, hands.then(|| palm_width([0.0, 0.0, 1.0]))),
             end: None,
         });
         let hand_node = n + 3;
+        if !hands {
+            nodes.push(Node {
+                name: format!("{side}Hand"),
+                parent: Some(n + 2),
+                target: Target::Input(wrist),
+                rest: lateral,
+                rule: Rule::Zero,
+                end: Some((Target::Nominal(HAND_END_M), lateral)),
+            });
+            continue;
+        }
         nodes.push(Node {
             name: format!("{side}Hand"),
             parent: Some(n + 2),
@@ -562,7 +577,7 @@ fn skeleton() -> Vec<Node> {
 /// Where each input joint is in the exported skeleton: a joint (`false`) or its end site
 /// (`true`). The neck is the `Neck` joint (the clavicles' joints share its place); each hand's
 /// joint 0 is the body's wrist joint on its side.
-fn input_points(nodes: &[Node]) -> Vec<(usize, bool)> {
+fn input_points(nodes: &[Node], inputs: usize) -> Vec<(usize, bool)> {
     let mut out: Vec<Option<(usize, bool)>> = vec![None; WHOLE_BODY_JOINTS];
     for (n, node) in nodes.iter().enumerate() {
         if let Target::Input(i) = node.target {
@@ -575,6 +590,7 @@ fn input_points(nodes: &[Node]) -> Vec<(usize, bool)> {
     out[WHOLE_LEFT_HAND] = out[6];
     out[WHOLE_RIGHT_HAND] = out[3];
     out.into_iter()
+        .take(inputs)
         .map(|p| p.expect("every input joint has a place in the skeleton"))
         .collect()
 }
@@ -716,6 +732,46 @@ pub fn fit(
     poses: &[[Joint; WHOLE_BODY_JOINTS]],
     options: &ExportOptions,
 ) -> Result<BvhExport, ExportError> {
+    fit_skeleton(poses, options, true)
+}
+
+/// [`fit`] for a body without hands: `F` frames of body-15 joints (mo2cap2 order), metres. The
+/// skeleton is the same without the fingers: each `*Hand` joint sits at the wrist, turns with
+/// its forearm (the forearm's twist is then unobserved: the minimal rotation's) and ends in an
+/// end site [`HAND_END_M`] on. The report has the 15 body joints.
+pub fn fit_body(
+    poses: &[[Joint; crate::joints::BODY_JOINTS]],
+    options: &ExportOptions,
+) -> Result<BvhExport, ExportError> {
+    // The hands' slots hold the wrists (finite, never read: no joint of this skeleton aims at
+    // them).
+    let padded: Vec<[Joint; WHOLE_BODY_JOINTS]> = poses
+        .iter()
+        .map(|p| {
+            std::array::from_fn(|i| {
+                if i < WHOLE_LEFT_HAND {
+                    p[i]
+                } else if i < WHOLE_RIGHT_HAND {
+                    p[6]
+                } else {
+                    p[3]
+                }
+            })
+        })
+        .collect();
+    fit_skeleton(&padded, options, false)
+}
+
+fn fit_skeleton(
+    poses: &[[Joint; WHOLE_BODY_JOINTS]],
+    options: &ExportOptions,
+    hands: bool,
+) -> Result<BvhExport, ExportError> {
+    let inputs = if hands {
+        WHOLE_BODY_JOINTS
+    } else {
+        crate::joints::BODY_JOINTS
+    };
     if poses.is_empty() {
         return Err(ExportError::Empty);
     }
@@ -742,7 +798,7 @@ pub fn fit(
         .iter()
         .map(|p| p.iter().map(|j| options.to_world * j).collect())
         .collect();
-    let nodes = skeleton();
+    let nodes = skeleton(hands);
     let at = |t: Target, p: &[Joint]| -> Option<Joint> {
         match t {
             Target::Pelvis => Some((p[7] + p[11]) / 2.0),
@@ -847,11 +903,11 @@ pub fn fit(
 
     // Per frame: world rotations from the root out, the exported joints' positions, the local
     // rotations as angles.
-    let points = input_points(&nodes);
+    let points = input_points(&nodes, inputs);
     let mut angles: Vec<Vec<[f64; 3]>> = Vec::with_capacity(world.len());
     let mut root = Vec::with_capacity(world.len());
-    let mut sum = vec![0.0; WHOLE_BODY_JOINTS];
-    let mut max = vec![(0.0_f64, 0_usize); WHOLE_BODY_JOINTS];
+    let mut sum = vec![0.0; inputs];
+    let mut max = vec![(0.0_f64, 0_usize); inputs];
     // Each hinge's solved reference direction (world) in the previous frame.
     let mut hinge_side: Vec<Option<Vector3<f64>>> = vec![None; nodes.len()];
     for (f, p) in world.iter().enumerate() {
@@ -955,7 +1011,7 @@ pub fn fit(
         angles.push(frame_angles);
     }
     let frames = world.len() as f64;
-    let joints: Vec<JointFitError> = (0..WHOLE_BODY_JOINTS)
+    let joints: Vec<JointFitError> = (0..inputs)
         .map(|i| JointFitError {
             name: input_name(i),
             mean_mm: sum[i] / frames,
@@ -964,7 +1020,7 @@ pub fn fit(
         })
         .collect();
     let report = FitReport {
-        mean_mm: sum.iter().sum::<f64>() / (frames * WHOLE_BODY_JOINTS as f64),
+        mean_mm: sum.iter().sum::<f64>() / (frames * inputs as f64),
         max_mm: joints.iter().map(|j| j.max_mm).fold(0.0, f64::max),
         joints,
     };
@@ -1453,6 +1509,42 @@ mod tests {
         assert!(report.mean_mm < 5.0, "{}", report.summary(5));
         assert!(report.max_mm < 25.0, "{}", report.summary(5));
         println!("{}", report.summary(8));
+    }
+
+    #[test]
+    fn a_body_without_hands_exports_without_fingers_and_reads_back() {
+        let world = motion(40, 0.0);
+        let body: Vec<[Joint; crate::joints::BODY_JOINTS]> = to_camera(&world)
+            .iter()
+            .map(|p| std::array::from_fn(|i| p[i]))
+            .collect();
+        let fitted = fit_body(&body, &ExportOptions::camera_frame(30.0)).unwrap();
+        assert_eq!(fitted.report().joints.len(), 15);
+        assert_eq!(fitted.report().joints[3].name, "right_wrist");
+        assert!(
+            fitted.report().max_mm < 1e-3,
+            "{}",
+            fitted.report().summary(5)
+        );
+        assert!(!fitted.joint_names().iter().any(|n| n.contains("Thumb")));
+        assert_eq!(fitted.joint_names().len(), 50 - 2 * 15);
+        let motion = read_back(&fitted.to_text());
+        assert!(motion.index_of("LeftHand_end").is_some());
+        let names = &documented_names()[..15];
+        for (f, want) in world.iter().enumerate() {
+            for (j, n) in names.iter().enumerate() {
+                let got = motion.positions[f][motion.index_of(n).unwrap()];
+                let d = (got - want[j]).norm() * 1e3;
+                assert!(d < 1e-3, "frame {f}, {n}: {d} mm");
+            }
+        }
+        // The hand's end site lies HAND_END_M beyond the wrist, along the forearm.
+        let (w, e) = (
+            motion.index_of("LeftHand").unwrap(),
+            motion.index_of("LeftHand_end").unwrap(),
+        );
+        let l = (motion.positions[0][e] - motion.positions[0][w]).norm();
+        assert!((l - HAND_END_M).abs() < 1e-6, "{l}");
     }
 
     #[test]
