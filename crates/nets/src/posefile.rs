@@ -5,10 +5,17 @@
 //! `body_hm` (F, 15); hands add `left_hand` / `right_hand` (F, 21, 3), their uncertainties
 //! (F, 21), the detector's `left_hand_in_view` / `right_hand_in_view` (F) in [0, 1] and 2D
 //! keypoints `left_hand_uv` / `right_hand_uv` (F, 21, 2); the refiner adds `body_input`
-//! (F, 15, 3), the unrefined body; `fps` (a scalar) is the frame rate, when known.
+//! (F, 15, 3), the unrefined body; `fps` (a scalar) is the frame rate, when known;
+//! `frame_valid` (F) is 1 for a frame whose image was read and 0 for one that was unreadable
+//! (skipped, its poses placeholders), written when some frame was.
+//!
+//! Floats are read as NumPy saved them — float32, float64 (NumPy's default) or float16 — and
+//! held as float32; a NaN or infinity is refused, naming the array and its index, except in
+//! the arrays where NaN means "none" (`body_uv`, `body_hm`, the hands' `_uv`).
 
 use std::path::{Path, PathBuf};
 
+use egomocap_npy::Finite;
 use ndarray::{Array, Array0, Array1, Array2, Array3, ArrayViewD, Ix0, Ix1, Ix2, Ix3};
 use ndarray_npy::{ReadDataError, ReadableElement, WritableElement, WriteDataError};
 use py_literal::Value as PyValue;
@@ -126,6 +133,10 @@ pub struct Poses {
     /// Frames per second, when known (`predict`: a synthetic dataset's rate, or `--fps`);
     /// `refine` refines at the prior's rate and resamples a file at another one.
     pub fps: Option<f32>,
+    /// (F) 1 = the frame's image was read, 0 = it was unreadable (truncated or corrupt, named
+    /// on stderr by `predict --skip-bad`): its poses are placeholders, the nearest read
+    /// frame's with every uncertainty 1 and the hands out of view. `None`: every frame read.
+    pub frame_valid: Option<Array1<f32>>,
 }
 
 /// Why a pose file could not be read or written.
@@ -159,7 +170,98 @@ impl Poses {
             right_hand_uv: None,
             body_input: None,
             fps: None,
+            frame_valid: None,
         }
+    }
+
+    /// Whether frame `i` was read (not a placeholder for an unreadable image).
+    pub fn is_valid(&self, i: usize) -> bool {
+        self.frame_valid.as_ref().is_none_or(|v| v[i] >= 0.5)
+    }
+
+    /// These poses — of the readable frames of `all`, in order — with a placeholder frame
+    /// inserted for every name of `all` they lack (an image that could not be read): the
+    /// nearest read frame's poses (the one before, else the one after) with every uncertainty
+    /// 1 (least trustworthy, so that `refine` fills it from the motion prior), the hands'
+    /// in-view probability 0 and `frame_valid` 0. The timeline keeps every frame, so the frame
+    /// rate stays true. Errors when `self.frames` is not a subsequence of `all` in order, or
+    /// when no frame was read.
+    pub fn with_unreadable(&self, all: &[String]) -> Result<Poses, String> {
+        if self.frames() == 0 {
+            return Err(format!(
+                "none of the {} frames could be read: no poses to place",
+                all.len()
+            ));
+        }
+        // For each name of `all`: the row it takes and whether it is a real one.
+        let mut rows: Vec<(usize, bool)> = Vec::with_capacity(all.len());
+        let mut next = 0;
+        for name in all {
+            if next < self.frames.len() && self.frames[next] == *name {
+                rows.push((next, true));
+                next += 1;
+            } else {
+                rows.push((next.saturating_sub(1), false));
+            }
+        }
+        if next != self.frames.len() {
+            return Err(format!(
+                "frame {:?} is not among the input frames in their order",
+                self.frames[next]
+            ));
+        }
+        let idx: Vec<usize> = rows.iter().map(|r| r.0).collect();
+        fn pick<D: ndarray::RemoveAxis>(a: &Array<f32, D>, idx: &[usize]) -> Array<f32, D> {
+            a.select(ndarray::Axis(0), idx)
+        }
+        fn opt<D: ndarray::RemoveAxis>(
+            a: &Option<Array<f32, D>>,
+            idx: &[usize],
+        ) -> Option<Array<f32, D>> {
+            a.as_ref().map(|a| pick(a, idx))
+        }
+        let valid: Array1<f32> = rows.iter().map(|r| f32::from(u8::from(r.1))).collect();
+        let mut p = Poses {
+            body: pick(&self.body, &idx),
+            body_uncertainty: pick(&self.body_uncertainty, &idx),
+            frames: all.to_vec(),
+            body_uv: opt(&self.body_uv, &idx),
+            body_hm: opt(&self.body_hm, &idx),
+            left_hand: opt(&self.left_hand, &idx),
+            right_hand: opt(&self.right_hand, &idx),
+            left_hand_uncertainty: opt(&self.left_hand_uncertainty, &idx),
+            right_hand_uncertainty: opt(&self.right_hand_uncertainty, &idx),
+            left_hand_in_view: opt(&self.left_hand_in_view, &idx),
+            right_hand_in_view: opt(&self.right_hand_in_view, &idx),
+            left_hand_uv: opt(&self.left_hand_uv, &idx),
+            right_hand_uv: opt(&self.right_hand_uv, &idx),
+            body_input: opt(&self.body_input, &idx),
+            fps: self.fps,
+            frame_valid: None,
+        };
+        // An earlier placeholder stays one.
+        let valid = match &self.frame_valid {
+            Some(v) => valid * pick(v, &idx),
+            None => valid,
+        };
+        for (i, _) in rows.iter().enumerate().filter(|(i, _)| valid[*i] < 0.5) {
+            p.body_uncertainty.row_mut(i).fill(1.0);
+            for u in [&mut p.left_hand_uncertainty, &mut p.right_hand_uncertainty]
+                .into_iter()
+                .flatten()
+            {
+                u.row_mut(i).fill(1.0);
+            }
+            for v in [&mut p.left_hand_in_view, &mut p.right_hand_in_view]
+                .into_iter()
+                .flatten()
+            {
+                v[i] = 0.0;
+            }
+        }
+        p.frame_valid = valid.iter().any(|&v| v < 0.5).then_some(valid);
+        p.check()?;
+        Ok(p)
     }
 
     pub fn frames(&self) -> usize {
@@ -226,6 +328,7 @@ impl Poses {
             ("right_hand_uncertainty", d(&self.right_hand_uncertainty)),
             ("left_hand_in_view", d(&self.left_hand_in_view)),
             ("right_hand_in_view", d(&self.right_hand_in_view)),
+            ("frame_valid", d(&self.frame_valid)),
         ]
         .into_iter()
         .filter_map(|(n, a)| a.map(|a| (n, a)))
@@ -285,6 +388,7 @@ impl Poses {
             right_hand_uv: opt(&self.right_hand_uv, &r),
             body_input: opt(&self.body_input, &r),
             fps: self.fps,
+            frame_valid: opt(&self.frame_valid, &r),
         }
     }
 
@@ -340,6 +444,7 @@ impl Poses {
             right_hand_uv: all3("right_hand_uv", |p| p.right_hand_uv.as_ref())?,
             body_input: all3("body_input", |p| p.body_input.as_ref())?,
             fps: parts.first().and_then(|p| p.fps),
+            frame_valid: all1("frame_valid", |p| p.frame_valid.as_ref())?,
         };
         if parts.iter().any(|q| q.fps != p.fps) {
             return Err("the parts have different frame rates (`fps`)".into());
@@ -361,13 +466,22 @@ impl Poses {
             let n = n.to_string();
             move |e: egomocap_npy::NpyError| err(format!("`{n}`: {} (want {want})", e.message))
         };
+        // NaN means "none" in these (the MLP head's pixels and HM value); elsewhere it is an
+        // error naming the array and the index.
+        let finite = |n: &str| {
+            if matches!(n, "body_uv" | "body_hm" | "left_hand_uv" | "right_hand_uv") {
+                Finite::Allowed
+            } else {
+                Finite::Required
+            }
+        };
         let a3 = |n: &str| -> Result<Option<Array3<f32>>, PoseFileError> {
             if !has(n) {
                 return Ok(None);
             }
-            npz.array::<f32, Ix3>(n)
+            npz.array_f32::<Ix3>(n, finite(n))
                 .map(Some)
-                .map_err(get(n, "float32 of 3 dimensions"))
+                .map_err(get(n, "floats of 3 dimensions"))
         };
         let body = a3("body")?.ok_or_else(|| err("no `body` array".into()))?;
         let body_uv = a3("body_uv")?;
@@ -380,9 +494,9 @@ impl Poses {
             if !has(n) {
                 return Ok(None);
             }
-            npz.array::<f32, Ix2>(n)
+            npz.array_f32::<Ix2>(n, finite(n))
                 .map(Some)
-                .map_err(get(n, "float32 of 2 dimensions"))
+                .map_err(get(n, "floats of 2 dimensions"))
         };
         let f = body.shape()[0];
         let body_uncertainty = a2("body_uncertainty")?.unwrap_or_else(|| Array2::zeros((f, 15)));
@@ -393,16 +507,17 @@ impl Poses {
             if !has(n) {
                 return Ok(None);
             }
-            npz.array::<f32, Ix1>(n)
+            npz.array_f32::<Ix1>(n, finite(n))
                 .map(Some)
-                .map_err(get(n, "float32 of 1 dimension"))
+                .map_err(get(n, "floats of 1 dimension"))
         };
         let left_hand_in_view = a1("left_hand_in_view")?;
         let right_hand_in_view = a1("right_hand_in_view")?;
+        let frame_valid = a1("frame_valid")?;
         let fps = if has("fps") {
             let a: Array0<f32> = npz
-                .array::<f32, Ix0>("fps")
-                .map_err(get("fps", "a float32 scalar"))?;
+                .array_f32::<Ix0>("fps", Finite::Required)
+                .map_err(get("fps", "a float scalar"))?;
             Some(a.into_scalar())
         } else {
             None
@@ -432,6 +547,7 @@ impl Poses {
             right_hand_uv,
             body_input,
             fps,
+            frame_valid,
         };
         p.check().map_err(err)?;
         Ok(p)
@@ -520,6 +636,19 @@ impl Poses {
         ] {
             if let Some(a) = a {
                 want3(name, a, 21, 2)?;
+            }
+        }
+        if let Some(v) = &self.frame_valid {
+            if v.len() != f {
+                return Err(format!(
+                    "`frame_valid` has {} values for {f} frames",
+                    v.len()
+                ));
+            }
+            if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| **x != 0.0 && **x != 1.0) {
+                return Err(format!(
+                    "`frame_valid` is {x} at frame {i}; it is 1 (read) or 0 (unreadable)"
+                ));
             }
         }
         for (name, a) in [

@@ -9,6 +9,7 @@ mod benchmark;
 mod body;
 mod camera;
 mod eval;
+mod export;
 mod hands;
 mod import;
 mod import_mediapipe;
@@ -22,6 +23,7 @@ pub use benchmark::*;
 pub use body::*;
 pub use camera::*;
 pub use eval::*;
+pub use export::*;
 pub use hands::*;
 pub use import::*;
 pub use import_mediapipe::*;
@@ -111,6 +113,9 @@ pub enum Command {
     /// network).
     #[command(subcommand)]
     Import(ImportCommand),
+    /// Writes a pose file as BVH (a skeleton with rotations, for animation tools), CSV (a row
+    /// per frame) or JSON (docs/export.md); the BVH's fit error per joint is printed.
+    Export(ExportArgs),
     /// Lists the models built into this binary (what each does, its size, its card's title),
     /// or prints one model's card.
     Models(ModelsArgs),

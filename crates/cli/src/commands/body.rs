@@ -431,9 +431,17 @@ fn predict_resumably(
         partial.stop()?;
         return Ok(None);
     }
-    let (poses, skipped) = partial.finish()?;
+    let (poses, skipped) = partial.finish(Some(&names))?;
     for s in &skipped {
         eprintln!("skipped {s}");
+    }
+    if !skipped.is_empty() {
+        eprintln!(
+            "{} of {} frames unreadable: kept as placeholders (the nearest read frame's poses, \
+             uncertainty 1, hands out of view), flagged 0 in `frame_valid` (docs/pose-file.md)",
+            skipped.len(),
+            names.len()
+        );
     }
     Ok(Some(poses))
 }

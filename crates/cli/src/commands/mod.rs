@@ -6,6 +6,7 @@ mod camera;
 mod capture;
 mod demo;
 mod eval;
+mod export;
 mod hands;
 mod import_mediapipe;
 mod import_official;
@@ -41,6 +42,7 @@ pub fn run(command: Command) -> Result<()> {
         Command::Refine(args) => prior::refine_file(&args),
         Command::View(args) => view::run(&args),
         Command::Models(args) => models::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::Capture(args) => capture::run(&args),
         Command::Import(crate::args::ImportCommand::Official(args)) => import_official::run(&args),
         Command::Import(crate::args::ImportCommand::MediapipeHands(args)) => {

@@ -163,7 +163,11 @@ impl PartialPoses {
     /// Writes the pose file: every frame's poses in input order, the saved parts and what is
     /// pending joined; then removes the parts. Returns the poses and the frames skipped; an
     /// error when no frame could be read.
-    pub fn finish(mut self) -> Result<(Poses, Vec<String>)> {
+    ///
+    /// With `all`, the names of every input frame in order, a frame skipped as unreadable is
+    /// kept in the file as a placeholder flagged in `frame_valid` ([`Poses::with_unreadable`]),
+    /// so the timeline keeps every frame.
+    pub fn finish(mut self, all: Option<&[String]>) -> Result<(Poses, Vec<String>)> {
         let mut parts = (0..self.saved.parts)
             .map(|i| Poses::read(&self.part_path(i)).map_err(anyhow::Error::from))
             .collect::<Result<Vec<_>>>()?;
@@ -173,7 +177,12 @@ impl PartialPoses {
         if parts.is_empty() {
             return Err(bad_input!("no readable frame; nothing written"));
         }
-        let poses = Poses::concat(&parts).map_err(anyhow::Error::msg)?;
+        let mut poses = Poses::concat(&parts).map_err(anyhow::Error::msg)?;
+        if let Some(all) = all.filter(|_| !skipped.is_empty()) {
+            poses = poses
+                .with_unreadable(all)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", self.out.display()))?;
+        }
         poses.write(&self.out)?;
         if self.dir.exists() {
             std::fs::remove_dir_all(&self.dir)
@@ -223,7 +232,7 @@ mod tests {
         assert!(e.to_string().contains("poses.npz.partial"), "{e}");
         let (poses, skipped) = PartialPoses::open(&out, "key".into())
             .unwrap()
-            .finish()
+            .finish(None)
             .unwrap();
         let whole = Poses::concat(&[frames(0, 200), frames(201, 119)]).unwrap();
         assert_eq!(poses, whole);
@@ -232,6 +241,6 @@ mod tests {
         assert!(!partial_dir(&out).exists());
         // Nothing readable at all is an error.
         let empty = PartialPoses::open(&out, "key".into()).unwrap();
-        assert!(empty.finish().is_err());
+        assert!(empty.finish(None).is_err());
     }
 }

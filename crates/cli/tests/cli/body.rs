@@ -408,7 +408,10 @@ fn predict_and_eval_body_run_the_shipped_model_and_name_bad_images() {
     says(&run(&["--skip-bad"]), true, "skipped");
     let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&ds_out).unwrap()).unwrap();
     let body: ndarray::Array3<f32> = npz.by_name("body").unwrap();
-    assert_eq!(body.shape(), &[2, 15, 3]);
+    // The broken frame is kept as a placeholder, flagged unreadable: the timeline stays whole.
+    assert_eq!(body.shape(), &[3, 15, 3]);
+    let valid: ndarray::Array1<f32> = npz.by_name("frame_valid").unwrap();
+    assert_eq!(valid.to_vec(), [1.0, 0.0, 1.0]);
 }
 
 #[test]

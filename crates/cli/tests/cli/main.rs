@@ -10,6 +10,7 @@ mod body;
 mod camera;
 mod capture;
 mod eval;
+mod export;
 mod hands;
 mod import_mediapipe;
 mod official;

@@ -229,7 +229,7 @@ pub fn refine_file(args: &RefineArgs) -> Result<()> {
         }
     }
     bar.finish_and_clear();
-    let (out, _) = partial.finish()?;
+    let (out, _) = partial.finish(None)?;
     let secs = clock.elapsed().as_secs_f64();
     let moved: f64 = out
         .body
