@@ -212,7 +212,10 @@ mod tests {
         assert!(e.starts_with("truncated PNG") && e.contains("IEND"), "{e}");
         let j = jpeg(false);
         let e = check_complete(&j[..j.len() / 2]).unwrap_err();
-        assert!(e.contains("truncated JPEG") && e.contains("inside scan 1"), "{e}");
+        assert!(
+            e.contains("truncated JPEG") && e.contains("inside scan 1"),
+            "{e}"
+        );
     }
 
     #[test]

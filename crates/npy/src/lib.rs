@@ -518,13 +518,13 @@ mod tests {
         let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
         std::fs::write(&path, numpy_npy("<f2", false, "(6,)", &bytes)).unwrap();
         let h = read_npy_f32::<ndarray::Ix1>(&path, Finite::Required).unwrap();
-        assert_eq!(
-            h.to_vec(),
-            [1.0, -2.0, 0.5, 65504.0, 2f32.powi(-24), -0.0]
-        );
+        assert_eq!(h.to_vec(), [1.0, -2.0, 0.5, 65504.0, 2f32.powi(-24), -0.0]);
         assert!(h[5].is_sign_negative());
         // float32 still reads, through the same call.
-        let f4: Vec<u8> = [1.5f32, -3.25].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let f4: Vec<u8> = [1.5f32, -3.25]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         std::fs::write(&path, numpy_npy("<f4", false, "(2,)", &f4)).unwrap();
         assert_eq!(
             read_npy_f32::<ndarray::Ix1>(&path, Finite::Required)
@@ -545,7 +545,10 @@ mod tests {
         let e = read_npy_f32::<Ix3>(&path, Finite::Required)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("bad.npy") && e.contains("NaN at index [1, 4, 2]"), "{e}");
+        assert!(
+            e.contains("bad.npy") && e.contains("NaN at index [1, 4, 2]"),
+            "{e}"
+        );
         // Allowed: the NaN is read as NaN (an array where NaN means "none").
         let a = read_npy_f32::<Ix3>(&path, Finite::Allowed).unwrap();
         assert!(a[[1, 4, 2]].is_nan() && a[[1, 4, 1]] == 0.0);
@@ -557,7 +560,10 @@ mod tests {
         let e = read_npy_f32::<Ix3>(&path, Finite::Allowed)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("at index [1, 4, 2] is beyond float32's range"), "{e}");
+        assert!(
+            e.contains("at index [1, 4, 2] is beyond float32's range"),
+            "{e}"
+        );
         // A float16 infinity (0x7c00) at index [3].
         let halves: [u16; 4] = [0x3c00, 0x3c00, 0x3c00, 0x7c00];
         let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
@@ -583,15 +589,20 @@ mod tests {
     fn npz_entries_of_any_float_type_read_as_float32() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("poses.npz");
-        let body: Vec<u8> = (0..45).flat_map(|i| (i as f64 * 0.01).to_le_bytes()).collect();
+        let body: Vec<u8> = (0..45)
+            .flat_map(|i| (i as f64 * 0.01).to_le_bytes())
+            .collect();
         let unc: Vec<u8> = (0..15).flat_map(|_| 0x3400u16.to_le_bytes()).collect(); // 0.25
-        // np.savez: a zip of stored `NAME.npy` entries.
+                                                                                    // np.savez: a zip of stored `NAME.npy` entries.
         let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
         let stored = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Stored);
         for (name, bytes) in [
             ("body.npy", numpy_npy("<f8", false, "(1, 15, 3)", &body)),
-            ("body_uncertainty.npy", numpy_npy("<f2", false, "(1, 15)", &unc)),
+            (
+                "body_uncertainty.npy",
+                numpy_npy("<f2", false, "(1, 15)", &unc),
+            ),
         ] {
             zip.start_file(name, stored).unwrap();
             std::io::Write::write_all(&mut zip, &bytes).unwrap();
@@ -601,7 +612,9 @@ mod tests {
         let b = z.array_f32::<Ix3>("body", Finite::Required).unwrap();
         assert_eq!(b.shape(), [1, 15, 3]);
         assert_eq!(b[[0, 14, 2]], 0.44f32);
-        let u = z.array_f32::<Ix2>("body_uncertainty", Finite::Required).unwrap();
+        let u = z
+            .array_f32::<Ix2>("body_uncertainty", Finite::Required)
+            .unwrap();
         assert!(u.iter().all(|&v| v == 0.25));
         let e = z
             .array_f32::<Ix2>("left_hand", Finite::Required)
