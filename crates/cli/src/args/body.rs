@@ -102,7 +102,10 @@ pub struct PredictIoArgs {
     /// default: a synthetic dataset's own, else none (`refine` then takes the prior's rate).
     #[arg(long)]
     pub fps: Option<f64>,
-    /// Skip unreadable images (listed at the end) instead of stopping at the first.
+    /// Skip unreadable images — missing, not an image, truncated or corrupt JPEG/PNG — instead
+    /// of stopping at the first: each is named at the end and kept in the pose file as a
+    /// placeholder (the nearest read frame's poses, every uncertainty 1, hands out of view)
+    /// flagged 0 in `frame_valid`, so the timeline keeps every frame.
     #[arg(long)]
     pub skip_bad: bool,
     /// Stop once this many input frames are done (at the end of that batch), keeping them in

@@ -140,7 +140,9 @@ pub struct CaptureArgs {
     /// view.
     #[arg(long, value_name = "sheet.png")]
     pub sheet: Option<PathBuf>,
-    /// Skip unreadable images instead of stopping at the first.
+    /// Skip unreadable images (truncated or corrupt JPEG/PNG included) instead of stopping at
+    /// the first: each is named and kept as a placeholder flagged 0 in `frame_valid`, which
+    /// the refinement fills from the motion prior (uncertainty 1).
     #[arg(long)]
     pub skip_bad: bool,
     /// Frame rate of the frames, frames/s: recorded in both pose files, and the refinement
