@@ -22,6 +22,8 @@ impl Rng {
 }
 
 type V = [f64; 3];
+/// Per frame: the body-15 joints, the left hand's 21, the right hand's 21.
+type Motion = (Vec<[V; 15]>, Vec<[V; 21]>, Vec<[V; 21]>);
 fn add(a: V, b: V) -> V {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
@@ -49,7 +51,7 @@ fn cross(a: V, b: V) -> V {
 /// person swinging their arms and curling their fingers, each joint moved by up to `noise_m`
 /// per frame (so that no constant-bone skeleton fits exactly). Returns the body (F, 15) and
 /// the hands (F, 21) each, MANO order.
-fn world_motion(noise_m: f64) -> (Vec<[V; 15]>, Vec<[V; 21]>, Vec<[V; 21]>) {
+fn world_motion(noise_m: f64) -> Motion {
     let mut rng = Rng(0x2545_f491_4f6c_dd1d);
     let (mut body, mut left, mut right) = (vec![], vec![], vec![]);
     for f in 0..F {
@@ -367,10 +369,10 @@ fn export_bvh_of_a_body_only_file_needs_body_only_and_has_no_fingers() {
     assert!(motion.index_of("LeftHandThumb1").is_none());
     for (i, name) in bvh_names()[..15].iter().enumerate() {
         let k = motion.index_of(name).unwrap();
-        for f in 0..F {
+        for (f, want) in b.iter().enumerate() {
             let g = motion.positions[f][k];
             // Noise-free constant bones: exact to the file's 6 decimals (of a centimetre).
-            let d = norm(sub([g.x, g.y, g.z], b[f][i])) * 1e3;
+            let d = norm(sub([g.x, g.y, g.z], want[i])) * 1e3;
             assert!(d < 1e-3, "{name}, frame {f}: {d} mm");
         }
     }
@@ -781,7 +783,7 @@ fn export_names_a_missing_or_garbled_input_and_writes_nothing() {
 }
 
 #[test]
-fn predict_flags_a_truncated_png_frame_in_the_pose_file() {
+fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     std::fs::create_dir_all(&frames).unwrap();
@@ -823,6 +825,44 @@ fn predict_flags_a_truncated_png_frame_in_the_pose_file() {
     );
     assert!(unc.row(1).iter().all(|&u| u == 1.0));
     assert!(unc.row(0).iter().any(|&u| u < 1.0));
+    // `capture` (predict whole-body, then refine) keeps the flag through both stages; the
+    // refinement fills the placeholder from the motion prior, so it moves off the copy.
+    let refined = dir.path().join("captured.npz");
+    let o = egomocap(
+        &[
+            "capture",
+            "--input",
+            p(&frames),
+            "--out",
+            p(&refined),
+            "--skip-bad",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("000001.png"), "{}", stderr(&o));
+    for file in [dir.path().join("captured.unrefined.npz"), refined.clone()] {
+        let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&file).unwrap()).unwrap();
+        let valid: Array1<f32> = npz.by_name("frame_valid").unwrap();
+        assert_eq!(valid.to_vec(), [1.0, 0.0, 1.0], "{file:?}");
+        let hand: Array3<f32> = npz.by_name("left_hand").unwrap();
+        assert_eq!(hand.shape(), [3, 21, 3]);
+        let in_view: Array1<f32> = npz.by_name("left_hand_in_view").unwrap();
+        if file == refined {
+            let body: Array3<f32> = npz.by_name("body").unwrap();
+            let raw: Array3<f32> = npz.by_name("body_input").unwrap();
+            assert_eq!(
+                raw.index_axis(ndarray::Axis(0), 1),
+                raw.index_axis(ndarray::Axis(0), 0)
+            );
+            assert_ne!(
+                body.index_axis(ndarray::Axis(0), 1),
+                raw.index_axis(ndarray::Axis(0), 1)
+            );
+        } else {
+            assert_eq!(in_view[1], 0.0);
+        }
+    }
     // The export carries the flag.
     let csv_out = dir.path().join("poses.csv");
     let o = egomocap(
