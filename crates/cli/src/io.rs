@@ -100,25 +100,18 @@ pub fn read_image(path: &Path) -> Result<RgbImage> {
     Ok(img.to_rgb8())
 }
 
-/// Reads `(F, J, 3)` joints from a float32 or float64 `.npy`; errors name the file.
+/// Reads `(F, J, 3)` joints from a `.npy` of floats (float64, float32 or float16, as NumPy
+/// saved them); a NaN or infinity is refused with its index. Errors name the file.
 pub fn read_joints(path: &Path) -> Result<Vec<Vec<Joint>>> {
+    if is_zip(path) {
+        return Err(zip_hint(path));
+    }
     // A header that claims more numbers than the file holds is refused before anything is
-    // allocated for them (ndarray-npy would allocate first); the file is read once.
-    let bytes = egomocap_npy::read_checked(path).map_err(|e| {
-        if is_zip(path) {
-            zip_hint(path)
-        } else {
-            bad_input!("{e}: expected a NumPy .npy file of shape (F, J, 3)")
-        }
-    })?;
-    use ndarray_npy::ReadNpyExt;
-    let array: Array3<f64> = match Array3::<f64>::read_npy(&bytes[..]) {
-        Ok(a) => a,
-        Err(ndarray_npy::ReadNpyError::WrongDescriptor(_)) => Array3::<f32>::read_npy(&bytes[..])
-            .map_err(|e| npy_error(path, e))?
-            .mapv(f64::from),
-        Err(e) => return Err(npy_error(path, e)),
-    };
+    // allocated for them (egomocap-npy checks it first).
+    let array: Array3<f64> =
+        egomocap_npy::read_npy_f64(path, egomocap_npy::Finite::Required).map_err(|e| {
+            bad_input!("{e}: expected a NumPy .npy file of floats of shape (F, J, 3)")
+        })?;
     let (frames, joints, dims) = array.dim();
     if dims != 3 {
         return Err(bad_input!(
@@ -142,16 +135,6 @@ fn zip_hint(path: &Path) -> anyhow::Error {
         "{path:?} is an .npz archive, not one .npy array: score a pose file with \
          `egomocap eval poses --pred FILE --data DATASET`, or save one of its arrays as .npy"
     )
-}
-
-fn npy_error(path: &Path, err: ndarray_npy::ReadNpyError) -> anyhow::Error {
-    let hint = match &err {
-        ndarray_npy::ReadNpyError::WrongNdim(..) => "expected a 3-D array (F, J, 3)",
-        ndarray_npy::ReadNpyError::WrongDescriptor(_) => "expected float32 or float64",
-        _ if is_zip(path) => return zip_hint(path),
-        _ => "expected a NumPy .npy file of shape (F, J, 3)",
-    };
-    bad_input!("{path:?}: {hint}: {err}")
 }
 
 /// Whether the file starts like a zip archive (NumPy's `.npz`).

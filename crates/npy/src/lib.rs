@@ -230,8 +230,12 @@ fn index_text(i: &[usize]) -> String {
     format!("[{}]", parts.join(", "))
 }
 
-/// A checked npy file of floats as float32 ([`Npz::array_f32`]).
-fn parse_f32<D: Dimension>(bytes: &[u8], finite: Finite) -> Result<Array<f32, D>, String> {
+/// A checked npy file of floats as float64, whatever float type it holds (C or Fortran
+/// order), with `finite` checked: the values and the header's shape.
+fn parse_floats(
+    bytes: &[u8],
+    finite: Finite,
+) -> Result<(ndarray::ArrayD<f64>, Vec<usize>), String> {
     let header = check_size(bytes)?;
     let (size, big) = float_descr(&header.descr).ok_or_else(|| {
         format!(
@@ -249,8 +253,8 @@ fn parse_f32<D: Dimension>(bytes: &[u8], finite: Finite) -> Result<Array<f32, D>
             (2, true) => f64::from(f16_to_f32(u16::from_be_bytes([c[0], c[1]]))),
             (4, false) => f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
             (4, true) => f64::from(f32::from_be_bytes([c[0], c[1], c[2], c[3]])),
-            (_, false) => f64::from_le_bytes(c.try_into().expect("8 bytes")),
-            (_, true) => f64::from_be_bytes(c.try_into().expect("8 bytes")),
+            (_, false) => f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]),
+            (_, true) => f64::from_be_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]),
         })
         .collect();
     use ndarray::ShapeBuilder;
@@ -261,31 +265,58 @@ fn parse_f32<D: Dimension>(bytes: &[u8], finite: Finite) -> Result<Array<f32, D>
         ndarray::ArrayD::from_shape_vec(shape, values)
     }
     .map_err(|e| format!("shape {:?}: {e}", header.shape))?;
-    for (i, &v) in array.indexed_iter() {
-        if v.is_finite() && !(v as f32).is_finite() {
-            return Err(format!(
-                "{v} at index {} is beyond float32's range (±3.4e38)",
-                index_text(i.slice())
-            ));
-        }
-        if finite == Finite::Required && !v.is_finite() {
+    if finite == Finite::Required {
+        if let Some((i, v)) = array.indexed_iter().find(|(_, v)| !v.is_finite()) {
             return Err(format!(
                 "{v} at index {}: the values must be finite numbers",
                 index_text(i.slice())
             ));
         }
     }
+    Ok((array, header.shape))
+}
+
+/// `array` as dimension `D`, or an error saying how many dimensions it has.
+fn with_dim<A, D: Dimension>(
+    array: ndarray::ArrayD<A>,
+    shape: &[usize],
+) -> Result<Array<A, D>, String> {
     let ndim = array.ndim();
-    array
-        .mapv(|v| v as f32)
-        .into_dimensionality::<D>()
-        .map_err(|_| {
-            format!(
-                "{ndim} dimensions (shape {:?}), want {}",
-                header.shape,
-                D::NDIM.map_or("another number".to_string(), |n| n.to_string())
-            )
-        })
+    array.into_dimensionality::<D>().map_err(|_| {
+        format!(
+            "{ndim} dimensions (shape {shape:?}), want {}",
+            D::NDIM.map_or("another number".to_string(), |n| n.to_string())
+        )
+    })
+}
+
+/// A checked npy file of floats as float32 ([`Npz::array_f32`]).
+fn parse_f32<D: Dimension>(bytes: &[u8], finite: Finite) -> Result<Array<f32, D>, String> {
+    let (array, shape) = parse_floats(bytes, finite)?;
+    if let Some((i, v)) = array
+        .indexed_iter()
+        .find(|(_, v)| v.is_finite() && !(**v as f32).is_finite())
+    {
+        return Err(format!(
+            "{v} at index {} is beyond float32's range (±3.4e38)",
+            index_text(i.slice())
+        ));
+    }
+    with_dim(array.mapv(|v| v as f32), &shape)
+}
+
+/// Reads a `.npy` file of floats — float64, float32 or float16, either byte order — as
+/// float64 (exact: every float16 and float32 is a float64); with [`Finite::Required`] a NaN or
+/// infinity is an error naming its index.
+pub fn read_npy_f64<D: Dimension>(path: &Path, finite: Finite) -> Result<Array<f64, D>, NpyError> {
+    let err = |message: String| NpyError {
+        path: path.to_path_buf(),
+        array: None,
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+    let (array, shape) = parse_floats(&bytes, finite).map_err(err)?;
+    with_dim(array, &shape).map_err(err)
 }
 
 /// Checks an npy file's header against its length, then reads it.
@@ -532,6 +563,30 @@ mod tests {
                 .to_vec(),
             [1.5, -3.25]
         );
+    }
+
+    #[test]
+    fn float16_and_float32_read_exactly_as_float64() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("h.npy");
+        let halves: [u16; 3] = [0x3555, 0xbc00, 0x0001]; // 0.333251953125, -1, 2^-24
+        let bytes: Vec<u8> = halves.iter().flat_map(|h| h.to_le_bytes()).collect();
+        std::fs::write(&path, numpy_npy("<f2", false, "(1, 3)", &bytes)).unwrap();
+        let a = read_npy_f64::<Ix2>(&path, Finite::Required).unwrap();
+        assert_eq!(a.row(0).to_vec(), [0.333251953125, -1.0, 2f64.powi(-24)]);
+        let big = 1e300f64.to_le_bytes();
+        std::fs::write(&path, numpy_npy("<f8", false, "(1,)", &big)).unwrap();
+        // Beyond float32 but a float64: fine here.
+        assert_eq!(
+            read_npy_f64::<ndarray::Ix1>(&path, Finite::Required).unwrap()[0],
+            1e300
+        );
+        let nan = f64::NAN.to_le_bytes();
+        std::fs::write(&path, numpy_npy("<f8", false, "(1,)", &nan)).unwrap();
+        let e = read_npy_f64::<ndarray::Ix1>(&path, Finite::Required)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("h.npy: NaN at index [0]"), "{e}");
     }
 
     #[test]

@@ -163,17 +163,10 @@ fn from_file(
     ))
 }
 
-/// A .npy array of float64 or float32, as float64; errors name the file.
+/// A .npy array of floats (float64, float32 or float16), as float64; errors name the file.
+/// NaN is read as it is: the scoring refuses one in predictions as bad input.
 fn read_array(path: &Path) -> Result<ArrayD<f64>> {
-    use ndarray_npy::ReadNpyExt;
-    let bytes = egomocap_npy::read_checked(path).map_err(|e| bad_input!("{e}"))?;
-    match ArrayD::<f64>::read_npy(&bytes[..]) {
-        Ok(a) => Ok(a),
-        Err(ndarray_npy::ReadNpyError::WrongDescriptor(_)) => ArrayD::<f32>::read_npy(&bytes[..])
-            .map(|a| a.mapv(f64::from))
-            .map_err(|e| bad_input!("{}: {e}", path.display())),
-        Err(e) => Err(bad_input!("{}: {e}", path.display())),
-    }
+    egomocap_npy::read_npy_f64(path, egomocap_npy::Finite::Allowed).map_err(|e| bad_input!("{e}"))
 }
 
 /// The pose file's frames are the set's, in order: each name is the image's path under the
