@@ -791,6 +791,66 @@ mod tests {
     }
 
     #[test]
+    fn unreadable_frames_become_flagged_placeholders_of_the_nearest_read_frame() {
+        let p = sample(); // frames seq_00000/…000000, …000001, seq_00001/…000000
+        let all: Vec<String> = [
+            "seq_00000/images/bad_first.jpg",
+            p.frames[0].as_str(),
+            "seq_00000/images/bad_a.jpg",
+            "seq_00000/images/bad_b.jpg",
+            p.frames[1].as_str(),
+            p.frames[2].as_str(),
+        ]
+        .map(String::from)
+        .to_vec();
+        let q = p.with_unreadable(&all).unwrap();
+        assert_eq!(q.frames, all);
+        let valid = q.frame_valid.clone().unwrap();
+        assert_eq!(valid.to_vec(), [0.0, 1.0, 0.0, 0.0, 1.0, 1.0]);
+        // Before the first read frame: the one after; elsewhere: the one before.
+        let row = |a: &Array3<f32>, i: usize| a.index_axis(ndarray::Axis(0), i).to_owned();
+        assert_eq!(row(&q.body, 0), row(&p.body, 0));
+        assert_eq!(row(&q.body, 2), row(&p.body, 0));
+        assert_eq!(row(&q.body, 3), row(&p.body, 0));
+        assert_eq!(row(&q.body, 4), row(&p.body, 1));
+        assert!(q.body_uncertainty.row(3).iter().all(|&u| u == 1.0));
+        assert_eq!(q.body_uncertainty.row(4), p.body_uncertainty.row(1));
+        let lu = q.left_hand_uncertainty.as_ref().unwrap();
+        let lv = q.left_hand_in_view.as_ref().unwrap();
+        assert!(lu.row(2).iter().all(|&u| u == 1.0));
+        assert_eq!((lv[2], lv[4]), (0.0, 0.75));
+        assert!(q.is_valid(1) && !q.is_valid(3));
+        // Written and read back with the flag; a slice keeps its part of it.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.npz");
+        q.write(&path).unwrap();
+        let r = Poses::read(&path).unwrap();
+        assert_eq!(r, q);
+        assert_eq!(r.slice(2..5).frame_valid.unwrap().to_vec(), [0.0, 0.0, 1.0]);
+        // Nothing unreadable: no flag. Frames out of order, or none read: errors.
+        assert!(p.with_unreadable(&p.frames).unwrap().frame_valid.is_none());
+        let swapped = [
+            p.frames[1].clone(),
+            p.frames[0].clone(),
+            p.frames[2].clone(),
+        ];
+        assert!(p
+            .with_unreadable(&swapped)
+            .unwrap_err()
+            .contains("not among"));
+        let none = p.slice(0..0);
+        assert!(none
+            .with_unreadable(&all)
+            .unwrap_err()
+            .contains("none of the 6"));
+        // A flag that is neither 0 nor 1 is refused.
+        let mut bad = q.clone();
+        bad.frame_valid.as_mut().unwrap()[1] = 0.5;
+        let e = bad.write(&path).unwrap_err().to_string();
+        assert!(e.contains("`frame_valid` is 0.5 at frame 1"), "{e}");
+    }
+
+    #[test]
     fn long_frame_names_are_kept_whole() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.npz");
