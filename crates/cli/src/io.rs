@@ -101,17 +101,23 @@ pub fn read_image(path: &Path) -> Result<RgbImage> {
 }
 
 /// Reads `(F, J, 3)` joints from a `.npy` of floats (float64, float32 or float16, as NumPy
-/// saved them); a NaN or infinity is refused with its index. Errors name the file.
+/// saved them); a NaN or infinity is refused with its frame, joint and coordinate. Errors name
+/// the file.
 pub fn read_joints(path: &Path) -> Result<Vec<Vec<Joint>>> {
     if is_zip(path) {
         return Err(zip_hint(path));
     }
     // A header that claims more numbers than the file holds is refused before anything is
     // allocated for them (egomocap-npy checks it first).
-    let array: Array3<f64> =
-        egomocap_npy::read_npy_f64(path, egomocap_npy::Finite::Required).map_err(|e| {
-            bad_input!("{e}: expected a NumPy .npy file of floats of shape (F, J, 3)")
-        })?;
+    let array: Array3<f64> = egomocap_npy::read_npy_f64(path, egomocap_npy::Finite::Allowed)
+        .map_err(|e| bad_input!("{e}: expected a NumPy .npy file of floats of shape (F, J, 3)"))?;
+    if let Some(((f, j, c), v)) = array.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(bad_input!(
+            "{}: frame {f} joint {j} is {v} (coordinate {c}, index [{f}, {j}, {c}]); joints \
+             must be finite",
+            path.display()
+        ));
+    }
     let (frames, joints, dims) = array.dim();
     if dims != 3 {
         return Err(bad_input!(

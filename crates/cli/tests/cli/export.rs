@@ -885,3 +885,50 @@ fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
         ["1", "0", "1"]
     );
 }
+
+#[test]
+fn eval_reads_joint_arrays_numpy_saved_as_float16_and_names_a_nan() {
+    let dir = tempfile::tempdir().unwrap();
+    // Ground truth float64; the prediction the same joints as float16 (exact: multiples of
+    // 1/1024 below 2), 1/64 m = 15.625 mm off along x.
+    let gt: Vec<f64> = (0..2 * 15 * 3)
+        .map(|i| ((i * 37) % 100) as f64 / 128.0)
+        .collect();
+    let pred: Vec<u16> = gt
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| half_bits(if i % 3 == 0 { v + 1.0 / 64.0 } else { v }))
+        .collect();
+    let (gp, pp) = (dir.path().join("gt.npy"), dir.path().join("pred.npy"));
+    let g8: Vec<u8> = gt.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let p2: Vec<u8> = pred.iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(&gp, numpy_npy("<f8", "(2, 15, 3)", &g8)).unwrap();
+    std::fs::write(&pp, numpy_npy("<f2", "(2, 15, 3)", &p2)).unwrap();
+    let o = egomocap(&["eval", "--pred", p(&pp), "--gt", p(&gp), "--json"], "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(
+        (v["mpjpe_mm"].as_f64().unwrap() - 15.625).abs() < 1e-9,
+        "{v}"
+    );
+    // A NaN in float64 joints: the file and the index.
+    let mut bad = g8.clone();
+    bad[(15 * 3 + 2) * 8..(15 * 3 + 3) * 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    std::fs::write(&gp, numpy_npy("<f8", "(2, 15, 3)", &bad)).unwrap();
+    says(
+        &egomocap(&["eval", "--pred", p(&pp), "--gt", p(&gp)], ""),
+        false,
+        "gt.npy: frame 1 joint 0 is NaN (coordinate 2, index [1, 0, 2])",
+    );
+}
+
+/// The float16 bits of `v`, which must be a normal float16 of at most 10 fraction bits.
+fn half_bits(v: f64) -> u16 {
+    if v == 0.0 {
+        return 0;
+    }
+    let e = v.abs().log2().floor() as i32;
+    let frac = (v.abs() / 2f64.powi(e) - 1.0) * 1024.0;
+    assert!(frac.fract() == 0.0 && (-14..16).contains(&e), "{v}");
+    (u16::from(v < 0.0) << 15) | (((e + 15) as u16) << 10) | frac as u16
+}
