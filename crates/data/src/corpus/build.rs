@@ -686,6 +686,29 @@ mod shared_data_tests {
                 "{f}"
             );
         }
+        // The float arrays re-saved as float64 (as NumPy's `np.savez` of `.astype(float)`
+        // writes them): the same corpus.
+        let wide = dir.path().join("float64");
+        std::fs::create_dir_all(&wide).unwrap();
+        std::fs::copy(out.join("manifest.json"), wide.join("manifest.json")).unwrap();
+        let z = egomocap_npy::Npz::open(&out.join("tracks.npz")).unwrap();
+        let file = std::fs::File::create(wide.join("tracks.npz")).unwrap();
+        let mut w = ndarray_npy::NpzWriter::new(file);
+        for name in z.names() {
+            if name == "clip_start" {
+                let a: ndarray::Array1<i64> = z.array(name).unwrap();
+                w.add_array(name, &a).unwrap();
+            } else {
+                let a: ndarray::ArrayD<f32> = z.array(name).unwrap();
+                w.add_array(name, &a.mapv(f64::from)).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        let read_wide = Corpus::read(&wide).unwrap();
+        assert_eq!(read_wide.manifest, back.manifest);
+        for (a, b) in read_wide.tracks.iter().zip(&back.tracks) {
+            assert_eq!(a.body, b.body);
+        }
         // A damaged corpus is refused by name.
         std::fs::write(out.join("manifest.json"), "{}").unwrap();
         let err = Corpus::read(&out).unwrap_err().to_string();
