@@ -79,7 +79,15 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             .collect()
     });
     let draw = |f: usize| -> Result<RgbImage> {
-        let frame = super::body::network_input(&paths[f]).map_err(|e| bad_input!("{e}"))?;
+        // A placeholder for an unreadable image (`frame_valid` 0): its image is not read
+        // again; a dark tile carries the placeholder's pose and says so.
+        let input = if poses.is_valid(f) {
+            super::body::network_input(&paths[f])
+                .map_err(|e| bad_input!("{e}"))?
+                .input
+        } else {
+            RgbImage::from_pixel(256, 256, Rgb([45, 45, 45]))
+        };
         let on_image = |j: &[Joint]| -> Vec<Option<Pixel>> {
             j.iter()
                 .map(|p| {
@@ -90,10 +98,18 @@ pub fn run(args: &ViewArgs) -> Result<()> {
                 })
                 .collect()
         };
-        let mut tile = crate::draw::zoom(&frame.input, ZOOM);
+        let mut tile = crate::draw::zoom(&input, ZOOM);
         let truth = truth.as_ref().map(|t| &t[f]);
         draw_frame(&mut tile, &on_image, &poses, f, truth);
         crate::plot::label(&mut tile, 6, 6, &poses.frames[f]);
+        if !poses.is_valid(f) {
+            crate::plot::label(
+                &mut tile,
+                6,
+                26,
+                "unreadable image: the pose is a placeholder (frame_valid 0)",
+            );
+        }
         Ok(match &side {
             None => tile,
             Some(views) => {

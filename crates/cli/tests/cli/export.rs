@@ -828,6 +828,7 @@ fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
     // `capture` (predict whole-body, then refine) keeps the flag through both stages; the
     // refinement fills the placeholder from the motion prior, so it moves off the copy.
     let refined = dir.path().join("captured.npz");
+    let sheet = dir.path().join("sheet.png");
     let o = egomocap(
         &[
             "capture",
@@ -836,10 +837,14 @@ fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
             "--out",
             p(&refined),
             "--skip-bad",
+            "--sheet",
+            p(&sheet),
         ],
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
+    // The sheet draws the placeholder on a dark tile instead of reading its image again.
+    assert!(image::open(&sheet).is_ok());
     assert!(stderr(&o).contains("000001.png"), "{}", stderr(&o));
     for file in [dir.path().join("captured.unrefined.npz"), refined.clone()] {
         let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&file).unwrap()).unwrap();
