@@ -1,5 +1,6 @@
 //! `egomocap export`: pose files as BVH, CSV and JSON, read back by independent readers; pose
-//! files NumPy saved as float64 or float16; and `predict --skip-bad` flagging a cut frame.
+//! files NumPy saved as float64 or float16; and `predict` / `capture --skip-bad` flagging cut
+//! PNG and JPEG frames.
 
 use std::path::Path;
 
@@ -783,11 +784,11 @@ fn export_names_a_missing_or_garbled_input_and_writes_nothing() {
 }
 
 #[test]
-fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
+fn predict_and_capture_flag_truncated_png_and_jpeg_frames_in_the_pose_file() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     std::fs::create_dir_all(&frames).unwrap();
-    // Three 256² network-input frames; the second cut short as a copy interrupted mid-write.
+    // 256² network-input frames; the second PNG cut short as a copy interrupted mid-write.
     for (i, shade) in [(0u32, 90u8), (1, 120), (2, 150)] {
         let img = image::RgbImage::from_fn(256, 256, |x, y| {
             image::Rgb([shade, (x % 256) as u8, ((x + y) % 256) as u8])
@@ -797,6 +798,15 @@ fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
     let cut = frames.join("000001.png");
     let bytes = std::fs::read(&cut).unwrap();
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    // And a fourth, a JPEG cut at three quarters: the JPEG decoder alone would return an image
+    // for it, its missing rows filled in (egomocap-data's image_file tests show it).
+    let jpeg = frames.join("000003.jpg");
+    image::RgbImage::from_fn(256, 256, |x, y| image::Rgb([(x ^ y) as u8, 60, x as u8]))
+        .save(&jpeg)
+        .unwrap();
+    let bytes = std::fs::read(&jpeg).unwrap();
+    assert!(image::load_from_memory(&bytes[..bytes.len() * 3 / 4]).is_ok());
+    std::fs::write(&jpeg, &bytes[..bytes.len() * 3 / 4]).unwrap();
     let out = dir.path().join("poses.npz");
     let predict = |extra: &[&str]| {
         let mut a = vec!["predict", "body", "--input", p(&frames), "--out", p(&out)];
@@ -812,12 +822,17 @@ fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
     let o = predict(&["--skip-bad"]);
     says(&o, true, "flagged 0 in `frame_valid`");
     assert!(stderr(&o).contains("skipped") && stderr(&o).contains("000001.png"));
+    assert!(
+        stderr(&o).contains("000003.jpg: truncated JPEG"),
+        "{}",
+        stderr(&o)
+    );
     let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&out).unwrap()).unwrap();
     let body: Array3<f32> = npz.by_name("body").unwrap();
     let unc: Array2<f32> = npz.by_name("body_uncertainty").unwrap();
     let valid: Array1<f32> = npz.by_name("frame_valid").unwrap();
-    assert_eq!(body.shape(), [3, 15, 3]);
-    assert_eq!(valid.to_vec(), [1.0, 0.0, 1.0]);
+    assert_eq!(body.shape(), [4, 15, 3]);
+    assert_eq!(valid.to_vec(), [1.0, 0.0, 1.0, 0.0]);
     // The placeholder: the frame before's joints, every uncertainty 1.
     assert_eq!(
         body.index_axis(ndarray::Axis(0), 1),
@@ -849,9 +864,9 @@ fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
     for file in [dir.path().join("captured.unrefined.npz"), refined.clone()] {
         let mut npz = ndarray_npy::NpzReader::new(std::fs::File::open(&file).unwrap()).unwrap();
         let valid: Array1<f32> = npz.by_name("frame_valid").unwrap();
-        assert_eq!(valid.to_vec(), [1.0, 0.0, 1.0], "{file:?}");
+        assert_eq!(valid.to_vec(), [1.0, 0.0, 1.0, 0.0], "{file:?}");
         let hand: Array3<f32> = npz.by_name("left_hand").unwrap();
-        assert_eq!(hand.shape(), [3, 21, 3]);
+        assert_eq!(hand.shape(), [4, 21, 3]);
         let in_view: Array1<f32> = npz.by_name("left_hand_in_view").unwrap();
         if file == refined {
             let body: Array3<f32> = npz.by_name("body").unwrap();
@@ -882,12 +897,12 @@ fn predict_and_capture_flag_a_truncated_png_frame_in_the_pose_file() {
         ],
         "",
     );
-    says(&o, true, "1 of 3 frames are placeholders");
+    says(&o, true, "2 of 4 frames are placeholders");
     let (head, rows) = read_csv(&csv_out);
     assert_eq!(head[3], "frame_valid");
     assert_eq!(
         rows.iter().map(|r| r[3].as_str()).collect::<Vec<_>>(),
-        ["1", "0", "1"]
+        ["1", "0", "1", "0"]
     );
 }
 
