@@ -27,6 +27,21 @@ pub fn frame_scene(frame: &EgoFrame, subject: &Subject, look: &Appearance, room:
     }
 }
 
+/// The frame's room alone (no body) in the camera frame: what the mesh body is composited over.
+pub fn room_scene(frame: &EgoFrame, room: &Room) -> Scene {
+    let to_cam = frame.cam_to_world.inverse();
+    let mut objects: Vec<Object> = room.objects.clone();
+    for o in &mut objects {
+        o.shape = transform_shape(&o.shape, &to_cam);
+        o.material.axes = o.material.axes.map(|a| to_cam.transform_vector(&a));
+    }
+    Scene {
+        objects,
+        light: to_cam.transform_vector(&room.light),
+        ambient: room.ambient,
+    }
+}
+
 /// Body parts a joint's own surface may belong to, for the visibility test.
 fn own_parts(joint: usize) -> &'static [Part] {
     use Part::*;
@@ -101,6 +116,44 @@ pub fn visibility<C: FisheyeCamera>(
             hand_tol,
         )
     });
+    (body, left, right)
+}
+
+/// Visibility of body-15 and both hands (left, right) with the mesh body: a joint is seen when
+/// it is inside the field of view, no room surface along its ray is nearer (`room`, traced as
+/// [`visibility`] does), and the mesh at its pixel of the render (`project`: camera frame →
+/// the render's pixels) is either farther or one of the joint's parts no more than the
+/// tolerance in front of it (the same tolerances as the capsule body's: 0.1 × height for the
+/// body, 3 cm for the hands). A joint outside the render is judged by the room alone.
+pub fn visibility_mesh<C: FisheyeCamera>(
+    room: &Scene,
+    camera: &C,
+    frame: &EgoFrame,
+    subject: &Subject,
+    mesh: &crate::mesh::raster::MeshImage,
+    project: impl Fn(&Joint) -> Option<[f64; 2]>,
+) -> ([bool; 15], [bool; 21], [bool; 21]) {
+    let seen = |p: &Joint, parts: &[Part], tol: f64| {
+        // The room has no body parts, so this is the room's test alone.
+        if !visible(room, camera, p, &[], 0.0) {
+            return false;
+        }
+        let Some([x, y]) = project(p) else {
+            return true;
+        };
+        let (x, y) = (x.round(), y.round());
+        if x < 0.0 || y < 0.0 || x >= mesh.width as f64 || y >= mesh.height as f64 {
+            return true;
+        }
+        let i = y as usize * mesh.width + x as usize;
+        let (dist, d) = (p.norm(), f64::from(mesh.depth[i]));
+        d >= dist - 1e-6
+            || (parts.iter().any(|q| *q as u8 == mesh.part[i]) && dist - d <= tol)
+    };
+    let limb_tol = 0.1 * subject.height * subject.girth;
+    let body = std::array::from_fn(|j| seen(&frame.body[j], own_parts(j), limb_tol));
+    let left = std::array::from_fn(|j| seen(&frame.left_hand[j], &[Part::LeftHand], 0.03));
+    let right = std::array::from_fn(|j| seen(&frame.right_hand[j], &[Part::RightHand], 0.03));
     (body, left, right)
 }
 

@@ -11,6 +11,7 @@ pub mod frame;
 pub mod hand;
 pub mod hand_crops;
 pub mod limb_jitter;
+pub mod mesh;
 pub mod motion;
 pub mod procedural;
 pub mod random_grips;

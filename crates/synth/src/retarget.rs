@@ -27,9 +27,6 @@ pub struct BodyPose {
     pub palm_normal: [Joint; 2],
 }
 
-/// Height of the ball of the foot above the sole, as a fraction of the subject's height.
-const TOE_HEIGHT: f64 = 0.012;
-
 /// Bones in build order: (child, parent, length of the subject) for the limbs below the
 /// shoulders and hips; neck, shoulders and hips are placed first.
 fn limb_lengths(s: &Subject) -> [(usize, usize, f64); 10] {
@@ -108,7 +105,7 @@ pub fn retarget(track: &BodyTrack, subject: &Subject) -> Vec<BodyPose> {
         })
         .collect();
     // Lift the clip so that its lowest sole point is on the floor.
-    let toe = TOE_HEIGHT * subject.height;
+    let toe = subject.ball_height;
     let lowest = poses
         .iter()
         .map(|p| sole_height(p, subject.ankle_height, toe))
@@ -166,7 +163,7 @@ mod tests {
             }
             assert!((((p.body[7] + p.body[11]) / 2.0 - p.body[0]).norm() - s.torso).abs() < 1e-9);
             assert!(((p.head - p.body[0]).norm() - s.neck).abs() < 1e-9);
-            let sole = sole_height(p, s.ankle_height, TOE_HEIGHT * s.height);
+            let sole = sole_height(p, s.ankle_height, s.ball_height);
             assert!(sole > -1e-9, "a foot goes through the floor: {sole}");
             lowest = lowest.min(sole);
         }

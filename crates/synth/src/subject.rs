@@ -4,7 +4,11 @@
 //! anthropometric table (upper arm 0.186 H, forearm 0.146 H, thigh 0.245 H, shin 0.246 H,
 //! shoulder width 0.259 H, hand 0.108 H), each jittered by a few per cent per subject.
 
+use egomocap_skeleton::Joint;
 use rand::Rng;
+
+/// Height of the ball of the foot above the sole, as a fraction of the standing height.
+pub const BALL_HEIGHT: f64 = 0.012;
 
 /// One synthetic person's skeleton and shape.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,6 +33,8 @@ pub struct Subject {
     pub foot: f64,
     /// Ankle height above the sole, metres.
     pub ankle_height: f64,
+    /// Height of the ball of the foot above the sole, metres.
+    pub ball_height: f64,
     /// Neck base → skull base (the head joint the camera hangs from), metres.
     pub neck: f64,
     /// Wrist → tip of the middle finger, metres.
@@ -51,6 +57,7 @@ impl Subject {
             shin: 0.246 * height,
             foot: 0.11 * height,
             ankle_height: 0.039 * height,
+            ball_height: BALL_HEIGHT * height,
             neck: 0.07 * height,
             hand_length: 0.108 * height,
             girth: 1.0,
@@ -78,6 +85,40 @@ impl Subject {
         jitter(&mut s.hand_length, 0.10);
         s.girth = rng.gen_range(0.85..=1.3);
         s
+    }
+
+    /// The subject whose bones are those of a body model's rest skeleton, so that the
+    /// retargeted skeleton has the model's own proportions: `rest` are the model's body-15 and
+    /// hand-21 label points standing at rest (world frame: metres, +Y up, soles at y = 0),
+    /// `skull_base` its head joint there (the camera hangs from it) and `height` its standing
+    /// height (metres). Left and right lengths are averaged (the retarget gives both sides one
+    /// length); the girth, which only the capsule body and the visibility tolerance use, is 1.
+    pub fn from_rest_labels(
+        body: &[Joint; 15],
+        right_hand: &[Joint; 21],
+        left_hand: &[Joint; 21],
+        skull_base: Joint,
+        height: f64,
+    ) -> Self {
+        let d = |a: usize, b: usize| (body[a] - body[b]).norm();
+        let pelvis = (body[7] + body[11]) / 2.0;
+        let hand = |h: &[Joint; 21]| (h[12] - h[0]).norm();
+        Subject {
+            height,
+            clavicle: (d(1, 0) + d(4, 0)) / 2.0,
+            upper_arm: (d(2, 1) + d(5, 4)) / 2.0,
+            forearm: (d(3, 2) + d(6, 5)) / 2.0,
+            half_hip: d(7, 11) / 2.0,
+            torso: (body[0] - pelvis).norm(),
+            thigh: (d(8, 7) + d(12, 11)) / 2.0,
+            shin: (d(9, 8) + d(13, 12)) / 2.0,
+            foot: (d(10, 9) + d(14, 13)) / 2.0,
+            ankle_height: (body[9].y + body[13].y) / 2.0,
+            ball_height: (body[10].y + body[14].y) / 2.0,
+            neck: (skull_base - body[0]).norm(),
+            hand_length: (hand(right_hand) + hand(left_hand)) / 2.0,
+            girth: 1.0,
+        }
     }
 
     /// Leg length from hip joint to sole, metres.

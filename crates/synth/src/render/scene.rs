@@ -74,7 +74,7 @@ impl Material {
 
 /// Parity of `floor(x)` (0 or 1), for stripes and checks: an integer test instead of a
 /// floating-point remainder. Patterns live within a few hundred metres, far inside `i64`.
-fn parity(x: f64) -> i64 {
+pub(crate) fn parity(x: f64) -> i64 {
     // floor without a libm call (the portable x86-64 target has no rounding instruction).
     let i = x as i64;
     (i - i64::from(x < i as f64)) & 1
