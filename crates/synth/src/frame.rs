@@ -43,7 +43,7 @@ pub fn room_scene(frame: &EgoFrame, room: &Room) -> Scene {
 }
 
 /// Body parts a joint's own surface may belong to, for the visibility test.
-fn own_parts(joint: usize) -> &'static [Part] {
+pub(crate) fn own_parts(joint: usize) -> &'static [Part] {
     use Part::*;
     match joint {
         0 => &[Torso, Head],

@@ -42,6 +42,15 @@ pub enum SynthSize {
     Full,
 }
 
+/// The body the renders draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SynthBody {
+    /// Capsules and ellipsoids (the original body; byte-identical datasets per seed).
+    Capsules,
+    /// The MakeHuman mesh person (needs ../shared/data/bodymodel or $EGOMOCAP_BODYMODEL_DIR).
+    Mesh,
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct SynthGenerateArgs {
     /// Output folder (created; an existing dataset with the same settings is resumed).
@@ -154,6 +163,13 @@ pub struct SynthGenerateArgs {
     /// side scaled within 1 ± this.
     #[arg(long, default_value_t = 0.1)]
     pub crop_jitter: f64,
+    /// The body drawn: capsules, or the MakeHuman mesh person (a shape drawn per sequence
+    /// from the seed, posed from the motion, dressed; its labels are its rig's joints). The
+    /// mesh reads the body model from ../shared/data/bodymodel beside the repository, or the
+    /// folder named by $EGOMOCAP_BODYMODEL_DIR. Stored in meta.json (capsules: no key, as
+    /// before the option).
+    #[arg(long, value_enum, default_value_t = SynthBody::Capsules)]
+    pub body: SynthBody,
 }
 
 #[derive(Debug, Subcommand)]

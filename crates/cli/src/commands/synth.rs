@@ -9,7 +9,7 @@ use egomocap_skeleton::mocap::leap::{LeapTake, LeapWrist, Side as LeapSide};
 use egomocap_skeleton::mocap::{load_motion, LoadOptions};
 use egomocap_synth::dataset::{
     generate_sequence, ray_table, read_meta, sequence_done, sequence_name, write_or_check_meta,
-    write_sequence, MotionSource, RenderSize, SequenceLabels, SynthSettings, BUILTIN_CALIBRATION,
+    write_sequence, BodyKind, MotionSource, RenderSize, SequenceLabels, SynthSettings, BUILTIN_CALIBRATION,
 };
 use egomocap_synth::hand::HandClip;
 use egomocap_synth::hand_crops::HandCropSettings;
@@ -18,7 +18,7 @@ use rand::SeedableRng;
 use rayon::prelude::*;
 use serde_json::json;
 
-use crate::args::{SynthArgs, SynthCommand, SynthGenerateArgs, SynthSize};
+use crate::args::{SynthArgs, SynthBody, SynthCommand, SynthGenerateArgs, SynthSize};
 use crate::{bad_input, draw, io};
 
 pub fn run(args: SynthArgs) -> Result<()> {
@@ -243,12 +243,20 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             jitter: args.crop_jitter,
         }),
         camera,
+        body: match args.body {
+            SynthBody::Capsules => BodyKind::Capsules,
+            SynthBody::Mesh => BodyKind::Mesh,
+        },
     };
     if let Err(e) = settings.check() {
         return Err(match &args.calib {
             Some(path) => bad_input!("--calib {}: {e}", path.display()),
             None => bad_input!("{e}"),
         });
+    }
+    if settings.body == BodyKind::Mesh {
+        // Before meta.json is written: a missing body model names its folder.
+        egomocap_synth::mesh::shared_model().map_err(|e| bad_input!("--body mesh: {e}"))?;
     }
     write_or_check_meta(&out, &settings)?;
     let (shard, shards) = args.shard.map_or((0, 1), |(k, n)| (k - 1, n));

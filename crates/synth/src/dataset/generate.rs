@@ -8,13 +8,14 @@ use rand_chacha::ChaCha8Rng;
 
 use super::labels::fill_points;
 use super::{
-    sample_motion, CropLabels, DatasetError, MotionSource, RenderSize, SampledMotion,
+    sample_motion, BodyKind, CropLabels, DatasetError, MotionSource, RenderSize, SampledMotion,
     SequenceLabels, SynthSettings,
 };
 use crate::appearance::Appearance;
 use crate::effects::CameraEffects;
 use crate::finger_jitter::FingerJitter;
-use crate::frame::{frame_scene, render_frame, visibility};
+use crate::frame::{frame_scene, render_frame, room_scene, visibility, visibility_mesh};
+use crate::mesh::render_mesh;
 use crate::hand::{HandClip, HandPose};
 use crate::hand_crops::render_crop;
 use crate::limb_jitter::LimbJitter;
@@ -70,10 +71,48 @@ fn sequence_rng(seed: u64, index: usize) -> ChaCha8Rng {
     rng
 }
 
+/// The camera of a dataset's renders as a projection into their pixels (the camera
+/// [`ray_table`] inverts).
+enum RenderCamera {
+    Crop(Resampled<egomocap_geometry::OcamCalib>),
+    Full(egomocap_geometry::OcamCalib),
+}
+
+impl RenderCamera {
+    /// Errors where [`ray_table`] does; call it after that.
+    fn new(settings: &SynthSettings) -> Self {
+        let cam = settings.render_camera();
+        match settings.size {
+            RenderSize::Crop256 => RenderCamera::Crop(
+                Resampled::new(cam, Preprocess::default().input_transform())
+                    .expect("ray_table checked the transform"),
+            ),
+            RenderSize::Full => RenderCamera::Full(cam),
+        }
+    }
+
+    /// Continuous pixel coordinates of a camera-frame point, `None` outside the field of view.
+    fn project(&self, p: &Joint) -> Option<[f64; 2]> {
+        fn through<C: FisheyeCamera>(c: &C, p: &Joint) -> Option<[f64; 2]> {
+            if !c.sees_direction(*p) {
+                return None;
+            }
+            c.project(*p).ok().map(|px| [px.x, px.y])
+        }
+        match self {
+            RenderCamera::Crop(c) => through(c, p),
+            RenderCamera::Full(c) => through(c, p),
+        }
+    }
+}
+
 /// The camera rays of a dataset's renders (build once, share between sequences), through
 /// [`SynthSettings::render_camera`]. Errors where [`SynthSettings::check`] does.
 pub fn ray_table(settings: &SynthSettings) -> Result<RayTable, DatasetError> {
     settings.check().map_err(DatasetError::Settings)?;
+    if settings.body == BodyKind::Mesh {
+        crate::mesh::shared_model().map_err(DatasetError::Settings)?;
+    }
     let cam = settings.render_camera();
     Ok(match settings.size {
         RenderSize::Crop256 => RayTable::new(
@@ -129,7 +168,8 @@ fn place_fixtures(needs: &[PropNeed], seq: &[EgoFrame], subject: &Subject) -> Ve
 }
 
 /// Sequence `index` of a dataset: its frames' pictures, its labels and its `info.json`.
-/// `rays` is [`ray_table`] of the same settings.
+/// `rays` is [`ray_table`] of the same settings (which, for the mesh body, has loaded the body
+/// model).
 pub fn generate_sequence(
     settings: &SynthSettings,
     sources: &[MotionSource],
@@ -191,11 +231,34 @@ pub fn generate_sequence(
         |rng, poses| FingerJitter::sample(rng).apply(poses, fps),
     );
     changed |= random_gripped.iter().chain(&finger_jittered).any(|&c| c);
+    // The mesh person (shape, then clothes) draws from a stream of its own too; its subject
+    // carries the person's own bone lengths into the retarget.
+    let mesh = match settings.body {
+        BodyKind::Mesh => Some(crate::mesh::shared_model().expect("ray_table loads the body model")),
+        BodyKind::Capsules => None,
+    };
+    let mut mesh_rng = sequence_rng(settings.seed ^ 0x00b0_d7e5_0000_0000, index);
+    let person = mesh.map(|m| {
+        let body = m
+            .sample_body(&mut mesh_rng)
+            .expect("the subject sampler draws shapes the model supports");
+        setup.subject = body.subject.clone();
+        (m, body)
+    });
+    changed |= person.is_some();
     if changed {
         seq = ego_sequence(&track, &setup);
     }
+    // The mesh person's labels are its rig's points, the camera hangs from its head.
+    let skeletons = match &person {
+        Some((m, body)) => m.perform(body, &setup, &mut seq),
+        None => Vec::new(),
+    };
     let frames = seq.len();
     let look = Appearance::sample(&mut rng);
+    let dress = person
+        .as_ref()
+        .map(|(m, body)| m.dress(body, &look, &mut mesh_rng));
     let fixtures = place_fixtures(&needs, &seq, &setup.subject);
     let room = Room::sample_with(&mut rng, floor_area(&seq), &fixtures);
     let effects = if settings.effects {
@@ -205,6 +268,7 @@ pub fn generate_sequence(
     };
     let noise_seed: u64 = rng.gen();
     let cam = settings.render_camera();
+    let render_cam = RenderCamera::new(settings);
     let mut labels = SequenceLabels::new(frames);
     if settings.hand_crops.is_some() {
         labels.crops = Some(CropLabels::new(frames));
@@ -212,9 +276,21 @@ pub fn generate_sequence(
     // Box jitter draws from its own stream, so crops leave the rest of the dataset unchanged.
     let mut crop_rng = sequence_rng(settings.seed ^ 0x00c0_ffee_0000_0000, index);
     let mut images = Vec::with_capacity(frames);
+    let project = |p: &Joint| render_cam.project(p);
     for (f, frame) in seq.iter().enumerate() {
-        let scene = frame_scene(frame, &setup.subject, &look, &room);
-        let mut r = render_frame(&scene, rays);
+        let (scene, mut r, mesh_image) = match (&person, &dress) {
+            (Some((m, body)), Some(dress)) => {
+                let scene = room_scene(frame, &room);
+                let skin = m.skin(body, &skeletons[f]);
+                let (r, img) = render_mesh(m, &skin, dress, frame, &scene, rays, project);
+                (scene, r, Some(img))
+            }
+            _ => {
+                let scene = frame_scene(frame, &setup.subject, &look, &room);
+                let r = render_frame(&scene, rays);
+                (scene, r, None)
+            }
+        };
         let mut noise = ChaCha8Rng::seed_from_u64(noise_seed);
         noise.set_stream(f as u64);
         effects.apply(&mut r.rgb, r.width, |p| rays.inside(p), &mut noise);
@@ -261,7 +337,10 @@ pub fn generate_sequence(
             parts,
             hands,
         });
-        let (vb, vl, vr) = visibility(&scene, &cam, frame, &setup.subject);
+        let (vb, vl, vr) = match &mesh_image {
+            Some(img) => visibility_mesh(&scene, &cam, frame, &setup.subject, img, project),
+            None => visibility(&scene, &cam, frame, &setup.subject),
+        };
         fill_points(
             &mut labels.body,
             &mut labels.body_uv,
@@ -313,6 +392,20 @@ pub fn generate_sequence(
         "subject_girth": setup.subject.girth,
         "mount": { "forward_m": setup.mount.forward, "up_m": setup.mount.up, "pitch_deg": setup.mount.pitch_deg, "yaw_deg": setup.mount.yaw_deg, "roll_deg": setup.mount.roll_deg },
     });
+    if let (Some((_, body)), Some(dress)) = (&person, &dress) {
+        let sh = &body.shape;
+        info["body"] = serde_json::json!({
+            "kind": "mesh",
+            "height_m": body.height,
+            "shape": {
+                "gender": sh.gender, "age": sh.age, "muscle": sh.muscle, "weight": sh.weight,
+                "height": sh.height, "proportions": sh.proportions, "cupsize": sh.cupsize,
+                "firmness": sh.firmness, "races": sh.races,
+            },
+            "sleeve_end": dress.sleeve_end,
+            "leg_end": dress.leg_end,
+        });
+    }
     if jittered {
         info["limb_jitter"] = serde_json::json!(true);
     }
@@ -590,6 +683,71 @@ mod tests {
                 "sequence {i}: {nearest} m"
             );
         }
+    }
+
+    /// The mesh body: its meta.json says so (capsules say nothing), the room, motion and mount
+    /// are the capsule sequence's, the pictures differ, a rerun gives the same bytes, and every
+    /// visible body joint projects onto one of its own parts in the segmentation (the labels
+    /// are where the drawn body's joints are).
+    #[test]
+    fn mesh_bodies_keep_the_sequence_and_their_labels_sit_on_their_parts() {
+        let plain = mocap_only();
+        let mesh = SynthSettings {
+            body: BodyKind::Mesh,
+            ..plain.clone()
+        };
+        assert!(!serde_json::to_string(&plain).unwrap().contains("\"body\""));
+        assert!(serde_json::to_string(&mesh)
+            .unwrap()
+            .contains("\"body\":\"mesh\""));
+        let rays = ray_table(&mesh).unwrap();
+        let src = sources();
+        let cam = Resampled::new(
+            mesh.render_camera(),
+            Preprocess::default().input_transform(),
+        )
+        .unwrap();
+        let mut checked = 0;
+        for i in 0..2 {
+            let (ia_img, _, ia) = generate_sequence(&plain, &src, &[], &rays, i);
+            let (img, labels, info) = generate_sequence(&mesh, &src, &[], &rays, i);
+            for key in ["motion", "room", "mount", "start_frame", "mirrored"] {
+                assert_eq!(info[key], ia[key], "sequence {i}: {key}");
+            }
+            assert_eq!(info["body"]["kind"], "mesh");
+            assert_ne!(img[0].rgb, ia_img[0].rgb);
+            let (again, labels2, _) = generate_sequence(&mesh, &src, &[], &rays, i);
+            assert_eq!(again, img, "sequence {i}: the renders repeat");
+            assert_eq!(labels2, labels);
+            for (f, frame) in img.iter().enumerate() {
+                let parts = frame.parts.as_ref().unwrap();
+                let body_pixels = parts.pixels().filter(|p| (1..=14).contains(&p.0[0])).count();
+                assert!(body_pixels > 2000, "sequence {i} frame {f}: {body_pixels} body pixels");
+                for j in 0..15 {
+                    if labels.body_visible[[f, j]] < 0.5 {
+                        continue;
+                    }
+                    let p = Joint::new(
+                        f64::from(labels.body[[f, j, 0]]),
+                        f64::from(labels.body[[f, j, 1]]),
+                        f64::from(labels.body[[f, j, 2]]),
+                    );
+                    let px = cam.project(p).unwrap();
+                    let (x, y) = (px.x.round() as i64, px.y.round() as i64);
+                    if x < 1 || y < 1 || x >= 255 || y >= 255 {
+                        continue;
+                    }
+                    let own = crate::frame::own_parts(j);
+                    let near = (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (x + dx, y + dy)));
+                    let hit = near
+                        .map(|(x, y)| parts.get_pixel(x as u32, y as u32).0[0])
+                        .any(|p| own.iter().any(|q| *q as u8 == p));
+                    assert!(hit, "sequence {i} frame {f} joint {j} is not on its parts");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 20, "only {checked} joints checked");
     }
 
     #[test]

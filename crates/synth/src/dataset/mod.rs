@@ -40,7 +40,7 @@ pub use motion_draw::{
     LENS_CLEARANCE,
 };
 pub use settings::{
-    Meta, MotionMix, RenderSize, SynthSettings, BUILTIN_CALIBRATION, FORMAT_VERSION,
+    BodyKind, Meta, MotionMix, RenderSize, SynthSettings, BUILTIN_CALIBRATION, FORMAT_VERSION,
 };
 
 /// Why generation failed.

@@ -25,6 +25,23 @@ pub enum RenderSize {
     Full,
 }
 
+/// The body the renders draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BodyKind {
+    /// Capsules and ellipsoids sized by the subject, ray cast with the room
+    /// (`render::body`).
+    #[default]
+    Capsules,
+    /// The MakeHuman mesh person (`mesh`): shape drawn per sequence, posed from the motion,
+    /// dressed, rasterised over the ray-cast room. Needs the body model (`mesh::default_dir`).
+    Mesh,
+}
+
+fn is_capsules(b: &BodyKind) -> bool {
+    *b == BodyKind::Capsules
+}
+
 /// Generator settings (stored in `meta.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SynthSettings {
@@ -110,6 +127,12 @@ pub struct SynthSettings {
     /// need a camera calibrated at that size ([`SynthSettings::check`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<OcamCalib>,
+    /// The body drawn ([`BodyKind`]). Capsules (the default, and a `meta.json` without the
+    /// key) leave the dataset byte-identical to one made before the option; the mesh body's
+    /// person, clothes and cloth lengths draw from a stream of their own, so its rooms,
+    /// motions and mounts are those of the capsule dataset of the same seed.
+    #[serde(default, skip_serializing_if = "is_capsules")]
+    pub body: BodyKind,
 }
 
 /// Which motions [`sample_motion`] draws.
@@ -170,6 +193,7 @@ impl SynthSettings {
             leg_actions: 0.0,
             face_actions: 0.0,
             camera: None,
+            body: BodyKind::Capsules,
         }
     }
 
@@ -183,6 +207,12 @@ impl SynthSettings {
     /// image (columns 128..1151, 4× smaller), so [`RenderSize::Crop256`] needs a camera
     /// calibrated at 1280×1024; full-size renders take any size.
     pub fn check(&self) -> Result<(), String> {
+        if self.body == BodyKind::Mesh && self.hand_crops.is_some() {
+            return Err(
+                "hand crops are not rendered with the mesh body yet (--hand-crops with --body mesh)"
+                    .into(),
+            );
+        }
         let camera = self.render_camera();
         let (nw, nh) = Preprocess::default().full_size;
         match (self.size, camera.image_size()) {

@@ -22,7 +22,7 @@ pub mod raster;
 use std::path::{Path, PathBuf};
 
 use egomocap_bodymodel::labels::mh_to_world_m;
-use egomocap_bodymodel::{BodyModel, Labels, Shape, SubjectSampler};
+use egomocap_bodymodel::{BodyModel, Labels, PosedSkeleton, Shape, SubjectSampler};
 use egomocap_skeleton::Joint;
 use nalgebra::Matrix3;
 use rand::Rng;
@@ -398,15 +398,25 @@ impl MeshModel {
         }
     }
 
-    /// `body` posed so that its label points follow a frame's world pose and hands (left,
-    /// right), and its skin skinned (linear blend skinning), world frame.
-    pub fn pose(&self, body: &MeshBody, world: &BodyPose, hands: &[[Joint; 21]; 2]) -> PosedMesh {
+    /// The rig of `body` posed so that its label points follow a frame's world pose and hands
+    /// (left, right): the posed skeleton (decimetres, MakeHuman axes) and its labels (world).
+    pub fn solve(
+        &self,
+        body: &MeshBody,
+        world: &BodyPose,
+        hands: &[[Joint; 21]; 2],
+    ) -> (PosedSkeleton, Labels) {
         let m = &self.model;
         let targets = fit::Targets::from_world(world, hands, body.rest.ground_y);
         let pose = fit::solve(&m.rig, &body.rest.skeleton, &self.bones, &targets);
         let posed = egomocap_bodymodel::skinning::pose_skeleton(&m.rig, &body.rest.skeleton, &pose)
             .expect("a pose of the rig's own bone count");
         let labels = m.labels(&body.rest, &posed);
+        (posed, labels)
+    }
+
+    /// The skin of `body` on a posed skeleton (linear blend skinning), world frame.
+    pub fn skin(&self, body: &MeshBody, posed: &PosedSkeleton) -> Vec<Joint> {
         // Skinning matrices P_b · B_b⁻¹, then the skin vertices only.
         let mats: Vec<(Matrix3<f64>, Joint)> = posed
             .frames
@@ -418,21 +428,63 @@ impl MeshModel {
             })
             .collect();
         let g = body.rest.ground_y;
-        let vertices = body.rest.vertices[..self.skin]
+        body.rest.vertices[..self.skin]
             .iter()
             .enumerate()
             .map(|(v, x)| {
                 let mut r = Matrix3::zeros();
                 let mut t = Joint::zeros();
-                for (b, w) in m.weights.of(v) {
+                for (b, w) in self.model.weights.of(v) {
                     r += w * mats[b].0;
                     t += w * mats[b].1;
                 }
                 mh_to_world_m(r * x + t, g)
             })
-            .collect();
-        PosedMesh { vertices, labels }
+            .collect()
     }
+
+    /// `body` posed so that its label points follow a frame's world pose and hands (left,
+    /// right), and skinned, world frame.
+    pub fn pose(&self, body: &MeshBody, world: &BodyPose, hands: &[[Joint; 21]; 2]) -> PosedMesh {
+        let (posed, labels) = self.solve(body, world, hands);
+        PosedMesh {
+            vertices: self.skin(body, &posed),
+            labels,
+        }
+    }
+
+    /// A sequence performed by the mesh person: each frame's rig solved, the camera hung from
+    /// the rig's own head (its skull base and the frame's head axes, through the sequence's
+    /// mount and shake) and the frame's labels replaced by the rig's ([`relabel`]). Returns
+    /// the posed skeletons, for [`MeshModel::skin`].
+    pub fn perform(
+        &self,
+        body: &MeshBody,
+        setup: &crate::motion::SequenceSetup,
+        seq: &mut [EgoFrame],
+    ) -> Vec<PosedSkeleton> {
+        seq.iter_mut()
+            .enumerate()
+            .map(|(f, frame)| {
+                let (posed, labels) = self.solve(body, &frame.world, &frame.world_hands);
+                let mut world = frame.world.clone();
+                world.head = mh_to_world_m(posed.heads[self.bones.head], body.rest.ground_y);
+                frame.cam_to_world = setup.shake.apply(f, &setup.mount.camera_to_world(&world));
+                frame.world = world;
+                relabel(frame, &labels);
+                posed
+            })
+            .collect()
+    }
+}
+
+/// The process's body model, loaded once from [`default_dir`] (the error, naming the folder,
+/// is kept and returned to every caller).
+pub fn shared_model() -> Result<&'static MeshModel, String> {
+    static M: std::sync::OnceLock<Result<MeshModel, String>> = std::sync::OnceLock::new();
+    M.get_or_init(|| MeshModel::load(&default_dir()).map_err(|e| e.to_string()))
+        .as_ref()
+        .map_err(Clone::clone)
 }
 
 /// Replaces a frame's joints (camera and world frames) by the posed rig's label points: the
@@ -447,13 +499,14 @@ pub fn relabel(frame: &mut EgoFrame, labels: &Labels) {
     frame.world_hands = [labels.left_hand, labels.right_hand];
 }
 
-/// Renders a posed person over the room: `room` is the frame's room scene (camera frame,
+/// Renders a posed person (`vertices`: its skin, world frame, [`MeshModel::skin`]) over the
+/// room: `room` is the frame's room scene (camera frame,
 /// [`crate::frame::room_scene`]), `rays` its ray table, `project` the same camera as a
 /// projection into the render's pixels (`None` outside the field of view). Returns the
 /// composite and the mesh's own raster (for the visibility of joints).
 pub fn render_mesh(
     model: &MeshModel,
-    posed: &PosedMesh,
+    vertices: &[Joint],
     dress: &Dress,
     frame: &EgoFrame,
     room: &Scene,
@@ -461,8 +514,7 @@ pub fn render_mesh(
     project: impl Fn(&Joint) -> Option<[f64; 2]>,
 ) -> (Rendered, MeshImage) {
     let to_cam = frame.cam_to_world.inverse();
-    let vertices: Vec<Joint> = posed
-        .vertices
+    let vertices: Vec<Joint> = vertices
         .iter()
         .map(|v| to_cam.transform_point(&(*v).into()).coords)
         .collect();
