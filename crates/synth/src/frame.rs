@@ -24,13 +24,19 @@ pub fn frame_scene(frame: &EgoFrame, subject: &Subject, look: &Appearance, room:
         objects,
         light: to_cam.transform_vector(&room.light),
         ambient: room.ambient,
+        shadow_only: 0,
     }
 }
 
-/// The frame's room alone (no body) in the camera frame: what the mesh body is composited over.
-pub fn room_scene(frame: &EgoFrame, room: &Room) -> Scene {
+/// The frame's room (camera frame) without a body to see: what the mesh body is composited
+/// over. The capsule body of `subject` on the frame's (relabelled) joints is there as
+/// shadow casters only, so the person's shadow falls on the floor and furniture.
+pub fn room_scene(frame: &EgoFrame, subject: &Subject, look: &Appearance, room: &Room) -> Scene {
     let to_cam = frame.cam_to_world.inverse();
     let mut objects: Vec<Object> = room.objects.clone();
+    let casters = body_objects(&frame.world, &frame.world_hands, subject, look);
+    let shadow_only = casters.len();
+    objects.extend(casters);
     for o in &mut objects {
         o.shape = transform_shape(&o.shape, &to_cam);
         o.material.axes = o.material.axes.map(|a| to_cam.transform_vector(&a));
@@ -39,6 +45,7 @@ pub fn room_scene(frame: &EgoFrame, room: &Room) -> Scene {
         objects,
         light: to_cam.transform_vector(&room.light),
         ambient: room.ambient,
+        shadow_only,
     }
 }
 

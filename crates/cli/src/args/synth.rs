@@ -188,6 +188,10 @@ pub enum SynthCommand {
         /// Show the hand crops (datasets made with --hand-crops) with their joints instead.
         #[arg(long)]
         hands: bool,
+        /// Resize each frame's tile (labels drawn) to this side in pixels: smaller for a
+        /// compact sheet of many frames, larger to inspect them. Default: the frames' size.
+        #[arg(long, value_name = "PX", value_parser = clap::value_parser!(u32).range(32..=2048))]
+        tile: Option<u32>,
     },
     /// Joins datasets rendered as shards (`--shard K/N`, same settings) into one folder,
     /// byte-identical to rendering it in one run.

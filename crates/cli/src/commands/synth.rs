@@ -29,13 +29,15 @@ pub fn run(args: SynthArgs) -> Result<()> {
             frames,
             seed,
             hands: false,
-        }) => preview(&dir, &out, frames, seed),
+            tile,
+        }) => preview(&dir, &out, frames, seed, tile),
         Some(SynthCommand::Preview {
             dir,
             out,
             frames,
             seed,
             hands: true,
+            tile: _,
         }) => hand_preview(&dir, &out, frames, seed),
         Some(SynthCommand::Stats { dir }) => stats(&dir),
         Some(SynthCommand::Merge { shards, out }) => merge(&shards, &out),
@@ -399,7 +401,7 @@ fn pick_frames(lengths: &[usize], count: usize, seed: u64) -> Vec<(usize, usize)
     chosen.into_iter().map(|i| all[i]).collect()
 }
 
-fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
+fn preview(dir: &Path, out: &Path, frames: usize, seed: u64, tile: Option<u32>) -> Result<()> {
     let meta = read_meta(dir)?;
     let seqs = sequences(dir)?;
     let picks = pick_frames(&sequence_lengths(&seqs)?, frames, seed);
@@ -459,6 +461,10 @@ fn preview(dir: &Path, out: &Path, frames: usize, seed: u64) -> Result<()> {
         let name = seq
             .file_name()
             .map_or(String::new(), |n| n.to_string_lossy().into());
+        if let Some(side) = tile {
+            let h = (u64::from(img.height()) * u64::from(side) / u64::from(img.width())) as u32;
+            img = image::imageops::resize(&img, side, h.max(1), image::imageops::FilterType::Triangle);
+        }
         crate::plot::label(&mut img, 4, 4, &format!("{name} frame {f}"));
         tiles.push(img);
     }

@@ -280,7 +280,7 @@ pub fn generate_sequence(
     for (f, frame) in seq.iter().enumerate() {
         let (scene, mut r, mesh_image) = match (&person, &dress) {
             (Some((m, body)), Some(dress)) => {
-                let scene = room_scene(frame, &room);
+                let scene = room_scene(frame, &setup.subject, &look, &room);
                 let skin = m.skin(body, &skeletons[f]);
                 let (r, img) = render_mesh(m, &skin, dress, frame, &scene, rays, project);
                 (scene, r, Some(img))

@@ -23,9 +23,11 @@
 //! [`crate::Subject::from_rest_labels`]) land exactly on the frame's joints: the neck and
 //! shoulders of the motion sources are not at the rig's anatomical places (a mocap "neck" is
 //! often below the shoulder line, the rig's `neck01` is above it), so the rig keeps its own
-//! upper-body shape and the arms, hands, head and fingers follow the frame's *directions* from
-//! there (the wrists move with the shoulders: reaching the frame's wrists from the rig's lower
-//! shoulders would bend every hanging arm). Props are placed from the relabelled frames.
+//! upper-body shape; a bent arm reaches the frame's wrist from the rig's shoulder (hands at a
+//! desk or at the face stay there), a straight one keeps its direction (reaching the frame's
+//! wrist from the rig's lower shoulder would bend every hanging arm: [`arm_targets`]); the
+//! head and fingers follow the frame's *directions*. Props are placed from the relabelled
+//! frames.
 //! The frame's labels then become the rig's points ([`super::relabel`]), and the camera hangs
 //! from the rig's head.
 
@@ -391,6 +393,64 @@ fn limb(
     s.aim(lower, end, t_end);
 }
 
+/// Where an arm of lengths `l1`, `l2` from the rig's shoulder `root` puts its elbow and wrist
+/// for the frame's shoulder, elbow and wrist `frame`. The rig's shoulders are not the
+/// frame's (see the module's notes), so the frame's wrist is carried by the shoulders' offset
+/// for a straight arm (bent under 20°: a hanging or reaching arm keeps its direction) and not
+/// at all for a bent one (from 60°: a hand at a desk, at the face, holding something stays
+/// where the motion put it), smoothly between. The elbow bends to the frame's side of the
+/// shoulder → wrist line ([`two_bone`]).
+pub fn arm_targets(
+    root: Vector3<f64>,
+    l1: f64,
+    l2: f64,
+    frame: [Vector3<f64>; 3],
+) -> (Vector3<f64>, Vector3<f64>) {
+    let [s, e, w] = frame;
+    let bend = match ((e - s).try_normalize(1e-12), (w - e).try_normalize(1e-12)) {
+        (Some(a), Some(b)) => a.dot(&b).clamp(-1.0, 1.0).acos().to_degrees(),
+        _ => 0.0,
+    };
+    let carried = 1.0 - smoothstep(bend, 20.0, 60.0);
+    let end = w + (root - s) * carried;
+    two_bone(root, l1, l2, &frame, &end)
+}
+
+/// Two-bone inverse kinematics: the middle and end joints of a limb of lengths `l1`, `l2`
+/// from `root` with its end at `end` (as near as the limb reaches, on the same line when too
+/// far or too near), the middle joint bent to the side of the frame's limb `frame` (base,
+/// middle, end): where its middle joint is off its own base → end line.
+pub fn two_bone(
+    root: Vector3<f64>,
+    l1: f64,
+    l2: f64,
+    frame: &[Vector3<f64>; 3],
+    end: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let [base, mid, fend] = frame;
+    let to = end - root;
+    let u = to
+        .try_normalize(1e-12)
+        .or_else(|| (fend - base).try_normalize(1e-12))
+        .unwrap_or(-Vector3::y());
+    let d = to.norm().clamp((l1 - l2).abs() + 1e-9, l1 + l2 - 1e-9);
+    let line = (fend - base).try_normalize(1e-12).unwrap_or(u);
+    let off = (mid - base) - line * (mid - base).dot(&line);
+    let pole = (off - u * off.dot(&u))
+        .try_normalize(1e-9)
+        .unwrap_or_else(|| {
+            let any = if u.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::z()
+            };
+            (any - u * any.dot(&u)).normalize()
+        });
+    let x = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d);
+    let h = (l1 * l1 - x * x).max(0.0).sqrt();
+    (root + u * x + pole * h, root + u * d)
+}
+
 /// The rig's pose that puts its label points on `t`, for the rest skeleton `rest` (the
 /// subject's morphed rest mesh). Bone lengths are the rig's: points reach their targets exactly
 /// where the targets keep the rig's distances (a [`crate::Subject`] made by
@@ -445,8 +505,12 @@ pub fn solve(rig: &Rig, rest: &RestSkeleton, bones: &RigBones, t: &Targets) -> P
     for (k, (side, (sh, el, wr))) in [(right, (1, 2, 3)), (left, (4, 5, 6))].into_iter().enumerate() {
         let (ua, la) = (side.upperarm[0], side.lowerarm[0]);
         let wrist = side.wrist;
-        let t_el = s.heads[ua] + (t.body[el] - t.body[sh]);
-        let t_wr = t_el + (t.body[wr] - t.body[el]);
+        let (t_el, t_wr) = arm_targets(
+            s.heads[ua],
+            (s.rest_heads[la] - s.rest_heads[ua]).norm(),
+            (s.rest_heads[wrist] - s.rest_heads[la]).norm(),
+            [t.body[sh], t.body[el], t.body[wr]],
+        );
         limb(&mut s, ua, la, |s| s.heads[wrist], &t_el, &t_wr, Vector3::z());
         // The hand's frame: wrist → middle knuckle, and little → index knuckle.
         let hand = &t.hands[1 - k];

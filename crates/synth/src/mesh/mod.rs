@@ -105,7 +105,14 @@ pub struct MeshBody {
     pub skull_base: Joint,
     /// The generator's subject with this person's lengths ([`Subject::from_rest_labels`]).
     pub subject: Subject,
+    /// Height of the eyes' centre above the skull base at rest, metres (the camera mount's
+    /// reference: [`MeshModel::perform`]).
+    pub eye_up: f64,
 }
+
+/// The capsule body's head centre above its skull base, as a share of the height
+/// (`render::body`): the mount was fitted around that head.
+const CAPSULE_HEAD_CENTRE: f64 = 0.05;
 
 /// How a person is dressed: a material per skin triangle.
 #[derive(Debug, Clone, PartialEq)]
@@ -252,6 +259,21 @@ impl MeshModel {
             rest.ground_y,
         );
         let height = 0.1 * self.model.skin_height_dm(&rest.vertices);
+        let eyes: Vec<u32> = ["helper-l-eye", "helper-r-eye"]
+            .iter()
+            .flat_map(|g| self.model.mesh.group_vertices(g))
+            .collect();
+        if eyes.is_empty() {
+            return Err(MeshError::Rig {
+                dir: PathBuf::from("makehuman/mesh/base.obj"),
+                msg: "no eye helpers (groups helper-l-eye, helper-r-eye)".into(),
+            });
+        }
+        let eye_y = eyes
+            .iter()
+            .map(|&v| mh_to_world_m(rest.vertices[v as usize], rest.ground_y).y)
+            .sum::<f64>()
+            / eyes.len() as f64;
         let subject = Subject::from_rest_labels(
             &rest_labels.body,
             &rest_labels.right_hand,
@@ -262,6 +284,7 @@ impl MeshModel {
         Ok(MeshBody {
             shape: *shape,
             height,
+            eye_up: eye_y - skull_base.y,
             rest,
             rest_labels,
             skull_base,
@@ -454,9 +477,16 @@ impl MeshModel {
     }
 
     /// A sequence performed by the mesh person: each frame's rig solved, the camera hung from
-    /// the rig's own head (its skull base and the frame's head axes, through the sequence's
-    /// mount and shake) and the frame's labels replaced by the rig's ([`relabel`]). Returns
-    /// the posed skeletons, for [`MeshModel::skin`].
+    /// the rig's own head (through the sequence's mount and shake, with the frame's head axes)
+    /// and the frame's labels replaced by the rig's ([`relabel`]). Returns the posed
+    /// skeletons, for [`MeshModel::skin`].
+    ///
+    /// The mount's offsets were fitted around the capsule head, whose centre (about eye level)
+    /// is 5 % of the height above its skull base; the rig's skull base (the `head` bone's head)
+    /// is only [`MeshBody::eye_up`] (about 4 cm) below its eyes. So the mount hangs from the
+    /// rig's skull base moved along the head's up axis by `eye_up − 0.05 × height` (about
+    /// −4 cm): the camera sits where it sat relative to the eyes, and sees the nose, mouth,
+    /// chin and jaw at the bottom of the image rather than the forehead.
     pub fn perform(
         &self,
         body: &MeshBody,
@@ -469,7 +499,16 @@ impl MeshModel {
                 let (posed, labels) = self.solve(body, &frame.world, &frame.world_hands);
                 let mut world = frame.world.clone();
                 world.head = mh_to_world_m(posed.heads[self.bones.head], body.rest.ground_y);
-                frame.cam_to_world = setup.shake.apply(f, &setup.mount.camera_to_world(&world));
+                let up = {
+                    let fw = world.head_forward.try_normalize(1e-12).unwrap_or(Joint::z());
+                    (world.head_up - fw * world.head_up.dot(&fw))
+                        .try_normalize(1e-12)
+                        .unwrap_or(Joint::y())
+                };
+                let mut mount_at = world.clone();
+                mount_at.head += up * (body.eye_up - CAPSULE_HEAD_CENTRE * body.height);
+                frame.cam_to_world =
+                    setup.shake.apply(f, &setup.mount.camera_to_world(&mount_at));
                 frame.world = world;
                 relabel(frame, &labels);
                 posed
@@ -599,8 +638,10 @@ pub(crate) mod tests {
 
     /// The mesh's own lengths in the generator: a person walking (CMU 131_01) with procedural
     /// hands, retargeted onto the person's [`Subject`], solved on the rig. The legs land on
-    /// the generator's joints within 1 mm (the hips are exact, the lengths the rig's), and
-    /// every limb and finger bone points along the generator's within 0.5°. Prints the shift
+    /// the generator's joints within 1 mm (the hips are exact, the lengths the rig's), every
+    /// leg and finger bone and every straight arm (bent under 20°) points along the
+    /// generator's within 0.5°, and a bent arm (over 60°, within reach) has its wrist on the
+    /// generator's within 1 mm. Prints the shift
     /// of each joint from the generator's place (the motion sources' neck and shoulders are
     /// not at the rig's anatomical places).
     #[test]
@@ -636,9 +677,10 @@ pub(crate) mod tests {
                 .to_degrees()
         };
         let (mut leg_worst, mut dir_worst) = (0.0f64, 0.0f64);
+        let (mut arm_dir_worst, mut wrist_worst, mut straight, mut bent) = (0.0f64, 0.0f64, 0, 0);
         let mut shift = [0.0f64; 15];
         let mut n = 0.0;
-        for f in (0..seq.len()).step_by(50) {
+        for f in (0..seq.len()).step_by(10) {
             let fr = &seq[f];
             let posed = m.pose(&body, &fr.world, &fr.world_hands);
             let (rig, gen) = (&posed.labels.body, &fr.world.body);
@@ -649,8 +691,22 @@ pub(crate) mod tests {
                 *s += (rig[j] - gen[j]).norm();
             }
             n += 1.0;
-            for (a, b) in [(1, 2), (2, 3), (4, 5), (5, 6), (7, 8), (8, 9), (11, 12), (12, 13)] {
+            for (a, b) in [(7, 8), (8, 9), (11, 12), (12, 13)] {
                 dir_worst = dir_worst.max(angle(rig[b] - rig[a], gen[b] - gen[a]));
+            }
+            // Arms: a straight one keeps its directions, a bent one its wrist.
+            for (sh, el, wr) in [(1, 2, 3), (4, 5, 6)] {
+                let bend = angle(gen[el] - gen[sh], gen[wr] - gen[el]);
+                let reach = body.subject.upper_arm + body.subject.forearm;
+                if bend < 20.0 {
+                    for (a, b) in [(sh, el), (el, wr)] {
+                        arm_dir_worst = arm_dir_worst.max(angle(rig[b] - rig[a], gen[b] - gen[a]));
+                    }
+                    straight += 1;
+                } else if bend > 60.0 && (gen[wr] - rig[sh]).norm() < reach - 0.01 {
+                    wrist_worst = wrist_worst.max((rig[wr] - gen[wr]).norm());
+                    bent += 1;
+                }
             }
             for (rig, gen) in [
                 (&posed.labels.left_hand, &fr.world_hands[0]),
@@ -664,16 +720,42 @@ pub(crate) mod tests {
                 }
             }
         }
+        // The walk's elbows are bent 26–133°: hang both arms straight in one frame.
+        let mut fr = seq[0].clone();
+        let down = -Joint::y();
+        for (side, (sh, el, wr)) in [(1, (1, 2, 3)), (0, (4, 5, 6))] {
+            let b = &mut fr.world.body;
+            b[el] = b[sh] + down * body.subject.upper_arm;
+            let old = b[wr];
+            b[wr] = b[el] + down * body.subject.forearm;
+            let shift = b[wr] - old;
+            for p in fr.world_hands[side].iter_mut() {
+                *p += shift;
+            }
+        }
+        let posed = m.pose(&body, &fr.world, &fr.world_hands);
+        let rig = &posed.labels.body;
+        for (sh, el, wr) in [(1, 2, 3), (4, 5, 6)] {
+            for (a, b) in [(sh, el), (el, wr)] {
+                arm_dir_worst = arm_dir_worst.max(angle(rig[b] - rig[a], down));
+            }
+            straight += 1;
+        }
         let names = egomocap_skeleton::joints::BODY_NAMES;
         let list: Vec<String> = (0..15)
             .map(|j| format!("{} {:.0}", names[j], 1e3 * shift[j] / n))
             .collect();
         eprintln!(
             "mean shift of the rig's joints from the generator's (mm): {}; legs worst {:.3} mm; \
-             limb and finger bone directions worst {dir_worst:.3}°",
+             leg and finger bone directions worst {dir_worst:.3}°; straight arms ({straight}) \
+             directions worst {arm_dir_worst:.3}°; bent arms ({bent}) wrists worst {:.3} mm",
             list.join(", "),
-            1e3 * leg_worst
+            1e3 * leg_worst,
+            1e3 * wrist_worst
         );
+        assert!(straight >= 2 && bent > 10, "{straight} straight and {bent} bent arms");
+        assert!(arm_dir_worst < 0.5, "a straight arm is {arm_dir_worst}° off");
+        assert!(wrist_worst < 1e-3, "a bent arm's wrist is {wrist_worst} m off");
         assert!(leg_worst < 1e-3, "leg joints {leg_worst} m off");
         assert!(dir_worst < 0.5, "a bone is {dir_worst}° off");
     }

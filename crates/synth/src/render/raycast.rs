@@ -474,7 +474,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
     let group_candidates: Vec<Vec<Candidate>> = table
         .groups
         .par_iter()
-        .map(|g| cone_candidates(scene, &bounds, &capsules, *g, 0..scene.objects.len()))
+        .map(|g| cone_candidates(scene, &bounds, &capsules, *g, 0..scene.seen()))
         .collect();
     let candidates: Vec<Vec<Candidate>> = table
         .tiles
@@ -943,6 +943,7 @@ mod tests {
             ],
             light: Joint::new(0.0, -1.0, 0.0),
             ambient: 0.3,
+            shadow_only: 0,
         };
         assert!(seamless(&scene, 0, 1));
         assert!(!seamless(&scene, 0, 2), "another colour");

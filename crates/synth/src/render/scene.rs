@@ -98,13 +98,22 @@ pub struct Scene {
     pub light: Joint,
     /// Share of ambient light, 0..1.
     pub ambient: f32,
+    /// How many objects at the end of `objects` only cast shadows: camera rays and
+    /// [`Scene::trace`] do not see them (the mesh body's capsule stand-ins, whose shadows
+    /// fall on the room).
+    pub shadow_only: usize,
 }
 
 impl Scene {
+    /// How many objects (from the first) camera rays see.
+    pub fn seen(&self) -> usize {
+        self.objects.len() - self.shadow_only.min(self.objects.len())
+    }
+
     /// The nearest hit along a ray among all objects: the hit and the object's index.
     pub fn trace(&self, origin: &Joint, dir: &Joint) -> Option<(Hit, usize)> {
         let mut best: Option<(Hit, usize)> = None;
-        for (i, obj) in self.objects.iter().enumerate() {
+        for (i, obj) in self.objects.iter().enumerate().take(self.seen()) {
             if let Some((c, r)) = obj.shape.bounds() {
                 // A ray that misses the bounding sphere misses the shape (the test costs a
                 // few multiplications; labels trace 57 rays per frame through every object).
@@ -430,6 +439,7 @@ mod tests {
             objects,
             light: Joint::new(0.3, -0.8, -0.5).normalize(),
             ambient: 0.3,
+            shadow_only: 0,
         };
         let grid = ShadowGrid::new(&scene);
         let casters: Vec<usize> = (0..scene.objects.len())
