@@ -61,18 +61,44 @@ fn bench(c: &mut Criterion) {
             (img, visibility(&scene, &full, frame, &capsule_subject))
         })
     });
-    group.bench_function("mesh: solve, skin, raster, room, composite, visibility", |b| {
+    group.bench_function(
+        "mesh: solve, skin, raster, room, composite, visibility",
+        |b| {
+            b.iter(|| {
+                let skeletons = model.perform(&body, &setup, &mut mesh_seq[f..f + 1]);
+                let frame = &mesh_seq[f];
+                let scene = room_scene(frame, &body.subject, &look, &room);
+                let skin = model.skin(&body, &skeletons[0]);
+                let (img, raster) =
+                    render_mesh(&model, &skin, &dress, frame, &scene, &rays, project);
+                let vis = visibility_mesh(&scene, &full, frame, &body.subject, &raster, project);
+                (img, vis)
+            })
+        },
+    );
+    group.finish();
+    // The mesh frame's parts.
+    let mut parts = c.benchmark_group("mesh_frame_parts");
+    let skeletons = model.perform(&body, &setup, &mut mesh_seq[f..f + 1]);
+    let frame = mesh_seq[f].clone();
+    let scene = room_scene(&frame, &body.subject, &look, &room);
+    let skin = model.skin(&body, &skeletons[0]);
+    parts.bench_function("solve (rig pose, labels, camera)", |b| {
+        b.iter(|| model.solve(&body, &frame.world, &frame.world_hands))
+    });
+    parts.bench_function("skin", |b| b.iter(|| model.skin(&body, &skeletons[0])));
+    parts.bench_function("room ray cast, all of it", |b| {
+        b.iter(|| egomocap_synth::render::raycast::render(&scene, &rays))
+    });
+    parts.bench_function("raster", |b| {
         b.iter(|| {
-            let skeletons = model.perform(&body, &setup, &mut mesh_seq[f..f + 1]);
-            let frame = &mesh_seq[f];
-            let scene = room_scene(frame, &body.subject, &look, &room);
-            let skin = model.skin(&body, &skeletons[0]);
-            let (img, raster) = render_mesh(&model, &skin, &dress, frame, &scene, &rays, project);
-            let vis = visibility_mesh(&scene, &full, frame, &body.subject, &raster, project);
-            (img, vis)
+            egomocap_synth::mesh::raster_mesh(&model, &skin, &dress, &frame, &scene, &rays, project)
         })
     });
-    group.finish();
+    parts.bench_function("raster + room + composite", |b| {
+        b.iter(|| render_mesh(&model, &skin, &dress, &frame, &scene, &rays, project))
+    });
+    parts.finish();
 }
 
 criterion_group!(benches, bench);

@@ -154,8 +154,7 @@ pub fn visibility_mesh<C: FisheyeCamera>(
         }
         let i = y as usize * mesh.width + x as usize;
         let (dist, d) = (p.norm(), f64::from(mesh.depth[i]));
-        d >= dist - 1e-6
-            || (parts.iter().any(|q| *q as u8 == mesh.part[i]) && dist - d <= tol)
+        d >= dist - 1e-6 || (parts.iter().any(|q| *q as u8 == mesh.part[i]) && dist - d <= tol)
     };
     let limb_tol = 0.1 * subject.height * subject.girth;
     let body = std::array::from_fn(|j| seen(&frame.body[j], own_parts(j), limb_tol));

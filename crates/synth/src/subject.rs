@@ -142,6 +142,43 @@ mod tests {
         assert!((2.0 * s.clavicle - 0.259 * 1.75).abs() < 1e-12);
     }
 
+    /// A skeleton laid out by hand with known lengths gives them back.
+    #[test]
+    fn a_subject_from_rest_labels_has_their_lengths() {
+        let j = |x: f64, y: f64, z: f64| Joint::new(x, y, z);
+        let body = [
+            j(0.0, 1.45, 0.0),
+            j(-0.18, 1.38, 0.0),
+            j(-0.2, 1.08, 0.0),
+            j(-0.2, 0.83, 0.0),
+            j(0.18, 1.38, 0.0),
+            j(0.2, 1.08, 0.0),
+            j(0.2, 0.83, 0.0),
+            j(-0.09, 0.9, 0.0),
+            j(-0.09, 0.48, 0.0),
+            j(-0.09, 0.08, 0.0),
+            j(-0.09, 0.03, 0.15),
+            j(0.09, 0.9, 0.0),
+            j(0.09, 0.48, 0.0),
+            j(0.09, 0.08, 0.0),
+            j(0.09, 0.03, 0.15),
+        ];
+        let mut hand = [j(-0.2, 0.83, 0.0); 21];
+        hand[12] = j(-0.2, 0.64, 0.0);
+        let mut left = [j(0.2, 0.83, 0.0); 21];
+        left[12] = j(0.2, 0.66, 0.0);
+        let s = Subject::from_rest_labels(&body, &hand, &left, j(0.0, 1.55, 0.02), 1.7);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(s.upper_arm, 0.3f64.hypot(0.02)));
+        assert!(close(s.forearm, 0.25));
+        assert!(close(s.thigh, 0.42) && close(s.shin, 0.40));
+        assert!(close(s.half_hip, 0.09) && close(s.torso, 0.55));
+        assert!(close(s.foot, 0.05f64.hypot(0.15)));
+        assert!(close(s.ankle_height, 0.08) && close(s.ball_height, 0.03));
+        assert!(close(s.neck, 0.1f64.hypot(0.02)) && close(s.hand_length, 0.18));
+        assert!(close(s.clavicle, 0.18f64.hypot(0.07)));
+    }
+
     #[test]
     fn sampled_subjects_vary_within_their_ranges_and_repeat_per_seed() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);

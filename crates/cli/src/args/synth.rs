@@ -192,6 +192,10 @@ pub enum SynthCommand {
         /// compact sheet of many frames, larger to inspect them. Default: the frames' size.
         #[arg(long, value_name = "PX", value_parser = clap::value_parser!(u32).range(32..=2048))]
         tile: Option<u32>,
+        /// At most one frame per sequence (a random one of each of --frames random sequences):
+        /// a sheet of that many distinct people.
+        #[arg(long)]
+        one_per_sequence: bool,
     },
     /// Joins datasets rendered as shards (`--shard K/N`, same settings) into one folder,
     /// byte-identical to rendering it in one run.

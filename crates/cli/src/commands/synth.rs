@@ -9,7 +9,8 @@ use egomocap_skeleton::mocap::leap::{LeapTake, LeapWrist, Side as LeapSide};
 use egomocap_skeleton::mocap::{load_motion, LoadOptions};
 use egomocap_synth::dataset::{
     generate_sequence, ray_table, read_meta, sequence_done, sequence_name, write_or_check_meta,
-    write_sequence, BodyKind, MotionSource, RenderSize, SequenceLabels, SynthSettings, BUILTIN_CALIBRATION,
+    write_sequence, BodyKind, MotionSource, RenderSize, SequenceLabels, SynthSettings,
+    BUILTIN_CALIBRATION,
 };
 use egomocap_synth::hand::HandClip;
 use egomocap_synth::hand_crops::HandCropSettings;
@@ -30,14 +31,15 @@ pub fn run(args: SynthArgs) -> Result<()> {
             seed,
             hands: false,
             tile,
-        }) => preview(&dir, &out, frames, seed, tile),
+            one_per_sequence,
+        }) => preview(&dir, &out, frames, seed, tile, one_per_sequence),
         Some(SynthCommand::Preview {
             dir,
             out,
             frames,
             seed,
             hands: true,
-            tile: _,
+            ..
         }) => hand_preview(&dir, &out, frames, seed),
         Some(SynthCommand::Stats { dir }) => stats(&dir),
         Some(SynthCommand::Merge { shards, out }) => merge(&shards, &out),
@@ -383,6 +385,27 @@ fn picked_labels(
     Ok(labels)
 }
 
+/// One random frame `(sequence, frame)` of each of `count` (at least one) random non-empty
+/// sequences, in the dataset's order; of every sequence when it has no more.
+fn pick_one_per_sequence(lengths: &[usize], count: usize, seed: u64) -> Vec<(usize, usize)> {
+    use rand::Rng;
+    let full: Vec<usize> = (0..lengths.len()).filter(|&s| lengths[s] > 0).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut chosen: Vec<usize> = if count.max(1) >= full.len() {
+        full
+    } else {
+        rand::seq::index::sample(&mut rng, full.len(), count.max(1))
+            .into_iter()
+            .map(|i| full[i])
+            .collect()
+    };
+    chosen.sort_unstable();
+    chosen
+        .into_iter()
+        .map(|s| (s, rng.gen_range(0..lengths[s])))
+        .collect()
+}
+
 /// `count` (at least one) distinct frames `(sequence, frame)` of sequences `lengths` frames
 /// long, drawn with `seed`, in the dataset's order; every frame when it has no more.
 fn pick_frames(lengths: &[usize], count: usize, seed: u64) -> Vec<(usize, usize)> {
@@ -401,10 +424,22 @@ fn pick_frames(lengths: &[usize], count: usize, seed: u64) -> Vec<(usize, usize)
     chosen.into_iter().map(|i| all[i]).collect()
 }
 
-fn preview(dir: &Path, out: &Path, frames: usize, seed: u64, tile: Option<u32>) -> Result<()> {
+fn preview(
+    dir: &Path,
+    out: &Path,
+    frames: usize,
+    seed: u64,
+    tile: Option<u32>,
+    one_per_sequence: bool,
+) -> Result<()> {
     let meta = read_meta(dir)?;
     let seqs = sequences(dir)?;
-    let picks = pick_frames(&sequence_lengths(&seqs)?, frames, seed);
+    let lengths = sequence_lengths(&seqs)?;
+    let picks = if one_per_sequence {
+        pick_one_per_sequence(&lengths, frames, seed)
+    } else {
+        pick_frames(&lengths, frames, seed)
+    };
     let all = picked_labels(&seqs, &picks)?;
     let mut tiles = Vec::new();
     for (s, f) in picks {
@@ -463,7 +498,12 @@ fn preview(dir: &Path, out: &Path, frames: usize, seed: u64, tile: Option<u32>) 
             .map_or(String::new(), |n| n.to_string_lossy().into());
         if let Some(side) = tile {
             let h = (u64::from(img.height()) * u64::from(side) / u64::from(img.width())) as u32;
-            img = image::imageops::resize(&img, side, h.max(1), image::imageops::FilterType::Triangle);
+            img = image::imageops::resize(
+                &img,
+                side,
+                h.max(1),
+                image::imageops::FilterType::Triangle,
+            );
         }
         crate::plot::label(&mut img, 4, 4, &format!("{name} frame {f}"));
         tiles.push(img);
@@ -715,6 +755,22 @@ fn copy_tree(from: &Path, to: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::pick_frames;
+
+    #[test]
+    fn one_frame_per_sequence_picks_distinct_sequences_in_order() {
+        let lengths = [5, 0, 3, 7, 1, 4];
+        let picks = pick_one_per_sequence(&lengths, 3, 9);
+        assert_eq!(picks.len(), 3);
+        assert!(picks.windows(2).all(|w| w[0].0 < w[1].0));
+        assert!(picks.iter().all(|&(s, f)| s != 1 && f < lengths[s]));
+        // More asked than there are non-empty sequences: each of them once.
+        let all = pick_one_per_sequence(&lengths, 50, 9);
+        assert_eq!(
+            all.iter().map(|p| p.0).collect::<Vec<_>>(),
+            vec![0, 2, 3, 4, 5]
+        );
+        assert_eq!(pick_one_per_sequence(&lengths, 3, 9), picks);
+    }
 
     #[test]
     fn previews_pick_distinct_frames_in_order() {

@@ -15,10 +15,10 @@ use crate::appearance::Appearance;
 use crate::effects::CameraEffects;
 use crate::finger_jitter::FingerJitter;
 use crate::frame::{frame_scene, render_frame, room_scene, visibility, visibility_mesh};
-use crate::mesh::render_mesh;
 use crate::hand::{HandClip, HandPose};
 use crate::hand_crops::render_crop;
 use crate::limb_jitter::LimbJitter;
+use crate::mesh::render_mesh;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion};
 use crate::procedural::{self, PropNeed};
 use crate::random_grips::random_grip_motion;
@@ -234,7 +234,9 @@ pub fn generate_sequence(
     // The mesh person (shape, then clothes) draws from a stream of its own too; its subject
     // carries the person's own bone lengths into the retarget.
     let mesh = match settings.body {
-        BodyKind::Mesh => Some(crate::mesh::shared_model().expect("ray_table loads the body model")),
+        BodyKind::Mesh => {
+            Some(crate::mesh::shared_model().expect("ray_table loads the body model"))
+        }
         BodyKind::Capsules => None,
     };
     let mut mesh_rng = sequence_rng(settings.seed ^ 0x00b0_d7e5_0000_0000, index);
@@ -721,8 +723,14 @@ mod tests {
             assert_eq!(labels2, labels);
             for (f, frame) in img.iter().enumerate() {
                 let parts = frame.parts.as_ref().unwrap();
-                let body_pixels = parts.pixels().filter(|p| (1..=14).contains(&p.0[0])).count();
-                assert!(body_pixels > 2000, "sequence {i} frame {f}: {body_pixels} body pixels");
+                let body_pixels = parts
+                    .pixels()
+                    .filter(|p| (1..=14).contains(&p.0[0]))
+                    .count();
+                assert!(
+                    body_pixels > 2000,
+                    "sequence {i} frame {f}: {body_pixels} body pixels"
+                );
                 for j in 0..15 {
                     if labels.body_visible[[f, j]] < 0.5 {
                         continue;

@@ -31,7 +31,7 @@
 //! The frame's labels then become the rig's points ([`super::relabel`]), and the camera hangs
 //! from the rig's head.
 
-use egomocap_bodymodel::{Pose, Rig, RestSkeleton};
+use egomocap_bodymodel::{Pose, RestSkeleton, Rig};
 use egomocap_skeleton::Joint;
 use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 
@@ -120,7 +120,11 @@ impl RigBones {
                 b("spine02".into())?,
                 b("spine01".into())?,
             ],
-            neck: [b("neck01".into())?, b("neck02".into())?, b("neck03".into())?],
+            neck: [
+                b("neck01".into())?,
+                b("neck02".into())?,
+                b("neck03".into())?,
+            ],
             head: b("head".into())?,
             sides: [side("R")?, side("L")?],
         })
@@ -148,9 +152,9 @@ pub fn frame_map(
         Some(Matrix3::from_columns(&[x, y, x.cross(&y)]))
     };
     match (frame(a0, b0), frame(a, b)) {
-        (Some(m0), Some(m)) => {
-            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m * m0.transpose()))
-        }
+        (Some(m0), Some(m)) => UnitQuaternion::from_rotation_matrix(
+            &Rotation3::from_matrix_unchecked(m * m0.transpose()),
+        ),
         _ => swing(a0, a),
     }
 }
@@ -493,16 +497,16 @@ pub fn solve(rig: &Rig, rest: &RestSkeleton, bones: &RigBones, t: &Targets) -> P
     let dir = (t.head - neck).try_normalize(1e-12).unwrap_or(Vector3::y());
     let goal = s.heads[n1] + dir * length;
     s.reach(&[n1, n2], |s| s.heads[head], &goal, 10);
-    let f = t
-        .head_forward
-        .try_normalize(1e-12)
-        .unwrap_or(Vector3::z());
+    let f = t.head_forward.try_normalize(1e-12).unwrap_or(Vector3::z());
     let u = t.head_up - f * t.head_up.dot(&f);
     let want = frame_map(&Vector3::z(), &Vector3::y(), &f, &u);
     let r = want * s.g[head].inverse();
     s.rotate(head, r);
     // Arms and hands: the frame's limb directions from the rig's shoulders.
-    for (k, (side, (sh, el, wr))) in [(right, (1, 2, 3)), (left, (4, 5, 6))].into_iter().enumerate() {
+    for (k, (side, (sh, el, wr))) in [(right, (1, 2, 3)), (left, (4, 5, 6))]
+        .into_iter()
+        .enumerate()
+    {
         let (ua, la) = (side.upperarm[0], side.lowerarm[0]);
         let wrist = side.wrist;
         let (t_el, t_wr) = arm_targets(
@@ -511,7 +515,15 @@ pub fn solve(rig: &Rig, rest: &RestSkeleton, bones: &RigBones, t: &Targets) -> P
             (s.rest_heads[wrist] - s.rest_heads[la]).norm(),
             [t.body[sh], t.body[el], t.body[wr]],
         );
-        limb(&mut s, ua, la, |s| s.heads[wrist], &t_el, &t_wr, Vector3::z());
+        limb(
+            &mut s,
+            ua,
+            la,
+            |s| s.heads[wrist],
+            &t_el,
+            &t_wr,
+            Vector3::z(),
+        );
         // The hand's frame: wrist → middle knuckle, and little → index knuckle.
         let hand = &t.hands[1 - k];
         let (w0, index0, middle0, little0) = (
@@ -596,4 +608,68 @@ pub fn solve(rig: &Rig, rest: &RestSkeleton, bones: &RigBones, t: &Targets) -> P
         );
     }
     s.pose(rest)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_map_takes_one_frame_onto_the_other() {
+        let r = UnitQuaternion::from_euler_angles(0.3, -1.1, 2.0);
+        let (a0, b0) = (Vector3::new(1.0, 0.2, 0.0), Vector3::new(0.1, 1.0, 0.3));
+        let m = frame_map(&a0, &b0, &(r * a0 * 2.0), &(r * b0));
+        assert!(m.angle_to(&r) < 1e-9, "{}", m.angle_to(&r));
+        // Opposite directions still give a half turn taking one onto the other.
+        let s = swing(&Vector3::x(), &-Vector3::x());
+        assert!((s * Vector3::x() + Vector3::x()).norm() < 1e-12);
+    }
+
+    /// Independent checks: the segments keep their lengths, a reachable end is reached, the
+    /// middle joint lies on the frame's side of the line, and a target beyond reach leaves the
+    /// limb straight towards it.
+    #[test]
+    fn two_bone_keeps_lengths_reaches_and_bends_to_the_frames_side() {
+        let root = Vector3::new(0.1, 1.4, 0.0);
+        let frame = [
+            Vector3::new(0.0, 1.5, 0.0),
+            Vector3::new(0.05, 1.3, 0.2),
+            Vector3::new(0.0, 1.5, 0.4),
+        ];
+        let end = Vector3::new(0.1, 1.45, 0.35);
+        let (m, e) = two_bone(root, 0.3, 0.25, &frame, &end);
+        assert!(((m - root).norm() - 0.3).abs() < 1e-9);
+        assert!(((e - m).norm() - 0.25).abs() < 1e-9);
+        assert!((e - end).norm() < 1e-9);
+        // The frame's elbow is below its shoulder → wrist line: so is this one.
+        let u = (end - root).normalize();
+        let off = (m - root) - u * (m - root).dot(&u);
+        assert!(off.y < 0.0, "{off:?}");
+        let far = root + Vector3::new(0.0, 0.0, 2.0);
+        let (m, e) = two_bone(root, 0.3, 0.25, &frame, &far);
+        assert!((e - (root + Vector3::new(0.0, 0.0, 0.55))).norm() < 1e-6);
+        assert!((m - (root + Vector3::new(0.0, 0.0, 0.3))).norm() < 1e-3);
+    }
+
+    /// A bent arm keeps its wrist, a straight one its direction from the (moved) shoulder.
+    #[test]
+    fn arm_targets_keep_a_bent_arms_wrist_and_a_straight_arms_direction() {
+        let s = Vector3::new(0.2, 1.45, 0.0);
+        let root = s - Vector3::new(0.0, 0.1, 0.0);
+        let bent = [
+            s,
+            s + Vector3::new(0.0, -0.3, 0.0),
+            s + Vector3::new(0.0, -0.3, 0.25),
+        ];
+        let (_, w) = arm_targets(root, 0.3, 0.25, bent);
+        assert!((w - bent[2]).norm() < 1e-9);
+        let straight = [
+            s,
+            s + Vector3::new(0.0, -0.3, 0.0),
+            s + Vector3::new(0.0, -0.55, 0.0),
+        ];
+        let (e, w) = arm_targets(root, 0.3, 0.25, straight);
+        assert!((w - (root + Vector3::new(0.0, -0.55, 0.0))).norm() < 1e-6);
+        assert!((e - (root + Vector3::new(0.0, -0.3, 0.0))).norm() < 1e-3);
+    }
 }

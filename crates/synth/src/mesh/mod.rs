@@ -29,7 +29,7 @@ use rand::Rng;
 
 use crate::appearance::{Appearance, Bottom, Colour, Pattern};
 use crate::motion::EgoFrame;
-use crate::render::raycast::{render, RayTable, Rendered};
+use crate::render::raycast::{render_behind, RayTable, Rendered};
 use crate::render::scene::{Part, Scene};
 use crate::retarget::BodyPose;
 use crate::Subject;
@@ -185,7 +185,12 @@ impl MeshModel {
         };
         let bones = fit::RigBones::find(&model.rig).map_err(rig_err)?;
         let skin = model.skin_vertices.len();
-        if model.skin_vertices.iter().enumerate().any(|(i, &v)| i != v as usize) {
+        if model
+            .skin_vertices
+            .iter()
+            .enumerate()
+            .any(|(i, &v)| i != v as usize)
+        {
             return Err(rig_err(format!(
                 "makehuman/mesh/base.obj: the skin group `{}` is not vertices 0..{skin}",
                 egomocap_bodymodel::SKIN_GROUP
@@ -447,7 +452,10 @@ impl MeshModel {
             .zip(&body.rest.skeleton.frames)
             .map(|(p, b)| {
                 let s = p * b.inverse();
-                (*s.rotation.to_rotation_matrix().matrix(), s.translation.vector)
+                (
+                    *s.rotation.to_rotation_matrix().matrix(),
+                    s.translation.vector,
+                )
             })
             .collect();
         let g = body.rest.ground_y;
@@ -500,15 +508,19 @@ impl MeshModel {
                 let mut world = frame.world.clone();
                 world.head = mh_to_world_m(posed.heads[self.bones.head], body.rest.ground_y);
                 let up = {
-                    let fw = world.head_forward.try_normalize(1e-12).unwrap_or(Joint::z());
+                    let fw = world
+                        .head_forward
+                        .try_normalize(1e-12)
+                        .unwrap_or(Joint::z());
                     (world.head_up - fw * world.head_up.dot(&fw))
                         .try_normalize(1e-12)
                         .unwrap_or(Joint::y())
                 };
                 let mut mount_at = world.clone();
                 mount_at.head += up * (body.eye_up - CAPSULE_HEAD_CENTRE * body.height);
-                frame.cam_to_world =
-                    setup.shake.apply(f, &setup.mount.camera_to_world(&mount_at));
+                frame.cam_to_world = setup
+                    .shake
+                    .apply(f, &setup.mount.camera_to_world(&mount_at));
                 frame.world = world;
                 relabel(frame, &labels);
                 posed
@@ -538,20 +550,18 @@ pub fn relabel(frame: &mut EgoFrame, labels: &Labels) {
     frame.world_hands = [labels.left_hand, labels.right_hand];
 }
 
-/// Renders a posed person (`vertices`: its skin, world frame, [`MeshModel::skin`]) over the
-/// room: `room` is the frame's room scene (camera frame,
-/// [`crate::frame::room_scene`]), `rays` its ray table, `project` the same camera as a
-/// projection into the render's pixels (`None` outside the field of view). Returns the
-/// composite and the mesh's own raster (for the visibility of joints).
-pub fn render_mesh(
+/// Rasterises a posed person (`vertices`: its skin, world frame, [`MeshModel::skin`]) lit by
+/// `room`'s light, through `project` (camera frame → the render's pixels, `None` outside the
+/// field of view) at the size and sub-samples of `rays`.
+pub fn raster_mesh(
     model: &MeshModel,
     vertices: &[Joint],
     dress: &Dress,
     frame: &EgoFrame,
     room: &Scene,
     rays: &RayTable,
-    project: impl Fn(&Joint) -> Option<[f64; 2]>,
-) -> (Rendered, MeshImage) {
+    project: impl Fn(&Joint) -> Option<[f64; 2]> + Sync,
+) -> MeshImage {
     let to_cam = frame.cam_to_world.inverse();
     let vertices: Vec<Joint> = vertices
         .iter()
@@ -567,8 +577,26 @@ pub fn render_mesh(
         light: room.light,
         ambient: room.ambient,
     };
-    let img = rasterise(&surface, project, rays.width, rays.height, rays.samples);
-    let mut r = render(room, rays);
+    rasterise(&surface, project, rays.width, rays.height, rays.samples)
+}
+
+/// Renders a posed person (`vertices`: its skin, world frame, [`MeshModel::skin`]) over the
+/// room: `room` is the frame's room scene (camera frame, [`crate::frame::room_scene`]), `rays`
+/// its ray table, `project` the same camera as a projection into the render's pixels (`None`
+/// outside the field of view). The room is ray cast only up to the mesh where the mesh covers
+/// a whole pixel. Returns the composite and the mesh's own raster (for the visibility of
+/// joints).
+pub fn render_mesh(
+    model: &MeshModel,
+    vertices: &[Joint],
+    dress: &Dress,
+    frame: &EgoFrame,
+    room: &Scene,
+    rays: &RayTable,
+    project: impl Fn(&Joint) -> Option<[f64; 2]> + Sync,
+) -> (Rendered, MeshImage) {
+    let img = raster_mesh(model, vertices, dress, frame, room, rays, project);
+    let mut r = render_behind(room, rays, &img.limits());
     composite(&mut r, &img, |p| rays.inside(p));
     (r, img)
 }
@@ -631,8 +659,19 @@ pub(crate) mod tests {
             .map(|v| mh_to_world_m(*v, body.rest.ground_y))
             .collect();
         let d = worst(&posed.vertices, &rest);
-        let i = (0..rest.len()).max_by(|&a, &b| (posed.vertices[a] - rest[a]).norm().total_cmp(&(posed.vertices[b] - rest[b]).norm())).unwrap();
-        let bones: Vec<String> = m.model.weights.of(i).map(|(b, w)| format!("{} {w:.2}", m.model.rig.bones[b].name)).collect();
+        let i = (0..rest.len())
+            .max_by(|&a, &b| {
+                (posed.vertices[a] - rest[a])
+                    .norm()
+                    .total_cmp(&(posed.vertices[b] - rest[b]).norm())
+            })
+            .unwrap();
+        let bones: Vec<String> = m
+            .model
+            .weights
+            .of(i)
+            .map(|(b, w)| format!("{} {w:.2}", m.model.rig.bones[b].name))
+            .collect();
         assert!(d < 1e-6, "a vertex moved {d} m: {i} {bones:?}");
     }
 
@@ -753,9 +792,18 @@ pub(crate) mod tests {
             1e3 * leg_worst,
             1e3 * wrist_worst
         );
-        assert!(straight >= 2 && bent > 10, "{straight} straight and {bent} bent arms");
-        assert!(arm_dir_worst < 0.5, "a straight arm is {arm_dir_worst}° off");
-        assert!(wrist_worst < 1e-3, "a bent arm's wrist is {wrist_worst} m off");
+        assert!(
+            straight >= 2 && bent > 10,
+            "{straight} straight and {bent} bent arms"
+        );
+        assert!(
+            arm_dir_worst < 0.5,
+            "a straight arm is {arm_dir_worst}° off"
+        );
+        assert!(
+            wrist_worst < 1e-3,
+            "a bent arm's wrist is {wrist_worst} m off"
+        );
         assert!(leg_worst < 1e-3, "leg joints {leg_worst} m off");
         assert!(dir_worst < 0.5, "a bone is {dir_worst}° off");
     }
@@ -774,9 +822,13 @@ pub(crate) mod tests {
         let n = raster::vertex_normals(&rest, &m.triangles);
         // The nose tip (DATA.md: vertex 5134, the most forward).
         assert!(n[5134].z > 0.8, "nose normal {:?}", n[5134]);
-        let crown = (0..m.skin).max_by(|&a, &b| rest[a].y.total_cmp(&rest[b].y)).unwrap();
+        let crown = (0..m.skin)
+            .max_by(|&a, &b| rest[a].y.total_cmp(&rest[b].y))
+            .unwrap();
         assert!(n[crown].y > 0.8, "crown normal {:?}", n[crown]);
-        let sole = (0..m.skin).min_by(|&a, &b| rest[a].y.total_cmp(&rest[b].y)).unwrap();
+        let sole = (0..m.skin)
+            .min_by(|&a, &b| rest[a].y.total_cmp(&rest[b].y))
+            .unwrap();
         assert!(n[sole].y < -0.5, "sole normal {:?}", n[sole]);
         let track = cmu_walk();
         let seq = ego_sequence(
@@ -804,7 +856,10 @@ pub(crate) mod tests {
                 (rest[v] - at).norm(),
                 (posed.vertices[v] - posed.labels.body[j]).norm(),
             );
-            assert!((d0 - d1).abs() < 0.02, "joint {j}: {d0} m at rest, {d1} m posed");
+            assert!(
+                (d0 - d1).abs() < 0.02,
+                "joint {j}: {d0} m at rest, {d1} m posed"
+            );
         }
     }
 
@@ -857,8 +912,9 @@ pub(crate) mod tests {
                 LeftUpperArm | LeftForearm | LeftHand | LeftThigh | LeftShin | LeftFoot => {
                     assert!(v.x > 0.0, "{p:?} at {v:?}")
                 }
-                RightUpperArm | RightForearm | RightHand | RightThigh | RightShin
-                | RightFoot => assert!(v.x < 0.0, "{p:?} at {v:?}"),
+                RightUpperArm | RightForearm | RightHand | RightThigh | RightShin | RightFoot => {
+                    assert!(v.x < 0.0, "{p:?} at {v:?}")
+                }
                 _ => {}
             }
         }

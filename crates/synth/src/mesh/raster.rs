@@ -13,6 +13,7 @@
 //! distance at its pixel, and the pixel's colour is their mean in linear light.
 
 use egomocap_skeleton::Joint;
+use rayon::prelude::*;
 
 use crate::appearance::{Colour, Pattern};
 use crate::render::raycast::{srgb_lookup, srgb_table, Rendered};
@@ -52,14 +53,38 @@ pub struct MeshImage {
     /// Per sub-sample of the `(samples·width) × (samples·height)` grid (row-major): distance to
     /// the optical centre, metres; infinite where the mesh is not.
     pub sub_depth: Vec<f32>,
-    /// Per sub-sample: lit colour, linear RGB.
-    pub sub_colour: Vec<[f32; 3]>,
+    /// Per pixel: the lit colour of its nearest sub-sample, linear RGB (shaded once per pixel).
+    pub colour: Vec<[f32; 3]>,
     /// Per pixel: the nearest of its sub-samples' distances (infinite: none).
     pub depth: Vec<f32>,
     /// Per pixel: the part of that nearest sub-sample ([`Part::Background`] where none).
     pub part: Vec<u8>,
     /// Per pixel: how many of its sub-samples show the mesh.
     pub coverage: Vec<u8>,
+}
+
+impl MeshImage {
+    /// Per pixel, how far the room needs tracing: the farthest of its sub-samples' distances
+    /// where the mesh covers all of them (nothing behind can show), else infinite.
+    pub fn limits(&self) -> Vec<f32> {
+        let (w, k) = (self.width, self.samples);
+        let gw = w * k;
+        (0..self.width * self.height)
+            .map(|p| {
+                if usize::from(self.coverage[p]) < k * k {
+                    return f32::INFINITY;
+                }
+                let (x, y) = (p % w, p / w);
+                let mut far = 0f32;
+                for sy in 0..k {
+                    for sx in 0..k {
+                        far = far.max(self.sub_depth[(y * k + sy) * gw + x * k + sx]);
+                    }
+                }
+                far
+            })
+            .collect()
+    }
 }
 
 /// The albedo of a pattern at surface coordinates `(a, b)` (metres): stripes across `a`, checks
@@ -100,12 +125,28 @@ pub fn vertex_normals(vertices: &[Joint], triangles: &[[u32; 3]]) -> Vec<Joint> 
     n
 }
 
+/// A triangle ready to fill: its corners in sub-sample coordinates with their distances, and
+/// its box of sub-samples (inclusive).
+#[derive(Debug, Clone, Copy)]
+struct Setup {
+    index: u32,
+    corners: [[f32; 3]; 3],
+    inv_area: f32,
+    x: (usize, usize),
+    y: (usize, usize),
+}
+
+/// Rows of the sub-sample grid per band filled by one task.
+const BAND_ROWS: usize = 32;
+
 /// Rasterises `surface` into a `width × height` image with `samples²` sub-samples per pixel.
 /// `project` maps a camera-frame point to continuous pixel coordinates (pixel centres at
-/// integers), `None` outside the calibrated field of view.
+/// integers), `None` outside the calibrated field of view. Bands of rows are filled in
+/// parallel, each drawing the triangles in their order, so the result does not depend on the
+/// thread count.
 pub fn rasterise(
     surface: &Surface,
-    project: impl Fn(&Joint) -> Option<[f64; 2]>,
+    project: impl Fn(&Joint) -> Option<[f64; 2]> + Sync,
     width: usize,
     height: usize,
     samples: usize,
@@ -117,7 +158,7 @@ pub fn rasterise(
     let kf = k as f64;
     let projected: Vec<Option<[f32; 3]>> = surface
         .vertices
-        .iter()
+        .par_iter()
         .map(|v| {
             let d = v.norm();
             if d < 0.02 {
@@ -131,69 +172,97 @@ pub fn rasterise(
             ])
         })
         .collect();
+    let max_box = (gw * gh / 4) as f32;
+    let setups: Vec<Setup> = surface
+        .triangles
+        .par_iter()
+        .enumerate()
+        .filter_map(|(ti, t)| {
+            let [ia, ib, ic] = t.map(|i| i as usize);
+            let (a, b, c) = (projected[ia]?, projected[ib]?, projected[ic]?);
+            let (va, vb, vc) = (
+                surface.vertices[ia],
+                surface.vertices[ib],
+                surface.vertices[ic],
+            );
+            // Facing the optical centre: (0 − a) · n > 0.
+            if (vb - va).cross(&(vc - va)).dot(&va) >= 0.0 {
+                return None;
+            }
+            let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            if area.abs() < 1e-12 {
+                return None;
+            }
+            let lo_x = a[0].min(b[0]).min(c[0]).ceil().max(0.0);
+            let hi_x = a[0].max(b[0]).max(c[0]).floor().min(gw as f32 - 1.0);
+            let lo_y = a[1].min(b[1]).min(c[1]).ceil().max(0.0);
+            let hi_y = a[1].max(b[1]).max(c[1]).floor().min(gh as f32 - 1.0);
+            if lo_x > hi_x || lo_y > hi_y || (hi_x - lo_x + 1.0) * (hi_y - lo_y + 1.0) > max_box {
+                return None;
+            }
+            Some(Setup {
+                index: ti as u32,
+                corners: [a, b, c],
+                inv_area: 1.0 / area,
+                x: (lo_x as usize, hi_x as usize),
+                y: (lo_y as usize, hi_y as usize),
+            })
+        })
+        .collect();
     let mut zbuf = vec![f32::INFINITY; gw * gh];
     let mut tri = vec![NONE; gw * gh];
     let mut bary = vec![[0f32; 2]; gw * gh];
-    let max_box = (gw * gh / 4) as f32;
-    for (ti, t) in surface.triangles.iter().enumerate() {
-        let [ia, ib, ic] = t.map(|i| i as usize);
-        let (Some(a), Some(b), Some(c)) = (projected[ia], projected[ib], projected[ic]) else {
-            continue;
-        };
-        let (va, vb, vc) = (
-            surface.vertices[ia],
-            surface.vertices[ib],
-            surface.vertices[ic],
-        );
-        // Facing the optical centre: (0 − a) · n > 0.
-        if (vb - va).cross(&(vc - va)).dot(&va) >= 0.0 {
-            continue;
-        }
-        let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-        if area.abs() < 1e-12 {
-            continue;
-        }
-        let lo_x = a[0].min(b[0]).min(c[0]).ceil().max(0.0);
-        let hi_x = a[0].max(b[0]).max(c[0]).floor().min(gw as f32 - 1.0);
-        let lo_y = a[1].min(b[1]).min(c[1]).ceil().max(0.0);
-        let hi_y = a[1].max(b[1]).max(c[1]).floor().min(gh as f32 - 1.0);
-        if lo_x > hi_x || lo_y > hi_y || (hi_x - lo_x + 1.0) * (hi_y - lo_y + 1.0) > max_box {
-            continue;
-        }
-        let inv = 1.0 / area;
-        for y in lo_y as usize..=hi_y as usize {
-            let py = y as f32;
-            let row = y * gw;
-            for x in lo_x as usize..=hi_x as usize {
-                let px = x as f32;
-                // Barycentric weights of b and c, then a.
-                let wb = ((px - a[0]) * (c[1] - a[1]) - (py - a[1]) * (c[0] - a[0])) * inv;
-                let wc = ((b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0])) * inv;
-                let wa = 1.0 - wb - wc;
-                if wa < -1e-6 || wb < -1e-6 || wc < -1e-6 {
-                    continue;
-                }
-                let z = wa * a[2] + wb * b[2] + wc * c[2];
-                let i = row + x;
-                if z < zbuf[i] {
-                    zbuf[i] = z;
-                    tri[i] = ti as u32;
-                    bary[i] = [wb, wc];
+    let band = BAND_ROWS * gw;
+    zbuf.par_chunks_mut(band)
+        .zip(tri.par_chunks_mut(band))
+        .zip(bary.par_chunks_mut(band))
+        .enumerate()
+        .for_each(|(bi, ((zbuf, tri), bary))| {
+            let (y0, y1) = (bi * BAND_ROWS, ((bi + 1) * BAND_ROWS).min(gh) - 1);
+            for s in setups.iter().filter(|s| s.y.0 <= y1 && s.y.1 >= y0) {
+                let [a, b, c] = s.corners;
+                // Barycentric weights of b and c are linear in x: stepped along each row.
+                let (db, dc) = ((c[1] - a[1]) * s.inv_area, -(b[1] - a[1]) * s.inv_area);
+                for y in s.y.0.max(y0)..=s.y.1.min(y1) {
+                    let py = y as f32;
+                    let row = (y - y0) * gw;
+                    let px0 = s.x.0 as f32;
+                    let mut wb =
+                        ((px0 - a[0]) * (c[1] - a[1]) - (py - a[1]) * (c[0] - a[0])) * s.inv_area;
+                    let mut wc =
+                        ((b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px0 - a[0])) * s.inv_area;
+                    let mut entered = false;
+                    for x in s.x.0..=s.x.1 {
+                        let (ub, uc) = (wb, wc);
+                        wb += db;
+                        wc += dc;
+                        let wa = 1.0 - ub - uc;
+                        if wa < -1e-6 || ub < -1e-6 || uc < -1e-6 {
+                            // A triangle's row is one run of samples.
+                            if entered {
+                                break;
+                            }
+                            continue;
+                        }
+                        entered = true;
+                        let (wb, wc) = (ub, uc);
+                        let z = wa * a[2] + wb * b[2] + wc * c[2];
+                        let i = row + x;
+                        if z < zbuf[i] {
+                            zbuf[i] = z;
+                            tri[i] = s.index;
+                            bary[i] = [wb, wc];
+                        }
+                    }
                 }
             }
-        }
-    }
-    // Shading of the sub-samples that show the mesh.
+        });
+    // Per pixel: coverage and the nearest sub-sample, which is shaded once for the pixel
+    // (as multisampling does: the sub-samples only decide coverage and depth).
     let normals = vertex_normals(surface.vertices, surface.triangles);
     let light = surface.light;
-    let mut colour = vec![[0f32; 3]; gw * gh];
-    for i in 0..gw * gh {
-        let t = tri[i];
-        if t == NONE {
-            continue;
-        }
+    let shade = |t: u32, [wb, wc]: [f32; 2]| -> [f32; 3] {
         let [ia, ib, ic] = surface.triangles[t as usize].map(|v| v as usize);
-        let [wb, wc] = bary[i];
         let wa = 1.0 - wb - wc;
         let (wa, wb, wc) = (f64::from(wa), f64::from(wb), f64::from(wc));
         let n = (normals[ia] * wa + normals[ib] * wb + normals[ic] * wc)
@@ -208,36 +277,46 @@ pub fn rasterise(
         let albedo = pattern_albedo(base, pattern, uv(0), uv(1));
         let lambert = n.dot(&light).max(0.0) as f32;
         let amount = surface.ambient + (1.0 - surface.ambient) * lambert;
-        colour[i] = [albedo[0] * amount, albedo[1] * amount, albedo[2] * amount];
-    }
-    // Per pixel: nearest sub-sample and coverage.
+        [albedo[0] * amount, albedo[1] * amount, albedo[2] * amount]
+    };
     let mut depth = vec![f32::INFINITY; width * height];
     let mut part = vec![Part::Background as u8; width * height];
     let mut coverage = vec![0u8; width * height];
-    for y in 0..height {
-        for x in 0..width {
-            let p = y * width + x;
-            for sy in 0..k {
-                for sx in 0..k {
-                    let i = (y * k + sy) * gw + x * k + sx;
-                    if tri[i] == NONE {
-                        continue;
-                    }
-                    coverage[p] += 1;
-                    if zbuf[i] < depth[p] {
-                        depth[p] = zbuf[i];
-                        part[p] = surface.triangle_part[tri[i] as usize] as u8;
+    let mut colour = vec![[0f32; 3]; width * height];
+    depth
+        .par_chunks_mut(width)
+        .zip(part.par_chunks_mut(width))
+        .zip(coverage.par_chunks_mut(width))
+        .zip(colour.par_chunks_mut(width))
+        .enumerate()
+        .for_each(|(y, (((depth, part), coverage), colour))| {
+            for x in 0..width {
+                let mut nearest = None;
+                for sy in 0..k {
+                    for sx in 0..k {
+                        let i = (y * k + sy) * gw + x * k + sx;
+                        if tri[i] == NONE {
+                            continue;
+                        }
+                        coverage[x] += 1;
+                        if zbuf[i] < depth[x] {
+                            depth[x] = zbuf[i];
+                            nearest = Some(i);
+                        }
                     }
                 }
+                if let Some(i) = nearest {
+                    part[x] = surface.triangle_part[tri[i] as usize] as u8;
+                    colour[x] = shade(tri[i], bary[i]);
+                }
             }
-        }
-    }
+        });
     MeshImage {
         width,
         height,
         samples: k,
         sub_depth: zbuf,
-        sub_colour: colour,
+        colour,
         depth,
         part,
         coverage,
@@ -265,7 +344,11 @@ fn linear_table() -> &'static [f32; 256] {
 /// and distance become the mesh's where at least half of its sub-samples show it nearer.
 pub fn composite(room: &mut Rendered, mesh: &MeshImage, inside: impl Fn(usize) -> bool) {
     let (w, h, k) = (mesh.width, mesh.height, mesh.samples);
-    assert_eq!((room.width, room.height), (w, h), "composite of unequal sizes");
+    assert_eq!(
+        (room.width, room.height),
+        (w, h),
+        "composite of unequal sizes"
+    );
     let lin = linear_table();
     let srgb = srgb_table();
     let gw = w * k;
@@ -289,7 +372,7 @@ pub fn composite(room: &mut Rendered, mesh: &MeshImage, inside: impl Fn(usize) -
                     let i = (y * k + sy) * gw + x * k + sx;
                     let c = if mesh.sub_depth[i] < room_d {
                         nearer += 1;
-                        mesh.sub_colour[i]
+                        mesh.colour[p]
                     } else {
                         rc
                     };
@@ -353,8 +436,11 @@ mod tests {
                     assert_eq!(img.part[p], Part::Torso as u8);
                     // Depth interpolated between corner distances √1.02 and 1 (centre 1 m).
                     assert!((1.0..=1.0101).contains(&img.depth[p]), "{}", img.depth[p]);
-                    let c = img.sub_colour[p];
-                    assert!((c[0] - 0.5).abs() < 1e-4 && (c[2] - 1.0).abs() < 1e-4, "{c:?}");
+                    let c = img.colour[p];
+                    assert!(
+                        (c[0] - 0.5).abs() < 1e-4 && (c[2] - 1.0).abs() < 1e-4,
+                        "{c:?}"
+                    );
                 }
             }
         }

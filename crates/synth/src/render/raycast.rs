@@ -272,11 +272,17 @@ struct Bound {
 /// The nearest hit of a camera ray among `candidates`, sorted by their lower bounds. A ray
 /// first meets each bounding sphere (a few multiplications), and the exact intersection runs
 /// only when the sphere is hit nearer than the best hit so far.
-fn nearest_hit(scene: &Scene, dir: &Joint, candidates: &[Candidate]) -> Option<(Hit, usize)> {
+/// Only hits nearer than `limit` (metres) count.
+fn nearest_hit(
+    scene: &Scene,
+    dir: &Joint,
+    candidates: &[Candidate],
+    limit: f64,
+) -> Option<(Hit, usize)> {
     let origin = Joint::zeros();
     let mut best: Option<(Hit, usize)> = None;
     for c in candidates {
-        let best_t = best.map_or(f64::INFINITY, |(b, _)| b.t);
+        let best_t = best.map_or(limit, |(b, _)| b.t);
         if c.near > best_t {
             break;
         }
@@ -292,7 +298,7 @@ fn nearest_hit(scene: &Scene, dir: &Joint, candidates: &[Candidate]) -> Option<(
             }
         }
         if let Some(h) = scene.objects[c.index].shape.intersect(&origin, dir) {
-            if best.is_none_or(|(b, j)| h.t < b.t || (h.t == b.t && c.index < j)) {
+            if h.t < limit && best.is_none_or(|(b, j)| h.t < b.t || (h.t == b.t && c.index < j)) {
                 best = Some((h, c.index));
             }
         }
@@ -326,8 +332,9 @@ fn shade(
     shadows: &ShadowGrid,
     dir: &Joint,
     candidates: &[Candidate],
+    limit: f64,
 ) -> Option<Sample> {
-    let (hit, i) = nearest_hit(scene, dir, candidates)?;
+    let (hit, i) = nearest_hit(scene, dir, candidates, limit)?;
     Some(lit_sample(scene, shadows, dir, hit, i, None))
 }
 
@@ -346,7 +353,7 @@ fn shade_on(
 ) -> Option<Sample> {
     match scene.objects[object].shape.intersect(&Joint::zeros(), dir) {
         Some(hit) => Some(lit_sample(scene, shadows, dir, hit, object, shadow)),
-        None => shade(scene, shadows, dir, candidates),
+        None => shade(scene, shadows, dir, candidates, f64::INFINITY),
     }
 }
 
@@ -444,7 +451,15 @@ fn cone_candidates(
 
 /// Renders `scene` with the rays of `table`.
 pub fn render(scene: &Scene, table: &RayTable) -> Rendered {
-    render_with(scene, table, Refine::Edges)
+    render_with(scene, table, Refine::Edges, None)
+}
+
+/// Renders `scene` with the rays of `table`, each pixel `p` only nearer than `limits[p]`
+/// (metres; infinite = everything): a pixel whose centre ray hits nothing nearer shows
+/// nothing (black, part 0, depth 0) and is not supersampled. For a surface drawn in front of
+/// the scene afterwards (the mesh body) that covers such pixels whole.
+pub fn render_behind(scene: &Scene, table: &RayTable, limits: &[f32]) -> Rendered {
+    render_with(scene, table, Refine::Edges, Some(limits))
 }
 
 /// Which pixels trace their sub-pixel rays.
@@ -457,7 +472,13 @@ enum Refine {
     All,
 }
 
-fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
+fn render_with(
+    scene: &Scene,
+    table: &RayTable,
+    refine: Refine,
+    limits: Option<&[f32]>,
+) -> Rendered {
+    let limit = |p: usize| limits.map_or(f64::INFINITY, |l| f64::from(l[p]));
     let (w, h) = (table.width, table.height);
     let n = w * h;
     let shadows = ShadowGrid::new(scene);
@@ -516,7 +537,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                         continue;
                     };
                     let q = p - base;
-                    match shade(scene, &shadows, dir, &candidates[t]) {
+                    match shade(scene, &shadows, dir, &candidates[t], limit(p)) {
                         None => id[q] = NOTHING,
                         Some(s) => {
                             id[q] = s.object as u32;
@@ -622,7 +643,9 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
             for t in tiles.clone() {
                 for &p in &table.tiles[t].pixels {
                     let l = cross[p];
-                    if refine == Refine::Edges && l & 1 == 0 {
+                    if (refine == Refine::Edges && l & 1 == 0)
+                        || (id[p] == NOTHING && limit(p) < f64::INFINITY)
+                    {
                         continue;
                     }
                     // A colour edge inside one object (textures, shadows): its sub-samples
@@ -647,7 +670,7 @@ fn render_with(scene: &Scene, table: &RayTable, refine: Refine) -> Rendered {
                             Some((object, shadow)) => {
                                 shade_on(scene, &shadows, dir, &candidates[t], object, shadow)
                             }
-                            None => shade(scene, &shadows, dir, &candidates[t]),
+                            None => shade(scene, &shadows, dir, &candidates[t], f64::INFINITY),
                         };
                         if let Some(s) = sample {
                             for (a, c) in acc.iter_mut().zip(s.colour) {
@@ -827,7 +850,7 @@ mod tests {
         let table = RayTable::new(&cam, 3);
         for scene in &scenes {
             let fast = render(scene, &table);
-            let full = render_with(scene, &table, Refine::All);
+            let full = render_with(scene, &table, Refine::All, None);
             assert!(fast.supersampled > 0.02 && fast.supersampled < 0.6);
             let diffs: Vec<u8> = fast
                 .rgb
