@@ -257,6 +257,31 @@ mod tests {
     use crate::dataset::test_settings::mocap_only;
 
     #[test]
+    fn the_mesh_body_is_stored_and_refuses_hand_crops_by_name() {
+        let s = mocap_only();
+        let json = serde_json::to_value(&s).unwrap();
+        assert!(json.get("body").is_none(), "capsules write no key");
+        let mesh = SynthSettings {
+            body: BodyKind::Mesh,
+            ..s.clone()
+        };
+        let json = serde_json::to_value(&mesh).unwrap();
+        assert_eq!(json["body"], "mesh");
+        let back: SynthSettings = serde_json::from_value(json).unwrap();
+        assert_eq!(back, mesh);
+        assert!(mesh.check().is_ok());
+        let crops = SynthSettings {
+            hand_crops: Some(HandCropSettings {
+                size: 64,
+                jitter: 0.1,
+            }),
+            ..mesh
+        };
+        let e = crops.check().unwrap_err();
+        assert!(e.contains("--hand-crops") && e.contains("mesh"), "{e}");
+    }
+
+    #[test]
     fn a_meta_without_the_leap_wrist_says_the_older_placement() {
         let s = mocap_only();
         let mut json = serde_json::to_value(&s).unwrap();

@@ -808,6 +808,56 @@ pub(crate) mod tests {
         assert!(dir_worst < 0.5, "a bone is {dir_worst}° off");
     }
 
+    /// The shift of the rig's joints from the generator's for other motions (printed for the
+    /// docs): DeepMimic's jog and every procedural action, each on its own sampled person.
+    #[test]
+    fn the_label_shift_is_measured_for_other_motions() {
+        let m = model();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut tracks = vec![("deepmimic jog".to_string(), crate::test_data::deepmimic("jog"))];
+        for a in crate::procedural::ACTIONS {
+            let p = crate::procedural::generate(&mut rng, a, 90, 30.0);
+            tracks.push((format!("procedural {a:?}"), p.track));
+        }
+        for (name, track) in tracks {
+            let body = m.sample_body(&mut rng).unwrap();
+            let setup = SequenceSetup {
+                subject: body.subject.clone(),
+                mount: Mount::default(),
+                shake: Shake::none(track.body.len()),
+                hands: [
+                    FingerMotion::Procedural(vec![]),
+                    FingerMotion::Procedural(vec![]),
+                ],
+                fps: track.fps,
+                look: None,
+            };
+            let seq = ego_sequence(&track, &setup);
+            let mut shift = [0.0f64; 15];
+            for fr in &seq {
+                let posed = m.pose(&body, &fr.world, &fr.world_hands);
+                for (j, s) in shift.iter_mut().enumerate() {
+                    *s += (posed.labels.body[j] - fr.world.body[j]).norm() / seq.len() as f64;
+                }
+                // The legs coincide whatever the motion.
+                for j in [7, 8, 9, 10, 11, 12, 13, 14] {
+                    assert!((posed.labels.body[j] - fr.world.body[j]).norm() < 1e-3, "{name}");
+                }
+            }
+            eprintln!(
+                "{name}: mean shift (mm) neck {:.0}, shoulders {:.0} / {:.0}, elbows {:.0} / {:.0}, \
+                 wrists {:.0} / {:.0}",
+                1e3 * shift[0],
+                1e3 * shift[1],
+                1e3 * shift[4],
+                1e3 * shift[2],
+                1e3 * shift[5],
+                1e3 * shift[3],
+                1e3 * shift[6]
+            );
+        }
+    }
+
     /// The skin goes with the bones: the skin vertex nearest each labelled joint at rest keeps
     /// (within 2 cm) its distance to that joint in a posed frame, and the rest mesh's outward
     /// normals point forwards at the nose, up at the crown and down under the soles.

@@ -376,16 +376,16 @@ pub fn composite(room: &mut Rendered, mesh: &MeshImage, inside: impl Fn(usize) -
                     } else {
                         rc
                     };
-                    for ch in 0..3 {
-                        sum[ch] += c[ch];
+                    for (s, v) in sum.iter_mut().zip(c) {
+                        *s += v;
                     }
                 }
             }
             if nearer == 0 {
                 continue;
             }
-            for ch in 0..3 {
-                room.rgb[3 * p + ch] = srgb_lookup(srgb, sum[ch] * share);
+            for (out, v) in room.rgb[3 * p..3 * p + 3].iter_mut().zip(sum) {
+                *out = srgb_lookup(srgb, v * share);
             }
             if 2 * nearer >= k * k && mesh.depth[p] < room_d {
                 room.part[p] = mesh.part[p];
