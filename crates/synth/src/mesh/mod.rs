@@ -306,7 +306,7 @@ impl MeshModel {
     /// Dresses `body` as `look` says (sleeve and leg lengths drawn from `rng`): a T-shirt on the
     /// torso and the upper arms (long sleeves down to the wrist), trousers to the ankle or
     /// shorts (a skirt is drawn as shorts), shoes on the feet, hair on the scalp, skin
-    /// elsewhere. Regions follow the rest mesh: along each limb the vertex's position between
+    /// elsewhere (the neckline a round collar 6–9 cm about the neck base). Regions follow the rest mesh: along each limb the vertex's position between
     /// its joints, across the torso the height of the waistband.
     pub fn dress<R: Rng>(&self, body: &MeshBody, look: &Appearance, rng: &mut R) -> Dress {
         let sleeve_end = if look.long_sleeves {
@@ -319,6 +319,7 @@ impl MeshModel {
             Bottom::Shorts | Bottom::Skirt => rng.gen_range(0.45..0.9),
         };
         let waist = rng.gen_range(0.12..0.25);
+        let collar = rng.gen_range(0.06..0.09);
         let shoe_top = rng.gen_range(1.9..2.0);
         let long_hair = look.long_hair;
         let l = &body.rest_labels.body;
@@ -370,6 +371,9 @@ impl MeshModel {
                     Torso => {
                         if p.y < waist_y {
                             BOTTOM
+                        } else if (p - l[0]).norm() < collar {
+                            // The neckline: a round collar about the neck base.
+                            SKIN
                         } else {
                             SHIRT
                         }
@@ -814,7 +818,10 @@ pub(crate) mod tests {
     fn the_label_shift_is_measured_for_other_motions() {
         let m = model();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-        let mut tracks = vec![("deepmimic jog".to_string(), crate::test_data::deepmimic("jog"))];
+        let mut tracks = vec![(
+            "deepmimic jog".to_string(),
+            crate::test_data::deepmimic("jog"),
+        )];
         for a in crate::procedural::ACTIONS {
             let p = crate::procedural::generate(&mut rng, a, 90, 30.0);
             tracks.push((format!("procedural {a:?}"), p.track));
@@ -841,7 +848,10 @@ pub(crate) mod tests {
                 }
                 // The legs coincide whatever the motion.
                 for j in [7, 8, 9, 10, 11, 12, 13, 14] {
-                    assert!((posed.labels.body[j] - fr.world.body[j]).norm() < 1e-3, "{name}");
+                    assert!(
+                        (posed.labels.body[j] - fr.world.body[j]).norm() < 1e-3,
+                        "{name}"
+                    );
                 }
             }
             eprintln!(
