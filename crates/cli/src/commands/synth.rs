@@ -754,7 +754,7 @@ fn copy_tree(from: &Path, to: &Path) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::pick_frames;
+    use super::{pick_frames, pick_one_per_sequence};
 
     #[test]
     fn one_frame_per_sequence_picks_distinct_sequences_in_order() {
