@@ -403,3 +403,59 @@ fn an_unmappable_bvh_exits_2_naming_the_joints_it_lacks() {
         );
     }
 }
+
+#[test]
+fn synth_body_mesh_says_so_in_meta_and_a_missing_body_model_is_named_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds");
+    let jog = shared("mocap/deepmimic/humanoid3d_jog.txt");
+    let args = [
+        "synth",
+        "--out",
+        p(&out),
+        "--sequences",
+        "1",
+        "--frames",
+        "2",
+        "--samples",
+        "1",
+        "--motions",
+        &jog,
+        "--body",
+        "mesh",
+    ];
+    let o = egomocap(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["settings"]["body"], "mesh");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("seq_00000/info.json")).unwrap())
+            .unwrap();
+    assert_eq!(info["body"]["kind"], "mesh");
+    let h = info["body"]["height_m"].as_f64().unwrap();
+    assert!((1.5..=2.0).contains(&h), "{h}");
+    // Without the body model: exit 2, the folder named, no meta.json.
+    let other = dir.path().join("none");
+    let missing = dir.path().join("no-bodymodel");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_egomocap"))
+        .args([
+            "synth",
+            "--out",
+            p(&other),
+            "--sequences",
+            "1",
+            "--frames",
+            "1",
+            "--motions",
+            &jog,
+            "--body",
+            "mesh",
+        ])
+        .env("EGOMOCAP_BODYMODEL_DIR", &missing)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains(p(&missing)), "{}", stderr(&o));
+    assert!(!other.join("meta.json").exists());
+}
