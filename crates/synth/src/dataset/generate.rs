@@ -688,9 +688,10 @@ mod tests {
     }
 
     /// The mesh body: its meta.json says so (capsules say nothing), the room, motion and mount
-    /// are the capsule sequence's, the pictures differ, a rerun gives the same bytes, and every
+    /// are the capsule sequence's, the pictures differ, a rerun gives the same bytes, every
     /// visible body joint projects onto one of its own parts in the segmentation (the labels
-    /// are where the drawn body's joints are).
+    /// are where the drawn body's joints are), and at every hidden one inside the field of
+    /// view the depth image shows a surface at least 1 cm nearer.
     #[test]
     fn mesh_bodies_keep_the_sequence_and_their_labels_sit_on_their_parts() {
         let plain = mocap_only();
@@ -709,7 +710,7 @@ mod tests {
             Preprocess::default().input_transform(),
         )
         .unwrap();
-        let mut checked = 0;
+        let (mut checked, mut hidden) = (0, 0);
         for i in 0..2 {
             let (ia_img, _, ia) = generate_sequence(&plain, &src, &[], &rays, i);
             let (img, labels, info) = generate_sequence(&mesh, &src, &[], &rays, i);
@@ -731,10 +732,8 @@ mod tests {
                     body_pixels > 2000,
                     "sequence {i} frame {f}: {body_pixels} body pixels"
                 );
+                let depth = frame.depth_mm.as_ref().unwrap();
                 for j in 0..15 {
-                    if labels.body_visible[[f, j]] < 0.5 {
-                        continue;
-                    }
                     let p = Joint::new(
                         f64::from(labels.body[[f, j, 0]]),
                         f64::from(labels.body[[f, j, 1]]),
@@ -743,6 +742,25 @@ mod tests {
                     let px = cam.project(p).unwrap();
                     let (x, y) = (px.x.round() as i64, px.y.round() as i64);
                     if x < 1 || y < 1 || x >= 255 || y >= 255 {
+                        continue;
+                    }
+                    if labels.body_visible[[f, j]] < 0.5 {
+                        // Hidden inside the field of view: something is nearer at its pixel.
+                        if mesh.render_camera().sees_direction(p) {
+                            let near = (-1..=1)
+                                .flat_map(|dy| (-1..=1).map(move |dx| (x + dx, y + dy)))
+                                .map(|(x, y)| depth.get_pixel(x as u32, y as u32).0[0])
+                                .filter(|&d| d > 0)
+                                .min()
+                                .unwrap_or(u16::MAX);
+                            assert!(
+                                f64::from(near) < 1000.0 * p.norm() - 10.0,
+                                "sequence {i} frame {f} joint {j}: hidden, but the surface is \
+                                 {near} mm away and the joint {} m",
+                                p.norm()
+                            );
+                            hidden += 1;
+                        }
                         continue;
                     }
                     let own = crate::frame::own_parts(j);
@@ -756,6 +774,7 @@ mod tests {
             }
         }
         assert!(checked > 20, "only {checked} joints checked");
+        eprintln!("{checked} visible and {hidden} hidden joints checked");
     }
 
     #[test]
