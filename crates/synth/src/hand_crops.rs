@@ -13,7 +13,7 @@ use nalgebra::Matrix3;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::render::raycast::{render, RayTable};
+use crate::render::raycast::{render, RayTable, Rendered};
 use crate::render::scene::Scene;
 
 /// A hand counts as in view when at least this many of its 21 joints are visible (inside the
@@ -150,9 +150,38 @@ pub fn render_crop<C: FisheyeCamera + Sync, R: Rng>(
     samples: usize,
     rng: &mut R,
 ) -> Option<(RenderedCrop, RayTable)> {
+    render_crop_by(camera, keypoints, settings, samples, rng, |table, _| {
+        render(scene, table)
+    })
+}
+
+/// [`render_crop`] with the picture drawn by `draw`, given the crop's rays and its projection
+/// (a camera-frame point → continuous crop pixel coordinates, `None` behind the tangent plane's
+/// centre or outside the camera's field of view): for the mesh body, which is rasterised
+/// rather than ray cast. The box draws from `rng` as [`render_crop`]'s does.
+pub fn render_crop_by<C: FisheyeCamera + Sync, R: Rng>(
+    camera: &C,
+    keypoints: &[Pixel],
+    settings: &HandCropSettings,
+    samples: usize,
+    rng: &mut R,
+    draw: impl FnOnce(&RayTable, &(dyn Fn(&Joint) -> Option<[f64; 2]> + Sync)) -> Rendered,
+) -> Option<(RenderedCrop, RayTable)> {
     let hand_box = jittered_box(keypoints, settings.jitter, rng)?;
     let (table, frame, h) = crop_rays(camera, &hand_box, settings.size, samples)?;
-    let r = render(scene, &table);
+    let r_t = frame.rotation().transpose();
+    let last = (settings.size - 1) as f64;
+    // The inverse of the crop's rays: tangent-plane offsets s = q.xy / q.z of q = Rᵀ p, and
+    // pixel m = (s / 2h + 0.5)·(size − 1).
+    let project = |p: &Joint| -> Option<[f64; 2]> {
+        let q = r_t * p;
+        if q.z <= 1e-9 || !camera.sees_direction(*p) {
+            return None;
+        }
+        let m = |s: f64| (s / (2.0 * h) + 0.5) * last;
+        Some([m(q.x / q.z), m(q.y / q.z)])
+    };
+    let r = draw(&table, &project);
     let rgb = image::RgbImage::from_raw(r.width as u32, r.height as u32, r.rgb)
         .expect("sized by the ray table");
     Some((

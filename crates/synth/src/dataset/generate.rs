@@ -16,7 +16,7 @@ use crate::effects::CameraEffects;
 use crate::finger_jitter::FingerJitter;
 use crate::frame::{frame_scene, render_frame, room_scene, visibility, visibility_mesh};
 use crate::hand::{HandClip, HandPose};
-use crate::hand_crops::render_crop;
+use crate::hand_crops::{render_crop, render_crop_by};
 use crate::limb_jitter::LimbJitter;
 use crate::mesh::render_mesh;
 use crate::motion::{ego_sequence, floor_area, EgoFrame, FingerMotion};
@@ -280,11 +280,11 @@ pub fn generate_sequence(
     let mut images = Vec::with_capacity(frames);
     let project = |p: &Joint| render_cam.project(p);
     for (f, frame) in seq.iter().enumerate() {
-        let (scene, mut r, mesh_image) = match (&person, &dress) {
-            (Some((m, body)), Some(dress)) => {
+        let skin = person.as_ref().map(|(m, body)| m.skin(body, &skeletons[f]));
+        let (scene, mut r, mesh_image) = match (&person, &dress, &skin) {
+            (Some((m, _)), Some(dress), Some(skin)) => {
                 let scene = room_scene(frame, &setup.subject, &look, &room);
-                let skin = m.skin(body, &skeletons[f]);
-                let (r, img) = render_mesh(m, &skin, dress, frame, &scene, rays, project);
+                let (r, img) = render_mesh(m, skin, dress, frame, &scene, rays, project);
                 (scene, r, Some(img))
             }
             _ => {
@@ -317,9 +317,20 @@ pub fn generate_sequence(
             {
                 let kp: Vec<egomocap_geometry::Pixel> =
                     hand.iter().filter_map(|p| cam.project(*p).ok()).collect();
-                let Some((mut crop, table)) =
-                    render_crop(&scene, &cam, &kp, &hc, settings.samples, &mut crop_rng)
-                else {
+                let crop = match (&person, &dress, &skin) {
+                    (Some((m, _)), Some(dress), Some(skin)) => render_crop_by(
+                        &cam,
+                        &kp,
+                        &hc,
+                        settings.samples,
+                        &mut crop_rng,
+                        |table, project| {
+                            render_mesh(m, skin, dress, frame, &scene, table, project).0
+                        },
+                    ),
+                    _ => render_crop(&scene, &cam, &kp, &hc, settings.samples, &mut crop_rng),
+                };
+                let Some((mut crop, table)) = crop else {
                     continue;
                 };
                 let mut noise = ChaCha8Rng::seed_from_u64(noise_seed);
@@ -775,6 +786,74 @@ mod tests {
         }
         assert!(checked > 20, "only {checked} joints checked");
         eprintln!("{checked} visible and {hidden} hidden joints checked");
+    }
+
+    /// Hand crops of the mesh body: the frames are those without crops (the boxes draw from
+    /// their own stream), and in a crop of a hand in view every visible joint falls inside the
+    /// crop on a drawn pixel.
+    #[test]
+    fn mesh_hand_crops_show_the_mesh_hands_and_leave_the_frames_unchanged() {
+        let plain = SynthSettings {
+            body: BodyKind::Mesh,
+            procedural: 1.0,
+            frames: 4,
+            ..settings()
+        };
+        let with = SynthSettings {
+            hand_crops: Some(HandCropSettings {
+                size: 48,
+                jitter: 0.0,
+            }),
+            ..plain.clone()
+        };
+        let rays = ray_table(&plain).unwrap();
+        let mut crops_seen = 0;
+        for i in 0..2 {
+            let (a, _, _) = generate_sequence(&plain, &[], &[], &rays, i);
+            let (b, lb, _) = generate_sequence(&with, &[], &[], &rays, i);
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(x.rgb, y.rgb, "sequence {i}: crops changed a frame");
+            }
+            let crops = lb.crops.as_ref().unwrap();
+            for (f, img) in b.iter().enumerate() {
+                for (side, crop) in img.hands.as_ref().unwrap().iter().enumerate() {
+                    let vis = if side == 0 {
+                        &lb.left_hand_visible
+                    } else {
+                        &lb.right_hand_visible
+                    };
+                    let h = crops.half_extent[[f, side]];
+                    if h == 0.0 || !crate::hand_crops::in_view(vis.row(f).as_slice().unwrap()) {
+                        continue;
+                    }
+                    // Every visible joint lies inside the crop on a drawn pixel.
+                    let (hand, h) = (
+                        if side == 0 {
+                            &lb.left_hand
+                        } else {
+                            &lb.right_hand
+                        },
+                        f64::from(h),
+                    );
+                    let r = nalgebra::Matrix3::from_fn(|a, c| {
+                        f64::from(crops.rotation[[f, side, a, c]])
+                    });
+                    for j in 0..21 {
+                        if vis[[f, j]] < 0.5 {
+                            continue;
+                        }
+                        let q = r.transpose() * Joint::from_fn(|k, _| f64::from(hand[[f, j, k]]));
+                        let m = |s: f64| ((s / (2.0 * h) + 0.5) * 47.0).round();
+                        let (x, y) = (m(q.x / q.z), m(q.y / q.z));
+                        assert!((0.0..48.0).contains(&x) && (0.0..48.0).contains(&y));
+                        let px = crop.get_pixel(x as u32, y as u32);
+                        assert!(px.0.iter().any(|&c| c > 10), "joint {j} on a black pixel");
+                    }
+                    crops_seen += 1;
+                }
+            }
+        }
+        assert!(crops_seen > 0, "no hand in view");
     }
 
     #[test]

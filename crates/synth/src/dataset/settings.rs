@@ -207,12 +207,6 @@ impl SynthSettings {
     /// image (columns 128..1151, 4× smaller), so [`RenderSize::Crop256`] needs a camera
     /// calibrated at 1280×1024; full-size renders take any size.
     pub fn check(&self) -> Result<(), String> {
-        if self.body == BodyKind::Mesh && self.hand_crops.is_some() {
-            return Err(
-                "hand crops are not rendered with the mesh body yet (--hand-crops with --body mesh)"
-                    .into(),
-            );
-        }
         let camera = self.render_camera();
         let (nw, nh) = Preprocess::default().full_size;
         match (self.size, camera.image_size()) {
@@ -257,7 +251,7 @@ mod tests {
     use crate::dataset::test_settings::mocap_only;
 
     #[test]
-    fn the_mesh_body_is_stored_and_refuses_hand_crops_by_name() {
+    fn the_mesh_body_is_stored_in_the_settings() {
         let s = mocap_only();
         let json = serde_json::to_value(&s).unwrap();
         assert!(json.get("body").is_none(), "capsules write no key");
@@ -270,15 +264,6 @@ mod tests {
         let back: SynthSettings = serde_json::from_value(json).unwrap();
         assert_eq!(back, mesh);
         assert!(mesh.check().is_ok());
-        let crops = SynthSettings {
-            hand_crops: Some(HandCropSettings {
-                size: 64,
-                jitter: 0.1,
-            }),
-            ..mesh
-        };
-        let e = crops.check().unwrap_err();
-        assert!(e.contains("--hand-crops") && e.contains("mesh"), "{e}");
     }
 
     #[test]
