@@ -117,8 +117,12 @@ const CAPSULE_HEAD_CENTRE: f64 = 0.05;
 /// How a person is dressed: a material per skin triangle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dress {
-    /// Per skin triangle, its [`region`].
-    pub triangle_material: Vec<u8>,
+    /// Per skin triangle, its regions along the vertices' cut coordinate ([`Dress::band_coord`]):
+    /// the first `(region, bound)` whose bound the pixel's coordinate is below (one band with
+    /// an infinite bound: the whole triangle).
+    pub triangle_bands: Vec<[(u8, f32); 3]>,
+    /// Per skin vertex, the coordinate the cuts are made along (NaN where none is).
+    pub band_coord: Vec<f32>,
     /// Per region: linear albedo and pattern.
     pub materials: Vec<(Colour, Pattern)>,
     /// Per skin vertex, pattern coordinates: rest height and rest left-right position, metres.
@@ -306,8 +310,11 @@ impl MeshModel {
     /// Dresses `body` as `look` says (sleeve and leg lengths drawn from `rng`): a T-shirt on the
     /// torso and the upper arms (long sleeves down to the wrist), trousers to the ankle or
     /// shorts (a skirt is drawn as shorts), shoes on the feet, hair on the scalp, skin
-    /// elsewhere (the neckline a round collar 6–9 cm about the neck base). Regions follow the rest mesh: along each limb the vertex's position between
-    /// its joints, across the torso the height of the waistband.
+    /// elsewhere (the neckline a round collar 6–9 cm about the neck base). Regions follow the
+    /// rest mesh: along each limb the position between its joints, across the torso the height
+    /// of the waistband. Within a limb or the torso the cut is made per pixel (the coordinate
+    /// interpolated over the triangle), so sleeves, trouser legs, shoes and the waistband end
+    /// in smooth lines; elsewhere a triangle takes the majority region of its corners.
     pub fn dress<R: Rng>(&self, body: &MeshBody, look: &Appearance, rng: &mut R) -> Dress {
         let sleeve_end = if look.long_sleeves {
             rng.gen_range(1.85..1.95)
@@ -335,6 +342,34 @@ impl MeshModel {
         let waist_y = hip_y + waist * (l[0].y - hip_y);
         let skull = body.skull_base;
         let top = world.iter().map(|v| v.y).fold(f64::MIN, f64::max);
+        // Per vertex: the coordinate its cut is made along (limb: 0 shoulder or hip, 1 elbow or
+        // knee, 2 wrist or ankle; torso: rest height) and which limb or torso it is on.
+        let coord: Vec<(u8, f32)> = world
+            .iter()
+            .zip(&self.vertex_part)
+            .map(|(p, part)| {
+                use Part::*;
+                let limb = |a: usize, b: usize, c: usize, lower: bool| {
+                    if lower {
+                        1.0 + along(p, &l[b], &l[c])
+                    } else {
+                        along(p, &l[a], &l[b])
+                    }
+                };
+                match part {
+                    RightUpperArm => (1, limb(1, 2, 3, false) as f32),
+                    RightForearm => (1, limb(1, 2, 3, true) as f32),
+                    LeftUpperArm => (2, limb(4, 5, 6, false) as f32),
+                    LeftForearm => (2, limb(4, 5, 6, true) as f32),
+                    RightThigh => (3, limb(7, 8, 9, false) as f32),
+                    RightShin => (3, limb(7, 8, 9, true) as f32),
+                    LeftThigh => (4, limb(11, 12, 13, false) as f32),
+                    LeftShin => (4, limb(11, 12, 13, true) as f32),
+                    Torso if (p - l[0]).norm() >= collar => (5, p.y as f32),
+                    _ => (0, f32::NAN),
+                }
+            })
+            .collect();
         let vertex_region: Vec<u8> = world
             .iter()
             .zip(&self.vertex_part)
@@ -404,16 +439,27 @@ impl MeshModel {
                 }
             })
             .collect();
-        let triangle_material = self
+        let inf = f32::INFINITY;
+        let triangle_bands = self
             .triangles
             .iter()
             .map(|t| {
-                let [a, b, c] = t.map(|i| vertex_region[i as usize]);
-                if b == c {
-                    b
-                } else {
-                    a
+                let kinds = t.map(|i| coord[i as usize].0);
+                if kinds[0] != 0 && kinds[1] == kinds[0] && kinds[2] == kinds[0] {
+                    use region::*;
+                    return match kinds[0] {
+                        1 | 2 => [(SHIRT, sleeve_end as f32), (SKIN, inf), (SKIN, inf)],
+                        3 | 4 => [
+                            (BOTTOM, leg_end as f32),
+                            (SKIN, shoe_top as f32),
+                            (SHOES, inf),
+                        ],
+                        _ => [(BOTTOM, waist_y as f32), (SHIRT, inf), (SHIRT, inf)],
+                    };
                 }
+                let [a, b, c] = t.map(|i| vertex_region[i as usize]);
+                let m = if b == c { b } else { a };
+                [(m, inf); 3]
             })
             .collect();
         let mut materials = vec![(look.skin, Pattern::Solid); 5];
@@ -422,7 +468,8 @@ impl MeshModel {
         materials[region::SHOES as usize] = (look.shoes, Pattern::Solid);
         materials[region::HAIR as usize] = (look.hair, Pattern::Solid);
         Dress {
-            triangle_material,
+            triangle_bands,
+            band_coord: coord.iter().map(|c| c.1).collect(),
             materials,
             pattern_uv: world.iter().map(|p| [p.y as f32, p.x as f32]).collect(),
             sleeve_end,
@@ -575,7 +622,8 @@ pub fn raster_mesh(
         vertices: &vertices,
         triangles: &model.triangles,
         triangle_part: &model.triangle_part,
-        triangle_material: &dress.triangle_material,
+        triangle_bands: &dress.triangle_bands,
+        band_coord: &dress.band_coord,
         materials: &dress.materials,
         pattern_uv: &dress.pattern_uv,
         light: room.light,

@@ -31,8 +31,13 @@ pub struct Surface<'a> {
     pub triangles: &'a [[u32; 3]],
     /// Part label per triangle.
     pub triangle_part: &'a [Part],
-    /// Index into `materials` per triangle.
-    pub triangle_material: &'a [u8],
+    /// Per triangle, up to three `(index into materials, bound)`: the pixel takes the first
+    /// whose bound its interpolated `band_coord` is below (an infinite first bound: the whole
+    /// triangle has that material).
+    pub triangle_bands: &'a [[(u8, f32); 3]],
+    /// Per vertex, the coordinate the bands are cut along (ignored where the first bound is
+    /// infinite).
+    pub band_coord: &'a [f32],
     /// Albedo (linear RGB) and pattern per material.
     pub materials: &'a [(Colour, Pattern)],
     /// Per vertex, the pattern's coordinates on the surface (metres).
@@ -273,7 +278,16 @@ pub fn rasterise(
                 + f64::from(surface.pattern_uv[ib][k]) * wb
                 + f64::from(surface.pattern_uv[ic][k]) * wc
         };
-        let (base, pattern) = surface.materials[surface.triangle_material[t as usize] as usize];
+        let bands = &surface.triangle_bands[t as usize];
+        let material = if bands[0].1 == f32::INFINITY {
+            bands[0].0
+        } else {
+            let c = surface.band_coord[ia] * wa as f32
+                + surface.band_coord[ib] * wb as f32
+                + surface.band_coord[ic] * wc as f32;
+            bands.iter().find(|b| c < b.1).map_or(bands[2].0, |b| b.0)
+        };
+        let (base, pattern) = surface.materials[material as usize];
         let albedo = pattern_albedo(base, pattern, uv(0), uv(1));
         let lambert = n.dot(&light).max(0.0) as f32;
         let amount = surface.ambient + (1.0 - surface.ambient) * lambert;
@@ -418,7 +432,8 @@ mod tests {
             vertices: &v,
             triangles: &tris,
             triangle_part: &[Part::Torso, Part::Torso],
-            triangle_material: &[0, 0],
+            triangle_bands: &[[(0, f32::INFINITY); 3]; 2],
+            band_coord: &[f32::NAN; 4],
             materials: &[([0.5, 0.25, 1.0], Pattern::Solid)],
             pattern_uv: &[[0.0; 2]; 4],
             light: -Joint::z(),
@@ -459,6 +474,44 @@ mod tests {
         assert!(img.coverage.iter().all(|&c| c == 0));
     }
 
+    /// A cut along the vertices' coordinate is made per pixel: 0 at the square's left edge, 1
+    /// at its right, bands (red below 0.5, green above) split it down the middle.
+    #[test]
+    fn bands_cut_a_triangle_per_pixel_along_the_coordinate() {
+        let v = [
+            Joint::new(-0.1, -0.1, 1.0),
+            Joint::new(0.1, -0.1, 1.0),
+            Joint::new(0.1, 0.1, 1.0),
+            Joint::new(-0.1, 0.1, 1.0),
+        ];
+        let bands = [(0, 0.5), (1, f32::INFINITY), (1, f32::INFINITY)];
+        let surface = Surface {
+            vertices: &v,
+            triangles: &[[0, 2, 1], [0, 3, 2]],
+            triangle_part: &[Part::Torso, Part::Torso],
+            triangle_bands: &[bands, bands],
+            band_coord: &[0.0, 1.0, 1.0, 0.0],
+            materials: &[
+                ([1.0, 0.0, 0.0], Pattern::Solid),
+                ([0.0, 1.0, 0.0], Pattern::Solid),
+            ],
+            pattern_uv: &[[0.0; 2]; 4],
+            light: -Joint::z(),
+            ambient: 1.0,
+        };
+        let project = |p: &Joint| Some([31.5 + 100.0 * p.x / p.z, 31.5 + 100.0 * p.y / p.z]);
+        let img = rasterise(&surface, project, 64, 64, 1);
+        for y in 22..=41 {
+            for x in 22..=41 {
+                let c = img.colour[y * 64 + x];
+                // Pixel centre x is at coordinate (x − 21.5) / 20.
+                let want = if (x as f32 - 21.5) / 20.0 < 0.5 { 0 } else { 1 };
+                assert_eq!(c[want], 1.0, "pixel ({x}, {y}): {c:?}");
+                assert_eq!(c[1 - want], 0.0, "pixel ({x}, {y}): {c:?}");
+            }
+        }
+    }
+
     /// Nearer triangles win the depth test whatever the drawing order; the composite shows
     /// the mesh only where it is nearer than the room.
     #[test]
@@ -478,7 +531,13 @@ mod tests {
             vertices: &v,
             triangles: &tris,
             triangle_part: &[Part::Torso, Part::Torso, Part::Head, Part::Head],
-            triangle_material: &[0, 0, 1, 1],
+            triangle_bands: &[
+                [(0, f32::INFINITY); 3],
+                [(0, f32::INFINITY); 3],
+                [(1, f32::INFINITY); 3],
+                [(1, f32::INFINITY); 3],
+            ],
+            band_coord: &[f32::NAN; 8],
             materials: &[
                 ([1.0, 0.0, 0.0], Pattern::Solid),
                 ([0.0, 1.0, 0.0], Pattern::Solid),
