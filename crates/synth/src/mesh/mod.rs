@@ -89,6 +89,9 @@ pub struct MeshModel {
     pub vertex_part: Vec<Part>,
     /// The skin is vertices `0..skin` (helpers and joint cubes follow; they are never drawn).
     pub skin: usize,
+    /// The eye helpers' vertices (groups `helper-l-eye`, `helper-r-eye`; never drawn): their
+    /// centre is the camera mount's reference ([`MeshBody::eye_up`]).
+    pub eye_vertices: Vec<u32>,
 }
 
 /// One person: shape, rest mesh and skeleton, and the generator's subject of the same lengths.
@@ -200,6 +203,16 @@ impl MeshModel {
                 egomocap_bodymodel::SKIN_GROUP
             )));
         }
+        let eye_vertices: Vec<u32> = ["helper-l-eye", "helper-r-eye"]
+            .iter()
+            .flat_map(|g| model.mesh.group_vertices(g))
+            .collect();
+        if eye_vertices.is_empty() {
+            return Err(rig_err(
+                "makehuman/mesh/base.obj: no eye helpers (groups helper-l-eye, helper-r-eye)"
+                    .into(),
+            ));
+        }
         let mut triangles = model.mesh.group_triangles(egomocap_bodymodel::SKIN_GROUP);
         // Outward winding: the skin (nearly closed) encloses a positive signed volume.
         let p = &model.mesh.positions;
@@ -251,6 +264,7 @@ impl MeshModel {
             triangle_part,
             vertex_part,
             skin,
+            eye_vertices,
         })
     }
 
@@ -268,21 +282,12 @@ impl MeshModel {
             rest.ground_y,
         );
         let height = 0.1 * self.model.skin_height_dm(&rest.vertices);
-        let eyes: Vec<u32> = ["helper-l-eye", "helper-r-eye"]
-            .iter()
-            .flat_map(|g| self.model.mesh.group_vertices(g))
-            .collect();
-        if eyes.is_empty() {
-            return Err(MeshError::Rig {
-                dir: PathBuf::from("makehuman/mesh/base.obj"),
-                msg: "no eye helpers (groups helper-l-eye, helper-r-eye)".into(),
-            });
-        }
-        let eye_y = eyes
+        let eye_y = self
+            .eye_vertices
             .iter()
             .map(|&v| mh_to_world_m(rest.vertices[v as usize], rest.ground_y).y)
             .sum::<f64>()
-            / eyes.len() as f64;
+            / self.eye_vertices.len() as f64;
         let subject = Subject::from_rest_labels(
             &rest_labels.body,
             &rest_labels.right_hand,
