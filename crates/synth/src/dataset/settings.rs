@@ -25,6 +25,23 @@ pub enum RenderSize {
     Full,
 }
 
+/// The body the renders draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BodyKind {
+    /// Capsules and ellipsoids sized by the subject, ray cast with the room
+    /// (`render::body`).
+    #[default]
+    Capsules,
+    /// The MakeHuman mesh person (`mesh`): shape drawn per sequence, posed from the motion,
+    /// dressed, rasterised over the ray-cast room. Needs the body model (`mesh::default_dir`).
+    Mesh,
+}
+
+fn is_capsules(b: &BodyKind) -> bool {
+    *b == BodyKind::Capsules
+}
+
 /// Generator settings (stored in `meta.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SynthSettings {
@@ -110,6 +127,12 @@ pub struct SynthSettings {
     /// need a camera calibrated at that size ([`SynthSettings::check`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<OcamCalib>,
+    /// The body drawn ([`BodyKind`]). Capsules (the default, and a `meta.json` without the
+    /// key) leave the dataset byte-identical to one made before the option; the mesh body's
+    /// person, clothes and cloth lengths draw from a stream of their own, so its rooms,
+    /// motions and mounts are those of the capsule dataset of the same seed.
+    #[serde(default, skip_serializing_if = "is_capsules")]
+    pub body: BodyKind,
 }
 
 /// Which motions [`sample_motion`] draws.
@@ -170,6 +193,7 @@ impl SynthSettings {
             leg_actions: 0.0,
             face_actions: 0.0,
             camera: None,
+            body: BodyKind::Capsules,
         }
     }
 
@@ -225,6 +249,22 @@ pub struct Meta {
 mod tests {
     use super::*;
     use crate::dataset::test_settings::mocap_only;
+
+    #[test]
+    fn the_mesh_body_is_stored_in_the_settings() {
+        let s = mocap_only();
+        let json = serde_json::to_value(&s).unwrap();
+        assert!(json.get("body").is_none(), "capsules write no key");
+        let mesh = SynthSettings {
+            body: BodyKind::Mesh,
+            ..s.clone()
+        };
+        let json = serde_json::to_value(&mesh).unwrap();
+        assert_eq!(json["body"], "mesh");
+        let back: SynthSettings = serde_json::from_value(json).unwrap();
+        assert_eq!(back, mesh);
+        assert!(mesh.check().is_ok());
+    }
 
     #[test]
     fn a_meta_without_the_leap_wrist_says_the_older_placement() {
