@@ -2,6 +2,7 @@
 //! one that trains on a 2-core CPU, the two ablations of the paper (`plain-vit`, `mlp-head`) and
 //! a `tiny` one for tests. Every preset is a [`BodyNetConfig`]; a user may write their own.
 
+use egomocap_geometry::OcamCalib;
 use serde::{Deserialize, Serialize};
 
 /// How the image becomes tokens.
@@ -331,6 +332,23 @@ pub fn preset_or_file<T: serde::de::DeserializeOwned>(
     let c: T = serde_json::from_str(&text).map_err(|e| format!("{name_or_path}: {e}"))?;
     check(&c).map_err(|e| format!("{name_or_path}: {e}"))?;
     Ok(c)
+}
+
+/// Whether the networks can run for `camera`: its calibrated image must be 1280×1024, the size
+/// that the preprocessing (§1.5) and the heatmap's pixel mapping (§3.4) are defined for. The
+/// error names the size and what to do.
+pub fn check_network_camera(camera: &OcamCalib) -> Result<(), String> {
+    use egomocap_geometry::FisheyeCamera;
+    match camera.image_size() {
+        (1280, 1024) => Ok(()),
+        (w, h) => Err(format!(
+            "calibration \"{}\" is for {w}×{h} images; the networks take cameras calibrated at \
+             1280×1024 (the EgoWholeMocap rigs) — write its camera for frames cropped and \
+             resized to 1280×1024 with `egomocap camera export --resize 1280,1024` (docs/cli.md) \
+             and resize the frames alike",
+            camera.name()
+        )),
+    }
 }
 
 #[cfg(test)]

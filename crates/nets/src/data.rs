@@ -18,16 +18,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::config::{InputConfig, INPUT_SIDE, JOINTS};
+pub use crate::source::{frame_joints, frame_sample, frame_uv, DataError};
 use crate::source::TrainingSource;
-
-/// Why an input could not be made.
-#[derive(Debug, thiserror::Error)]
-pub enum DataError {
-    #[error("{path}: {message}")]
-    Image { path: PathBuf, message: String },
-    #[error("{0}")]
-    Dataset(String),
-}
 
 /// Image → tokens for one input configuration.
 #[derive(Debug, Clone)]
@@ -330,41 +322,6 @@ pub struct Batch {
     pub uv: Vec<f32>,
     /// Global frame indices.
     pub frames: Vec<usize>,
-}
-
-/// The labelled pixels `(15 × 2)` of frame `g`.
-pub fn frame_uv(ds: &Dataset, g: usize) -> Result<[f32; 30], DataError> {
-    let r = ds
-        .frame(g)
-        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
-    let labels = ds.labels(r.sequence);
-    Ok(std::array::from_fn(|q| {
-        labels.body_uv[[r.frame, q / 2, q % 2]]
-    }))
-}
-
-/// Frame `g` of a dataset: its image and its 15 labelled body joints (camera frame, metres).
-pub fn frame_joints(ds: &Dataset, g: usize) -> Result<(PathBuf, Vec<Joint>), DataError> {
-    let (image, j) = frame_sample(ds, g)?;
-    let joints = (0..JOINTS)
-        .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
-        .collect();
-    Ok((image, joints))
-}
-
-/// Frame `g` of a dataset: its image and its 15 body joints.
-pub fn frame_sample(ds: &Dataset, g: usize) -> Result<(PathBuf, [f32; 45]), DataError> {
-    let r = ds
-        .frame(g)
-        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
-    let labels = ds.labels(r.sequence);
-    let mut j = [0.0f32; 45];
-    for k in 0..JOINTS {
-        for c in 0..3 {
-            j[3 * k + c] = labels.body[[r.frame, k, c]];
-        }
-    }
-    Ok((ds.image_path(r), j))
 }
 
 /// Mirror augmentation: a training frame shown as its mirror image (x → −x in the camera

@@ -19,6 +19,7 @@ use crate::data::{frame_joints, frame_sample, read_network_input, DataError, Tok
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
 use crate::posefile::Poses;
+pub use crate::config::check_network_camera;
 use crate::train::{load_weights, load_weights_bytes, TrainError};
 use crate::uncertainty::{flat_spread, reference_hm, spearman};
 
@@ -433,23 +434,6 @@ fn average_views(views: &[&Prediction], camera: &OcamCalib) -> Prediction {
         uv,
         uncertainty: std::array::from_fn(|i| mean(&|v| v.uncertainty[i])),
         hm: std::array::from_fn(|i| mean(&|v| v.hm[i])),
-    }
-}
-
-/// Whether the networks can run for `camera`: its calibrated image must be 1280×1024, the size
-/// that the preprocessing (§1.5) and the heatmap's pixel mapping (§3.4) are defined for. The
-/// error names the size and what to do.
-pub fn check_network_camera(camera: &OcamCalib) -> Result<(), String> {
-    use egomocap_geometry::FisheyeCamera;
-    match camera.image_size() {
-        (1280, 1024) => Ok(()),
-        (w, h) => Err(format!(
-            "calibration \"{}\" is for {w}×{h} images; the networks take cameras calibrated at \
-             1280×1024 (the EgoWholeMocap rigs) — write its camera for frames cropped and \
-             resized to 1280×1024 with `egomocap camera export --resize 1280,1024` (docs/cli.md) \
-             and resize the frames alike",
-            camera.name()
-        )),
     }
 }
 

@@ -9,10 +9,54 @@ use std::sync::Arc;
 
 use egomocap_data::benchmark::{read_training, SkipReason, Skipped};
 use egomocap_geometry::{FisheyeCamera, OcamCalib};
+use egomocap_skeleton::Joint;
 use egomocap_synth::reader::Dataset;
 
 use crate::config::JOINTS;
-use crate::data::DataError;
+
+/// Why an input could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    #[error("{path}: {message}")]
+    Image { path: PathBuf, message: String },
+    #[error("{0}")]
+    Dataset(String),
+}
+
+/// The labelled pixels `(15 × 2)` of frame `g`.
+pub fn frame_uv(ds: &Dataset, g: usize) -> Result<[f32; 30], DataError> {
+    let r = ds
+        .frame(g)
+        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
+    let labels = ds.labels(r.sequence);
+    Ok(std::array::from_fn(|q| {
+        labels.body_uv[[r.frame, q / 2, q % 2]]
+    }))
+}
+
+/// Frame `g` of a dataset: its image and its 15 labelled body joints (camera frame, metres).
+pub fn frame_joints(ds: &Dataset, g: usize) -> Result<(PathBuf, Vec<Joint>), DataError> {
+    let (image, j) = frame_sample(ds, g)?;
+    let joints = (0..JOINTS)
+        .map(|k| Joint::new(j[3 * k].into(), j[3 * k + 1].into(), j[3 * k + 2].into()))
+        .collect();
+    Ok((image, joints))
+}
+
+/// Frame `g` of a dataset: its image and its 15 body joints.
+pub fn frame_sample(ds: &Dataset, g: usize) -> Result<(PathBuf, [f32; 45]), DataError> {
+    let r = ds
+        .frame(g)
+        .ok_or_else(|| DataError::Dataset(format!("frame {g} is not in the dataset")))?;
+    let labels = ds.labels(r.sequence);
+    let mut j = [0.0f32; 45];
+    for k in 0..JOINTS {
+        for c in 0..3 {
+            j[3 * k + c] = labels.body[[r.frame, k, c]];
+        }
+    }
+    Ok((ds.image_path(r), j))
+}
 
 /// Labelled training frames, numbered `0..len()`.
 pub trait TrainingSource: Send + Sync {
@@ -40,10 +84,10 @@ impl TrainingSource for Dataset {
         Dataset::len(self)
     }
     fn sample(&self, g: usize) -> Result<(PathBuf, [f32; 45]), DataError> {
-        crate::data::frame_sample(self, g)
+        frame_sample(self, g)
     }
     fn uv(&self, g: usize) -> Result<[f32; 30], DataError> {
-        crate::data::frame_uv(self, g)
+        frame_uv(self, g)
     }
     fn camera(&self) -> OcamCalib {
         Dataset::camera(self)

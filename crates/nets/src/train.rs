@@ -476,7 +476,7 @@ pub enum TrainEnd {
 /// `config` with the camera of the training and validation data ([`BodyNetConfig::camera`]):
 /// both sets must be of one camera, and a configuration that already names one (a finished
 /// run's `config.json` as the preset) must name theirs. The network must take frames
-/// calibrated at 1280×1024 ([`crate::predict::check_network_camera`]).
+/// calibrated at 1280×1024 ([`crate::config::check_network_camera`]).
 pub fn with_data_camera(
     config: &BodyNetConfig,
     train: &dyn TrainingSource,
@@ -503,7 +503,7 @@ pub fn with_data_camera(
             name(&camera)
         )));
     }
-    crate::predict::check_network_camera(&camera)
+    crate::config::check_network_camera(&camera)
         .map_err(|e| TrainError::Invalid(format!("training data {}: {e}", train.describe())))?;
     Ok(BodyNetConfig {
         camera: (camera != OcamCalib::builtin_01_12()).then_some(camera),

@@ -25,6 +25,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use super::in_view_calibration::InViewCalibration;
+pub use super::pose_net::expect_on_grid;
 use super::pose_net::{top_down, ConvBn, Stage, HAND_JOINTS};
 use crate::config::INPUT_SIDE;
 
@@ -358,21 +359,6 @@ pub fn soft_argmax_2d(logits: Tensor<4>) -> (Tensor<3>, Tensor<2>) {
     let (gx, gy) = cell_centres(w, &logits.device());
     let (mean, var) = expect_on_grid(logits, gx, gy);
     (mean, var.reshape([b, k]).add_scalar(1e-12).sqrt())
-}
-
-/// The softmax over each heatmap of `logits` `(B, K, H, W)` and its expectation of the cell
-/// positions `gx`, `gy` (each `(1, 1, H·W)`, row-major): the expected `(x, y)` `(B, K, 2)` and
-/// the variance of x plus that of y `(B, K)`.
-pub fn expect_on_grid(logits: Tensor<4>, gx: Tensor<3>, gy: Tensor<3>) -> (Tensor<3>, Tensor<2>) {
-    let [b, k, h, w] = logits.dims();
-    let p = softmax(logits.reshape([b, k, h * w]), 2);
-    let mx: Tensor<3> = (p.clone() * gx.clone()).sum_dim(2);
-    let my: Tensor<3> = (p.clone() * gy.clone()).sum_dim(2);
-    let sx: Tensor<3> = (p.clone() * gx.clone() * gx).sum_dim(2);
-    let sy: Tensor<3> = (p * gy.clone() * gy).sum_dim(2);
-    let var = (sx - mx.clone() * mx.clone()).clamp_min(0.0)
-        + (sy - my.clone() * my.clone()).clamp_min(0.0);
-    (Tensor::cat(vec![mx, my], 2), var.reshape([b, k]))
 }
 
 /// Input-pixel positions `(x, y)` of the cell centres of a `side × side` heatmap, each `(1, 1,

@@ -694,7 +694,22 @@ pub fn soft_argmax_crop(logits: Tensor<4>, crop: usize) -> (Tensor<3>, Tensor<2>
         |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [n]), &device).reshape([1, 1, n]);
     let gx = grid((0..n).map(|c| centre(c % side)).collect());
     let gy = grid((0..n).map(|c| centre(c / side)).collect());
-    super::detector::expect_on_grid(logits, gx, gy)
+    expect_on_grid(logits, gx, gy)
+}
+
+/// The softmax over each heatmap of `logits` `(B, K, H, W)` and its expectation of the cell
+/// positions `gx`, `gy` (each `(1, 1, H·W)`, row-major): the expected `(x, y)` `(B, K, 2)` and
+/// the variance of x plus that of y `(B, K)`.
+pub fn expect_on_grid(logits: Tensor<4>, gx: Tensor<3>, gy: Tensor<3>) -> (Tensor<3>, Tensor<2>) {
+    let [b, k, h, w] = logits.dims();
+    let p = softmax(logits.reshape([b, k, h * w]), 2);
+    let mx: Tensor<3> = (p.clone() * gx.clone()).sum_dim(2);
+    let my: Tensor<3> = (p.clone() * gy.clone()).sum_dim(2);
+    let sx: Tensor<3> = (p.clone() * gx.clone() * gx).sum_dim(2);
+    let sy: Tensor<3> = (p * gy.clone() * gy).sum_dim(2);
+    let var = (sx - mx.clone() * mx.clone()).clamp_min(0.0)
+        + (sy - my.clone() * my.clone()).clamp_min(0.0);
+    (Tensor::cat(vec![mx, my], 2), var.reshape([b, k]))
 }
 
 /// The pixel-aligned head's geometry: joints at crop coordinates `xy` `(B, 21, 2)` with depths

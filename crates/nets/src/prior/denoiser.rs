@@ -473,6 +473,19 @@ impl Denoiser {
     }
 }
 
+/// Appends a conditioned denoiser's input for one frame to `rows`: the observed pose's
+/// normalised features, each joint's uncertainty in [0, 1], and 1 (an observation is
+/// present; the null condition is all zeros, which the bias-free projection maps to nothing).
+pub fn push_observation_row(
+    rows: &mut Vec<f32>,
+    normalised: &[f32],
+    uncertainty: &[f32; super::features::WHOLE],
+) {
+    rows.extend_from_slice(normalised);
+    rows.extend(uncertainty.iter().map(|u| u.clamp(0.0, 1.0)));
+    rows.push(1.0);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

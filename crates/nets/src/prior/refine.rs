@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use super::data::window_of;
 use super::features::{Normalisation, Representation, WholeBody, LEFT, RIGHT, WHOLE};
 use super::model::PriorModel;
-use super::train::push_observation_row;
+use super::denoiser::push_observation_row;
 
 /// How the denoising steps are taken.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

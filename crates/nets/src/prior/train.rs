@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::{random_window, window_features, window_of, Corpus, CorpusSettings};
-use super::denoiser::{Denoiser, PriorConfig};
+use super::denoiser::{push_observation_row, Denoiser, PriorConfig};
 use super::features::Normalisation;
 use super::model::{file_err, save_prior, PriorError, PriorMeta};
 use super::schedule::Schedule;
@@ -161,19 +161,6 @@ struct NoisedBatch {
     target: Vec<f32>,
     t: Vec<usize>,
     observation: Option<Vec<f32>>,
-}
-
-/// Appends a conditioned denoiser's input for one frame to `rows`: the observed pose's
-/// normalised features, each joint's uncertainty in [0, 1], and 1 (an observation is
-/// present; the null condition is all zeros, which the bias-free projection maps to nothing).
-pub fn push_observation_row(
-    rows: &mut Vec<f32>,
-    normalised: &[f32],
-    uncertainty: &[f32; super::features::WHOLE],
-) {
-    rows.extend_from_slice(normalised);
-    rows.extend(uncertainty.iter().map(|u| u.clamp(0.0, 1.0)));
-    rows.push(1.0);
 }
 
 /// Observation rows (`frames × condition_dims`) of per-frame normalised features and
