@@ -5,21 +5,20 @@
 //! plan of `egomocap-geometry` (0.63 ms per frame, measured), not inside the network: it has no
 //! weights and the same numbers result (`grid_sample`, bilinear, zero padding, align_corners).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver};
 
 use egomocap_geometry::preprocess::{IMAGENET_MEAN, IMAGENET_STD};
 use egomocap_geometry::sampling::BilinearPlan;
 use egomocap_geometry::{OcamCalib, PatchGridSpec};
 use egomocap_skeleton::Joint;
-use egomocap_synth::reader::Dataset;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::config::{InputConfig, INPUT_SIDE, JOINTS};
-pub use crate::source::{frame_joints, frame_sample, frame_uv, DataError};
 use crate::source::TrainingSource;
+pub use crate::source::{frame_joints, frame_sample, frame_uv, DataError};
 
 /// Image → tokens for one input configuration.
 #[derive(Debug, Clone)]

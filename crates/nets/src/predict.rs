@@ -14,12 +14,12 @@ use egomocap_synth::reader::Dataset;
 use ndarray::{Array2, Array3};
 use rayon::prelude::*;
 
+pub use crate::config::check_network_camera;
 use crate::config::{BodyNetConfig, HeadConfig, JOINTS};
 use crate::data::{frame_joints, frame_sample, read_network_input, DataError, Tokeniser};
 use crate::heatmap::OcamRays;
 use crate::model::BodyNet;
 use crate::posefile::Poses;
-pub use crate::config::check_network_camera;
 use crate::train::{load_weights, load_weights_bytes, TrainError};
 use crate::uncertainty::{flat_spread, reference_hm, spearman};
 

@@ -13,9 +13,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::window_of;
+use super::denoiser::push_observation_row;
 use super::features::{Normalisation, Representation, WholeBody, LEFT, RIGHT, WHOLE};
 use super::model::PriorModel;
-use super::denoiser::push_observation_row;
 
 /// How the denoising steps are taken.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

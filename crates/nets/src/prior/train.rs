@@ -16,7 +16,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::{random_window, window_features, window_of, Corpus, CorpusSettings};
-use super::denoiser::{push_observation_row, Denoiser, PriorConfig};
+pub use super::denoiser::push_observation_row;
+use super::denoiser::{Denoiser, PriorConfig};
 use super::features::Normalisation;
 use super::model::{file_err, save_prior, PriorError, PriorMeta};
 use super::schedule::Schedule;
