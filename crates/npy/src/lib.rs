@@ -140,17 +140,25 @@ impl Npz {
         &self,
         name: &str,
     ) -> Result<Array<A, D>, NpyError> {
-        let err = |message: String| NpyError {
+        let bytes = self.entry(name)?;
+        parse(bytes).map_err(|m| self.error(name, m))
+    }
+
+    /// The bytes of entry `name`, or an error naming the file and the array.
+    fn entry(&self, name: &str) -> Result<&[u8], NpyError> {
+        self.entries
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, b)| b.as_slice())
+            .ok_or_else(|| self.error(name, "no such array in the file".into()))
+    }
+
+    fn error(&self, name: &str, message: String) -> NpyError {
+        NpyError {
             path: self.path.clone(),
             array: Some(name.to_string()),
             message,
-        };
-        let (_, bytes) = self
-            .entries
-            .iter()
-            .find(|(n, _)| n == name)
-            .ok_or_else(|| err("no such array in the file".into()))?;
-        parse(bytes).map_err(err)
+        }
     }
 
     /// Array `name` of floats as float32, whatever float type NumPy stored it as: `<f4`, `<f8`
@@ -164,17 +172,8 @@ impl Npz {
         name: &str,
         finite: Finite,
     ) -> Result<Array<f32, D>, NpyError> {
-        let err = |message: String| NpyError {
-            path: self.path.clone(),
-            array: Some(name.to_string()),
-            message,
-        };
-        let (_, bytes) = self
-            .entries
-            .iter()
-            .find(|(n, _)| n == name)
-            .ok_or_else(|| err("no such array in the file".into()))?;
-        parse_f32(bytes, finite).map_err(err)
+        let bytes = self.entry(name)?;
+        parse_f32(bytes, finite).map_err(|m| self.error(name, m))
     }
 }
 

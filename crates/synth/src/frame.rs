@@ -13,30 +13,20 @@ use crate::Subject;
 
 /// The frame's scene (body + room) in the camera frame.
 pub fn frame_scene(frame: &EgoFrame, subject: &Subject, look: &Appearance, room: &Room) -> Scene {
-    let to_cam = frame.cam_to_world.inverse();
     let mut objects: Vec<Object> = body_objects(&frame.world, &frame.world_hands, subject, look);
     objects.extend(room.objects.iter().cloned());
-    for o in &mut objects {
-        o.shape = transform_shape(&o.shape, &to_cam);
-        o.material.axes = o.material.axes.map(|a| to_cam.transform_vector(&a));
-    }
-    Scene {
-        objects,
-        light: to_cam.transform_vector(&room.light),
-        ambient: room.ambient,
-        shadow_only: 0,
-    }
+    in_camera_frame(frame, room, objects, 0)
 }
 
-/// The frame's room (camera frame) without a body to see: what the mesh body is composited
-/// over. The capsule body of `subject` on the frame's (relabelled) joints is there as
-/// shadow casters only, so the person's shadow falls on the floor and furniture.
-pub fn room_scene(frame: &EgoFrame, subject: &Subject, look: &Appearance, room: &Room) -> Scene {
+/// World-frame objects of `frame` as a camera-frame scene lit by `room`; the last
+/// `shadow_only` objects cast shadows without being seen.
+fn in_camera_frame(
+    frame: &EgoFrame,
+    room: &Room,
+    mut objects: Vec<Object>,
+    shadow_only: usize,
+) -> Scene {
     let to_cam = frame.cam_to_world.inverse();
-    let mut objects: Vec<Object> = room.objects.clone();
-    let casters = body_objects(&frame.world, &frame.world_hands, subject, look);
-    let shadow_only = casters.len();
-    objects.extend(casters);
     for o in &mut objects {
         o.shape = transform_shape(&o.shape, &to_cam);
         o.material.axes = o.material.axes.map(|a| to_cam.transform_vector(&a));
@@ -47,6 +37,17 @@ pub fn room_scene(frame: &EgoFrame, subject: &Subject, look: &Appearance, room: 
         ambient: room.ambient,
         shadow_only,
     }
+}
+
+/// The frame's room (camera frame) without a body to see: what the mesh body is composited
+/// over. The capsule body of `subject` on the frame's (relabelled) joints is there as
+/// shadow casters only, so the person's shadow falls on the floor and furniture.
+pub fn room_scene(frame: &EgoFrame, subject: &Subject, look: &Appearance, room: &Room) -> Scene {
+    let mut objects: Vec<Object> = room.objects.clone();
+    let casters = body_objects(&frame.world, &frame.world_hands, subject, look);
+    let shadow_only = casters.len();
+    objects.extend(casters);
+    in_camera_frame(frame, room, objects, shadow_only)
 }
 
 /// Body parts a joint's own surface may belong to, for the visibility test.
