@@ -676,6 +676,24 @@ pub(crate) mod tests {
         })
     }
 
+    /// `track` on `subject` with the default mount, no shake and the fingers at rest.
+    fn still_setup(
+        subject: &crate::Subject,
+        track: &egomocap_skeleton::mocap::body15::BodyTrack,
+    ) -> SequenceSetup {
+        SequenceSetup {
+            subject: subject.clone(),
+            mount: Mount::default(),
+            shake: Shake::none(track.body.len()),
+            hands: [
+                FingerMotion::Procedural(vec![]),
+                FingerMotion::Procedural(vec![]),
+            ],
+            fps: track.fps,
+            look: None,
+        }
+    }
+
     #[test]
     fn a_missing_model_is_an_error_naming_the_folder() {
         let e = MeshModel::load(Path::new("/nonexistent/bodymodel")).unwrap_err();
@@ -881,18 +899,7 @@ pub(crate) mod tests {
         }
         for (name, track) in tracks {
             let body = m.sample_body(&mut rng).unwrap();
-            let setup = SequenceSetup {
-                subject: body.subject.clone(),
-                mount: Mount::default(),
-                shake: Shake::none(track.body.len()),
-                hands: [
-                    FingerMotion::Procedural(vec![]),
-                    FingerMotion::Procedural(vec![]),
-                ],
-                fps: track.fps,
-                look: None,
-            };
-            let seq = ego_sequence(&track, &setup);
+            let seq = ego_sequence(&track, &still_setup(&body.subject, &track));
             let mut shift = [0.0f64; 15];
             for fr in &seq {
                 let posed = m.pose(&body, &fr.world, &fr.world_hands);
@@ -944,20 +951,7 @@ pub(crate) mod tests {
             .unwrap();
         assert!(n[sole].y < -0.5, "sole normal {:?}", n[sole]);
         let track = cmu_walk();
-        let seq = ego_sequence(
-            &track,
-            &SequenceSetup {
-                subject: body.subject.clone(),
-                mount: Mount::default(),
-                shake: Shake::none(track.body.len()),
-                hands: [
-                    FingerMotion::Procedural(vec![]),
-                    FingerMotion::Procedural(vec![]),
-                ],
-                fps: track.fps,
-                look: None,
-            },
-        );
+        let seq = ego_sequence(&track, &still_setup(&body.subject, &track));
         let fr = &seq[500];
         let posed = m.pose(&body, &fr.world, &fr.world_hands);
         for j in 0..15 {
