@@ -9,6 +9,21 @@ use ndarray::{Array1, Array2, Array3};
 
 use crate::*;
 
+/// `egomocap export --input INPUT --format FORMAT --out OUT` with `extra` after it.
+fn export(input: &Path, format: &str, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "export",
+        "--input",
+        p(input),
+        "--format",
+        format,
+        "--out",
+        p(out),
+    ];
+    args.extend_from_slice(extra);
+    egomocap(&args, "")
+}
+
 const F: usize = 24;
 
 /// A small deterministic generator (xorshift), uniform in [−1, 1].
@@ -221,19 +236,7 @@ fn export_bvh_reads_back_onto_the_poses_within_the_stated_fit_error() {
     let poses = dir.path().join("poses.npz");
     write_pose_file(&poses, 0.003, Some(25.0));
     let out = dir.path().join("take.bvh");
-    let o = egomocap(
-        &[
-            "export",
-            "--input",
-            p(&poses),
-            "--format",
-            "bvh",
-            "--out",
-            p(&out),
-            "--json",
-        ],
-        "",
-    );
+    let o = export(&poses, "bvh", &out, &["--json"]);
     says(&o, true, "fit error: mean");
     assert!(
         stderr(&o).contains("25 frames/s (the file's rate)"),
@@ -287,22 +290,7 @@ fn export_bvh_reads_back_onto_the_poses_within_the_stated_fit_error() {
     assert!(worst_excess < 1.0, "{worst_excess}");
     // --fps overrides the file's rate; the unit changes the numbers, not the motion.
     let mm = dir.path().join("take-mm.bvh");
-    let o = egomocap(
-        &[
-            "export",
-            "--input",
-            p(&poses),
-            "--format",
-            "bvh",
-            "--out",
-            p(&mm),
-            "--fps",
-            "50",
-            "--bvh-unit",
-            "mm",
-        ],
-        "",
-    );
+    let o = export(&poses, "bvh", &mm, &["--fps", "50", "--bvh-unit", "mm"]);
     says(&o, true, "50 frames/s (--fps)");
     let m2 = Bvh::from_path(&mm).unwrap();
     assert!((m2.fps() - 50.0).abs() < 1e-9);
@@ -312,20 +300,7 @@ fn export_bvh_reads_back_onto_the_poses_within_the_stated_fit_error() {
     assert!((m2.positions[7][k] - motion.positions[7][k1]).norm() < 1e-5);
     // A BVH in the camera's own axes would stand on its head: refused, saying why.
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&poses),
-                "--format",
-                "bvh",
-                "--out",
-                p(&mm),
-                "--axes",
-                "camera",
-            ],
-            "",
-        ),
+        &export(&poses, "bvh", &mm, &["--axes", "camera"]),
         false,
         "a BVH is Y up",
     );
@@ -397,18 +372,7 @@ fn export_csv_and_json_read_back_equal_to_the_poses() {
     let (body, left, right) = write_pose_file(&poses, 0.003, Some(30.0));
     let out = dir.path().join("poses.csv");
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&poses),
-                "--format",
-                "csv",
-                "--out",
-                p(&out),
-            ],
-            "",
-        ),
+        &export(&poses, "csv", &out, &[]),
         true,
         "camera (x right, y down, z forward) axes",
     );
@@ -462,21 +426,7 @@ fn export_csv_and_json_read_back_equal_to_the_poses() {
     }
     // Y up: (−x, −y, z); --body-only drops the hands' columns.
     let up = dir.path().join("up.csv");
-    let o = egomocap(
-        &[
-            "export",
-            "--input",
-            p(&poses),
-            "--format",
-            "csv",
-            "--out",
-            p(&up),
-            "--axes",
-            "y-up",
-            "--body-only",
-        ],
-        "",
-    );
+    let o = export(&poses, "csv", &up, &["--axes", "y-up", "--body-only"]);
     says(&o, true, "y-up");
     let (h2, r2) = read_csv(&up);
     assert_eq!(h2.len(), 3 + 15 * 3 + 15);
@@ -493,22 +443,7 @@ fn export_csv_and_json_read_back_equal_to_the_poses() {
 
     // JSON: the documented schema, numbers exactly the file's float32 values.
     let js = dir.path().join("poses.json");
-    says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&poses),
-                "--format",
-                "json",
-                "--out",
-                p(&js),
-            ],
-            "",
-        ),
-        true,
-        "wrote",
-    );
+    says(&export(&poses, "json", &js, &[]), true, "wrote");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&js).unwrap()).unwrap();
     assert_eq!(v["format"], "egomocap-poses");
@@ -604,18 +539,7 @@ fn pose_files_numpy_saved_as_float64_or_float16_are_read_and_non_finite_values_n
     );
     let js = dir.path().join("np.json");
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&path),
-                "--format",
-                "json",
-                "--out",
-                p(&js),
-            ],
-            "",
-        ),
+        &export(&path, "json", &js, &[]),
         true,
         "60 frames/s (the file's rate)",
     );
@@ -643,18 +567,7 @@ fn pose_files_numpy_saved_as_float64_or_float16_are_read_and_non_finite_values_n
     let nan = dir.path().join("nan.npz");
     numpy_savez(&nan, &[("body", numpy_npy("<f8", &shape, &f8))]);
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&nan),
-                "--format",
-                "csv",
-                "--out",
-                p(&js),
-            ],
-            "",
-        ),
+        &export(&nan, "csv", &js, &[]),
         false,
         "nan.npz: `body`: NaN at index [3, 6, 1]",
     );
@@ -663,18 +576,7 @@ fn pose_files_numpy_saved_as_float64_or_float16_are_read_and_non_finite_values_n
     let f8: Vec<u8> = bad.iter().flat_map(|v| v.to_le_bytes()).collect();
     numpy_savez(&nan, &[("body", numpy_npy("<f8", &shape, &f8))]);
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&nan),
-                "--format",
-                "csv",
-                "--out",
-                p(&js),
-            ],
-            "",
-        ),
+        &export(&nan, "csv", &js, &[]),
         false,
         "at index [3, 6, 1] is beyond float32's range",
     );
@@ -685,37 +587,11 @@ fn export_names_a_missing_or_garbled_input_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.csv");
     let missing = dir.path().join("missing.npz");
-    let o = egomocap(
-        &[
-            "export",
-            "--input",
-            p(&missing),
-            "--format",
-            "csv",
-            "--out",
-            p(&out),
-        ],
-        "",
-    );
+    let o = export(&missing, "csv", &out, &[]);
     says(&o, false, "missing.npz");
     let garbled = dir.path().join("garbled.npz");
     std::fs::write(&garbled, b"PK\x03\x04 but not really a zip").unwrap();
-    says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&garbled),
-                "--format",
-                "json",
-                "--out",
-                p(&out),
-            ],
-            "",
-        ),
-        false,
-        "garbled.npz",
-    );
+    says(&export(&garbled, "json", &out, &[]), false, "garbled.npz");
     // An npz without `body`: the field named.
     let nobody = dir.path().join("nobody.npz");
     numpy_savez(
@@ -723,18 +599,7 @@ fn export_names_a_missing_or_garbled_input_and_writes_nothing() {
         &[("fps", numpy_npy("<f4", "()", &30.0f32.to_le_bytes()))],
     );
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&nobody),
-                "--format",
-                "bvh",
-                "--out",
-                p(&out),
-            ],
-            "",
-        ),
+        &export(&nobody, "bvh", &out, &[]),
         false,
         "nobody.npz: no `body` array",
     );
@@ -743,38 +608,14 @@ fn export_names_a_missing_or_garbled_input_and_writes_nothing() {
     let data: Vec<u8> = (0..2 * 14 * 3).flat_map(|_| 0.5f32.to_le_bytes()).collect();
     numpy_savez(&wrong, &[("body", numpy_npy("<f4", "(2, 14, 3)", &data))]);
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&wrong),
-                "--format",
-                "csv",
-                "--out",
-                p(&out),
-            ],
-            "",
-        ),
+        &export(&wrong, "csv", &out, &[]),
         false,
         "wrong.npz: `body` has shape [2, 14, 3], want (2, 15, 3)",
     );
     let poses = dir.path().join("poses.npz");
     write_pose_file(&poses, 0.0, None);
     says(
-        &egomocap(
-            &[
-                "export",
-                "--input",
-                p(&poses),
-                "--format",
-                "csv",
-                "--out",
-                p(&out),
-                "--fps",
-                "0",
-            ],
-            "",
-        ),
+        &export(&poses, "csv", &out, &["--fps", "0"]),
         false,
         "--fps 0 must be a positive frame rate",
     );
@@ -885,18 +726,7 @@ fn predict_and_capture_flag_truncated_png_and_jpeg_frames_in_the_pose_file() {
     }
     // The export carries the flag.
     let csv_out = dir.path().join("poses.csv");
-    let o = egomocap(
-        &[
-            "export",
-            "--input",
-            p(&out),
-            "--format",
-            "csv",
-            "--out",
-            p(&csv_out),
-        ],
-        "",
-    );
+    let o = export(&out, "csv", &csv_out, &[]);
     says(&o, true, "2 of 4 frames are placeholders");
     let (head, rows) = read_csv(&csv_out);
     assert_eq!(head[3], "frame_valid");
