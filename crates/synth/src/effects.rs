@@ -121,6 +121,61 @@ impl CameraEffects {
     }
 }
 
+/// The lens and sensor of the real head-mounted camera beyond [`CameraEffects`]: the soft
+/// dark ring where the fisheye's image circle ends (real frames fall to near black over the
+/// outer few degrees of the field, not at a sharp edge) and the JPEG quality of the camera's
+/// stream. One setting per sequence, as a camera keeps its lens and encoder.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LensEffects {
+    /// Where the ring begins, as a share (0–1) of the field's half-angle (the widest ray angle
+    /// from the optical axis the calibration sees, [`crate::render::raycast::RayTable::widest_angle`]).
+    pub ring_start: f32,
+    /// Linear-light gain left at the field's edge (0 = black, 1 = no ring).
+    pub ring_floor: f32,
+    /// JPEG quality (1–100) the sequence's frames are encoded with.
+    pub jpeg_quality: u8,
+}
+
+impl LensEffects {
+    /// Random settings: the ring from 78–95 % of the half-angle, falling to 0–30 % of the
+    /// light at the edge; JPEG quality 60–95.
+    pub fn sample<R: Rng>(rng: &mut R) -> Self {
+        LensEffects {
+            ring_start: rng.gen_range(0.78..0.95),
+            ring_floor: rng.gen_range(0.0..0.3),
+            jpeg_quality: rng.gen_range(60..=95),
+        }
+    }
+
+    /// The ring's gain (linear light) for a unit camera-frame `ray` (z forward) in a field
+    /// whose half-angle is `field` radians: 1 up to [`LensEffects::ring_start`], then a
+    /// smoothstep down to [`LensEffects::ring_floor`] at the field's edge (and beyond).
+    pub fn ring_gain(&self, ray: &egomocap_skeleton::Joint, field: f64) -> f32 {
+        let share = ray.z.clamp(-1.0, 1.0).acos() / field.max(1e-9);
+        let start = f64::from(self.ring_start);
+        if share <= start {
+            return 1.0;
+        }
+        let t = ((share - start) / (1.0 - start).max(1e-9)).min(1.0);
+        let s = t * t * (3.0 - 2.0 * t);
+        (1.0 - (1.0 - f64::from(self.ring_floor)) * s) as f32
+    }
+
+    /// Darkens an RGB8 image (row-major, sRGB) in place by `gain(p)` (linear light) per pixel
+    /// `p`; pixels with gain 1 are left as they are, byte for byte.
+    pub fn darken(rgb: &mut [u8], gain: impl Fn(usize) -> f32) {
+        let linear = linear_table();
+        for (p, px) in rgb.chunks_exact_mut(3).enumerate() {
+            let g = gain(p);
+            if g < 1.0 {
+                for v in px {
+                    *v = srgb_byte(linear[usize::from(*v)] * g);
+                }
+            }
+        }
+    }
+}
+
 /// Rounds to the nearest level, clamped to 0..=255: after the clamp, adding ½ and truncating
 /// is `round` (halves up) without its libm call (1 % of the generator's time); it differs
 /// only for values within one float step below a half, which the sum rounds up.
@@ -172,6 +227,48 @@ mod tests {
 
     fn grey(w: usize, h: usize, v: u8) -> Vec<u8> {
         vec![v; 3 * w * h]
+    }
+
+    #[test]
+    fn the_ring_starts_where_set_and_reaches_its_floor_at_the_fields_edge() {
+        let lens = LensEffects {
+            ring_start: 0.8,
+            ring_floor: 0.2,
+            jpeg_quality: 80,
+        };
+        let field = 100f64.to_radians();
+        let ray = |deg: f64| {
+            let a = deg.to_radians();
+            egomocap_skeleton::Joint::new(a.sin(), 0.0, a.cos())
+        };
+        // Inside 80 % of 100°: untouched.
+        for deg in [0.0, 40.0, 79.9] {
+            assert_eq!(lens.ring_gain(&ray(deg), field), 1.0, "{deg}°");
+        }
+        // Halfway through the ring, smoothstep(0.5) = 0.5: 1 − 0.8 · 0.5 = 0.6.
+        assert!((lens.ring_gain(&ray(90.0), field) - 0.6).abs() < 1e-6);
+        // A quarter through: smoothstep(0.25) = 0.15625, 1 − 0.8 · 0.15625 = 0.875.
+        assert!((lens.ring_gain(&ray(85.0), field) - 0.875).abs() < 1e-6);
+        assert!((lens.ring_gain(&ray(100.0), field) - 0.2).abs() < 1e-6);
+        assert!((lens.ring_gain(&ray(110.0), field) - 0.2).abs() < 1e-6);
+        // Falling all the way through.
+        let g: Vec<f32> = (80..=100)
+            .map(|d| lens.ring_gain(&ray(d as f64), field))
+            .collect();
+        assert!(g.windows(2).all(|w| w[1] <= w[0]), "{g:?}");
+    }
+
+    #[test]
+    fn darkening_works_in_linear_light_and_leaves_gain_one_alone() {
+        // sRGB 188 is linear 0.5029; half of it is linear 0.2514, sRGB 137 (by the sRGB curve:
+        // 1.055 · 0.2514^(1/2.4) − 0.055 = 0.5385, · 255 = 137.3).
+        let mut img = vec![188u8; 3 * 4];
+        LensEffects::darken(&mut img, |p| if p < 2 { 1.0 } else { 0.5 });
+        assert_eq!(&img[..6], &[188; 6]);
+        assert_eq!(&img[6..], &[137; 6]);
+        let mut black = vec![255u8; 3];
+        LensEffects::darken(&mut black, |_| 0.0);
+        assert_eq!(black, vec![0; 3]);
     }
 
     #[test]

@@ -148,6 +148,11 @@ pub struct SynthGenerateArgs {
     /// Render without camera effects (exposure, white balance, blur, sensor noise).
     #[arg(long)]
     pub no_effects: bool,
+    /// Add the real head-mounted camera's lens and sensor: the soft dark ring where the image
+    /// circle ends, and JPEG quality 60-95 per sequence (drawn from its own stream: the labels
+    /// and everything else stay as without it).
+    #[arg(long)]
+    pub lens: bool,
     /// Render through this camera instead of the built-in 01_12 one: an OCamCalib calibration
     /// (EgoWholeMocap JSON or the toolbox's calib_results.txt), kept whole in meta.json, so
     /// that training on the dataset and predicting with the model use it too. The 256² renders

@@ -251,6 +251,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
             SynthBody::Capsules => BodyKind::Capsules,
             SynthBody::Mesh => BodyKind::Mesh,
         },
+        lens: args.lens,
     };
     if let Err(e) = settings.check() {
         return Err(match &args.calib {

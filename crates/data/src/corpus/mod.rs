@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 pub use build::{build, is_motion_file, BuildOptions};
 pub use dedup::{clip_distance_deg, DUPLICATE_CORRELATION, DUPLICATE_DEG};
 pub use kinds::{kind_of, KINDS};
-pub use stats::{pose_embedding, Stats, Tally};
+pub use stats::{pose_embedding, ShoulderLine, Stats, Tally};
 
 /// The corpus format's name in its manifest.
 pub const FORMAT: &str = "egomocap-motion-corpus";

@@ -33,6 +33,57 @@ pub struct Stats {
     pub kind_by_split: BTreeMap<String, BTreeMap<String, f64>>,
     /// Subjects per split.
     pub subjects_by_split: BTreeMap<String, Vec<String>>,
+    /// Where each naming family puts the shoulders relative to the neck (issue 46's label
+    /// shift: rigs disagree by up to 18 cm, so a renderer that draws one body must pick one).
+    pub shoulders_by_family: BTreeMap<String, ShoulderLine>,
+}
+
+/// A naming family's shoulder convention, frame-weighted over its clips' every frame.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ShoulderLine {
+    /// Mean angle between the neck → shoulder direction and the hips' midpoint → neck
+    /// direction, degrees: above 90 the shoulders sit below the neck point (the anatomical
+    /// neck base, as MakeHuman's `neck01` and most studio rigs put it), below 90 above it.
+    pub angle_deg: f64,
+    /// Mean height of the neck point above the shoulders along the hips → neck axis, metres
+    /// (negative: the shoulders are higher).
+    pub neck_above_shoulders_m: f64,
+    /// Mean neck → shoulder distance, metres.
+    pub neck_to_shoulder_m: f64,
+    /// Frames measured.
+    pub frames: usize,
+}
+
+impl ShoulderLine {
+    /// Sums one frame (mo2cap2 order: neck 0, shoulders 1 and 4, hips 7 and 11) into the
+    /// running totals; frames whose torso or shoulder vector vanishes are skipped.
+    fn add(&mut self, f: &[Joint; 15]) {
+        let Some(up) = (f[0] - (f[7] + f[11]) / 2.0).try_normalize(1e-9) else {
+            return;
+        };
+        let mut sum = [0.0; 3];
+        for s in [1, 4] {
+            let d = f[s] - f[0];
+            let Some(dir) = d.try_normalize(1e-9) else {
+                return;
+            };
+            sum[0] += dir.dot(&up).clamp(-1.0, 1.0).acos().to_degrees() / 2.0;
+            sum[1] += -d.dot(&up) / 2.0;
+            sum[2] += d.norm() / 2.0;
+        }
+        self.angle_deg += sum[0];
+        self.neck_above_shoulders_m += sum[1];
+        self.neck_to_shoulder_m += sum[2];
+        self.frames += 1;
+    }
+
+    /// Turns the totals into means.
+    fn finish(&mut self) {
+        let n = self.frames.max(1) as f64;
+        self.angle_deg /= n;
+        self.neck_above_shoulders_m /= n;
+        self.neck_to_shoulder_m /= n;
+    }
 }
 
 impl Stats {
@@ -72,6 +123,18 @@ impl Stats {
             if !list.contains(&c.subject) {
                 list.push(c.subject.clone());
             }
+        }
+        for (clip, track) in corpus.manifest.clips.iter().zip(&corpus.tracks) {
+            let line = s
+                .shoulders_by_family
+                .entry(clip.family.clone())
+                .or_default();
+            for f in &track.body {
+                line.add(f);
+            }
+        }
+        for line in s.shoulders_by_family.values_mut() {
+            line.finish();
         }
         s.subjects = subjects.len();
         s
@@ -144,6 +207,45 @@ fn project(rows: &[Vec<f64>], splits: &[Split]) -> (Vec<(f64, f64, Split)>, f64)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shoulder_line_is_measured_from_the_torso() {
+        // Hips at ±0.1 m, neck 0.5 m above their midpoint, shoulders 0.15 m out and 0.05 m
+        // below the neck: angle = 90° + atan(0.05 / 0.15) = 108.43°, the neck 0.05 m above.
+        let mut f = [Joint::zeros(); 15];
+        f[7] = Joint::new(-0.1, 0.0, 0.0);
+        f[11] = Joint::new(0.1, 0.0, 0.0);
+        f[0] = Joint::new(0.0, 0.5, 0.0);
+        f[1] = Joint::new(-0.15, 0.45, 0.0);
+        f[4] = Joint::new(0.15, 0.45, 0.0);
+        let mut line = ShoulderLine::default();
+        line.add(&f);
+        // A frame with the shoulders above the neck by as much: 71.57°, −0.05 m.
+        let mut g = f;
+        g[1].y = 0.55;
+        g[4].y = 0.55;
+        line.add(&g);
+        // A degenerate frame (shoulder on the neck) is skipped, not averaged in as NaN.
+        let mut h = f;
+        h[1] = h[0];
+        line.add(&h);
+        line.finish();
+        assert_eq!(line.frames, 2);
+        let a = 90.0 + (0.05f64 / 0.15).atan().to_degrees();
+        let b = 90.0 - (0.05f64 / 0.15).atan().to_degrees();
+        assert!(
+            (line.angle_deg - (a + b) / 2.0).abs() < 1e-9,
+            "{}",
+            line.angle_deg
+        );
+        assert!(line.neck_above_shoulders_m.abs() < 1e-12);
+        assert!((line.neck_to_shoulder_m - 0.05f64.hypot(0.15)).abs() < 1e-12);
+        let mut one = ShoulderLine::default();
+        one.add(&f);
+        one.finish();
+        assert!((one.angle_deg - a).abs() < 1e-9);
+        assert!((one.neck_above_shoulders_m - 0.05).abs() < 1e-12);
+    }
 
     #[test]
     fn the_map_spreads_along_the_direction_of_most_variance() {

@@ -32,10 +32,18 @@ pub fn write_sequence(
     // Encoding in parallel: the last sequences of a run would otherwise encode alone on one
     // core (JPEG is about 15 % of the generator's work).
     let frame_path = |f: usize| img_dir.join(format!("{f:06}.jpg"));
+    // The sequence's camera may encode at its own quality (`SynthSettings::lens`), recorded in
+    // its info.json: reading it from there keeps the record and the encoding one value.
+    let quality = info
+        .pointer("/lens/jpeg_quality")
+        .and_then(serde_json::Value::as_u64)
+        .and_then(|q| u8::try_from(q).ok())
+        .filter(|q| (1..=100).contains(q))
+        .unwrap_or(JPEG_QUALITY);
     let jpegs: Vec<Vec<u8>> = images
         .par_iter()
         .enumerate()
-        .map(|(f, img)| encode_jpeg(&img.rgb, &frame_path(f)))
+        .map(|(f, img)| encode_jpeg(&img.rgb, &frame_path(f), quality))
         .collect::<Result<_, _>>()?;
     for (f, (img, jpeg)) in images.iter().zip(&jpegs).enumerate() {
         let p = frame_path(f);
@@ -62,7 +70,7 @@ pub fn write_sequence(
                 let d = tmp.join("hands").join(name);
                 std::fs::create_dir_all(&d).map_err(io_err(&d))?;
                 let p = d.join(format!("{f:06}.jpg"));
-                std::fs::write(&p, encode_jpeg(crop, &p)?).map_err(io_err(&p))?;
+                std::fs::write(&p, encode_jpeg(crop, &p, quality)?).map_err(io_err(&p))?;
             }
         }
     }
@@ -77,12 +85,12 @@ pub fn write_sequence(
     std::fs::rename(&tmp, &dest).map_err(io_err(&dest))
 }
 
-/// JPEG quality of the frames (4:2:0 chroma).
+/// JPEG quality of the frames (4:2:0 chroma) unless the sequence's camera sets its own.
 pub const JPEG_QUALITY: u8 = 95;
 
 /// Encodes a frame as JPEG in memory (the `jpeg-encoder` crate: about 4× faster than `image`'s
 /// encoder here, which was 9 % of the generator's time).
-fn encode_jpeg(rgb: &image::RgbImage, path: &Path) -> Result<Vec<u8>, DatasetError> {
+fn encode_jpeg(rgb: &image::RgbImage, path: &Path, quality: u8) -> Result<Vec<u8>, DatasetError> {
     let mut bytes = Vec::new();
     let invalid = |e: jpeg_encoder::EncodingError| DatasetError::Invalid {
         path: path.to_path_buf(),
@@ -98,7 +106,7 @@ fn encode_jpeg(rgb: &image::RgbImage, path: &Path) -> Result<Vec<u8>, DatasetErr
             message: format!("{} pixels is too high for JPEG", rgb.height()),
         })?,
     );
-    jpeg_encoder::Encoder::new(&mut bytes, JPEG_QUALITY)
+    jpeg_encoder::Encoder::new(&mut bytes, quality)
         .encode(rgb.as_raw(), w, h, jpeg_encoder::ColorType::Rgb)
         .map_err(invalid)?;
     Ok(bytes)

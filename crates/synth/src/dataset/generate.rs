@@ -12,7 +12,7 @@ use super::{
     SequenceLabels, SynthSettings,
 };
 use crate::appearance::Appearance;
-use crate::effects::CameraEffects;
+use crate::effects::{CameraEffects, LensEffects};
 use crate::finger_jitter::FingerJitter;
 use crate::frame::{frame_scene, render_frame, room_scene, visibility, visibility_mesh};
 use crate::hand::{HandClip, HandPose};
@@ -65,6 +65,9 @@ fn change_procedural_hands(
 }
 
 /// The per-sequence random generator: depends on the seed and the sequence index only.
+/// Mixed into the seed for the lens's stream ([`SynthSettings::lens`]).
+const LENS_STREAM: u64 = 0x1e45_0000_0000_0000;
+
 fn sequence_rng(seed: u64, index: usize) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(index as u64 + 1);
@@ -269,6 +272,16 @@ pub fn generate_sequence(
         CameraEffects::none()
     };
     let noise_seed: u64 = rng.gen();
+    // The lens draws from its own stream, so a dataset without it is unchanged.
+    let lens = settings
+        .lens
+        .then(|| LensEffects::sample(&mut sequence_rng(settings.seed ^ LENS_STREAM, index)));
+    let field = rays.widest_angle();
+    let ring: Option<Vec<f32>> = lens.map(|l| {
+        (0..rays.width * rays.height)
+            .map(|p| rays.centre_ray(p).map_or(0.0, |r| l.ring_gain(&r, field)))
+            .collect()
+    });
     let cam = settings.render_camera();
     let render_cam = RenderCamera::new(settings);
     let mut labels = SequenceLabels::new(frames);
@@ -295,6 +308,10 @@ pub fn generate_sequence(
         };
         let mut noise = ChaCha8Rng::seed_from_u64(noise_seed);
         noise.set_stream(f as u64);
+        // The lens's ring darkens the light before the sensor adds its noise.
+        if let Some(gain) = &ring {
+            LensEffects::darken(&mut r.rgb, |p| gain[p]);
+        }
         effects.apply(&mut r.rgb, r.width, |p| rays.inside(p), &mut noise);
         let (w, h) = (r.width as u32, r.height as u32);
         let depth_mm = settings.depth.then(|| {
@@ -336,6 +353,12 @@ pub fn generate_sequence(
                 let mut noise = ChaCha8Rng::seed_from_u64(noise_seed);
                 noise.set_stream((frames * (1 + side) + f) as u64);
                 let width = crop.rgb.width() as usize;
+                // A crop's rays are camera-frame rays, so the ring falls where the fisheye's does.
+                if let Some(l) = lens {
+                    LensEffects::darken(&mut crop.rgb, |p| {
+                        table.centre_ray(p).map_or(0.0, |r| l.ring_gain(&r, field))
+                    });
+                }
                 effects.apply(&mut crop.rgb, width, |p| table.inside(p), &mut noise);
                 if let Some(c) = labels.crops.as_mut() {
                     c.set(f, side, &crop, hand);
@@ -405,6 +428,10 @@ pub fn generate_sequence(
         "subject_girth": setup.subject.girth,
         "mount": { "forward_m": setup.mount.forward, "up_m": setup.mount.up, "pitch_deg": setup.mount.pitch_deg, "yaw_deg": setup.mount.yaw_deg, "roll_deg": setup.mount.roll_deg },
     });
+    if let Some(l) = lens {
+        // write_sequence encodes the frames at the quality recorded here.
+        info["lens"] = serde_json::json!(l);
+    }
     if let (Some((_, body)), Some(dress)) = (&person, &dress) {
         let sh = &body.shape;
         info["body"] = serde_json::json!({
@@ -461,6 +488,74 @@ mod tests {
         let mark = ib.as_object_mut().unwrap().remove(key);
         assert_eq!(ia, ib, "sequence {i}: {key} may change only the poses");
         (la, lb, mark)
+    }
+
+    #[test]
+    fn the_lens_darkens_only_the_image_circles_edge_and_sets_the_jpeg_quality() {
+        let plain = mocap_only();
+        let lensed = SynthSettings {
+            lens: true,
+            ..plain.clone()
+        };
+        let rays = ray_table(&plain).unwrap();
+        let field = rays.widest_angle();
+        let src = sources();
+        for i in 0..2 {
+            let (la, lb, mark) = with_option(&plain, &lensed, "lens", i);
+            assert_eq!(la, lb, "sequence {i}: the lens changes no label");
+            let lens: LensEffects = serde_json::from_value(mark.expect("info.lens")).unwrap();
+            assert!((60..=95).contains(&lens.jpeg_quality));
+            let (a, _, _) = generate_sequence(&plain, &src, &[], &rays, i);
+            let (b, _, _) = generate_sequence(&lensed, &src, &[], &rays, i);
+            let (mut ring, mut darker) = (0usize, 0usize);
+            for (fa, fb) in a.iter().zip(&b) {
+                for p in 0..rays.width * rays.height {
+                    let (pa, pb) = (
+                        &fa.rgb.as_raw()[3 * p..3 * p + 3],
+                        &fb.rgb.as_raw()[3 * p..3 * p + 3],
+                    );
+                    let Some(r) = rays.centre_ray(p) else {
+                        assert_eq!(pa, pb);
+                        continue;
+                    };
+                    // The share of the field, computed apart from ring_gain.
+                    let share = r.z.acos() / field;
+                    if share <= f64::from(lens.ring_start) {
+                        assert_eq!(pa, pb, "sequence {i} pixel {p} inside the ring's start");
+                    } else {
+                        ring += 1;
+                        assert!(
+                            pa.iter().zip(pb).all(|(x, y)| y <= x),
+                            "pixel {p} brightened"
+                        );
+                        darker += usize::from(pa != pb);
+                    }
+                }
+            }
+            assert!(
+                ring > 0 && darker * 2 > ring,
+                "sequence {i}: {darker} of {ring} ring pixels darker"
+            );
+            // The frames are written at the sequence's quality: a lower one makes smaller files.
+            let dir = tempfile::tempdir().unwrap();
+            let (_, lab, info) = generate_sequence(&lensed, &src, &[], &rays, i);
+            let mut low = info.clone();
+            low["lens"]["jpeg_quality"] = 20.into();
+            write_sequence(dir.path(), 0, &b, &lab, &info).unwrap();
+            write_sequence(dir.path(), 1, &b, &lab, &low).unwrap();
+            let size = |k: usize| {
+                std::fs::metadata(dir.path().join(sequence_name(k)).join("images/000000.jpg"))
+                    .unwrap()
+                    .len()
+            };
+            assert!(
+                size(1) < size(0),
+                "quality 20: {} bytes, {}: {}",
+                size(1),
+                lens.jpeg_quality,
+                size(0)
+            );
+        }
     }
 
     #[test]

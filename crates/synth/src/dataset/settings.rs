@@ -133,6 +133,14 @@ pub struct SynthSettings {
     /// motions and mounts are those of the capsule dataset of the same seed.
     #[serde(default, skip_serializing_if = "is_capsules")]
     pub body: BodyKind,
+    /// The real head-mounted camera's lens and sensor ([`crate::effects::LensEffects`]: the
+    /// dark ring at the image circle's edge, JPEG quality 60–95 per sequence), on top of
+    /// [`SynthSettings::effects`]. Drawn from a stream of its own and applied after the
+    /// render, so the labels and the rest of every sequence are as without it; `false` (and a
+    /// `meta.json` without the key) leaves the dataset byte-identical to one made before the
+    /// option.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub lens: bool,
 }
 
 /// Which motions [`sample_motion`] draws.
@@ -194,6 +202,7 @@ impl SynthSettings {
             face_actions: 0.0,
             camera: None,
             body: BodyKind::Capsules,
+            lens: false,
         }
     }
 

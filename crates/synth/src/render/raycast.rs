@@ -179,6 +179,16 @@ impl RayTable {
         self.seen.get(p).copied().unwrap_or(false)
     }
 
+    /// The field's half-angle: the widest angle (radians) between the optical axis (+z) and
+    /// a pixel's centre ray, 0 for a table that sees nothing.
+    pub fn widest_angle(&self) -> f64 {
+        self.centre
+            .iter()
+            .flatten()
+            .map(|r| r.z.clamp(-1.0, 1.0).acos())
+            .fold(0.0, f64::max)
+    }
+
     /// The ray through pixel `p`'s centre (row-major index); `None` outside the field of view.
     pub fn centre_ray(&self, p: usize) -> Option<Joint> {
         self.centre.get(p).copied().flatten()

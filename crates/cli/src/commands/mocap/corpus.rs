@@ -127,6 +127,19 @@ fn print_stats(c: &Corpus, s: &Stats) {
     print_table("source", &s.by_source);
     print_table("kind of motion", &s.by_kind);
     print_table("naming family", &s.by_family);
+    println!(
+        "\n{:<28} {:>9} {:>16} {:>14}",
+        "shoulders by family", "angle (°)", "neck above (cm)", "neck–shoulder"
+    );
+    for (family, l) in &s.shoulders_by_family {
+        println!(
+            "{family:<28} {:>9.1} {:>16.1} {:>11.1} cm",
+            l.angle_deg,
+            100.0 * l.neck_above_shoulders_m,
+            100.0 * l.neck_to_shoulder_m
+        );
+    }
+    println!("  (angle between neck → shoulder and hips → neck; above 90° the shoulders are below the neck point)");
     println!("\nsplits (by subject):");
     print_splits(s);
     for split in [Split::Validation, Split::Test] {
