@@ -156,21 +156,12 @@ fn patch_grid_writes_reference_pixels() {
 #[test]
 fn undistort_writes_the_mosaic_and_overlay() {
     let dir = tempfile::tempdir().unwrap();
-    let demo = dir.path().join("demo");
-    let o = egomocap(&["demo", "--out", p(&demo), "--samples", "1"], "");
-    assert!(o.status.success(), "{}", stderr(&o));
-    for f in [
-        "fisheye.png",
-        "patches_network.png",
-        "patches_full.png",
-        "patches_detail.png",
-        "patch_grid_overlay.png",
-        "body_prediction.png",
-        "body_side_view.png",
-    ] {
-        assert!(demo.join(f).exists(), "demo wrote no {f}");
-    }
-    let fisheye = demo.join("fisheye.png");
+    // The demo's checkered room through the 01_12 lens (the demo itself runs in pinned.rs).
+    let fisheye = dir.path().join("fisheye.png");
+    egomocap_geometry::pattern::Scene::checker_room()
+        .render(&egomocap_geometry::OcamCalib::builtin_01_12(), 1)
+        .save(&fisheye)
+        .unwrap();
     let (mosaic, overlay) = (dir.path().join("m.png"), dir.path().join("o.png"));
     let c = calib("fisheye.calibration_01_12.json");
     let o = egomocap(

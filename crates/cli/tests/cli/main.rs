@@ -14,6 +14,7 @@ mod export;
 mod hands;
 mod import_mediapipe;
 mod official;
+mod pinned;
 mod prior;
 mod synth;
 
