@@ -85,6 +85,30 @@ fn no_module_cycle_beyond_the_known_ones() {
     assert!(problems.is_empty(), "\n{}", problems.join("\n"));
 }
 
+/// Issue 49: the binary's command modules only parse, call the libraries and print; what two
+/// of them share lives in the binary's leaf modules, so no command module names another (nor
+/// `commands` itself, which dispatches to them).
+#[test]
+fn no_command_module_of_the_binary_names_another() {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let graph = ModuleGraph::from_root(&here.join("../cli/src/main.rs")).unwrap();
+    let mut named = Vec::new();
+    for (from, tos) in graph.edges() {
+        let [first, command, ..] = from.as_slice() else {
+            continue;
+        };
+        if first != "commands" {
+            continue;
+        }
+        for to in tos {
+            if to.first().is_some_and(|m| m == "commands") && to.get(1) != Some(command) {
+                named.push(format!("{} names {}", display(&from), display(&to)));
+            }
+        }
+    }
+    assert!(named.is_empty(), "\n{}", named.join("\n"));
+}
+
 #[test]
 fn the_list_format_reads_back() {
     let k = known_cycles("# c\n\nnets: a, b::c  # why\ncli: x,y\n");

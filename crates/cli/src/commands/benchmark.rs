@@ -4,15 +4,15 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use clap::Parser;
 use egomocap_data::benchmark::{
     Benchmark, BenchmarkError, BenchmarkKind, Layout, Predictions, Report, Table,
 };
 use egomocap_nets::posefile::Poses;
-use egomocap_nets::predict::to_poses;
+use egomocap_pipeline::frames::{for_each_batch, InputFrame};
+use egomocap_pipeline::refine::{PriorOptions, Refiner, RefinerSettings};
 use ndarray::{Array3, Array4, ArrayD, Axis};
 
-use crate::args::{EvalBenchmarkArgs, RefineMethod, RefineOptions};
+use crate::args::EvalBenchmarkArgs;
 use crate::bad_input;
 
 /// What one row is scored on: the body `(F, 15, 3)` and the hands `(F, 2, 21, 3)`, metres.
@@ -239,37 +239,32 @@ fn from_networks(
     bench: &Benchmark,
     args: &EvalBenchmarkArgs,
 ) -> Result<(Option<Scored>, Option<Scored>, String)> {
-    use super::body::{for_each_batch, frames_camera_for, load_model, note_other_lens};
-    let model = load_model(&args.model)?;
-    let (camera, camera_name) = frames_camera_for(args.calib.as_deref(), &args.root, &model)?;
-    note_other_lens(&model, &camera);
-    let model = model
-        .with_camera(&camera)
-        .map_err(|e| bad_input!("{camera_name}: {e}"))?;
     let hands = has_hands(bench.kind);
+    let body = crate::load::body_model(&args.model)?;
     let stage = match hands {
-        true => Some(
-            super::hands::hand_stage(&args.hands, &args.detector)?
-                .with_camera(camera)
-                .map_err(|e| bad_input!("{camera_name}: {e}"))?,
-        ),
+        true => Some(crate::load::hand_stage(&args.hands, &args.detector)?),
         false => None,
     };
-    let frames: Vec<(PathBuf, String)> = bench
+    let (pipeline, camera_name) =
+        crate::load::for_frames(body, stage, args.calib.as_deref(), &args.root)?;
+    let frames: Vec<InputFrame> = bench
         .frames
         .iter()
-        .map(|f| (f.image.clone(), frame_name(&args.root, &f.image)))
+        .map(|f| InputFrame {
+            path: f.image.clone(),
+            name: frame_name(&args.root, &f.image),
+        })
         .collect();
     let mut parts = Vec::new();
-    for_each_batch(&frames, args.model.batch, false, 0, |b| {
+    let pb = crate::progress::bar(frames.len() as u64, "frames");
+    for_each_batch::<anyhow::Error>(&frames, args.model.batch, false, 0, |b| {
         if let Some(fb) = b.frames {
-            parts.push(match &stage {
-                Some(stage) => super::body::whole_body_poses(&model, stage, fb)?,
-                None => to_poses(&model.predict_images(&fb.inputs), fb.names),
-            });
+            parts.push(pipeline.predict_poses(&fb)?);
         }
+        pb.set_position(b.frames_done as u64);
         Ok(true)
     })?;
+    pb.finish_and_clear();
     let poses = Poses::concat(&parts).map_err(|e| anyhow::anyhow!("{e}"))?;
     let shown = |w: &Option<PathBuf>| {
         w.as_ref()
@@ -277,7 +272,7 @@ fn from_networks(
     };
     let mut by = format!(
         "body network {} ({}), camera {camera_name}",
-        model.config.name,
+        pipeline.body().config.name,
         shown(&args.model.weights)
     );
     if hands {
@@ -290,21 +285,23 @@ fn from_networks(
     let (single, _) = rows_of(bench.kind, &poses);
     let mut written = poses.clone();
     let refined = if args.refine {
-        let mut options = refine_defaults();
-        options.weights = args.prior_weights.clone();
-        options.seed = args.prior_seed;
-        if let Some(k) = args.prior_samples {
-            options.samples = k;
+        if let Some(fps) = args.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
+            return Err(bad_input!("--fps {fps} must be a positive frame rate"));
         }
-        let refiner = super::prior::Refiner::new(
-            RefineMethod::Diffusion,
-            &options,
-            &poses,
-            args.fps,
-            None,
-            None,
-            None,
-        )?;
+        let mut prior_options = PriorOptions {
+            seed: args.prior_seed,
+            ..PriorOptions::default()
+        };
+        if let Some(k) = args.prior_samples {
+            prior_options.samples = k;
+        }
+        let settings = RefinerSettings {
+            prior: prior_options,
+            fps: args.fps,
+            ..RefinerSettings::default()
+        };
+        let prior = egomocap_pipeline::refine::load_prior(args.prior_weights.as_deref())?;
+        let refiner = Refiner::new(&settings, Some(&prior), poses.fps)?;
         let out = refiner.refine_all(&poses);
         by += &format!(", prior {}", shown(&args.prior_weights));
         let (_, refined) = rows_of(bench.kind, &out);
@@ -318,14 +315,4 @@ fn from_networks(
         eprintln!("wrote {} ({} frames)", path.display(), written.frames());
     }
     Ok((single, refined, by))
-}
-
-/// `refine`'s defaults for the prior's settings (`egomocap refine --help`).
-fn refine_defaults() -> RefineOptions {
-    #[derive(Parser)]
-    struct Defaults {
-        #[command(flatten)]
-        options: RefineOptions,
-    }
-    Defaults::parse_from(["refine"]).options
 }

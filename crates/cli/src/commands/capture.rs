@@ -1,22 +1,31 @@
-//! `egomocap capture`: frames to refined whole-body poses in one command — `predict
-//! whole-body`, then `refine`, then (with `--sheet`) `view` — each stage run as its own command
-//! would run it, with its defaults, so the pose files are those of the commands run one by one.
+//! `egomocap capture`: frames to refined whole-body poses in one command, through
+//! `egomocap_pipeline::Pipeline` — the shipped networks over the frames (`predict whole-body`'s
+//! defaults), the shipped prior's refinement (`refine`'s defaults), then (with `--sheet`) the
+//! contact sheet of `view --side` — so the pose files are those of the commands run one by one.
 
-use std::ffi::OsString;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
-use anyhow::Result;
-use clap::Parser;
+use anyhow::{Context, Result};
 use egomocap_nets::posefile::Poses;
+use egomocap_pipeline::frames::{in_order, input_frames};
+use egomocap_pipeline::hands::HandStage;
+use egomocap_pipeline::refine::{content_hash, Refiner, RefinerSettings};
+use egomocap_pipeline::resume::RunEnd;
 
-use crate::args::{CaptureArgs, Cli};
+use crate::args::{CaptureArgs, PredictIoArgs, ViewArgs};
 use crate::bad_input;
+use crate::progress::{on_run_event, plain_bar, say_run_stopped};
+use crate::resumable::{run_key, say_wrote_whole_body};
+
+/// Frames per forward pass (`predict`'s default `--batch`).
+const BATCH: usize = 16;
 
 pub fn run(args: &CaptureArgs) -> Result<()> {
     let raw = unrefined_path(&args.out);
-    let frames: Vec<String> = super::body::input_frames(&args.input)?
+    let frames: Vec<String> = input_frames(&args.input)?
         .into_iter()
-        .map(|(_, name)| name)
+        .map(|f| f.name)
         .collect();
     // A finished first stage is kept: the refinement and the sheet are quick, the networks not.
     // It must come from the same frames, the same camera and the same device.
@@ -28,13 +37,6 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
             p.frames == frames
                 || (args.skip_bad && !p.frames.is_empty() && in_order(&p.frames, &frames))
         });
-    let with = |flag: &str, value: Option<&Path>| -> Vec<OsString> {
-        value.map_or(vec![], |v| vec![flag.into(), v.into()])
-    };
-    // The frames' rate goes to both stages: recorded by `predict`, used by `refine`.
-    let fps_args: Vec<OsString> = args
-        .fps
-        .map_or(vec![], |f| vec!["--fps".into(), f.to_string().into()]);
     if reuse {
         eprintln!(
             "1/{}: using the poses of every frame already in {} (delete it to predict again)",
@@ -47,54 +49,97 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
             stages(args),
             frames.len()
         );
-        let mut argv: Vec<OsString> = vec![
-            "predict".into(),
-            "whole-body".into(),
-            "--input".into(),
-            args.input.clone().into(),
-            "--out".into(),
-            raw.clone().into(),
-        ];
-        argv.extend(with("--calib", args.calib.as_deref()));
-        if args.skip_bad {
-            argv.push("--skip-bad".into());
-        }
-        argv.extend(fps_args.clone());
-        stage(argv)?;
+        predict(args, &raw)?;
         crate::io::write_atomic(&key_path, |tmp| {
             std::fs::write(tmp, &made_with).map_err(anyhow::Error::from)
         })?;
     }
     eprintln!("2/{}: refined over time by the motion prior", stages(args));
-    let mut argv: Vec<OsString> = vec![
-        "refine".into(),
-        "--input".into(),
-        raw.clone().into(),
-        "--out".into(),
-        args.out.clone().into(),
-    ];
-    argv.extend(fps_args);
-    stage(argv)?;
+    refine(args, &raw)?;
     if let Some(sheet) = &args.sheet {
         eprintln!("3/3: the contact sheet");
-        let mut argv: Vec<OsString> = vec![
-            "view".into(),
-            "--pred".into(),
-            args.out.clone().into(),
-            "--input".into(),
-            args.input.clone().into(),
-            "--out".into(),
-            sheet.clone().into(),
-            "--side".into(),
-        ];
-        argv.extend(with("--calib", args.calib.as_deref()));
-        stage(argv)?;
+        let w = crate::sheet::write(&ViewArgs {
+            pred: args.out.clone(),
+            input: args.input.clone(),
+            out: sheet.clone(),
+            tiles: 12,
+            each: None,
+            calib: args.calib.clone(),
+            truth: false,
+            side: true,
+        })?;
+        eprintln!(
+            "wrote {} ({} frames, camera {})",
+            sheet.display(),
+            w.tiles,
+            w.camera_name
+        );
     }
     eprintln!(
         "wrote {} (refined; before refinement: {})",
         args.out.display(),
         raw.display()
     );
+    Ok(())
+}
+
+/// The shipped networks (`predict whole-body`'s defaults) over the frames, written to `raw`.
+fn predict(args: &CaptureArgs, raw: &Path) -> Result<()> {
+    let body = egomocap_nets::predict::BodyModel::shipped()?;
+    let (pipeline, camera_name) = crate::load::for_frames(
+        body,
+        Some(HandStage::shipped()?),
+        args.calib.as_deref(),
+        &args.input,
+    )?;
+    let io = PredictIoArgs {
+        input: args.input.clone(),
+        out: raw.to_path_buf(),
+        calib: args.calib.clone(),
+        json: false,
+        fps: args.fps,
+        skip_bad: args.skip_bad,
+        stop_after: None,
+    };
+    let key = run_key("capture", &io, &[]);
+    if let Some(poses) = crate::resumable::predict(&pipeline, &io, BATCH, key)? {
+        say_wrote_whole_body(raw, &poses, &pipeline, &camera_name);
+    }
+    Ok(())
+}
+
+/// The shipped prior's refinement (`refine`'s defaults) of `raw`, written to `args.out`.
+fn refine(args: &CaptureArgs, raw: &Path) -> Result<()> {
+    if let Some(fps) = args.fps.filter(|f| !(f.is_finite() && *f > 0.0)) {
+        return Err(bad_input!("--fps {fps} must be a positive frame rate"));
+    }
+    let poses = Poses::read(raw).map_err(|e| bad_input!("{e}"))?;
+    let settings = RefinerSettings {
+        fps: args.fps,
+        ..RefinerSettings::default()
+    };
+    let prior = egomocap_pipeline::refine::load_prior(None)?;
+    let refiner = Refiner::new(&settings, Some(&prior), poses.fps)?;
+    let bytes = std::fs::read(raw).with_context(|| format!("reading {}", raw.display()))?;
+    let key = format!(
+        "capture refine {} in {:?}\n{:016x}\n{settings:?}",
+        raw.display(),
+        std::env::current_dir().ok(),
+        content_hash(&bytes),
+    );
+    let bar = plain_bar(poses.frames() as u64);
+    let clock = Instant::now();
+    let end = refiner.refine_resumably(&poses, &args.out, key, None, &mut on_run_event(&bar));
+    bar.finish_and_clear();
+    match end? {
+        RunEnd::Finished(_) => eprintln!(
+            "refined {} frames in {} in {:.1} s",
+            poses.frames(),
+            crate::report::count(poses.sequences().len(), "sequence"),
+            clock.elapsed().as_secs_f64()
+        ),
+        RunEnd::Stopped { frames_done, dir } => say_run_stopped(frames_done, &dir, &args.out),
+    }
     Ok(())
 }
 
@@ -124,20 +169,6 @@ fn stages(args: &CaptureArgs) -> usize {
     }
 }
 
-/// Runs one stage as the command line would parse it (the device is already chosen).
-fn stage(argv: Vec<OsString>) -> Result<()> {
-    let cli = Cli::try_parse_from(std::iter::once(OsString::from("egomocap")).chain(argv))
-        .map_err(|e| bad_input!("{e}"))?;
-    super::run(cli.command)
-}
-
-/// Whether `part` is `all` with some names left out (as `--skip-bad` leaves out unreadable
-/// frames), order kept.
-fn in_order(part: &[String], all: &[String]) -> bool {
-    let mut rest = all.iter();
-    part.iter().all(|p| rest.any(|a| a == p))
-}
-
 /// `poses.npz` → `poses.unrefined.npz`, beside it.
 pub fn unrefined_path(out: &Path) -> PathBuf {
     let stem = out
@@ -151,16 +182,6 @@ pub fn unrefined_path(out: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn skipped_frames_keep_the_order() {
-        let all: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
-        let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-        assert!(in_order(&s(&["a", "c", "d"]), &all));
-        assert!(in_order(&all, &all));
-        assert!(!in_order(&s(&["c", "a"]), &all));
-        assert!(!in_order(&s(&["a", "e"]), &all));
-    }
 
     #[test]
     fn the_unrefined_file_sits_beside_the_output() {

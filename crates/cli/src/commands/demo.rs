@@ -41,7 +41,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         args.samples
     );
     let fisheye = Scene::checker_room().render(&cam, args.samples);
-    let grid = super::patch_grid::build(
+    let grid = crate::load::patch_grid(
         &cam,
         &GridArgs {
             patches: 16,
@@ -49,7 +49,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             half_extent: 0.2,
         },
     )?;
-    let pre = super::undistort::preprocess_for(&cam)?;
+    let pre = crate::pictures::preprocess_for(&cam)?;
     let masked = pre.crop_circle(&fisheye)?;
 
     let out = &args.out;
@@ -58,7 +58,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         (
             "patches_network.png",
             draw::zoom(
-                &super::undistort::mosaic(&pre, &masked, &grid, PatchSource::Network),
+                &crate::pictures::mosaic(&pre, &masked, &grid, PatchSource::Network),
                 3,
             ),
             "the 16×16 undistorted patches the network sees (256² input, 3× zoom)",
@@ -66,19 +66,19 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         (
             "patches_full.png",
             draw::zoom(
-                &super::undistort::mosaic(&pre, &masked, &grid, PatchSource::Full),
+                &crate::pictures::mosaic(&pre, &masked, &grid, PatchSource::Full),
                 3,
             ),
             "the same patches sampled from the full-resolution image (3× zoom)",
         ),
         (
             "patches_detail.png",
-            super::undistort::detail_sheet(&cam, &masked, &grid, &DETAIL_PICKS, 128)?,
+            crate::pictures::detail_sheet(&cam, &masked, &grid, &DETAIL_PICKS, 128)?,
             "16 patches across the image at 128² samples: every edge is straight",
         ),
         (
             "patch_grid_overlay.png",
-            super::undistort::overlay(&cam, &pre, &fisheye, &grid),
+            crate::pictures::overlay(&cam, &pre, &fisheye, &grid),
             "every patch's outline on the fisheye image",
         ),
     ];
@@ -99,7 +99,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             bvh_scale: None,
             joint_map: None,
         };
-        super::mocap::view(
+        crate::pictures::motion_sheet(
             &motion,
             &path,
             6,
@@ -178,16 +178,17 @@ fn side_view(
 }
 
 fn body_network(out: &std::path::Path) -> Result<()> {
-    use egomocap_nets::predict::BodyModel;
     use egomocap_skeleton::metrics::{SequenceMetrics, SkeletonKind};
     use egomocap_synth::dataset::{generate_sequence, ray_table, SynthSettings};
-    let model = match BodyModel::shipped() {
-        Ok(m) => m,
+    // The shipped networks and prior, as `capture` runs them.
+    let pipeline = match egomocap_pipeline::Pipeline::shipped() {
+        Ok(p) => p,
         Err(e) => {
-            println!("(skipping the body network: {e})");
+            println!("(skipping the networks: {e})");
             return Ok(());
         }
     };
+    let model = pipeline.body();
     let settings = SynthSettings::procedural_only(3, 60, 2024, 2, true);
     let rays = ray_table(&settings)?;
     let input_cam = network_input_camera()?;
@@ -299,8 +300,13 @@ fn body_network(out: &std::path::Path) -> Result<()> {
         m.mpjpe * 1000.0,
         m.pa_mpjpe * 1000.0
     );
-    hands(out, &model, &hand_frames)?;
-    refinement(out, &sequences)
+    if let Some(stage) = pipeline.hands() {
+        hands(out, model, stage, &hand_frames)?;
+    }
+    if let Some(prior) = pipeline.prior() {
+        refinement(out, prior, &sequences)?;
+    }
+    Ok(())
 }
 
 /// The built-in 01_12 camera as the 256² network input sees it (§1.5's crop and resize).
@@ -324,20 +330,11 @@ struct HandFrame {
 fn hands(
     out: &std::path::Path,
     body: &egomocap_nets::predict::BodyModel,
+    stage: &egomocap_pipeline::HandStage,
     frames: &[HandFrame],
 ) -> Result<()> {
-    use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
-    use egomocap_pipeline::hands::{CropSource, HandStage, WRISTS};
+    use egomocap_pipeline::hands::{CropSource, WRISTS};
     use egomocap_skeleton::metrics::{joint_errors, pa_joint_errors};
-    let stage = match (HandDetectorModel::shipped(), HandPoseModel::shipped()) {
-        (Ok(d), Ok(p)) => HandStage::new(d, p)
-            .with_recrop(Some(egomocap_pipeline::hands::DEFAULT_HAND_RECROP))
-            .map_err(|e| anyhow::anyhow!(e))?,
-        (Err(e), _) | (_, Err(e)) => {
-            println!("(skipping the hands: {e})");
-            return Ok(());
-        }
-    };
     if frames.is_empty() {
         println!("(no demo frame had both hands in view: skipping the hands)");
         return Ok(());
@@ -435,20 +432,14 @@ fn hands(
 /// error per frame before and after.
 fn refinement(
     out: &std::path::Path,
+    prior: &egomocap_nets::prior::PriorModel,
     sequences: &[(
         Vec<egomocap_nets::predict::Prediction>,
         Vec<Vec<egomocap_skeleton::Joint>>,
     )],
 ) -> Result<()> {
     use egomocap_nets::prior::features::WHOLE;
-    use egomocap_nets::prior::{Observation, PriorModel, RefineSettings};
-    let prior = match PriorModel::shipped() {
-        Ok(p) => p,
-        Err(e) => {
-            println!("(skipping the refinement: {e})");
-            return Ok(());
-        }
-    };
+    use egomocap_nets::prior::{Observation, RefineSettings};
     let err = |a: &[f32; 3], b: &egomocap_skeleton::Joint| {
         ((f64::from(a[0]) - b.x).powi(2)
             + (f64::from(a[1]) - b.y).powi(2)
@@ -479,7 +470,7 @@ fn refinement(
             hands_missing: true,
         };
         let refined = egomocap_nets::prior::refine::refine(
-            &prior,
+            prior,
             &ob,
             &RefineSettings {
                 seed: i as u64,

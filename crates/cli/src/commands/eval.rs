@@ -2,24 +2,17 @@
 //! and `egomocap eval poses`: a pose file against its synthetic dataset's labels.
 
 use anyhow::Result;
-use egomocap_skeleton::joints::{BODY_NAMES, HAND_NAMES};
+use egomocap_skeleton::joints::BODY_NAMES;
 use egomocap_skeleton::metrics::SkeletonKind;
 use egomocap_skeleton::SequenceMetrics;
-use serde_json::{json, Value};
 
 use crate::args::{EvalArgs, EvalPosesArgs, SkeletonArg};
 use crate::bad_input;
 use crate::io;
+use crate::report::{metrics_json, metrics_table};
 
+/// `egomocap eval --pred --gt` (the subcommands of `eval` are their own modules').
 pub fn run(args: &EvalArgs) -> Result<()> {
-    match &args.what {
-        Some(crate::args::EvalCommand::Body(body)) => return super::body::eval(body),
-        Some(crate::args::EvalCommand::Prior(p)) => return super::prior::eval(p),
-        Some(crate::args::EvalCommand::Hands(h)) => return super::hands::eval(h),
-        Some(crate::args::EvalCommand::Poses(p)) => return eval_poses(p),
-        Some(crate::args::EvalCommand::Benchmark(b)) => return super::benchmark::run(b),
-        None => {}
-    }
     let (Some(pred_path), Some(gt_path)) = (&args.pred, &args.gt) else {
         return Err(bad_input!("--pred and --gt are required"));
     };
@@ -32,95 +25,15 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let metrics = SequenceMetrics::evaluate(&pred, &gt, kind)
         .map_err(|e| bad_input!("{:?} vs {:?}: {e}", pred_path, gt_path))?;
     if args.json {
-        println!("{}", serde_json::to_string(&to_json(&metrics, kind))?);
+        println!("{}", serde_json::to_string(&metrics_json(&metrics, kind))?);
     } else {
-        print!("{}", table(&metrics, kind));
+        print!("{}", metrics_table(&metrics, kind));
     }
     Ok(())
 }
 
-fn names(kind: SkeletonKind) -> &'static [&'static str] {
-    match kind {
-        SkeletonKind::Body => &BODY_NAMES,
-        SkeletonKind::Hand => &HAND_NAMES,
-    }
-}
-
-pub(crate) fn mm(v: f64) -> f64 {
-    v * 1000.0
-}
-
-/// `{"mpjpe_mm", "pa_mpjpe_mm", "ba_mpjpe_mm" (body only), "frames", "skeleton", "per_joint"}`.
-pub fn to_json(m: &SequenceMetrics, kind: SkeletonKind) -> Value {
-    let per_joint: Vec<Value> = names(kind)
-        .iter()
-        .enumerate()
-        .map(|(j, name)| {
-            let mut v = json!({
-                "joint": name,
-                "mpjpe_mm": mm(m.per_joint_mpjpe[j]),
-                "pa_mpjpe_mm": mm(m.per_joint_pa_mpjpe[j]),
-            });
-            if let Some(ba) = &m.per_joint_ba_mpjpe {
-                v["ba_mpjpe_mm"] = json!(mm(ba[j]));
-            }
-            v
-        })
-        .collect();
-    let mut out = json!({
-        "mpjpe_mm": mm(m.mpjpe),
-        "pa_mpjpe_mm": mm(m.pa_mpjpe),
-    });
-    if let Some(ba) = m.ba_mpjpe {
-        out["ba_mpjpe_mm"] = json!(mm(ba));
-    }
-    out["frames"] = json!(m.frames);
-    out["skeleton"] = json!(match kind {
-        SkeletonKind::Body => "body",
-        SkeletonKind::Hand => "hand",
-    });
-    out["per_joint"] = Value::Array(per_joint);
-    out
-}
-
-/// A human-readable table in millimetres.
-pub fn table(m: &SequenceMetrics, kind: SkeletonKind) -> String {
-    let mut s = String::new();
-    let (label, note) = match kind {
-        SkeletonKind::Body => ("body, 15 joints", "MPJPE on camera-frame positions"),
-        SkeletonKind::Hand => (
-            "hand, 21 joints",
-            "MPJPE after aligning the wrists (joint 0)",
-        ),
-    };
-    s += &format!("{} frames, {label}; {note}; millimetres\n", m.frames);
-    s += &format!("  MPJPE     {:8.2}\n", mm(m.mpjpe));
-    s += &format!("  PA-MPJPE  {:8.2}\n", mm(m.pa_mpjpe));
-    if let Some(ba) = m.ba_mpjpe {
-        s += &format!("  BA-MPJPE  {:8.2}\n", mm(ba));
-    }
-    s += &format!("\n  {:<16}{:>9}{:>10}", "joint", "MPJPE", "PA-MPJPE");
-    if m.ba_mpjpe.is_some() {
-        s += &format!("{:>10}", "BA-MPJPE");
-    }
-    s.push('\n');
-    for (j, name) in names(kind).iter().enumerate() {
-        s += &format!(
-            "  {:<16}{:>9.2}{:>10.2}",
-            name,
-            mm(m.per_joint_mpjpe[j]),
-            mm(m.per_joint_pa_mpjpe[j])
-        );
-        if let Some(ba) = &m.per_joint_ba_mpjpe {
-            s += &format!("{:>10.2}", mm(ba[j]));
-        }
-        s.push('\n');
-    }
-    s
-}
-
 /// `egomocap eval poses`: a pose file against the labels of the dataset it was predicted from.
-fn eval_poses(args: &EvalPosesArgs) -> Result<()> {
+pub fn eval_poses(args: &EvalPosesArgs) -> Result<()> {
     use egomocap_pipeline::score::{labelled_frames, score};
     let poses = egomocap_nets::posefile::Poses::read(&args.pred).map_err(|e| bad_input!("{e}"))?;
     let ds = egomocap_synth::reader::Dataset::open(&args.data).map_err(|e| bad_input!("{e}"))?;
@@ -147,7 +60,7 @@ fn poses_table(
         pred.display(),
         data.display(),
         s.frames,
-        super::count(s.sequences, "sequence")
+        crate::report::count(s.sequences, "sequence")
     );
     let accel = |b: &BodyScores| b.accel_error_mm.map_or("—".into(), |a| format!("{a:.2}"));
     t += &format!(

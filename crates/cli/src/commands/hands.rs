@@ -7,33 +7,26 @@ use egomocap_nets::hands::detector_train::{
     detected_keypoints, evaluate_detector, in_view_samples,
 };
 use egomocap_nets::hands::in_view_calibration::InViewCalibration;
-use egomocap_nets::hands::model::{HandDetectorModel, HandPoseModel};
+use egomocap_nets::hands::model::HandDetectorModel;
 use egomocap_nets::hands::train::{
     evaluate_pose, train_hand_pose, DetectorCrops, HandPoseEvaluation, HandTrainSettings,
 };
 use egomocap_nets::hands::{HandPoseConfig, HAND_JOINTS};
 use egomocap_pipeline::evaluate::evaluate_stage;
-use egomocap_pipeline::hands::{HandStage, InViewSource};
 use egomocap_skeleton::joints::HAND_NAMES;
 use egomocap_synth::hand_crops::BoxJitter;
 use egomocap_synth::reader::Dataset;
 
-use egomocap_nets::hands::detector_train::{
-    read_detector_log, train_hand_detector, DetectorTrainSettings,
-};
+use egomocap_nets::hands::detector_train::{train_hand_detector, DetectorTrainSettings};
 use egomocap_nets::hands::HandDetectorConfig;
 use egomocap_nets::train::TrainEnd;
 
-use super::train::{
-    check_schedule, init_weights, mm_loss_curve, save_curve, say_stopped, step_bar, Bar, LogKind,
-    StopAfter,
-};
-use crate::args::{
-    CalibrateDetectorArgs, DetectorWeightsArgs, EvalHandsArgs, HandWeightsArgs,
-    TrainHandDetectorArgs, TrainHandPoseArgs,
-};
+use crate::args::{CalibrateDetectorArgs, EvalHandsArgs, TrainHandDetectorArgs, TrainHandPoseArgs};
 use crate::bad_input;
+use crate::curves::{detector_loss_curve, mm_loss_curve};
 use crate::io::write_atomic;
+use crate::load::{detector_model, hand_model, hand_stage};
+use crate::progress::{check_schedule, init_weights, say_stopped, step_bar, Bar, StopAfter};
 
 fn open(dir: &std::path::Path, what: &str) -> Result<Dataset> {
     let ds = Dataset::open(dir).map_err(|e| bad_input!("{what} {}: {e}", dir.display()))?;
@@ -352,23 +345,6 @@ pub fn calibrate_detector(args: &CalibrateDetectorArgs) -> Result<()> {
     Ok(())
 }
 
-/// `RUN/loss.png` of a detector run: training keypoint error per step and the validation
-/// keypoint error, calibrated pixels on a log scale.
-pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> {
-    let log = read_detector_log(run)?;
-    let train: Vec<(f64, f64)> = log
-        .iter()
-        .filter_map(|e| e.keypoint_px.map(|v| (e.step as f64, v)))
-        .collect();
-    let val: Vec<(f64, f64)> = log
-        .iter()
-        .filter_map(|e| e.val_keypoint_px.map(|v| (e.step as f64, v)))
-        .collect();
-    let png = run.join("loss.png");
-    save_curve(&png, &train, &val, LogKind::Detector.text())?;
-    Ok(png)
-}
-
 /// Which detector found the keypoints kept in a run's `detections/` folder, and on which
 /// frames.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -447,48 +423,6 @@ fn cached_detections(
             })
         })
         .collect())
-}
-
-/// The detector of `--detector-weights`, else the shipped one.
-pub fn detector_model(args: &DetectorWeightsArgs) -> Result<HandDetectorModel> {
-    match &args.detector_weights {
-        Some(w) => HandDetectorModel::load(w).map_err(|e| bad_input!("{e}")),
-        None => HandDetectorModel::shipped().map_err(|e| bad_input!("{e}")),
-    }
-}
-
-/// The hands stage: detector and hand-pose network.
-pub fn hand_stage(pose: &HandWeightsArgs, detector: &DetectorWeightsArgs) -> Result<HandStage> {
-    let stage = HandStage::new(detector_model(detector)?, hand_model(pose)?)
-        .with_flip_test(detector.detector_flip_test)
-        .with_turn_test(pose.hand_turn_test)
-        .map_err(|e| bad_input!("--hand-turn-test: {e}"))?
-        .with_recrop((pose.hand_recrop != 0.0).then_some(pose.hand_recrop))
-        .map_err(|e| bad_input!("--hand-recrop: {e}"))?
-        .with_in_view(InViewSource::parse(&pose.in_view).map_err(|e| bad_input!("--in-view: {e}"))?)
-        .with_crops_from_input(pose.hand_crops_from == crate::args::CropsFrom::Input);
-    let stage = match pose.hand_model {
-        crate::args::HandModel::Egomocap => stage,
-        // MediaPipe's network saw sharp photographs: its crops come from the full frames
-        // wherever they are given, whatever --hand-crops-from says.
-        crate::args::HandModel::Mediapipe => stage
-            .with_crops_from_input(false)
-            .with_mediapipe(super::import_mediapipe::landmark_net(pose)?),
-    };
-    match detector.box_enlarge {
-        Some(f) => stage
-            .with_box_enlarge(f)
-            .map_err(|e| bad_input!("--box-enlarge: {e}")),
-        None => Ok(stage),
-    }
-}
-
-/// The hand-pose model of `--hand-weights`, else the shipped one.
-pub fn hand_model(args: &HandWeightsArgs) -> Result<HandPoseModel> {
-    match &args.hand_weights {
-        Some(w) => HandPoseModel::load(w).map_err(|e| bad_input!("{e}")),
-        None => HandPoseModel::shipped().map_err(|e| bad_input!("{e}")),
-    }
 }
 
 pub fn eval(args: &EvalHandsArgs) -> Result<()> {
@@ -595,7 +529,7 @@ pub fn eval(args: &EvalHandsArgs) -> Result<()> {
         let stage = hand_stage(&args.model, &args.detector)?
             .with_camera(ds.camera())
             .map_err(|e| bad_input!("{}: {e}", args.data.display()))?;
-        let body = super::body::load_model(&args.body)?
+        let body = crate::load::body_model(&args.body)?
             .with_camera(&ds.camera())
             .map_err(|e| bad_input!("{}: {e}", args.data.display()))?;
         let pb = indicatif::ProgressBar::new(frames.len() as u64);

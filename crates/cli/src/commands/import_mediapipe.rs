@@ -82,18 +82,6 @@ pub fn run(args: &ImportMediapipeHandsArgs) -> Result<()> {
     Ok(())
 }
 
-/// MediaPipe's landmark network for `--hand-model mediapipe`: `--mediapipe-model DIR`, else
-/// the one built into the binary.
-pub fn landmark_net(args: &crate::args::HandWeightsArgs) -> Result<HandLandmarkNet> {
-    let device = egomocap_nets::compute::device();
-    match &args.mediapipe_model {
-        Some(dir) => HandLandmarkNet::load(&dir.join(PLAN_FILE), &dir.join(WEIGHTS_FILE), &device)
-            .map_err(|e| bad_input!("--mediapipe-model: {e}")),
-        None => egomocap_tflite::shipped::hand_landmarks(&device)
-            .map_err(|e| bad_input!("--hand-model mediapipe: {e}")),
-    }
-}
-
 fn from_wheel(wheel: &Path) -> Result<Source> {
     let bytes = std::fs::read(wheel).map_err(|e| bad_input!("{}: {e}", wheel.display()))?;
     let wheel_sha = sha256(&bytes);

@@ -1,4 +1,6 @@
-//! One module per subcommand.
+//! One module per subcommand; each parses nothing itself, calls the libraries and prints. No
+//! command module names another: what two commands share is in the crate's leaf modules
+//! (`load`, `progress`, `report`, `resumable`, `sheet`, `curves`, `motions`, `io`).
 
 mod benchmark;
 mod body;
@@ -12,7 +14,6 @@ mod import_mediapipe;
 mod import_official;
 mod mocap;
 mod models;
-mod partial;
 mod patch_grid;
 mod prior;
 mod synth;
@@ -22,7 +23,7 @@ mod view;
 
 use anyhow::Result;
 
-use crate::args::Command;
+use crate::args::{Command, EvalCommand, TrainCommand};
 
 /// Runs a parsed command.
 pub fn run(command: Command) -> Result<()> {
@@ -31,9 +32,20 @@ pub fn run(command: Command) -> Result<()> {
         Command::Camera(cmd) => camera::run(cmd),
         Command::PatchGrid(args) => patch_grid::run(&args),
         Command::Undistort(args) => undistort::run(&args),
-        Command::Eval(args) => eval::run(&args),
+        Command::Eval(args) => match &args.what {
+            Some(EvalCommand::Body(a)) => body::eval(a),
+            Some(EvalCommand::Prior(a)) => prior::eval(a),
+            Some(EvalCommand::Hands(a)) => hands::eval(a),
+            Some(EvalCommand::Poses(a)) => eval::eval_poses(a),
+            Some(EvalCommand::Benchmark(a)) => benchmark::run(a),
+            None => eval::run(&args),
+        },
         Command::Mocap(cmd) => mocap::run(cmd),
         Command::Synth(args) => synth::run(args),
+        Command::Train(TrainCommand::Prior(args)) => prior::train(&args),
+        Command::Train(TrainCommand::HandPose(args)) => hands::train(&args),
+        Command::Train(TrainCommand::HandDetector(args)) => hands::train_detector(&args),
+        Command::Train(TrainCommand::CalibrateDetector(args)) => hands::calibrate_detector(&args),
         Command::Train(cmd) => train::run(cmd),
         Command::Predict(crate::args::PredictCommand::Body(args)) => body::predict(&args),
         Command::Predict(crate::args::PredictCommand::WholeBody(args)) => {
@@ -48,24 +60,5 @@ pub fn run(command: Command) -> Result<()> {
         Command::Import(crate::args::ImportCommand::MediapipeHands(args)) => {
             import_mediapipe::run(&args)
         }
-    }
-}
-
-/// `n` and `noun`, plural unless `n` is 1: "1 sequence", "3 sequences".
-pub fn count(n: usize, noun: &str) -> String {
-    if n == 1 {
-        format!("1 {noun}")
-    } else {
-        format!("{n} {noun}s")
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn counts_say_one_or_many() {
-        assert_eq!(super::count(1, "sequence"), "1 sequence");
-        assert_eq!(super::count(0, "sequence"), "0 sequences");
-        assert_eq!(super::count(40, "frame"), "40 frames");
     }
 }

@@ -2,16 +2,15 @@
 
 use anyhow::Result;
 use egomocap_geometry::preprocess::Preprocess;
-use egomocap_geometry::{PatchGrid, PatchGridSpec};
+use egomocap_geometry::PatchGrid;
 use ndarray::{ArrayD, IxDyn};
 
-use crate::args::{GridArgs, PatchGridArgs};
-use crate::bad_input;
-use crate::io::{self, Camera};
+use crate::args::PatchGridArgs;
+use crate::io;
 
 pub fn run(args: &PatchGridArgs) -> Result<()> {
     let cam = io::camera(&args.calib)?;
-    let grid = build(&cam, &args.grid)?;
+    let grid = crate::load::patch_grid(&cam, &args.grid)?;
     let array = to_array(&grid, args.normalised);
     io::write_npy(&args.out, &array)?;
     if let Some(path) = &args.frames {
@@ -65,32 +64,6 @@ fn spacing_summary(grid: &PatchGrid, input_side: u32) -> Option<String> {
         at(0.1) / per_input,
         at(0.9) / per_input,
     ))
-}
-
-/// Builds the grid of `args` for `cam`, with argument errors reported as bad input.
-pub fn build(cam: &Camera, args: &GridArgs) -> Result<PatchGrid> {
-    if args.patches == 0 || args.patch_size == 0 {
-        return Err(bad_input!("--patches and --patch-size must be at least 1"));
-    }
-    if args.patches * args.patch_size > 4096 {
-        return Err(bad_input!(
-            "--patches × --patch-size = {} is larger than 4096",
-            args.patches * args.patch_size
-        ));
-    }
-    if !(args.half_extent.is_finite() && args.half_extent > 0.0 && args.half_extent < 10.0) {
-        return Err(bad_input!(
-            "--half-extent {} must lie in (0, 10)",
-            args.half_extent
-        ));
-    }
-    let spec = PatchGridSpec {
-        patches: args.patches,
-        patch_size: args.patch_size,
-        half_extent: args.half_extent,
-    };
-    spec.build(cam)
-        .map_err(|e| bad_input!("cannot build the patch grid: {e}"))
 }
 
 /// `[n, 3, 3]`: each patch's rotation `[right | down | ray]` (columns), camera frame.

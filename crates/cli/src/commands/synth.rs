@@ -4,15 +4,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use egomocap_skeleton::joints::{BODY_CHAINS, BODY_NAMES, HAND_CHAINS};
-use egomocap_skeleton::mocap::body15::extract;
-use egomocap_skeleton::mocap::leap::{LeapTake, LeapWrist, Side as LeapSide};
-use egomocap_skeleton::mocap::{load_motion, LoadOptions};
+use egomocap_skeleton::mocap::leap::LeapWrist;
 use egomocap_synth::dataset::{
     generate_sequence, ray_table, read_meta, sequence_done, sequence_name, write_or_check_meta,
-    write_sequence, BodyKind, MotionSource, RenderSize, SequenceLabels, SynthSettings,
-    BUILTIN_CALIBRATION,
+    write_sequence, BodyKind, RenderSize, SequenceLabels, SynthSettings, BUILTIN_CALIBRATION,
 };
-use egomocap_synth::hand::HandClip;
 use egomocap_synth::hand_crops::HandCropSettings;
 use image::{Rgb, RgbImage};
 use rand::SeedableRng;
@@ -45,125 +41,6 @@ pub fn run(args: SynthArgs) -> Result<()> {
         Some(SynthCommand::Merge { shards, out }) => merge(&shards, &out),
         None => generate(&args.generate),
     }
-}
-
-/// What [`motion_files`] finds: each motion file with whether it was named itself (not found
-/// in a folder), and the DeepMimic character files.
-struct FoundMotions {
-    files: Vec<(PathBuf, bool)>,
-    characters: Vec<PathBuf>,
-}
-
-/// Motion files under `paths` (folders searched recursively), sorted so runs are repeatable.
-fn motion_files(paths: &[PathBuf]) -> Result<FoundMotions> {
-    let mut out = Vec::new();
-    let mut characters = Vec::new();
-    let mut stack: Vec<(PathBuf, bool)> = paths.iter().map(|p| (p.clone(), true)).collect();
-    while let Some((p, named)) = stack.pop() {
-        if p.is_dir() {
-            for e in std::fs::read_dir(&p).with_context(|| format!("reading {p:?}"))? {
-                stack.push((e?.path(), false));
-            }
-        } else if !p.exists() {
-            return Err(bad_input!("motion {p:?} does not exist"));
-        } else if p.file_name().is_some_and(|n| n == "char_humanoid3d.txt") {
-            characters.push(p);
-        } else if named || egomocap_data::corpus::is_motion_file(&p) {
-            out.push((p, named));
-        }
-    }
-    out.sort();
-    out.dedup();
-    characters.sort();
-    Ok(FoundMotions {
-        files: out,
-        characters,
-    })
-}
-
-pub(crate) fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
-    let paths = if paths.is_empty() {
-        let default = PathBuf::from("../shared/data/mocap");
-        if !default.exists() {
-            return Err(bad_input!(
-                "no --motions given and ../shared/data/mocap does not exist"
-            ));
-        }
-        vec![default]
-    } else {
-        paths.to_vec()
-    };
-    let FoundMotions { files, characters } = motion_files(&paths)?;
-    if files.is_empty() {
-        return Err(bad_input!(
-            "no motion files (.bvh, .fbx, .amc, humanoid3d_*.txt) under {paths:?}"
-        ));
-    }
-    let mut sources = Vec::with_capacity(files.len());
-    for (f, named) in &files {
-        // A DeepMimic clip whose character file is not beside it (deepmimic-long/) takes the
-        // one found in the folders searched.
-        let options = LoadOptions {
-            character: (!f.with_file_name("char_humanoid3d.txt").exists())
-                .then(|| characters.first().cloned())
-                .flatten(),
-            ..LoadOptions::default()
-        };
-        let loaded = load_motion(f, &options)
-            .map_err(anyhow::Error::from)
-            .and_then(|m| Ok(extract(&m)?));
-        match loaded {
-            Ok(track) => sources.push(MotionSource {
-                name: f
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                track,
-            }),
-            Err(e) if *named => return Err(e),
-            // A file found in a folder that cannot be used is named and left out, as
-            // `mocap corpus build` lists it.
-            Err(e) => eprintln!("left out {}: {e:#}", f.display()),
-        }
-    }
-    if sources.is_empty() {
-        return Err(bad_input!("no usable motion under {paths:?}"));
-    }
-    Ok(sources)
-}
-
-/// Both hands of every Leap take under `paths` (files, or folders of `.csv` files; sorted, so
-/// runs are repeatable), each wrist placed as `wrist` says.
-pub(crate) fn load_hand_clips(paths: &[PathBuf], wrist: LeapWrist) -> Result<Vec<HandClip>> {
-    let mut files = Vec::new();
-    for p in paths {
-        if p.is_dir() {
-            for e in std::fs::read_dir(p).with_context(|| format!("reading {p:?}"))? {
-                let f = e?.path();
-                if f.extension().is_some_and(|x| x.eq_ignore_ascii_case("csv")) {
-                    files.push(f);
-                }
-            }
-        } else if p.exists() {
-            files.push(p.clone());
-        } else {
-            return Err(bad_input!("hand take {p:?} does not exist"));
-        }
-    }
-    files.sort();
-    let mut clips = Vec::new();
-    for f in &files {
-        let take = LeapTake::from_path_with(f, wrist)?;
-        clips.extend(
-            [LeapSide::Left, LeapSide::Right]
-                .into_iter()
-                .filter_map(|s| HandClip::from_leap(&take, s)),
-        );
-    }
-    if !paths.is_empty() && clips.is_empty() {
-        return Err(bad_input!("no usable hand takes under {paths:?}"));
-    }
-    Ok(clips)
 }
 
 fn generate(args: &SynthGenerateArgs) -> Result<()> {
@@ -204,21 +81,25 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     let camera = match &args.calib {
         None => None,
         Some(path) => {
-            let camera = super::body::load_ocam(path)?;
+            let camera = crate::load::ocam(path)?;
             // The built-in camera given as its file leaves meta.json as it was without --calib.
             (camera != egomocap_geometry::OcamCalib::builtin_01_12()).then_some(camera)
         }
     };
     let (sources, motion_names) = match &args.corpus {
-        Some(dir) => corpus_sources(&egomocap_data::corpus::Corpus::read(dir)?, dir, args.split)?,
+        Some(dir) => crate::motions::corpus_sources(
+            &egomocap_data::corpus::Corpus::read(dir)?,
+            dir,
+            args.split,
+        )?,
         None => {
-            let sources = load_sources(&args.motions)?;
+            let sources = crate::motions::load_sources(&args.motions)?;
             let names = sources.iter().map(|s| s.name.clone()).collect();
             (sources, names)
         }
     };
     let leap_wrist = LeapWrist::from(args.leap_wrist);
-    let hand_clips = load_hand_clips(&args.hands, leap_wrist)?;
+    let hand_clips = crate::motions::load_hand_clips(&args.hands, leap_wrist)?;
     let settings = SynthSettings {
         sequences: args.sequences,
         frames: args.frames,
@@ -305,7 +186,7 @@ fn generate(args: &SynthGenerateArgs) -> Result<()> {
     let secs = start.elapsed().as_secs_f64();
     eprintln!(
         "wrote {frames} frames in {} to {out:?} ({:.1} frames/s including encoding)",
-        super::count(todo.len(), "sequence"),
+        crate::report::count(todo.len(), "sequence"),
         frames as f64 / secs.max(1e-9)
     );
     Ok(())
@@ -639,29 +520,6 @@ fn stats(dir: &Path) -> Result<()> {
     let v = json!({"sequences": seqs.len(), "frames": frames, "camera": camera, "left_hand_visible": vis_left / n, "right_hand_visible": vis_right / n, "body": per_joint});
     println!("{}", serde_json::to_string_pretty(&v)?);
     Ok(())
-}
-
-/// The clips of one split of a corpus as the generator's sources
-/// ([`egomocap_synth::dataset::corpus_sources`]), and the names `meta.json` records.
-pub(crate) fn corpus_sources(
-    corpus: &egomocap_data::corpus::Corpus,
-    dir: &Path,
-    split: egomocap_data::corpus::Split,
-) -> Result<(Vec<MotionSource>, Vec<String>)> {
-    let sources = egomocap_synth::dataset::corpus_sources(corpus, split)
-        .map_err(|e| bad_input!("{}: {e}", dir.display()))?;
-    let clips: Vec<_> = corpus.split(split).collect();
-    let names = vec![format!(
-        "corpus {} ({} split: {} clips, {:.1} min, {} slots)",
-        std::fs::canonicalize(dir)
-            .unwrap_or_else(|_| dir.to_path_buf())
-            .display(),
-        split.name(),
-        clips.len(),
-        clips.iter().map(|(c, _)| c.seconds()).sum::<f64>() / 60.0,
-        sources.len()
-    )];
-    Ok((sources, names))
 }
 
 /// `synth merge`: copies every shard's sequences into `out`, after checking that all shards

@@ -1,142 +1,22 @@
 //! `egomocap eval prior`: every refinement method on the simulated and the recorded benches.
 
-use super::train::{motions, names};
-use super::*;
+use anyhow::Result;
+use egomocap_nets::prior::data::{Corpus, CorpusSettings};
+use egomocap_nets::prior::features::WholeBody;
+use egomocap_nets::prior::simulate::{error_autocorrelation, slow_error};
+use egomocap_nets::prior::{Mapping, RefineSettings, Sampler};
+use egomocap_pipeline::bench::{
+    passes, prediction_benches, run_bench, simulated_bench, SLOW_ERROR_SIGMAS,
+};
+use egomocap_pipeline::refine::{mapping_name, Method};
+use serde_json::json;
 
-/// A test set: truth and observations per sequence.
-pub(super) struct Bench {
-    truth: Vec<Vec<WholeBody>>,
-    observed: Vec<Observation>,
-    /// Whether the observations carry hand estimates.
-    hands: bool,
-}
-
-pub(super) fn simulated_bench(corpus: &Corpus, seed: u64) -> Bench {
-    let m = ErrorModel::default();
-    let observed = corpus
-        .sequences
-        .iter()
-        .enumerate()
-        .map(|(i, t)| simulate(t, &m, seed, i as u64 + 1))
-        .collect();
-    Bench {
-        truth: corpus.sequences.clone(),
-        observed,
-        hands: true,
-    }
-}
-
-/// The estimates of a pose file against a dataset's labels, sequence by sequence (the pose
-/// file's sequences, docs/pose-file.md): the truth, the observations, and whether those have
-/// hands. The dataset must be at the prior's frame rate `prior_fps`: these sequences are scored or
-/// learned from frame by frame, as the prior sees them.
-pub(super) fn paired_sequences(
-    pred: &Path,
-    data: &Path,
-    prior_fps: f64,
-) -> Result<(Vec<Vec<WholeBody>>, Vec<Observation>, bool)> {
-    let poses = Poses::read(pred).map_err(|e| bad_input!("{e}"))?;
-    let ds = Dataset::open(data).map_err(|e| bad_input!("{e}"))?;
-    let fps = ds.meta.settings.fps;
-    if !egomocap_nets::prior::resample::same_rate(fps, prior_fps) {
-        return Err(bad_input!(
-            "{}: {fps} frames/s, the prior {prior_fps}: use a dataset rendered at the prior's \
-             rate (`synth --fps {prior_fps}`)",
-            data.display()
-        ));
-    }
-    let labels =
-        labelled_frames(&poses, &ds, data).map_err(|e| bad_input!("{}: {e}", pred.display()))?;
-    let hands = poses.left_hand.is_some() && poses.right_hand.is_some();
-    let (mut truths, mut observed) = (vec![], vec![]);
-    for r in poses.sequences() {
-        truths.push(
-            labels[r.clone()]
-                .iter()
-                .map(|l| whole_body_of(&l.body, &l.hands[0], &l.hands[1]))
-                .collect(),
-        );
-        observed.push(observation(&poses, r));
-    }
-    Ok((truths, observed, hands))
-}
-
-/// The body network's predictions of a dataset against its labels, split into two benches
-/// (even and odd sequences: tuning, testing).
-pub(super) fn prediction_benches(
-    pred: &Path,
-    data: &Path,
-    prior_fps: f64,
-) -> Result<(Bench, Bench)> {
-    let (truths, observed, hands) = paired_sequences(pred, data, prior_fps)?;
-    let mut benches = [
-        Bench {
-            truth: vec![],
-            observed: vec![],
-            hands,
-        },
-        Bench {
-            truth: vec![],
-            observed: vec![],
-            hands,
-        },
-    ];
-    for (i, (t, o)) in truths.into_iter().zip(observed).enumerate() {
-        let b = &mut benches[1 - i % 2];
-        b.truth.push(t);
-        b.observed.push(o);
-    }
-    let [tune, test] = benches;
-    if test.truth.is_empty() || tune.truth.is_empty() {
-        return Err(bad_input!(
-            "{}: fewer than two sequences; nothing to tune the baselines on",
-            pred.display()
-        ));
-    }
-    Ok((tune, test))
-}
-
-pub(super) fn run_bench(
-    model: Option<&PriorModel>,
-    bench: &Bench,
-    method: Method,
-    base: &RefineSettings,
-) -> (MotionScores, f64) {
-    let clock = Instant::now();
-    let pred: Vec<Vec<WholeBody>> = bench
-        .observed
-        .iter()
-        .enumerate()
-        .map(|(i, ob)| {
-            let s = RefineSettings {
-                seed: base.seed.wrapping_add(i as u64),
-                ..base.clone()
-            };
-            run_method(model, ob, method, &s)
-        })
-        .collect();
-    let secs = clock.elapsed().as_secs_f64();
-    let frames: usize = bench.truth.iter().map(|t| t.len()).sum();
-    (
-        score(&pred, &bench.truth),
-        secs / frames.max(1) as f64 * 196.0,
-    )
-}
-
-/// Passes of the denoiser per window.
-pub(super) fn passes(method: Method, base: &RefineSettings, steps: usize) -> Option<usize> {
-    let s = prior_settings(method, base, steps)?;
-    Some(match s.sampler {
-        Sampler::Ancestral => s.start_step,
-        Sampler::Strided { passes, .. } => passes.min(s.start_step),
-    })
-}
-
-/// The low-passes of `eval prior`'s slow-error line: σ = 4 and 16 frames, then the constant.
-pub(super) const SLOW_ERROR_SIGMAS: [Option<f64>; 3] = [Some(4.0), Some(16.0), None];
+use crate::args::{EvalPriorArgs, MappingArg};
+use crate::bad_input;
+use crate::motions::{motions, names};
 
 pub fn eval(args: &EvalPriorArgs) -> Result<()> {
-    let model = load_prior(&args.refine)?;
+    let model = crate::load::prior(&args.refine)?;
     let config = model.meta.config.clone();
     let (tune, test, source) = match (&args.predictions, &args.data) {
         (Some(p), Some(d)) => {
@@ -209,7 +89,7 @@ pub fn eval(args: &EvalPriorArgs) -> Result<()> {
     // Every row says its own sampler and sample count; `--passes` and `--samples` do not apply.
     let base = RefineSettings {
         samples: 1,
-        ..settings(&args.refine, Mapping::Code)
+        ..crate::load::prior_options(&args.refine).settings(Mapping::Code)
     };
     // Tune on the tuning bench: the baselines' σ and u, and (unless given) the scale of the
     // paper mapping; the prior's settings with the fast sampler.

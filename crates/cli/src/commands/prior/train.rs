@@ -1,83 +1,17 @@
 //! `egomocap train prior`: the motion corpus and the training run.
 
-use super::eval::paired_sequences;
-use super::*;
+use anyhow::{Context, Result};
+use egomocap_nets::prior::data::{Corpus, CorpusSettings};
+use egomocap_nets::prior::train::{
+    train_prior_with, ConditionTraining, PriorTrainEnd, PriorTrainSettings, RecordedCorpus,
+};
+use egomocap_nets::prior::PriorConfig;
+use egomocap_pipeline::bench::paired_sequences;
 
-/// Training and test motions: the clips named in `--test-clips` (and hand takes in
-/// `--test-hands`) go to the test side only.
-pub(super) struct Motions {
-    pub(super) train: Vec<MotionSource>,
-    pub(super) train_hands: Vec<HandClip>,
-    pub(super) test: Vec<MotionSource>,
-    pub(super) test_hands: Vec<HandClip>,
-}
-
-pub(super) fn hand_file_name(clip: &HandClip) -> String {
-    let path = clip.source.split(" (").next().unwrap_or(&clip.source);
-    Path::new(path)
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default()
-}
-
-pub(super) fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
-    let corpus = match &args.corpus {
-        Some(dir) => {
-            use egomocap_data::corpus::Split;
-            let corpus = egomocap_data::corpus::Corpus::read(dir)?;
-            let train = egomocap_synth::dataset::corpus_sources(&corpus, Split::Train)
-                .map_err(|e| bad_input!("{}: {e}", dir.display()))?;
-            let test = egomocap_synth::dataset::corpus_clips(&corpus, Split::Test);
-            Some((train, test))
-        }
-        None => None,
-    };
-    let all = match &corpus {
-        Some(_) => Vec::new(),
-        None => crate::commands::synth::load_sources(&args.motions)?,
-    };
-    let hand_paths = if args.hands.is_empty() {
-        let d = PathBuf::from("../shared/data/hands/leap");
-        if d.exists() {
-            vec![d]
-        } else {
-            vec![]
-        }
-    } else {
-        args.hands.clone()
-    };
-    let hands = crate::commands::synth::load_hand_clips(&hand_paths, args.leap_wrist.into())?;
-    let (test, train): (Vec<_>, Vec<_>) = match corpus {
-        Some((train, test)) => (test, train),
-        None => all
-            .into_iter()
-            .partition(|s| args.test_clips.iter().any(|t| t == &s.name)),
-    };
-    let (test_hands, train_hands): (Vec<_>, Vec<_>) = hands
-        .into_iter()
-        .partition(|h| args.test_hands.contains(&hand_file_name(h)));
-    if train.is_empty() {
-        return Err(bad_input!(
-            "every motion is a --test-clips clip; nothing is left to train on"
-        ));
-    }
-    Ok(Motions {
-        train,
-        train_hands,
-        test,
-        test_hands,
-    })
-}
-
-pub(super) fn names(s: &[MotionSource]) -> Vec<String> {
-    s.iter().map(|m| m.name.clone()).collect()
-}
-
-pub(super) fn hand_names(h: &[HandClip]) -> Vec<String> {
-    let mut v: Vec<String> = h.iter().map(hand_file_name).collect();
-    v.dedup();
-    v
-}
+use crate::args::TrainPriorArgs;
+use crate::bad_input;
+use crate::motions::{hand_names, motions, names};
+use crate::progress::{check_schedule, say_stopped, step_bar, Bar, StopAfter};
 
 pub fn train(args: &TrainPriorArgs) -> Result<()> {
     let config = PriorConfig::load(&args.preset).map_err(|e| bad_input!("{e}"))?;
@@ -102,7 +36,7 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
             return Err(bad_input!("{name} must be in [0, 1], not {v}"));
         }
     }
-    crate::commands::train::check_schedule(
+    check_schedule(
         args.steps,
         args.batch,
         args.checkpoint_every,
@@ -118,7 +52,8 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
                     args.preset
                 ));
             }
-            let (truth, observed, _) = paired_sequences(poses, data, config.fps)?;
+            let bench = paired_sequences(poses, data, config.fps)?;
+            let (truth, observed) = (bench.truth, bench.observed);
             eprintln!(
                 "{} recorded sequences ({} frames) from {}",
                 truth.len(),
@@ -191,11 +126,9 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
         }),
         init: args.init.as_ref().map(|p| p.display().to_string()),
     };
-    let bar = crate::commands::train::step_bar(args.steps);
-    let shown = crate::commands::train::Bar::with_unit(bar.clone(), "");
-    let Some(progress) =
-        crate::commands::train::StopAfter::new(&shown, args.stop_after, args.steps, &args.out)?
-    else {
+    let bar = step_bar(args.steps);
+    let shown = Bar::with_unit(bar.clone(), "");
+    let Some(progress) = StopAfter::new(&shown, args.stop_after, args.steps, &args.out)? else {
         return Ok(());
     };
     let end = train_prior_with(
@@ -212,34 +145,14 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
     .with_context(|| format!("training {}", args.out.display()))?;
     bar.finish();
     if let PriorTrainEnd::Stopped(step) = end {
-        crate::commands::train::say_stopped(step);
+        say_stopped(step);
         return Ok(());
     }
-    let png = prior_loss_curve(&args.out, &args.out)?;
+    let png = crate::curves::prior_loss_curve(&args.out, &args.out)?;
     eprintln!(
         "wrote {} and {}",
         args.out.join("model.safetensors").display(),
         png.display()
     );
     Ok(())
-}
-
-/// Draws `run`'s log as `out/loss.png` (training loss per step, validation loss dots).
-pub fn prior_loss_curve(run: &Path, out: &Path) -> Result<PathBuf> {
-    let log = read_prior_log(run)?;
-    let train: Vec<(f64, f64)> = log
-        .iter()
-        .filter_map(|e| e.loss.map(|l| (e.step as f64, l)))
-        .collect();
-    let val: Vec<(f64, f64)> = log
-        .iter()
-        .filter_map(|e| e.val_loss.map(|l| (e.step as f64, l)))
-        .collect();
-    let png = out.join("loss.png");
-    let text = crate::commands::train::LogKind::Prior.text();
-    crate::io::write_png(
-        &png,
-        &crate::commands::train::loss_curve(&train, &val, 1e-3, text),
-    )?;
-    Ok(png)
 }

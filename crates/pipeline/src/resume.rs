@@ -1,8 +1,9 @@
-//! What `predict` has done of a long input, kept beside the pose file it is writing
-//! (`OUT.partial/`), so that the same command run again after an interruption (Ctrl-C, a
-//! session's end, `--stop-after`) goes on after the last saved batch instead of starting over.
+//! What a prediction or refinement has done of a long input, kept beside the pose file it is
+//! writing (`OUT.partial/`), so that the same run started again after an interruption (Ctrl-C,
+//! a session's end, a requested stop) goes on after the last saved batch instead of starting
+//! over.
 //!
-//! `OUT.partial/progress.json` holds the command's settings (its key), how many input frames
+//! `OUT.partial/progress.json` holds the run's settings (its key), how many input frames
 //! are done and the frames skipped as unreadable; `part-NNNNN.npz` hold the poses, each a pose
 //! file of consecutive frames. Both are written atomically, the parts before the progress
 //! that counts them, so an interruption at any point loses at most the frames since the last
@@ -10,28 +11,29 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use egomocap_nets::posefile::Poses;
 use serde::{Deserialize, Serialize};
 
-use crate::bad_input;
+use crate::error::{bad_input, PipelineError};
 
-/// Frames gathered before the part is saved: a few seconds of `predict whole-body`.
+type Result<T> = std::result::Result<T, PipelineError>;
+
+/// Frames gathered before the part is saved: a few seconds of the whole-body pipeline.
 const SAVE_EVERY_FRAMES: usize = 256;
 
 #[derive(Debug, Serialize, Deserialize, PartialEq)]
 struct Progress {
-    /// The command and every setting that changes its poses.
+    /// The run and every setting that changes its poses.
     key: String,
     /// Input frames done (written or skipped as unreadable).
     frames_done: usize,
     /// Parts saved: `part-00000.npz` … .
     parts: usize,
-    /// Unreadable inputs skipped (`--skip-bad`), with why.
+    /// Unreadable inputs skipped, with why.
     skipped: Vec<String>,
 }
 
-/// The poses of a `predict` run so far.
+/// The poses of a resumable run so far.
 pub struct PartialPoses {
     /// The pose file being written.
     out: PathBuf,
@@ -57,7 +59,7 @@ impl PartialPoses {
         let progress = dir.join("progress.json");
         let saved = if progress.exists() {
             let text = std::fs::read_to_string(&progress)
-                .with_context(|| format!("reading {}", progress.display()))?;
+                .map_err(|e| PipelineError::reading(&progress, e))?;
             let saved: Progress = serde_json::from_str(&text)
                 .map_err(|e| bad_input!("{}: {e}", progress.display()))?;
             if saved.key != key {
@@ -67,12 +69,6 @@ impl PartialPoses {
                     dir.display()
                 ));
             }
-            eprintln!(
-                "resuming after {} input frames ({} saved parts in {})",
-                saved.frames_done,
-                saved.parts,
-                dir.display()
-            );
             saved
         } else {
             Progress {
@@ -92,9 +88,20 @@ impl PartialPoses {
         })
     }
 
-    /// Input frames already done by an earlier run: the next run starts after them.
+    /// Input frames already done (by an earlier run, when just opened): the run goes on after
+    /// them.
     pub fn frames_done(&self) -> usize {
         self.saved.frames_done
+    }
+
+    /// The parts saved so far.
+    pub fn saved_parts(&self) -> usize {
+        self.saved.parts
+    }
+
+    /// The folder the parts are kept in ([`partial_dir`] of the pose file).
+    pub fn dir(&self) -> &Path {
+        &self.dir
     }
 
     /// Adds the poses of one batch (`None` when every frame of it was skipped), the input
@@ -120,8 +127,11 @@ impl PartialPoses {
         if self.pending_done <= self.saved.frames_done {
             return Ok(());
         }
-        std::fs::create_dir_all(&self.dir)
-            .with_context(|| format!("creating {}", self.dir.display()))?;
+        std::fs::create_dir_all(&self.dir).map_err(|source| PipelineError::Io {
+            what: "creating",
+            path: self.dir.clone(),
+            source,
+        })?;
         let mut next = Progress {
             key: self.saved.key.clone(),
             frames_done: self.pending_done,
@@ -129,16 +139,21 @@ impl PartialPoses {
             skipped: self.saved.skipped.clone(),
         };
         if !self.pending.is_empty() {
-            let part = Poses::concat(&self.pending).map_err(anyhow::Error::msg)?;
-            part.write(&self.part_path(next.parts))?;
+            let part = Poses::concat(&self.pending).map_err(PipelineError::Failed)?;
+            part.write(&self.part_path(next.parts))
+                .map_err(PipelineError::Write)?;
             next.parts += 1;
         }
         next.skipped.append(&mut self.pending_skipped);
         let path = self.dir.join("progress.json");
-        crate::io::write_atomic(&path, |tmp| {
-            std::fs::write(tmp, serde_json::to_string_pretty(&next)?)?;
-            Ok(())
-        })?;
+        let text = serde_json::to_string_pretty(&next).expect("progress serialises");
+        egomocap_data::atomic::write_atomic(&path, |tmp| std::fs::write(tmp, &text)).map_err(
+            |source| PipelineError::Io {
+                what: "writing",
+                path: path.clone(),
+                source,
+            },
+        )?;
         self.saved = next;
         self.pending.clear();
         Ok(())
@@ -148,16 +163,11 @@ impl PartialPoses {
         self.dir.join(format!("part-{i:05}.npz"))
     }
 
-    /// Stops on request (`--stop-after`): what is pending is saved for the next run.
-    pub fn stop(mut self) -> Result<()> {
+    /// Stops on request: what is pending is saved for the next run. Returns the input frames
+    /// done and saved.
+    pub fn stop(mut self) -> Result<usize> {
         self.save()?;
-        eprintln!(
-            "stopped after {} input frames, saved in {}; the same command without --stop-after finishes {}",
-            self.saved.frames_done,
-            self.dir.display(),
-            self.out.display()
-        );
-        Ok(())
+        Ok(self.saved.frames_done)
     }
 
     /// Writes the pose file: every frame's poses in input order, the saved parts and what is
@@ -169,7 +179,9 @@ impl PartialPoses {
     /// so the timeline keeps every frame.
     pub fn finish(mut self, all: Option<&[String]>) -> Result<(Poses, Vec<String>)> {
         let mut parts = (0..self.saved.parts)
-            .map(|i| Poses::read(&self.part_path(i)).map_err(anyhow::Error::from))
+            .map(|i| {
+                Poses::read(&self.part_path(i)).map_err(|e| PipelineError::Failed(e.to_string()))
+            })
             .collect::<Result<Vec<_>>>()?;
         parts.append(&mut self.pending);
         let mut skipped = self.saved.skipped;
@@ -177,19 +189,78 @@ impl PartialPoses {
         if parts.is_empty() {
             return Err(bad_input!("no readable frame; nothing written"));
         }
-        let mut poses = Poses::concat(&parts).map_err(anyhow::Error::msg)?;
+        let mut poses = Poses::concat(&parts).map_err(PipelineError::Failed)?;
         if let Some(all) = all.filter(|_| !skipped.is_empty()) {
             poses = poses
                 .with_unreadable(all)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", self.out.display()))?;
+                .map_err(|e| PipelineError::Failed(format!("{}: {e}", self.out.display())))?;
         }
-        poses.write(&self.out)?;
+        poses.write(&self.out).map_err(PipelineError::Write)?;
         if self.dir.exists() {
-            std::fs::remove_dir_all(&self.dir)
-                .with_context(|| format!("removing {}", self.dir.display()))?;
+            std::fs::remove_dir_all(&self.dir).map_err(|source| PipelineError::Io {
+                what: "removing",
+                path: self.dir.clone(),
+                source,
+            })?;
         }
         Ok((poses, skipped))
     }
+}
+
+/// What a resumable run tells its caller as it goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEvent<'a> {
+    /// The run goes on after the `frames_done` input frames an earlier run saved in `parts`
+    /// parts in `dir`.
+    Resumed {
+        frames_done: usize,
+        parts: usize,
+        dir: &'a Path,
+    },
+    /// `done` of the `total` input frames are done.
+    Progress { done: usize, total: usize },
+}
+
+/// How a resumable run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunEnd<T> {
+    /// Every input frame is done: the pose file is written.
+    Finished(T),
+    /// Stopped on request after `frames_done` input frames, saved in `dir` for the next run.
+    Stopped { frames_done: usize, dir: PathBuf },
+}
+
+/// The frame names in order as `count first … last fnv1a64`, for a resume key: FNV-1a over
+/// every name, written out here because the standard library's hasher may change between
+/// Rust releases and the key is compared with one saved by an earlier run.
+pub fn names_digest(names: &[String]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for name in names {
+        for b in name.bytes().chain([0]) {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!(
+        "{} {} … {} {h:016x}",
+        names.len(),
+        names.first().map_or("", String::as_str),
+        names.last().map_or("", String::as_str)
+    )
+}
+
+/// The weights files a run reads — each as its resolved path, length and modification time —
+/// for its resume key: a run folder's checkpoint, or a file, that changed since an interrupted
+/// run makes the key differ, so that one pose file never mixes two networks' poses.
+pub fn weights_stamp(paths: &[Option<&Path>]) -> String {
+    let stamp = |p: &Path| {
+        let (_, w) = egomocap_nets::checkpoint::run_files(p);
+        let meta = std::fs::metadata(&w).ok();
+        let modified = meta.as_ref().and_then(|m| m.modified().ok());
+        format!("{} {:?} {modified:?}", w.display(), meta.map(|m| m.len()))
+    };
+    let stamps: Vec<String> = paths.iter().flatten().map(|p| stamp(p)).collect();
+    stamps.join("\n")
 }
 
 #[cfg(test)]
@@ -242,5 +313,24 @@ mod tests {
         // Nothing readable at all is an error.
         let empty = PartialPoses::open(&out, "key".into()).unwrap();
         assert!(empty.finish(None).is_err());
+    }
+
+    #[test]
+    fn the_frames_digest_changes_with_a_frame_added_or_reordered() {
+        let v = |n: &[&str]| n.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let d = |n: &[&str]| names_digest(&v(n));
+        // FNV-1a 64 of the empty input is its offset basis.
+        assert_eq!(d(&[]), "0  …  cbf29ce484222325");
+        // FNV-1a 64 of the one byte 0 (the separator after an empty name), by hand:
+        // (basis ^ 0) · prime mod 2^64.
+        let one = 0xcbf2_9ce4_8422_2325u64.wrapping_mul(0x0000_0100_0000_01b3);
+        assert_eq!(d(&[""]), format!("1  …  {one:016x}"));
+        let base = d(&["1.png", "2.png", "10.png"]);
+        assert!(base.starts_with("3 1.png … 10.png "), "{base}");
+        assert_ne!(base, d(&["1.png", "10.png", "2.png"]));
+        assert_ne!(base, d(&["1.png", "2.png", "3.png", "10.png"]));
+        // The separator keeps ["ab", "c"] apart from ["a", "bc"].
+        assert_ne!(d(&["ab", "c"]), d(&["a", "bc"]));
+        assert_eq!(base, d(&["1.png", "2.png", "10.png"]));
     }
 }

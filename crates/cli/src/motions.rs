@@ -1,0 +1,232 @@
+//! Motions and hand takes read from files and folders, for the generator and the motion
+//! prior's corpus (shared by the commands; this module imports none of them).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use egomocap_skeleton::mocap::body15::extract;
+use egomocap_skeleton::mocap::leap::{LeapTake, LeapWrist, Side as LeapSide};
+use egomocap_skeleton::mocap::{load_motion, LoadOptions};
+use egomocap_synth::dataset::MotionSource;
+use egomocap_synth::hand::HandClip;
+
+use crate::args::MotionCorpusArgs;
+use crate::bad_input;
+
+/// What [`motion_files`] finds: each motion file with whether it was named itself (not found
+/// in a folder), and the DeepMimic character files.
+struct FoundMotions {
+    files: Vec<(PathBuf, bool)>,
+    characters: Vec<PathBuf>,
+}
+
+/// Motion files under `paths` (folders searched recursively), sorted so runs are repeatable.
+fn motion_files(paths: &[PathBuf]) -> Result<FoundMotions> {
+    let mut out = Vec::new();
+    let mut characters = Vec::new();
+    let mut stack: Vec<(PathBuf, bool)> = paths.iter().map(|p| (p.clone(), true)).collect();
+    while let Some((p, named)) = stack.pop() {
+        if p.is_dir() {
+            for e in std::fs::read_dir(&p).with_context(|| format!("reading {p:?}"))? {
+                stack.push((e?.path(), false));
+            }
+        } else if !p.exists() {
+            return Err(bad_input!("motion {p:?} does not exist"));
+        } else if p.file_name().is_some_and(|n| n == "char_humanoid3d.txt") {
+            characters.push(p);
+        } else if named || egomocap_data::corpus::is_motion_file(&p) {
+            out.push((p, named));
+        }
+    }
+    out.sort();
+    out.dedup();
+    characters.sort();
+    Ok(FoundMotions {
+        files: out,
+        characters,
+    })
+}
+
+pub fn load_sources(paths: &[PathBuf]) -> Result<Vec<MotionSource>> {
+    let paths = if paths.is_empty() {
+        let default = PathBuf::from("../shared/data/mocap");
+        if !default.exists() {
+            return Err(bad_input!(
+                "no --motions given and ../shared/data/mocap does not exist"
+            ));
+        }
+        vec![default]
+    } else {
+        paths.to_vec()
+    };
+    let FoundMotions { files, characters } = motion_files(&paths)?;
+    if files.is_empty() {
+        return Err(bad_input!(
+            "no motion files (.bvh, .fbx, .amc, humanoid3d_*.txt) under {paths:?}"
+        ));
+    }
+    let mut sources = Vec::with_capacity(files.len());
+    for (f, named) in &files {
+        // A DeepMimic clip whose character file is not beside it (deepmimic-long/) takes the
+        // one found in the folders searched.
+        let options = LoadOptions {
+            character: (!f.with_file_name("char_humanoid3d.txt").exists())
+                .then(|| characters.first().cloned())
+                .flatten(),
+            ..LoadOptions::default()
+        };
+        let loaded = load_motion(f, &options)
+            .map_err(anyhow::Error::from)
+            .and_then(|m| Ok(extract(&m)?));
+        match loaded {
+            Ok(track) => sources.push(MotionSource {
+                name: f
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                track,
+            }),
+            Err(e) if *named => return Err(e),
+            // A file found in a folder that cannot be used is named and left out, as
+            // `mocap corpus build` lists it.
+            Err(e) => eprintln!("left out {}: {e:#}", f.display()),
+        }
+    }
+    if sources.is_empty() {
+        return Err(bad_input!("no usable motion under {paths:?}"));
+    }
+    Ok(sources)
+}
+
+/// Both hands of every Leap take under `paths` (files, or folders of `.csv` files; sorted, so
+/// runs are repeatable), each wrist placed as `wrist` says.
+pub fn load_hand_clips(paths: &[PathBuf], wrist: LeapWrist) -> Result<Vec<HandClip>> {
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            for e in std::fs::read_dir(p).with_context(|| format!("reading {p:?}"))? {
+                let f = e?.path();
+                if f.extension().is_some_and(|x| x.eq_ignore_ascii_case("csv")) {
+                    files.push(f);
+                }
+            }
+        } else if p.exists() {
+            files.push(p.clone());
+        } else {
+            return Err(bad_input!("hand take {p:?} does not exist"));
+        }
+    }
+    files.sort();
+    let mut clips = Vec::new();
+    for f in &files {
+        let take = LeapTake::from_path_with(f, wrist)?;
+        clips.extend(
+            [LeapSide::Left, LeapSide::Right]
+                .into_iter()
+                .filter_map(|s| HandClip::from_leap(&take, s)),
+        );
+    }
+    if !paths.is_empty() && clips.is_empty() {
+        return Err(bad_input!("no usable hand takes under {paths:?}"));
+    }
+    Ok(clips)
+}
+
+/// The clips of one split of a corpus as the generator's sources
+/// ([`egomocap_synth::dataset::corpus_sources`]), and the names `meta.json` records.
+pub fn corpus_sources(
+    corpus: &egomocap_data::corpus::Corpus,
+    dir: &Path,
+    split: egomocap_data::corpus::Split,
+) -> Result<(Vec<MotionSource>, Vec<String>)> {
+    let sources = egomocap_synth::dataset::corpus_sources(corpus, split)
+        .map_err(|e| bad_input!("{}: {e}", dir.display()))?;
+    let clips: Vec<_> = corpus.split(split).collect();
+    let names = vec![format!(
+        "corpus {} ({} split: {} clips, {:.1} min, {} slots)",
+        std::fs::canonicalize(dir)
+            .unwrap_or_else(|_| dir.to_path_buf())
+            .display(),
+        split.name(),
+        clips.len(),
+        clips.iter().map(|(c, _)| c.seconds()).sum::<f64>() / 60.0,
+        sources.len()
+    )];
+    Ok((sources, names))
+}
+
+/// Training and test motions: the clips named in `--test-clips` (and hand takes in
+/// `--test-hands`) go to the test side only.
+pub struct Motions {
+    pub train: Vec<MotionSource>,
+    pub train_hands: Vec<HandClip>,
+    pub test: Vec<MotionSource>,
+    pub test_hands: Vec<HandClip>,
+}
+
+pub fn hand_file_name(clip: &HandClip) -> String {
+    let path = clip.source.split(" (").next().unwrap_or(&clip.source);
+    Path::new(path)
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+pub fn motions(args: &MotionCorpusArgs) -> Result<Motions> {
+    let corpus = match &args.corpus {
+        Some(dir) => {
+            use egomocap_data::corpus::Split;
+            let corpus = egomocap_data::corpus::Corpus::read(dir)?;
+            let train = egomocap_synth::dataset::corpus_sources(&corpus, Split::Train)
+                .map_err(|e| bad_input!("{}: {e}", dir.display()))?;
+            let test = egomocap_synth::dataset::corpus_clips(&corpus, Split::Test);
+            Some((train, test))
+        }
+        None => None,
+    };
+    let all = match &corpus {
+        Some(_) => Vec::new(),
+        None => load_sources(&args.motions)?,
+    };
+    let hand_paths = if args.hands.is_empty() {
+        let d = PathBuf::from("../shared/data/hands/leap");
+        if d.exists() {
+            vec![d]
+        } else {
+            vec![]
+        }
+    } else {
+        args.hands.clone()
+    };
+    let hands = load_hand_clips(&hand_paths, args.leap_wrist.into())?;
+    let (test, train): (Vec<_>, Vec<_>) = match corpus {
+        Some((train, test)) => (test, train),
+        None => all
+            .into_iter()
+            .partition(|s| args.test_clips.iter().any(|t| t == &s.name)),
+    };
+    let (test_hands, train_hands): (Vec<_>, Vec<_>) = hands
+        .into_iter()
+        .partition(|h| args.test_hands.contains(&hand_file_name(h)));
+    if train.is_empty() {
+        return Err(bad_input!(
+            "every motion is a --test-clips clip; nothing is left to train on"
+        ));
+    }
+    Ok(Motions {
+        train,
+        train_hands,
+        test,
+        test_hands,
+    })
+}
+
+pub fn names(s: &[MotionSource]) -> Vec<String> {
+    s.iter().map(|m| m.name.clone()).collect()
+}
+
+pub fn hand_names(h: &[HandClip]) -> Vec<String> {
+    let mut v: Vec<String> = h.iter().map(hand_file_name).collect();
+    v.dedup();
+    v
+}
