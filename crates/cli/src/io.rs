@@ -11,7 +11,7 @@ use egomocap_skeleton::Joint;
 use image::RgbImage;
 use ndarray::{Array3, ArrayD};
 
-use crate::args::CalibArgs;
+use crate::args::{CalibArgs, ViewArgs};
 use crate::bad_input;
 
 /// The camera a command works with: the calibrated model seen through the image's crop/resize.
@@ -72,6 +72,13 @@ pub fn write_png(path: &Path, image: &RgbImage) -> Result<()> {
             .save_with_format(tmp, image::ImageFormat::Png)
             .map_err(anyhow::Error::from)
     })
+}
+
+/// Writes a run's loss curve as `dir/loss.png`; returns its path.
+pub fn write_loss_curve(dir: &Path, curve: &RgbImage) -> Result<std::path::PathBuf> {
+    let png = dir.join("loss.png");
+    write_png(&png, curve)?;
+    Ok(png)
 }
 
 /// Writes `value` as pretty JSON atomically.
@@ -150,4 +157,40 @@ fn is_zip(path: &Path) -> bool {
     std::fs::File::open(path)
         .and_then(|mut f| f.read_exact(&mut magic))
         .is_ok_and(|()| magic == *b"PK\x03\x04")
+}
+
+/// Draws the pose file `args.pred` over its frames under `args.input`
+/// (`egomocap_viz::sheet::PoseSheet`) and writes the sheet `args.out`, and with `args.each`
+/// every frame's picture into that folder. Returns the frames on the sheet and how the
+/// camera was chosen.
+pub fn write_pose_sheet(args: &ViewArgs) -> Result<(usize, String)> {
+    use rayon::prelude::*;
+    let poses = egomocap_nets::posefile::Poses::read(&args.pred).map_err(|e| bad_input!("{e}"))?;
+    let (camera, camera_name) =
+        egomocap_pipeline::camera::frames_camera(args.calib.as_deref(), &args.input)?;
+    let sheet = egomocap_viz::sheet::PoseSheet::new(
+        &poses,
+        &args.pred,
+        &args.input,
+        (camera, &camera_name),
+        args.truth,
+        args.side,
+    )?;
+    let (picture, tiles) = sheet.sheet(args.tiles as usize, &args.pred)?;
+    write_png(&args.out, &picture)?;
+    if let Some(dir) = &args.each {
+        std::fs::create_dir_all(dir).map_err(|e| bad_input!("{}: {e}", dir.display()))?;
+        let n = poses.frames();
+        let bar = indicatif::ProgressBar::new(n as u64);
+        (0..n).into_par_iter().try_for_each(|f| -> Result<()> {
+            let name = poses.frames[f].replace(['/', '\\'], "_");
+            let name = Path::new(&name).with_extension("png");
+            write_png(&dir.join(name), &sheet.picture(f)?)?;
+            bar.inc(1);
+            Ok(())
+        })?;
+        bar.finish_and_clear();
+        eprintln!("wrote {} pictures to {}", n, dir.display());
+    }
+    Ok((tiles, camera_name))
 }

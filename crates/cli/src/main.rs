@@ -6,19 +6,13 @@
 mod allocator;
 mod args;
 mod commands;
-mod curves;
-mod draw;
 mod error;
 mod io;
 mod load;
 mod motions;
-mod pictures;
-mod plot;
 mod progress;
 mod report;
 mod resumable;
-mod sheet;
-mod side_view;
 
 use std::process::ExitCode;
 

@@ -4,13 +4,14 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use egomocap_skeleton::mocap::body15::extract;
+use egomocap_geometry::OcamCalib;
+use egomocap_skeleton::mocap::body15::{check_scale, extract, extract_with, BodyTrack, JointMap};
 use egomocap_skeleton::mocap::leap::{LeapTake, LeapWrist, Side as LeapSide};
-use egomocap_skeleton::mocap::{load_motion, LoadOptions};
+use egomocap_skeleton::mocap::{load_motion, JointMotion, LoadOptions};
 use egomocap_synth::dataset::MotionSource;
 use egomocap_synth::hand::HandClip;
 
-use crate::args::MotionCorpusArgs;
+use crate::args::{MotionArgs, MotionCorpusArgs};
 use crate::bad_input;
 
 /// What [`motion_files`] finds: each motion file with whether it was named itself (not found
@@ -229,4 +230,56 @@ pub fn hand_names(h: &[HandClip]) -> Vec<String> {
     let mut v: Vec<String> = h.iter().map(hand_file_name).collect();
     v.dedup();
     v
+}
+
+/// Body-15 of a motion (with the user's joint map, if any), its unit checked.
+pub fn body_track(
+    m: &JointMotion,
+    args: &MotionArgs,
+) -> Result<(BodyTrack, egomocap_skeleton::mocap::body15::ScaleCheck)> {
+    let map = match &args.joint_map {
+        Some(p) => Some(JointMap::from_path(p)?),
+        None => None,
+    };
+    let mut track = extract_with(m, map.as_ref())?;
+    let check = if args.bvh_scale.is_some() {
+        egomocap_skeleton::mocap::body15::ScaleCheck::AsRead {
+            body_m: egomocap_skeleton::mocap::body15::body_length(&track),
+        }
+    } else {
+        check_scale(&mut track)
+    };
+    Ok((track, check))
+}
+
+/// The motion file of `args`, read with its options.
+pub fn load_motion_args(args: &MotionArgs) -> Result<JointMotion> {
+    let opts = LoadOptions {
+        bvh_metres_per_unit: args.bvh_scale,
+        asf: args.asf.clone(),
+        character: args.character.clone(),
+        amc_fps: None,
+    };
+    Ok(load_motion(&args.file, &opts)?)
+}
+
+/// Retargets `motion` onto a seeded subject and writes a contact sheet of `frames` evenly
+/// spaced frames as the head-mounted camera `cam` sees them (`egomocap_viz::motion`).
+pub fn write_motion_sheet(
+    motion: &MotionArgs,
+    out: &Path,
+    frames: u32,
+    seed: u64,
+    render: bool,
+    cam: &OcamCalib,
+) -> Result<()> {
+    let m = load_motion_args(motion)?;
+    let (track, _) = body_track(&m, motion)?;
+    let sheet = egomocap_viz::motion::motion_sheet(&track, frames, seed, render, cam)?;
+    crate::io::write_png(out, &sheet.image)?;
+    eprintln!(
+        "wrote {out:?}: {} of {} frames, subject {:.2} m, profile {}",
+        sheet.drawn, sheet.frames, sheet.subject_height, track.profile
+    );
+    Ok(())
 }

@@ -186,35 +186,46 @@ fn write_sheet(
         for (what, (e, i)) in picks {
             let (image, gt) = truth(frames[i])?;
             let input = read_network_input(&image).map_err(|e| bad_input!("{e}"))?;
-            let mut tile = crate::draw::zoom(&input, 2);
+            let mut tile = egomocap_viz::draw::zoom(&input, 2);
             for (pose, colour) in [
                 (&gt[..], Rgb([40, 230, 60])),
                 (&preds[i].joints[..], Rgb([240, 40, 40])),
             ] {
-                crate::draw::skeleton(&mut tile, &input_cam, 2, pose, &BODY_CHAINS, colour, true);
+                egomocap_viz::draw::skeleton(
+                    &mut tile,
+                    &input_cam,
+                    2,
+                    pose,
+                    &BODY_CHAINS,
+                    colour,
+                    true,
+                );
             }
             let name = image
                 .strip_prefix(data)
                 .unwrap_or(&image)
                 .display()
                 .to_string();
-            crate::plot::label(
+            egomocap_viz::chart::label(
                 &mut tile,
                 6,
                 6,
                 &format!("{motion}, {what}: {:.0} mm", e * 1e3),
             );
-            crate::plot::label(&mut tile, 6, 480, &name);
+            egomocap_viz::chart::label(&mut tile, 6, 480, &name);
             tiles.push(tile);
         }
     }
-    let sheet = crate::draw::grid(&tiles, tiles.len().min(4) as u32, 4, Rgb([20, 20, 20]));
+    let sheet = egomocap_viz::draw::grid(&tiles, tiles.len().min(4) as u32, 4, Rgb([20, 20, 20]));
     let caption = format!(
         "{}: each motion's median-error and worst frame of {} evaluated; green true, red predicted",
         data.display(),
         frames.len()
     );
-    crate::io::write_png(path, &crate::plot::with_caption(&sheet, &[&caption]))
+    crate::io::write_png(
+        path,
+        &egomocap_viz::chart::with_caption(&sheet, &[&caption]),
+    )
 }
 
 /// The evaluation's error splits in millimetres, as `eval poses` reports them.

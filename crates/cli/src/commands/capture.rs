@@ -58,7 +58,7 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
     refine(args, &raw)?;
     if let Some(sheet) = &args.sheet {
         eprintln!("3/3: the contact sheet");
-        let w = crate::sheet::write(&ViewArgs {
+        let (tiles, camera_name) = crate::io::write_pose_sheet(&ViewArgs {
             pred: args.out.clone(),
             input: args.input.clone(),
             out: sheet.clone(),
@@ -69,10 +69,8 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
             side: true,
         })?;
         eprintln!(
-            "wrote {} ({} frames, camera {})",
-            sheet.display(),
-            w.tiles,
-            w.camera_name
+            "wrote {} ({tiles} frames, camera {camera_name})",
+            sheet.display()
         );
     }
     eprintln!(

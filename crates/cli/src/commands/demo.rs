@@ -8,9 +8,10 @@ use anyhow::Result;
 use egomocap_geometry::pattern::Scene;
 use egomocap_geometry::FisheyeCamera;
 
-use crate::args::{DemoArgs, GridArgs, PatchSource};
-use crate::draw;
+use crate::args::{DemoArgs, GridArgs};
 use crate::io;
+use egomocap_viz::draw;
+use egomocap_viz::undistort::PatchSource;
 use image::Rgb;
 
 /// Patches (column, row) spread over the image circle for the detail sheet: centre, middle ring, rim.
@@ -49,7 +50,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             half_extent: 0.2,
         },
     )?;
-    let pre = crate::pictures::preprocess_for(&cam)?;
+    let pre = egomocap_viz::undistort::preprocess_for(&cam)?;
     let masked = pre.crop_circle(&fisheye)?;
 
     let out = &args.out;
@@ -58,7 +59,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         (
             "patches_network.png",
             draw::zoom(
-                &crate::pictures::mosaic(&pre, &masked, &grid, PatchSource::Network),
+                &egomocap_viz::undistort::mosaic(&pre, &masked, &grid, PatchSource::Network),
                 3,
             ),
             "the 16×16 undistorted patches the network sees (256² input, 3× zoom)",
@@ -66,19 +67,19 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         (
             "patches_full.png",
             draw::zoom(
-                &crate::pictures::mosaic(&pre, &masked, &grid, PatchSource::Full),
+                &egomocap_viz::undistort::mosaic(&pre, &masked, &grid, PatchSource::Full),
                 3,
             ),
             "the same patches sampled from the full-resolution image (3× zoom)",
         ),
         (
             "patches_detail.png",
-            crate::pictures::detail_sheet(&cam, &masked, &grid, &DETAIL_PICKS, 128)?,
+            egomocap_viz::undistort::detail_sheet(&cam, &masked, &grid, &DETAIL_PICKS, 128)?,
             "16 patches across the image at 128² samples: every edge is straight",
         ),
         (
             "patch_grid_overlay.png",
-            crate::pictures::overlay(&cam, &pre, &fisheye, &grid),
+            egomocap_viz::undistort::overlay(&cam, &pre, &fisheye, &grid),
             "every patch's outline on the fisheye image",
         ),
     ];
@@ -99,7 +100,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             bvh_scale: None,
             joint_map: None,
         };
-        crate::pictures::motion_sheet(
+        crate::motions::write_motion_sheet(
             &motion,
             &path,
             6,
@@ -137,12 +138,12 @@ fn side_view(
     )],
 ) -> Result<()> {
     // One view per sequence, as `view --side` fits them: each has its own mount.
-    let views: Vec<crate::side_view::SideView> = sequences
+    let views: Vec<egomocap_viz::side_view::SideView> = sequences
         .iter()
         .map(|(preds, _)| {
             let bodies: Vec<[egomocap_skeleton::Joint; 15]> =
                 preds.iter().map(|p| p.joints).collect();
-            crate::side_view::SideView::fit(&bodies, 512)
+            egomocap_viz::side_view::SideView::fit(&bodies, 512)
         })
         .collect();
     if views.is_empty() {
@@ -168,7 +169,10 @@ fn side_view(
     let caption = "the same frames seen from the side (upright, forward to the right, 0.5 m grid, \
                    the camera white): green true, red predicted";
     let path = out.join("body_side_view.png");
-    io::write_png(&path, &crate::plot::with_caption(&sheet, &[caption]))?;
+    io::write_png(
+        &path,
+        &egomocap_viz::chart::with_caption(&sheet, &[caption]),
+    )?;
     println!(
         "{:<40} {} of them beside their side view: the depth along each ray",
         path.display(),
@@ -255,7 +259,7 @@ fn body_network(out: &std::path::Path) -> Result<()> {
                 .sum::<f64>()
                 / 15.0
                 * 1000.0;
-            crate::plot::label(&mut tile, 6, 6, &format!("frame {f}: {mm:.0} mm"));
+            egomocap_viz::chart::label(&mut tile, 6, 6, &format!("frame {f}: {mm:.0} mm"));
             tiles.push(tile);
             pred.push(p.joints.to_vec());
             truth.push(gt.clone());
@@ -278,7 +282,7 @@ fn body_network(out: &std::path::Path) -> Result<()> {
     ];
     let sheet = draw::contact_sheet(&tiles, 4, Rgb([20, 20, 20]));
     let lines: Vec<&str> = caption.iter().map(String::as_str).collect();
-    io::write_png(&path, &crate::plot::with_caption(&sheet, &lines))?;
+    io::write_png(&path, &egomocap_viz::chart::with_caption(&sheet, &lines))?;
     println!(
         "{:<40} the shipped body network ({}) on {} synthetic frames: red predicted, green true",
         path.display(),
@@ -401,7 +405,7 @@ fn hands(
         "red predicted at the body network's wrist, yellow the crop boxes;",
         "right of each frame its two crops (left hand above)",
     ];
-    io::write_png(&path, &crate::plot::with_caption(&sheet, &caption))?;
+    io::write_png(&path, &egomocap_viz::chart::with_caption(&sheet, &caption))?;
     println!(
         "{:<40} the shipped hands stage on {} synthetic frames: green true, orange predicted at the true wrist, red at the body network's wrist, yellow the crop boxes; right, the crops (left hand first)",
         path.display(),
@@ -499,24 +503,24 @@ fn refinement(
         sequences.len(),
         lengths.join(" + ")
     );
-    let chart = crate::plot::Chart {
+    let chart = egomocap_viz::chart::Chart {
         title: "body error per frame, before and after the motion prior",
         x_label: &x_label,
         y_label: "MPJPE (mm)",
-        y_scale: crate::plot::Scale::Linear,
+        y_scale: egomocap_viz::chart::Scale::Linear,
         log_floor: 1.0,
         series: vec![
-            crate::plot::Series {
+            egomocap_viz::chart::Series {
                 label: &label_before,
                 points: per_frame(&before),
                 colour: Rgb([240, 40, 40]),
-                mark: crate::plot::Mark::Line,
+                mark: egomocap_viz::chart::Mark::Line,
             },
-            crate::plot::Series {
+            egomocap_viz::chart::Series {
                 label: &label_after,
                 points: per_frame(&after),
                 colour: Rgb([30, 90, 200]),
-                mark: crate::plot::Mark::Line,
+                mark: egomocap_viz::chart::Mark::Line,
             },
         ],
     };

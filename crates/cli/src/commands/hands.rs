@@ -23,10 +23,11 @@ use egomocap_nets::train::TrainEnd;
 
 use crate::args::{CalibrateDetectorArgs, EvalHandsArgs, TrainHandDetectorArgs, TrainHandPoseArgs};
 use crate::bad_input;
-use crate::curves::{detector_loss_curve, mm_loss_curve};
 use crate::io::write_atomic;
+use crate::io::write_loss_curve;
 use crate::load::{detector_model, hand_model, hand_stage};
 use crate::progress::{check_schedule, init_weights, say_stopped, step_bar, Bar, StopAfter};
+use egomocap_viz::curves::{detector_loss_curve, mm_loss_curve};
 
 fn open(dir: &std::path::Path, what: &str) -> Result<Dataset> {
     let ds = Dataset::open(dir).map_err(|e| bad_input!("{what} {}: {e}", dir.display()))?;
@@ -236,7 +237,8 @@ pub fn train(args: &TrainHandPoseArgs) -> Result<()> {
             return Ok(());
         }
     };
-    let png = mm_loss_curve(&args.out, "hand-pose network training")?;
+    let curve = mm_loss_curve(&args.out, "hand-pose network training")?;
+    let png = write_loss_curve(&args.out, &curve)?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
 }
@@ -296,7 +298,7 @@ pub fn train_detector(args: &TrainHandDetectorArgs) -> Result<()> {
             return Ok(());
         }
     };
-    let png = detector_loss_curve(&args.out)?;
+    let png = write_loss_curve(&args.out, &detector_loss_curve(&args.out)?)?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
 }

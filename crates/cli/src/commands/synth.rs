@@ -16,7 +16,8 @@ use rayon::prelude::*;
 use serde_json::json;
 
 use crate::args::{SynthArgs, SynthBody, SynthCommand, SynthGenerateArgs, SynthSize};
-use crate::{bad_input, draw, io};
+use crate::{bad_input, io};
+use egomocap_viz::draw;
 
 pub fn run(args: SynthArgs) -> Result<()> {
     match args.command {
@@ -386,7 +387,7 @@ fn preview(
                 image::imageops::FilterType::Triangle,
             );
         }
-        crate::plot::label(&mut img, 4, 4, &format!("{name} frame {f}"));
+        egomocap_viz::chart::label(&mut img, 4, 4, &format!("{name} frame {f}"));
         tiles.push(img);
     }
     let sheet = draw::contact_sheet(&tiles, 4, Rgb([25, 25, 25]));
@@ -395,7 +396,7 @@ fn preview(
         "labels: yellow body, cyan left hand, orange right hand; grey dots hidden joints".into(),
     ];
     let lines: Vec<&str> = caption.iter().map(String::as_str).collect();
-    io::write_png(out, &crate::plot::with_caption(&sheet, &lines))?;
+    io::write_png(out, &egomocap_viz::chart::with_caption(&sheet, &lines))?;
     eprintln!(
         "wrote {out:?}: {} frames; dots: visible joints in colour, hidden ones grey",
         tiles.len()

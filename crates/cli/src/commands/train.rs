@@ -7,8 +7,9 @@ use egomocap_nets::BodyNetConfig;
 
 use crate::args::{TrainBodyArgs, TrainCommand};
 use crate::bad_input;
-use crate::curves::{compared_curves, mm_loss_curve, staged_curve};
+use crate::io::write_loss_curve;
 use crate::progress::{check_schedule, init_weights, step_bar, Bar, StopAfter};
+use egomocap_viz::curves::{compared_curves, mm_loss_curve, prior_loss_curve, staged_curve};
 
 /// The training commands of the body network and the runs' tools (the other networks'
 /// training commands are their own modules').
@@ -26,7 +27,7 @@ pub fn run(cmd: TrainCommand) -> Result<()> {
             let model =
                 egomocap_nets::prior::PriorModel::load(&run).map_err(|e| bad_input!("{e}"))?;
             model.save(&out).map_err(|e| bad_input!("{e}"))?;
-            crate::curves::prior_loss_curve(&run, &out)?;
+            write_loss_curve(&out, &prior_loss_curve(&run)?)?;
             eprintln!(
                 "wrote {} (prior.json, model.safetensors, loss.png)",
                 out.display()
@@ -155,7 +156,10 @@ fn body(args: &TrainBodyArgs) -> Result<()> {
             return Ok(());
         }
     };
-    let png = mm_loss_curve(&args.out, "body network training")?;
+    let png = write_loss_curve(
+        &args.out,
+        &mm_loss_curve(&args.out, "body network training")?,
+    )?;
     eprintln!("wrote {} and {}", weights.display(), png.display());
     Ok(())
 }

@@ -10,9 +10,9 @@ use image::RgbImage;
 
 use crate::args::UndistortArgs;
 use crate::bad_input;
-use crate::draw;
 use crate::io::{self, Camera};
-use crate::pictures::{mosaic, overlay, preprocess_for};
+use egomocap_viz::draw;
+use egomocap_viz::undistort::{mosaic, overlay, preprocess_for, PatchSource};
 
 pub fn run(args: &UndistortArgs) -> Result<()> {
     let cam = io::camera(&args.calib)?;
@@ -22,7 +22,11 @@ pub fn run(args: &UndistortArgs) -> Result<()> {
     let masked = pre
         .crop_circle(&image)
         .map_err(|e| bad_input!("{:?}: {e}", args.image))?;
-    let mosaic = mosaic(&pre, &masked, &grid, args.source);
+    let source = match args.source {
+        crate::args::PatchSource::Network => PatchSource::Network,
+        crate::args::PatchSource::Full => PatchSource::Full,
+    };
+    let mosaic = mosaic(&pre, &masked, &grid, source);
     io::write_png(&args.out, &draw::zoom(&mosaic, args.zoom))?;
     eprintln!(
         "wrote {:?} ({}×{} patches)",

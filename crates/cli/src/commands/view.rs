@@ -5,15 +5,10 @@ use anyhow::Result;
 use crate::args::ViewArgs;
 
 pub fn run(args: &ViewArgs) -> Result<()> {
-    let w = crate::sheet::write(args)?;
-    if let (Some(n), Some(dir)) = (w.each, &args.each) {
-        eprintln!("wrote {n} pictures to {}", dir.display());
-    }
+    let (tiles, camera_name) = crate::io::write_pose_sheet(args)?;
     eprintln!(
-        "wrote {} ({} frames, camera {})",
-        args.out.display(),
-        w.tiles,
-        w.camera_name
+        "wrote {} ({tiles} frames, camera {camera_name})",
+        args.out.display()
     );
     Ok(())
 }

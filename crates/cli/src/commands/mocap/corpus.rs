@@ -8,7 +8,8 @@ use egomocap_skeleton::mocap::body15::JointMap;
 use image::{Rgb, RgbImage};
 
 use crate::args::CorpusCommand;
-use crate::{io, plot};
+use crate::io;
+use egomocap_viz::chart as plot;
 
 pub fn run(cmd: CorpusCommand) -> Result<()> {
     match cmd {

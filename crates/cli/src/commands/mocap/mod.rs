@@ -13,8 +13,8 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
     match cmd {
         MocapCommand::Corpus { cmd } => corpus::run(cmd),
         MocapCommand::Info { motion } => {
-            let m = crate::pictures::load_motion_args(&motion)?;
-            let body = crate::pictures::body_track(&m, &motion);
+            let m = crate::motions::load_motion_args(&motion)?;
+            let body = crate::motions::body_track(&m, &motion);
             let profile = body.as_ref().map(|b| b.0.profile.to_string()).ok();
             let scale = body.as_ref().ok().map(|b| b.1);
             let unrecognised = body.as_ref().err().map(|e| e.to_string());
@@ -43,7 +43,7 @@ pub fn run(cmd: MocapCommand) -> Result<()> {
                 Some(path) => crate::load::ocam(path)?,
                 None => OcamCalib::builtin_01_12(),
             };
-            crate::pictures::motion_sheet(&motion, &out, frames, seed, render, &cam)
+            crate::motions::write_motion_sheet(&motion, &out, frames, seed, render, &cam)
         }
     }
 }

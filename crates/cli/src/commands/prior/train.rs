@@ -148,7 +148,8 @@ pub fn train(args: &TrainPriorArgs) -> Result<()> {
         say_stopped(step);
         return Ok(());
     }
-    let png = crate::curves::prior_loss_curve(&args.out, &args.out)?;
+    let curve = egomocap_viz::curves::prior_loss_curve(&args.out)?;
+    let png = crate::io::write_loss_curve(&args.out, &curve)?;
     eprintln!(
         "wrote {} and {}",
         args.out.join("model.safetensors").display(),

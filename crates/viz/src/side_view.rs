@@ -101,7 +101,7 @@ impl SideView {
         let axis = self.place(&(Joint::z() * 0.25));
         crate::draw::polyline(&mut img, &[camera, axis], CAMERA);
         crate::draw::dot(&mut img, camera, 3, CAMERA);
-        crate::plot::label(
+        crate::chart::label(
             &mut img,
             6,
             self.size as i32 - 30,

@@ -4,11 +4,15 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
 use egomocap_nets::train::read_log;
 use image::{Rgb, RgbImage};
 
-use crate::bad_input;
+use crate::error::{bad_input, Result, VizError};
+
+/// A training log that could not be read (not the input's fault: the run wrote it).
+fn unreadable(e: impl std::fmt::Display) -> VizError {
+    VizError::Failed(e.to_string())
+}
 
 /// Points `(step, value)` of a loss curve.
 pub type Curve = Vec<(f64, f64)>;
@@ -100,7 +104,8 @@ type LogPoints = Vec<(u64, Option<f64>, Option<f64>)>;
 /// it has); `None` when it has no training values of any kind.
 fn log_points(run: &std::path::Path) -> Result<Option<(LogKind, LogPoints)>> {
     let has_train = |p: &LogPoints| p.iter().any(|e| e.1.is_some());
-    let mm: LogPoints = read_log(run)?
+    let mm: LogPoints = read_log(run)
+        .map_err(unreadable)?
         .iter()
         .map(|e| (e.step, e.loss_mm, e.val_mpjpe_mm))
         .collect();
@@ -219,7 +224,7 @@ fn logs_of_one_network(runs: &[std::path::PathBuf]) -> Result<(LogKind, Vec<LogP
 /// own, named by the run's folder — or, for a run given as `NAME=STAGE,STAGE,…`, its stages
 /// one after another, named NAME. Returns the picture's title and the picture.
 pub fn compared_curves(runs: &[std::path::PathBuf]) -> Result<(String, RgbImage)> {
-    use crate::plot::{Chart, Mark, Scale, Series};
+    use crate::chart::{Chart, Mark, Scale, Series};
     const COLOURS: [Rgb<u8>; 6] = [
         Rgb([30, 90, 200]),
         Rgb([220, 90, 20]),
@@ -330,11 +335,10 @@ fn running_mean(points: &[(f64, f64)]) -> (Curve, usize) {
     (means, (win as f64 * gap).round().max(1.0) as usize)
 }
 
-/// Draws the log of a body or hand-pose run (training loss and validation MPJPE, millimetres)
-/// as `RUN/loss.png`; returns its path.
-pub fn mm_loss_curve(run: &std::path::Path, title: &str) -> Result<std::path::PathBuf> {
-    let log = read_log(run)?;
-    let png = run.join("loss.png");
+/// The log of a body or hand-pose run (training loss and validation MPJPE, millimetres) as a
+/// picture titled `title`.
+pub fn mm_loss_curve(run: &Path, title: &str) -> Result<RgbImage> {
+    let log = read_log(run).map_err(unreadable)?;
     let train: Vec<(f64, f64)> = log
         .iter()
         .filter_map(|e| e.loss_mm.map(|l| (e.step as f64, l)))
@@ -343,26 +347,11 @@ pub fn mm_loss_curve(run: &std::path::Path, title: &str) -> Result<std::path::Pa
         .iter()
         .filter_map(|e| e.val_mpjpe_mm.map(|l| (e.step as f64, l)))
         .collect();
-    save_curve(
-        &png,
-        &train,
-        &val,
-        CurveText {
-            title,
-            ..CurveText::MM
-        },
-    )?;
-    Ok(png)
-}
-
-/// Writes [`loss_curve`] of `(step, value)` points to `png` (values below 1 drawn at 1).
-pub fn save_curve(
-    png: &std::path::Path,
-    train: &[(f64, f64)],
-    val: &[(f64, f64)],
-    text: CurveText,
-) -> Result<()> {
-    crate::io::write_png(png, &loss_curve(train, val, 1.0, text))
+    let text = CurveText {
+        title,
+        ..CurveText::MM
+    };
+    Ok(loss_curve(&train, &val, 1.0, text))
 }
 
 /// What a loss curve shows: its title, the y axis and the two series' names.
@@ -393,7 +382,7 @@ pub fn loss_curve(
     floor: f64,
     text: CurveText,
 ) -> RgbImage {
-    use crate::plot::{Chart, Mark, Scale, Series};
+    use crate::chart::{Chart, Mark, Scale, Series};
     let (smooth, win) = running_mean(train);
     let mean_label = format!("running mean of {win} steps");
     Chart {
@@ -426,10 +415,10 @@ pub fn loss_curve(
     .render()
 }
 
-/// `RUN/loss.png` of a detector run: training keypoint error per step and the validation
-/// keypoint error, calibrated pixels on a log scale.
-pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> {
-    let log = egomocap_nets::hands::detector_train::read_detector_log(run)?;
+/// The log of a detector run: training keypoint error per step and the validation keypoint
+/// error, calibrated pixels on a log scale.
+pub fn detector_loss_curve(run: &Path) -> Result<RgbImage> {
+    let log = egomocap_nets::hands::detector_train::read_detector_log(run).map_err(unreadable)?;
     let train: Vec<(f64, f64)> = log
         .iter()
         .filter_map(|e| e.keypoint_px.map(|v| (e.step as f64, v)))
@@ -438,14 +427,12 @@ pub fn detector_loss_curve(run: &std::path::Path) -> Result<std::path::PathBuf> 
         .iter()
         .filter_map(|e| e.val_keypoint_px.map(|v| (e.step as f64, v)))
         .collect();
-    let png = run.join("loss.png");
-    save_curve(&png, &train, &val, LogKind::Detector.text())?;
-    Ok(png)
+    Ok(loss_curve(&train, &val, 1.0, LogKind::Detector.text()))
 }
 
-/// Draws `run`'s log as `out/loss.png` (training loss per step, validation loss dots).
-pub fn prior_loss_curve(run: &Path, out: &Path) -> Result<PathBuf> {
-    let log = egomocap_nets::prior::train::read_prior_log(run)?;
+/// The log of a prior run: training loss per step, validation loss dots.
+pub fn prior_loss_curve(run: &Path) -> Result<RgbImage> {
+    let log = egomocap_nets::prior::train::read_prior_log(run).map_err(unreadable)?;
     let train: Vec<(f64, f64)> = log
         .iter()
         .filter_map(|e| e.loss.map(|l| (e.step as f64, l)))
@@ -454,10 +441,7 @@ pub fn prior_loss_curve(run: &Path, out: &Path) -> Result<PathBuf> {
         .iter()
         .filter_map(|e| e.val_loss.map(|l| (e.step as f64, l)))
         .collect();
-    let png = out.join("loss.png");
-    let text = LogKind::Prior.text();
-    crate::io::write_png(&png, &loss_curve(&train, &val, 1e-3, text))?;
-    Ok(png)
+    Ok(loss_curve(&train, &val, 1e-3, LogKind::Prior.text()))
 }
 
 #[cfg(test)]
@@ -629,7 +613,7 @@ mod tests {
         let empty = dir.path().join("empty");
         std::fs::create_dir_all(&empty).unwrap();
         let e = staged_log(std::slice::from_ref(&empty)).unwrap_err();
-        assert!(crate::error::is_bad_input(&e));
+        assert!(e.is_bad_input());
         assert!(e.to_string().contains("empty: not a training run"), "{e}");
     }
 }
