@@ -81,14 +81,6 @@ pub fn write_loss_curve(dir: &Path, curve: &RgbImage) -> Result<std::path::PathB
     Ok(png)
 }
 
-/// Writes `value` as pretty JSON atomically.
-pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
-    let text = serde_json::to_string_pretty(value)?;
-    write_atomic(path, |tmp| {
-        std::fs::write(tmp, &text).with_context(|| format!("writing {}", tmp.display()))
-    })
-}
-
 /// Writes a `.npy` atomically.
 pub fn write_npy<A: ndarray_npy::WritableElement>(path: &Path, array: &ArrayD<A>) -> Result<()> {
     write_atomic(path, |tmp| {

@@ -13,6 +13,7 @@ pub mod bench;
 pub mod camera;
 pub mod error;
 pub mod evaluate;
+pub mod export;
 pub mod frames;
 pub mod hands;
 pub mod hands_mediapipe;
