@@ -3,12 +3,14 @@
 //! [`curves`] of training runs' logs, skeletons drawn through the fisheye lens ([`draw`]),
 //! [`side_view`]s of the depth along the rays, contact [`sheet`]s of pose files over their
 //! frames, FisheyeViT's [`undistort`]ed patches, and [`motion`]s as the head-mounted camera
-//! sees them; the [`demo`]'s pictures of the whole pipeline.
+//! sees them, previews of synthetic [`dataset`]s; the [`demo`]'s pictures of the whole
+//! pipeline.
 //!
 //! Positions are in the camera frame, metres; pixels are of the image drawn on.
 
 pub mod chart;
 pub mod curves;
+pub mod dataset;
 pub mod demo;
 pub mod draw;
 pub mod error;

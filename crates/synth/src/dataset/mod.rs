@@ -23,6 +23,7 @@ mod generate;
 mod labels;
 mod motion_draw;
 mod settings;
+mod shards;
 #[cfg(test)]
 mod test_settings;
 
@@ -42,6 +43,7 @@ pub use motion_draw::{
 pub use settings::{
     BodyKind, Meta, MotionMix, RenderSize, SynthSettings, BUILTIN_CALIBRATION, FORMAT_VERSION,
 };
+pub use shards::{finished_sequences, label_stats, merge_shards};
 
 /// Why generation failed.
 #[derive(Debug, thiserror::Error)]
@@ -56,6 +58,9 @@ pub enum DatasetError {
     /// Settings that cannot be rendered ([`SynthSettings::check`]).
     #[error("generator settings: {0}")]
     Settings(String),
+    /// Shards that do not make one dataset ([`merge_shards`]).
+    #[error("{0}")]
+    Shards(String),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
