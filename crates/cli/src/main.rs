@@ -6,11 +6,13 @@
 mod allocator;
 mod args;
 mod commands;
-mod draw;
 mod error;
 mod io;
-mod plot;
-mod side_view;
+mod load;
+mod motions;
+mod progress;
+mod report;
+mod resumable;
 
 use std::process::ExitCode;
 
