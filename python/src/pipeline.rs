@@ -3,7 +3,7 @@
 //! with the command line's defaults. Kept in this one module, apart from the rest of the
 //! bindings, so that it can be rewired to egomocap-pipeline's `Pipeline` once the domain logic
 //! of the command line moves there (issue 49, item 1); until then it repeats the few calls of
-//! crates/cli/src/commands/body.rs (`whole_body_poses`, `add_hands`).
+//! crates/cli/src/commands/body.rs (`whole_body_poses`, `add_hands`, `image_files`).
 
 use std::path::{Path, PathBuf};
 
