@@ -14,7 +14,9 @@ use crate::poses::{default_names, PyPoses};
 
 #[pyclass(module = "egomocap", name = "BodyModel", frozen)]
 pub struct PyBodyModel {
-    pub inner: BodyModel,
+    /// Boxed: the model holds 64-byte-aligned parts, and Python allocates its objects at 16
+    /// bytes; pyo3 places a pyclass's fields inside the Python object.
+    pub inner: Box<BodyModel>,
 }
 
 /// Each image as the networks' input: a 256² image as it is, a 5:4 frame of the calibration
@@ -54,7 +56,7 @@ impl PyBodyModel {
     fn shipped(py: Python<'_>, camera: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let model = py.detach(BodyModel::shipped).map_err(error)?;
         Ok(PyBodyModel {
-            inner: for_camera(model, camera)?,
+            inner: Box::new(for_camera(model, camera)?),
         })
     }
 
@@ -73,11 +75,11 @@ impl PyBodyModel {
             .detach(|| BodyModel::load(&path, config.as_deref()))
             .map_err(error)?;
         Ok(PyBodyModel {
-            inner: for_camera(model, camera)?,
+            inner: Box::new(for_camera(model, camera)?),
         })
     }
 
-    /// The configuration's name (`body-small-deep` for the shipped one).
+    /// The configuration's name (`small-deep` for the shipped one).
     #[getter]
     fn name(&self) -> &str {
         &self.inner.config.name

@@ -76,11 +76,7 @@ impl PyPoses {
         let names = frames.unwrap_or_else(|| default_names(f));
         let mut p = Poses::body_only(body, unc, names);
         for (name, value) in arrays.into_iter().flatten() {
-            let name: String = name.extract()?;
-            if matches!(name.as_str(), "body" | "body_uncertainty" | "frames") {
-                return Err(error(format!("`{name}` given twice")));
-            }
-            set(&mut p, &name, &value)?;
+            set(&mut p, &name.extract::<String>()?, &value)?;
         }
         Self::checked(p)
     }
@@ -216,7 +212,7 @@ fn get<'py>(py: Python<'py>, p: &Poses, name: &str) -> PyResult<Bound<'py, PyAny
         "body_input" => opt(py, &p.body_input),
         "frame_valid" => opt(py, &p.frame_valid),
         _ => Err(PyAttributeError::new_err(format!(
-            "Poses has no array `{name}`"
+            "Poses has no attribute `{name}`"
         ))),
     }
 }
@@ -264,7 +260,7 @@ fn set(p: &mut Poses, name: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
         "frame_valid" => p.frame_valid = opt(value, name, "(F,)")?,
         _ => {
             return Err(PyAttributeError::new_err(format!(
-                "Poses has no array `{name}`; the pose file's arrays are {}",
+                "Poses has no attribute `{name}`; the pose file's arrays are {}",
                 FIELDS.join(", ")
             )))
         }

@@ -34,20 +34,28 @@ def _binary() -> Path | None:
 
 
 @pytest.fixture(scope="session")
-def jog_dataset(tmp_path_factory) -> Path:
-    """Twelve 256² frames of DeepMimic's jog with their labels (`egomocap synth`): frames the
-    body network has not seen, with true joints from the renderer."""
+def egomocap_binary() -> Path:
+    """The egomocap binary; without one the tests that need it skip, except where .ci/run sets
+    EGOMOCAP_REQUIRE_BINARY: there they must run."""
     binary = _binary()
-    jog = SHARED / "mocap" / "deepmimic" / "humanoid3d_jog.txt"
-    if binary is None or not jog.exists():
-        why = "no egomocap binary (set EGOMOCAP_BIN or build it)" if binary is None else f"{jog} is missing"
-        # .ci/run sets EGOMOCAP_REQUIRE_DATASET: there the network tests must run, not skip.
-        if os.environ.get("EGOMOCAP_REQUIRE_DATASET"):
+    if binary is None:
+        why = "no egomocap binary (set EGOMOCAP_BIN or build it)"
+        if os.environ.get("EGOMOCAP_REQUIRE_BINARY"):
             pytest.fail(why)
         pytest.skip(why)
+    return binary
+
+
+@pytest.fixture(scope="session")
+def jog_dataset(egomocap_binary, tmp_path_factory) -> Path:
+    """Twelve 256² frames of DeepMimic's jog with their labels (`egomocap synth`): frames the
+    body network has not seen, with true joints from the renderer."""
+    jog = SHARED / "mocap" / "deepmimic" / "humanoid3d_jog.txt"
+    if not jog.exists():
+        pytest.fail(f"{jog} is missing (the shared/ folder beside the repository)")
     out = tmp_path_factory.mktemp("data") / "jog"
-    args = [str(binary), "synth", "--out", str(out), "--sequences", "1", "--frames", "12",
-            "--seed", "5", "--samples", "1", "--motions", str(jog)]
+    args = [str(egomocap_binary), "synth", "--out", str(out), "--sequences", "1", "--frames", "12",
+            "--seed", "5", "--samples", "1", "--procedural", "0", "--motions", str(jog)]
     done = subprocess.run(args, capture_output=True, text=True)
     if done.returncode != 0:
         pytest.fail(f"{' '.join(args)} failed:\n{done.stderr}")

@@ -1,5 +1,8 @@
 """The shipped networks on NumPy images and on a folder of frames, scored against the true
-joints of frames rendered by `egomocap synth` (their labels read with NumPy)."""
+joints of frames rendered by `egomocap synth` (their labels read with NumPy), and against what
+the command line writes for the same frames."""
+
+import subprocess
 
 import numpy as np
 import pytest
@@ -20,12 +23,13 @@ def images(frames_dir):
 def test_the_body_network_on_images_finds_the_true_body(jog_dataset, frames_dir):
     truth = labels(jog_dataset)["body"]
     model = egomocap.BodyModel.shipped()
-    assert model.name == "body-small-deep" and model.camera == egomocap.OcamCamera.builtin_01_12()
+    assert model.name == "small-deep" and model.camera == egomocap.OcamCamera.builtin_01_12()
     frames = images(frames_dir)
     poses = model.predict(np.stack(frames), batch=5)
     assert poses.body.shape == (12, 15, 3) and poses.frames[0] == "000000"
-    # The shipped network's validation MPJPE is 75 mm; a transposed image, swapped channels or
-    # the wrong camera give several hundred.
+    # The shipped network's validation MPJPE is 75 mm (96 on these frames); a transposed image
+    # gives 580. Swapped channels give only 114: the comparison with the command line below
+    # catches those.
     mpjpe = 1000 * np.linalg.norm(poses.body - truth, axis=-1).mean()
     assert mpjpe < 130, mpjpe
     # The heatmap head places each joint on the ray of its pixel: the camera projects it back.
@@ -57,11 +61,20 @@ def test_a_folder_of_frames_runs_body_then_hands_and_scores_against_the_dataset(
     in_view = (truth["left_hand_visible"] > 0.5).sum(1) >= 7
     assert s["hands"]["left"]["hands"] == in_view.sum()
 
-    # The folder run is the images run.
-    same = egomocap.predict_whole_body(images(frames_dir), batch=5)
-    np.testing.assert_allclose(same.left_hand, poses.left_hand, atol=1e-5)
     body_only = egomocap.predict_whole_body(images(frames_dir)[:2], hands=False)
     assert body_only.left_hand is None
+
+def test_a_folder_run_is_the_run_on_its_images(frames_dir, tmp_path):
+    # The frames decoded by Pillow and written losslessly: the folder holds exactly the arrays
+    # (the JPEGs themselves decode a level apart here and there in Pillow and in Rust).
+    frames = images(frames_dir)
+    for i, f in enumerate(frames):
+        Image.fromarray(f).save(tmp_path / f"{i}.png")
+    folder = egomocap.predict_folder(tmp_path, batch=8)
+    same = egomocap.predict_whole_body(frames, batch=5)
+    assert folder.frames == [f"{i}.png" for i in range(12)]  # 10.png after 9.png
+    for name in ("body", "body_uv", "left_hand", "right_hand", "left_hand_in_view", "right_hand_uv"):
+        np.testing.assert_allclose(getattr(same, name), getattr(folder, name), atol=1e-5, err_msg=name)
 
 
 def test_images_of_the_wrong_kind_are_refused_with_what_to_do(tmp_path):
@@ -86,3 +99,25 @@ def test_an_unreadable_frame_in_a_folder_raises_naming_it(tmp_path):
         egomocap.predict_folder(tmp_path / "empty")
     with pytest.raises(egomocap.EgomocapError, match="missing"):
         egomocap.predict_folder(tmp_path / "missing")
+
+
+def test_the_module_gives_what_the_command_line_writes(egomocap_binary, frames_dir, tmp_path):
+    # Lossless frames, so that both read the same pixels.
+    frames = images(frames_dir)
+    pngs = tmp_path / "png"
+    pngs.mkdir()
+    for i, f in enumerate(frames):
+        Image.fromarray(f).save(pngs / f"{i:06d}.png")
+    out = tmp_path / "cli.npz"
+    args = [str(egomocap_binary), "predict", "whole-body", "--input", str(pngs), "--out", str(out)]
+    done = subprocess.run(args, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    mine = egomocap.predict_whole_body(frames, batch=4)
+    with np.load(out) as cli:
+        assert list(cli["frames"]) == [f"{i:06d}.png" for i in range(12)]
+        for name in ("body", "body_uv", "body_uncertainty", "left_hand", "right_hand",
+                     "left_hand_in_view", "right_hand_in_view", "left_hand_uv"):
+            np.testing.assert_allclose(getattr(mine, name), cli[name], atol=1e-4, err_msg=name)
+    # Swapped channels would not pass that: they move the body by centimetres.
+    bgr = egomocap.BodyModel.shipped().predict([f[:, :, ::-1] for f in frames[:4]])
+    assert np.abs(bgr.body - mine.body[:4]).max() > 0.01
