@@ -90,13 +90,7 @@ pub fn write_npy<A: ndarray_npy::WritableElement>(path: &Path, array: &ArrayD<A>
 
 /// Reads an image as 8-bit RGB; the error names the file.
 pub fn read_image(path: &Path) -> Result<RgbImage> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| bad_input!("reading image {path:?}: {e}"))?
-        .with_guessed_format()
-        .map_err(|e| bad_input!("reading image {path:?}: {e}"))?
-        .decode()
-        .map_err(|e| bad_input!("decoding image {path:?}: {e}"))?;
-    Ok(img.to_rgb8())
+    Ok(egomocap_viz::dataset::read_image(path)?)
 }
 
 /// Reads `(F, J, 3)` joints from a `.npy` of floats (float64, float32 or float16, as NumPy

@@ -10,6 +10,7 @@
 //! Positions are in the camera frame (x right, y down, z along the optical axis), metres.
 
 pub mod bench;
+pub mod benchmark;
 pub mod camera;
 pub mod error;
 pub mod evaluate;

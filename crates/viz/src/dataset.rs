@@ -11,8 +11,8 @@ use rand::SeedableRng;
 use crate::draw;
 use crate::error::{bad_input, Result, VizError};
 
-/// An image as 8-bit RGB; the error names the file.
-fn read_image(path: &Path) -> Result<RgbImage> {
+/// An image file as 8-bit RGB; the error names the file.
+pub fn read_image(path: &Path) -> Result<RgbImage> {
     let img = image::ImageReader::open(path)
         .map_err(|e| bad_input!("reading image {path:?}: {e}"))?
         .with_guessed_format()
