@@ -10,9 +10,11 @@ use std::path::{Path, PathBuf};
 use egomocap_geometry::preprocess::Preprocess;
 use egomocap_geometry::{FisheyeCamera, OcamCalib, Pixel, Resampled};
 use egomocap_nets::posefile::Poses;
+use egomocap_nets::predict::Prediction;
 use egomocap_pipeline::score::LabelledFrame;
 use egomocap_skeleton::joints::{BODY_CHAINS, HAND_CHAINS};
 use egomocap_skeleton::Joint;
+use egomocap_synth::reader::Dataset;
 use image::{Rgb, RgbImage};
 use rayon::prelude::*;
 
@@ -191,6 +193,83 @@ impl<'a> PoseSheet<'a> {
         );
         Ok((crate::chart::with_caption(&sheet, &[&caption]), tiles))
     }
+}
+
+/// The body network's predictions `preds` of the frames `frames` of the dataset `ds` (in
+/// `data`) drawn: for each motion source, its median-error and its worst frame (two motions
+/// per row), the network input enlarged 2× with the true (green) and predicted (red)
+/// skeletons, labelled with the motion, the frame and its MPJPE.
+pub fn median_and_worst(
+    data: &Path,
+    ds: &Dataset,
+    frames: &[usize],
+    preds: &[Prediction],
+) -> Result<RgbImage> {
+    use egomocap_geometry::preprocess::Preprocess;
+    use egomocap_geometry::{FisheyeCamera, Resampled};
+    use egomocap_nets::data::{frame_joints, read_network_input};
+    use egomocap_skeleton::joints::BODY_CHAINS;
+    use image::Rgb;
+    let (cam, _) = egomocap_pipeline::camera::frames_camera(None, data)?;
+    let pre = Preprocess::for_image_size(cam.image_size()).ok_or_else(|| {
+        bad_input!(
+            "{}: the dataset's camera is taller than wide; no network input",
+            data.display()
+        )
+    })?;
+    let input_cam = Resampled::new(cam, pre.input_transform()).map_err(|e| bad_input!("{e}"))?;
+    let truth = |g: usize| frame_joints(ds, g).map_err(|e| bad_input!("{e}"));
+    // motion -> (frame MPJPE in metres, index into `frames`)
+    let mut groups: std::collections::BTreeMap<String, Vec<(f64, usize)>> = Default::default();
+    for (i, (&g, p)) in frames.iter().zip(preds).enumerate() {
+        let (_, gt) = truth(g)?;
+        let e = egomocap_skeleton::metrics::joint_errors(&p.joints, &gt)
+            .iter()
+            .sum::<f64>()
+            / 15.0;
+        let seq = ds.frame(g).map_or(0, |r| r.sequence);
+        let motion = ds.motion(seq).unwrap_or("unknown").to_string();
+        groups.entry(motion).or_default().push((e, i));
+    }
+    let mut tiles = Vec::new();
+    for (motion, mut rows) in groups {
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let picks = [
+            ("median", rows[rows.len() / 2]),
+            ("worst", rows[rows.len() - 1]),
+        ];
+        for (what, (e, i)) in picks {
+            let (image, gt) = truth(frames[i])?;
+            let input = read_network_input(&image).map_err(|e| bad_input!("{e}"))?;
+            let mut tile = crate::draw::zoom(&input, 2);
+            for (pose, colour) in [
+                (&gt[..], Rgb([40, 230, 60])),
+                (&preds[i].joints[..], Rgb([240, 40, 40])),
+            ] {
+                crate::draw::skeleton(&mut tile, &input_cam, 2, pose, &BODY_CHAINS, colour, true);
+            }
+            let name = image
+                .strip_prefix(data)
+                .unwrap_or(&image)
+                .display()
+                .to_string();
+            crate::chart::label(
+                &mut tile,
+                6,
+                6,
+                &format!("{motion}, {what}: {:.0} mm", e * 1e3),
+            );
+            crate::chart::label(&mut tile, 6, 480, &name);
+            tiles.push(tile);
+        }
+    }
+    let sheet = crate::draw::grid(&tiles, tiles.len().min(4) as u32, 4, Rgb([20, 20, 20]));
+    let caption = format!(
+        "{}: each motion's median-error and worst frame of {} evaluated; green true, red predicted",
+        data.display(),
+        frames.len()
+    );
+    Ok(crate::chart::with_caption(&sheet, &[&caption]))
 }
 
 /// Frame `f`'s joints of a `(F, J, 3)` pose array, metres.
