@@ -10,11 +10,13 @@
 //! Positions are in the camera frame (x right, y down, z along the optical axis), metres.
 
 pub mod bench;
+pub mod benchmark;
 pub mod camera;
 pub mod error;
 pub mod evaluate;
 pub mod export;
 pub mod frames;
+pub mod hand_report;
 pub mod hands;
 pub mod hands_mediapipe;
 mod pipeline;
