@@ -7,7 +7,7 @@ F = frames, N = images, "..." = any leading shape.
 """
 
 import os
-from typing import Any, Literal, Sequence, Union
+from typing import Any, Literal, Sequence, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +19,22 @@ _F64 = npt.NDArray[np.float64]
 _Images = Union[npt.NDArray[np.uint8], Sequence[npt.NDArray[np.uint8]]]
 _Camera = Union["OcamCamera", _Path]
 
+__all__ = [
+    "EgomocapError",
+    "Poses",
+    "OcamCamera",
+    "BodyModel",
+    "metrics",
+    "score",
+    "score_dataset",
+    "predict_whole_body",
+    "predict_folder",
+    "BODY_JOINT_NAMES",
+    "HAND_JOINT_NAMES",
+    "LEFT_WRIST",
+    "RIGHT_WRIST",
+    "__version__",
+]
 __version__: str
 BODY_JOINT_NAMES: list[str]
 """The 15 body joints, mo2cap2 order (reference-method §3.6): the body arrays' axis 1."""
@@ -32,6 +48,7 @@ RIGHT_WRIST: int
 class EgomocapError(ValueError):
     """An egomocap error: a file, a field or an input that is wrong, with the Rust message."""
 
+@final
 class Poses:
     """The pose file (``poses.npz``, docs/pose-file.md): its arrays as attributes.
 
@@ -74,13 +91,13 @@ class Poses:
     frame_valid: _F32 | None
     """(F,) 1 = the frame's image was read, 0 = a placeholder for an unreadable one."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         body: _ArrayLike,
         body_uncertainty: _ArrayLike | None = None,
         frames: Sequence[str] | None = None,
         **arrays: Any,
-    ) -> None:
+    ) -> Poses:
         """Poses from arrays: ``body`` (F, 15, 3) metres; ``body_uncertainty`` (F, 15),
         default 0; ``frames`` default ``000000``, ``000001``, ...; any other array by keyword."""
     @staticmethod
@@ -93,8 +110,9 @@ class Poses:
     def sequences(self) -> list[tuple[int, int]]:
         """(start, stop) frame ranges of consecutive frames sharing their names' folder."""
     def __len__(self) -> int: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
+@final
 class OcamCamera:
     """An OCamCalib (Scaramuzza) fisheye calibration (reference-method §1)."""
 
@@ -139,8 +157,9 @@ class OcamCamera:
         (..., 3) camera-frame points."""
     def sees(self, points: _ArrayLike) -> npt.NDArray[np.bool_]:
         """(..., 3) points -> (...) whether each direction is inside the field of view."""
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
+@final
 class BodyModel:
     """The body network (FisheyeViT + pixel-aligned 3D heatmap head)."""
 
