@@ -3,9 +3,9 @@
 //! with the command line's defaults. Kept in this one module, apart from the rest of the
 //! bindings, so that it can be rewired to egomocap-pipeline's `Pipeline` once the domain logic
 //! of the command line moves there (issue 49, item 1); until then it repeats the few calls of
-//! crates/cli/src/commands/body.rs (`whole_body_poses`, `add_hands`, `image_files`).
+//! crates/cli/src/commands/body.rs (`whole_body_poses`, `add_hands`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use egomocap_geometry::OcamCalib;
 use egomocap_nets::data::{network_frame, read_rgb, NetworkFrame};
@@ -107,22 +107,6 @@ fn add_hands(poses: &mut Poses, hands: &[[HandPrediction; 2]]) {
     ) = side(1);
 }
 
-/// Image files of `dir` in frame order, digit runs compared as numbers (`2.png` before
-/// `10.png`), as `egomocap predict` reads a folder.
-fn image_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
-    let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut files: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png"))
-        })
-        .collect();
-    alphanumeric_sort::sort_path_slice(&mut files);
-    Ok(files)
-}
-
 fn check_batch(batch: usize) -> PyResult<()> {
     match batch {
         0 => Err(error("batch must be at least 1")),
@@ -181,7 +165,8 @@ pub fn predict_folder(
     let camera = camera.map(camera_arg).transpose()?;
     let poses = py
         .detach(|| {
-            let files = image_files(&folder)?;
+            let files =
+                egomocap_pipeline::frames::image_files(&folder).map_err(|e| e.to_string())?;
             if files.is_empty() {
                 return Err(format!(
                     "{}: no .jpg, .jpeg or .png files",
